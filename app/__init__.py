@@ -1,0 +1,1 @@
+"""StarAlign shell: command line interface and the Qt application."""

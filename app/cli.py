@@ -1,0 +1,55 @@
+"""staralign command line. Imports no Qt; every sub-command imports its heavy parts lazily.
+
+Each sub-command lives in ``staralign.app.commands.<module>`` and exposes
+``register(subparsers)`` which adds its parser and sets ``func`` (a callable taking the parsed
+args and returning an exit code).
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from staralign import __version__
+
+#: sub-command modules in help order; each is staralign.app.commands.<name>
+COMMAND_MODULES = [
+    "demo", "simulate", "solve", "budget", "flight", "plugins", "device",
+    "scan", "sessions", "export", "report", "gui",
+]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="staralign",
+        description="StarAlign: intercalibration of spacecraft attitude-instrument frames.",
+    )
+    p.add_argument("--version", action="version", version=f"staralign {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        try:
+            mod = importlib.import_module(f"staralign.app.commands.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"staralign.app.commands.{name}":
+                continue  # command not built yet
+            raise
+        mod.register(sub)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    func = getattr(args, "func", None)
+    if func is None:
+        parser.print_help()
+        return 0
+    try:
+        return int(func(args) or 0)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

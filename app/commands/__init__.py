@@ -1,0 +1,1 @@
+"""Sub-commands of the staralign CLI (one module each, see staralign.app.cli)."""

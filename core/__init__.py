@@ -1,0 +1,1 @@
+"""Qt-free engine of StarAlign: frames, rotations, models, solvers, procedures, budgets."""

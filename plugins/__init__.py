@@ -1,0 +1,1 @@
+"""Built-in StarAlign plugins, registered through entry points like any vendor package."""
