@@ -1,0 +1,785 @@
+"""Session store: the product's memory (SQLite, one file, durable commits, versioned schema).
+
+Everything taken on the stand goes here as it is taken: stands and instruments (model, serial
+number, theodolite verification due date), sessions (operator, stand, started/finished, status),
+every observation (raw readings, device, circle, repeat, time, step index), derived results
+(matrix, covariance, provenance), frame-graph snapshots (JSON) and an append-only audit log.
+
+Access goes through the :class:`SessionStore` protocol; :class:`SqliteStore` is the embedded
+default (a shared facility database can implement the same protocol later).
+
+Durability: WAL journal, ``synchronous=FULL``; every write method commits before it returns,
+so a caller may acknowledge an observation to the operator as soon as
+:meth:`SessionStore.add_observation` has returned.
+
+Safety of foreign files: :func:`open_store` inspects an existing file *read-only* first (SQLite
+header, ``application_id``, page count against file size, ``PRAGMA quick_check``) and raises a
+:class:`StoreError` with a one-line explanation; such a file is never written to.
+"""
+from __future__ import annotations
+
+import getpass
+import json
+import math
+import os
+import socket
+import sqlite3
+import struct
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any, Protocol, runtime_checkable
+
+#: ``PRAGMA application_id`` of a StarAlign store: ASCII "StAl"
+APPLICATION_ID = 0x5374416C
+SQLITE_MAGIC = b"SQLite format 3\x00"
+
+STATUSES = ("running", "interrupted", "complete")
+
+
+class StoreError(Exception):
+    """A store problem the user can act on; ``str(exc)`` is a complete one-line message."""
+
+
+class ForeignDatabaseError(StoreError):
+    """The file is not a StarAlign store (not SQLite, or SQLite of another application)."""
+
+
+class CorruptDatabaseError(StoreError):
+    """The file looks like a StarAlign store but is damaged (truncated, failed quick_check)."""
+
+
+class SchemaTooNewError(StoreError):
+    """The store was written by a newer StarAlign (schema version above ours)."""
+
+
+class SessionNotFoundError(StoreError):
+    pass
+
+
+def utc_now() -> str:
+    """ISO 8601 UTC time with microseconds and a ``Z`` suffix."""
+    return datetime.now(timezone.utc).isoformat(timespec="microseconds").replace("+00:00", "Z")
+
+
+def default_db_path() -> Path:
+    """``<user data dir>/staralign.sqlite`` (platformdirs ``user_data_dir("staralign")``)."""
+    import platformdirs
+
+    return Path(platformdirs.user_data_dir("staralign")) / "staralign.sqlite"
+
+
+def software_version() -> str:
+    try:
+        from staralign import __version__
+    except Exception:  # pragma: no cover - package always importable in practice
+        return "unknown"
+    return f"staralign {__version__}"
+
+
+# --------------------------------------------------------------------------- records
+
+@dataclass(frozen=True)
+class Instrument:
+    id: int
+    kind: str
+    model: str
+    serial: str
+    verification_due: str | None
+    notes: str
+    role: str | None = None  # role in a given session ("T1", "st1"), when listed per session
+
+
+@dataclass(frozen=True)
+class Session:
+    id: int
+    uuid: str
+    operator: str
+    stand: str
+    operation: str
+    started: str
+    finished: str | None
+    status: str  # stored status; see effective_status
+    effective_status: str  # "running" turned into "interrupted" when its process is gone
+    params: dict
+    setup: dict
+    planned_steps: int | None
+    n_observations: int
+    n_excluded: int
+    n_results: int
+    software_version: str
+    host: str
+    pid: int | None
+
+
+@dataclass(frozen=True)
+class StoredObservation:
+    id: int
+    session_id: int
+    step: int
+    type: str
+    device: str
+    circle: str | None
+    repeat: int
+    taken: str
+    data: dict  # the observation as in the observation file (type, theodolite, hz_deg, ...)
+    excluded: bool
+
+
+@dataclass(frozen=True)
+class StoredResult:
+    id: int
+    session_id: int
+    operation: str
+    src: str
+    dst: str
+    matrix: list  # 3x3 nested lists, M[dst <- src]
+    covariance: list  # 3x3, rad^2
+    covariance_axes: str  # "src" or "dst": axes of the small-rotation error
+    provenance: dict  # observation ids, software version, solver, chi2...
+    created: str
+
+
+@dataclass(frozen=True)
+class AuditEntry:
+    id: int
+    at: str
+    who: str
+    what: str
+    why: str
+    session_id: int | None
+    ref: dict = field(default_factory=dict)
+
+
+# --------------------------------------------------------------------------- protocol
+
+@runtime_checkable
+class SessionStore(Protocol):
+    """What the core and the GUI need from a store. Every write is durable when it returns."""
+
+    def upsert_stand(self, name: str, description: str = "") -> int: ...
+
+    def upsert_instrument(self, kind: str, model: str, serial: str, *,
+                          verification_due: str | None = None, notes: str = "") -> int: ...
+
+    def instruments(self, session_id: int | None = None) -> list[Instrument]: ...
+
+    def create_session(self, *, operator: str, stand: str, operation: str, setup: dict,
+                       params: dict | None = None, planned_steps: int | None = None,
+                       instruments: Sequence[tuple[str, int]] = ()) -> int: ...
+
+    def get_session(self, session_id: int | str) -> Session: ...
+
+    def list_sessions(self) -> list[Session]: ...
+
+    def set_status(self, session_id: int, status: str, *, who: str | None = None,
+                   why: str = "") -> None: ...
+
+    def claim_session(self, session_id: int, *, who: str | None = None) -> None: ...
+
+    def add_observation(self, session_id: int, step: int, obs: dict, *, device: str,
+                        taken: str | None = None) -> int: ...
+
+    def observations(self, session_id: int, *,
+                     include_excluded: bool = True) -> list[StoredObservation]: ...
+
+    def exclude_observation(self, observation_id: int, *, who: str, why: str) -> None: ...
+
+    def add_result(self, session_id: int, *, operation: str, src: str, dst: str, matrix,
+                   covariance, covariance_axes: str = "src",
+                   provenance: dict | None = None) -> int: ...
+
+    def results(self, session_id: int) -> list[StoredResult]: ...
+
+    def add_frame_snapshot(self, session_id: int | None, graph: dict, label: str = "") -> int: ...
+
+    def frame_snapshots(self, session_id: int | None = None) -> list[tuple[int, str, str, dict]]:
+        ...
+
+    def audit(self, what: str, *, why: str = "", who: str | None = None,
+              session_id: int | None = None, ref: dict | None = None) -> int: ...
+
+    def audit_log(self, session_id: int | None = None) -> list[AuditEntry]: ...
+
+    def close(self) -> None: ...
+
+
+# --------------------------------------------------------------------------- schema
+
+_M1 = """
+CREATE TABLE stands (
+    id INTEGER PRIMARY KEY,
+    name TEXT NOT NULL UNIQUE,
+    description TEXT NOT NULL DEFAULT '',
+    created TEXT NOT NULL
+);
+CREATE TABLE instruments (
+    id INTEGER PRIMARY KEY,
+    kind TEXT NOT NULL,
+    model TEXT NOT NULL,
+    serial TEXT NOT NULL,
+    notes TEXT NOT NULL DEFAULT '',
+    created TEXT NOT NULL,
+    UNIQUE (kind, model, serial)
+);
+CREATE TABLE sessions (
+    id INTEGER PRIMARY KEY,
+    uuid TEXT NOT NULL UNIQUE,
+    operator TEXT NOT NULL,
+    stand_id INTEGER NOT NULL REFERENCES stands(id),
+    operation TEXT NOT NULL,
+    started TEXT NOT NULL,
+    finished TEXT,
+    status TEXT NOT NULL CHECK (status IN ('running', 'interrupted', 'complete')),
+    params TEXT NOT NULL DEFAULT '{}',
+    setup TEXT NOT NULL DEFAULT '{}',
+    planned_steps INTEGER,
+    software_version TEXT NOT NULL DEFAULT ''
+);
+CREATE TABLE session_instruments (
+    session_id INTEGER NOT NULL REFERENCES sessions(id),
+    instrument_id INTEGER NOT NULL REFERENCES instruments(id),
+    role TEXT NOT NULL,
+    PRIMARY KEY (session_id, role)
+);
+CREATE TABLE observations (
+    id INTEGER PRIMARY KEY,
+    session_id INTEGER NOT NULL REFERENCES sessions(id),
+    step INTEGER NOT NULL,
+    type TEXT NOT NULL,
+    device TEXT NOT NULL,
+    circle TEXT,
+    repeat INTEGER NOT NULL DEFAULT 0,
+    taken TEXT NOT NULL,
+    data TEXT NOT NULL,
+    excluded INTEGER NOT NULL DEFAULT 0,
+    UNIQUE (session_id, step)
+);
+CREATE TABLE results (
+    id INTEGER PRIMARY KEY,
+    session_id INTEGER NOT NULL REFERENCES sessions(id),
+    operation TEXT NOT NULL,
+    src TEXT NOT NULL,
+    dst TEXT NOT NULL,
+    matrix TEXT NOT NULL,
+    covariance TEXT NOT NULL,
+    covariance_axes TEXT NOT NULL DEFAULT 'src',
+    provenance TEXT NOT NULL DEFAULT '{}',
+    created TEXT NOT NULL
+);
+"""
+
+# version 2: theodolite verification due dates, who runs a session (host/pid), frame-graph
+# snapshots and the append-only audit log
+_M2 = """
+ALTER TABLE instruments ADD COLUMN verification_due TEXT;
+ALTER TABLE sessions ADD COLUMN host TEXT NOT NULL DEFAULT '';
+ALTER TABLE sessions ADD COLUMN pid INTEGER;
+CREATE TABLE frame_snapshots (
+    id INTEGER PRIMARY KEY,
+    session_id INTEGER REFERENCES sessions(id),
+    created TEXT NOT NULL,
+    label TEXT NOT NULL DEFAULT '',
+    graph TEXT NOT NULL
+);
+CREATE TABLE audit_log (
+    id INTEGER PRIMARY KEY,
+    at TEXT NOT NULL,
+    who TEXT NOT NULL,
+    what TEXT NOT NULL,
+    why TEXT NOT NULL DEFAULT '',
+    session_id INTEGER,
+    ref TEXT NOT NULL DEFAULT '{}'
+);
+CREATE TRIGGER audit_log_no_update BEFORE UPDATE ON audit_log
+BEGIN SELECT RAISE(ABORT, 'audit log is append-only'); END;
+CREATE TRIGGER audit_log_no_delete BEFORE DELETE ON audit_log
+BEGIN SELECT RAISE(ABORT, 'audit log is append-only'); END;
+CREATE INDEX observations_session ON observations(session_id, step);
+CREATE INDEX results_session ON results(session_id);
+"""
+
+#: migrations in order; migration i takes the schema from version i to version i + 1
+MIGRATIONS: list[str] = [_M1, _M2]
+SCHEMA_VERSION = len(MIGRATIONS)
+
+
+def _apply_migrations(conn: sqlite3.Connection, upto: int | None = None) -> int:
+    """Apply pending migrations (each in its own transaction). Returns the final version."""
+    target = SCHEMA_VERSION if upto is None else upto
+    version = conn.execute("PRAGMA user_version").fetchone()[0]
+    while version < target:
+        script = MIGRATIONS[version]
+        conn.execute("BEGIN IMMEDIATE")
+        try:
+            # re-read inside the write lock: another process may have migrated meanwhile
+            current = conn.execute("PRAGMA user_version").fetchone()[0]
+            if current != version:
+                conn.execute("ROLLBACK")
+                version = current
+                continue
+            for stmt in _split_sql(script):
+                conn.execute(stmt)
+            conn.execute(f"PRAGMA application_id = {APPLICATION_ID}")
+            conn.execute(f"PRAGMA user_version = {version + 1}")
+            conn.execute("COMMIT")
+        except BaseException:
+            if conn.in_transaction:
+                conn.execute("ROLLBACK")
+            raise
+        version += 1
+    return version
+
+
+def _split_sql(script: str) -> list[str]:
+    """Split a migration script into statements (triggers keep their inner ``;``)."""
+    out: list[str] = []
+    buf = ""
+    for line in script.splitlines(keepends=True):
+        buf += line
+        if sqlite3.complete_statement(buf):
+            if buf.strip():
+                out.append(buf.strip())
+            buf = ""
+    if buf.strip():
+        out.append(buf.strip())
+    return out
+
+
+# --------------------------------------------------------------------------- file checks
+
+def inspect_file(path: str | os.PathLike) -> str:
+    """Check an existing file without writing to it.
+
+    Returns ``"new"`` (missing or empty file, or an empty SQLite database: safe to initialise)
+    or ``"store"`` (a StarAlign store that passed ``quick_check``). Raises
+    :class:`ForeignDatabaseError` or :class:`CorruptDatabaseError` otherwise.
+    """
+    p = Path(path)
+    if not p.exists():
+        return "new"
+    if p.is_dir():
+        raise ForeignDatabaseError(f"{p} is a directory, not a StarAlign database file")
+    size = p.stat().st_size
+    if size == 0:
+        return "new"
+    with open(p, "rb") as fh:
+        head = fh.read(100)
+    if not head.startswith(SQLITE_MAGIC[:15]):
+        raise ForeignDatabaseError(
+            f"{p} is not a StarAlign database (not an SQLite file); it was left untouched. "
+            "Choose another file with --db.")
+    if len(head) < 100 or head[15:16] != b"\x00":
+        raise CorruptDatabaseError(f"{p} is damaged: SQLite header truncated ({size} bytes)")
+    page_size = struct.unpack(">H", head[16:18])[0]
+    page_size = 65536 if page_size == 1 else page_size
+    if page_size < 512 or page_size & (page_size - 1):
+        raise CorruptDatabaseError(f"{p} is damaged: invalid SQLite page size {page_size}")
+    change_counter, n_pages = struct.unpack(">II", head[24:32])
+    valid_for = struct.unpack(">I", head[92:96])[0]
+    app_id = struct.unpack(">I", head[68:72])[0]
+    user_version = struct.unpack(">I", head[60:64])[0]
+    if app_id not in (0, APPLICATION_ID):
+        raise ForeignDatabaseError(
+            f"{p} is an SQLite database of another application (application_id "
+            f"0x{app_id:08x}), not a StarAlign store; it was left untouched.")
+    if size % page_size:
+        raise CorruptDatabaseError(
+            f"{p} is damaged: size {size} is not a multiple of its page size {page_size} "
+            "(truncated or partly overwritten); it was left untouched.")
+    if valid_for == change_counter and n_pages and size < n_pages * page_size:
+        raise CorruptDatabaseError(
+            f"{p} is damaged: truncated to {size} bytes, its header says "
+            f"{n_pages * page_size}; it was left untouched.")
+    # read-only open: the file itself is never written (WAL index files may be created)
+    uri = Path(os.path.abspath(p)).as_uri() + "?mode=ro"
+    try:
+        conn = sqlite3.connect(uri, uri=True, timeout=10.0)
+    except sqlite3.Error as exc:
+        raise CorruptDatabaseError(f"{p} cannot be opened: {exc}") from None
+    try:
+        try:
+            rows = conn.execute("PRAGMA quick_check").fetchall()
+            tables = [r[0] for r in conn.execute(
+                "SELECT name FROM sqlite_master WHERE type = 'table'")]
+        except sqlite3.DatabaseError as exc:
+            raise CorruptDatabaseError(
+                f"{p} is damaged ({exc}); it was left untouched.") from None
+        if rows != [("ok",)]:
+            first = "; ".join(str(r[0]) for r in rows[:3])
+            raise CorruptDatabaseError(
+                f"{p} is damaged (quick_check: {first}); it was left untouched.")
+    finally:
+        conn.close()
+    if app_id == 0:
+        if tables or user_version:
+            raise ForeignDatabaseError(
+                f"{p} is an SQLite database of another application (tables: "
+                f"{', '.join(sorted(tables)[:5])}), not a StarAlign store; it was left untouched.")
+        return "new"
+    return "store"
+
+
+def open_store(path: str | os.PathLike | None = None, *, create: bool = True) -> SqliteStore:
+    """Open (and migrate) the store at ``path`` (default :func:`default_db_path`).
+
+    Raises :class:`StoreError` subclasses with a clear message for foreign, damaged or
+    too-new files, and when ``create`` is false and the file does not exist.
+    """
+    p = Path(path) if path is not None else default_db_path()
+    kind = inspect_file(p)
+    if kind == "new" and not create:
+        raise StoreError(f"no StarAlign database at {p}")
+    if kind == "new":
+        p.parent.mkdir(parents=True, exist_ok=True)
+    return SqliteStore(p)
+
+
+# --------------------------------------------------------------------------- sqlite store
+
+def _json(obj: Any) -> str:
+    return json.dumps(obj, sort_keys=True, allow_nan=False, separators=(",", ":"))
+
+
+def _pid_alive(pid: int | None) -> bool:
+    if not pid or pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:  # a zombie (killed child not yet reaped) is not running
+        with open(f"/proc/{pid}/stat", encoding="ascii", errors="replace") as fh:
+            state = fh.read().rsplit(")", 1)[1].split()[0]
+        return state not in ("Z", "X")
+    except OSError:
+        return True
+
+
+def _matrix3(m, name: str) -> list:
+    rows = [[float(x) for x in row] for row in m]
+    if len(rows) != 3 or any(len(r) != 3 for r in rows):
+        raise ValueError(f"{name} must be 3x3")
+    if not all(math.isfinite(x) for r in rows for x in r):
+        raise ValueError(f"{name} has non-finite entries")
+    return rows
+
+
+class SqliteStore:
+    """The embedded :class:`SessionStore` (use :func:`open_store`, which checks the file)."""
+
+    def __init__(self, path: str | os.PathLike):
+        self.path = Path(path)
+        try:
+            self._conn = sqlite3.connect(str(self.path), timeout=30.0, isolation_level=None)
+            self._conn.execute("PRAGMA busy_timeout = 30000")
+            mode = self._conn.execute("PRAGMA journal_mode = WAL").fetchone()[0]
+            if mode.lower() != "wal":
+                raise StoreError(f"{self.path}: cannot use WAL journal (got {mode})")
+            self._conn.execute("PRAGMA synchronous = FULL")
+            self._conn.execute("PRAGMA foreign_keys = ON")
+            version = self._conn.execute("PRAGMA user_version").fetchone()[0]
+            if version > SCHEMA_VERSION:
+                self._conn.close()
+                raise SchemaTooNewError(
+                    f"{self.path} has schema version {version}, this StarAlign knows up to "
+                    f"{SCHEMA_VERSION}; use a newer StarAlign")
+            _apply_migrations(self._conn)
+        except sqlite3.DatabaseError as exc:
+            raise StoreError(f"{self.path}: {exc}") from None
+        self._host = socket.gethostname()
+
+    # -- helpers
+    @property
+    def schema_version(self) -> int:
+        return self._conn.execute("PRAGMA user_version").fetchone()[0]
+
+    def _tx(self, fn: Callable[[sqlite3.Connection], Any]) -> Any:
+        """Run ``fn`` in one write transaction; committed (durably) when this returns."""
+        c = self._conn
+        c.execute("BEGIN IMMEDIATE")
+        try:
+            out = fn(c)
+            c.execute("COMMIT")
+        except BaseException:
+            if c.in_transaction:
+                c.execute("ROLLBACK")
+            raise
+        return out
+
+    @staticmethod
+    def _audit_row(c, what, why, who, session_id, ref):
+        c.execute("INSERT INTO audit_log (at, who, what, why, session_id, ref) "
+                  "VALUES (?, ?, ?, ?, ?, ?)",
+                  (utc_now(), who or _user(), what, why, session_id, _json(ref or {})))
+        return c.execute("SELECT last_insert_rowid()").fetchone()[0]
+
+    # -- stands and instruments
+    def upsert_stand(self, name: str, description: str = "") -> int:
+        def fn(c):
+            row = c.execute("SELECT id FROM stands WHERE name = ?", (name,)).fetchone()
+            if row:
+                return row[0]
+            c.execute("INSERT INTO stands (name, description, created) VALUES (?, ?, ?)",
+                      (name, description, utc_now()))
+            return c.execute("SELECT last_insert_rowid()").fetchone()[0]
+        return self._tx(fn)
+
+    def upsert_instrument(self, kind: str, model: str, serial: str, *,
+                          verification_due: str | None = None, notes: str = "") -> int:
+        def fn(c):
+            row = c.execute("SELECT id, verification_due FROM instruments "
+                            "WHERE kind = ? AND model = ? AND serial = ?",
+                            (kind, model, serial)).fetchone()
+            if row:
+                if verification_due is not None and row[1] != verification_due:
+                    c.execute("UPDATE instruments SET verification_due = ? WHERE id = ?",
+                              (verification_due, row[0]))
+                    self._audit_row(c, "instrument.verification_due",
+                                    f"{row[1]} -> {verification_due}", None, None,
+                                    {"instrument": row[0]})
+                return row[0]
+            c.execute("INSERT INTO instruments (kind, model, serial, notes, created, "
+                      "verification_due) VALUES (?, ?, ?, ?, ?, ?)",
+                      (kind, model, serial, notes, utc_now(), verification_due))
+            return c.execute("SELECT last_insert_rowid()").fetchone()[0]
+        return self._tx(fn)
+
+    def instruments(self, session_id: int | None = None) -> list[Instrument]:
+        if session_id is None:
+            rows = self._conn.execute(
+                "SELECT id, kind, model, serial, verification_due, notes, NULL "
+                "FROM instruments ORDER BY id").fetchall()
+        else:
+            rows = self._conn.execute(
+                "SELECT i.id, i.kind, i.model, i.serial, i.verification_due, i.notes, si.role "
+                "FROM session_instruments si JOIN instruments i ON i.id = si.instrument_id "
+                "WHERE si.session_id = ? ORDER BY si.role", (session_id,)).fetchall()
+        return [Instrument(*r) for r in rows]
+
+    # -- sessions
+    def create_session(self, *, operator: str, stand: str, operation: str, setup: dict,
+                       params: dict | None = None, planned_steps: int | None = None,
+                       instruments: Sequence[tuple[str, int]] = ()) -> int:
+        import uuid as _uuid
+
+        stand_id = self.upsert_stand(stand)
+
+        def fn(c):
+            c.execute(
+                "INSERT INTO sessions (uuid, operator, stand_id, operation, started, status, "
+                "params, setup, planned_steps, software_version, host, pid) "
+                "VALUES (?, ?, ?, ?, ?, 'running', ?, ?, ?, ?, ?, ?)",
+                (str(_uuid.uuid4()), operator, stand_id, operation, utc_now(),
+                 _json(params or {}), _json(setup), planned_steps, software_version(),
+                 self._host, os.getpid()))
+            sid = c.execute("SELECT last_insert_rowid()").fetchone()[0]
+            for role, inst_id in instruments:
+                c.execute("INSERT INTO session_instruments (session_id, instrument_id, role) "
+                          "VALUES (?, ?, ?)", (sid, inst_id, role))
+            self._audit_row(c, "session.create", "", operator, sid,
+                            {"operation": operation, "stand": stand})
+            return sid
+        return self._tx(fn)
+
+    _SESSION_SQL = (
+        "SELECT s.id, s.uuid, s.operator, st.name, s.operation, s.started, s.finished, "
+        "s.status, s.params, s.setup, s.planned_steps, s.software_version, s.host, s.pid, "
+        "(SELECT COUNT(*) FROM observations o WHERE o.session_id = s.id), "
+        "(SELECT COUNT(*) FROM observations o WHERE o.session_id = s.id AND o.excluded), "
+        "(SELECT COUNT(*) FROM results r WHERE r.session_id = s.id) "
+        "FROM sessions s JOIN stands st ON st.id = s.stand_id ")
+
+    def _session(self, r) -> Session:
+        (sid, uuid, operator, stand, operation, started, finished, status, params, setup,
+         planned, version, host, pid, n_obs, n_exc, n_res) = r
+        eff = status
+        if status == "running" and host == self._host and not _pid_alive(pid):
+            eff = "interrupted"
+        return Session(sid, uuid, operator, stand, operation, started, finished, status, eff,
+                       json.loads(params), json.loads(setup), planned, n_obs, n_exc, n_res,
+                       version, host, pid)
+
+    def get_session(self, session_id: int | str) -> Session:
+        key = str(session_id).strip()
+        if key.isdigit():
+            r = self._conn.execute(self._SESSION_SQL + "WHERE s.id = ?", (int(key),)).fetchone()
+        else:
+            rows = self._conn.execute(self._SESSION_SQL + "WHERE s.uuid LIKE ?",
+                                      (key + "%",)).fetchall()
+            if len(rows) > 1:
+                raise SessionNotFoundError(f"session {key!r} is ambiguous ({len(rows)} match)")
+            r = rows[0] if rows else None
+        if r is None:
+            raise SessionNotFoundError(f"no session {key!r} in {self.path}")
+        return self._session(r)
+
+    def list_sessions(self) -> list[Session]:
+        rows = self._conn.execute(self._SESSION_SQL + "ORDER BY s.id").fetchall()
+        return [self._session(r) for r in rows]
+
+    def set_status(self, session_id: int, status: str, *, who: str | None = None,
+                   why: str = "") -> None:
+        if status not in STATUSES:
+            raise ValueError(f"status must be one of {STATUSES}, got {status!r}")
+
+        def fn(c):
+            old = c.execute("SELECT status FROM sessions WHERE id = ?", (session_id,)).fetchone()
+            if old is None:
+                raise SessionNotFoundError(f"no session {session_id}")
+            finished = utc_now() if status == "complete" else None
+            c.execute("UPDATE sessions SET status = ?, finished = ? WHERE id = ?",
+                      (status, finished, session_id))
+            self._audit_row(c, f"session.{status}", why, who, session_id,
+                            {"from": old[0]})
+        self._tx(fn)
+
+    def claim_session(self, session_id: int, *, who: str | None = None) -> None:
+        """Mark a session as running in this process (before resuming it)."""
+        def fn(c):
+            row = c.execute("SELECT status, host, pid FROM sessions WHERE id = ?",
+                            (session_id,)).fetchone()
+            if row is None:
+                raise SessionNotFoundError(f"no session {session_id}")
+            status, host, pid = row
+            if status == "complete":
+                raise StoreError(f"session {session_id} is complete; nothing to resume")
+            if (status == "running" and pid != os.getpid()
+                    and (host != self._host or _pid_alive(pid))):
+                raise StoreError(f"session {session_id} is being run by process {pid} on "
+                                 f"{host or 'an unknown host'}")
+            c.execute("UPDATE sessions SET status = 'running', finished = NULL, host = ?, "
+                      "pid = ? WHERE id = ?", (self._host, os.getpid(), session_id))
+            self._audit_row(c, "session.resume", "", who, session_id,
+                            {"from": status, "previous_pid": pid})
+        self._tx(fn)
+
+    # -- observations
+    def add_observation(self, session_id: int, step: int, obs: dict, *, device: str,
+                        taken: str | None = None) -> int:
+        """Store one observation (its own transaction). Durable when this returns.
+
+        ``(session_id, step)`` is unique: storing a step twice raises :class:`StoreError`.
+        """
+        if "type" not in obs:
+            raise ValueError("observation needs a 'type'")
+        data = _json(obs)
+        taken = taken or utc_now()
+
+        def fn(c):
+            c.execute("INSERT INTO observations (session_id, step, type, device, circle, "
+                      "repeat, taken, data) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+                      (session_id, int(step), obs["type"], device, obs.get("circle"),
+                       int(obs.get("repeat", 0)), taken, data))
+            return c.execute("SELECT last_insert_rowid()").fetchone()[0]
+        try:
+            return self._tx(fn)
+        except sqlite3.IntegrityError as exc:
+            raise StoreError(f"session {session_id}: step {step} cannot be stored ({exc})"
+                             ) from None
+
+    def observations(self, session_id: int, *,
+                     include_excluded: bool = True) -> list[StoredObservation]:
+        sql = ("SELECT id, session_id, step, type, device, circle, repeat, taken, data, excluded "
+               "FROM observations WHERE session_id = ?")
+        if not include_excluded:
+            sql += " AND NOT excluded"
+        rows = self._conn.execute(sql + " ORDER BY step", (session_id,)).fetchall()
+        return [StoredObservation(r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7],
+                                  json.loads(r[8]), bool(r[9])) for r in rows]
+
+    def exclude_observation(self, observation_id: int, *, who: str, why: str,
+                            exclude: bool = True) -> None:
+        """Exclude (or re-include) an observation from solving; recorded in the audit log."""
+        if not why.strip():
+            raise ValueError("excluding an observation needs a reason")
+
+        def fn(c):
+            row = c.execute("SELECT session_id, step FROM observations WHERE id = ?",
+                            (observation_id,)).fetchone()
+            if row is None:
+                raise StoreError(f"no observation {observation_id}")
+            c.execute("UPDATE observations SET excluded = ? WHERE id = ?",
+                      (1 if exclude else 0, observation_id))
+            self._audit_row(c, "observation.exclude" if exclude else "observation.include",
+                            why, who, row[0], {"observation": observation_id, "step": row[1]})
+        self._tx(fn)
+
+    # -- results
+    def add_result(self, session_id: int, *, operation: str, src: str, dst: str, matrix,
+                   covariance, covariance_axes: str = "src",
+                   provenance: dict | None = None) -> int:
+        m = _matrix3(matrix, "matrix")
+        cov = _matrix3(covariance, "covariance")
+        prov = {"software_version": software_version(), **(provenance or {})}
+
+        def fn(c):
+            c.execute("INSERT INTO results (session_id, operation, src, dst, matrix, covariance, "
+                      "covariance_axes, provenance, created) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                      (session_id, operation, src, dst, _json(m), _json(cov), covariance_axes,
+                       _json(prov), utc_now()))
+            return c.execute("SELECT last_insert_rowid()").fetchone()[0]
+        return self._tx(fn)
+
+    def results(self, session_id: int) -> list[StoredResult]:
+        rows = self._conn.execute(
+            "SELECT id, session_id, operation, src, dst, matrix, covariance, covariance_axes, "
+            "provenance, created FROM results WHERE session_id = ? ORDER BY id",
+            (session_id,)).fetchall()
+        return [StoredResult(r[0], r[1], r[2], r[3], r[4], json.loads(r[5]), json.loads(r[6]),
+                             r[7], json.loads(r[8]), r[9]) for r in rows]
+
+    # -- frame graph snapshots
+    def add_frame_snapshot(self, session_id: int | None, graph: dict, label: str = "") -> int:
+        def fn(c):
+            c.execute("INSERT INTO frame_snapshots (session_id, created, label, graph) "
+                      "VALUES (?, ?, ?, ?)", (session_id, utc_now(), label, _json(graph)))
+            return c.execute("SELECT last_insert_rowid()").fetchone()[0]
+        return self._tx(fn)
+
+    def frame_snapshots(self, session_id: int | None = None) -> list[tuple[int, str, str, dict]]:
+        """``(id, created, label, graph)`` in order of creation."""
+        if session_id is None:
+            rows = self._conn.execute(
+                "SELECT id, created, label, graph FROM frame_snapshots ORDER BY id").fetchall()
+        else:
+            rows = self._conn.execute(
+                "SELECT id, created, label, graph FROM frame_snapshots WHERE session_id = ? "
+                "ORDER BY id", (session_id,)).fetchall()
+        return [(r[0], r[1], r[2], json.loads(r[3])) for r in rows]
+
+    # -- audit log
+    def audit(self, what: str, *, why: str = "", who: str | None = None,
+              session_id: int | None = None, ref: dict | None = None) -> int:
+        return self._tx(lambda c: self._audit_row(c, what, why, who, session_id, ref))
+
+    def audit_log(self, session_id: int | None = None) -> list[AuditEntry]:
+        sql = "SELECT id, at, who, what, why, session_id, ref FROM audit_log"
+        args: tuple = ()
+        if session_id is not None:
+            sql += " WHERE session_id = ?"
+            args = (session_id,)
+        rows = self._conn.execute(sql + " ORDER BY id", args).fetchall()
+        return [AuditEntry(r[0], r[1], r[2], r[3], r[4], r[5], json.loads(r[6])) for r in rows]
+
+    def close(self) -> None:
+        try:
+            self._conn.close()
+        except sqlite3.Error:
+            pass
+
+    def __enter__(self) -> SqliteStore:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _user() -> str:
+    try:
+        return getpass.getuser()
+    except Exception:
+        return "unknown"

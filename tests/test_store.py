@@ -1,0 +1,257 @@
+"""Session store: schema, migrations, durability contract, audit log, foreign/corrupt files."""
+from __future__ import annotations
+
+import hashlib
+import os
+import sqlite3
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from staralign.core import store as st
+
+
+def _digest(path) -> tuple[str, int, int]:
+    data = open(path, "rb").read()
+    s = os.stat(path)
+    return hashlib.sha256(data).hexdigest(), s.st_size, s.st_mtime_ns
+
+
+def _filled(path, n_obs=40):
+    s = st.open_store(path)
+    tid = s.upsert_instrument("theodolite", "T3000", "SN-1", verification_due="2027-03-01")
+    sid = s.create_session(operator="ivanov", stand="stand A", operation="stage1.op2a",
+                           setup={"format": "staralign.observations", "version": 1},
+                           params={"seed": 7}, planned_steps=n_obs, instruments=[("T1", tid)])
+    for k in range(n_obs):
+        s.add_observation(sid, k, {"type": "sighting", "theodolite": "T1", "target": "T2",
+                                   "hz_deg": 10.0 + k, "v_deg": 90.0, "circle": "I",
+                                   "pad": "x" * 200}, device="T1")
+    s.close()
+    return sid
+
+
+def test_new_store_pragmas_and_header(tmp_path):
+    p = tmp_path / "s.db"
+    s = st.open_store(p)
+    c = s._conn
+    assert c.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+    assert c.execute("PRAGMA synchronous").fetchone()[0] == 2  # FULL
+    assert c.execute("PRAGMA user_version").fetchone()[0] == st.SCHEMA_VERSION == 2
+    assert c.execute("PRAGMA application_id").fetchone()[0] == st.APPLICATION_ID
+    s.close()
+    head = open(p, "rb").read(100)
+    assert head[68:72] == st.APPLICATION_ID.to_bytes(4, "big")
+    assert st.inspect_file(p) == "store"
+
+
+def test_sessions_observations_results_roundtrip(tmp_path):
+    p = tmp_path / "s.db"
+    sid = _filled(p, n_obs=5)
+    s = st.open_store(p)
+    sess = s.get_session(sid)
+    assert (sess.operator, sess.stand, sess.operation) == ("ivanov", "stand A", "stage1.op2a")
+    assert sess.n_observations == 5 and sess.planned_steps == 5 and sess.params == {"seed": 7}
+    assert s.get_session(sess.uuid[:8]).id == sid
+    # the writing process (this one) is alive: still running
+    assert sess.status == "running" and sess.effective_status == "running"
+    obs = s.observations(sid)
+    assert [o.step for o in obs] == list(range(5))
+    assert obs[3].data["hz_deg"] == 13.0 and obs[3].device == "T1" and obs[3].circle == "I"
+    (inst,) = s.instruments(sid)
+    assert (inst.role, inst.serial, inst.verification_due) == ("T1", "SN-1", "2027-03-01")
+    # the same step twice is refused (no step repeated)
+    with pytest.raises(st.StoreError, match="step 2"):
+        s.add_observation(sid, 2, {"type": "sighting"}, device="T1")
+    m = np.eye(3)
+    cov = np.diag([1e-10, 2e-10, 3e-10])
+    rid = s.add_result(sid, operation="stage1.op2a", src="st1.internal", dst="st1.cube",
+                       matrix=m, covariance=cov, provenance={"observations": [o.id for o in obs]})
+    (r,) = s.results(sid)
+    assert r.id == rid and np.allclose(r.matrix, m) and np.allclose(r.covariance, cov)
+    assert r.provenance["observations"] == [o.id for o in obs]
+    assert r.provenance["software_version"].startswith("staralign ")
+    with pytest.raises(ValueError):
+        s.add_result(sid, operation="x", src="a", dst="b", matrix=[[1, 0], [0, 1]],
+                     covariance=cov)
+    s.set_status(sid, "complete")
+    assert s.get_session(sid).finished is not None
+    assert s.get_session(sid).effective_status == "complete"
+    with pytest.raises(st.SessionNotFoundError):
+        s.get_session(999)
+    s.close()
+
+
+def test_dead_running_session_reads_as_interrupted(tmp_path):
+    p = tmp_path / "s.db"
+    code = (f"from staralign.core import store as st; s = st.open_store({str(p)!r}); "
+            "s.create_session(operator='o', stand='s', operation='op', setup={})")
+    subprocess.run([sys.executable, "-c", code], check=True)
+    s = st.open_store(p)
+    (sess,) = s.list_sessions()
+    assert sess.status == "running" and sess.effective_status == "interrupted"
+    s.claim_session(sess.id)
+    sess = s.get_session(sess.id)
+    assert sess.effective_status == "running" and sess.pid == os.getpid()
+    assert [a.what for a in s.audit_log(sess.id)] == ["session.create", "session.resume"]
+    s.close()
+
+
+def test_audit_log_is_append_only_and_records_exclusions(tmp_path):
+    p = tmp_path / "s.db"
+    sid = _filled(p, n_obs=3)
+    s = st.open_store(p)
+    o = s.observations(sid)[1]
+    with pytest.raises(ValueError):
+        s.exclude_observation(o.id, who="petrov", why="  ")
+    s.exclude_observation(o.id, who="petrov", why="bumped the tripod")
+    assert [x.step for x in s.observations(sid, include_excluded=False)] == [0, 2]
+    assert s.get_session(sid).n_excluded == 1
+    last = s.audit_log(sid)[-1]
+    assert (last.who, last.what, last.why) == ("petrov", "observation.exclude",
+                                                "bumped the tripod")
+    assert last.ref == {"observation": o.id, "step": 1}
+    n = len(s.audit_log())
+    # direct SQL cannot rewrite history, from this connection or any other
+    for sql in ("UPDATE audit_log SET why = 'nothing'", "DELETE FROM audit_log"):
+        with pytest.raises(sqlite3.DatabaseError, match="append-only"):
+            s._conn.execute(sql)
+    other = sqlite3.connect(p)
+    with pytest.raises(sqlite3.DatabaseError, match="append-only"):
+        other.execute("DELETE FROM audit_log WHERE id = 1")
+    other.close()
+    assert len(s.audit_log()) == n
+    s.close()
+
+
+def test_frame_snapshots(tmp_path):
+    s = st.open_store(tmp_path / "s.db")
+    g = {"frames": ["a", "b"], "edges": [{"src": "a", "dst": "b", "matrix": np.eye(3).tolist()}]}
+    sid = s.create_session(operator="o", stand="s", operation="op", setup={})
+    k = s.add_frame_snapshot(sid, g, label="after op 2a")
+    ((kid, created, label, graph),) = s.frame_snapshots(sid)
+    assert (kid, label, graph) == (k, "after op 2a", g) and created.endswith("Z")
+    s.close()
+
+
+# --------------------------------------------------------------------------- migrations
+
+def test_migrate_from_version_0_existing_empty_sqlite(tmp_path):
+    p = tmp_path / "empty.db"
+    c = sqlite3.connect(p)
+    c.execute("PRAGMA page_size = 4096")
+    c.execute("VACUUM")
+    c.close()
+    assert os.path.getsize(p) > 0
+    assert st.inspect_file(p) == "new"
+    s = st.open_store(p)
+    assert s.schema_version == st.SCHEMA_VERSION
+    s.close()
+
+
+def test_migrate_from_version_1_keeps_data(tmp_path):
+    p = tmp_path / "v1.db"
+    c = sqlite3.connect(p, isolation_level=None)
+    assert st._apply_migrations(c, upto=1) == 1
+    c.execute("INSERT INTO stands (name, created) VALUES ('old stand', 't')")
+    c.execute("INSERT INTO instruments (kind, model, serial, created) "
+              "VALUES ('theodolite', 'T2', '42', 't')")
+    c.execute("INSERT INTO sessions (uuid, operator, stand_id, operation, started, status) "
+              "VALUES ('u-1', 'sidorov', 1, 'stage1.op2a', 't', 'complete')")
+    c.execute("INSERT INTO observations (session_id, step, type, device, taken, data) "
+              "VALUES (1, 0, 'sighting', 'T1', 't', '{\"type\": \"sighting\"}')")
+    c.close()
+    s = st.open_store(p)
+    assert s.schema_version == 2
+    (sess,) = s.list_sessions()
+    assert (sess.operator, sess.stand, sess.status, sess.n_observations) == (
+        "sidorov", "old stand", "complete", 1)
+    assert s.instruments()[0].verification_due is None
+    s.audit("migrated", why="test")  # version-2 tables exist
+    with pytest.raises(sqlite3.DatabaseError):
+        s._conn.execute("DELETE FROM audit_log")
+    s.close()
+
+
+def test_schema_too_new_is_refused(tmp_path):
+    p = tmp_path / "new.db"
+    st.open_store(p).close()
+    c = sqlite3.connect(p)
+    c.execute("PRAGMA user_version = 99")
+    c.commit()
+    c.close()
+    with pytest.raises(st.SchemaTooNewError, match="99"):
+        st.open_store(p)
+
+
+# --------------------------------------------------------------------------- foreign / corrupt
+
+def _assert_refused(p, exc_type, match):
+    before = _digest(p)
+    with pytest.raises(exc_type, match=match) as ei:
+        st.open_store(p)
+    assert "\n" not in str(ei.value)
+    assert _digest(p) == before  # never overwritten, not even touched
+
+
+def test_random_bytes_refused(tmp_path):
+    p = tmp_path / "rand.db"
+    p.write_bytes(np.random.default_rng(1).bytes(8192))
+    _assert_refused(p, st.ForeignDatabaseError, "not an SQLite file")
+
+
+def test_text_file_refused(tmp_path):
+    p = tmp_path / "notes.txt"
+    p.write_text("observations of Tuesday\nT1 12 34 56\n")
+    _assert_refused(p, st.ForeignDatabaseError, "not an SQLite file")
+
+
+def test_foreign_sqlite_refused(tmp_path):
+    p = tmp_path / "foreign.db"
+    c = sqlite3.connect(p)
+    c.execute("CREATE TABLE customers (id INTEGER PRIMARY KEY, name TEXT)")
+    c.execute("INSERT INTO customers (name) VALUES ('acme')")
+    c.commit()
+    c.close()
+    _assert_refused(p, st.ForeignDatabaseError, "another application.*customers")
+    c = sqlite3.connect(p)
+    c.execute("PRAGMA application_id = 1234")
+    c.commit()
+    c.close()
+    _assert_refused(p, st.ForeignDatabaseError, "application_id 0x000004d2")
+
+
+@pytest.mark.parametrize("cut", ["half_pages", "odd_bytes", "header_only"])
+def test_truncated_store_refused(tmp_path, cut):
+    p = tmp_path / "s.db"
+    _filled(p, n_obs=60)
+    size = os.path.getsize(p)
+    page = int.from_bytes(open(p, "rb").read(100)[16:18], "big")
+    assert size >= 4 * page
+    keep = {"half_pages": (size // page // 2) * page, "odd_bytes": size - 1000,
+            "header_only": 60}[cut]
+    data = open(p, "rb").read()[:keep]
+    p.write_bytes(data)
+    _assert_refused(p, st.CorruptDatabaseError, "damaged")
+
+
+def test_overwritten_page_fails_quick_check(tmp_path):
+    p = tmp_path / "s.db"
+    _filled(p, n_obs=60)
+    data = bytearray(open(p, "rb").read())
+    page = int.from_bytes(data[16:18], "big")
+    rng = np.random.default_rng(3)
+    # scribble over the b-tree header of every page but the first
+    for k in range(1, len(data) // page):
+        data[k * page: k * page + 64] = rng.bytes(64)
+    p.write_bytes(bytes(data))
+    _assert_refused(p, st.CorruptDatabaseError, "damaged")
+
+
+def test_directory_and_missing_file(tmp_path):
+    with pytest.raises(st.ForeignDatabaseError, match="directory"):
+        st.open_store(tmp_path)
+    with pytest.raises(st.StoreError, match="no StarAlign database"):
+        st.open_store(tmp_path / "none.db", create=False)
+    assert not (tmp_path / "none.db").exists()
