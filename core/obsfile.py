@@ -1,0 +1,519 @@
+"""Stand observation files, version 1 (``shared/docs/observation-format.md``).
+
+A typed in-memory model of one measurement session, read from and written to UTF-8 JSON.
+Nothing is half-loaded: :func:`loads` either returns a fully validated :class:`Session` or raises
+one :class:`ObservationFileError` listing every problem found, each naming the entry and field
+(``observations[12].face: frame 'st1.cube' has no face '+W'``).
+
+Keys the format does not define (``truth`` written by the simulator, vendor extras, unknown
+keys inside entries) are kept verbatim in the ``extra`` dictionaries and written back by
+:func:`dumps`, so ``loads(dumps(s)) == s``. Vectors are stored as tuples of floats exactly as
+read (not renormalised); consumers normalise.
+
+Only :mod:`json` is used to parse; no pickle, no eval.
+"""
+from __future__ import annotations
+
+import json
+import math
+import pathlib
+from dataclasses import dataclass, field
+from typing import Any
+
+FORMAT = "staralign.observations"
+VERSION = 1
+
+#: 1-sigma of one theodolite pointing, per axis of the line of sight (paper Table 6)
+DEFAULT_THEODOLITE_SIGMA = 3.0
+UNIT_TOL = 1e-6  #: a vector is "unit" if | |v| - 1 | <= this
+
+FRAME_KINDS = ("internal", "cube", "mount", "body", "mirror", "other")
+OBS_TYPES = ("autocollimation", "sighting", "star")
+IDEAL_CUBE_FACES: dict[str, tuple[float, float, float]] = {
+    "+X": (1.0, 0.0, 0.0), "-X": (-1.0, 0.0, 0.0),
+    "+Y": (0.0, 1.0, 0.0), "-Y": (0.0, -1.0, 0.0),
+    "+Z": (0.0, 0.0, 1.0), "-Z": (0.0, 0.0, -1.0),
+}
+
+Vec3 = tuple[float, float, float]
+
+
+class ObservationFileError(ValueError):
+    """An observation file cannot be used; ``problems`` lists every reason found."""
+
+    def __init__(self, problems: list[str], source: str | None = None):
+        self.problems = list(problems)
+        self.source = source
+        head = f"{source}: " if source else ""
+        if len(self.problems) == 1:
+            msg = f"{head}{self.problems[0]}"
+        else:
+            msg = f"{head}{len(self.problems)} problems:\n  " + "\n  ".join(self.problems)
+        super().__init__(msg)
+
+
+# --------------------------------------------------------------------------- model
+
+@dataclass
+class Theodolite:
+    id: str
+    sigma_arcsec: float = DEFAULT_THEODOLITE_SIGMA
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class Frame:
+    """A frame of the session. ``faces`` holds the calibrated outward unit normals *as given in
+    the file* (frame axes); for a ``cube`` missing faces default to the ideal ones, see
+    :meth:`face_normals`."""
+
+    id: str
+    kind: str
+    faces: dict[str, Vec3] = field(default_factory=dict)
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def face_normals(self) -> dict[str, Vec3]:
+        """Every face this frame has: given faces, plus ideal ones for a cube."""
+        out: dict[str, Vec3] = {}
+        if self.kind == "cube":
+            out.update(IDEAL_CUBE_FACES)
+        out.update(self.faces)
+        return out
+
+    def normal(self, face: str) -> Vec3:
+        faces = self.face_normals()
+        if face not in faces:
+            raise KeyError(f"frame {self.id!r} has no face {face!r}")
+        return faces[face]
+
+
+@dataclass
+class Instrument:
+    id: str
+    kind: str
+    frame: str
+    sigma_arcsec: float = 1.0
+    fov_deg: float | None = None
+    resolution_arcsec: float | None = None
+    camera: dict[str, Any] | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class Observation:
+    """One reading. ``type`` is ``autocollimation`` (``frame``, ``face``), ``sighting``
+    (``target``) or ``star`` (``instrument``, ``point``, ``vector`` and/or ``pixel``)."""
+
+    type: str
+    theodolite: str
+    hz_deg: float
+    v_deg: float
+    circle: str = "I"
+    frame: str | None = None
+    face: str | None = None
+    target: str | None = None
+    instrument: str | None = None
+    point: int | None = None
+    vector: Vec3 | None = None
+    pixel: tuple[float, float] | None = None
+    repeat: int | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class Session:
+    theodolites: list[Theodolite]
+    frames: list[Frame]
+    instruments: list[Instrument]
+    observations: list[Observation]
+    reference: str | None = None
+    meta: dict[str, Any] = field(default_factory=dict)
+    format: str = FORMAT
+    version: int = VERSION
+    extra: dict[str, Any] = field(default_factory=dict)  #: unknown top-level keys (``truth``)
+
+    # -- lookups
+    @property
+    def reference_id(self) -> str:
+        return self.reference if self.reference is not None else self.theodolites[0].id
+
+    def theodolite(self, tid: str) -> Theodolite:
+        for t in self.theodolites:
+            if t.id == tid:
+                return t
+        raise KeyError(f"unknown theodolite {tid!r}")
+
+    def frame(self, fid: str) -> Frame:
+        for f in self.frames:
+            if f.id == fid:
+                return f
+        raise KeyError(f"unknown frame {fid!r}")
+
+    def instrument(self, iid: str) -> Instrument:
+        for i in self.instruments:
+            if i.id == iid:
+                return i
+        raise KeyError(f"unknown instrument {iid!r}")
+
+    @property
+    def truth(self) -> dict[str, Any] | None:
+        return self.extra.get("truth")
+
+    def to_dict(self) -> dict[str, Any]:
+        return _session_to_dict(self)
+
+    @classmethod
+    def from_dict(cls, doc: Any, source: str | None = None) -> Session:
+        return from_dict(doc, source)
+
+
+# --------------------------------------------------------------------------- parsing
+
+_MISSING = object()
+
+
+class _Collector:
+    def __init__(self):
+        self.problems: list[str] = []
+
+    def add(self, where: str, msg: str):
+        self.problems.append(f"{where}: {msg}")
+
+
+def _num(c: _Collector, where: str, v: Any, *, positive=False, required=True) -> float | None:
+    if v is _MISSING or v is None:
+        if required:
+            c.add(where, "missing")
+        return None
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        c.add(where, f"must be a number, got {json.dumps(v)[:40]}")
+        return None
+    x = float(v)
+    if not math.isfinite(x):
+        c.add(where, "must be finite")
+        return None
+    if positive and x <= 0:
+        c.add(where, f"must be positive, got {x:g}")
+        return None
+    return x
+
+
+def _str(c: _Collector, where: str, v: Any, required=True) -> str | None:
+    if v is _MISSING or v is None:
+        if required:
+            c.add(where, "missing")
+        return None
+    if not isinstance(v, str) or not v:
+        c.add(where, f"must be a non-empty string, got {json.dumps(v)[:40]}")
+        return None
+    return v
+
+
+def _vec(c: _Collector, where: str, v: Any, n: int, unit: bool) -> tuple | None:
+    if not isinstance(v, (list, tuple)) or len(v) != n:
+        c.add(where, f"must be a list of {n} numbers, got {json.dumps(v)[:60]}")
+        return None
+    out = []
+    for k, x in enumerate(v):
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+            c.add(where, f"component {k} is not a finite number ({json.dumps(x)[:20]})")
+            return None
+        out.append(float(x))
+    if unit:
+        norm = math.sqrt(sum(x * x for x in out))
+        if abs(norm - 1.0) > UNIT_TOL:
+            c.add(where, f"must be a unit vector, its norm is {norm:.9g}")
+            return None
+    return tuple(out)
+
+
+def _obj(c: _Collector, where: str, v: Any) -> dict | None:
+    if not isinstance(v, dict):
+        c.add(where, f"must be an object, got {type(v).__name__}")
+        return None
+    return v
+
+
+def _list(c: _Collector, where: str, v: Any, required=True) -> list:
+    if v is _MISSING:
+        if required:
+            c.add(where, "missing")
+        return []
+    if not isinstance(v, list):
+        c.add(where, f"must be a list, got {type(v).__name__}")
+        return []
+    return v
+
+
+def _extra(d: dict, known: tuple[str, ...]) -> dict:
+    return {k: v for k, v in d.items() if k not in known}
+
+
+_TOP_KEYS = ("format", "version", "meta", "reference", "theodolites", "frames", "instruments",
+             "observations")
+_THEO_KEYS = ("id", "sigma_arcsec")
+_FRAME_KEYS = ("id", "kind", "faces")
+_INSTR_KEYS = ("id", "kind", "frame", "sigma_arcsec", "fov_deg", "resolution_arcsec", "camera")
+_OBS_KEYS = ("type", "theodolite", "hz_deg", "v_deg", "circle", "frame", "face", "target",
+             "instrument", "point", "vector", "pixel", "repeat")
+
+
+def _camera_module():
+    try:
+        from staralign.core import camera  # written by another engineer; optional
+    except ImportError:
+        return None
+    return camera
+
+
+def from_dict(doc: Any, source: str | None = None) -> Session:
+    """Validate a parsed JSON document and build a :class:`Session` (or raise)."""
+    c = _Collector()
+    if not isinstance(doc, dict):
+        raise ObservationFileError([f"document must be a JSON object, got {type(doc).__name__}"],
+                                   source)
+    fmt = doc.get("format", _MISSING)
+    if fmt != FORMAT:
+        c.add("format", f"expected {FORMAT!r}, got {fmt if fmt is not _MISSING else 'nothing'!r}")
+    ver = doc.get("version", _MISSING)
+    if ver != VERSION or isinstance(ver, bool):
+        c.add("version", f"unsupported version {ver if ver is not _MISSING else 'missing'!r}; "
+              f"this program reads version {VERSION}")
+    if c.problems:  # wrong kind of file: say so and stop
+        raise ObservationFileError(c.problems, source)
+
+    meta = doc.get("meta", {})
+    if not isinstance(meta, dict):
+        c.add("meta", "must be an object")
+        meta = {}
+
+    # theodolites
+    theos: list[Theodolite] = []
+    for i, t in enumerate(_list(c, "theodolites", doc.get("theodolites", _MISSING))):
+        w = f"theodolites[{i}]"
+        if _obj(c, w, t) is None:
+            continue
+        tid = _str(c, f"{w}.id", t.get("id", _MISSING))
+        sig = _num(c, f"{w}.sigma_arcsec", t.get("sigma_arcsec", DEFAULT_THEODOLITE_SIGMA),
+                   positive=True)
+        if tid is None or sig is None:
+            continue
+        if any(x.id == tid for x in theos):
+            c.add(f"{w}.id", f"duplicate theodolite id {tid!r}")
+            continue
+        theos.append(Theodolite(tid, sig, _extra(t, _THEO_KEYS)))
+    if not theos and not any("theodolites" in p for p in c.problems):
+        c.add("theodolites", "at least one theodolite is needed")
+    theo_ids = {t.id for t in theos}
+
+    reference = doc.get("reference", None)
+    if reference is not None:
+        if not isinstance(reference, str):
+            c.add("reference", "must be a theodolite id")
+            reference = None
+        elif reference not in theo_ids:
+            c.add("reference", f"unknown theodolite {reference!r}")
+
+    # frames
+    frames: list[Frame] = []
+    for i, f in enumerate(_list(c, "frames", doc.get("frames", []))):
+        w = f"frames[{i}]"
+        if _obj(c, w, f) is None:
+            continue
+        fid = _str(c, f"{w}.id", f.get("id", _MISSING))
+        kind = _str(c, f"{w}.kind", f.get("kind", _MISSING))
+        if kind is not None and kind not in FRAME_KINDS:
+            c.add(f"{w}.kind", f"unknown kind {kind!r} (one of {', '.join(FRAME_KINDS)})")
+            kind = None
+        faces: dict[str, Vec3] = {}
+        raw_faces = f.get("faces", {})
+        if _obj(c, f"{w}.faces", raw_faces) is not None:
+            for name, nv in raw_faces.items():
+                v = _vec(c, f"{w}.faces[{name!r}]", nv, 3, unit=True)
+                if v is not None:
+                    faces[name] = v
+        if fid is None or kind is None:
+            continue
+        if any(x.id == fid for x in frames):
+            c.add(f"{w}.id", f"duplicate frame id {fid!r}")
+            continue
+        frames.append(Frame(fid, kind, faces, _extra(f, _FRAME_KEYS)))
+    frame_by_id = {f.id: f for f in frames}
+
+    # instruments
+    instruments: list[Instrument] = []
+    for i, d in enumerate(_list(c, "instruments", doc.get("instruments", []))):
+        w = f"instruments[{i}]"
+        if _obj(c, w, d) is None:
+            continue
+        iid = _str(c, f"{w}.id", d.get("id", _MISSING))
+        kind = _str(c, f"{w}.kind", d.get("kind", _MISSING))
+        fr = _str(c, f"{w}.frame", d.get("frame", _MISSING))
+        if fr is not None and fr not in frame_by_id:
+            c.add(f"{w}.frame", f"unknown frame {fr!r}")
+        sig = _num(c, f"{w}.sigma_arcsec", d.get("sigma_arcsec", 1.0), positive=True)
+        fov = _num(c, f"{w}.fov_deg", d.get("fov_deg"), positive=True, required=False)
+        res = _num(c, f"{w}.resolution_arcsec", d.get("resolution_arcsec"), positive=True,
+                   required=False)
+        cam = d.get("camera")
+        if cam is not None and not isinstance(cam, dict):
+            c.add(f"{w}.camera", "must be an object (camera model)")
+            cam = None
+        if None in (iid, kind, fr, sig):
+            continue
+        if any(x.id == iid for x in instruments):
+            c.add(f"{w}.id", f"duplicate instrument id {iid!r}")
+            continue
+        instruments.append(Instrument(iid, kind, fr, sig, fov, res, cam, _extra(d, _INSTR_KEYS)))
+    instr_by_id = {x.id: x for x in instruments}
+
+    # observations
+    observations: list[Observation] = []
+    for i, o in enumerate(_list(c, "observations", doc.get("observations", _MISSING))):
+        w = f"observations[{i}]"
+        if _obj(c, w, o) is None:
+            continue
+        n0 = len(c.problems)
+        typ = _str(c, f"{w}.type", o.get("type", _MISSING))
+        if typ is not None and typ not in OBS_TYPES:
+            c.add(f"{w}.type", f"unknown type {typ!r} (one of {', '.join(OBS_TYPES)})")
+        tid = _str(c, f"{w}.theodolite", o.get("theodolite", _MISSING))
+        if tid is not None and tid not in theo_ids:
+            c.add(f"{w}.theodolite", f"unknown theodolite {tid!r}")
+        hz = _num(c, f"{w}.hz_deg", o.get("hz_deg", _MISSING))
+        if hz is not None and not 0.0 <= hz < 360.0:
+            c.add(f"{w}.hz_deg", f"{hz:g} out of range [0, 360)")
+        v = _num(c, f"{w}.v_deg", o.get("v_deg", _MISSING))
+        if v is not None and not 0.0 <= v < 360.0:
+            c.add(f"{w}.v_deg", f"{v:g} out of range [0, 360)")
+        circle = o.get("circle", "I")
+        if circle not in ("I", "II"):
+            c.add(f"{w}.circle", f"must be 'I' or 'II', got {json.dumps(circle)[:20]}")
+        repeat = o.get("repeat")
+        if repeat is not None and (isinstance(repeat, bool) or not isinstance(repeat, int)):
+            c.add(f"{w}.repeat", "must be an integer")
+        kw: dict[str, Any] = {}
+        if typ == "autocollimation":
+            fr = _str(c, f"{w}.frame", o.get("frame", _MISSING))
+            face = _str(c, f"{w}.face", o.get("face", _MISSING))
+            if fr is not None:
+                if fr not in frame_by_id:
+                    c.add(f"{w}.frame", f"unknown frame {fr!r}")
+                elif face is not None and face not in frame_by_id[fr].face_normals():
+                    c.add(f"{w}.face", f"frame {fr!r} has no face {face!r}"
+                          + ("" if frame_by_id[fr].kind == "cube" else
+                             " (give its calibrated normal in frames[].faces)"))
+            kw.update(frame=fr, face=face)
+        elif typ == "sighting":
+            tg = _str(c, f"{w}.target", o.get("target", _MISSING))
+            if tg is not None:
+                if tg not in theo_ids:
+                    c.add(f"{w}.target", f"unknown theodolite {tg!r}")
+                elif tg == tid:
+                    c.add(f"{w}.target", "a theodolite cannot sight itself")
+            kw.update(target=tg)
+        elif typ == "star":
+            iid = _str(c, f"{w}.instrument", o.get("instrument", _MISSING))
+            if iid is not None and iid not in instr_by_id:
+                c.add(f"{w}.instrument", f"unknown instrument {iid!r}")
+            point = o.get("point")
+            if point is not None and (isinstance(point, bool) or not isinstance(point, int)):
+                c.add(f"{w}.point", "must be an integer")
+            vec = o.get("vector")
+            pix = o.get("pixel")
+            vv = pp = None
+            if vec is not None:
+                vv = _vec(c, f"{w}.vector", vec, 3, unit=True)
+            if pix is not None:
+                pp = _vec(c, f"{w}.pixel", pix, 2, unit=False)
+            if vec is None and pix is None:
+                c.add(w, "a star observation needs 'vector' or 'pixel'")
+            elif vec is None and iid in instr_by_id and instr_by_id[iid].camera is None:
+                c.add(f"{w}.pixel", f"instrument {iid!r} has no camera model to turn pixels "
+                      "into a direction")
+            kw.update(instrument=iid, point=point, vector=vv, pixel=pp)
+        if len(c.problems) > n0:
+            continue
+        observations.append(Observation(typ, tid, hz, v, circle, repeat=repeat,
+                                        extra=_extra(o, _OBS_KEYS), **kw))
+
+    if c.problems:
+        raise ObservationFileError(c.problems, source)
+    return Session(theos, frames, instruments, observations, reference=reference, meta=meta,
+                   format=fmt, version=ver, extra=_extra(doc, _TOP_KEYS))
+
+
+def loads(text: str, source: str | None = None) -> Session:
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ObservationFileError([f"not valid JSON: {exc}"], source) from None
+    return from_dict(doc, source)
+
+
+def load(path) -> Session:
+    p = pathlib.Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ObservationFileError([f"not UTF-8 text: {exc}"], str(p)) from None
+    except OSError as exc:
+        raise ObservationFileError([f"cannot read: {exc.strerror or exc}"], str(p)) from None
+    return loads(text, source=str(p))
+
+
+# --------------------------------------------------------------------------- writing
+
+def _session_to_dict(s: Session) -> dict[str, Any]:
+    doc: dict[str, Any] = {"format": s.format, "version": s.version}
+    if s.meta:
+        doc["meta"] = s.meta
+    if s.reference is not None:
+        doc["reference"] = s.reference
+    doc["theodolites"] = [{"id": t.id, "sigma_arcsec": t.sigma_arcsec, **t.extra}
+                          for t in s.theodolites]
+    frames = []
+    for f in s.frames:
+        d: dict[str, Any] = {"id": f.id, "kind": f.kind}
+        if f.faces:
+            d["faces"] = {k: list(v) for k, v in f.faces.items()}
+        d.update(f.extra)
+        frames.append(d)
+    doc["frames"] = frames
+    instruments = []
+    for x in s.instruments:
+        d = {"id": x.id, "kind": x.kind, "frame": x.frame, "sigma_arcsec": x.sigma_arcsec}
+        for k in ("fov_deg", "resolution_arcsec", "camera"):
+            if getattr(x, k) is not None:
+                d[k] = getattr(x, k)
+        d.update(x.extra)
+        instruments.append(d)
+    doc["instruments"] = instruments
+    obs = []
+    for o in s.observations:
+        d = {"type": o.type, "theodolite": o.theodolite}
+        for k in ("frame", "face", "target", "instrument", "point"):
+            if getattr(o, k) is not None:
+                d[k] = getattr(o, k)
+        d.update(hz_deg=o.hz_deg, v_deg=o.v_deg, circle=o.circle)
+        if o.vector is not None:
+            d["vector"] = list(o.vector)
+        if o.pixel is not None:
+            d["pixel"] = list(o.pixel)
+        if o.repeat is not None:
+            d["repeat"] = o.repeat
+        d.update(o.extra)
+        obs.append(d)
+    doc["observations"] = obs
+    doc.update(s.extra)
+    return doc
+
+
+def dumps(session: Session, indent: int | None = 1) -> str:
+    """JSON text of ``session`` (floats written with full precision, round-trip exact)."""
+    return json.dumps(_session_to_dict(session), indent=indent, ensure_ascii=False,
+                      allow_nan=False) + "\n"
+
+
+def dump(session: Session, path) -> None:
+    pathlib.Path(path).write_text(dumps(session), encoding="utf-8")
