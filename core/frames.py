@@ -1,0 +1,1206 @@
+"""The frame graph: every coordinate frame of a spacecraft and every measured transition.
+
+Frames are nodes named by strings (``"st1.internal"``, ``"st1.cube"``, ``"body"``, ``"T1"``...);
+measured transitions are edges. Conventions (``shared/docs/seed-brief.md`` section 2 and
+:mod:`staralign.core.rotations`):
+
+* an edge holds ``M = M[dst <- src]``: ``v_dst = M @ v_src``; chains compose right to left;
+* its uncertainty is the covariance (rad^2) of the small rotation error ``d`` expressed in the
+  axes of ``src`` (``M_true = M @ exp([d_src]x)``) or of ``dst`` (``M_true = exp([d_dst]x) @ M``);
+  ``d_dst = M d_src``, so ``C_dst = M C_src M^T``. Internally every edge keeps ``C_src``.
+  An edge without uncertainty is *exact*.
+
+Two ways to get a transition between two frames:
+
+* ``transition(a, b, path=[a, ..., b])``: composition along that path with first-order exact
+  covariance propagation (each step's covariance rotated into the axes of ``a``);
+* ``transition(a, b)``: the maximum-likelihood estimate over the whole connected component.
+  Each frame ``f`` of the component gets an attitude ``A_f = M[W <- f]`` (``W`` = the frame of an
+  anchor); an edge predicts ``M[dst <- src] = A_dst^T A_src`` and its residual is
+  ``r = Log(M_meas^T A_dst^T A_src)`` in src axes (the same residual as GTSAM's
+  ``BetweenFactorRot3(dst, src, M_meas)``). Gauss-Newton with right perturbations
+  ``A_f <- A_f exp([delta_f]x)`` on the sparse normal equations; covariances of a relative
+  rotation come from the joint marginal of both attitudes (inverse of the information matrix).
+  Exact edges are hard constraints: frames linked by exact edges are merged into one rigid
+  cluster that carries a single attitude. A component without loops is solved by plain
+  composition along its unique paths (identical to Gauss-Newton there, and much faster).
+
+``check_loops()`` gives one entry per independent loop (fundamental cycles of a BFS spanning
+tree) with its misclosure and chi-square test; ``edge_residuals()`` gives the per-edge
+normalised residuals after fusion, in which a biased edge stands out.
+"""
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from .rotations import (
+    ARCSEC,
+    ORTHO_ACCEPT_TOL,
+    DirectionRoll,
+    RotationMatrixError,
+    direction_roll,
+    orthonormal_check,
+)
+
+__all__ = [
+    "FrameGraph",
+    "Transition",
+    "Edge",
+    "LoopCheck",
+    "EdgeResidual",
+    "FusionStats",
+    "FrameGraphError",
+    "UnknownFrameError",
+    "DisconnectedFramesError",
+    "InvalidEdgeError",
+    "InvalidMatrixError",
+    "SNAPSHOT_FORMAT",
+]
+
+SNAPSHOT_FORMAT = "staralign.framegraph"
+
+#: an exact loop (all of its edges exact) closing within this angle (rad) is considered closed
+EXACT_LOOP_TOL = 1e-9
+#: Gauss-Newton stops when the largest update is below this (rad)
+GN_TOL = 1e-12
+GN_MAX_ITER = 50
+#: components with at most this many clusters use dense normal equations, larger ones sparse
+DENSE_MAX_CLUSTERS = 200
+
+_I3 = np.eye(3)
+_Z3 = np.zeros((3, 3))
+
+
+# --------------------------------------------------------------------------- errors
+
+class FrameGraphError(ValueError):
+    """Base class of the frame graph's errors."""
+
+
+class UnknownFrameError(FrameGraphError, KeyError):
+    """A frame name that the graph does not hold."""
+
+    def __init__(self, frame, message: str | None = None):
+        self.frame = frame
+        super().__init__(message or f"unknown frame {frame!r}")
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0])
+
+
+class DisconnectedFramesError(FrameGraphError):
+    """No chain of transitions links the two frames."""
+
+
+class InvalidEdgeError(FrameGraphError):
+    """A transition that cannot be added (bad axes, NaN, negative sigma, bad covariance...)."""
+
+
+class InvalidMatrixError(InvalidEdgeError, RotationMatrixError):
+    """The matrix of a transition is not a proper rotation."""
+
+
+# --------------------------------------------------------------------------- small helpers
+
+def _rot_cov(m: np.ndarray, c: np.ndarray) -> np.ndarray:
+    return m @ c @ m.T
+
+
+def _log(m: np.ndarray) -> np.ndarray:
+    return Rotation.from_matrix(m).as_rotvec()
+
+
+def _skew_batch(r: np.ndarray) -> np.ndarray:
+    k = np.zeros((len(r), 3, 3))
+    k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -r[:, 2], r[:, 1], -r[:, 0]
+    k[:, 1, 0], k[:, 2, 0], k[:, 2, 1] = r[:, 2], -r[:, 1], r[:, 0]
+    return k
+
+
+def _exp_batch(r: np.ndarray) -> np.ndarray:
+    """Batched Rodrigues formula, (E, 3) -> (E, 3, 3)."""
+    th2 = np.einsum("ei,ei->e", r, r)
+    th = np.sqrt(th2)
+    small = th < 1e-4
+    ths = np.where(small, 1.0, th)
+    a = np.where(small, 1.0 - th2 / 6.0, np.sin(ths) / ths)
+    b = np.where(small, 0.5 - th2 / 24.0, (1.0 - np.cos(ths)) / ths**2)
+    k = _skew_batch(r)
+    return _I3 + a[:, None, None] * k + b[:, None, None] * np.matmul(k, k)
+
+
+def _log_batch(m: np.ndarray) -> np.ndarray:
+    """Batched rotation vector of rotation matrices, (E, 3, 3) -> (E, 3)."""
+    v = 0.5 * np.stack([m[:, 2, 1] - m[:, 1, 2], m[:, 0, 2] - m[:, 2, 0],
+                        m[:, 1, 0] - m[:, 0, 1]], axis=1)
+    s = np.sqrt(np.einsum("ei,ei->e", v, v))
+    c = 0.5 * (np.trace(m, axis1=1, axis2=2) - 1.0)
+    th = np.arctan2(s, c)
+    fac = np.where(s > 1e-12, th / np.where(s > 1e-12, s, 1.0), 1.0)
+    out = v * fac[:, None]
+    far = c < -0.5  # near pi the antisymmetric part loses the axis: use scipy there
+    if far.any():
+        out[far] = Rotation.from_matrix(m[far]).as_rotvec()
+    return out
+
+
+def _jr_inv(r: np.ndarray) -> np.ndarray:
+    """Batched inverse right Jacobian of SO(3): ``Log(exp(r) exp(x)) = r + Jr^-1(r) x + O(x^2)``.
+
+    (E, 3) -> (E, 3, 3). Used so that the Gauss-Newton Jacobians are exact (as GTSAM's are).
+    """
+    th2 = np.einsum("ei,ei->e", r, r)
+    th = np.sqrt(th2)
+    small = th < 1e-4
+    ths = np.where(small, 1.0, th)
+    coef = np.where(small, 1.0 / 12.0 + th2 / 720.0,
+                    1.0 / ths**2 - (1.0 + np.cos(ths)) / (2.0 * ths * np.sin(ths)))
+    k = _skew_batch(r)
+    return _I3 + 0.5 * k + coef[:, None, None] * np.matmul(k, k)
+
+
+def _chi2_sf(x: float, dof: int) -> float:
+    if dof <= 0:
+        return float("nan")
+    if not math.isfinite(x):
+        return 0.0
+    from scipy.stats import chi2  # lazy: scipy.stats is slow to import
+
+    return float(chi2.sf(x, dof))
+
+
+def _jsonable(x):
+    """Plain JSON-safe copy of a provenance value (numpy arrays and scalars become lists/floats)."""
+    if x is None or isinstance(x, (bool, int, float, str)):
+        return x
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    return str(x)
+
+
+def _psd_pinv_quadform(r: np.ndarray, c: np.ndarray, scale: np.ndarray, rtol: float = 1e-8):
+    """``r^T C^+ r`` and rank of ``C`` with eigenvalues measured relative to ``scale`` (3x3 PD).
+
+    Returns ``(value, rank, redundancy)`` where redundancy are the eigenvalues of
+    ``L^-1 C L^-T`` (``scale = L L^T``), i.e. the redundancy numbers in [0, 1] when ``C`` is the
+    covariance of a residual and ``scale`` that of the measurement.
+    """
+    lo = np.linalg.cholesky(scale)
+    li = np.linalg.inv(lo)
+    cw = li @ c @ li.T
+    cw = 0.5 * (cw + cw.T)
+    w, q = np.linalg.eigh(cw)
+    rw = q.T @ (li @ r)
+    keep = w > rtol
+    val = float(np.sum(rw[keep] ** 2 / w[keep]))
+    return val, int(np.count_nonzero(keep)), np.clip(w, 0.0, None)
+
+
+# --------------------------------------------------------------------------- public records
+
+@dataclass(eq=False)
+class Edge:
+    """One measured transition ``matrix = M[dst <- src]``.
+
+    ``cov_src`` is the 3x3 covariance (rad^2) of its small rotation error in ``src`` axes, or
+    ``None`` for an exact edge. ``note`` says whether the matrix was re-orthonormalised.
+    """
+
+    id: int
+    src: str
+    dst: str
+    matrix: np.ndarray
+    cov_src: np.ndarray | None = None
+    provenance: Any = None
+    note: str | None = None
+
+    @property
+    def exact(self) -> bool:
+        return self.cov_src is None
+
+    @property
+    def name(self) -> str:
+        return f"edge #{self.id} {self.src!r} -> {self.dst!r}"
+
+    def other(self, frame: str) -> str:
+        if frame == self.src:
+            return self.dst
+        if frame == self.dst:
+            return self.src
+        raise FrameGraphError(f"frame {frame!r} is not an end of {self.name}")
+
+    def cov(self, frame: str) -> np.ndarray:
+        """Covariance (rad^2) of the edge's error in the axes of ``frame`` (either end)."""
+        c = _Z3 if self.cov_src is None else self.cov_src
+        if frame == self.src:
+            return c.copy()
+        if frame == self.dst:
+            return _rot_cov(self.matrix, c)
+        raise FrameGraphError(f"frame {frame!r} is not an end of {self.name}")
+
+    def sigma_arcsec(self, frame: str) -> np.ndarray:
+        return np.sqrt(np.clip(np.diag(self.cov(frame)), 0.0, None)) / ARCSEC
+
+    def step(self, frm: str) -> tuple[np.ndarray, np.ndarray | None]:
+        """``(M[other <- frm], cov in frm axes or None)`` when walking this edge from ``frm``."""
+        if frm == self.src:
+            return self.matrix, self.cov_src
+        if self.cov_src is None:
+            return self.matrix.T, None
+        return self.matrix.T, _rot_cov(self.matrix, self.cov_src)
+
+    def as_transition(self) -> Transition:
+        return Transition(self.src, self.dst, self.matrix.copy(),
+                          _Z3.copy() if self.cov_src is None else self.cov_src.copy(),
+                          [self.src, self.dst], [self.note] if self.note else [], "edge")
+
+
+class Transition:
+    """A transition ``matrix = M[dst <- src]`` with the covariance of its small rotation error.
+
+    ``path`` lists the frames along the path used, or is ``None`` when the estimate was fused
+    over loops. ``method`` is ``"path"``, ``"tree"``, ``"fused"`` or ``"edge"``.
+    """
+
+    __slots__ = ("src", "dst", "matrix", "_cov_src", "path", "notes", "method")
+
+    def __init__(self, src, dst, matrix, cov_src, path, notes, method):
+        self.src = src
+        self.dst = dst
+        self.matrix = matrix
+        self._cov_src = cov_src
+        self.path = path
+        self.notes = notes
+        self.method = method
+
+    def cov(self, frame: str | None = None) -> np.ndarray:
+        """3x3 covariance (rad^2) of the error in the axes of ``frame`` (an end; default src)."""
+        if frame is None or frame == self.src:
+            return self._cov_src.copy()
+        if frame == self.dst:
+            return _rot_cov(self.matrix, self._cov_src)
+        raise FrameGraphError(f"frame {frame!r} is not an end of the transition "
+                              f"{self.src!r} -> {self.dst!r}")
+
+    def sigma_arcsec(self, frame: str | None = None) -> np.ndarray:
+        """Per-axis 1-sigma (arcsec) of the error in the axes of ``frame``, a length-3 array."""
+        return np.sqrt(np.clip(np.diag(self.cov(frame)), 0.0, None)) / ARCSEC
+
+    def direction_roll(self, frame: str | None = None, boresight: int = 2) -> DirectionRoll:
+        """The paper's ``direction / roll`` split of the sigmas in the axes of ``frame`` (rad)."""
+        return direction_roll(self.sigma_arcsec(frame) * ARCSEC, boresight)
+
+    @property
+    def rotvec(self) -> np.ndarray:
+        """Rotation vector (rad) of ``matrix``: for small misalignments, angles about x, y, z."""
+        return _log(self.matrix)
+
+    @property
+    def exact(self) -> bool:
+        return not np.any(self._cov_src)
+
+    def inverse(self) -> Transition:
+        """The reverse transition ``M[src <- dst]``, same uncertainty."""
+        return Transition(self.dst, self.src, self.matrix.T.copy(),
+                          _rot_cov(self.matrix, self._cov_src),
+                          None if self.path is None else self.path[::-1], list(self.notes),
+                          self.method)
+
+    def __repr__(self) -> str:
+        s = ", ".join(f"{x:.3g}" for x in self.sigma_arcsec())
+        return (f"Transition({self.src!r} -> {self.dst!r}, method={self.method!r}, "
+                f"sigma_arcsec[{self.src}]=({s}))")
+
+
+@dataclass
+class LoopCheck:
+    """Closure test of one independent loop.
+
+    ``frames`` starts and ends at the same frame; ``edges`` are the edge ids walked in order;
+    ``misclosure_arcsec`` is the rotation vector of the loop product, in the axes of
+    ``frames[0]``; ``cov`` its predicted covariance (rad^2, same axes). ``chi2`` follows
+    chi-square with ``dof`` degrees of freedom when the loop's edges are unbiased. A loop of
+    exact edges has ``dof = 0`` and ``chi2`` 0 (closes) or inf (does not close).
+    """
+
+    frames: list[str]
+    edges: list[int]
+    misclosure_arcsec: np.ndarray
+    cov: np.ndarray
+    chi2: float
+    dof: int
+    p_value: float
+    closes: bool
+
+    def __getitem__(self, key):
+        return getattr(self, key)
+
+
+@dataclass
+class EdgeResidual:
+    """Residual of one edge after fusion of its component.
+
+    ``residual_arcsec`` is ``Log(M_meas^T M_fused)`` in src axes; ``normalized`` each axis divided
+    by the standard deviation of the residual (``nan`` where the edge has no redundancy);
+    ``chi2 = r^T C_r^+ r`` (the w-test of a bias in this edge) with ``dof`` the rank of the
+    residual covariance; ``norm = sqrt(chi2)``; ``redundancy`` the edge's redundancy numbers
+    (0: not checked by any loop, 1: fully checked).
+    """
+
+    edge: int
+    src: str
+    dst: str
+    residual_arcsec: np.ndarray
+    normalized: np.ndarray
+    chi2: float
+    dof: int
+    p_value: float
+    norm: float
+    redundancy: np.ndarray
+
+    def __getitem__(self, key):
+        return getattr(self, key)
+
+
+@dataclass
+class FusionStats:
+    """Summary of the maximum-likelihood fusion of one connected component."""
+
+    frames: list[str]
+    n_edges: int
+    n_exact_edges: int
+    chi2: float
+    dof: int
+    p_value: float
+    iterations: int
+    converged: bool
+    notes: list[str] = field(default_factory=list)
+
+
+# --------------------------------------------------------------------------- solutions
+
+class _TreeSolution:
+    """A component without loops: attitudes ``A_f = M[root <- f]`` and prefix covariances."""
+
+    def __init__(self, graph: FrameGraph, root: str):
+        parent: dict[str, str | None] = {root: None}
+        depth = {root: 0}
+        att = {root: _I3}
+        pre = {root: _Z3}
+        queue = deque([root])
+        edges = graph._edges
+        adj = graph._adj
+        notes = []
+        while queue:
+            u = queue.popleft()
+            au, su, du = att[u], pre[u], depth[u] + 1
+            for v, eids in adj[u].items():
+                if v in parent:
+                    continue
+                e = edges[eids[0]]
+                if e.note:
+                    notes.append(e.note)
+                parent[v] = u
+                depth[v] = du
+                if e.src == u:  # M = M[v <- u]  ->  A_v = A_u M^T; cov in u axes
+                    av = au @ e.matrix.T
+                    c = e.cov_src
+                    sv = su if c is None else su + au @ c @ au.T
+                else:  # M = M[u <- v]  ->  A_v = A_u M; cov in v axes
+                    av = au @ e.matrix
+                    c = e.cov_src
+                    sv = su if c is None else su + av @ c @ av.T
+                att[v] = av
+                pre[v] = sv
+                queue.append(v)
+        self.parent = parent
+        self.depth = depth
+        self.att = att
+        self.pre = pre
+        self.notes = notes
+
+    def transition(self, a: str, b: str) -> Transition:
+        parent, depth = self.parent, self.depth
+        x, y = a, b
+        up: list[str] = []
+        down: list[str] = []
+        dx, dy = depth[x], depth[y]
+        while dx > dy:
+            up.append(x)
+            x = parent[x]
+            dx -= 1
+        while dy > dx:
+            down.append(y)
+            y = parent[y]
+            dy -= 1
+        while x != y:
+            up.append(x)
+            down.append(y)
+            x = parent[x]
+            y = parent[y]
+        up.append(x)
+        up.extend(reversed(down))
+        pre = self.pre
+        aa = self.att[a]
+        c_root = pre[a] + pre[b] - 2.0 * pre[x]
+        c_a = aa.T @ c_root @ aa
+        m = self.att[b].T @ aa
+        return Transition(a, b, m, c_a, up, list(self.notes), "tree")
+
+
+class _FusedSolution:
+    """Maximum-likelihood attitudes of one component (Gauss-Newton on SO(3))."""
+
+    def __init__(self, graph: FrameGraph, frames: list[str], edge_ids: list[int]):
+        edges = [graph._edges[i] for i in edge_ids]
+        self.frames = frames
+        self.notes: list[str] = [e.note for e in edges if e.note]
+        # --- rigid clusters of frames joined by exact edges: offsets O_f = M[cluster root <- f]
+        cl_of: dict[str, int] = {}
+        off: dict[str, np.ndarray] = {}
+        roots: list[str] = []
+        self.exact_misclosures: list[tuple[int, float]] = []
+        adj = graph._adj
+        for f in frames:
+            if f in cl_of:
+                continue
+            k = len(roots)
+            roots.append(f)
+            cl_of[f] = k
+            off[f] = _I3
+            queue = deque([f])
+            while queue:
+                u = queue.popleft()
+                for v, eids in adj[u].items():
+                    for eid in eids:
+                        e = graph._edges[eid]
+                        if e.cov_src is not None:
+                            continue
+                        m_vu = e.matrix if e.src == u else e.matrix.T  # M[v <- u]
+                        if v not in cl_of:
+                            cl_of[v] = k
+                            off[v] = off[u] @ m_vu.T
+                            queue.append(v)
+        for e in edges:  # exact edges that the cluster offsets do not reproduce
+            if e.cov_src is None:
+                pred = off[e.dst].T @ off[e.src]
+                ang = float(np.linalg.norm(_log(e.matrix.T @ pred)))
+                if ang > EXACT_LOOP_TOL:
+                    self.exact_misclosures.append((e.id, ang))
+        for eid, ang in self.exact_misclosures:
+            self.notes.append(f"exact loop through edge #{eid} does not close by "
+                              f"{ang / ARCSEC:.4g} arcsec; exact edges kept as a spanning tree")
+        nc = len(roots)
+        self.cl_of = cl_of
+        self.off = off
+        self.n_clusters = nc
+        unc = [e for e in edges if e.cov_src is not None]
+        self.n_edges = len(edges)
+        self.n_exact = len(edges) - len(unc)
+        inter = [e for e in unc if cl_of[e.src] != cl_of[e.dst]]
+        self.unc_edges = unc
+        # --- initial cluster attitudes X_c = M[W <- root_c] by BFS over uncertain edges
+        x_att: list[np.ndarray | None] = [None] * nc
+        x_att[0] = _I3
+        cadj: list[list] = [[] for _ in range(nc)]
+        for e in inter:
+            cadj[cl_of[e.src]].append(e)
+            cadj[cl_of[e.dst]].append(e)
+        queue = deque([0])
+        while queue:
+            c = queue.popleft()
+            for e in cadj[c]:
+                cs, cd = cl_of[e.src], cl_of[e.dst]
+                if x_att[cs] is not None and x_att[cd] is None:
+                    a_s = x_att[cs] @ off[e.src]
+                    x_att[cd] = a_s @ e.matrix.T @ off[e.dst].T
+                    queue.append(cd)
+                elif x_att[cd] is not None and x_att[cs] is None:
+                    a_d = x_att[cd] @ off[e.dst]
+                    x_att[cs] = a_d @ e.matrix @ off[e.src].T
+                    queue.append(cs)
+        x = np.array(x_att, dtype=float).reshape(nc, 3, 3)
+        self.iterations = 0
+        self.converged = True
+        ne = len(inter)
+        self.dense = nc <= DENSE_MAX_CLUSTERS
+        self._lu = None
+        self._sigma = None
+        nv = 3 * (nc - 1)
+        self.nv = nv
+        if ne:
+            cs = np.array([cl_of[e.src] for e in inter])
+            cd = np.array([cl_of[e.dst] for e in inter])
+            os_ = np.array([off[e.src] for e in inter])
+            od = np.array([off[e.dst] for e in inter])
+            ost = os_.transpose(0, 2, 1)
+            odt = od.transpose(0, 2, 1)
+            mt = np.array([e.matrix.T for e in inter])
+            wgt = np.linalg.inv(np.array([e.cov_src for e in inter]))
+            # variable index of each cluster (anchor = cluster 0 is fixed): -1 for the anchor
+            pos = np.arange(nc) - 1
+            # scatter indices of the 2x2 blocks (ss, sd, ds, dd) of each edge into H (nv x nv)
+            ii, jj = np.meshgrid(np.arange(3), np.arange(3), indexing="ij")
+            rows, cols, keep = [], [], []
+            for pa, pb in ((cs, cs), (cs, cd), (cd, cs), (cd, cd)):
+                ra = pos[pa][:, None, None] * 3 + ii
+                cb = pos[pb][:, None, None] * 3 + jj
+                ok = (pos[pa] >= 0) & (pos[pb] >= 0)
+                rows.append(ra)
+                cols.append(cb)
+                keep.append(np.broadcast_to(ok[:, None, None], ra.shape))
+            rows = np.stack(rows, 1).ravel()
+            cols = np.stack(cols, 1).ravel()
+            keep = np.stack(keep, 1).ravel()
+            flat = (rows * nv + cols)[keep]
+            gs_idx = (pos[cs][:, None] * 3 + np.arange(3))
+            gd_idx = (pos[cd][:, None] * 3 + np.arange(3))
+            gk_s = np.broadcast_to((pos[cs] >= 0)[:, None], gs_idx.shape)
+            gk_d = np.broadcast_to((pos[cd] >= 0)[:, None], gd_idx.shape)
+            g_idx = np.concatenate([gs_idx[gk_s], gd_idx[gk_d]])
+            h = None
+            for it in range(GN_MAX_ITER):
+                a_s = np.matmul(x[cs], os_)
+                a_d = np.matmul(x[cd], od)
+                p = np.matmul(a_d.transpose(0, 2, 1), a_s)  # predicted M[dst <- src]
+                r = _log_batch(np.matmul(mt, p))
+                # r(delta) = Log(M^T P exp(delta_s - P^T delta_d)) ~ r + Jr^-1(r) (...)
+                jri = _jr_inv(r)
+                ja = np.matmul(jri, ost)
+                jb = -np.matmul(jri, np.matmul(p.transpose(0, 2, 1), odt))
+                wja = np.matmul(wgt, ja)
+                wjb = np.matmul(wgt, jb)
+                jat = ja.transpose(0, 2, 1)
+                jbt = jb.transpose(0, 2, 1)
+                blocks = np.stack([jat @ wja, jat @ wjb, jbt @ wja, jbt @ wjb], 1)
+                data = blocks.ravel()[keep]
+                wr = np.einsum("eij,ej->ei", wgt, r)
+                gs = np.einsum("eji,ej->ei", ja, wr)
+                gd = np.einsum("eji,ej->ei", jb, wr)
+                gdata = np.concatenate([gs[gk_s], gd[gk_d]])
+                grad = np.bincount(g_idx, weights=gdata, minlength=nv)
+                if self.dense:
+                    h = np.bincount(flat, weights=data, minlength=nv * nv).reshape(nv, nv)
+                    try:
+                        step = -np.linalg.solve(h, grad)
+                    except np.linalg.LinAlgError as exc:
+                        raise FrameGraphError("singular normal equations in the fusion of "
+                                              f"the component of {frames[0]!r}") from exc
+                else:
+                    from scipy.sparse import coo_matrix
+                    from scipy.sparse.linalg import splu
+
+                    rr, cc = np.divmod(flat, nv)
+                    h = coo_matrix((data, (rr, cc)), shape=(nv, nv)).tocsc()
+                    lu = splu(h)
+                    step = -lu.solve(grad)
+                    self._lu = lu
+                self.iterations = it + 1
+                dx = np.zeros((nc, 3))
+                dx[1:] = step.reshape(nc - 1, 3)
+                x = np.matmul(x, _exp_batch(dx))
+                if np.max(np.abs(step)) < GN_TOL:
+                    break
+            else:
+                self.converged = False
+                self.notes.append(f"Gauss-Newton did not converge in {GN_MAX_ITER} iterations "
+                                  f"(component of {frames[0]!r})")
+            if self.dense:
+                self._sigma = np.linalg.inv(h)
+                self._sigma = 0.5 * (self._sigma + self._sigma.T)
+        self.x = x
+        self.att = {f: x[cl_of[f]] @ off[f] for f in frames}
+        # --- chi-square of the fit at the solution
+        chi2 = 0.0
+        if unc:
+            a_s = np.array([self.att[e.src] for e in unc])
+            a_d = np.array([self.att[e.dst] for e in unc])
+            mt_all = np.array([e.matrix.T for e in unc])
+            r = _log_batch(np.matmul(mt_all, np.matmul(a_d.transpose(0, 2, 1), a_s)))
+            w_all = np.linalg.inv(np.array([e.cov_src for e in unc]))
+            chi2 = float(np.einsum("ei,eij,ej->", r, w_all, r))
+        self.chi2 = chi2
+        self.dof = 3 * len(unc) - 3 * (nc - 1)
+
+    # -- covariance access --------------------------------------------------------------
+    def _sigma_times(self, u: np.ndarray) -> np.ndarray:
+        """``Sigma @ u`` for ``u`` of shape (nv, k)."""
+        if self._sigma is not None:
+            return self._sigma @ u
+        return self._lu.solve(u)
+
+    def _block_u(self, frames_and_mats) -> np.ndarray:
+        """Dense (nv, 3) matrix ``u^T`` from ``[(frame, 3x3 block of d/d delta_frame)]``."""
+        u = np.zeros((self.nv, 3))
+        for f, blk in frames_and_mats:
+            c = self.cl_of[f]
+            if c == 0:
+                continue
+            # d(delta_f) = O_f^T d(delta_c)
+            u[3 * (c - 1):3 * c] += (blk @ self.off[f].T).T
+        return u
+
+    def relative_cov(self, a: str, b: str, p: np.ndarray) -> np.ndarray:
+        """Covariance (``a`` axes) of the error of ``M[b <- a] = p``: ``delta_a - p^T delta_b``."""
+        ca, cb = self.cl_of[a], self.cl_of[b]
+        if ca == cb or self.nv == 0:
+            return _Z3.copy()
+        ua = self.off[a].T
+        ub = -p.T @ self.off[b].T
+        sig = self._sigma
+        if sig is not None:
+            c = np.zeros((3, 3))
+            ia, ib = 3 * (ca - 1), 3 * (cb - 1)
+            if ca:
+                c += ua @ sig[ia:ia + 3, ia:ia + 3] @ ua.T
+            if cb:
+                c += ub @ sig[ib:ib + 3, ib:ib + 3] @ ub.T
+            if ca and cb:
+                x = ua @ sig[ia:ia + 3, ib:ib + 3] @ ub.T
+                c += x + x.T
+        else:
+            u = self._block_u([(a, _I3), (b, -p.T)])
+            c = u.T @ self._sigma_times(u)
+        return 0.5 * (c + c.T)
+
+    def transition(self, a: str, b: str) -> Transition:
+        aa = self.att[a]
+        p = self.att[b].T @ aa
+        return Transition(a, b, p, self.relative_cov(a, b, p), None, list(self.notes), "fused")
+
+    def edge_jac_cov(self, e: Edge) -> np.ndarray:
+        """``J Sigma J^T``: covariance (src axes) of the fused prediction of edge ``e``."""
+        p = self.att[e.dst].T @ self.att[e.src]
+        jri = _jr_inv(_log(e.matrix.T @ p)[None, :])[0]
+        return jri @ self.relative_cov(e.src, e.dst, p) @ jri.T
+
+
+# --------------------------------------------------------------------------- the graph
+
+class FrameGraph:
+    """Coordinate frames (nodes) and measured transitions (edges) with their uncertainty."""
+
+    def __init__(self):
+        self._frames: dict[str, dict] = {}
+        self._edges: dict[int, Edge] = {}
+        self._adj: dict[str, dict[str, list[int]]] = {}
+        self._next_id = 0
+        self.notes: list[str] = []
+        self._comp: dict[str, int] | None = None
+        self._comp_frames: list[list[str]] = []
+        self._tree_cache: dict[int, _TreeSolution] = {}
+        self._fused_cache: dict[int, _FusedSolution] = {}
+
+    # -- structure ----------------------------------------------------------------------
+    def _changed(self) -> None:
+        self._comp = None
+        self._tree_cache.clear()
+        self._fused_cache.clear()
+
+    def add_frame(self, name: str, **meta) -> str:
+        """Create a frame (if new) and merge ``meta`` (free JSON-safe data) into its record."""
+        if not isinstance(name, str) or not name.strip():
+            raise FrameGraphError(f"frame names must be non-empty strings, got {name!r}")
+        if name not in self._frames:
+            self._frames[name] = {}
+            self._adj[name] = {}
+            self._changed()
+        self._frames[name].update(meta)
+        return name
+
+    def frame_meta(self, name: str) -> dict:
+        self._need(name)
+        return self._frames[name]
+
+    @property
+    def frames(self) -> list[str]:
+        return list(self._frames)
+
+    def __contains__(self, name) -> bool:
+        return name in self._frames
+
+    def __len__(self) -> int:
+        return len(self._frames)
+
+    def edges(self, frame: str | None = None) -> list[Edge]:
+        """All edges, or those touching ``frame``, in the order added."""
+        if frame is None:
+            return list(self._edges.values())
+        self._need(frame)
+        ids = sorted(i for ids in self._adj[frame].values() for i in ids)
+        return [self._edges[i] for i in ids]
+
+    def edge(self, edge_id: int) -> Edge:
+        try:
+            return self._edges[edge_id]
+        except KeyError:
+            raise FrameGraphError(f"no edge #{edge_id}") from None
+
+    def edges_between(self, a: str, b: str) -> list[Edge]:
+        self._need(a)
+        self._need(b)
+        return [self._edges[i] for i in self._adj[a].get(b, [])]
+
+    def neighbors(self, frame: str) -> list[str]:
+        self._need(frame)
+        return list(self._adj[frame])
+
+    def _need(self, frame) -> None:
+        if frame not in self._frames:
+            raise UnknownFrameError(frame)
+
+    def add_transition(self, src: str, dst: str, M, sigma_arcsec=None, cov=None, axes=None,
+                       provenance=None) -> Edge:
+        """Add a measured transition ``M = M[dst <- src]`` and return its :class:`Edge`.
+
+        ``sigma_arcsec`` (scalar or per-axis 3-sequence, arcsec) or ``cov`` (3x3, rad^2) is the
+        uncertainty of the small rotation error, expressed in the axes of ``axes`` (``src`` or
+        ``dst``; default ``src``). Neither (or all zero) means exact. ``provenance`` is kept on
+        the edge. A matrix orthonormal only to 1e-6 is re-orthonormalised and a note kept on the
+        edge and in :attr:`notes`; anything worse raises :class:`InvalidMatrixError`.
+        """
+        for f in (src, dst):
+            if not isinstance(f, str) or not f.strip():
+                raise FrameGraphError(f"frame names must be non-empty strings, got {f!r}")
+        name = f"edge #{self._next_id} {src!r} -> {dst!r}"
+        if src == dst:
+            raise InvalidEdgeError(f"{name}: a transition needs two different frames")
+        if axes is None:
+            axes = src
+        elif axes not in (src, dst):
+            raise InvalidEdgeError(f"{name}: axes frame {axes!r} must be one of its end frames "
+                                   f"({src!r} or {dst!r})")
+        m = self._check_matrix(M, name)
+        note = None
+        if isinstance(m, tuple):
+            m, note = m
+        c = self._check_uncertainty(sigma_arcsec, cov, name)
+        if c is not None and axes == dst:
+            c = m.T @ c @ m  # C_src = M^T C_dst M
+            c = 0.5 * (c + c.T)
+        if src not in self._frames:
+            self.add_frame(src)
+        if dst not in self._frames:
+            self.add_frame(dst)
+        e = Edge(self._next_id, src, dst, m, c, provenance, note)
+        self._next_id += 1
+        self._edges[e.id] = e
+        self._adj[src].setdefault(dst, []).append(e.id)
+        self._adj[dst].setdefault(src, []).append(e.id)
+        if note:
+            self.notes.append(note)
+        self._changed()
+        return e
+
+    @staticmethod
+    def _check_matrix(mat, name: str):
+        if hasattr(mat, "as_matrix") and not isinstance(mat, np.ndarray):
+            mat = mat.as_matrix()
+        try:
+            a = np.array(mat, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InvalidMatrixError(f"{name}: matrix is not numeric ({exc})") from None
+        if a.shape == (3, 3) and np.isfinite(a).all():
+            err = np.abs(a @ a.T - _I3).max()
+            if err <= 1e-12 and np.linalg.det(a) > 0:
+                return a
+        try:
+            r, note = orthonormal_check(a, name=name, tol=ORTHO_ACCEPT_TOL)
+        except RotationMatrixError as exc:
+            raise InvalidMatrixError(str(exc)) from None
+        return (r, note) if note else r
+
+    @staticmethod
+    def _check_uncertainty(sigma_arcsec, cov, name: str) -> np.ndarray | None:
+        if sigma_arcsec is not None and cov is not None:
+            raise InvalidEdgeError(f"{name}: give sigma_arcsec or cov, not both")
+        if sigma_arcsec is not None:
+            s = np.asarray(sigma_arcsec, dtype=float)
+            if s.ndim == 0:
+                s = np.full(3, float(s))
+            if s.shape != (3,):
+                raise InvalidEdgeError(f"{name}: sigma_arcsec must be a scalar or 3 values, "
+                                       f"got shape {s.shape}")
+            if not np.isfinite(s).all():
+                raise InvalidEdgeError(f"{name}: sigma_arcsec contains NaN or infinity: {s}")
+            if (s < 0).any():
+                raise InvalidEdgeError(f"{name}: negative sigma_arcsec {s.tolist()}")
+            if not s.any():
+                return None
+            if not (s > 0).all():
+                raise InvalidEdgeError(f"{name}: sigma_arcsec {s.tolist()} is zero on some axes "
+                                       "only; give all three positive, or none for an exact edge")
+            return np.diag((s * ARCSEC) ** 2)
+        if cov is not None:
+            c = np.asarray(cov, dtype=float)
+            if c.shape != (3, 3):
+                raise InvalidEdgeError(f"{name}: cov must be 3x3, got shape {c.shape}")
+            if not np.isfinite(c).all():
+                raise InvalidEdgeError(f"{name}: cov contains NaN or infinity")
+            scale = np.abs(c).max()
+            if scale == 0.0:
+                return None
+            if np.abs(c - c.T).max() > 1e-9 * scale:
+                raise InvalidEdgeError(f"{name}: cov is not symmetric")
+            c = 0.5 * (c + c.T)
+            w = np.linalg.eigvalsh(c)
+            if w[0] < -1e-12 * scale:
+                raise InvalidEdgeError(f"{name}: cov is not positive semi-definite "
+                                       f"(eigenvalues {w.tolist()})")
+            if w[0] <= 1e-12 * w[-1]:
+                raise InvalidEdgeError(f"{name}: cov is singular (eigenvalues {w.tolist()}); "
+                                       "give a positive-definite cov, or none for an exact edge")
+            return c
+        return None
+
+    def remove_edge(self, edge_id: int) -> Edge:
+        """Remove an edge (frames stay) and return it."""
+        e = self.edge(edge_id)
+        del self._edges[edge_id]
+        for a, b in ((e.src, e.dst), (e.dst, e.src)):
+            ids = self._adj[a][b]
+            ids.remove(edge_id)
+            if not ids:
+                del self._adj[a][b]
+        self._changed()
+        return e
+
+    def remove_frame(self, name: str) -> None:
+        """Remove a frame and every edge touching it."""
+        self._need(name)
+        for e in self.edges(name):
+            self.remove_edge(e.id)
+        del self._frames[name]
+        del self._adj[name]
+        self._changed()
+
+    # -- components -----------------------------------------------------------------------
+    def _components(self) -> dict[str, int]:
+        if self._comp is None:
+            comp: dict[str, int] = {}
+            groups: list[list[str]] = []
+            adj = self._adj
+            for f in self._frames:
+                if f in comp:
+                    continue
+                k = len(groups)
+                comp[f] = k
+                group = [f]
+                queue = deque([f])
+                while queue:
+                    u = queue.popleft()
+                    for v in adj[u]:
+                        if v not in comp:
+                            comp[v] = k
+                            group.append(v)
+                            queue.append(v)
+                groups.append(group)
+            self._comp = comp
+            self._comp_frames = groups
+        return self._comp
+
+    def components(self) -> list[list[str]]:
+        """Connected components, each a list of frame names (first: the BFS root)."""
+        self._components()
+        return [list(g) for g in self._comp_frames]
+
+    def component(self, frame: str) -> list[str]:
+        self._need(frame)
+        return list(self._comp_frames[self._components()[frame]])
+
+    def connected(self, a: str, b: str) -> bool:
+        self._need(a)
+        self._need(b)
+        comp = self._components()
+        return comp[a] == comp[b]
+
+    def _component_edges(self, k: int) -> list[int]:
+        ids = set()
+        for f in self._comp_frames[k]:
+            for eids in self._adj[f].values():
+                ids.update(eids)
+        return sorted(ids)
+
+    def _is_tree(self, k: int) -> bool:
+        frames = self._comp_frames[k]
+        n_edges = sum(len(ids) for f in frames for ids in self._adj[f].values()) // 2
+        return n_edges == len(frames) - 1
+
+    def _pair_component(self, a: str, b: str) -> int:
+        self._need(a)
+        self._need(b)
+        comp = self._components()
+        if comp[a] != comp[b]:
+            raise DisconnectedFramesError(f"frames {a!r} and {b!r} are not connected by any "
+                                          "chain of transitions")
+        return comp[a]
+
+    def _tree(self, k: int) -> _TreeSolution:
+        sol = self._tree_cache.get(k)
+        if sol is None:
+            sol = self._tree_cache[k] = _TreeSolution(self, self._comp_frames[k][0])
+        return sol
+
+    def _fused(self, k: int) -> _FusedSolution:
+        sol = self._fused_cache.get(k)
+        if sol is None:
+            sol = _FusedSolution(self, self._comp_frames[k], self._component_edges(k))
+            self._fused_cache[k] = sol
+        return sol
+
+    # -- transitions ----------------------------------------------------------------------
+    def transition(self, a: str, b: str, path: list[str] | None = None,
+                   solver: str = "auto") -> Transition:
+        """``M[b <- a]`` with the covariance of its error.
+
+        Without ``path``: the maximum-likelihood estimate from all edges of the component
+        (``solver="auto"`` composes along the unique path when the component has no loops,
+        ``"gauss-newton"`` always runs the general solver). With ``path`` (frame names from
+        ``a`` to ``b``): composition along exactly that path; several parallel edges between
+        two consecutive frames are fused into one step first.
+        """
+        if path is not None:
+            return self._path_transition(a, b, list(path))
+        k = self._pair_component(a, b)
+        if a == b:
+            return Transition(a, b, _I3.copy(), _Z3.copy(), [a], [], "tree")
+        if solver == "auto":
+            if self._is_tree(k):
+                return self._tree(k).transition(a, b)
+        elif solver != "gauss-newton":
+            raise ValueError(f"solver must be 'auto' or 'gauss-newton', got {solver!r}")
+        return self._fused(k).transition(a, b)
+
+    def shortest_path(self, a: str, b: str) -> list[str]:
+        """Fewest-edges path from ``a`` to ``b`` (BFS), as frame names."""
+        self._pair_component(a, b)
+        prev = {a: None}
+        queue = deque([a])
+        while queue:
+            u = queue.popleft()
+            if u == b:
+                break
+            for v in self._adj[u]:
+                if v not in prev:
+                    prev[v] = u
+                    queue.append(v)
+        out = [b]
+        while prev[out[-1]] is not None:
+            out.append(prev[out[-1]])
+        return out[::-1]
+
+    def _step(self, u: str, v: str) -> tuple[np.ndarray, np.ndarray, list[str]]:
+        """``(M[v <- u], cov in u axes, notes)`` over the edge(s) between u and v."""
+        ids = self._adj[u].get(v)
+        if not ids:
+            raise FrameGraphError(f"path step {u!r} -> {v!r}: no edge between these frames")
+        es = [self._edges[i] for i in ids]
+        notes = [e.note for e in es if e.note]
+        if len(es) == 1:
+            m, c = es[0].step(u)
+            return m, (_Z3 if c is None else c), notes
+        exact = [e for e in es if e.cov_src is None]
+        if exact:
+            m = exact[0].step(u)[0]
+            for e in exact[1:]:
+                ang = float(np.linalg.norm(_log(m.T @ e.step(u)[0])))
+                if ang > EXACT_LOOP_TOL:
+                    notes.append(f"exact parallel edges {u!r} -> {v!r} disagree by "
+                                 f"{ang / ARCSEC:.4g} arcsec; using edge #{exact[0].id}")
+            return m, _Z3, notes
+        # information-weighted mean of the parallel edges (errors in u axes, right perturbation)
+        steps = [e.step(u) for e in es]
+        ws = [np.linalg.inv(c) for _, c in steps]
+        w_sum = sum(ws)
+        m = steps[0][0]
+        for _ in range(3):
+            rhs = sum(w @ _log(m.T @ mi) for w, (mi, _) in zip(ws, steps, strict=True))
+            d = np.linalg.solve(w_sum, rhs)
+            m = m @ Rotation.from_rotvec(d).as_matrix()
+            if np.max(np.abs(d)) < GN_TOL:
+                break
+        notes.append(f"path step {u!r} -> {v!r}: fused {len(es)} parallel edges")
+        c = np.linalg.inv(w_sum)
+        return m, 0.5 * (c + c.T), notes
+
+    def _path_transition(self, a: str, b: str, path: list[str]) -> Transition:
+        for f in path:
+            self._need(f)
+        self._need(a)
+        self._need(b)
+        if not path or path[0] != a or path[-1] != b:
+            raise FrameGraphError(f"path must run from {a!r} to {b!r}, got {path!r}")
+        m_tot = _I3
+        c_tot = _Z3
+        notes: list[str] = []
+        for u, v in zip(path[:-1], path[1:], strict=True):
+            m, c, n = self._step(u, v)
+            notes.extend(n)
+            if c is not _Z3:
+                c_tot = c_tot + m_tot.T @ c @ m_tot
+            m_tot = m @ m_tot
+        return Transition(a, b, np.array(m_tot), 0.5 * (c_tot + c_tot.T), path, notes, "path")
+
+    def _compose_steps(self, start: str, steps: list[tuple[Edge, str]]):
+        """Compose ``[(edge, from_frame)]`` from ``start``: (M[end <- start], cov in start axes)."""
+        m_tot = _I3
+        c_tot = np.zeros((3, 3))
+        for e, frm in steps:
+            m, c = e.step(frm)
+            if c is not None:
+                c_tot = c_tot + m_tot.T @ c @ m_tot
+            m_tot = m @ m_tot
+        return m_tot, c_tot
+
+    # -- loops and residuals ----------------------------------------------------------------
+    def check_loops(self, alpha: float = 0.01) -> list[LoopCheck]:
+        """One entry per independent loop (fundamental cycles of a BFS spanning tree).
+
+        ``closes`` is ``p_value >= alpha`` (for exact loops: misclosure within 1e-9 rad).
+        """
+        out: list[LoopCheck] = []
+        self._components()
+        for k, frames in enumerate(self._comp_frames):
+            if self._is_tree(k):
+                continue
+            root = frames[0]
+            parent: dict[str, tuple[str, Edge] | None] = {root: None}
+            depth = {root: 0}
+            tree_ids = set()
+            queue = deque([root])
+            while queue:
+                u = queue.popleft()
+                for v, ids in self._adj[u].items():
+                    if v not in parent:
+                        e = self._edges[ids[0]]
+                        parent[v] = (u, e)
+                        depth[v] = depth[u] + 1
+                        tree_ids.add(e.id)
+                        queue.append(v)
+            for eid in self._component_edges(k):
+                if eid in tree_ids:
+                    continue
+                e = self._edges[eid]
+                u, v = e.src, e.dst
+                # walk: u --e--> v, then the tree path v -> ... -> u
+                up, down = [], []  # (edge, from) steps from v up / from u up (reversed later)
+                x, y = v, u
+                while depth[x] > depth[y]:
+                    pu, pe = parent[x]
+                    up.append((pe, x))
+                    x = pu
+                while depth[y] > depth[x]:
+                    pu, pe = parent[y]
+                    down.append((pe, pu))
+                    y = pu
+                while x != y:
+                    px, ex = parent[x]
+                    up.append((ex, x))
+                    x = px
+                    py, ey = parent[y]
+                    down.append((ey, py))
+                    y = py
+                steps = [(e, u)] + up + down[::-1]
+                fr = [u, v]
+                for se, sf in steps[1:]:
+                    fr.append(se.other(sf))
+                m_loop, c_loop = self._compose_steps(u, steps)
+                mis = _log(m_loop)
+                if not np.any(c_loop):
+                    ang = float(np.linalg.norm(mis))
+                    chi2, dof = (0.0 if ang <= EXACT_LOOP_TOL else math.inf), 0
+                    p = 1.0 if chi2 == 0.0 else 0.0
+                    closes = chi2 == 0.0
+                else:
+                    c_loop = 0.5 * (c_loop + c_loop.T)
+                    chi2 = float(mis @ np.linalg.solve(c_loop, mis))
+                    dof = 3
+                    p = _chi2_sf(chi2, dof)
+                    closes = p >= alpha
+                out.append(LoopCheck(fr, [s[0].id for s in steps], mis / ARCSEC, c_loop,
+                                     chi2, dof, p, closes))
+        return out
+
+    def edge_residuals(self, frame: str | None = None) -> list[EdgeResidual]:
+        """Normalised residual of every uncertain edge after fusion (of ``frame``'s component,
+        or of all components), in edge order."""
+        self._components()
+        if frame is not None:
+            self._need(frame)
+            ks = [self._comp[frame]]
+        else:
+            ks = range(len(self._comp_frames))
+        out = []
+        for k in ks:
+            sol = self._fused(k)
+            for e in sol.unc_edges:
+                pred = sol.att[e.dst].T @ sol.att[e.src]
+                r = _log(e.matrix.T @ pred)
+                c_r = e.cov_src - sol.edge_jac_cov(e)
+                c_r = 0.5 * (c_r + c_r.T)
+                val, dof, red = _psd_pinv_quadform(r, c_r, e.cov_src)
+                d = np.diag(c_r)
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    nrm = np.where(d > 1e-8 * np.diag(e.cov_src), r / np.sqrt(np.abs(d)), np.nan)
+                out.append(EdgeResidual(e.id, e.src, e.dst, r / ARCSEC, nrm, val, dof,
+                                        _chi2_sf(val, dof), math.sqrt(val), red))
+        out.sort(key=lambda x: x.edge)
+        return out
+
+    def fusion_stats(self, frame: str) -> FusionStats:
+        """Chi-square and convergence of the fusion of ``frame``'s component."""
+        self._need(frame)
+        k = self._components()[frame]
+        sol = self._fused(k)
+        return FusionStats(list(sol.frames), sol.n_edges, sol.n_exact, sol.chi2, sol.dof,
+                           _chi2_sf(sol.chi2, sol.dof), sol.iterations, sol.converged,
+                           list(sol.notes))
+
+    # -- snapshot -------------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        """Plain JSON-safe snapshot of frames, edges (matrix, covariance in src axes) and notes."""
+        return {
+            "format": SNAPSHOT_FORMAT,
+            "version": 1,
+            "frames": [{"name": f, "meta": _jsonable(meta)} for f, meta in self._frames.items()],
+            "edges": [{
+                "id": e.id, "src": e.src, "dst": e.dst,
+                "matrix": e.matrix.tolist(),
+                "cov_src": None if e.cov_src is None else e.cov_src.tolist(),
+                "provenance": _jsonable(e.provenance),
+                "note": e.note,
+            } for e in self._edges.values()],
+            "notes": list(self.notes),
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict) -> FrameGraph:
+        """Rebuild a graph from :meth:`to_dict` output (matrices and covariances re-validated)."""
+        if not isinstance(data, dict) or data.get("format") != SNAPSHOT_FORMAT:
+            raise FrameGraphError(f"not a {SNAPSHOT_FORMAT} snapshot")
+        if data.get("version") != 1:
+            raise FrameGraphError(f"unsupported {SNAPSHOT_FORMAT} version {data.get('version')!r}")
+        g = cls()
+        for fr in data.get("frames", []):
+            g.add_frame(fr["name"], **(fr.get("meta") or {}))
+        for ed in data.get("edges", []):
+            g._next_id = int(ed["id"])
+            e = g.add_transition(ed["src"], ed["dst"], ed["matrix"], cov=ed.get("cov_src"),
+                                 provenance=ed.get("provenance"))
+            if ed.get("note") and not e.note:
+                e.note = ed["note"]
+        g._next_id = max([e.id for e in g._edges.values()], default=-1) + 1
+        g.notes = list(data.get("notes", []))
+        return g
