@@ -1,0 +1,498 @@
+"""Plugin discovery, static manifests, lazy loading and failure records (Qt-free).
+
+Lifecycle (after napari's npe2): **entry point -> static manifest -> lazy import**.
+
+1. Every plugin, built-in or a vendor's, is an entry point in the group ``staralign.plugins``.
+   The entry point's *name* is the plugin id and its *value* is the dotted name of the package
+   that holds ``plugin.json``, e.g. ``leica-geocom = "staralign.plugins.leica_geocom"``.
+2. :func:`discover` reads each ``plugin.json`` **without importing the package**: the package is
+   located with :func:`importlib.util.find_spec` (which imports only its parents) and the file is
+   read from disk. The manifest is validated and the plugin API version checked.
+3. The code named by the manifest's ``factory`` (``"module:attribute"``) is imported only when
+   the plugin is first used (:meth:`PluginRegistry.load`).
+
+Nothing is dropped silently: every entry point yields a :class:`PluginRecord`; a plugin whose
+manifest is missing or invalid, whose API version is wrong, whose import fails, or that raises
+while connecting or reading (reported by the caller through :meth:`PluginRegistry.record_failure`)
+carries a :class:`PluginError` with the stage, a one-line reason and the full traceback.
+"""
+from __future__ import annotations
+
+import importlib
+import importlib.metadata as md
+import importlib.util
+import json
+import math
+import os
+import threading
+import traceback
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field
+from typing import Any, Literal, Protocol
+
+#: the entry-point group every plugin registers in
+ENTRY_POINT_GROUP = "staralign.plugins"
+#: plugin API implemented by this host: a plugin declaring ``MAJOR.MINOR`` loads when its major
+#: equals ours and its minor is not newer
+PLUGIN_API_VERSION = "1.0"
+MANIFEST_FILE = "plugin.json"
+
+PluginKind = Literal["device", "operation"]
+DEVICE_TYPES = ("theodolite", "star_tracker")
+Stage = Literal["entry_point", "manifest", "api_version", "import", "create", "connect", "read",
+                "run"]
+Status = Literal["discovered", "loaded", "failed"]
+
+
+class PluginLoadError(Exception):
+    """Raised by :meth:`PluginRegistry.load` / ``create``; carries the :class:`PluginError`."""
+
+    def __init__(self, error: PluginError):
+        self.error = error
+        super().__init__(f"plugin {error.plugin!r} failed at {error.stage}: {error.message}")
+
+
+@dataclass(frozen=True)
+class PluginError:
+    plugin: str
+    stage: Stage
+    message: str
+    traceback: str = ""
+    distribution: str = ""
+
+    def one_line(self) -> str:
+        src = f" [{self.distribution}]" if self.distribution else ""
+        return f"plugin {self.plugin}{src}: {self.stage} failed: {self.message}"
+
+    def as_dict(self) -> dict[str, str]:
+        return {"plugin": self.plugin, "stage": self.stage, "message": self.message,
+                "traceback": self.traceback, "distribution": self.distribution}
+
+
+def _error(plugin: str, stage: Stage, exc: BaseException, dist: str = "") -> PluginError:
+    msg = f"{type(exc).__name__}: {exc}"
+    tb = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+    return PluginError(plugin, stage, msg, tb, dist)
+
+
+# --------------------------------------------------------------------------- settings schema
+
+class SettingsError(ValueError):
+    """A plugin setting is missing, of the wrong type or out of range."""
+
+
+SETTING_TYPES = ("string", "integer", "number", "boolean", "choice")
+
+
+@dataclass(frozen=True)
+class SettingSpec:
+    """One configuration option (after qudi's ``ConfigOption``): typed, with default and range."""
+
+    name: str
+    type: str
+    description: str = ""
+    default: Any = None
+    required: bool = False
+    minimum: float | None = None
+    maximum: float | None = None
+    choices: tuple[Any, ...] = ()
+
+    @classmethod
+    def from_dict(cls, name: str, d: Mapping[str, Any]) -> SettingSpec:
+        if not isinstance(d, Mapping):
+            raise ValueError(f"setting {name!r}: expected an object")
+        unknown = set(d) - {"type", "description", "default", "required", "minimum", "maximum",
+                            "choices"}
+        if unknown:
+            raise ValueError(f"setting {name!r}: unknown keys {sorted(unknown)}")
+        t = d.get("type")
+        if t not in SETTING_TYPES:
+            raise ValueError(f"setting {name!r}: type must be one of {SETTING_TYPES}, got {t!r}")
+        choices = tuple(d.get("choices", ()))
+        if t == "choice" and not choices:
+            raise ValueError(f"setting {name!r}: a choice needs 'choices'")
+        spec = cls(name, t, str(d.get("description", "")), d.get("default"),
+                   bool(d.get("required", False)), d.get("minimum"), d.get("maximum"), choices)
+        if spec.default is not None:
+            spec.coerce(spec.default)  # the default itself must be valid
+        return spec
+
+    def coerce(self, value: Any) -> Any:
+        n = self.name
+        if self.type == "string":
+            if not isinstance(value, str):
+                raise SettingsError(f"setting {n!r} must be text, got {value!r}")
+            out: Any = value
+        elif self.type == "boolean":
+            if isinstance(value, str) and value.lower() in ("true", "false", "1", "0", "yes",
+                                                            "no"):
+                value = value.lower() in ("true", "1", "yes")
+            if not isinstance(value, bool):
+                raise SettingsError(f"setting {n!r} must be true or false, got {value!r}")
+            out = value
+        elif self.type in ("integer", "number"):
+            if isinstance(value, bool):
+                raise SettingsError(f"setting {n!r} must be a number, got {value!r}")
+            try:
+                out = int(value) if self.type == "integer" else float(value)
+            except (TypeError, ValueError):
+                what = "an integer" if self.type == "integer" else "a number"
+                raise SettingsError(f"setting {n!r} must be {what}, got {value!r}") from None
+            if self.type == "integer" and isinstance(value, float) and value != int(value):
+                raise SettingsError(f"setting {n!r} must be an integer, got {value!r}")
+            if isinstance(out, float) and not math.isfinite(out):
+                raise SettingsError(f"setting {n!r} must be finite, got {value!r}")
+            if self.minimum is not None and out < self.minimum:
+                raise SettingsError(f"setting {n!r} = {out} is below the minimum {self.minimum}")
+            if self.maximum is not None and out > self.maximum:
+                raise SettingsError(f"setting {n!r} = {out} is above the maximum {self.maximum}")
+        else:  # choice
+            if value not in self.choices:
+                raise SettingsError(f"setting {n!r} must be one of {list(self.choices)}, "
+                                    f"got {value!r}")
+            out = value
+        return out
+
+
+# --------------------------------------------------------------------------- manifest
+
+@dataclass(frozen=True)
+class Manifest:
+    """The static description of a plugin, read from ``plugin.json``.
+
+    Required keys: ``id``, ``kind`` (``device``/``operation``), ``display_name``, ``version``,
+    ``api_version``, ``factory`` (``"module:attribute"``). Devices also give ``device_type``
+    (``theodolite``/``star_tracker``). Optional: ``description``, ``settings`` (name -> spec),
+    ``capabilities`` (list of strings), ``stage`` (operations: ``I``/``II``/``III``).
+    """
+
+    id: str
+    kind: PluginKind
+    display_name: str
+    version: str
+    api_version: str
+    factory: str
+    device_type: str | None = None
+    description: str = ""
+    settings: tuple[SettingSpec, ...] = ()
+    capabilities: tuple[str, ...] = ()
+    stage: str | None = None
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+    REQUIRED = ("id", "kind", "display_name", "version", "api_version", "factory")
+
+    @classmethod
+    def from_dict(cls, d: Any) -> Manifest:
+        if not isinstance(d, Mapping):
+            raise ValueError("manifest must be a JSON object")
+        missing = [k for k in cls.REQUIRED if k not in d]
+        if missing:
+            raise ValueError(f"manifest lacks required keys {missing}")
+        for k in cls.REQUIRED:
+            if not isinstance(d[k], str) or not d[k]:
+                raise ValueError(f"manifest key {k!r} must be a non-empty string")
+        if d["kind"] not in ("device", "operation"):
+            raise ValueError(f"manifest kind must be 'device' or 'operation', got {d['kind']!r}")
+        if ":" not in d["factory"]:
+            raise ValueError(f"manifest factory must be 'module:attribute', got {d['factory']!r}")
+        dt = d.get("device_type")
+        if d["kind"] == "device" and dt not in DEVICE_TYPES:
+            raise ValueError(f"device manifest needs device_type in {DEVICE_TYPES}, got {dt!r}")
+        settings_raw = d.get("settings", {})
+        if not isinstance(settings_raw, Mapping):
+            raise ValueError("manifest 'settings' must be an object")
+        settings = tuple(SettingSpec.from_dict(k, v) for k, v in settings_raw.items())
+        known = set(cls.REQUIRED) | {"device_type", "description", "settings", "capabilities",
+                                     "stage"}
+        return cls(
+            id=d["id"], kind=d["kind"], display_name=d["display_name"], version=d["version"],
+            api_version=d["api_version"], factory=d["factory"], device_type=dt,
+            description=str(d.get("description", "")), settings=settings,
+            capabilities=tuple(str(c) for c in d.get("capabilities", ())),
+            stage=d.get("stage"), extra={k: v for k, v in d.items() if k not in known},
+        )
+
+    def setting(self, name: str) -> SettingSpec | None:
+        return next((s for s in self.settings if s.name == name), None)
+
+    def validate_settings(self, values: Mapping[str, Any]) -> dict[str, Any]:
+        """Defaults filled in, each value coerced and range-checked; unknown keys rejected."""
+        unknown = set(values) - {s.name for s in self.settings}
+        if unknown:
+            raise SettingsError(f"plugin {self.id}: unknown settings {sorted(unknown)}")
+        out: dict[str, Any] = {}
+        for s in self.settings:
+            if s.name in values and values[s.name] is not None:
+                out[s.name] = s.coerce(values[s.name])
+            elif s.default is not None:
+                out[s.name] = s.coerce(s.default)
+            elif s.required:
+                raise SettingsError(f"plugin {self.id}: setting {s.name!r} is required")
+        return out
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"id": self.id, "kind": self.kind, "display_name": self.display_name,
+                "version": self.version, "api_version": self.api_version,
+                "device_type": self.device_type, "stage": self.stage,
+                "factory": self.factory, "capabilities": list(self.capabilities),
+                "settings": {s.name: {"type": s.type, "default": s.default,
+                                      "required": s.required} for s in self.settings}}
+
+
+def parse_api_version(text: str) -> tuple[int, int]:
+    parts = text.split(".")
+    if len(parts) != 2 or not all(p.isdigit() for p in parts):
+        raise ValueError(f"api_version must look like '1.0', got {text!r}")
+    return int(parts[0]), int(parts[1])
+
+
+def check_api_version(plugin_api: str, host_api: str = PLUGIN_API_VERSION) -> None:
+    pmaj, pmin = parse_api_version(plugin_api)
+    hmaj, hmin = parse_api_version(host_api)
+    if pmaj != hmaj or pmin > hmin:
+        raise ValueError(f"plugin needs plugin API {plugin_api}, this StarAlign provides "
+                         f"{host_api} (compatible: {hmaj}.0 to {hmaj}.{hmin})")
+
+
+def read_manifest_text(package: str) -> str:
+    """Text of ``plugin.json`` in ``package``, found without importing ``package`` itself."""
+    spec = importlib.util.find_spec(package)
+    if spec is None:
+        raise ModuleNotFoundError(f"no module named {package!r}", name=package)
+    locs = list(spec.submodule_search_locations or [])
+    if not locs:
+        raise ValueError(f"{package!r} is a module, not a package: the entry point must name "
+                         f"the package that holds {MANIFEST_FILE}")
+    for loc in locs:
+        path = os.path.join(loc, MANIFEST_FILE)
+        if os.path.isfile(path):
+            with open(path, encoding="utf-8") as fh:
+                return fh.read()
+    # zipped / non-filesystem packages: importlib.resources (imports the package)
+    from importlib import resources
+    res = resources.files(package) / MANIFEST_FILE
+    if res.is_file():
+        return res.read_text(encoding="utf-8")
+    raise FileNotFoundError(f"{package!r} has no {MANIFEST_FILE}")
+
+
+# --------------------------------------------------------------------------- records & registry
+
+@dataclass
+class PluginRecord:
+    name: str  #: entry-point name (= plugin id when the manifest agrees)
+    value: str  #: entry-point value (the manifest package)
+    distribution: str = ""
+    dist_version: str = ""
+    manifest: Manifest | None = None
+    status: Status = "discovered"
+    error: PluginError | None = None
+    errors: list[PluginError] = field(default_factory=list)  #: all failures, oldest first
+    factory: Callable[..., Any] | None = field(default=None, repr=False)
+
+    @property
+    def id(self) -> str:
+        return self.manifest.id if self.manifest else self.name
+
+    @property
+    def kind(self) -> str:
+        return self.manifest.kind if self.manifest else "unknown"
+
+    @property
+    def version(self) -> str:
+        return self.manifest.version if self.manifest else self.dist_version
+
+    def fail(self, err: PluginError) -> PluginError:
+        self.status = "failed"
+        self.error = err
+        self.errors.append(err)
+        return err
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"id": self.id, "kind": self.kind, "version": self.version,
+                "device_type": self.manifest.device_type if self.manifest else None,
+                "display_name": self.manifest.display_name if self.manifest else None,
+                "status": self.status, "entry_point": f"{self.name} = {self.value}",
+                "distribution": self.distribution,
+                "reason": self.error.message if self.error else None,
+                "error": self.error.as_dict() if self.error else None,
+                "manifest": self.manifest.as_dict() if self.manifest else None}
+
+
+def _entry_points() -> Iterable[md.EntryPoint]:
+    """The source of entry points (tests monkeypatch this to inject fake distributions)."""
+    return md.entry_points(group=ENTRY_POINT_GROUP)
+
+
+def _dist_of(ep: md.EntryPoint) -> tuple[str, str]:
+    dist = getattr(ep, "dist", None)
+    if dist is None:
+        return "", ""
+    try:
+        return dist.metadata["Name"] or "", dist.version or ""
+    except Exception:  # a broken METADATA must not stop discovery
+        return "", ""
+
+
+class PluginRegistry:
+    """All discovered plugins. Thread-safe; ``load`` imports a plugin's code once."""
+
+    def __init__(self, host_api: str = PLUGIN_API_VERSION):
+        self.host_api = host_api
+        self._records: dict[str, PluginRecord] = {}
+        self._lock = threading.RLock()
+
+    # ---- discovery
+    def discover(self, entry_points: Iterable[md.EntryPoint] | None = None) -> list[PluginRecord]:
+        eps = list(_entry_points() if entry_points is None else entry_points)
+        with self._lock:
+            for ep in eps:
+                rec = self._read_entry_point(ep)
+                key = rec.id
+                if key in self._records:
+                    other = self._records[key]
+                    first = other.distribution or other.value
+                    this = rec.distribution or rec.value
+                    rec.fail(PluginError(key, "entry_point", (
+                        f"duplicate plugin id {key!r}: already provided by {first}; "
+                        f"this one ({this}) is not used"), distribution=rec.distribution))
+                    key = f"{key}#{len(self._records)}"
+                self._records[key] = rec
+            return self.records()
+
+    def _read_entry_point(self, ep: md.EntryPoint) -> PluginRecord:
+        dist, dver = _dist_of(ep)
+        rec = PluginRecord(ep.name, ep.value, dist, dver)
+        try:
+            if ep.attr:
+                raise ValueError(f"entry point value must be a package name holding "
+                                 f"{MANIFEST_FILE}, not {ep.value!r}")
+            text = read_manifest_text(ep.module)
+        except Exception as exc:
+            rec.fail(_error(ep.name, "manifest", exc, dist))
+            return rec
+        try:
+            man = Manifest.from_dict(json.loads(text))
+            if man.id != ep.name:
+                raise ValueError(f"manifest id {man.id!r} differs from entry-point name "
+                                 f"{ep.name!r}")
+        except Exception as exc:
+            rec.fail(_error(ep.name, "manifest", exc, dist))
+            return rec
+        rec.manifest = man
+        try:
+            check_api_version(man.api_version, self.host_api)
+        except ValueError as exc:
+            rec.fail(_error(man.id, "api_version", exc, dist))
+        return rec
+
+    # ---- queries
+    def records(self) -> list[PluginRecord]:
+        with self._lock:
+            return list(self._records.values())
+
+    def get(self, plugin_id: str) -> PluginRecord:
+        with self._lock:
+            if plugin_id not in self._records:
+                known = ", ".join(sorted(r.id for r in self._records.values())) or "none"
+                raise KeyError(f"no plugin {plugin_id!r} (discovered: {known})")
+            return self._records[plugin_id]
+
+    def failures(self) -> list[PluginError]:
+        return [e for r in self.records() for e in r.errors]
+
+    def of_kind(self, kind: str, device_type: str | None = None) -> list[PluginRecord]:
+        return [r for r in self.records() if r.manifest and r.manifest.kind == kind
+                and (device_type is None or r.manifest.device_type == device_type)]
+
+    # ---- lazy loading
+    def load(self, plugin_id: str) -> Callable[..., Any]:
+        """Import the plugin's factory (once). Raises :class:`PluginLoadError` when it cannot."""
+        rec = self.get(plugin_id)
+        with self._lock:
+            if rec.factory is not None:
+                return rec.factory
+            if rec.status == "failed" or rec.manifest is None:
+                assert rec.error is not None
+                raise PluginLoadError(rec.error)
+            mod_name, _, attr = rec.manifest.factory.partition(":")
+            try:
+                obj: Any = importlib.import_module(mod_name)
+                for part in attr.split("."):
+                    obj = getattr(obj, part)
+                if not callable(obj):
+                    raise TypeError(f"factory {rec.manifest.factory} is not callable")
+            except Exception as exc:
+                raise PluginLoadError(rec.fail(_error(rec.id, "import", exc,
+                                                      rec.distribution))) from exc
+            rec.factory = obj
+            rec.status = "loaded"
+            return obj
+
+    def load_all(self) -> list[PluginRecord]:
+        """Try to import every plugin; failures are recorded, never raised."""
+        for rec in self.records():
+            if rec.status == "discovered":
+                try:
+                    self.load(rec.id)
+                except PluginLoadError:
+                    pass
+        return self.records()
+
+    def create(self, plugin_id: str, settings: Mapping[str, Any] | None = None) -> Any:
+        """Validate ``settings`` against the manifest and call the factory with them."""
+        factory = self.load(plugin_id)
+        rec = self.get(plugin_id)
+        assert rec.manifest is not None
+        values = rec.manifest.validate_settings(dict(settings or {}))  # SettingsError: user's
+        try:
+            return factory(**values)
+        except Exception as exc:
+            raise PluginLoadError(rec.fail(_error(rec.id, "create", exc,
+                                                  rec.distribution))) from exc
+
+    def record_failure(self, plugin_id: str, stage: Stage, exc: BaseException) -> PluginError:
+        """Record that the plugin raised while ``stage`` (connect, read, run...)."""
+        rec = self.get(plugin_id)
+        with self._lock:
+            return rec.fail(_error(rec.id, stage, exc, rec.distribution))
+
+
+_default: PluginRegistry | None = None
+_default_lock = threading.Lock()
+
+
+def default_registry() -> PluginRegistry:
+    """The process-wide registry, discovered from the installed entry points on first use."""
+    global _default
+    with _default_lock:
+        if _default is None:
+            reg = PluginRegistry()
+            reg.discover()
+            _default = reg
+        return _default
+
+
+# --------------------------------------------------------------------------- operation contract
+
+@dataclass(frozen=True)
+class OperationResult:
+    """What an operation plugin returns: named matrices (3x3 nested lists, ``M[dst <- src]``
+    keyed ``"dst<-src"``), their 3x3 covariances (rad^2, in src axes), and free-form extras."""
+
+    matrices: Mapping[str, Any]
+    covariances: Mapping[str, Any] = field(default_factory=dict)
+    report: Mapping[str, Any] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
+
+
+class Operation(Protocol):
+    """An operation plugin: a calibration procedure (Stage I op, Stage II, Stage III...).
+
+    The factory named in the manifest returns an object with ``run``; ``inputs`` is a mapping
+    whose keys the operation documents in its manifest's ``description`` (typically an
+    observation document or arrays of simultaneous attitudes). ``run`` must not touch Qt and
+    must be safe to call from a worker thread.
+    """
+
+    def run(self, inputs: Mapping[str, Any]) -> OperationResult: ...

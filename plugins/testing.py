@@ -1,0 +1,171 @@
+"""Testing kit for plugin authors (no hardware needed).
+
+* :func:`expected_protocol` (after PyMeasure): drive a driver against a scripted transcript of
+  ``(bytes the driver must write, bytes the instrument answers)`` pairs. A write that differs
+  from the script fails at once with both byte strings; unused pairs fail at the end.
+* :class:`ScriptedTransport`: the fake transport behind it. A reply of ``None`` means the
+  instrument stays silent (the next read times out immediately, no waiting); a reply that is an
+  exception instance is raised by the next read (e.g. ``DeviceDisconnected``).
+* :func:`check_plugin` / :func:`assert_plugin_conforms`: the conformance kit. It reads a
+  plugin's manifest the way discovery does, validates it, imports the factory, and (given a
+  transcript or a live device) checks the device against the protocols of
+  :mod:`staralign.core.devices`.
+"""
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any
+
+from staralign.core import devices as dv
+from staralign.core import pluginapi as pa
+
+Pair = tuple[bytes, "bytes | None | BaseException"]
+
+
+class ScriptedTransport:
+    def __init__(self, pairs: Sequence[Pair]):
+        self.pairs = list(pairs)
+        self.index = 0
+        self._buf = bytearray()
+        self._pending_exc: BaseException | None = None
+        self.resets = 0
+        self.writes: list[bytes] = []
+        self._open = True
+
+    def write(self, data: bytes, timeout: float) -> None:
+        assert timeout > 0, "every write needs a positive timeout"
+        self.writes.append(bytes(data))
+        if self.index >= len(self.pairs):
+            raise AssertionError(f"unexpected write #{self.index + 1} {data!r}: the transcript "
+                                 f"has only {len(self.pairs)} exchanges")
+        expected, reply = self.pairs[self.index]
+        if data != expected:
+            raise AssertionError(f"write #{self.index + 1}: expected {expected!r}, "
+                                 f"got {data!r}")
+        self.index += 1
+        if isinstance(reply, BaseException):
+            self._pending_exc = reply
+        elif reply is not None:
+            self._buf += reply
+
+    def read_line(self, timeout: float, terminator: bytes = b"\n") -> bytes:
+        assert timeout > 0 or math.isclose(timeout, 0, abs_tol=1e-3), "reads need a timeout"
+        i = self._buf.find(terminator)
+        if i >= 0:
+            line = bytes(self._buf[: i + len(terminator)])
+            del self._buf[: i + len(terminator)]
+            return line
+        if self._pending_exc is not None:
+            exc, self._pending_exc = self._pending_exc, None
+            raise exc
+        raise dv.DeviceTimeout(f"scripted instrument is silent (timeout {timeout:g} s)")
+
+    def reset_input(self) -> None:
+        self.resets += 1
+        self._buf.clear()
+
+    def close(self) -> None:
+        self._open = False
+
+    @property
+    def is_open(self) -> bool:
+        return self._open
+
+    def assert_done(self) -> None:
+        if self.index != len(self.pairs):
+            left = [p[0] for p in self.pairs[self.index:]]
+            raise AssertionError(f"{len(left)} scripted exchanges never happened: {left!r}")
+
+
+@contextlib.contextmanager
+def expected_protocol(factory: Callable[..., Any], pairs: Sequence[Pair], connect: bool = False,
+                      **kwargs) -> Iterator[Any]:
+    """Yield ``factory(transport=<scripted>, **kwargs)``; assert the whole script was used.
+
+    With ``connect=True`` the device's ``connect`` is called first (its exchanges must then be
+    at the start of ``pairs``).
+    """
+    t = ScriptedTransport(pairs)
+    dev = factory(transport=t, **kwargs)
+    if connect:
+        dev.connect(1.0)
+    yield dev
+    t.assert_done()
+
+
+# --------------------------------------------------------------------------- conformance
+
+def check_manifest(package: str, expected_id: str | None = None) -> tuple[pa.Manifest, list[str]]:
+    """Read and validate ``package``'s manifest as discovery does; return it and problems."""
+    problems: list[str] = []
+    man = pa.Manifest.from_dict(json.loads(pa.read_manifest_text(package)))
+    if expected_id is not None and man.id != expected_id:
+        problems.append(f"manifest id {man.id!r} != entry-point name {expected_id!r}")
+    try:
+        pa.check_api_version(man.api_version)
+    except ValueError as exc:
+        problems.append(str(exc))
+    if man.kind == "device" and man.setting("port") is None and "no_port" not in \
+            man.capabilities:
+        problems.append("device manifest has no 'port' setting (add one, or the capability "
+                        "'no_port' for devices that need none)")
+    return man, problems
+
+
+def check_device(dev: Any, device_type: str) -> list[str]:
+    """Check that ``dev`` implements the protocol for ``device_type`` and returns typed results
+    (``dev`` must be connected or scripted)."""
+    problems: list[str] = []
+    proto = {"theodolite": dv.Theodolite, "star_tracker": dv.StarTracker}[device_type]
+    missing = [n for n in ("connect", "close", "identity") + (
+        ("read_angles",) if device_type == "theodolite" else
+        ("camera", "read_stars", "read_attitude")) if not callable(getattr(dev, n, None))]
+    if missing or not isinstance(dev, proto):
+        problems.append(f"{type(dev).__name__} lacks {missing} of {proto.__name__}")
+        return problems
+    if device_type == "theodolite":
+        r = dev.read_angles(dv.ReadAngles())
+        if not isinstance(r, dv.TheodoliteReading):
+            problems.append(f"read_angles returned {type(r).__name__}, not TheodoliteReading")
+        elif not (0 <= r.hz < 2 * math.pi and 0 <= r.v < 2 * math.pi):
+            problems.append(f"reading out of range: hz={r.hz}, v={r.v} (radians expected)")
+    else:
+        f = dev.read_stars(dv.ReadStars())
+        if not isinstance(f, dv.StarFrame):
+            problems.append(f"read_stars returned {type(f).__name__}, not StarFrame")
+        else:
+            for s in f.stars:
+                n = math.sqrt(sum(c * c for c in s.vector))
+                if abs(n - 1) > 1e-9:
+                    problems.append(f"star vector not unit length: |v| = {n}")
+        if not isinstance(dev.camera(), dv.CameraParams):
+            problems.append("camera() must return CameraParams")
+    return problems
+
+
+def check_plugin(package: str, expected_id: str | None = None,
+                 device: Any | None = None) -> list[str]:
+    """The conformance kit: manifest, factory import, and (if given) a device check."""
+    man, problems = check_manifest(package, expected_id)
+    reg = pa.PluginRegistry()
+    import importlib.metadata as md
+
+    reg.discover([md.EntryPoint(man.id, package, pa.ENTRY_POINT_GROUP)])
+    try:
+        factory = reg.load(man.id)
+    except pa.PluginLoadError as exc:
+        return problems + [str(exc)]
+    if man.kind == "operation" and not callable(factory):
+        problems.append("operation factory is not callable")
+    if device is not None and man.kind == "device":
+        problems += check_device(device, man.device_type or "")
+    return problems
+
+
+def assert_plugin_conforms(package: str, expected_id: str | None = None,
+                           device: Any | None = None) -> None:
+    problems = check_plugin(package, expected_id, device)
+    assert not problems, "plugin does not conform:\n  " + "\n  ".join(problems)

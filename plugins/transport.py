@@ -1,0 +1,121 @@
+"""Byte transports for device plugins: pyserial ports and URLs, with a timeout on every call.
+
+``SerialTransport`` implements :class:`staralign.core.devices.Transport` over
+``serial.serial_for_url``, so ``/dev/ttyUSB0``, ``COM3``, ``socket://127.0.0.1:4001``,
+``rfc2217://host:port`` and ``loop://`` all work. pyserial errors become the typed
+:mod:`staralign.core.devices` errors.
+"""
+from __future__ import annotations
+
+import time
+
+from staralign.core.devices import (
+    DeviceDisconnected,
+    DeviceProtocolError,
+    DeviceTimeout,
+    TransportSettings,
+)
+
+#: longest line accepted before the buffer is declared garbage
+MAX_LINE = 64 * 1024
+_POLL_S = 0.05
+
+
+class SerialTransport:
+    def __init__(self, settings: TransportSettings):
+        self.settings = settings
+        self._ser = None
+        self._buf = bytearray()
+
+    # ---- lifecycle
+    def open(self) -> SerialTransport:
+        import serial
+
+        s = self.settings
+        try:
+            self._ser = serial.serial_for_url(
+                s.port, baudrate=s.baud, bytesize=s.bytesize, parity=s.parity,
+                stopbits=s.stopbits, timeout=_POLL_S, write_timeout=s.timeout_s)
+        except (serial.SerialException, ValueError, OSError) as exc:
+            raise DeviceDisconnected(f"cannot open {s.port}: {exc}") from exc
+        return self
+
+    def close(self) -> None:
+        ser, self._ser = self._ser, None
+        if ser is not None:
+            try:
+                ser.close()
+            except Exception:  # closing a dead port must not raise
+                pass
+
+    @property
+    def is_open(self) -> bool:
+        return self._ser is not None and bool(getattr(self._ser, "is_open", False))
+
+    def __enter__(self) -> SerialTransport:
+        return self if self._ser is not None else self.open()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _port(self):
+        if self._ser is None:
+            raise DeviceDisconnected(f"{self.settings.port} is not open")
+        return self._ser
+
+    # ---- I/O
+    def write(self, data: bytes, timeout: float) -> None:
+        import serial
+
+        ser = self._port()
+        try:
+            ser.write_timeout = timeout
+            n = ser.write(data)
+            ser.flush()
+        except serial.SerialTimeoutException as exc:
+            raise DeviceTimeout(f"write to {self.settings.port} timed out after {timeout:g} s"
+                                ) from exc
+        except (serial.SerialException, OSError) as exc:
+            raise DeviceDisconnected(f"{self.settings.port}: {exc}") from exc
+        if n is not None and n != len(data):
+            raise DeviceTimeout(f"only {n} of {len(data)} bytes written to {self.settings.port}")
+
+    def read_line(self, timeout: float, terminator: bytes = b"\n") -> bytes:
+        import serial
+
+        ser = self._port()
+        deadline = time.monotonic() + timeout
+        while True:
+            i = self._buf.find(terminator)
+            if i >= 0:
+                line = bytes(self._buf[: i + len(terminator)])
+                del self._buf[: i + len(terminator)]
+                return line
+            if len(self._buf) > MAX_LINE:
+                self._buf.clear()
+                raise DeviceProtocolError(f"{self.settings.port}: no line end in "
+                                          f"{MAX_LINE} bytes (garbage or wrong baud rate?)")
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                partial = bytes(self._buf[:40])
+                raise DeviceTimeout(f"no reply from {self.settings.port} within {timeout:g} s"
+                                    + (f" (partial {partial!r})" if partial else ""))
+            try:
+                ser.timeout = min(remaining, _POLL_S)
+                chunk = ser.read(max(1, ser.in_waiting))
+            except (serial.SerialException, OSError) as exc:
+                raise DeviceDisconnected(f"{self.settings.port}: {exc}") from exc
+            if chunk:
+                self._buf += chunk
+
+    def reset_input(self) -> None:
+        self._buf.clear()
+        if self._ser is not None:
+            try:
+                self._ser.reset_input_buffer()
+            except Exception as exc:
+                raise DeviceDisconnected(f"{self.settings.port}: {exc}") from exc
+
+
+def open_transport(port: str, baud: int = 9600, timeout_s: float = 3.0) -> SerialTransport:
+    return SerialTransport(TransportSettings(port=port, baud=baud, timeout_s=timeout_s)).open()
