@@ -1,0 +1,169 @@
+"""The crosshair scan plan of the projection theodolite (seed brief section 4).
+
+The projection theodolite projects one artificial star into the star tracker; turning it moves
+the star over the field of view. The paper uses 14 to 26 points laid out as a cross with 1 deg
+between nodes. This module builds that cross as projection-theodolite settings.
+
+Geometry. The *boresight setting* ``(Hz0, V0)`` is the projection theodolite's reading (face I)
+when the star image sits at the centre of the field of view. Its line of sight there is
+``b = s(Hz0, V0)``; ``e_h`` (unit, direction of increasing Hz) and ``e_v`` (unit, direction of
+increasing V) span the tangent plane. The *horizontal arm* nodes lie on the great circle through
+``b`` along ``e_h``, the *vertical arm* nodes on the one along ``e_v``: a node at offset ``a``
+on an arm has line of sight ``cos(a) b + sin(a) e``, so nodes are exactly ``step`` apart in angle
+along each arm (away from V0 = 90 deg this is not the same as ``step`` in Hz: ``dHz`` grows like
+``1 / sin V0``). ``offset_deg = (h, v)`` of a node are these arm offsets (deg) in the field of
+view, in the theodolite's horizontal / vertical sense; ``(dhz_deg, dv_deg)`` the theodolite
+setting relative to the boresight setting; ``(hz_deg, v_deg)`` the absolute setting on the
+requested circle. Without a boresight setting the plan is computed for ``(0, 90)`` (level
+boresight), where ``dhz = h`` and ``dv = v`` exactly.
+
+Layout. ``n_nodes`` distinct nodes: the centre plus ``n_nodes - 1`` arm nodes shared out over
+the four arms ``+H, -H, +V, -V`` as evenly as possible, the extra ones (when ``n_nodes - 1`` is
+not a multiple of 4) going to ``+H``, then ``-H``, then ``+V``. Counts outside 14..26 are
+refused unless ``allow_any=True`` (at least 5 nodes: one per arm plus the centre).
+
+Order (``order=``):
+
+* ``"lines"`` (default): the horizontal line from the ``-H`` tip through the centre to the
+  ``+H`` tip, then the vertical line from the ``+V`` tip to the ``-V`` tip. Each line is
+  travelled in one sense (no backlash reversal within a line) and the only long move is the
+  diagonal jump between the lines; it is the shortest of the orders offered.
+* ``"centre_out"``: the centre first, then each arm outward from the node next to the centre,
+  in the order ``+H, -H, +V, -V`` (the boresight is measured first, so a wrong star tracker
+  attitude is seen at once, at the cost of crossing the centre three times).
+
+``close_on_centre=True`` appends one more visit of the centre at the end (a drift check; it is
+a visit, not a new node, and does not count toward ``n_nodes``).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .readings import line_of_sight, reading_from_los, wrap180
+
+MIN_NODES, MAX_NODES = 14, 26
+ORDERS = ("lines", "centre_out")
+
+
+@dataclass(frozen=True)
+class ScanNode:
+    """One visit of the plan; ``index`` is the visit number (the observation's ``point``)."""
+
+    index: int
+    arm: str                         #: "centre", "+H", "-H", "+V", "-V"
+    k: int                           #: node number along the arm (0 for the centre)
+    offset_deg: tuple[float, float]  #: (h, v) arm offsets in the field of view, deg
+    dhz_deg: float                   #: theodolite Hz setting minus the boresight's, deg
+    dv_deg: float                    #: theodolite V setting minus the boresight's, deg
+    hz_deg: float                    #: absolute Hz setting on ``circle``
+    v_deg: float                     #: absolute V setting on ``circle``
+    circle: str = "I"
+    revisit: bool = False            #: True for the closing revisit of the centre
+
+    def line_of_sight(self) -> np.ndarray:
+        return line_of_sight(self.hz_deg, self.v_deg, self.circle)
+
+
+@dataclass(frozen=True)
+class ScanPlan:
+    nodes: tuple[ScanNode, ...]
+    step_deg: float
+    n_nodes: int
+    order: str
+    boresight: tuple[float, float]   #: (Hz0, V0) face I, deg
+    circle: str
+
+    def __len__(self) -> int:
+        return len(self.nodes)
+
+    def __iter__(self):
+        return iter(self.nodes)
+
+    def travel_deg(self) -> float:
+        """Total angle the theodolite's line of sight sweeps from node to node (deg)."""
+        s = np.array([n.line_of_sight() for n in self.nodes])
+        dots = np.clip(np.einsum("ij,ij->i", s[:-1], s[1:]), -1.0, 1.0)
+        return float(np.degrees(np.arccos(dots)).sum())
+
+    def star_vectors(self, m_int_theo) -> np.ndarray:
+        """Expected star directions in the internal frame, ``u = -M[int <- theo] s``."""
+        m = np.asarray(m_int_theo, dtype=float)
+        return np.array([-(m @ n.line_of_sight()) for n in self.nodes])
+
+
+def arm_lengths(n_nodes: int) -> dict[str, int]:
+    """Number of nodes on each arm for ``n_nodes`` distinct nodes (centre included)."""
+    base, extra = divmod(n_nodes - 1, 4)
+    return {arm: base + (1 if i < extra else 0) for i, arm in enumerate(("+H", "-H", "+V", "-V"))}
+
+
+def crosshair_plan(n_nodes: int = 14, step_deg: float = 1.0, *, boresight=None,
+                   order: str = "lines", circle: str = "I", close_on_centre: bool = False,
+                   allow_any: bool = False) -> ScanPlan:
+    """Build the cross (see the module docstring for layout, geometry and order)."""
+    if isinstance(n_nodes, bool) or not isinstance(n_nodes, int):
+        raise ValueError(f"n_nodes must be an integer, got {n_nodes!r}")
+    if not allow_any and not MIN_NODES <= n_nodes <= MAX_NODES:
+        raise ValueError(f"the paper's cross has {MIN_NODES} to {MAX_NODES} nodes, got "
+                         f"{n_nodes}; pass allow_any=True to use another count")
+    if n_nodes < 5:
+        raise ValueError(f"a cross needs at least 5 nodes (centre + one per arm), got {n_nodes}")
+    if not (math.isfinite(step_deg) and 0.0 < step_deg < 45.0):
+        raise ValueError(f"step_deg must be in (0, 45) deg, got {step_deg!r}")
+    if order not in ORDERS:
+        raise ValueError(f"order must be one of {', '.join(ORDERS)}, got {order!r}")
+    if circle not in ("I", "II"):
+        raise ValueError(f"circle must be 'I' or 'II', got {circle!r}")
+    hz0, v0 = (0.0, 90.0) if boresight is None else (float(boresight[0]), float(boresight[1]))
+    if not 0.0 < v0 < 180.0:
+        raise ValueError(f"boresight V must be a face-I zenith angle in (0, 180), got {v0}")
+    lengths = arm_lengths(n_nodes)
+    reach = max(lengths.values()) * step_deg
+    if reach >= min(v0, 180.0 - v0):
+        raise ValueError(f"the vertical arm ({reach:g} deg) would pass the zenith or nadir from "
+                         f"V0 = {v0:g} deg")
+
+    h, z = math.radians(hz0), math.radians(v0)
+    b = line_of_sight(hz0, v0)
+    e_h = np.array([-math.sin(h), -math.cos(h), 0.0])
+    e_v = np.array([math.cos(z) * math.cos(h), -math.cos(z) * math.sin(h), -math.sin(z)])
+    dirs = {"+H": (e_h, 1.0, 0), "-H": (e_h, -1.0, 0), "+V": (e_v, 1.0, 1), "-V": (e_v, -1.0, 1)}
+
+    def node(arm: str, k: int):
+        off = [0.0, 0.0]
+        s = b
+        if arm != "centre":
+            e, sign, comp = dirs[arm]
+            a = sign * k * step_deg
+            off[comp] = a
+            ar = math.radians(a)
+            s = math.cos(ar) * b + math.sin(ar) * e
+        hz, v = reading_from_los(s, "I")
+        return arm, k, (off[0], off[1]), float(wrap180(hz - hz0)), v - v0
+
+    seq: list[tuple[str, int]] = []
+    if order == "lines":
+        seq += [("-H", k) for k in range(lengths["-H"], 0, -1)] + [("centre", 0)]
+        seq += [("+H", k) for k in range(1, lengths["+H"] + 1)]
+        seq += [("+V", k) for k in range(lengths["+V"], 0, -1)]
+        seq += [("-V", k) for k in range(1, lengths["-V"] + 1)]
+    else:
+        seq.append(("centre", 0))
+        for arm in ("+H", "-H", "+V", "-V"):
+            seq += [(arm, k) for k in range(1, lengths[arm] + 1)]
+    if close_on_centre:
+        seq.append(("centre", 0))
+
+    nodes = []
+    seen_centre = False
+    for i, (arm, k) in enumerate(seq):
+        arm, k, off, dhz, dv = node(arm, k)
+        hz1, v1 = (hz0 + dhz) % 360.0, v0 + dv
+        hz_c, v_c = (hz1, v1) if circle == "I" else ((hz1 + 180.0) % 360.0, 360.0 - v1)
+        revisit = arm == "centre" and seen_centre
+        seen_centre |= arm == "centre"
+        nodes.append(ScanNode(i, arm, k, off, dhz, dv, hz_c, v_c, circle, revisit))
+    return ScanPlan(tuple(nodes), float(step_deg), n_nodes, order, (hz0, v0), circle)
