@@ -83,11 +83,11 @@ def test_orders_and_travel():
     assert lines.nodes[13].arm == "+H" and lines.nodes[13].k == 7
     assert lines.nodes[14].arm == "+V" and lines.nodes[14].k == 6
     assert lines.nodes[-1].arm == "-V" and lines.nodes[-1].k == 6
-    # independent travel for the lines order: 13 + 11 one-degree steps and one diagonal jump
+    # independent travel for the lines order: 13 + 12 one-degree steps and one diagonal jump
     jump = _ang(lines.nodes[13].line_of_sight(), lines.nodes[14].line_of_sight())
     assert jump == pytest.approx(math.degrees(math.acos(math.cos(math.radians(7))
                                                         * math.cos(math.radians(6)))), abs=1e-9)
-    assert lines.travel_deg() == pytest.approx(13 + 11 + jump, abs=1e-6)
+    assert lines.travel_deg() == pytest.approx(13 + 12 + jump, abs=1e-6)
     assert lines.travel_deg() < out.travel_deg()
     closed = scanplan.crosshair_plan(14, close_on_centre=True)
     assert len(closed) == 15 and closed.nodes[-1].revisit and closed.nodes[-1].arm == "centre"
