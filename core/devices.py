@@ -241,12 +241,13 @@ class MotorisedTheodolite(Theodolite, Protocol):
 
 @dataclass(frozen=True)
 class CameraParams:
-    """Interior orientation of a star tracker (pinhole + radial distortion).
+    """Interior orientation of a star tracker, as plugin settings give it.
 
-    Internal frame: X, Y in the detector plane along the pixel columns/rows, Z along the
-    boresight through the rear nodal point. A star at pixel ``(x, y)`` lies along
-    ``((x - cx) * pitch, (y - cy) * pitch, f)`` after undistortion (``r_d = r (1 + k1 r^2 +
-    k2 r^4)`` in millimetres on the detector). Replaceable by ``staralign.core.camera``.
+    The geometry is :class:`staralign.core.camera.CameraModel`'s (see that module for every
+    convention: internal X, Y along the pixel columns and rows, Z through the rear nodal point,
+    inverted image ``u ~ (-X, -Y, f)``, radial distortion ``k1, k2, k3`` on the radius
+    normalised by ``f`` unless ``radius = "mm"``). The principal point defaults to the detector
+    centre.
     """
 
     focal_mm: float = 50.0
@@ -257,6 +258,8 @@ class CameraParams:
     cy_px: float | None = None
     k1: float = 0.0
     k2: float = 0.0
+    k3: float = 0.0
+    radius: str = "normalised"
 
     @property
     def principal_point(self) -> tuple[float, float]:
@@ -264,43 +267,30 @@ class CameraParams:
         cy = (self.height_px - 1) / 2.0 if self.cy_px is None else self.cy_px
         return cx, cy
 
-    def _undistort_mm(self, xd: float, yd: float) -> tuple[float, float]:
-        if self.k1 == 0.0 and self.k2 == 0.0:
-            return xd, yd
-        x, y = xd, yd
-        for _ in range(20):  # fixed-point inversion, converges for small distortion
-            r2 = x * x + y * y
-            f = 1.0 + self.k1 * r2 + self.k2 * r2 * r2
-            x, y = xd / f, yd / f
-        return x, y
+    def model(self):
+        """The equivalent :class:`staralign.core.camera.CameraModel`."""
+        from staralign.core.camera import CameraModel
+
+        return CameraModel(self.focal_mm, self.principal_point, self.pitch_um, self.k1,
+                           self.k2, self.k3, radius=self.radius,
+                           image_size_px=(self.width_px, self.height_px))
 
     def pixel_to_vector(self, x_px: float, y_px: float) -> tuple[float, float, float]:
-        cx, cy = self.principal_point
-        p = self.pitch_um * 1e-3
-        x, y = self._undistort_mm((x_px - cx) * p, (y_px - cy) * p)
-        n = math.sqrt(x * x + y * y + self.focal_mm ** 2)
-        return (x / n, y / n, self.focal_mm / n)
+        u = self.model().pixel_to_vector((x_px, y_px))
+        return (float(u[0]), float(u[1]), float(u[2]))
 
     def vector_to_pixel(self, v: Sequence[float]) -> tuple[float, float] | None:
         """Pixel of direction ``v`` (internal frame) or ``None`` if behind or off the detector."""
-        vx, vy, vz = (float(c) for c in v)
-        if vz <= 0:
+        if float(v[2]) <= 0:
             return None
-        x, y = self.focal_mm * vx / vz, self.focal_mm * vy / vz
-        r2 = x * x + y * y
-        f = 1.0 + self.k1 * r2 + self.k2 * r2 * r2
-        cx, cy = self.principal_point
-        p = self.pitch_um * 1e-3
-        px, py = x * f / p + cx, y * f / p + cy
+        px, py = (float(c) for c in self.model().vector_to_pixel(tuple(float(c) for c in v)))
         if not (-0.5 <= px <= self.width_px - 0.5 and -0.5 <= py <= self.height_px - 0.5):
             return None
         return px, py
 
     def as_dict(self) -> dict[str, Any]:
-        cx, cy = self.principal_point
-        return {"focal_mm": self.focal_mm, "pitch_um": self.pitch_um, "width_px": self.width_px,
-                "height_px": self.height_px, "cx_px": cx, "cy_px": cy, "k1": self.k1,
-                "k2": self.k2}
+        """In the observation-file ``camera`` form (``staralign.core.camera``)."""
+        return self.model().to_dict()
 
 
 @dataclass(frozen=True)

@@ -27,9 +27,11 @@ from .protocol import ERROR_NAMES, Message, frame, unframe
 
 def camera_from_settings(focal_mm: float = 50.0, pitch_um: float = 5.5, width_px: int = 2048,
                          height_px: int = 2048, cx_px: float | None = None,
-                         cy_px: float | None = None, k1: float = 0.0,
-                         k2: float = 0.0) -> CameraParams:
-    return CameraParams(focal_mm, pitch_um, width_px, height_px, cx_px, cy_px, k1, k2)
+                         cy_px: float | None = None, k1: float = 0.0, k2: float = 0.0,
+                         k3: float = 0.0, radius: str = "normalised") -> CameraParams:
+    cam = CameraParams(focal_mm, pitch_um, width_px, height_px, cx_px, cy_px, k1, k2, k3, radius)
+    cam.model()  # validates (staralign.core.camera.CameraModelError on nonsense)
+    return cam
 
 
 class SerialStarTracker:
@@ -38,11 +40,12 @@ class SerialStarTracker:
     def __init__(self, port: str = "", baud: int = 115200, timeout_s: float = 2.0,
                  focal_mm: float = 50.0, pitch_um: float = 5.5, width_px: int = 2048,
                  height_px: int = 2048, cx_px: float | None = None, cy_px: float | None = None,
-                 k1: float = 0.0, k2: float = 0.0, *, transport: Transport | None = None):
+                 k1: float = 0.0, k2: float = 0.0, k3: float = 0.0, radius: str = "normalised",
+                 *, transport: Transport | None = None):
         self.settings = TransportSettings(port=port or "<injected>", baud=baud,
                                           timeout_s=timeout_s)
         self._camera = camera_from_settings(focal_mm, pitch_um, width_px, height_px, cx_px,
-                                            cy_px, k1, k2)
+                                            cy_px, k1, k2, k3, radius)
         self._transport = transport
         self._owns = transport is None
         self._seq = 1

@@ -1,0 +1,1 @@
+"""Manifest package of the Stage I operation plugin."""

@@ -1,0 +1,1 @@
+"""Manifest package of the Stage II operation plugin."""

@@ -1,0 +1,1 @@
+"""Manifest package of the Stage III operation plugin."""

@@ -1,0 +1,1 @@
+"""Manifest package of ``sim-theodolite`` (code in :mod:`staralign.plugins.sim_devices.factory`)."""
