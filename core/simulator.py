@@ -1,0 +1,456 @@
+"""The virtual stand: ground-truth frames, theodolites and a star tracker, and noisy readings.
+
+Everything the stand is made of is *data* (:class:`StandLayout`): theodolites with their roles,
+azimuths and positions; frames (cubes, mounts, internal frames) each placed by a nominal matrix
+relative to a parent frame plus a random misalignment; instruments; and a plan of tasks (mutual
+sightings, autocollimation on faces, crosshair scans). :func:`stage1_layout` builds the Stage I
+stand of the paper (section 4); Stage II layouts (several instruments, a spacecraft cube, more
+theodolite stations) are just other layouts.
+
+Truth (:class:`StandTruth`) is drawn from a seed: every frame's attitude ``M[F <- stand]`` (stand
+frame = reference theodolite frame), every theodolite's azimuth ``M[stand <- T] = Rz(az)``, the
+calibrated (non-perpendicular) face normals. :class:`VirtualStand` answers single questions
+given the truth, with or without noise: "what does theodolite T3 read when pointed at face +X of
+st1.cube", "what does st1 report for the beam projected along s". :func:`simulate` runs the plan
+into an observation :class:`~staralign.core.obsfile.Session` with a ``truth`` block.
+
+Noise model (paper Tables 5 and 6), the same one the solver assumes: each theodolite line of
+sight is perturbed isotropically across its direction with ``sigma`` per axis (3"), each star
+direction reported by the tracker likewise (1" to 10").
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import obsfile
+from .readings import line_of_sight, reading_from_los
+from .rotations import ARCMIN, ARCSEC, DEG, axis_rotation, rotvec_to_matrix
+
+CUBE_FACES = tuple(obsfile.IDEAL_CUBE_FACES)
+
+
+# --------------------------------------------------------------------------- layout (data)
+
+@dataclass
+class TheodoliteSpec:
+    id: str
+    role: str  #: "autocollimating" or "projection"
+    azimuth_deg: float  #: M[stand <- T] = Rz(azimuth)
+    position_m: tuple[float, float, float]  #: axes intersection in stand coordinates
+    sigma_arcsec: float = 3.0
+    azimuth_jitter_deg: float = 0.5  #: random part of the azimuth drawn with the truth
+
+
+@dataclass
+class FrameSpec:
+    id: str
+    kind: str
+    parent: str  #: "stand" or another frame id (placed earlier in the list)
+    nominal: tuple  #: nominal M[F <- parent], 3x3 nested tuples
+    misalign_arcmin: float = 0.0  #: sigma per axis of the random misalignment
+    nonperp_arcsec: float = 0.0  #: sigma per axis of each face normal's deviation from ideal
+    faces: tuple[str, ...] | None = None  #: faces written to the file (cube: all six)
+    face_normals: dict | None = None  #: explicit nominal normals (mirrors of a mount)
+
+
+@dataclass
+class InstrumentSpec:
+    id: str
+    kind: str
+    frame: str
+    sigma_arcsec: float = 3.0
+    fov_deg: float = 20.0
+    resolution_arcsec: float = 30.0
+
+
+@dataclass
+class Sighting:
+    a: str
+    b: str  #: both directions a->b and b->a are taken
+
+
+@dataclass
+class Autocollimation:
+    theodolite: str
+    frame: str
+    face: str
+
+
+@dataclass
+class Scan:
+    """A crosshair scan. With ``offsets_deg`` the nodes are the settings ``(Hz0 + dHz, V0 + dV)``
+    around the boresight setting ``(Hz0, V0)``; without, the cross of ``n_nodes`` nodes
+    ``step_deg`` apart is laid out exactly around the boresight by
+    :func:`staralign.core.scanplan.crosshair_plan` (or :func:`cross_offsets` if absent)."""
+
+    theodolite: str
+    instrument: str
+    offsets_deg: list[tuple[float, float]] | None = None
+    n_nodes: int = 14
+    step_deg: float = 1.0
+
+    def settings(self, hz0: float, v0: float) -> list[tuple[float, float]]:
+        """Face-I (hz, v) of every node for the boresight setting (hz0, v0)."""
+        if self.offsets_deg is None:
+            try:
+                from .scanplan import crosshair_plan
+            except ImportError:
+                offs = cross_offsets(self.n_nodes, self.step_deg)
+            else:
+                plan = crosshair_plan(self.n_nodes, self.step_deg, boresight=(hz0, v0),
+                                      allow_any=True)
+                return [(nd.hz_deg, nd.v_deg) for nd in plan.nodes]
+        else:
+            offs = self.offsets_deg
+        return [((hz0 + dh) % 360.0, v0 + dv) for dh, dv in offs]
+
+
+@dataclass
+class StandLayout:
+    theodolites: list[TheodoliteSpec]
+    frames: list[FrameSpec]
+    instruments: list[InstrumentSpec]
+    tasks: list
+    reference: str | None = None
+    positions_m: dict[str, tuple[float, float, float]] = field(default_factory=dict)
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def reference_id(self) -> str:
+        return self.reference or self.theodolites[0].id
+
+
+def cross_offsets(n: int, step_deg: float = 1.0) -> list[tuple[float, float]]:
+    """Crosshair scan nodes (dHz, dV) in degrees: a horizontal and a vertical line of nodes
+    ``step_deg`` apart centred on the boresight (``ceil(n/2)`` and ``floor(n/2)`` nodes), the
+    horizontal line first then the vertical, each swept in one direction.
+
+    The simulator's fallback when :mod:`staralign.core.scanplan` is absent.
+    """
+    if n < 2:
+        raise ValueError("a crosshair scan needs at least 2 nodes")
+    nh = (n + 1) // 2
+    nv = n - nh
+    out = [((k - (nh - 1) / 2.0) * step_deg, 0.0) for k in range(nh)]
+    out += [(0.0, (k - (nv - 1) / 2.0) * step_deg) for k in range(nv)]
+    return out
+
+
+def _rows(m) -> tuple:
+    return tuple(tuple(float(x) for x in r) for r in np.asarray(m))
+
+
+def stage1_layout(points: int = 26, step_deg: float = 1.0, star_sigma_arcsec: float = 3.0,
+                  theodolite_sigma_arcsec: float = 3.0, misalign_arcmin: float = 5.0,
+                  nonperp_arcsec: float = 3.0, offsets_deg=None) -> StandLayout:
+    """The Stage I stand: T1 (reference) and T2 autocollimating on the instrument cube and the
+    bracket cube, T3 projecting the star into the star tracker whose boresight is horizontal
+    toward T3; mutual sightings between all three theodolites.
+
+    Stand axes: x from T1 toward the instrument, z up. Star tracker internal frame: X along
+    stand x, Y up, Z (boresight) along stand -y toward T3. T1 sees the cubes' -X faces, T2 (on
+    the +y side) sees the instrument cube's -Z face and the bracket cube's +Y face.
+    """
+    sig = theodolite_sigma_arcsec
+    theos = [
+        TheodoliteSpec("T1", "autocollimating", 0.0, (0.0, 0.0, 0.0), sig, 0.0),
+        TheodoliteSpec("T2", "autocollimating", 131.7, (1.55, 1.65, 0.04), sig),
+        TheodoliteSpec("T3", "projection", -58.3, (1.45, -1.60, -0.02), sig),
+    ]
+    int_nominal = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])  # rows: int axes in stand
+    frames = [
+        FrameSpec("st1.internal", "internal", "stand", _rows(int_nominal),
+                  misalign_arcmin=3 * misalign_arcmin),
+        FrameSpec("st1.cube", "cube", "st1.internal", _rows(np.eye(3)),
+                  misalign_arcmin=misalign_arcmin, nonperp_arcsec=nonperp_arcsec,
+                  faces=CUBE_FACES),
+        FrameSpec("bracket.cube", "cube", "stand", _rows(axis_rotation("z", 4.0 * DEG)),
+                  misalign_arcmin=misalign_arcmin, nonperp_arcsec=nonperp_arcsec,
+                  faces=CUBE_FACES),
+    ]
+    instruments = [InstrumentSpec("st1", "star_tracker", "st1.internal", star_sigma_arcsec,
+                                  20.0, 10.0 * star_sigma_arcsec)]
+    tasks = [
+        Sighting("T1", "T2"), Sighting("T1", "T3"), Sighting("T2", "T3"),
+        Autocollimation("T1", "st1.cube", "-X"), Autocollimation("T2", "st1.cube", "-Z"),
+        Autocollimation("T1", "bracket.cube", "-X"), Autocollimation("T2", "bracket.cube", "+Y"),
+        Scan("T3", "st1", None if offsets_deg is None else list(offsets_deg), points, step_deg),
+    ]
+    return StandLayout(theos, frames, instruments, tasks, reference="T1",
+                       positions_m={"st1.cube": (1.5, 0.1, 0.0), "bracket.cube": (1.5, 0.1, -0.15)},
+                       meta={"stand": "virtual stand, Stage I", "generator":
+                             "staralign.core.simulator"})
+
+
+# --------------------------------------------------------------------------- truth
+
+@dataclass
+class StandTruth:
+    reference: str
+    azimuth: dict[str, float]  #: rad, M[stand <- T] = Rz(azimuth)
+    position: dict[str, np.ndarray]
+    attitude: dict[str, np.ndarray]  #: M[F <- stand]
+    faces: dict[str, dict[str, np.ndarray]]  #: calibrated outward normals in F axes
+
+    def theodolite_matrix(self, tid: str) -> np.ndarray:
+        """``M[stand <- T]``."""
+        return axis_rotation("z", self.azimuth[tid])
+
+    def transition(self, frm: str, to: str) -> np.ndarray:
+        """True ``M[to <- frm]`` between frames and/or theodolites (``'stand'`` allowed)."""
+        return self._from_stand(to) @ self._from_stand(frm).T
+
+    def _from_stand(self, f: str) -> np.ndarray:
+        if f == "stand":
+            return np.eye(3)
+        if f in self.attitude:
+            return self.attitude[f]
+        if f in self.azimuth:
+            return self.theodolite_matrix(f).T
+        raise KeyError(f"unknown frame {f!r}")
+
+    def to_dict(self) -> dict:
+        return {
+            "convention": "M[to <- from]; stand frame = reference theodolite frame",
+            "stand_frame": self.reference,
+            "theodolites": {t: {"azimuth_deg": self.azimuth[t] / DEG,
+                                "position_m": [float(x) for x in self.position[t]],
+                                "M_stand_from_theodolite": _lst(self.theodolite_matrix(t))}
+                            for t in self.azimuth},
+            "frames": {f: {"M_frame_from_stand": _lst(m),
+                           "faces": {k: [float(x) for x in v]
+                                     for k, v in self.faces.get(f, {}).items()}}
+                       for f, m in self.attitude.items()},
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict) -> StandTruth:
+        az = {t: v["azimuth_deg"] * DEG for t, v in d["theodolites"].items()}
+        pos = {t: np.array(v["position_m"], float) for t, v in d["theodolites"].items()}
+        att = {f: np.array(v["M_frame_from_stand"], float) for f, v in d["frames"].items()}
+        faces = {f: {k: np.array(n, float) for k, n in v.get("faces", {}).items()}
+                 for f, v in d["frames"].items()}
+        return cls(d["stand_frame"], az, pos, att, faces)
+
+
+def _lst(m) -> list:
+    return [[float(x) for x in r] for r in np.asarray(m)]
+
+
+def _small_rotation(rng, sigma_rad: float) -> np.ndarray:
+    if sigma_rad <= 0:
+        return np.eye(3)
+    return rotvec_to_matrix(rng.normal(0.0, sigma_rad, 3))
+
+
+def make_truth(layout: StandLayout, rng: np.random.Generator) -> StandTruth:
+    """Draw the ground truth of ``layout``: misalignments, azimuth jitter, face normals."""
+    az, pos = {}, {}
+    ref = layout.reference_id
+    for t in layout.theodolites:
+        jitter = 0.0 if t.id == ref else rng.uniform(-1, 1) * t.azimuth_jitter_deg
+        az[t.id] = 0.0 if t.id == ref else math.radians(t.azimuth_deg + jitter)
+        pos[t.id] = np.array(t.position_m, float)
+    att: dict[str, np.ndarray] = {}
+    faces: dict[str, dict[str, np.ndarray]] = {}
+    for f in layout.frames:
+        parent = np.eye(3) if f.parent == "stand" else att[f.parent]
+        nominal = np.array(f.nominal, float)
+        # M[F <- stand] = misalignment @ nominal M[F <- parent] @ M[parent <- stand]
+        att[f.id] = _small_rotation(rng, f.misalign_arcmin * ARCMIN) @ nominal @ parent
+        names = f.faces if f.faces is not None else tuple((f.face_normals or {}).keys())
+        fn = {}
+        for name in names:
+            ideal = np.array((f.face_normals or {}).get(name, obsfile.IDEAL_CUBE_FACES.get(name)),
+                             float)
+            n = _small_rotation(rng, f.nonperp_arcsec * ARCSEC) @ ideal
+            fn[name] = n / np.linalg.norm(n)
+        if fn:
+            faces[f.id] = fn
+    return StandTruth(ref, az, pos, att, faces)
+
+
+# --------------------------------------------------------------------------- single readings
+
+def _perturb(v: np.ndarray, sigma_rad: float, rng) -> np.ndarray:
+    """Unit vector ``v`` perturbed isotropically across its direction, ``sigma`` per axis."""
+    if rng is None or sigma_rad <= 0:
+        return v
+    a = np.array([1.0, 0, 0]) if abs(v[0]) < 0.9 else np.array([0, 1.0, 0])
+    e1 = np.cross(v, a)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(v, e1)
+    d = rng.normal(0.0, sigma_rad, 2)
+    w = v + d[0] * e1 + d[1] * e2
+    return w / np.linalg.norm(w)
+
+
+class VirtualStand:
+    """Answers single questions on a stand with known truth.
+
+    Every ``read_*`` method returns what a device reports; pass ``rng=None`` for the noise-free
+    value. Readings are ``(hz_deg, v_deg)`` on the given circle.
+    """
+
+    def __init__(self, layout: StandLayout, truth: StandTruth):
+        self.layout = layout
+        self.truth = truth
+        self._theo = {t.id: t for t in layout.theodolites}
+        self._instr = {i.id: i for i in layout.instruments}
+
+    # -- true directions (stand frame unless said otherwise)
+    def face_normal_stand(self, frame: str, face: str) -> np.ndarray:
+        return self.truth.attitude[frame].T @ self.truth.faces[frame][face]
+
+    def to_theodolite(self, tid: str, s_stand) -> np.ndarray:
+        return self.truth.theodolite_matrix(tid).T @ np.asarray(s_stand, float)
+
+    def from_theodolite(self, tid: str, s_theo) -> np.ndarray:
+        return self.truth.theodolite_matrix(tid) @ np.asarray(s_theo, float)
+
+    def _position(self, name: str) -> np.ndarray:
+        if name in self.truth.position:
+            return self.truth.position[name]
+        return np.array(self.layout.positions_m.get(name, (0.0, 0.0, 0.0)), float)
+
+    # -- theodolite readings
+    def theodolite_reading(self, tid: str, s_theo, circle: str = "I", rng=None):
+        """The reading of theodolite ``tid`` whose true line of sight is ``s_theo`` (its frame)."""
+        s = _perturb(np.asarray(s_theo, float), self._theo[tid].sigma_arcsec * ARCSEC, rng)
+        return reading_from_los(s, circle)
+
+    def read_autocollimation(self, tid: str, frame: str, face: str, circle="I", rng=None):
+        """Autocollimation on ``face`` of ``frame``: the line of sight is minus its normal."""
+        s = -self.to_theodolite(tid, self.face_normal_stand(frame, face))
+        return self.theodolite_reading(tid, s, circle, rng)
+
+    def read_sighting(self, a: str, b: str, circle="I", rng=None):
+        """Theodolite ``a`` collimated on theodolite ``b``."""
+        d = self._position(b) - self._position(a)
+        return self.theodolite_reading(a, self.to_theodolite(a, d / np.linalg.norm(d)), circle,
+                                       rng)
+
+    def boresight_reading(self, tid: str, instrument: str) -> tuple[float, float]:
+        """Face-I setting of ``tid`` that projects the star along the instrument's boresight."""
+        f = self._instr[instrument].frame
+        s = -self.truth.attitude[f][2]  # beam along -Z_internal, seen at +Z
+        return reading_from_los(self.to_theodolite(tid, s), "I")
+
+    def projected_direction(self, tid: str, hz_deg: float, v_deg: float, circle="I"):
+        """True beam direction (stand frame) of ``tid`` set to the reading (hz, v)."""
+        return self.from_theodolite(tid, line_of_sight(hz_deg, v_deg, circle))
+
+    def tracker_report(self, instrument: str, s_stand, rng=None):
+        """Unit vector reported by the tracker for a beam travelling along ``s_stand``, or
+        ``None`` when the star falls outside its field of view."""
+        ins = self._instr[instrument]
+        u = -(self.truth.attitude[ins.frame] @ np.asarray(s_stand, float))
+        if math.degrees(math.acos(min(1.0, max(-1.0, u[2])))) > ins.fov_deg / 2:
+            return None
+        return _perturb(u, ins.sigma_arcsec * ARCSEC, rng)
+
+
+# --------------------------------------------------------------------------- sessions
+
+def _session_skeleton(layout: StandLayout, truth: StandTruth) -> obsfile.Session:
+    theos = [obsfile.Theodolite(t.id, t.sigma_arcsec, {"role": t.role}) for t in layout.theodolites]
+    frames = []
+    for f in layout.frames:
+        faces = {k: tuple(float(x) for x in v) for k, v in truth.faces.get(f.id, {}).items()}
+        frames.append(obsfile.Frame(f.id, f.kind, faces))
+    instr = [obsfile.Instrument(i.id, i.kind, i.frame, i.sigma_arcsec, i.fov_deg,
+                                i.resolution_arcsec) for i in layout.instruments]
+    return obsfile.Session(theos, frames, instr, [], reference=layout.reference_id,
+                           meta=dict(layout.meta))
+
+
+def simulate(layout: StandLayout, truth: StandTruth, rng: np.random.Generator, *,
+             face_two: bool = False, repeats: int = 1, seed=None) -> obsfile.Session:
+    """Take every task of the layout's plan on the virtual stand and return the session.
+
+    Each pointing is read ``repeats`` times on face I (and as many on face II when
+    ``face_two``), each with fresh noise. A scan node's beam direction is fixed; each repeat
+    reads the theodolite and the tracker anew.
+    """
+    stand = VirtualStand(layout, truth)
+    s = _session_skeleton(layout, truth)
+    circles = ("I", "II") if face_two else ("I",)
+    obs = s.observations
+
+    def rep_kw(k):
+        return {"repeat": k} if repeats > 1 else {}
+
+    for task in layout.tasks:
+        if isinstance(task, Sighting):
+            for a, b in ((task.a, task.b), (task.b, task.a)):
+                for c in circles:
+                    for k in range(repeats):
+                        hz, v = stand.read_sighting(a, b, c, rng)
+                        obs.append(obsfile.Observation("sighting", a, hz, v, c, target=b,
+                                                       **rep_kw(k)))
+        elif isinstance(task, Autocollimation):
+            for c in circles:
+                for k in range(repeats):
+                    hz, v = stand.read_autocollimation(task.theodolite, task.frame, task.face, c,
+                                                       rng)
+                    obs.append(obsfile.Observation("autocollimation", task.theodolite, hz, v, c,
+                                                   frame=task.frame, face=task.face,
+                                                   **rep_kw(k)))
+        elif isinstance(task, Scan):
+            hz0, v0 = stand.boresight_reading(task.theodolite, task.instrument)
+            for p, (hz1, v1) in enumerate(task.settings(hz0, v0)):
+                s_true = stand.projected_direction(task.theodolite, hz1, v1)
+                s_theo = stand.to_theodolite(task.theodolite, s_true)
+                if stand.tracker_report(task.instrument, s_true) is None:
+                    continue  # outside the field of view: the tracker reports nothing
+                for c in circles:
+                    for k in range(repeats):
+                        hz, v = stand.theodolite_reading(task.theodolite, s_theo, c, rng)
+                        u = stand.tracker_report(task.instrument, s_true, rng)
+                        obs.append(obsfile.Observation(
+                            "star", task.theodolite, hz, v, c, instrument=task.instrument,
+                            point=p, vector=tuple(float(x) for x in u), **rep_kw(k)))
+        else:
+            raise TypeError(f"unknown task {task!r}")
+    t = truth.to_dict()
+    if seed is not None:
+        t["seed"] = seed
+    t["star_directions_stand"] = _star_truth(layout, stand)
+    s.extra["truth"] = t
+    return s
+
+
+def _star_truth(layout: StandLayout, stand: VirtualStand) -> dict:
+    out = {}
+    for task in layout.tasks:
+        if isinstance(task, Scan):
+            hz0, v0 = stand.boresight_reading(task.theodolite, task.instrument)
+            for p, (hz1, v1) in enumerate(task.settings(hz0, v0)):
+                d = stand.projected_direction(task.theodolite, hz1, v1)
+                out[f"{task.instrument}:{p}"] = [float(x) for x in d]
+    return out
+
+
+def simulate_stage1(points: int = 26, seed: int = 0, *, star_sigma_arcsec: float = 3.0,
+                    theodolite_sigma_arcsec: float = 3.0, face_two: bool = False,
+                    repeats: int = 1, misalign_arcmin: float = 5.0, nonperp_arcsec: float = 3.0,
+                    truth: StandTruth | None = None, noise_seed: int | None = None
+                    ) -> obsfile.Session:
+    """A simulated Stage I session, deterministic in ``seed``.
+
+    ``seed`` draws the truth and the noise; give ``truth`` (and ``noise_seed``) to repeat the
+    same stand with fresh noise, as a Monte Carlo over one session needs.
+    """
+    layout = stage1_layout(points, star_sigma_arcsec=star_sigma_arcsec,
+                           theodolite_sigma_arcsec=theodolite_sigma_arcsec,
+                           misalign_arcmin=misalign_arcmin, nonperp_arcsec=nonperp_arcsec)
+    truth_ss, noise_ss = np.random.SeedSequence(seed).spawn(2)
+    if truth is None:
+        truth = make_truth(layout, np.random.default_rng(truth_ss))
+    if noise_seed is not None:
+        noise_ss = np.random.SeedSequence(noise_seed)
+    return simulate(layout, truth, np.random.default_rng(noise_ss), face_two=face_two,
+                    repeats=repeats, seed=seed)
