@@ -222,15 +222,22 @@ def plane_normal_two_positions(n0_stand, n180_stand):
 def mount_attitude(plane_normal_stand, ruler_normal_stand, *, wedge_rad=(0.0, 0.0),
                    ruler_axis: str = "+Y", ruler_yaw_rad: float = 0.0,
                    ruler_tilt_rad: float = 0.0, sigma_plane_rad: float = 3.0 * ARCSEC,
-                   sigma_ruler_rad: float = 3.0 * ARCSEC, frame: str = "mount") -> Attitude:
+                   sigma_ruler_rad: float = 3.0 * ARCSEC, frame: str = "mount",
+                   plane_normal_mount=None, ruler_normal_mount=None) -> Attitude:
     """``M[stand <- mount]`` from the plane-parallel mirror and the pattern-ruler mirror.
 
     The plane mirror's (wedge-corrected) normal is aligned exactly; the ruler fixes only the
     rotation about it. The covariance is propagated to first order through this estimator
     (numerical Jacobian over the two tangent directions of each observed normal).
+    ``plane_normal_mount`` / ``ruler_normal_mount``, when given, are the calibrated mirror
+    normals in mount axes (as in an observation file's ``faces``) and override the wedge /
+    ruler parameters.
     """
-    n_p = plane_mirror_normal(wedge_rad)
-    n_r = ruler_mirror_normal(ruler_axis, ruler_yaw_rad, ruler_tilt_rad)
+    n_p = (plane_mirror_normal(wedge_rad) if plane_normal_mount is None
+           else _unit(plane_normal_mount, f"{frame}: calibrated plane mirror normal"))
+    n_r = (ruler_mirror_normal(ruler_axis, ruler_yaw_rad, ruler_tilt_rad)
+           if ruler_normal_mount is None
+           else _unit(ruler_normal_mount, f"{frame}: calibrated ruler mirror normal"))
     obs_p = _unit(plane_normal_stand, f"{frame}: plane mirror normal")
     obs_r = _unit(ruler_normal_stand, f"{frame}: ruler mirror normal")
     _check_geometry(np.array([n_p, n_r]), ["plane mirror", "ruler mirror"], frame)

@@ -167,3 +167,18 @@ def crosshair_plan(n_nodes: int = 14, step_deg: float = 1.0, *, boresight=None,
         seen_centre |= arm == "centre"
         nodes.append(ScanNode(i, arm, k, off, dhz, dv, hz_c, v_c, circle, revisit))
     return ScanPlan(tuple(nodes), float(step_deg), n_nodes, order, (hz0, v0), circle)
+
+
+def cross_offsets(n: int, step_deg: float = 1.0) -> list[tuple[float, float]]:
+    """``(dHz, dV)`` offsets (deg) of the ``"lines"`` cross for a level boresight.
+
+    A low-level helper for simulators (used by :mod:`staralign.core.simulator` when present):
+    it does not enforce the paper's 14..26 range. For ``n`` >= 5 it is the cross of
+    :func:`crosshair_plan`; for 2 <= n < 5 (degenerate test sessions) it returns ``n`` nodes on
+    the horizontal line, centred on the boresight.
+    """
+    if n >= 5:
+        return [(nd.dhz_deg, nd.dv_deg) for nd in crosshair_plan(n, step_deg, allow_any=True)]
+    if n < 2:
+        raise ValueError(f"a scan needs at least 2 nodes, got {n}")
+    return [((k - (n - 1) / 2.0) * step_deg, 0.0) for k in range(n)]
