@@ -1,0 +1,722 @@
+"""Stage III: flight calibration from simultaneous star-tracker attitudes and angular rates.
+
+File format (CSV, UTF-8), a header comment block then a column row::
+
+    # staralign-flight v1
+    # time_unit: s                      (s, ms, us, min)
+    # quat_order: scalar_last           (or scalar_first)
+    # trackers: st1,st2
+    # gyros: gyro1                      (optional)
+    # rate_unit: deg/s                  (rad/s, deg/s, arcsec/s; for rate columns)
+    # frame: M[int <- inertial]
+    # truth: {...JSON...}               (optional, written by the simulator)
+    time,st1.q0,st1.q1,st1.q2,st1.q3,st2.q0,...,gyro1.wx,gyro1.wy,gyro1.wz
+
+Quaternion columns are ``<tracker>.q0..q3`` in the declared order, or named ``.qw .qx .qy .qz``.
+A quaternion ``q`` of tracker ``k`` is the rotation whose matrix (Hamilton convention, as
+``scipy.spatial.transform.Rotation.from_quat(q).as_matrix()``) is ``M[int_k <- inertial]``.
+An empty cell means no sample of that instrument in that row. Rate columns ``<name>.wx/.wy/.wz``
+hold an angular-rate vector in that instrument's own frame (a gyro, or a tracker's own rate
+output). Header values can also be given as options; a conflict is an error.
+
+Estimates follow the small-rotation convention of :mod:`staralign.core.rotations`: for
+``M = M[dst <- src]`` the covariance is of ``d`` with ``M_true = exp([d]x) @ M_hat`` (dst axes).
+
+Star-tracker errors are correlated in time (a tracker sees the same stars for minutes), so the
+mean of N samples is not sqrt(N) better than one: the per-axis effective sample size
+``N_eff = N / tau`` comes from the autocorrelation of the residual series
+(:func:`effective_sample_size`, Geyer's initial positive sequence), and covariances use it.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import pathlib
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+ARCSEC = math.pi / (180.0 * 3600.0)
+DEG = math.pi / 180.0
+MAGIC = "staralign-flight"
+TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "min": 60.0}
+RATE_UNITS = {"rad/s": 1.0, "deg/s": DEG, "arcsec/s": ARCSEC}
+QUAT_ORDERS = ("scalar_first", "scalar_last")
+UNIT_TOL = 1e-3  #: a quaternion with |norm - 1| above this is rejected
+
+
+class FlightFormatError(ValueError):
+    """A flight CSV is malformed; the message names the line (and column)."""
+
+
+class FlightDataError(ValueError):
+    """The data do not support the estimate (too few common samples, no motion...)."""
+
+
+@dataclass
+class AttitudeSeries:
+    name: str
+    t: np.ndarray  #: seconds, strictly increasing
+    rot: Rotation  #: matrices M[int <- inertial]
+
+
+@dataclass
+class RateSeries:
+    name: str
+    t: np.ndarray
+    w: np.ndarray  #: (N, 3) rad/s in the instrument's frame
+
+
+@dataclass
+class FlightData:
+    header: dict
+    trackers: dict[str, AttitudeSeries]
+    rates: dict[str, RateSeries]  #: gyros, and trackers' own rate columns
+    gyros: list[str]
+    truth: dict | None = None
+    source: str = ""
+
+
+# --------------------------------------------------------------------------- reading
+
+def _parse_header_line(text: str, header: dict, lineno: int) -> None:
+    body = text.lstrip("#").strip()
+    if not body:
+        return
+    if body.startswith(MAGIC):
+        ver = body[len(MAGIC):].strip()
+        if ver != "v1":
+            raise FlightFormatError(f"line {lineno}: unsupported format version {ver!r} "
+                                    "(expected 'staralign-flight v1')")
+        header["version"] = 1
+        return
+    if ":" not in body:
+        return  # a free comment
+    key, val = (x.strip() for x in body.split(":", 1))
+    key = key.lower()
+    if key == "truth":
+        try:
+            header["truth"] = json.loads(val)
+        except json.JSONDecodeError as exc:
+            raise FlightFormatError(f"line {lineno}: truth is not valid JSON: {exc}") from None
+    elif key in ("trackers", "gyros"):
+        header[key] = [x.strip() for x in val.split(",") if x.strip()]
+    else:
+        header[key] = val
+
+
+def _resolve(header: dict, key: str, option, allowed=None, lineno=None):
+    val = header.get(key)
+    if option is not None:
+        if val is not None and val != option:
+            raise FlightFormatError(f"header says {key}: {val}, option says {option!r}")
+        val = option
+    if val is not None and allowed is not None and val not in allowed:
+        raise FlightFormatError(f"{key} {val!r} is not one of {', '.join(allowed)}")
+    return val
+
+
+def parse_flight_csv(text: str, *, quat_order: str | None = None, time_unit: str | None = None,
+                     rate_unit: str | None = None, trackers: Sequence[str] | None = None,
+                     source: str = "<text>") -> FlightData:
+    """Parse the flight CSV text; see the module docstring. Errors name the line."""
+    header: dict = {}
+    lines = text.splitlines()
+    col_line = None
+    for i, line in enumerate(lines, 1):
+        s = line.strip()
+        if not s:
+            continue
+        if s.startswith("#"):
+            _parse_header_line(s, header, i)
+            continue
+        col_line = i
+        break
+    if col_line is None:
+        raise FlightFormatError(f"{source}: no column row (expected e.g. 'time,st1.q0,...')")
+    qo = _resolve(header, "quat_order", quat_order, QUAT_ORDERS)
+    tu = _resolve(header, "time_unit", time_unit, tuple(TIME_UNITS)) or "s"
+    ru = _resolve(header, "rate_unit", rate_unit, tuple(RATE_UNITS)) or "rad/s"
+    frame = header.get("frame")
+    if frame is not None and frame.replace(" ", "") != "M[int<-inertial]":
+        raise FlightFormatError(f"frame {frame!r} is not supported: quaternions must give "
+                                "M[int <- inertial]")
+    cols = [c.strip() for c in next(csv.reader([lines[col_line - 1]]))]
+    if len(set(cols)) != len(cols):
+        dup = sorted({c for c in cols if cols.count(c) > 1})
+        raise FlightFormatError(f"line {col_line}: duplicate column(s) {dup}")
+    tcols = [i for i, c in enumerate(cols) if c.lower() in ("time", "t")]
+    if len(tcols) != 1:
+        raise FlightFormatError(f"line {col_line}: need exactly one time column ('time'), "
+                                f"got columns {cols}")
+    tcol = tcols[0]
+    groups: dict[str, dict[str, int]] = {}
+    for i, c in enumerate(cols):
+        if i == tcol:
+            continue
+        if "." not in c:
+            raise FlightFormatError(f"line {col_line}: column {c!r} is not '<instrument>.<q0|"
+                                    "q1|q2|q3|qw|qx|qy|qz|wx|wy|wz>'")
+        inst, comp = c.rsplit(".", 1)
+        if comp not in ("q0", "q1", "q2", "q3", "qw", "qx", "qy", "qz", "wx", "wy", "wz"):
+            raise FlightFormatError(f"line {col_line}: column {c!r}: unknown component "
+                                    f"{comp!r}")
+        groups.setdefault(inst, {})[comp] = i
+    quat_idx: dict[str, list[int]] = {}
+    rate_idx: dict[str, list[int]] = {}
+    for inst, g in groups.items():
+        qs = [k for k in g if k.startswith("q")]
+        ws = [k for k in g if k.startswith("w")]
+        if qs:
+            if set(qs) == {"q0", "q1", "q2", "q3"}:
+                if qo is None:
+                    raise FlightFormatError(f"{inst}: quaternion columns q0..q3 need a declared "
+                                            "quat_order (header '# quat_order: scalar_last' or "
+                                            "option)")
+                order = ["q0", "q1", "q2", "q3"]
+                if qo == "scalar_first":  # to scipy's scalar-last
+                    order = ["q1", "q2", "q3", "q0"]
+                quat_idx[inst] = [g[k] for k in order]
+            elif set(qs) == {"qw", "qx", "qy", "qz"}:
+                quat_idx[inst] = [g[k] for k in ("qx", "qy", "qz", "qw")]
+            else:
+                raise FlightFormatError(f"line {col_line}: {inst}: quaternion columns must be "
+                                        f"q0..q3 or qw,qx,qy,qz, got {sorted(qs)}")
+        if ws:
+            if set(ws) != {"wx", "wy", "wz"}:
+                raise FlightFormatError(f"line {col_line}: {inst}: rate columns must be wx, wy, "
+                                        f"wz, got {sorted(ws)}")
+            rate_idx[inst] = [g[k] for k in ("wx", "wy", "wz")]
+    declared = list(trackers) if trackers else header.get("trackers")
+    if declared:
+        missing = [k for k in declared if k not in quat_idx]
+        if missing:
+            raise FlightFormatError(f"declared tracker(s) {missing} have no quaternion columns")
+        extra = [k for k in quat_idx if k not in declared]
+        if extra:
+            raise FlightFormatError(f"quaternion columns for undeclared instrument(s) {extra}")
+    else:
+        declared = list(quat_idx)
+    if not declared:
+        raise FlightFormatError(f"line {col_line}: no quaternion columns")
+    gyros = header.get("gyros") or [k for k in rate_idx if k not in quat_idx]
+    for gname in gyros:
+        if gname not in rate_idx:
+            raise FlightFormatError(f"declared gyro {gname!r} has no wx,wy,wz columns")
+
+    tscale = TIME_UNITS[tu]
+    rscale = RATE_UNITS[ru]
+    qdata: dict[str, list] = {k: [] for k in declared}
+    wdata: dict[str, list] = {k: [] for k in rate_idx}
+    reader_lines = lines[col_line:]
+    for off, line in enumerate(reader_lines):
+        lineno = col_line + 1 + off
+        if not line.strip() or line.lstrip().startswith("#"):
+            continue
+        row = next(csv.reader([line]))
+        if len(row) != len(cols):
+            raise FlightFormatError(f"line {lineno}: expected {len(cols)} fields, got {len(row)}")
+
+        def num(i, _row=row, _lineno=lineno):
+            cell = _row[i].strip()
+            if cell == "":
+                return None
+            try:
+                v = float(cell)
+            except ValueError:
+                raise FlightFormatError(f"line {_lineno}, column {cols[i]!r}: cannot read "
+                                        f"{cell!r} as a number") from None
+            if not math.isfinite(v):
+                raise FlightFormatError(f"line {_lineno}, column {cols[i]!r}: not finite")
+            return v
+
+        t = num(tcol)
+        if t is None:
+            raise FlightFormatError(f"line {lineno}: empty time")
+        t *= tscale
+        for inst in declared:
+            vals = [num(i) for i in quat_idx[inst]]
+            if all(v is None for v in vals):
+                continue
+            if any(v is None for v in vals):
+                raise FlightFormatError(f"line {lineno}: {inst} quaternion is incomplete")
+            q = np.array(vals)
+            nq = float(np.linalg.norm(q))
+            if abs(nq - 1.0) > UNIT_TOL:
+                raise FlightFormatError(f"line {lineno}: {inst} quaternion has norm {nq:.6g}, "
+                                        f"not 1 (tolerance {UNIT_TOL:g})")
+            if qdata[inst] and t <= qdata[inst][-1][0]:
+                raise FlightFormatError(f"line {lineno}: {inst} time {t:g} s does not increase "
+                                        f"(previous {qdata[inst][-1][0]:g} s)")
+            qdata[inst].append((t, q / nq, lineno))
+        for inst, idx in rate_idx.items():
+            vals = [num(i) for i in idx]
+            if all(v is None for v in vals):
+                continue
+            if any(v is None for v in vals):
+                raise FlightFormatError(f"line {lineno}: {inst} rate vector is incomplete")
+            if wdata[inst] and t <= wdata[inst][-1][0]:
+                raise FlightFormatError(f"line {lineno}: {inst} time {t:g} s does not increase")
+            wdata[inst].append((t, np.array(vals) * rscale))
+    series = {}
+    for inst, rows in qdata.items():
+        if len(rows) < 2:
+            raise FlightFormatError(f"{source}: tracker {inst!r} has {len(rows)} sample(s); "
+                                    "need at least 2")
+        series[inst] = AttitudeSeries(inst, np.array([r[0] for r in rows]),
+                                      Rotation.from_quat(np.array([r[1] for r in rows])))
+    rates = {inst: RateSeries(inst, np.array([r[0] for r in rows]),
+                              np.array([r[1] for r in rows]).reshape(-1, 3))
+             for inst, rows in wdata.items() if rows}
+    header.update(quat_order=qo, time_unit=tu, rate_unit=ru)
+    return FlightData(header=header, trackers=series, rates=rates, gyros=list(gyros),
+                      truth=header.get("truth"), source=source)
+
+
+def read_flight_csv(path: str | pathlib.Path, **options) -> FlightData:
+    """Read a flight CSV file (``csv`` module + numpy); see :func:`parse_flight_csv`."""
+    p = pathlib.Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise FlightFormatError(f"{p}: not UTF-8 text ({exc})") from None
+    return parse_flight_csv(text, source=str(p), **options)
+
+
+# --------------------------------------------------------------------------- alignment
+
+@dataclass
+class Aligned:
+    t: np.ndarray  #: common time base (s)
+    rots: dict[str, Rotation]
+    reference: str
+    rejected: dict[str, int]  #: samples of the base dropped because of each tracker's gaps
+    outside: int  #: base samples outside the common time span
+    max_gap: dict[str, float]
+    segments: list[tuple[int, int]]  #: [start, stop) runs of contiguous base samples
+
+
+def _default_gap(t: np.ndarray) -> float:
+    return 2.5 * float(np.median(np.diff(t)))
+
+
+def align(data: FlightData, reference: str | None = None,
+          max_gap: float | None = None) -> Aligned:
+    """Put every tracker on the reference tracker's time stamps inside the common time span,
+    interpolating the others with SLERP; a base time whose bracketing samples of some tracker
+    are more than ``max_gap`` seconds apart (default 2.5 x that tracker's median interval) is
+    rejected, never bridged."""
+    names = list(data.trackers)
+    ref = reference or names[0]
+    if ref not in data.trackers:
+        raise FlightDataError(f"no tracker {ref!r} (have {names})")
+    base = data.trackers[ref]
+    lo = max(s.t[0] for s in data.trackers.values())
+    hi = min(s.t[-1] for s in data.trackers.values())
+    inside = (base.t >= lo) & (base.t <= hi)
+    keep = inside.copy()
+    gaps: dict[str, float] = {}
+    rejected: dict[str, int] = {}
+    for name in names:
+        s = data.trackers[name]
+        g = max_gap if max_gap is not None else _default_gap(s.t)
+        gaps[name] = g
+        if name == ref:
+            rejected[name] = 0
+            continue
+        tb = np.clip(base.t, s.t[0], s.t[-1])
+        i = np.clip(np.searchsorted(s.t, tb, side="right") - 1, 0, len(s.t) - 2)
+        exact = np.isclose(s.t[i], tb, rtol=0, atol=1e-9) | \
+            np.isclose(s.t[i + 1], tb, rtol=0, atol=1e-9)
+        bad = inside & ~exact & ((s.t[i + 1] - s.t[i]) > g)
+        rejected[name] = int(np.sum(bad & keep))
+        keep &= ~bad
+    t = base.t[keep]
+    if len(t) < 3:
+        raise FlightDataError(f"only {len(t)} common samples after alignment (span "
+                              f"{lo:g}..{hi:g} s); check time stamps and --max-gap")
+    rots = {}
+    for name in names:
+        s = data.trackers[name]
+        rots[name] = s.rot[np.flatnonzero(keep)] if name == ref else Slerp(s.t, s.rot)(t)
+    # contiguous runs of the base (its own gaps, or rejected samples, break a run)
+    idx = np.flatnonzero(keep)
+    dt_ref = float(np.median(np.diff(base.t)))
+    brk = np.flatnonzero((np.diff(idx) > 1) | (np.diff(t) > gaps[ref]) |
+                         (np.diff(t) > 1.5 * dt_ref)) + 1
+    edges = [0, *brk.tolist(), len(t)]
+    segments = [(a, b) for a, b in zip(edges[:-1], edges[1:], strict=True) if b > a]
+    return Aligned(t, rots, ref, rejected, int(np.sum(~inside)), gaps, segments)
+
+
+# --------------------------------------------------------------------------- statistics
+
+def autocorrelation(x: np.ndarray, segments: Sequence[tuple[int, int]] | None = None,
+                    max_lag: int | None = None) -> np.ndarray:
+    """Pooled sample autocorrelation rho_0..rho_max_lag of a series made of contiguous
+    ``segments`` (lags never cross a segment boundary); the global mean is removed."""
+    x = np.asarray(x, dtype=float)
+    segs = segments or [(0, len(x))]
+    xc = x - x.mean()
+    n = len(x)
+    max_lag = min(max_lag or n // 4, max(1, max(b - a for a, b in segs) - 1))
+    acov = np.zeros(max_lag + 1)
+    for a, b in segs:
+        s = xc[a:b]
+        m = len(s)
+        if m < 2:
+            acov[0] += float(s @ s)
+            continue
+        nfft = 1 << (2 * m - 1).bit_length()
+        f = np.fft.rfft(s, nfft)
+        ac = np.fft.irfft(f * np.conj(f), nfft)[: min(m, max_lag + 1)]
+        acov[: len(ac)] += ac
+    acov /= n
+    if acov[0] <= 0:
+        return np.r_[1.0, np.zeros(max_lag)]
+    return acov / acov[0]
+
+
+def effective_sample_size(x: np.ndarray, segments: Sequence[tuple[int, int]] | None = None,
+                          max_lag: int | None = None) -> tuple[float, float]:
+    """``(N_eff, tau)``: the integrated autocorrelation time ``tau = 1 + 2 sum rho_k``, truncated
+    by Geyer's initial positive sequence (pair sums rho_2m + rho_2m+1 taken while positive,
+    made non-increasing), and the effective number of independent samples for the variance of
+    the mean, ``Var(mean) = s^2 / N_eff``.
+
+    ``N_eff = (N - (2L + 1)) / tau`` with L the last lag summed: the autocovariances of a series
+    whose own mean was removed are each low by about Var(mean), which the ``2L + 1`` term puts
+    back (negligible when tau << N, it matters for a few correlation times of data). Limited to
+    ``[1, N]``. For AR(1) with coefficient rho and tau << N, ``N_eff ~ N (1 - rho)/(1 + rho)``.
+    """
+    n = len(x)
+    rho = autocorrelation(x, segments, max_lag)
+    tau = -1.0
+    prev = math.inf
+    last = 0
+    for m in range(0, (len(rho) - 1) // 2 + 1):
+        if 2 * m + 1 >= len(rho):
+            break
+        g = rho[2 * m] + rho[2 * m + 1]
+        if g <= 0:
+            break
+        g = min(g, prev)
+        tau += 2 * g
+        prev = g
+        last = 2 * m + 1
+    tau = max(tau, 1.0)
+    usable = max(n - (2 * last + 1), 1)
+    return float(min(max(usable / tau, 1.0), n)), float(tau)
+
+
+# --------------------------------------------------------------------------- estimates
+
+@dataclass
+class Estimate:
+    """A transition ``M[dst <- src]`` from flight data, with covariance in dst axes."""
+
+    src: str
+    dst: str
+    matrix: np.ndarray
+    cov: np.ndarray  #: rad^2, of d with M_true = exp([d]x) @ M_hat
+    n: int
+    n_eff: np.ndarray  #: per axis of dst
+    tau: np.ndarray
+    residual_sigma: np.ndarray  #: rad, per axis, of one sample
+    rejected: int = 0
+    extras: dict = field(default_factory=dict)
+
+    @property
+    def sigma(self) -> np.ndarray:
+        return np.sqrt(np.diag(self.cov))
+
+    @property
+    def naive_sigma(self) -> np.ndarray:
+        """residual sigma / sqrt(N): what pretending the samples independent would give."""
+        return self.residual_sigma / math.sqrt(self.n)
+
+    def error_vs(self, truth: np.ndarray) -> np.ndarray:
+        """Rotation vector d (rad, dst axes) with truth = exp([d]x) @ matrix."""
+        return Rotation.from_matrix(np.asarray(truth) @ self.matrix.T).as_rotvec()
+
+    def nees(self, truth: np.ndarray) -> float:
+        d = self.error_vs(truth)
+        return float(d @ np.linalg.solve(self.cov, d))
+
+
+def _cov_from_residuals(res: np.ndarray, segments) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Covariance of the mean of residual rows ``res`` (N, 3) using per-axis N_eff."""
+    n = len(res)
+    sig = res.std(axis=0, ddof=1) if n > 1 else np.zeros(3)
+    stats = [effective_sample_size(res[:, k], segments) for k in range(3)]
+    n_eff = np.array([s[0] for s in stats])
+    tau = np.array([s[1] for s in stats])
+    c = np.cov(res.T, ddof=1)
+    scale = 1.0 / np.sqrt(np.outer(n_eff, n_eff))
+    return c * scale, n_eff, tau, sig
+
+
+def estimate_relative(aligned: Aligned, src: str, dst: str, iterations: int = 3) -> Estimate:
+    """``M[dst <- src] = M[dst <- in] @ M[src <- in].T`` averaged on SO(3) over the common
+    samples (chordal mean, then Karcher refinement), with the covariance of the mean from the
+    residuals and their per-axis effective sample size."""
+    for k in (src, dst):
+        if k not in aligned.rots:
+            raise FlightDataError(f"no tracker {k!r} in the aligned data")
+    d = aligned.rots[dst] * aligned.rots[src].inv()
+    m = d.mean()
+    for _ in range(iterations):
+        res = (d * m.inv()).as_rotvec()  # d_i = exp([res]x) m  (dst axes)
+        m = Rotation.from_rotvec(res.mean(axis=0)) * m
+    res = (d * m.inv()).as_rotvec()
+    cov, n_eff, tau, sig = _cov_from_residuals(res, aligned.segments)
+    return Estimate(src, dst, m.as_matrix(), cov, len(res), n_eff, tau, sig,
+                    rejected=sum(aligned.rejected.values()))
+
+
+def tracker_rates(series: AttitudeSeries, max_gap: float | None = None) -> RateSeries:
+    """Angular rate in the tracker's internal frame from consecutive attitudes: with
+    ``M = M[int <- inertial]``, ``dM/dt = -[w]x M``, so over a step
+    ``w = -rotvec(M_k+1 @ M_k.T) / dt``, placed at the step's midpoint. Steps longer than
+    ``max_gap`` are skipped."""
+    g = max_gap if max_gap is not None else _default_gap(series.t)
+    dt = np.diff(series.t)
+    ok = dt <= g
+    rel = series.rot[1:] * series.rot[:-1].inv()
+    w = -rel.as_rotvec() / dt[:, None]
+    tm = 0.5 * (series.t[1:] + series.t[:-1])
+    return RateSeries(series.name, tm[ok], w[ok])
+
+
+def _interp_rates(r: RateSeries, t: np.ndarray, max_gap: float):
+    i = np.clip(np.searchsorted(r.t, t, side="right") - 1, 0, len(r.t) - 2)
+    ok = (t >= r.t[0]) & (t <= r.t[-1]) & ((r.t[i + 1] - r.t[i]) <= max_gap)
+    u = ((t - r.t[i]) / (r.t[i + 1] - r.t[i]))[:, None]
+    return (1 - u) * r.w[i] + u * r.w[i + 1], ok
+
+
+def link_gyro(data: FlightData, gyro: str, tracker: str, max_gap: float | None = None,
+              estimate_bias: bool = True) -> Estimate:
+    """``M[gyro <- int]`` from simultaneous angular-rate vectors: the gyro's rates (its frame)
+    against the tracker's (its own rate columns, else differentiated attitudes), interpolated
+    linearly to the tracker's rate times; Wahba's problem by ``Rotation.align_vectors``. With
+    ``estimate_bias`` a constant gyro bias is removed by centring both vector sets
+    (``w_g - mean = M (w_int - mean)``) and reported in ``extras['bias']`` (rad/s).
+    Covariance from the linearised least squares with the residual scale, each axis inflated by
+    its residual autocorrelation time."""
+    if gyro not in data.rates:
+        raise FlightDataError(f"no rate columns for gyro {gyro!r}")
+    if tracker not in data.trackers:
+        raise FlightDataError(f"no tracker {tracker!r}")
+    tr = data.rates.get(tracker) or tracker_rates(data.trackers[tracker], max_gap)
+    gr = data.rates[gyro]
+    gap = max_gap if max_gap is not None else _default_gap(gr.t)
+    wg, ok = _interp_rates(gr, tr.t, gap)
+    a, b = wg[ok], tr.w[ok]
+    n = len(a)
+    if n < 6:
+        raise FlightDataError(f"only {n} simultaneous rate samples of {gyro} and {tracker}")
+    ac, bc = (a - a.mean(0), b - b.mean(0)) if estimate_bias else (a, b)
+    sv = np.linalg.svd(bc, compute_uv=False)
+    if sv[1] < 1e-6 * max(sv[0], 1e-300):
+        raise FlightDataError("the angular rate does not change direction: the rotation about "
+                              "it is unobservable (manoeuvre about two axes at least)")
+    rot, _ = Rotation.align_vectors(ac, bc)
+    mat = rot.as_matrix()
+    bias = a.mean(0) - mat @ b.mean(0) if estimate_bias else np.zeros(3)
+    res = a - b @ mat.T - bias
+    dof = 3 * n - (6 if estimate_bias else 3)
+    s2 = float(np.sum(res ** 2) / dof)
+    c = bc @ mat.T
+    info = (np.sum(c * c) * np.eye(3) - c.T @ c) / s2
+    cov = np.linalg.inv(info)
+    segs = [(0, n)]
+    stats = [effective_sample_size(res[:, k], segs) for k in range(3)]
+    tau = np.array([s[1] for s in stats])
+    infl = np.sqrt(np.outer(tau, tau))
+    cov = cov * infl
+    n_eff = np.array([s[0] for s in stats])
+    return Estimate(tracker, gyro, mat, cov, n, n_eff, tau, res.std(axis=0, ddof=1),
+                    extras={"bias": bias, "rate_rms": float(np.sqrt(np.mean(np.sum(bc ** 2, 1)))),
+                            "from": "rate columns" if tracker in data.rates
+                            else "differentiated attitudes"})
+
+
+# --------------------------------------------------------------------------- simulation
+
+def tracker_sigmas(resolution_arcsec: float, fov_deg: float) -> np.ndarray:
+    """Per-axis 1-sigma (rad) of a star tracker's attitude as in the paper:
+    ``sigma_xy = Delta/40``, ``sigma_z = sigma_xy * 2/phi``."""
+    sxy = resolution_arcsec / 40.0 * ARCSEC
+    return np.array([sxy, sxy, sxy * 2.0 / (fov_deg * DEG)])
+
+
+def gauss_markov(rng: np.random.Generator, n: int, dt: float, tau: float,
+                 sigma: np.ndarray) -> np.ndarray:
+    """First-order Gauss-Markov (AR(1) with phi = exp(-dt/tau)), stationary, per-axis sigma."""
+    from scipy.signal import lfilter
+
+    phi = math.exp(-dt / tau)
+    sigma = np.asarray(sigma, dtype=float)
+    x0 = rng.normal(0, 1, len(sigma)) * sigma
+    w = rng.normal(0, 1, (n, len(sigma))) * sigma * math.sqrt(1 - phi * phi)
+    w[0] = x0
+    x, _ = lfilter([1.0], [1.0, -phi], w, axis=0, zi=np.zeros((1, len(sigma))))
+    return np.asarray(x)
+
+
+@dataclass
+class Stage3Config:
+    duration: float = 1800.0  #: s
+    rate: float = 2.0  #: Hz, tracker output rate
+    resolution_arcsec: float = 10.0
+    fov_deg: float = 20.0
+    corr_time: float = 30.0  #: s, Gauss-Markov correlation time of tracker errors
+    white_fraction: float = 0.2  #: share of each tracker sigma that is white
+    st2_offset: float = 0.1  #: s, st2 time stamps lag st1's
+    gap: tuple[float, float] | None = (600.0, 20.0)  #: st2 drop-out: start, length (s)
+    slew_deg_s: float = 0.05  #: amplitude of the body-rate variation per axis
+    gyro: bool = True
+    gyro_noise_arcsec_s: float = 2.0  #: white noise per sample
+    gyro_bias_arcsec_s: tuple[float, float, float] = (0.5, -0.3, 0.2)
+    seed: int = 0
+
+
+def simulate_stage3(cfg: Stage3Config) -> str:
+    """Write a flight CSV: two star trackers on one body with a known ``M[st2 <- st1]``, errors
+    of each tracker per axis from resolution and field of view, first-order Gauss-Markov in
+    time (plus a white part), st2 offset in time and with a drop-out, and a gyro with white
+    noise and bias. The truth goes in a ``# truth:`` JSON comment."""
+    rng = np.random.default_rng(cfg.seed)
+    dt = 1.0 / cfg.rate
+    n = int(round(cfg.duration * cfg.rate)) + 1
+    t1 = np.arange(n) * dt
+    t2 = t1 + cfg.st2_offset
+    # body attitude in closed form, M[body <- in](t) = exp(-[theta(t)]x) @ M0, theta(t) smooth;
+    # its body rate by a central difference of the exact attitude (dM/dt = -[w]x M)
+    a = cfg.slew_deg_s * DEG
+    periods = np.array([613.0, 787.0, 941.0])
+    phases = rng.uniform(0, 2 * np.pi, 3)
+    w0 = rng.normal(0, 0.3 * a, 3)
+    r0 = Rotation.random(random_state=rng)
+
+    def body(t):
+        t = np.asarray(t, dtype=float)[..., None]
+        th = w0 * t - a * periods / (2 * np.pi) * np.cos(2 * np.pi * t / periods + phases)
+        return Rotation.from_rotvec(-th) * r0
+
+    def w_body(t, h=1e-3):
+        return -(body(t + h) * body(t - h).inv()).as_rotvec() / (2 * h)
+
+    st1_from_body = Rotation.random(random_state=rng)  # M[int1 <- body]
+    st2_from_body = Rotation.from_euler("y", 90, degrees=True) * Rotation.from_rotvec(
+        rng.normal(0, 0.01, 3)) * st1_from_body  # roughly 90 deg apart
+    gyro_from_body = Rotation.from_rotvec(rng.normal(0, 0.02, 3))
+    sig = tracker_sigmas(cfg.resolution_arcsec, cfg.fov_deg)
+    wf = cfg.white_fraction
+    gm_sig = sig * math.sqrt(max(0.0, 1 - wf * wf))
+
+    def measured(tt, from_body):
+        e = gauss_markov(rng, len(tt), dt, cfg.corr_time, gm_sig) + \
+            rng.normal(0, 1, (len(tt), 3)) * sig * wf
+        return Rotation.from_rotvec(e) * from_body * body(tt)
+
+    q1 = measured(t1, st1_from_body).as_quat()
+    m2 = measured(t2, st2_from_body)
+    q2 = m2.as_quat()
+    keep2 = t2 <= t1[-1]
+    if cfg.gap:
+        g0, glen = cfg.gap
+        keep2 &= ~((t2 >= g0) & (t2 < g0 + glen))
+    bias = np.array(cfg.gyro_bias_arcsec_s) * ARCSEC
+    wg = gyro_from_body.apply(w_body(t1)) + bias + \
+        rng.normal(0, cfg.gyro_noise_arcsec_s * ARCSEC, (n, 3))
+    truth = {
+        "M[st2 <- st1]": (st2_from_body * st1_from_body.inv()).as_matrix().tolist(),
+        "sigma_arcsec": {"st1": (sig / ARCSEC).tolist(), "st2": (sig / ARCSEC).tolist()},
+        "corr_time_s": cfg.corr_time, "white_fraction": wf, "seed": cfg.seed,
+        "resolution_arcsec": cfg.resolution_arcsec, "fov_deg": cfg.fov_deg,
+    }
+    if cfg.gyro:
+        truth["M[gyro1 <- st1]"] = (gyro_from_body * st1_from_body.inv()).as_matrix().tolist()
+        truth["gyro1.bias_rad_s"] = bias.tolist()
+    out = io.StringIO()
+    out.write(f"# {MAGIC} v1\n# time_unit: s\n# quat_order: scalar_last\n"
+              f"# trackers: st1,st2\n")
+    if cfg.gyro:
+        out.write("# gyros: gyro1\n# rate_unit: deg/s\n")
+    out.write("# frame: M[int <- inertial]\n")
+    out.write(f"# simulated by staralign simulate stage3: {cfg.duration:g} s at {cfg.rate:g} Hz, "
+              f"resolution {cfg.resolution_arcsec:g}\", FOV {cfg.fov_deg:g} deg, Gauss-Markov "
+              f"tau {cfg.corr_time:g} s\n")
+    out.write("# truth: " + json.dumps(truth) + "\n")
+    cols = ["time"] + [f"st{k}.q{i}" for k in (1, 2) for i in range(4)]
+    if cfg.gyro:
+        cols += ["gyro1.wx", "gyro1.wy", "gyro1.wz"]
+    out.write(",".join(cols) + "\n")
+    blank2 = ",,,"
+    events = [(t1[k], 1, k) for k in range(n)] + [(t2[k], 2, k) for k in range(n) if keep2[k]]
+    events.sort()
+    for t, which, k in events:
+        if which == 1:
+            q = ",".join(f"{x:.12f}" for x in q1[k])
+            row = f"{t:.4f},{q},{blank2}"
+            if cfg.gyro:
+                row += "," + ",".join(f"{x / DEG:.10f}" for x in wg[k])
+        else:
+            q = ",".join(f"{x:.12f}" for x in q2[k])
+            row = f"{t:.4f},{blank2},{q}"
+            if cfg.gyro:
+                row += ",,,"
+        out.write(row + "\n")
+    return out.getvalue()
+
+
+# --------------------------------------------------------------------------- report
+
+def analyse(data: FlightData, max_gap: float | None = None,
+            reference: str | None = None) -> dict:
+    """Every tracker against the reference one, every gyro against the reference tracker,
+    as a JSON-ready dict (arcsec at the edge); truth errors and NEES when the file has truth."""
+    al = align(data, reference, max_gap)
+    ref = al.reference
+    out = {"source": data.source, "reference": ref, "n_common": len(al.t),
+           "outside_common_span": al.outside, "rejected_for_gaps": al.rejected,
+           "max_gap_s": al.max_gap, "segments": len(al.segments), "pairs": [], "gyros": []}
+    truth = data.truth or {}
+    for name in data.trackers:
+        if name == ref:
+            continue
+        e = estimate_relative(al, ref, name)
+        out["pairs"].append(_est_json(e, f"M[{name} <- {ref}]", truth))
+    for g in data.gyros:
+        try:
+            e = link_gyro(data, g, ref, max_gap)
+        except FlightDataError as exc:
+            out["gyros"].append({"name": f"M[{g} <- {ref}]", "error": str(exc)})
+            continue
+        j = _est_json(e, f"M[{g} <- {ref}]", truth)
+        j["bias_arcsec_s"] = (e.extras["bias"] / ARCSEC).tolist()
+        j["rates_from"] = e.extras["from"]
+        j["rate_rms_deg_s"] = e.extras["rate_rms"] / DEG
+        tb = truth.get(f"{g}.bias_rad_s")
+        if tb is not None:
+            j["truth_bias_arcsec_s"] = (np.asarray(tb) / ARCSEC).tolist()
+        out["gyros"].append(j)
+    return out
+
+
+def _est_json(e: Estimate, name: str, truth: dict) -> dict:
+    j = {"name": name, "matrix": e.matrix.tolist(), "cov_rad2": e.cov.tolist(),
+         "sigma_arcsec": (e.sigma / ARCSEC).tolist(), "n": e.n, "n_eff": e.n_eff.tolist(),
+         "tau": e.tau.tolist(), "residual_sigma_arcsec": (e.residual_sigma / ARCSEC).tolist(),
+         "naive_sigma_arcsec": (e.naive_sigma / ARCSEC).tolist()}
+    if name in truth:
+        err = e.error_vs(np.asarray(truth[name]))
+        j["truth_error_arcsec"] = (err / ARCSEC).tolist()
+        j["nees"] = e.nees(np.asarray(truth[name]))
+    return j
