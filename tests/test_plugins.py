@@ -1,0 +1,207 @@
+"""Plugin discovery: manifests without import, lazy loading, every failure reported."""
+import importlib.metadata as md
+import json
+import math
+import os
+import pathlib
+import subprocess
+import sys
+
+import pytest
+from staralign.core import pluginapi as pa
+from staralign.plugins import testing as kit
+
+FIXTURES = pathlib.Path(__file__).parent / "fixtures"
+GROUP = pa.ENTRY_POINT_GROUP
+BUILTIN = {"leica-geocom", "manual-theodolite", "serial-star-tracker", "sim-theodolite",
+           "sim-star-tracker", "stage1", "stage2", "stage3"}
+
+
+def ep(name, value):
+    return md.EntryPoint(name, value, GROUP)
+
+
+@pytest.fixture
+def fakevendor(monkeypatch):
+    monkeypatch.syspath_prepend(str(FIXTURES / "fakevendor"))
+    for m in [m for m in sys.modules if m.startswith("fv_")]:
+        monkeypatch.delitem(sys.modules, m)
+    eps = [ep("fv-good", "fv_good"), ep("fv-badimport", "fv_badimport"),
+           ep("fv-wrongapi", "fv_wrongapi"), ep("fv-badjson", "fv_badjson"),
+           ep("fv-missing", "no_such_vendor_pkg"), ep("fv-attr", "fv_good:thing"),
+           ep("fv-misnamed", "fv_good")]
+    monkeypatch.setattr(pa, "_entry_points", lambda: eps)
+    return eps
+
+
+def test_manifests_are_read_without_importing_plugin_code(fakevendor):
+    reg = pa.PluginRegistry()
+    reg.discover()
+    assert "fv_good" not in sys.modules and "fv_good.driver" not in sys.modules
+    good = reg.get("fv-good")
+    assert good.status == "discovered" and good.manifest.version == "0.3.1"
+    factory = reg.load("fv-good")
+    assert "fv_good.driver" in sys.modules and good.status == "loaded"
+    assert reg.load("fv-good") is factory  # imported once
+
+
+def test_every_failure_is_reported_with_stage_and_traceback(fakevendor):
+    reg = pa.PluginRegistry()
+    recs = reg.discover()
+    reg.load_all()
+    assert len(recs) == len(fakevendor)  # nothing dropped
+    by = {r.name: r for r in reg.records()}
+    assert by["fv-good"].status == "loaded"
+    bad = by["fv-badimport"]
+    assert bad.status == "failed" and bad.error.stage == "import"
+    assert "libvendor.so.3" in bad.error.message and "Traceback" in bad.error.traceback
+    assert "fv_badimport/driver.py" in bad.error.traceback.replace(os.sep, "/")
+    wrong = by["fv-wrongapi"]
+    assert wrong.error.stage == "api_version" and "2.0" in wrong.error.message
+    assert wrong.manifest is not None  # still listed with its manifest
+    assert by["fv-badjson"].error.stage == "manifest"
+    assert "JSONDecodeError" in by["fv-badjson"].error.message
+    assert "no_such_vendor_pkg" in by["fv-missing"].error.message
+    assert "package name" in by["fv-attr"].error.message
+    assert "differs from entry-point name" in by["fv-misnamed"].error.message
+    with pytest.raises(pa.PluginLoadError, match="api_version"):
+        reg.load("fv-wrongapi")
+
+
+def test_raising_in_connect_or_read_is_recorded(fakevendor):
+    reg = pa.PluginRegistry()
+    reg.discover()
+    for mode, stage in (("raise_connect", "connect"), ("raise_read", "read")):
+        dev = reg.create("fv-good", {"mode": mode})
+        with pytest.raises(Exception) as ei:
+            dev.connect(1.0)
+            dev.read_angles()
+        err = reg.record_failure("fv-good", stage, ei.value)
+        assert err.stage == stage and "vendor bug" in err.message
+        assert "Traceback" in err.traceback
+    assert [e.stage for e in reg.get("fv-good").errors] == ["connect", "read"]
+
+
+def test_duplicate_ids_are_reported_not_merged(fakevendor, monkeypatch):
+    monkeypatch.setattr(pa, "_entry_points", lambda: [ep("fv-good", "fv_good")] * 2)
+    reg = pa.PluginRegistry()
+    recs = reg.discover()
+    assert len(recs) == 2
+    assert [r.status for r in recs] == ["discovered", "failed"]
+    assert "duplicate plugin id" in recs[1].error.message
+
+
+def test_settings_schema_validation(fakevendor):
+    reg = pa.PluginRegistry()
+    reg.discover()
+    man = reg.get("fv-good").manifest
+    assert man.validate_settings({}) == {"mode": "ok", "gain": 1.0}
+    assert man.validate_settings({"gain": "2.5"})["gain"] == 2.5
+    for bad, msg in (({"gain": 11}, "above the maximum"), ({"gain": "x"}, "must be a number"),
+                     ({"mode": "fast"}, "must be one of"), ({"speed": 1}, "unknown settings"),
+                     ({"gain": float("nan")}, "finite")):
+        with pytest.raises(pa.SettingsError, match=msg):
+            man.validate_settings(bad)
+
+
+@pytest.mark.parametrize("plugin,host,ok", [("1.0", "1.0", True), ("1.0", "1.3", True),
+                                            ("1.4", "1.3", False), ("2.0", "1.9", False),
+                                            ("0.9", "1.0", False)])
+def test_api_version_rule(plugin, host, ok):
+    if ok:
+        pa.check_api_version(plugin, host)
+    else:
+        with pytest.raises(ValueError):
+            pa.check_api_version(plugin, host)
+
+
+def test_builtin_plugins_found_through_installed_entry_points():
+    names = {e.name for e in md.entry_points(group=GROUP)}
+    assert BUILTIN <= names
+    reg = pa.PluginRegistry()
+    reg.discover()
+    reg.load_all()
+    recs = {r.id: r for r in reg.records()}
+    for pid in BUILTIN:
+        assert recs[pid].status == "loaded", recs[pid].error
+    assert recs["stage2"].manifest.stage == "II"
+    assert {r.id for r in reg.of_kind("device", "theodolite")} >= {
+        "leica-geocom", "manual-theodolite", "sim-theodolite"}
+
+
+@pytest.mark.parametrize("package,pid", [
+    ("staralign.plugins.leica_geocom", "leica-geocom"),
+    ("staralign.plugins.serial_star_tracker", "serial-star-tracker"),
+    ("staralign.plugins.manual_theodolite", "manual-theodolite"),
+    ("staralign.plugins.sim_devices.theodolite", "sim-theodolite"),
+    ("staralign.plugins.operations.stage3", "stage3"),
+])
+def test_builtin_plugins_pass_conformance_kit(package, pid):
+    kit.assert_plugin_conforms(package, pid)
+
+
+def test_conformance_kit_checks_devices():
+    from staralign.plugins.manual_theodolite.driver import ManualTheodolite
+
+    dev = ManualTheodolite()
+    dev.submit("10 00 00", "80 00 00")
+    assert kit.check_plugin("staralign.plugins.manual_theodolite", "manual-theodolite",
+                            dev) == []
+
+    class Broken:
+        def connect(self, t): ...
+
+    assert kit.check_device(Broken(), "theodolite")  # lacks read_angles etc.
+
+
+def test_operation_plugin_wraps_procedures_lazily():
+    reg = pa.PluginRegistry()
+    reg.discover()
+    op = reg.create("stage3")
+    assert op.target.startswith("staralign.core.procedures:")
+    assert callable(op.run)
+
+
+def test_cli_plugins_json_and_stderr(fakevendor, tmp_path):
+    out = subprocess.run([sys.executable, "-m", "staralign", "plugins", "--json"],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    doc = json.loads(out.stdout)
+    got = {p["id"]: p for p in doc["plugins"]}
+    assert BUILTIN <= set(got)
+    assert all(got[p]["status"] == "loaded" for p in BUILTIN)
+    assert got["leica-geocom"]["kind"] == "device"
+    assert got["leica-geocom"]["device_type"] == "theodolite"
+    assert got["stage1"]["kind"] == "operation"
+
+
+def test_external_vendor_package_installed_with_pip(tmp_path):
+    """The example vendor package, installed from its folder, is found via its entry point."""
+    target = tmp_path / "site"
+    build = tmp_path / "src"
+    import shutil
+
+    shutil.copytree(FIXTURES / "vendor_pkg", build)
+    # build isolation fetches setuptools from the package index (cached after the first run)
+    r = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps",
+                        "--target", str(target), str(build)],
+                       capture_output=True, text=True, timeout=240)
+    assert r.returncode == 0, r.stderr
+    env = dict(os.environ, PYTHONPATH=str(target))
+    out = subprocess.run([sys.executable, "-m", "staralign", "plugins", "--json"],
+                         capture_output=True, text=True, env=env, timeout=60)
+    doc = {p["id"]: p for p in json.loads(out.stdout)["plugins"]}
+    acme = doc["acme-theodolite"]
+    assert acme["status"] == "loaded" and acme["distribution"] == "staralign-acme-theodolite"
+    assert acme["version"] == "0.2.0"
+    # and its driver works against an expected-protocol transcript
+    sys.path.insert(0, str(target))
+    try:
+        from acme_theodolite.driver import AcmeTheodolite
+
+        with kit.expected_protocol(AcmeTheodolite, [(b"A?\r\n", b"A,12.5,271.25,2\r\n")]) as d:
+            rd = d.read_angles()
+        assert rd.circle == "II" and math.isclose(rd.hz_deg, 12.5)
+        assert math.isclose(rd.v_deg, 271.25)
+    finally:
+        sys.path.remove(str(target))
