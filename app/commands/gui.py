@@ -1,0 +1,41 @@
+"""``staralign gui [--demo] [--run-scan] [--screenshot PATH]``: the Qt shell."""
+from __future__ import annotations
+
+
+def add_gui_options(p) -> None:
+    p.add_argument("--demo", action="store_true",
+                   help="use the built-in simulated stand (the only stand so far)")
+    p.add_argument("--run-scan", action="store_true",
+                   help="connect the devices and start the Stage I scan at once")
+    p.add_argument("--screenshot", metavar="PATH",
+                   help="save a PNG of the main window when the scan has finished, then quit "
+                        "(implies --run-scan)")
+    p.add_argument("--points", type=int, default=None, help="scan points (3..26)")
+    p.add_argument("--seed", type=int, default=1, help="seed of the simulated stand")
+    p.add_argument("--delay", type=float, default=0.15,
+                   help="seconds between simulated readings (default 0.15)")
+    p.add_argument("--db", metavar="FILE", help="session store (default: a fresh demo file)")
+    p.add_argument("--lang", metavar="CODE", help="UI language, e.g. en or ru "
+                   "(default: the saved setting, else the system locale)")
+    p.add_argument("--settings", metavar="FILE", help="settings file (INI) instead of the "
+                   "user's QSettings")
+    p.add_argument("--startup-report", action="store_true",
+                   help="print the time from start to the window on screen")
+    p.add_argument("--wiring", action="store_true",
+                   help="print which parts run on the real core and which on GUI fallbacks")
+
+
+def run(args) -> int:
+    if getattr(args, "wiring", False):
+        from staralign.app.gui.backend import Backend
+        for k, v in Backend().wiring().items():
+            print(f"{k:12s} {v}")
+        return 0
+    from staralign.app.gui.app import run as run_gui
+    return run_gui(args)
+
+
+def register(sub) -> None:
+    p = sub.add_parser("gui", help="open the Qt shell (operator workflow and frame explorer)")
+    add_gui_options(p)
+    p.set_defaults(func=run)

@@ -1,0 +1,115 @@
+"""Start the Qt shell: application, translation, settings, backend, main window.
+
+``run(args)`` is what ``staralign gui`` and ``staralign demo`` call.
+"""
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+
+T0 = time.perf_counter()
+
+
+def seconds_since_process_start() -> float:
+    """Wall time since this process was created (Linux /proc), else since this import."""
+    try:
+        ticks = os.sysconf("SC_CLK_TCK")
+        with open("/proc/self/stat") as f:
+            start = int(f.read().rsplit(")", 1)[1].split()[19]) / ticks
+        with open("/proc/uptime") as f:
+            up = float(f.read().split()[0])
+        return max(0.0, up - start)
+    except (OSError, ValueError, IndexError):
+        return time.perf_counter() - T0
+
+#: shipped translations (Qt Linguist .ts sources and compiled .qm)
+I18N_DIR = Path(__file__).resolve().parents[2] / "resources" / "i18n"
+ORG, APP = "StarAlign", "StarAlign"
+
+
+def pick_language(settings, override: str | None = None) -> str:
+    """``override`` (--lang), else the ``ui/language`` setting, else the system locale."""
+    from PySide6.QtCore import QLocale
+    lang = override or str(settings.value("ui/language", "") or "")
+    if not lang or lang == "system":
+        lang = QLocale.system().name().split("_")[0]
+    return lang
+
+
+def install_translator(app, lang: str):
+    """Load ``staralign_<lang>.qm``; English is the source language (nothing to load)."""
+    from PySide6.QtCore import QTranslator
+    if lang in ("", "en", "C"):
+        return None
+    tr = QTranslator(app)
+    if tr.load(str(I18N_DIR / f"staralign_{lang}.qm")):
+        app.installTranslator(tr)
+        return tr
+    return None
+
+
+def make_settings(path: str | None = None):
+    from PySide6.QtCore import QSettings
+    if path:
+        return QSettings(path, QSettings.IniFormat)
+    return QSettings(ORG, APP)
+
+
+def build_window(args, app=None):
+    """Create the main window for ``args`` (also used by the tests and the bench)."""
+    from .backend import Backend
+    from .main_window import MainWindow
+    settings = make_settings(getattr(args, "settings", None))
+    if getattr(args, "lang", None):
+        settings.setValue("ui/language", args.lang)
+    backend = Backend(seed=getattr(args, "seed", 1), db=getattr(args, "db", None), demo=True)
+    win = MainWindow(backend, settings, delay_s=getattr(args, "delay", 0.15))
+    return win
+
+
+def run(args) -> int:
+    if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY") \
+            and os.environ.get("QT_QPA_PLATFORM", "") not in ("offscreen", "minimal"):
+        print("staralign gui: no display (DISPLAY is not set). Run it on a desktop, or under "
+              "a virtual X server: xvfb-run -a -s '-screen 0 1600x1000x24' staralign gui "
+              "--demo --run-scan --screenshot out.png", file=sys.stderr)
+        return 2
+    from PySide6.QtCore import QCoreApplication, QTimer
+    from PySide6.QtWidgets import QApplication
+    QCoreApplication.setOrganizationName(ORG)
+    QCoreApplication.setApplicationName(APP)
+    app = QApplication.instance() or QApplication(sys.argv[:1])
+    settings = make_settings(getattr(args, "settings", None))
+    lang = pick_language(settings, getattr(args, "lang", None))
+    install_translator(app, lang)
+    win = build_window(args, app)
+    win.show()
+    t_shown = seconds_since_process_start()
+    win.log.log(f"window shown {t_shown:.2f} s after start")
+    if getattr(args, "startup_report", False):
+        print(f"startup: window shown after {t_shown:.3f} s", flush=True)
+    shot = getattr(args, "screenshot", None)
+    if getattr(args, "run_scan", False) or shot:
+        win.connect_all()
+
+        def go():
+            if not all(win.backend.is_connected(d.id) for d in win.backend.devices()):
+                QTimer.singleShot(50, go)
+                return
+            win.start_scan(win.wizard.points.value() if not getattr(args, "points", None)
+                           else args.points)
+        QTimer.singleShot(100, go)
+    if shot:
+        def finished(status):
+            def save():
+                win.view3d.render_now()
+                ok = win.grab_png(shot)
+                print(f"screenshot {'saved to' if ok else 'FAILED:'} {shot} (scan {status})",
+                      flush=True)
+                win.close()
+                app.exit(0 if ok and status == "complete" else 1)
+            QTimer.singleShot(400, save)
+        win.scan_finished.connect(finished)
+    return int(app.exec())

@@ -1,0 +1,392 @@
+"""The engineer's frame explorer: the frame graph as a picture (edges coloured by sigma), edge
+details, two-frame queries (path, composed and fused estimates, loops), a 3D view of all frames
+with exaggeration, and the error budget's what-if table."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from PySide6.QtCore import QPointF, Qt, QTimer, Signal
+from PySide6.QtGui import QBrush, QColor, QFont, QPainter, QPen
+from PySide6.QtWidgets import (
+    QComboBox,
+    QDoubleSpinBox,
+    QFormLayout,
+    QGraphicsEllipseItem,
+    QGraphicsLineItem,
+    QGraphicsScene,
+    QGraphicsSimpleTextItem,
+    QGraphicsView,
+    QGroupBox,
+    QHBoxLayout,
+    QHeaderView,
+    QLabel,
+    QPlainTextEdit,
+    QPushButton,
+    QSpinBox,
+    QSplitter,
+    QTableWidget,
+    QTableWidgetItem,
+    QTabWidget,
+    QVBoxLayout,
+    QWidget,
+)
+
+from .results import matrix_text
+from .view3d import AXIS_COLORS, exaggerate
+
+
+def sigma_color(s: float) -> QColor:
+    """Green below 5", yellow to 20", red above (the edge's largest per-axis sigma)."""
+    if s < 5.0:
+        return QColor("#2ca02c")
+    if s < 20.0:
+        return QColor("#e6b800")
+    return QColor("#d62728")
+
+
+class _EdgeItem(QGraphicsLineItem):
+    def __init__(self, edge, a: QPointF, b: QPointF, on_click):
+        super().__init__(a.x(), a.y(), b.x(), b.y())
+        self.edge, self._on_click = edge, on_click
+        self.setPen(QPen(sigma_color(edge.sigma_arcsec), 5, Qt.SolidLine, Qt.RoundCap))
+        self.setToolTip(f"M[{edge.dst} <- {edge.src}]  max sigma {edge.sigma_arcsec:.2f}\"")
+        self.setCursor(Qt.PointingHandCursor)
+        self.setZValue(0)
+
+    def mousePressEvent(self, ev):  # noqa: N802 (Qt API)
+        self._on_click(self.edge)
+        ev.accept()
+
+
+class GraphPicture(QGraphicsView):
+    edge_clicked = Signal(object)
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self.setScene(QGraphicsScene(self))
+        self.setRenderHint(QPainter.Antialiasing)
+        self.edge_items: list[_EdgeItem] = []
+        self.pos: dict[str, QPointF] = {}
+
+    def show_graph(self, gv) -> None:
+        sc = self.scene()
+        sc.clear()
+        self.edge_items = []
+        n = max(len(gv.nodes), 1)
+        r = 150.0
+        self.pos = {name: QPointF(r * math.cos(2 * math.pi * i / n - math.pi / 2),
+                                  r * math.sin(2 * math.pi * i / n - math.pi / 2))
+                    for i, name in enumerate(gv.nodes)}
+        for e in gv.edges:
+            it = _EdgeItem(e, self.pos[e.src], self.pos[e.dst], self.edge_clicked.emit)
+            sc.addItem(it)
+            self.edge_items.append(it)
+            mid = (self.pos[e.src] + self.pos[e.dst]) / 2
+            lab = QGraphicsSimpleTextItem(f"{e.sigma_arcsec:.1f}\"")
+            lab.setPos(mid + QPointF(4, 2))
+            lab.setBrush(QBrush(QColor("#444")))
+            sc.addItem(lab)
+        font = QFont()
+        font.setBold(True)
+        for name, p in self.pos.items():
+            dot = QGraphicsEllipseItem(p.x() - 9, p.y() - 9, 18, 18)
+            dot.setBrush(QBrush(QColor("#1f77b4")))
+            dot.setPen(QPen(Qt.white, 2))
+            dot.setZValue(1)
+            sc.addItem(dot)
+            t = QGraphicsSimpleTextItem(name)
+            t.setFont(font)
+            br = t.boundingRect()
+            t.setPos(p.x() - br.width() / 2, p.y() + (12 if p.y() >= 0 else -12 - br.height()))
+            t.setZValue(2)
+            sc.addItem(t)
+        legend = QGraphicsSimpleTextItem("edge colour: max sigma  green < 5\"  yellow < 20\"  "
+                                         "red >= 20\"")
+        legend.setPos(-r - 40, r + 40)
+        sc.addItem(legend)
+        self.fitInView(sc.itemsBoundingRect().adjusted(-20, -20, 20, 20), Qt.KeepAspectRatio)
+
+    def resizeEvent(self, ev):  # noqa: N802
+        super().resizeEvent(ev)
+        if self.scene().items():
+            self.fitInView(self.scene().itemsBoundingRect().adjusted(-20, -20, 20, 20),
+                           Qt.KeepAspectRatio)
+
+
+def nearest_axes(m: np.ndarray) -> np.ndarray:
+    """Nearest signed permutation matrix (the frame's nominal axes)."""
+    out = np.zeros((3, 3))
+    used: set[int] = set()
+    for i in np.argsort(-np.max(np.abs(m), axis=1)):
+        j = max((j for j in range(3) if j not in used), key=lambda j: abs(m[i, j]))
+        out[i, j] = math.copysign(1.0, m[i, j])
+        used.add(j)
+    if np.linalg.det(out) < 0:
+        return m
+    return out
+
+
+class FramesView3D(QWidget):
+    """Every frame's axes in the reference frame; deviations from their nominal axes shown
+    ``exaggeration`` times (frames more than 1 deg from any nominal are drawn true)."""
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self.plotter = None
+        self.frames: dict[str, np.ndarray] = {}
+        self.k = 300.0
+        self.v = QVBoxLayout(self)
+        self.v.setContentsMargins(0, 0, 0, 0)
+        self.info = QLabel(self.tr("3D view of all frames (opens with this tab)"))
+        self.v.addWidget(self.info)
+        row = QHBoxLayout()
+        row.addWidget(QLabel(self.tr("Exaggeration")))
+        self.spin = QDoubleSpinBox()
+        self.spin.setRange(1, 100000)
+        self.spin.setDecimals(0)
+        self.spin.setValue(self.k)
+        self.spin.valueChanged.connect(self._k)
+        row.addWidget(self.spin)
+        row.addStretch(1)
+        self.v.addLayout(row)
+        self.timer = QTimer(self)
+        self.timer.setInterval(100)
+        self.timer.timeout.connect(self._tick)
+        self.dirty = False
+
+    def ensure_ready(self) -> None:
+        if self.plotter is not None:
+            return
+        import pyvista as pv
+        pv.OFF_SCREEN = False
+        from pyvistaqt import QtInteractor
+        self.plotter = QtInteractor(self, auto_update=False)
+        self.plotter.set_background("white")
+        self.v.insertWidget(1, self.plotter.interactor, 1)
+        self.timer.start()
+        self.dirty = True
+
+    def _k(self, k: float) -> None:
+        self.k = k
+        self.dirty = True
+
+    def set_frames(self, frames: dict[str, np.ndarray]) -> None:
+        """``{name: M[name <- reference]}``."""
+        self.frames = frames
+        self.dirty = True
+
+    def _tick(self) -> None:
+        if not self.dirty or self.plotter is None:
+            return
+        import pyvista as pv
+        p = self.plotter
+        p.clear()
+        names = sorted(self.frames)
+        for i, name in enumerate(names):
+            m = self.frames[name]
+            nom = nearest_axes(m)
+            dev = m @ nom.T
+            ang = np.degrees(np.linalg.norm(_rv(dev)))
+            md = exaggerate(dev, self.k) @ nom if ang < 1.0 else m
+            o = np.array([1.2 * i, 0.0, 0.0])
+            for a, c in enumerate(AXIS_COLORS):
+                p.add_mesh(pv.Line(o, o + 0.5 * md[a]), color=c, line_width=4, render=False)
+                p.add_mesh(pv.Line(o, o + 0.5 * nom[a]), color="#bbbbbb", line_width=1,
+                           render=False)
+            p.add_point_labels(o[None, :] - (0, 0, 0.25), [name], font_size=12,
+                               shape_opacity=0.0, render=False, always_visible=True)
+        p.view_isometric()
+        p.reset_camera()
+        p.render()
+        self.dirty = False
+
+    def close_view(self) -> None:
+        self.timer.stop()
+        if self.plotter is not None:
+            self.plotter.close()
+            self.plotter = None
+
+
+def _rv(m):
+    from staralign.core.rotations import matrix_to_rotvec
+    return matrix_to_rotvec(m)
+
+
+class BudgetPanel(QWidget):
+    """What-if: change a component and every total updates at once."""
+
+    def __init__(self, backend, parent=None):
+        super().__init__(parent)
+        self.backend = backend
+        lay = QHBoxLayout(self)
+        box = QGroupBox(self.tr("Components"))
+        form = QFormLayout(box)
+        p = backend.budget_defaults()
+        self.inputs = {}
+        specs = [("sigma_star", self.tr("star direction sigma, arcsec"), 0.1, 100.0, False),
+                 ("sigma_theod", self.tr("theodolite pointing sigma, arcsec"), 0.1, 100.0,
+                  False),
+                 ("n_points", self.tr("scan points"), 2, 200, True),
+                 ("fov_deg", self.tr("field of view, deg"), 1.0, 90.0, False),
+                 ("n_transfer", self.tr("theodolite measurements in the transfer"), 1, 100,
+                  True),
+                 ("repeats", self.tr("repeats of each reading"), 1, 20, True)]
+        for key, label, lo, hi, integer in specs:
+            w = QSpinBox() if integer else QDoubleSpinBox()
+            w.setRange(lo, hi)
+            if not integer:
+                w.setDecimals(2)
+            w.setValue(p[key])
+            w.valueChanged.connect(self.recompute)
+            form.addRow(label, w)
+            self.inputs[key] = w
+        lay.addWidget(box)
+        self.table = QTableWidget(0, 4)
+        self.table.setHorizontalHeaderLabels([self.tr("result"), self.tr("sigma xy"),
+                                              self.tr("sigma z"), self.tr("rule")])
+        self.table.horizontalHeader().setSectionResizeMode(QHeaderView.ResizeToContents)
+        self.table.horizontalHeader().setStretchLastSection(True)
+        self.table.verticalHeader().setVisible(False)
+        lay.addWidget(self.table, 1)
+        self.recompute()
+
+    def params(self) -> dict:
+        return {k: w.value() for k, w in self.inputs.items()}
+
+    def recompute(self) -> None:
+        rows = self.backend.budget(self.params())
+        self.rows = rows
+        self.table.setRowCount(len(rows))
+        for r, row in enumerate(rows):
+            for c, txt in enumerate([row["item"], f"{row['xy']:.2f}\"", f"{row['z']:.2f}\"",
+                                     row.get("rule", "")]):
+                self.table.setItem(r, c, QTableWidgetItem(txt))
+
+
+class ExplorerPanel(QWidget):
+    def __init__(self, backend, parent=None):
+        super().__init__(parent)
+        self.backend = backend
+        self.gv = None
+        lay = QVBoxLayout(self)
+        lay.setContentsMargins(2, 2, 2, 2)
+        self.tabs = QTabWidget()
+        top = QSplitter()
+        self.picture = GraphPicture()
+        self.picture.edge_clicked.connect(self.show_edge)
+        left = QWidget()
+        lv = QVBoxLayout(left)
+        lv.setContentsMargins(0, 0, 0, 0)
+        self.engine = QLabel("")
+        lv.addWidget(self.engine)
+        lv.addWidget(self.picture, 1)
+        top.addWidget(left)
+        right = QWidget()
+        rv = QVBoxLayout(right)
+        pick = QHBoxLayout()
+        self.frame_a = QComboBox()
+        self.frame_b = QComboBox()
+        self.query_btn = QPushButton(self.tr("Path and estimate"))
+        self.query_btn.clicked.connect(self.query)
+        pick.addWidget(QLabel(self.tr("from")))
+        pick.addWidget(self.frame_a, 1)
+        pick.addWidget(QLabel(self.tr("to")))
+        pick.addWidget(self.frame_b, 1)
+        pick.addWidget(self.query_btn)
+        rv.addLayout(pick)
+        self.detail = QPlainTextEdit()
+        self.detail.setReadOnly(True)
+        mono = QFont("DejaVu Sans Mono")
+        mono.setStyleHint(QFont.Monospace)
+        mono.setPointSize(9)
+        self.detail.setFont(mono)
+        rv.addWidget(self.detail, 1)
+        top.addWidget(right)
+        top.setSizes([500, 600])
+        self.tabs.addTab(top, self.tr("Frame graph"))
+        self.frames3d = FramesView3D()
+        self.tabs.addTab(self.frames3d, self.tr("3D frames"))
+        self.budget = BudgetPanel(backend)
+        self.tabs.addTab(self.budget, self.tr("Budget what-if"))
+        self.tabs.currentChanged.connect(self._tab)
+        lay.addWidget(self.tabs)
+
+    def _tab(self, i: int) -> None:
+        if self.tabs.widget(i) is self.frames3d:
+            self.frames3d.ensure_ready()
+
+    def set_transitions(self, trans: list) -> None:
+        if not trans:
+            return
+        self.gv = self.backend.graph(trans)
+        self.engine.setText(self.tr("Frame graph engine: %1").replace("%1", self.gv.engine))
+        self.picture.show_graph(self.gv)
+        a, b = self.frame_a.currentText(), self.frame_b.currentText()
+        for cb, cur, default in ((self.frame_a, a, "st1.internal"),
+                                 (self.frame_b, b, "st1.cube")):
+            cb.blockSignals(True)
+            cb.clear()
+            cb.addItems(self.gv.nodes)
+            want = cur if cur in self.gv.nodes else default
+            if want in self.gv.nodes:
+                cb.setCurrentText(want)
+            cb.blockSignals(False)
+        ref = "T1"
+        frames = {ref: np.eye(3)}
+        for n in self.gv.nodes:
+            if n != ref:
+                t = self.gv.fused(ref, n)
+                if t is not None:
+                    frames[n] = t.matrix
+        self.frames3d.set_frames(frames)
+
+    def show_edge(self, edge) -> None:
+        t = edge.transition
+        cov = t.cov_in(t.src)
+        d, rl = t.direction_roll_arcsec()
+        self.detail.setPlainText("\n".join([
+            self.tr("Edge %1").replace("%1", t.key), matrix_text(t.matrix), "",
+            self.tr("sigma (arcsec, %1 axes): ").replace("%1", t.src)
+            + ", ".join(f"{s:.3f}" for s in t.sigma_arcsec(t.src))
+            + f"   direction/roll {d:.2f}\"/{rl:.2f}\"",
+            self.tr("covariance (rad^2, %1 axes):").replace("%1", t.src),
+            matrix_text(cov, "{:+.4e}"), "",
+            self.tr("provenance: ") + (t.provenance or "-")]))
+
+    def query(self) -> None:
+        if self.gv is None:
+            return
+        a, b = self.frame_a.currentText(), self.frame_b.currentText()
+        if not a or not b or a == b:
+            self.detail.setPlainText(self.tr("Pick two different frames."))
+            return
+        path = self.gv.path(a, b)
+        if path is None:
+            self.detail.setPlainText(self.tr("%1 and %2 are not connected.")
+                                     .replace("%1", a).replace("%2", b))
+            return
+        out = [self.tr("Path: ") + " -> ".join(path), ""]
+        for label, t in ((self.tr("Along the path"), self.gv.along(a, b)),
+                         (self.tr("Fused estimate"), self.gv.fused(a, b))):
+            if t is None:
+                continue
+            d, rl = t.direction_roll_arcsec()
+            out += [f"{label}: M[{b} <- {a}]  ({t.provenance})", matrix_text(t.matrix),
+                    self.tr("sigma (arcsec, %1 axes): ").replace("%1", a)
+                    + ", ".join(f"{s:.3f}" for s in t.sigma_arcsec(a))
+                    + f"   direction/roll {d:.2f}\"/{rl:.2f}\"", ""]
+        loops = self.gv.loops()
+        involved = [lp for lp in loops if a in lp["frames"] or b in lp["frames"]]
+        if not loops:
+            out.append(self.tr("Loops: none (the measured transitions form a tree)."))
+        for lp in involved:
+            mis = np.asarray(lp["misclosure_arcsec"], float)
+            out.append(self.tr("Loop ") + " -> ".join(lp["frames"])
+                       + f": misclosure {', '.join(f'{x:.2f}' for x in mis)} arcsec"
+                       + (f", chi2 {lp['chi2']:.2f}/{lp['dof']}" if lp.get("chi2") is not None
+                          else ""))
+        self.detail.setPlainText("\n".join(out))
+
+    def close_view(self) -> None:
+        self.frames3d.close_view()

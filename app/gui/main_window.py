@@ -1,0 +1,433 @@
+"""The main window: operator workflow (devices, wizard, scan, live views, results, log) and the
+engineer's frame explorer. Computes nothing: the backend and the scan worker do.
+
+Data flow during a scan: the worker emits one ``StepResult`` per stored observation; the slot
+only records it and marks views dirty. A 10 Hz refresh timer updates the pyqtgraph views, the
+results table and the labels; the 3D view renders on its own 10 Hz timer when dirty.
+"""
+from __future__ import annotations
+
+from PySide6.QtCore import QByteArray, QSettings, Qt, QTimer, Signal
+from PySide6.QtGui import QAction, QKeySequence
+from PySide6.QtWidgets import (
+    QDockWidget,
+    QFileDialog,
+    QLabel,
+    QMainWindow,
+    QMessageBox,
+    QSplitter,
+    QTabWidget,
+)
+
+from .backend import Backend
+from .explorer import ExplorerPanel
+from .panels import DevicesPanel, LogPanel, SessionPanel, WizardPanel
+from .plots import ScanPlots
+from .results import ResultsPanel
+from .view3d import StandView
+from .worker import ScanWorker
+
+
+def run_in_background(fn, on_done=None, on_error=None):
+    """Run ``fn()`` on a worker thread (superqt); callbacks come back on the GUI thread."""
+    from superqt.utils import create_worker
+    w = create_worker(fn, _start_thread=False)
+    if on_done:
+        w.returned.connect(on_done)
+    if on_error:
+        w.errored.connect(on_error)
+    w.start()
+    return w
+
+
+class MainWindow(QMainWindow):
+    scan_finished = Signal(str)            # status
+    devices_changed = Signal()
+
+    def __init__(self, backend: Backend, settings: QSettings | None = None,
+                 delay_s: float = 0.15, parent=None):
+        super().__init__(parent)
+        self.backend = backend
+        self.settings = settings or QSettings()
+        self.delay_s = delay_s
+        self.session = None
+        self.worker: ScanWorker | None = None
+        self.last = None
+        self._bg: list = []
+        self._dirty = False
+        self._step_times: list[float] = []
+        self.results_history: list = []
+        self.setWindowTitle(self.tr("StarAlign - simulated stand") if backend.demo
+                            else "StarAlign")
+        # -- central: operator tab and explorer tab
+        self.tabs = QTabWidget()
+        op = QSplitter(Qt.Horizontal)
+        self.wizard = WizardPanel()
+        self.view3d = StandView(backend.layout())
+        self.plots = ScanPlots()
+        op.addWidget(self.wizard)
+        op.addWidget(self.view3d)
+        op.addWidget(self.plots)
+        op.setStretchFactor(1, 3)
+        op.setSizes([330, 760, 430])
+        self.tabs.addTab(op, self.tr("Operator"))
+        self.explorer = ExplorerPanel(backend)
+        self.tabs.addTab(self.explorer, self.tr("Frame explorer"))
+        self.setCentralWidget(self.tabs)
+        # -- docks
+        self.devices = DevicesPanel(backend.devices())
+        self.session_panel = SessionPanel()
+        self.results = ResultsPanel()
+        self.log = LogPanel()
+        self._dock(self.devices, self.tr("Devices"), Qt.LeftDockWidgetArea, "devices")
+        self._dock(self.session_panel, self.tr("Session"), Qt.LeftDockWidgetArea, "session")
+        self._dock(self.results, self.tr("Results"), Qt.BottomDockWidgetArea, "results")
+        self._dock(self.log, self.tr("Log"), Qt.BottomDockWidgetArea, "log")
+        self.status_label = QLabel("")
+        self.statusBar().addWidget(self.status_label, 1)
+        self._menus()
+        # -- wiring
+        w = self.wizard
+        w.start_requested.connect(self.start_scan)
+        w.pause_requested.connect(self.pause_scan)
+        w.resume_requested.connect(self.resume_scan)
+        w.abort_requested.connect(self.abort_scan)
+        w.take_requested.connect(self.take_reading)
+        w.next_requested.connect(self.next_step)
+        self.devices.connect_requested.connect(self.set_device)
+        self.devices.fault_requested.connect(self.inject_fault)
+        self.results.export_requested.connect(self.export_dialog)
+        self.results.report_requested.connect(self.report_dialog)
+        self.refresh = QTimer(self)
+        self.refresh.setInterval(100)
+        self.refresh.timeout.connect(self._refresh)
+        self.refresh.start()
+        wiring = backend.wiring()
+        self.session_panel.set(wiring="; ".join(f"{k}: {v.split(' ')[0]}"
+                                                for k, v in wiring.items()))
+        self._restore()
+        self.log.log(self.tr("StarAlign ready on the simulated stand: connect the devices "
+                             "(Devices panel) and press Start scan."))
+        self.explorer.set_transitions([])
+        self.explorer.budget.recompute()
+
+    # -- construction helpers
+    def _dock(self, w, title, area, name) -> QDockWidget:
+        d = QDockWidget(title, self)
+        d.setObjectName(f"dock-{name}")
+        d.setWidget(w)
+        self.addDockWidget(area, d)
+        return d
+
+    def _menus(self) -> None:
+        m = self.menuBar().addMenu(self.tr("&Session"))
+        for text, key, slot in ((self.tr("Start scan"), "Ctrl+R",
+                                 lambda: self.start_scan(self.wizard.points.value())),
+                                (self.tr("Pause"), "Ctrl+P", self.pause_scan),
+                                (self.tr("Resume"), "Ctrl+Shift+P", self.resume_scan),
+                                (self.tr("Abort"), "Ctrl+.", self.abort_scan),
+                                (self.tr("Export observation file..."), "Ctrl+E",
+                                 self.export_dialog)):
+            a = QAction(text, self)
+            a.setShortcut(QKeySequence(key))
+            a.triggered.connect(slot)
+            m.addAction(a)
+        m.addSeparator()
+        q = QAction(self.tr("Quit"), self)
+        q.setShortcut(QKeySequence.Quit)
+        q.triggered.connect(self.close)
+        m.addAction(q)
+        h = self.menuBar().addMenu(self.tr("&Help"))
+        a = QAction(self.tr("What is wired to the core"), self)
+        a.triggered.connect(self._about)
+        h.addAction(a)
+
+    def _about(self) -> None:
+        txt = "\n".join(f"{k}: {v}" for k, v in self.backend.wiring().items())
+        QMessageBox.information(self, self.tr("Engine wiring"), txt)
+
+    def showEvent(self, ev):  # noqa: N802
+        super().showEvent(ev)
+        # VTK is loaded after the window is on screen (startup stays fast)
+        QTimer.singleShot(0, self.view3d.ensure_ready)
+
+    # -- settings
+    def _restore(self) -> None:
+        s = self.settings
+        g = s.value("window/geometry")
+        if isinstance(g, QByteArray) and not g.isEmpty():
+            self.restoreGeometry(g)
+        else:
+            self.resize(1600, 1000)
+        st = s.value("window/state")
+        if isinstance(st, QByteArray) and not st.isEmpty():
+            self.restoreState(st)
+        self.wizard.points.setValue(int(s.value("scan/points", 14)))
+        self.view3d.set_exaggeration(float(s.value("view/exaggeration", 300.0)))
+
+    def save_settings(self) -> None:
+        s = self.settings
+        s.setValue("window/geometry", self.saveGeometry())
+        s.setValue("window/state", self.saveState())
+        s.setValue("scan/points", self.wizard.points.value())
+        s.setValue("view/exaggeration", self.view3d.exaggeration)
+        s.sync()
+
+    def closeEvent(self, ev):  # noqa: N802
+        self.save_settings()
+        if self.worker is not None:
+            self.worker.shutdown()
+        self.refresh.stop()
+        self.view3d.close_view()
+        self.explorer.close_view()
+        super().closeEvent(ev)
+
+    # -- devices (I/O off the GUI thread)
+    def set_device(self, dev_id: str, on: bool) -> None:
+        self.devices.set_state(dev_id, self.backend.is_connected(dev_id),
+                               self.tr("connecting...") if on else self.tr("disconnecting..."))
+        fn = (lambda: self.backend.connect(dev_id)) if on else \
+            (lambda: self.backend.disconnect(dev_id))
+
+        def done(_=None):
+            self.devices.set_state(dev_id, self.backend.is_connected(dev_id))
+            self.log.log((self.tr("%1 connected") if on else self.tr("%1 disconnected"))
+                         .replace("%1", dev_id))
+            self.devices_changed.emit()
+
+        def err(exc):
+            self.devices.set_state(dev_id, False)
+            self.devices.set_warning(dev_id, str(exc))
+            self.log.log(f"{dev_id}: {exc}", "error")
+        self._bg = self._bg[-31:] + [run_in_background(fn, done, err)]
+
+    def connect_all(self) -> None:
+        for d in self.backend.devices():
+            self.set_device(d.id, True)
+
+    def inject_fault(self, dev_id: str) -> None:
+        self.backend.inject_fault(dev_id, self.tr("simulated fault: no reply from %1 (cable "
+                                                  "pulled)").replace("%1", dev_id))
+        self.log.log(self.tr("fault armed on %1: its next reading fails").replace("%1", dev_id),
+                     "warning")
+
+    # -- scan control (all non-blocking)
+    def _new_worker(self, n_points: int) -> None:
+        if self.worker is not None:
+            self.worker.shutdown()
+        self.session = self.backend.new_session(n_points, delay_s=self.delay_s)
+        self.worker = ScanWorker(self.session, self)
+        self.worker.result.connect(self._on_result)
+        self.worker.fault.connect(self._on_fault)
+        self.worker.paused.connect(self._on_step_paused)
+        self.worker.resumed.connect(lambda: self.log.log(self.tr("scan resumed")))
+        self.worker.finished.connect(self._on_finished)
+        self.worker.opened.connect(self._on_opened)
+        self.plots.reset(self.session.planned_fov())
+        self.results_history = []
+        self._step_times = []
+        self.last = None
+        self.view3d.set_state([], [])
+        self.session_panel.set(operation="Stage I op 2a (M[cube <- internal])",
+                               status=self.tr("starting"), observations=0,
+                               started=self.session.started)
+        self.wizard.describe(self.session.steps[0], len(self.session.steps))
+        self._progress()
+
+    def start_scan(self, n_points: int | None = None) -> None:
+        if self.worker is not None and self.worker.running:
+            return
+        n = int(n_points or self.wizard.points.value())
+        self._new_worker(n)
+        self.log.log(self.tr("scan started: %1 points").replace("%1", str(n)))
+        self.wizard.set_mode("running")
+        self.worker.start(step_mode=False)
+
+    def take_reading(self) -> None:
+        """Manual mode: take the current step only, then wait for Next."""
+        if self.worker is None or not self.worker.running:
+            self._new_worker(self.wizard.points.value())
+            self.wizard.set_mode("review")
+            self.worker.start(step_mode=True)
+            return
+        if self.wizard.mode in ("stepping", "paused"):
+            self.worker.set_step_mode(True)
+            self.wizard.set_mode("review")
+            self.worker.resume()
+
+    def next_step(self) -> None:
+        if self.session is None:
+            return
+        i = self.session.first_pending()
+        if i < len(self.session.steps):
+            self.wizard.describe(self.session.steps[i], len(self.session.steps))
+            self.wizard.set_mode("stepping")
+
+    def pause_scan(self) -> None:
+        if self.worker is not None and self.worker.running and self.wizard.mode == "running":
+            self.worker.pause()
+            self.wizard.set_mode("paused")
+            self.wizard.message.setText(self.tr("Paused. Press Resume to continue."))
+            self.log.log(self.tr("scan paused"))
+
+    def resume_scan(self) -> None:
+        if self.worker is not None and self.worker.running and self.worker.is_paused:
+            self.worker.set_step_mode(False)
+            self.wizard.set_mode("running")
+            self.wizard.message.setText("")
+            self.worker.resume()
+
+    def abort_scan(self) -> None:
+        if self.worker is not None and self.worker.running:
+            self.worker.abort()
+            self.log.log(self.tr("abort requested"), "warning")
+
+    # -- worker signals
+    def _on_opened(self, db: str, sid: int) -> None:
+        self.session_panel.set(store=db, session=sid, status=self.tr("running"))
+
+    def _on_result(self, res) -> None:
+        """Cheap: record and mark dirty. Drawing happens on the timers."""
+        self.last = res
+        self._step_times.append(res.duration_s)
+        st, o = res.step, res.observation
+        self.devices.set_reading(st.device, f"Hz {o['hz_deg']:.5f}  V {o['v_deg']:.5f}")
+        if "vector" in o:
+            v = o["vector"]
+            self.devices.set_reading("st1", f"({v[0]:+.5f}, {v[1]:+.5f}, {v[2]:+.5f})")
+        self.log.log(self.tr("step %1 stored (%2): %3").replace("%1", str(st.index + 1))
+                     .replace("%2", st.kind).replace("%3", res.reading_text))
+        main = next((t for t in res.transitions if t.derived), None)
+        if main is not None and st.kind == "star":
+            d, r = main.direction_roll_arcsec()
+            self.plots.add_history(sum(1 for s in res.stars), d, r, res.chi2, res.dof)
+        self.view3d.set_state(res.transitions, res.stars)
+        if self.session is not None and self.wizard.mode == "running":
+            i = self.session.first_pending()
+            if i < len(self.session.steps):
+                self.wizard.describe(self.session.steps[i], len(self.session.steps))
+        self._dirty = True
+
+    def _on_step_paused(self, next_index: int) -> None:
+        if self.wizard.mode == "review":
+            res = self.last
+            self.wizard.message.setText(self.tr("Reading stored: %1. Press Next (F6).")
+                                        .replace("%1", res.reading_text if res else ""))
+
+    def _on_fault(self, i: int, msg: str) -> None:
+        st = self.session.steps[i] if self.session and i < len(self.session.steps) else None
+        devs = [st.device] + (["st1"] if st is not None and st.kind == "star" else []) \
+            if st else []
+        for d in devs:
+            if d in msg or len(devs) == 1:
+                self.devices.set_warning(d, msg)
+        text = self.tr("Device fault at step %1: %2. The scan is paused; fix the device "
+                       "(reconnect it if needed) and press Resume: it continues from step %1.")
+        text = text.replace("%1", str(i + 1)).replace("%2", msg)
+        self.wizard.set_mode("paused")
+        self.wizard.message.setText(text)
+        self.wizard.message.setStyleSheet("color: #b00; font-weight: bold;")
+        self.status_label.setText(text)
+        self.log.log(text, "warning")
+
+    def _on_finished(self, status: str, msg: str) -> None:
+        self.wizard.message.setStyleSheet("")
+        for d in self.devices.ids:
+            self.devices.set_warning(d, "")
+        if status == "complete":
+            self.wizard.set_mode("done")
+            self.wizard.finished_text(self.tr("Scan complete. Results are in the Results "
+                                              "panel; export or report them."))
+            self.wizard.message.setText("")
+            self.log.log(self.tr("scan complete"))
+        elif status == "error":
+            self.wizard.set_mode("done")
+            self.wizard.message.setText(msg.splitlines()[0])
+            self.log.log(msg, "error")
+        else:
+            self.wizard.set_mode("done")
+            self.wizard.message.setText(self.tr("Scan interrupted: %1. The session is kept "
+                                                "in the store.").replace("%1", msg))
+            self.log.log(self.tr("scan interrupted: %1").replace("%1", msg), "warning")
+        self.session_panel.set(status=status)
+        self._refresh(force=True)
+        self.view3d.render_now()
+        self.scan_finished.emit(status)
+
+    # -- periodic refresh (GUI thread, cheap)
+    def _progress(self) -> None:
+        if self.session is None:
+            return
+        total = len(self.session.star_steps)
+        done = sum(1 for s in self.session.star_steps if s.index in self.session.done)
+        remaining = len(self.session.steps) - len(self.session.done)
+        left = None
+        if self._step_times:
+            recent = self._step_times[-5:]
+            left = remaining * sum(recent) / len(recent)
+        self.wizard.set_progress(done, total, left)
+
+    def _refresh(self, force: bool = False) -> None:
+        if not (self._dirty or force):
+            return
+        self._dirty = False
+        res = self.last
+        self._progress()
+        if res is None:
+            return
+        self.plots.refresh(res.stars)
+        self.results.set_results(res.transitions, res.chi2, res.dof, missing=res.missing,
+                                 loops=self._loops(res, force))
+        self.session_panel.set(observations=len(self.session.done))
+        if force:
+            self.explorer.set_transitions(res.transitions)
+
+    def _loops(self, res, force: bool):
+        if not force:
+            return getattr(self, "_last_loops", [])
+        try:
+            self._last_loops = self.backend.graph(res.transitions).loops()
+        except Exception as exc:
+            self.log.log(f"loop check failed: {exc}", "error")
+            self._last_loops = []
+        return self._last_loops
+
+    # -- export / report
+    def export_dialog(self, path: str | None = None) -> str | None:
+        if self.session is None:
+            return None
+        if not path:
+            start = str(self.settings.value("export/dir", ""))
+            path, _ = QFileDialog.getSaveFileName(self, self.tr("Export observation file"),
+                                                  start, "JSON (*.json)")
+        if not path:
+            return None
+        try:
+            self.backend.export(self.session, path)
+        except Exception as exc:
+            self.log.log(f"export failed: {exc}", "error")
+            return None
+        self.settings.setValue("export/dir", str(path).rsplit("/", 1)[0])
+        self.log.log(self.tr("exported %1").replace("%1", str(path)))
+        return path
+
+    def report_dialog(self, path: str | None = None) -> str | None:
+        if self.session is None:
+            return None
+        if not path:
+            path, _ = QFileDialog.getSaveFileName(self, self.tr("Calibration report"), "",
+                                                  "PDF (*.pdf)")
+        if not path:
+            return None
+        out = self.backend.report(self.session, path)
+        if out is None:
+            self.log.log(self.tr("report: staralign.app.report is not available yet"),
+                         "warning")
+        else:
+            self.log.log(self.tr("report written: %1").replace("%1", out))
+        return out
+
+    def grab_png(self, path: str) -> bool:
+        self.view3d.render_now()
+        return self.grab().save(str(path), "PNG")
+

@@ -1,0 +1,178 @@
+"""Results panel: every transition with its angles (DMS or arcsec), sigma direction/roll, the
+selected transition's matrix and covariance, loop checks, export and report buttons."""
+from __future__ import annotations
+
+import numpy as np
+from PySide6.QtCore import Signal
+from PySide6.QtGui import QFont
+from PySide6.QtWidgets import (
+    QAbstractItemView,
+    QHBoxLayout,
+    QHeaderView,
+    QLabel,
+    QPlainTextEdit,
+    QPushButton,
+    QSplitter,
+    QTableWidget,
+    QTableWidgetItem,
+    QVBoxLayout,
+    QWidget,
+)
+
+from .backend import angle_text
+
+COLUMNS = 7   # transition, ax, ay, az, sigma dir, sigma roll, provenance
+
+
+def matrix_text(m: np.ndarray, fmt: str = "{:+.9f}") -> str:
+    return "\n".join("  ".join(fmt.format(x) for x in row) for row in np.asarray(m))
+
+
+class ResultsPanel(QWidget):
+    export_requested = Signal()
+    report_requested = Signal()
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self.mode = "dms"
+        self.trans: list = []
+        self.loops: list[dict] = []
+        lay = QVBoxLayout(self)
+        lay.setContentsMargins(2, 2, 2, 2)
+        bar = QHBoxLayout()
+        self.title = QLabel(self.tr("No results yet"))
+        bar.addWidget(self.title, 1)
+        self.unit_btn = QPushButton(self.tr("Angles in arcsec"))
+        self.unit_btn.setCheckable(True)
+        self.unit_btn.toggled.connect(self._toggle_units)
+        self.export_btn = QPushButton(self.tr("Export..."))
+        self.report_btn = QPushButton(self.tr("Report..."))
+        self.export_btn.clicked.connect(self.export_requested)
+        self.report_btn.clicked.connect(self.report_requested)
+        for b in (self.unit_btn, self.export_btn, self.report_btn):
+            bar.addWidget(b)
+        lay.addLayout(bar)
+        split = QSplitter()
+        self.table = QTableWidget(0, COLUMNS)
+        self.table.setHorizontalHeaderLabels([
+            self.tr("transition"), self.tr("angle x"), self.tr("angle y"), self.tr("angle z"),
+            self.tr("sigma dir"), self.tr("sigma roll"), self.tr("from")])
+        self.table.setEditTriggers(QAbstractItemView.NoEditTriggers)
+        self.table.setSelectionBehavior(QAbstractItemView.SelectRows)
+        self.table.setSelectionMode(QAbstractItemView.SingleSelection)
+        self.table.horizontalHeader().setSectionResizeMode(QHeaderView.ResizeToContents)
+        self.table.horizontalHeader().setStretchLastSection(True)
+        self.table.verticalHeader().setVisible(False)
+        self.table.itemSelectionChanged.connect(self._show_detail)
+        self.user_selected = False
+        self.table.itemClicked.connect(lambda *_: setattr(self, "user_selected", True))
+        self.detail = QPlainTextEdit()
+        self.detail.setReadOnly(True)
+        mono = QFont("DejaVu Sans Mono")
+        mono.setStyleHint(QFont.Monospace)
+        mono.setPointSize(9)
+        self.detail.setFont(mono)
+        split.addWidget(self.table)
+        split.addWidget(self.detail)
+        split.setSizes([640, 360])
+        lay.addWidget(split, 1)
+        self.loop_label = QLabel("")
+        self.loop_label.setWordWrap(True)
+        lay.addWidget(self.loop_label)
+        self.export_btn.setEnabled(False)
+        self.report_btn.setEnabled(False)
+
+    # -- data
+    def set_results(self, trans: list, chi2: float | None = None, dof: int | None = None,
+                    loops: list[dict] | None = None, missing: list[str] | None = None) -> None:
+        sel = self.selected_key()
+        order = sorted(trans, key=lambda t: (not t.derived, t.key))
+        self.trans = order
+        self.loops = loops or []
+        self.table.setRowCount(len(order))
+        for r, t in enumerate(order):
+            self._fill_row(r, t)
+        if chi2 is not None and dof:
+            self.title.setText(self.tr("%1 transitions; chi2 = %2 with %3 dof")
+                               .replace("%1", str(len(order))).replace("%2", f"{chi2:.2f}")
+                               .replace("%3", str(dof)))
+        elif missing:
+            self.title.setText(self.tr("Not determined yet: %1").replace("%1",
+                                                                          "; ".join(missing)))
+        self._fill_loops()
+        keys = [t.key for t in order]
+        if sel in keys and self.user_selected:
+            self.table.selectRow(keys.index(sel))
+        elif order:
+            self.table.selectRow(0)
+        self.export_btn.setEnabled(bool(order))
+        self.report_btn.setEnabled(bool(order))
+
+    def _fill_row(self, r: int, t) -> None:
+        a = t.angles_rad
+        d, rl = t.direction_roll_arcsec()
+        cells = [t.key, *(angle_text(x, self.mode) for x in a), f"{d:.2f}\"", f"{rl:.2f}\"",
+                 t.provenance]
+        for c, txt in enumerate(cells):
+            it = self.table.item(r, c)
+            if it is None:
+                it = QTableWidgetItem()
+                self.table.setItem(r, c, it)
+            it.setText(txt)
+            if c == 0 and t.derived:
+                f = it.font()
+                f.setBold(True)
+                it.setFont(f)
+
+    def _fill_loops(self) -> None:
+        if not self.loops:
+            self.loop_label.setText(self.tr("Loop checks: no independent loop among the "
+                                            "measured transitions (nothing to close)."))
+            return
+        parts = []
+        for lp in self.loops:
+            mis = np.asarray(lp["misclosure_arcsec"], float)
+            txt = " -> ".join(lp["frames"]) + f": |misclosure| {np.linalg.norm(mis):.2f}\""
+            if lp.get("chi2") is not None:
+                txt += f", chi2 {lp['chi2']:.2f}/{lp['dof']}"
+            if lp.get("p_value") is not None:
+                txt += f", p = {lp['p_value']:.3f}"
+            parts.append(txt)
+        self.loop_label.setText(self.tr("Loop checks: ") + "; ".join(parts))
+
+    def selected_key(self) -> str | None:
+        rows = self.table.selectionModel().selectedRows() if self.table.selectionModel() else []
+        if rows and rows[0].row() < len(self.trans):
+            return self.trans[rows[0].row()].key
+        return None
+
+    def _toggle_units(self, on: bool) -> None:
+        self.mode = "arcsec" if on else "dms"
+        self.unit_btn.setText(self.tr("Angles in DMS") if on else self.tr("Angles in arcsec"))
+        for r, t in enumerate(self.trans):
+            self._fill_row(r, t)
+        self._show_detail()
+
+    def _show_detail(self) -> None:
+        key = self.selected_key()
+        t = next((t for t in self.trans if t.key == key), None)
+        if t is None:
+            self.detail.setPlainText("")
+            return
+        sig = t.sigma_arcsec(t.src)
+        d, rl = t.direction_roll_arcsec()
+        cov = t.cov_in(t.src)
+        txt = [f"{t.key}  (v_{t.dst} = M v_{t.src})", matrix_text(t.matrix), "",
+               self.tr("rotation vector: ") + ", ".join(angle_text(x, self.mode)
+                                                         for x in t.angles_rad),
+               self.tr("sigma in %1 axes: ").replace("%1", t.src)
+               + ", ".join(f"{s:.3f}\"" for s in sig),
+               self.tr("direction / roll: ") + f"{d:.3f}\" / {rl:.3f}\"", "",
+               self.tr("covariance (rad^2, %1 axes):").replace("%1", t.src),
+               matrix_text(cov, "{:+.4e}"), "", self.tr("provenance: ") + t.provenance]
+        self.detail.setPlainText("\n".join(txt))
+
+    def cell(self, key: str, column: int) -> str:
+        """The text shown for transition ``key`` in ``column`` (for tests and docs)."""
+        r = [t.key for t in self.trans].index(key)
+        return self.table.item(r, column).text()

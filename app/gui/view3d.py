@@ -1,0 +1,231 @@
+"""Live 3D view of the stand (pyvista through pyvistaqt's QtInteractor).
+
+Data arrive with each scan point (``set_state``) but nothing is drawn then: a 10 Hz QTimer
+re-renders only when the scene is dirty. pyvistaqt is imported when the view is first shown
+(``ensure_ready``), so the main window appears before VTK is loaded.
+
+Arcsecond misalignments are invisible at true scale, so the misalignment of the cube frame
+with respect to the internal frame is drawn multiplied by ``exaggeration`` and the residuals
+(measured minus predicted star direction) by ``exaggeration * RESIDUAL_GAIN``.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from PySide6.QtCore import Qt, QTimer, Signal
+from PySide6.QtWidgets import QHBoxLayout, QLabel, QSlider, QVBoxLayout, QWidget
+
+from staralign.core.rotations import matrix_to_rotvec, rotvec_to_matrix
+
+RESIDUAL_GAIN = 10.0
+AXIS_COLORS = ("#d62728", "#2ca02c", "#1f77b4")
+
+
+def exaggerate(m_rel: np.ndarray, k: float) -> np.ndarray:
+    """``exp(k log m_rel)``: the same rotation axis, ``k`` times the angle."""
+    return rotvec_to_matrix(k * matrix_to_rotvec(m_rel))
+
+
+def _frame_from_stand(trans, src: str) -> np.ndarray | None:
+    """``M[src <- stand]`` from a ``src -> T1`` transition (``M[T1 <- src]``)."""
+    for t in trans:
+        if t.src == src and t.dst == "T1":
+            return t.matrix.T
+    return None
+
+
+class StandView(QWidget):
+    """The 3D view with its exaggeration slider; rendering is timer-driven."""
+
+    rendered = Signal(float)   # seconds the last render took
+
+    def __init__(self, layout: dict, parent=None, fps: float = 10.0):
+        super().__init__(parent)
+        self.stand = layout
+        self.plotter = None
+        self.exaggeration = 300.0
+        self.trans: list = []
+        self.stars: list = []
+        self.dirty = True
+        self.n_renders = 0
+        self.last_render_s = 0.0
+        v = QVBoxLayout(self)
+        v.setContentsMargins(0, 0, 0, 0)
+        self._holder = QVBoxLayout()
+        self._placeholder = QLabel(self.tr("Loading the 3D view..."))
+        self._placeholder.setAlignment(Qt.AlignCenter)
+        self._holder.addWidget(self._placeholder)
+        v.addLayout(self._holder, 1)
+        row = QHBoxLayout()
+        self.ex_label = QLabel()
+        row.addWidget(QLabel(self.tr("Exaggeration")))
+        self.slider = QSlider(Qt.Horizontal)
+        self.slider.setRange(0, 50)           # 10^(s/10): 1 .. 100000
+        self.slider.setValue(int(round(10 * np.log10(self.exaggeration))))
+        self.slider.valueChanged.connect(self._on_slider)
+        self.slider.setToolTip(self.tr("Misalignments are drawn this many times larger; "
+                                       "residual vectors another 10 times"))
+        row.addWidget(self.slider, 1)
+        row.addWidget(self.ex_label)
+        v.addLayout(row)
+        self._update_label()
+        self.timer = QTimer(self)
+        self.timer.setInterval(int(1000 / fps))
+        self.timer.timeout.connect(self._tick)
+
+    # -- public
+    def ensure_ready(self) -> bool:
+        """Create the VTK widget (imports pyvista/pyvistaqt); safe to call many times."""
+        if self.plotter is not None:
+            return True
+        try:
+            import pyvista as pv
+            pv.OFF_SCREEN = False
+            from pyvistaqt import QtInteractor
+        except Exception as exc:  # no VTK/GL: keep the GUI usable without the 3D view
+            self._placeholder.setText(self.tr("3D view unavailable: %1").replace(
+                "%1", str(exc)))
+            return False
+        self.plotter = QtInteractor(self, auto_update=False)
+        self.plotter.set_background("white")
+        self._holder.removeWidget(self._placeholder)
+        self._placeholder.deleteLater()
+        self._holder.addWidget(self.plotter.interactor)
+        self._build_static()
+        self._camera_done = False
+        self.dirty = True
+        self.timer.start()
+        return True
+
+    def set_exaggeration(self, k: float) -> None:
+        self.slider.setValue(int(round(10 * np.log10(max(1.0, k)))))
+
+    def set_state(self, trans: list, stars: list) -> None:
+        """New data (cheap: only marks the scene dirty; the timer renders)."""
+        self.trans, self.stars = trans, stars
+        self.dirty = True
+
+    def render_now(self) -> None:
+        self.dirty = True
+        self._tick()
+
+    def close_view(self) -> None:
+        self.timer.stop()
+        if self.plotter is not None:
+            self.plotter.close()
+            self.plotter = None
+
+    # -- internals
+    def _on_slider(self, s: int) -> None:
+        self.exaggeration = float(10 ** (s / 10.0))
+        self._update_label()
+        self.dirty = True
+
+    def _update_label(self) -> None:
+        self.ex_label.setText(f"x{self.exaggeration:,.0f}")
+
+    def _tick(self) -> None:
+        if not self.dirty or self.plotter is None:
+            return
+        t0 = time.perf_counter()
+        self._build_dynamic()
+        if not self._camera_done:
+            self.plotter.view_vector((0.45, -1.0, 0.75), viewup=(0, 0, 1))
+            self.plotter.reset_camera()
+            self.plotter.camera.zoom(1.25)
+            self._camera_done = True
+        self.plotter.render()
+        self.dirty = False
+        self.n_renders += 1
+        self.last_render_s = time.perf_counter() - t0
+        self.rendered.emit(self.last_render_s)
+
+    def _build_static(self) -> None:
+        import pyvista as pv
+        p, st = self.plotter, self.stand
+        p.add_mesh(pv.Plane(center=(0.2, 0.0, -0.35), i_size=4.8, j_size=3.8),
+                   color="#e8e4da", name="table")
+        for tid, th in st["theodolites"].items():
+            pos = np.asarray(th["position"], float)
+            base = pv.Cylinder(center=pos - (0, 0, 0.2), direction=(0, 0, 1), radius=0.05,
+                               height=0.3)
+            head = pv.Sphere(radius=0.06, center=pos)
+            color = "#8c564b" if th["role"] == "projection" else "#7f7f7f"
+            p.add_mesh(base, color=color, name=f"{tid}-base")
+            p.add_mesh(head, color=color, name=f"{tid}-head")
+            p.add_point_labels(pos[None, :] + (0, 0, 0.15), [tid], font_size=14,
+                               text_color="black", shape_opacity=0.0, name=f"{tid}-label",
+                               always_visible=True)
+        b = np.asarray(st["bracket"], float)
+        p.add_mesh(pv.Cube(center=b - (0, 0, 0.1), x_length=0.3, y_length=0.3, z_length=0.1),
+                   color="#bcbd22", opacity=0.6, name="bracket")
+
+    def _axes(self, name: str, origin, m_frame_from_stand, length: float, width: float,
+              opacity: float = 1.0):
+        import pyvista as pv
+        for i, c in enumerate(AXIS_COLORS):
+            axis = m_frame_from_stand[i]
+            line = pv.Line(origin, origin + length * axis)
+            self.plotter.add_mesh(line, color=c, line_width=width, opacity=opacity,
+                                  name=f"{name}-{i}", render=False)
+
+    def _box(self, name, center, m_frame_from_stand, size, color, opacity=1.0):
+        import pyvista as pv
+        cube = pv.Cube(center=(0, 0, 0), x_length=size[0], y_length=size[1], z_length=size[2])
+        mat = np.eye(4)
+        mat[:3, :3] = m_frame_from_stand.T        # columns: frame axes in stand
+        mat[:3, 3] = center
+        cube = cube.transform(mat, inplace=False)
+        self.plotter.add_mesh(cube, color=color, opacity=opacity, name=name, render=False)
+
+    def _build_dynamic(self) -> None:
+        import pyvista as pv
+        p, st, k = self.plotter, self.stand, self.exaggeration
+        trk = np.asarray(st["tracker"], float)
+        m_int = _frame_from_stand(self.trans, "st1.internal")
+        m_int = st["nominal_int_from_stand"] if m_int is None else m_int
+        m_cube = _frame_from_stand(self.trans, "st1.cube")
+        # instrument: a box along its internal axes, lens along the boresight
+        self._box("tracker", trk - 0.09 * m_int[2], m_int, (0.14, 0.14, 0.18), "#4c4c4c")
+        lens = pv.Cylinder(center=trk + 0.02 * m_int[2], direction=m_int[2], radius=0.045,
+                           height=0.04)
+        p.add_mesh(lens, color="#17becf", name="lens", render=False)
+        self._axes("int-axes", trk, m_int, 0.45, 4)
+        # instrument cube: its misalignment to the internal frame exaggerated k times
+        cpos = np.asarray(st["cube"], float)
+        if m_cube is not None:
+            rel = m_cube @ m_int.T                     # M[cube <- int]
+            m_cube_disp = exaggerate(rel, k) @ m_int
+        else:
+            m_cube_disp = m_int
+        self._box("cube", cpos, m_cube_disp, (0.05, 0.05, 0.05), "#aec7e8", 0.9)
+        self._axes("cube-axes", cpos, m_cube_disp, 0.3, 3)
+        mb = exaggerate(st["bracket_from_stand"], 1.0)
+        bpos = np.asarray(st["bracket"], float)
+        self._box("bracket-cube", bpos, mb, (0.05, 0.05, 0.05), "#ffbb78", 0.9)
+        self._axes("bracket-axes", bpos, mb, 0.2, 2, 0.7)
+        # star rays from the projection theodolite, measured vs predicted at the tracker
+        t3 = np.asarray(st["theodolites"]["T3"]["position"], float)
+        rays, meas, pred, resid = [], [], [], []
+        L = 0.7
+        for sp in self.stars:
+            beam = np.asarray(sp.beam_stand)
+            rays.append((t3, t3 + beam * float(np.linalg.norm(trk - t3))))
+            if sp.predicted is None:
+                continue
+            d_pred = m_int.T @ sp.predicted               # toward the star, stand axes
+            d_meas = m_int.T @ sp.measured
+            d_meas_disp = d_pred + k * RESIDUAL_GAIN * (d_meas - d_pred)
+            pred.append((trk, trk + L * d_pred))
+            meas.append((trk, trk + L * d_meas_disp / np.linalg.norm(d_meas_disp)))
+            resid.append((trk + L * d_pred, trk + L * d_meas_disp / np.linalg.norm(d_meas_disp)))
+        for name, segs, color, w in (("rays", rays, "#ffd700", 2), ("pred", pred, "#2ca02c", 2),
+                                     ("meas", meas, "#d62728", 2),
+                                     ("resid", resid, "#9467bd", 4)):
+            if segs:
+                pts = np.array([q for s in segs for q in s])
+                p.add_mesh(pv.line_segments_from_points(pts), color=color, line_width=w,
+                           name=name, render=False)
+            else:
+                p.remove_actor(name, render=False)

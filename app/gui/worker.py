@@ -1,0 +1,142 @@
+"""The scan worker: runs a :class:`~staralign.app.gui.backend.ScanSession` on its own QThread.
+
+The GUI thread never does device I/O, never calls the solver and never waits: it sends
+requests (queued signals / thread-safe :class:`ScanControl` calls) and receives results as
+queued signals. Pausing blocks the *worker* in ``ScanControl.checkpoint`` (an Event wait), and a
+device fault pauses the scan; resuming continues from the first step not yet stored.
+"""
+from __future__ import annotations
+
+import time
+import traceback
+
+from PySide6.QtCore import QObject, QThread, Signal, Slot
+
+from .backend import ScanSession
+
+
+def _device_errors() -> tuple[type[BaseException], ...]:
+    from . import fallback as fb
+    errs: list[type[BaseException]] = [fb.SimulatedFault]
+    try:
+        from staralign.core.devices import DeviceError
+        errs.append(DeviceError)
+    except ImportError:  # pragma: no cover
+        pass
+    return tuple(errs)
+
+
+class _ScanJob(QObject):
+    """Lives on the worker thread; ``run`` is invoked by a queued signal."""
+
+    result = Signal(object)          # StepResult, after the observation is durable
+    fault = Signal(int, str)         # step index, one-line message
+    paused = Signal(int)             # next step index
+    resumed = Signal()
+    finished = Signal(str, str)      # status ("complete" | "interrupted"), message
+    opened = Signal(str, int)        # db path, session id
+
+    def __init__(self, session: ScanSession, control):
+        super().__init__()
+        self.session = session
+        self.control = control
+        self.step_mode = False
+
+    @Slot()
+    def run(self) -> None:
+        from staralign.core.scan import ScanAborted
+        errors = _device_errors()
+        s = self.session
+        try:
+            if s.store is None:
+                s.open()
+                self.opened.emit(str(s.db_path), int(s.session_id))
+            while True:
+                try:
+                    out = s.run(self.control, self._on_result)
+                except errors as exc:
+                    self.control.pause()
+                    self.fault.emit(s.first_pending(), str(exc) or type(exc).__name__)
+                    self.control.checkpoint()          # waits here (worker thread) for resume
+                    self.resumed.emit()
+                    continue
+                self.finished.emit(out.status, out.error or "")
+                return
+        except ScanAborted as exc:
+            try:
+                s.store.set_status(s.session_id, "interrupted", why=str(exc))
+            except Exception:
+                pass
+            self.finished.emit("interrupted", str(exc))
+        except Exception as exc:  # a bug or a store failure: report it, never crash the GUI
+            self.finished.emit("error", f"{type(exc).__name__}: {exc}\n"
+                               + traceback.format_exc(limit=4))
+        finally:
+            s.close()
+
+    def _on_result(self, res) -> None:
+        self.result.emit(res)
+        if self.step_mode:
+            self.control.pause()
+            self.paused.emit(self.session.first_pending())
+
+
+class ScanWorker(QObject):
+    """GUI-side handle of one scan: start / pause / resume / abort / step, and its signals."""
+
+    result = Signal(object)
+    fault = Signal(int, str)
+    paused = Signal(int)
+    resumed = Signal()
+    finished = Signal(str, str)
+    opened = Signal(str, int)
+    _kick = Signal()
+
+    def __init__(self, session: ScanSession, parent=None):
+        super().__init__(parent)
+        from staralign.core.scan import ScanControl
+        self.session = session
+        self.control = ScanControl()
+        self.thread = QThread()
+        self.thread.setObjectName("scan-worker")
+        self.job = _ScanJob(session, self.control)
+        self.job.moveToThread(self.thread)
+        self._kick.connect(self.job.run)
+        for name in ("result", "fault", "paused", "resumed", "finished", "opened"):
+            getattr(self.job, name).connect(getattr(self, name))
+        self.finished.connect(self._on_finished)
+        self.running = False
+        self.t_start = None
+        self.thread.start()
+
+    def start(self, step_mode: bool = False) -> None:
+        self.job.step_mode = step_mode
+        self.running = True
+        self.t_start = time.perf_counter()
+        self._kick.emit()
+
+    def pause(self) -> None:
+        self.control.pause()
+
+    def resume(self) -> None:
+        self.control.resume()
+
+    def set_step_mode(self, on: bool) -> None:
+        self.job.step_mode = on
+
+    def abort(self) -> None:
+        self.control.abort()
+
+    @property
+    def is_paused(self) -> bool:
+        return self.control.paused
+
+    def _on_finished(self, status: str, msg: str) -> None:
+        self.running = False
+
+    def shutdown(self, timeout_ms: int = 3000) -> None:
+        """Abort if running and stop the thread (called when the window closes)."""
+        if self.running:
+            self.control.abort()
+        self.thread.quit()
+        self.thread.wait(timeout_ms)
