@@ -19,11 +19,13 @@ during the inter-step delay), ``progress(done, total, step)`` and ``on_observati
 """
 from __future__ import annotations
 
+import math
 import threading
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
+import numpy as np
 from staralign.core.store import SessionStore, StoredObservation, StoreError
 
 
@@ -214,3 +216,425 @@ def _now() -> str:
 
     return utc_now()
 
+
+
+# =========================================================================== simulated stand
+#
+# A complete Stage I op 2a session on the virtual stand (staralign.core.simulator): mutual
+# sightings, autocollimations on the instrument and bracket cubes, the crosshair scan. The
+# readings go through objects implementing the device Protocols of staralign.core.devices
+# (Theodolite, StarTracker) backed directly by the simulator. The noise of step k is drawn from
+# ``default_rng([seed, k])``, so a resumed session reproduces exactly the observations an
+# uninterrupted run would have taken, and the stand itself is rebuilt from the stored seed.
+
+SIM_OPERATION = "stage1.op2a"
+SIM_PARAMS_KIND = "simulated-stage1-op2a"
+
+
+class StandTheodolite:
+    """A theodolite on the virtual stand (``devices.Theodolite``).
+
+    Where it points is set by :meth:`aim` (the operator turning the instrument); ``read_angles``
+    then returns the circle readings with the simulator's noise.
+    """
+
+    def __init__(self, stand, tid: str, serial: str):
+        self.stand = stand
+        self.tid = tid
+        self.serial = serial
+        self._los = None
+        self._circle = "I"
+        self.rng = None
+        self._open = False
+
+    def connect(self, timeout: float) -> None:
+        self._open = True
+
+    def close(self) -> None:
+        self._open = False
+
+    def identity(self, cmd=None):
+        from staralign.core.devices import Identity
+
+        return Identity("StarAlign", "virtual theodolite", self.serial, "sim")
+
+    def aim(self, s_theo, circle: str = "I") -> None:
+        """Point the telescope along ``s_theo`` (true line of sight, theodolite frame)."""
+        self._los = np.asarray(s_theo, float)
+        self._circle = circle
+
+    def read_angles(self, cmd=None):
+        from staralign.core.devices import DeviceError, TheodoliteReading
+
+        if not self._open:
+            raise DeviceError(f"theodolite {self.tid} is not connected")
+        if self._los is None:
+            raise DeviceError(f"theodolite {self.tid} is not aimed at anything")
+        hz, v = self.stand.theodolite_reading(self.tid, self._los, self._circle, self.rng)
+        return TheodoliteReading(math.radians(hz), math.radians(v), self._circle,
+                                 compensator_on=True, source=f"virtual {self.tid}")
+
+
+class StandStarTracker:
+    """The star tracker on the virtual stand (``devices.StarTracker``): it sees the beam that
+    the projection theodolite currently sends (:meth:`illuminate`)."""
+
+    def __init__(self, stand, iid: str, serial: str):
+        self.stand = stand
+        self.iid = iid
+        self.serial = serial
+        self._beam = None
+        self.rng = None
+        self._seq = 0
+
+    def connect(self, timeout: float) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+    def identity(self, cmd=None):
+        from staralign.core.devices import Identity
+
+        return Identity("StarAlign", "virtual star tracker", self.serial, "sim")
+
+    def camera(self):
+        from staralign.core.devices import CameraParams
+
+        return CameraParams()
+
+    def illuminate(self, s_stand) -> None:
+        self._beam = None if s_stand is None else np.asarray(s_stand, float)
+
+    def read_stars(self, cmd=None):
+        from staralign.core.devices import Star, StarFrame
+
+        self._seq += 1
+        if self._beam is None:
+            return StarFrame((), self._seq)
+        u = self.stand.tracker_report(self.iid, self._beam, self.rng)
+        stars = () if u is None else (Star(tuple(float(x) for x in u)),)
+        return StarFrame(stars, self._seq)
+
+    def read_attitude(self, cmd=None):
+        from staralign.core.devices import Attitude
+
+        return Attitude(None, self._seq)  # one artificial star: no attitude
+
+
+class CoupledStandTruth:
+    """The projection theodolite and the star tracker of the virtual stand, in the shape the
+    simulated GeoCOM / STL/1 servers of ``staralign.plugins.sim_devices`` expect (their
+    ``StandTruth`` protocol), backed by :class:`staralign.core.simulator.VirtualStand` so
+    what the served instruments report is the stand that the rest of the session measures.
+    """
+
+    def __init__(self, stand, theodolite: str, instrument: str, serial: str = "300001"):
+        import threading as _th
+
+        from staralign.core.devices import CameraParams
+
+        self.stand = stand
+        self.tid = theodolite
+        self.iid = instrument
+        self.serial = serial
+        self.compensator_on = True
+        self.camera = CameraParams()
+        self.hz_deg, self.v_deg, self.face = 0.0, 90.0, "I"
+        self.rng = None
+        self._lock = _th.RLock()
+
+    def _los(self):
+        from staralign.core.readings import line_of_sight
+
+        return line_of_sight(self.hz_deg, self.v_deg, "I")
+
+    def theodolite_reading(self):
+        with self._lock:
+            hz, v = self.stand.theodolite_reading(self.tid, self._los(), self.face, self.rng)
+            return hz, v, self.face
+
+    def point(self, hz_deg: float, v_deg: float) -> None:
+        from staralign.core.readings import to_face_one
+
+        with self._lock:
+            self.hz_deg, self.v_deg = to_face_one(hz_deg, v_deg, self.face)
+
+    def change_face(self) -> None:
+        with self._lock:
+            self.face = "II" if self.face == "I" else "I"
+
+    def star_vectors(self):
+        with self._lock:
+            s_stand = self.stand.from_theodolite(self.tid, self._los())
+            u = self.stand.tracker_report(self.iid, s_stand, self.rng)
+            return [] if u is None else [u]
+
+    def incline_rad(self):
+        return (0.0, 0.0)
+
+
+class TaskProcedure:
+    """The steps of a simulator layout's task list, in order (resumable)."""
+
+    def __init__(self, layout, stand):
+        from staralign.core import simulator as sim
+
+        steps: list[PlannedStep] = []
+        for task in layout.tasks:
+            if isinstance(task, sim.Sighting):
+                for a, b in ((task.a, task.b), (task.b, task.a)):
+                    spec = {"type": "sighting", "theodolite": a, "target": b, "circle": "I"}
+                    steps.append(PlannedStep(len(steps), "sighting", spec, a))
+            elif isinstance(task, sim.Autocollimation):
+                spec = {"type": "autocollimation", "theodolite": task.theodolite,
+                        "frame": task.frame, "face": task.face, "circle": "I"}
+                steps.append(PlannedStep(len(steps), "autocollimation", spec, task.theodolite))
+            elif isinstance(task, sim.Scan):
+                # face-I settings of the nodes around the boresight setting of the projection
+                # theodolite (found on the stand by pointing the star onto the boresight)
+                hz0, v0 = stand.boresight_reading(task.theodolite, task.instrument)
+                for p, (hz, v) in enumerate(task.settings(hz0, v0)):
+                    spec = {"type": "star", "theodolite": task.theodolite,
+                            "instrument": task.instrument, "point": p, "circle": "I"}
+                    steps.append(PlannedStep(len(steps), "star", spec,
+                                             f"{task.theodolite}+{task.instrument}",
+                                             payload=(float(hz) % 360.0, float(v))))
+            else:
+                raise TypeError(f"unknown task {task!r}")
+        self.plan = steps
+        self.total = len(steps)
+
+    def steps(self, taken: Sequence[StoredObservation]) -> Iterable[PlannedStep]:
+        done = {o.step for o in taken}
+        for o in taken:
+            if o.step >= self.total or self.plan[o.step].type != o.type:
+                raise StoreError(f"stored step {o.step} ({o.type}) does not match the plan of "
+                                 "this session; cannot resume")
+        return [s for s in self.plan if s.index not in done]
+
+
+@dataclass
+class SimulatedSession:
+    """Everything needed to run (or resume) a simulated Stage I op 2a session."""
+
+    params: dict
+    layout: Any
+    truth: Any
+    stand: Any
+    procedure: TaskProcedure
+    theodolites: dict
+    tracker: StandStarTracker
+    setup: dict
+    device_note: str
+    _servers: Any = None
+    _coupled: Any = None
+    _serial_theodolite: Any = None
+    _serial_tracker: Any = None
+    _proj: str | None = None
+
+    @classmethod
+    def build(cls, params: dict, *, serial: bool = True) -> SimulatedSession:
+        from staralign.core import simulator as sim
+
+        seed = int(params["seed"])
+        layout = sim.stage1_layout(int(params["points"]))
+        truth = sim.make_truth(layout, np.random.default_rng(np.random.SeedSequence(seed)
+                                                              .spawn(2)[0]))
+        stand = sim.VirtualStand(layout, truth)
+        theos = {t.id: StandTheodolite(stand, t.id, f"VT-{k + 1:04d}")
+                 for k, t in enumerate(layout.theodolites)}
+        (ins,) = layout.instruments
+        tracker = StandStarTracker(stand, ins.id, "VST-0001")
+        skeleton = sim._session_skeleton(layout, truth)
+        setup = skeleton.to_dict()
+        setup.pop("observations", None)
+        setup["truth"] = {**truth.to_dict(), "seed": seed}
+        note = ("devices: virtual theodolites and star tracker implementing the "
+                "staralign.core.devices Protocols, driving staralign.core.simulator directly")
+        self = cls(params, layout, truth, stand, TaskProcedure(layout, stand), theos, tracker,
+                   setup, note)
+        if serial:
+            self._attach_serial_devices()
+        return self
+
+    def _attach_serial_devices(self) -> None:
+        """Put the projection theodolite and the star tracker behind the simulated GeoCOM and
+        STL/1 servers (loopback TCP, pyserial ``socket://``) driven by the real drivers."""
+        try:
+            from staralign.plugins.leica_geocom.driver import LeicaGeoCOMTheodolite
+            from staralign.plugins.serial_star_tracker.driver import SerialStarTracker
+            from staralign.plugins.sim_devices.servers import start_sim_devices
+        except ImportError:
+            return
+        proj = next(t.id for t in self.layout.theodolites if t.role == "projection")
+        coupled = CoupledStandTruth(self.stand, proj, self.tracker.iid)
+        self._coupled = coupled
+        self._servers = start_sim_devices(coupled)  # type: ignore[arg-type]
+        self._serial_theodolite = LeicaGeoCOMTheodolite(self._servers.theodolite.url,
+                                                        timeout_s=5.0)
+        self._serial_tracker = SerialStarTracker(self._servers.star_tracker.url, timeout_s=5.0)
+        self._proj = proj
+        self.device_note = (
+            f"devices: {proj} and {self.tracker.iid} through the simulated GeoCOM and STL/1 "
+            "instruments of staralign.plugins.sim_devices (real drivers, loopback serial "
+            "transport); the autocollimating theodolites "
+            + ", ".join(t for t in self.theodolites if t != proj)
+            + " are virtual devices driving staralign.core.simulator directly")
+
+    def connect(self) -> None:
+        for t in self.theodolites.values():
+            t.connect(1.0)
+        self.tracker.connect(1.0)
+        if self._servers is not None:
+            self._serial_theodolite.connect(5.0)
+            self._serial_tracker.connect(5.0)
+
+    def close(self) -> None:
+        for t in self.theodolites.values():
+            t.close()
+        self.tracker.close()
+        if self._servers is not None:
+            self._serial_theodolite.close()
+            self._serial_tracker.close()
+            self._servers.stop()
+            self._servers = None
+
+    def equipment(self) -> list[tuple[str, str, str, str]]:
+        """``(role, kind, model, serial)`` of every simulated device."""
+        out = []
+        for tid, t in self.theodolites.items():
+            if tid == self._proj:
+                out.append((tid, "theodolite", "sim-theodolite (GeoCOM)", self._coupled.serial))
+            else:
+                out.append((tid, "theodolite", t.identity().model, t.serial))
+        if self._servers is not None:
+            out.append((self.tracker.iid, "star_tracker", "SIM-ST (STL/1)", "ST-0001"))
+        else:
+            out.append((self.tracker.iid, "star_tracker", self.tracker.identity().model,
+                        self.tracker.serial))
+        return out
+
+    def measure(self, step: PlannedStep) -> dict:
+        """Aim the devices as the step says, read them, return the observation.
+
+        The noise of step ``k`` comes from ``default_rng([seed, 1, k])`` whichever path the
+        readings take, so the serial and the direct path give the same observations.
+        """
+        from staralign.core.devices import DeviceError, PositionTo, ReadAngles, ReadStars
+
+        rng = np.random.default_rng([int(self.params["seed"]), 1, step.index])
+        spec = step.spec
+        st = self.stand
+        tid = spec["theodolite"]
+        circle = spec.get("circle", "I")
+        s_true = None
+        if step.type == "sighting":
+            d = st._position(spec["target"]) - st._position(tid)
+            s_theo = st.to_theodolite(tid, d / np.linalg.norm(d))
+        elif step.type == "autocollimation":
+            s_theo = -st.to_theodolite(tid, st.face_normal_stand(spec["frame"], spec["face"]))
+        elif step.type == "star":
+            hz_set, v_set = step.payload
+            s_true = st.projected_direction(tid, hz_set, v_set)
+            s_theo = st.to_theodolite(tid, s_true)
+        else:
+            raise ValueError(f"unknown step type {step.type!r}")
+        serial = self._servers is not None and tid == self._proj
+        if serial:
+            from staralign.core.readings import reading_from_los
+
+            self._coupled.rng = rng
+            hz, v = reading_from_los(s_theo, "I")
+            self._serial_theodolite.position(PositionTo(math.radians(hz), math.radians(v)))
+            r = self._serial_theodolite.read_angles(ReadAngles())
+        else:
+            theo = self.theodolites[tid]
+            theo.rng = rng
+            theo.aim(s_theo, circle)
+            r = theo.read_angles(ReadAngles())
+        obs = dict(spec)
+        obs.update(hz_deg=r.hz_deg % 360.0, v_deg=r.v_deg, circle=r.circle)
+        if step.type == "star":
+            if serial:
+                frame = self._serial_tracker.read_stars(ReadStars(mode="vectors"))
+            else:
+                self.tracker.rng = rng
+                self.tracker.illuminate(s_true)
+                frame = self.tracker.read_stars(ReadStars(mode="vectors"))
+                self.tracker.illuminate(None)
+            if len(frame.stars) != 1:
+                raise DeviceError(f"step {step.index}: star tracker saw {len(frame.stars)} "
+                                  "stars, expected 1 (outside the field of view?)")
+            v = np.asarray(frame.stars[0].vector, float)
+            obs["vector"] = [float(x) for x in v / np.linalg.norm(v)]
+        return obs
+
+
+def simulated_params(*, seed: int, points: int, delay: float) -> dict:
+    return {"kind": SIM_PARAMS_KIND, "simulated": True, "seed": int(seed),
+            "points": int(points), "delay": float(delay)}
+
+
+# =========================================================================== results
+
+def operation_label(kinds: dict[str, str], instruments: dict[str, str], src: str,
+                    dst: str) -> str:
+    """Table 2 operation a transition belongs to (``kinds``: frame id -> kind; ``instruments``:
+    internal frame id -> instrument id)."""
+    ks, kd = kinds.get(src), kinds.get(dst)
+    if ks == "internal" and kd == "cube":
+        inst = instruments.get(src, "")
+        return "stage1.op2a" if dst.startswith(inst + ".") else "stage1.op2b"
+    if ks == "cube" and kd == "cube":
+        return "stage1.op2b"
+    if "mount" in (ks, kd):
+        return "stage1.op1" if "internal" not in (ks, kd) else "stage1.op3"
+    return "transition"
+
+
+def solve_and_store(store: SessionStore, session_id: int) -> list[int]:
+    """Solve the session's (non-excluded) observations and store the solution (chi-square,
+    residuals per stored step) and every transition with its covariance and provenance, in one
+    transaction. Returns the new result ids."""
+    from staralign.core import export, obsfile, solver
+
+    doc = export.observation_document(store, session_id)
+    session = obsfile.from_dict(doc)
+    sol = solver.solve(session)
+    steps = [o["step"] for o in doc["observations"]]
+    ids = {o.step: o.id for o in store.observations(session_id)}
+    kinds = {f.id: f.kind for f in session.frames}
+    insts = {i.frame: i.id for i in session.instruments}
+    used = [ids[k] for k in steps]
+    residuals = []
+    for r in sol.residuals:
+        step = steps[r.observation]
+        residuals.append({"step": step, "observation_id": ids[step], "part": r.part,
+                          "type": r.type, "arcsec": list(r.arcsec),
+                          "normalised": list(r.normalised), "outlier": r.outlier})
+    summary = {"dof": sol.dof, "iterations": sol.iterations, "p_value": sol.p_value,
+               "azimuth_deg": sol.azimuth_deg, "azimuth_sigma_arcsec": sol.azimuth_sigma_arcsec,
+               "vertical_checks": [dict(vc.__dict__) for vc in sol.vertical_checks],
+               "warnings": list(sol.warnings), "n_outliers": len(sol.outliers),
+               "observations": used}
+    results = []
+    for t in sol.transitions:
+        op = operation_label(kinds, insts, t.frm, t.to)
+        results.append({"operation": op, "src": t.frm, "dst": t.to, "matrix": t.matrix,
+                        "covariance": t.cov, "covariance_axes": "src",
+                        "provenance": {"observations": used, "operation": op,
+                                       "solver": "staralign.core.solver.solve",
+                                       "chi2": sol.chi2, "dof": sol.dof}})
+    sol_id, rids = store.add_solution(session_id, solver="staralign.core.solver.solve",
+                                      chi2=sol.chi2, dof=sol.dof, residuals=residuals,
+                                      summary=summary, results=results)
+    try:
+        from staralign.core.frames import FrameGraph
+
+        g = FrameGraph()
+        sol.to_frame_graph(g, provenance={"session": session_id, "solution": sol_id})
+        store.add_frame_snapshot(session_id, g.to_dict(), label=f"solution {sol_id}")
+    except ImportError:
+        pass
+    return rids

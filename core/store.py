@@ -142,6 +142,18 @@ class StoredResult:
 
 
 @dataclass(frozen=True)
+class StoredSolution:
+    id: int
+    session_id: int
+    created: str
+    solver: str
+    chi2: float | None
+    dof: int | None
+    summary: dict  # azimuths, vertical checks, warnings, software version...
+    residuals: list  # per observation part: step, observation id, type, arcsec, normalised
+
+
+@dataclass(frozen=True)
 class AuditEntry:
     id: int
     at: str
@@ -190,7 +202,14 @@ class SessionStore(Protocol):
                    covariance, covariance_axes: str = "src",
                    provenance: dict | None = None) -> int: ...
 
-    def results(self, session_id: int) -> list[StoredResult]: ...
+    def results(self, session_id: int, solution_id: int | None = None
+                ) -> list[StoredResult]: ...
+
+    def add_solution(self, session_id: int, *, solver: str, chi2: float | None,
+                     dof: int | None, residuals: list, summary: dict,
+                     results: Sequence[dict]) -> tuple[int, list[int]]: ...
+
+    def solutions(self, session_id: int) -> list[StoredSolution]: ...
 
     def add_frame_snapshot(self, session_id: int | None, graph: dict, label: str = "") -> int: ...
 
@@ -300,8 +319,25 @@ CREATE INDEX observations_session ON observations(session_id, step);
 CREATE INDEX results_session ON results(session_id);
 """
 
+# version 3: solutions (one adjustment of a session: chi-square, residuals, summary), results
+# linked to the solution they come from
+_M3 = """
+CREATE TABLE solutions (
+    id INTEGER PRIMARY KEY,
+    session_id INTEGER NOT NULL REFERENCES sessions(id),
+    created TEXT NOT NULL,
+    solver TEXT NOT NULL,
+    chi2 REAL,
+    dof INTEGER,
+    summary TEXT NOT NULL DEFAULT '{}',
+    residuals TEXT NOT NULL DEFAULT '[]'
+);
+ALTER TABLE results ADD COLUMN solution_id INTEGER REFERENCES solutions(id);
+CREATE INDEX solutions_session ON solutions(session_id);
+"""
+
 #: migrations in order; migration i takes the schema from version i to version i + 1
-MIGRATIONS: list[str] = [_M1, _M2]
+MIGRATIONS: list[str] = [_M1, _M2, _M3]
 SCHEMA_VERSION = len(MIGRATIONS)
 
 
@@ -379,20 +415,22 @@ def inspect_file(path: str | os.PathLike) -> str:
     change_counter, n_pages = struct.unpack(">II", head[24:32])
     valid_for = struct.unpack(">I", head[92:96])[0]
     app_id = struct.unpack(">I", head[68:72])[0]
-    user_version = struct.unpack(">I", head[60:64])[0]
     if app_id not in (0, APPLICATION_ID):
         raise ForeignDatabaseError(
             f"{p} is an SQLite database of another application (application_id "
             f"0x{app_id:08x}), not a StarAlign store; it was left untouched.")
-    if size % page_size:
-        raise CorruptDatabaseError(
-            f"{p} is damaged: size {size} is not a multiple of its page size {page_size} "
-            "(truncated or partly overwritten); it was left untouched.")
-    if valid_for == change_counter and n_pages and size < n_pages * page_size:
-        raise CorruptDatabaseError(
-            f"{p} is damaged: truncated to {size} bytes, its header says "
-            f"{n_pages * page_size}; it was left untouched.")
-    # read-only open: the file itself is never written (WAL index files may be created)
+    wal = Path(str(p) + "-wal")
+    if not (wal.exists() and wal.stat().st_size > 0):
+        # the main file's header is current only when no write-ahead log is pending
+        if size % page_size:
+            raise CorruptDatabaseError(
+                f"{p} is damaged: size {size} is not a multiple of its page size {page_size} "
+                "(truncated or partly overwritten); it was left untouched.")
+        if valid_for == change_counter and n_pages and size < n_pages * page_size:
+            raise CorruptDatabaseError(
+                f"{p} is damaged: truncated to {size} bytes, its header says "
+                f"{n_pages * page_size}; it was left untouched.")
+    # read-only open (sees committed WAL content): the file itself is never written
     uri = Path(os.path.abspath(p)).as_uri() + "?mode=ro"
     try:
         conn = sqlite3.connect(uri, uri=True, timeout=10.0)
@@ -400,9 +438,18 @@ def inspect_file(path: str | os.PathLike) -> str:
         raise CorruptDatabaseError(f"{p} cannot be opened: {exc}") from None
     try:
         try:
-            rows = conn.execute("PRAGMA quick_check").fetchall()
+            conn.execute("PRAGMA busy_timeout = 10000")
+            app_id = conn.execute("PRAGMA application_id").fetchone()[0]
+            user_version = conn.execute("PRAGMA user_version").fetchone()[0]
             tables = [r[0] for r in conn.execute(
                 "SELECT name FROM sqlite_master WHERE type = 'table'")]
+            if app_id not in (0, APPLICATION_ID) or (app_id == 0 and (tables or user_version)):
+                what = (f"application_id 0x{app_id:08x}" if app_id else
+                        "tables: " + ", ".join(sorted(tables)[:5]))
+                raise ForeignDatabaseError(
+                    f"{p} is an SQLite database of another application ({what}), not a "
+                    "StarAlign store; it was left untouched.")
+            rows = conn.execute("PRAGMA quick_check").fetchall()
         except sqlite3.DatabaseError as exc:
             raise CorruptDatabaseError(
                 f"{p} is damaged ({exc}); it was left untouched.") from None
@@ -412,13 +459,7 @@ def inspect_file(path: str | os.PathLike) -> str:
                 f"{p} is damaged (quick_check: {first}); it was left untouched.")
     finally:
         conn.close()
-    if app_id == 0:
-        if tables or user_version:
-            raise ForeignDatabaseError(
-                f"{p} is an SQLite database of another application (tables: "
-                f"{', '.join(sorted(tables)[:5])}), not a StarAlign store; it was left untouched.")
-        return "new"
-    return "store"
+    return "new" if app_id == 0 else "store"
 
 
 def open_store(path: str | os.PathLike | None = None, *, create: bool = True) -> SqliteStore:
@@ -712,23 +753,66 @@ class SqliteStore:
     def add_result(self, session_id: int, *, operation: str, src: str, dst: str, matrix,
                    covariance, covariance_axes: str = "src",
                    provenance: dict | None = None) -> int:
+        return self._tx(lambda c: self._result_row(c, session_id, None, operation, src, dst,
+                                                   matrix, covariance, covariance_axes,
+                                                   provenance))
+
+    @staticmethod
+    def _result_row(c, session_id, solution_id, operation, src, dst, matrix, covariance,
+                    covariance_axes, provenance) -> int:
+        if covariance_axes not in ("src", "dst"):
+            raise ValueError("covariance_axes must be 'src' or 'dst'")
         m = _matrix3(matrix, "matrix")
         cov = _matrix3(covariance, "covariance")
         prov = {"software_version": software_version(), **(provenance or {})}
+        c.execute("INSERT INTO results (session_id, operation, src, dst, matrix, covariance, "
+                  "covariance_axes, provenance, created, solution_id) "
+                  "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                  (session_id, operation, src, dst, _json(m), _json(cov), covariance_axes,
+                   _json(prov), utc_now(), solution_id))
+        return c.execute("SELECT last_insert_rowid()").fetchone()[0]
 
+    def add_solution(self, session_id: int, *, solver: str, chi2: float | None,
+                     dof: int | None, residuals: list, summary: dict,
+                     results: Sequence[dict]) -> tuple[int, list[int]]:
+        """Store one adjustment and its transitions atomically (all or nothing).
+
+        Each item of ``results`` has ``operation, src, dst, matrix, covariance`` and optional
+        ``covariance_axes`` and ``provenance``. Returns ``(solution_id, result_ids)``.
+        """
         def fn(c):
-            c.execute("INSERT INTO results (session_id, operation, src, dst, matrix, covariance, "
-                      "covariance_axes, provenance, created) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                      (session_id, operation, src, dst, _json(m), _json(cov), covariance_axes,
-                       _json(prov), utc_now()))
-            return c.execute("SELECT last_insert_rowid()").fetchone()[0]
+            c.execute("INSERT INTO solutions (session_id, created, solver, chi2, dof, summary, "
+                      "residuals) VALUES (?, ?, ?, ?, ?, ?, ?)",
+                      (session_id, utc_now(), solver, chi2, dof,
+                       _json({"software_version": software_version(), **summary}),
+                       _json(residuals)))
+            sol = c.execute("SELECT last_insert_rowid()").fetchone()[0]
+            ids = [self._result_row(c, session_id, sol, r["operation"], r["src"], r["dst"],
+                                    r["matrix"], r["covariance"],
+                                    r.get("covariance_axes", "src"),
+                                    {"solution": sol, **r.get("provenance", {})})
+                   for r in results]
+            self._audit_row(c, "session.solve", "", None, session_id,
+                            {"solution": sol, "results": ids})
+            return sol, ids
         return self._tx(fn)
 
-    def results(self, session_id: int) -> list[StoredResult]:
+    def solutions(self, session_id: int) -> list[StoredSolution]:
         rows = self._conn.execute(
-            "SELECT id, session_id, operation, src, dst, matrix, covariance, covariance_axes, "
-            "provenance, created FROM results WHERE session_id = ? ORDER BY id",
-            (session_id,)).fetchall()
+            "SELECT id, session_id, created, solver, chi2, dof, summary, residuals "
+            "FROM solutions WHERE session_id = ? ORDER BY id", (session_id,)).fetchall()
+        return [StoredSolution(r[0], r[1], r[2], r[3], r[4], r[5], json.loads(r[6]),
+                               json.loads(r[7])) for r in rows]
+
+    def results(self, session_id: int, solution_id: int | None = None) -> list[StoredResult]:
+        """Results of a session: all of them, or those of one solution."""
+        sql = ("SELECT id, session_id, operation, src, dst, matrix, covariance, covariance_axes, "
+               "provenance, created FROM results WHERE session_id = ?")
+        args: tuple = (session_id,)
+        if solution_id is not None:
+            sql += " AND solution_id = ?"
+            args += (solution_id,)
+        rows = self._conn.execute(sql + " ORDER BY id", args).fetchall()
         return [StoredResult(r[0], r[1], r[2], r[3], r[4], json.loads(r[5]), json.loads(r[6]),
                              r[7], json.loads(r[8]), r[9]) for r in rows]
 

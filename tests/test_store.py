@@ -38,7 +38,7 @@ def test_new_store_pragmas_and_header(tmp_path):
     c = s._conn
     assert c.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
     assert c.execute("PRAGMA synchronous").fetchone()[0] == 2  # FULL
-    assert c.execute("PRAGMA user_version").fetchone()[0] == st.SCHEMA_VERSION == 2
+    assert c.execute("PRAGMA user_version").fetchone()[0] == st.SCHEMA_VERSION == 3
     assert c.execute("PRAGMA application_id").fetchone()[0] == st.APPLICATION_ID
     s.close()
     head = open(p, "rb").read(100)
@@ -163,7 +163,7 @@ def test_migrate_from_version_1_keeps_data(tmp_path):
               "VALUES (1, 0, 'sighting', 'T1', 't', '{\"type\": \"sighting\"}')")
     c.close()
     s = st.open_store(p)
-    assert s.schema_version == 2
+    assert s.schema_version == st.SCHEMA_VERSION == 3
     (sess,) = s.list_sessions()
     assert (sess.operator, sess.stand, sess.status, sess.n_observations) == (
         "sidorov", "old stand", "complete", 1)

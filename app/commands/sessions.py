@@ -1,0 +1,93 @@
+"""``staralign sessions`` (list the stored sessions) and ``staralign resume SESSION``.
+
+Also the small helpers every store-backed command uses: :func:`add_db_argument` and
+:func:`open_db_or_report`, which turns a foreign or damaged database into one clear line on
+stderr (never a traceback) and leaves the file untouched.
+"""
+from __future__ import annotations
+
+import json
+import sys
+
+DB_HELP = ("SQLite session database (default: staralign.sqlite in the user data directory, "
+           "platformdirs user_data_dir('staralign'))")
+
+
+def add_db_argument(p) -> None:
+    p.add_argument("--db", metavar="FILE", default=None, help=DB_HELP)
+
+
+def error(msg: str) -> int:
+    print(f"staralign: error: {msg}", file=sys.stderr)
+    return 2
+
+
+def open_db_or_report(args, *, create: bool = False):
+    """Open the store named by ``args.db``; on failure print the reason and return ``None``."""
+    from staralign.core import store as st
+
+    try:
+        return st.open_store(args.db, create=create)
+    except st.StoreError as exc:
+        error(str(exc))
+        return None
+
+
+def session_summary(s) -> dict:
+    return {"id": s.id, "uuid": s.uuid, "status": s.effective_status, "operator": s.operator,
+            "stand": s.stand, "operation": s.operation, "started": s.started,
+            "finished": s.finished, "observations": s.n_observations,
+            "planned_steps": s.planned_steps, "excluded": s.n_excluded, "results": s.n_results,
+            "software_version": s.software_version}
+
+
+def _list(args) -> int:
+    store = open_db_or_report(args, create=False)
+    if store is None:
+        return 2
+    try:
+        sessions = store.list_sessions()
+    finally:
+        store.close()
+    if args.json:
+        print(json.dumps([session_summary(s) for s in sessions], indent=1))
+        return 0
+    if not sessions:
+        print("no sessions")
+        return 0
+    head = (f"{'id':>4}  {'status':<11}  {'obs':>9}  {'res':>3}  {'started':<20}  "
+            f"{'operator':<12}  {'stand':<16}  operation")
+    print(head)
+    for s in sessions:
+        planned = "?" if s.planned_steps is None else str(s.planned_steps)
+        obs = f"{s.n_observations}/{planned}"
+        print(f"{s.id:>4}  {s.effective_status:<11}  {obs:>9}  {s.n_results:>3}  "
+              f"{s.started[:19]:<20}  {s.operator[:12]:<12}  {s.stand[:16]:<16}  {s.operation}")
+    return 0
+
+
+def _resume(args) -> int:
+    from staralign.app.commands import scan as scan_cmd
+
+    return scan_cmd.resume(args)
+
+
+def register(sub) -> None:
+    p = sub.add_parser("sessions", help="list stored sessions with status and counts",
+                       description="List the sessions in the database: status (running, "
+                       "interrupted, complete), observations stored / planned, results.")
+    add_db_argument(p)
+    p.add_argument("--json", action="store_true", help="print a JSON list")
+    p.set_defaults(func=_list)
+
+    r = sub.add_parser("resume", help="continue an interrupted scan session",
+                       description="Continue an interrupted session from the first step not "
+                       "yet stored: no step is repeated, none skipped. Simulated sessions are "
+                       "rebuilt from the seed stored with the session.")
+    r.add_argument("session", metavar="SESSION", help="session id (or uuid prefix)")
+    add_db_argument(r)
+    r.add_argument("--delay", type=float, default=None, metavar="SECONDS",
+                   help="pause between steps (default: the one the session was started with)")
+    r.add_argument("--json-lines", action="store_true",
+                   help="print one JSON line per observation, after it is durably stored")
+    r.set_defaults(func=_resume)
