@@ -359,6 +359,12 @@ def from_dict(doc: Any, source: str | None = None) -> Session:
         if cam is not None and not isinstance(cam, dict):
             c.add(f"{w}.camera", "must be an object (camera model)")
             cam = None
+        elif cam is not None and (cm := _camera_module()) is not None:
+            try:
+                cm.from_dict(cam, where=f"{w}.camera")
+            except ValueError as exc:
+                c.problems.append(str(exc))
+                cam = None
         if None in (iid, kind, fr, sig):
             continue
         if any(x.id == iid for x in instruments):

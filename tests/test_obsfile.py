@@ -156,9 +156,18 @@ def test_bad_json_and_missing_file(tmp_path):
 
 def test_pixel_only_accepted_with_camera_model():
     d = copy.deepcopy(DOC)
-    d["instruments"][0]["camera"] = {"focal_mm": 50.0, "pitch_um": 5.5}
+    d["instruments"][0]["camera"] = {"focal_length_mm": 50.0, "principal_point_px": [512, 512],
+                                     "pixel_pitch_um": 5.5}
     d["observations"][3].pop("vector")
     d["observations"][3]["pixel"] = [512.5, 480.25]
     s = obsfile.from_dict(d)
     assert s.observations[3].pixel == (512.5, 480.25) and s.observations[3].vector is None
     assert obsfile.loads(obsfile.dumps(s)) == s
+
+
+def test_bad_camera_model_named():
+    d = copy.deepcopy(DOC)
+    d["instruments"][0]["camera"] = {"focal_length_mm": -5.0, "principal_point_px": [512, 512],
+                                     "pixel_pitch_um": 5.5}
+    probs = problems_of(d)
+    assert any(p.startswith("instruments[0].camera.focal_length_mm") for p in probs), probs

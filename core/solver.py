@@ -1,0 +1,866 @@
+"""Maximum-likelihood adjustment of a whole stand session.
+
+Unknowns (conventions: ``shared/docs/observation-format.md``, :mod:`staralign.core.rotations`):
+
+* the azimuth ``a_T`` of every non-reference theodolite: ``M[stand <- T] = Rz(a_T)`` (all
+  theodolites share the true vertical; the stand frame is the reference theodolite's frame);
+* the attitude ``S_F = M[stand <- F]`` of every observed frame (cubes, mounts, mirrors) and of
+  every instrument's internal frame, perturbed on the right, ``S_F <- S_F exp([d_F]x)`` with
+  ``d_F`` in the axes of F;
+* the true direction (2 dof, stand frame) of every scan point and of every mutual-sighting line.
+
+Measurement models (each a unit vector with isotropic noise ``sigma`` across it, the same model
+the virtual stand uses):
+
+* autocollimation on face ``n`` (outward normal, F axes, as calibrated):
+  ``s_T = Rz(a_T)^T (-S_F n)``;
+* sighting A->B of the line ``d`` (from A to B): ``s_A = Rz(a_A)^T d``; B->A:
+  ``s_B = -Rz(a_B)^T d``.
+  The horizontal components link the azimuths; the vertical ones only fix the elevation of ``d``
+  and give the check ``V_A + V_B - 180 deg`` (reported in :attr:`Solution.vertical_checks`);
+* star at point ``k`` with true beam direction ``d_k``: projection theodolite
+  ``s_T = Rz(a_T)^T d_k``, tracker ``u = -S_I^T d_k``.
+
+Weighted Gauss-Newton on these manifolds; the direction unknowns are eliminated per point by the
+Schur complement, so the reduced normal matrix involves only azimuths and attitudes. The
+covariance of every transition comes from the inverse reduced normal matrix (a-priori sigmas,
+not rescaled by chi-square). :class:`IncrementalSolver` adds one scan point to a solved session
+with one reduced Gauss-Newton step.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import obsfile
+from .readings import line_of_sight, to_face_one
+from .rotations import ARCSEC, DirectionRoll, direction_roll, rotvec_to_matrix
+
+#: a residual is flagged as an outlier when its normalised value exceeds this (w-test)
+OUTLIER_W = 3.5
+#: Gauss-Newton stops when the largest update is below this (rad)
+GN_TOL = 1e-10
+GN_MAX_ITER = 20
+#: eigenvalue ratio of the scaled reduced normal matrix below which a direction is undetermined
+RANK_TOL = 1e-10
+#: star directions closer than this to one line (rad, 2nd singular value) are "on one line"
+COLLINEAR_TOL = 1e-4
+#: two face normals within this angle (rad) of parallel do not fix the rotation about them
+PARALLEL_TOL = 1e-3
+
+_EZ = np.array([0.0, 0.0, 1.0])
+
+
+class SolverError(ValueError):
+    """The session cannot determine what was asked; the message says what is missing."""
+
+    def __init__(self, problems: list[str]):
+        self.problems = list(problems)
+        msg = self.problems[0] if len(self.problems) == 1 else (
+            f"{len(self.problems)} problems:\n  " + "\n  ".join(self.problems))
+        super().__init__(msg)
+
+
+# --------------------------------------------------------------------------- results
+
+@dataclass
+class Transition:
+    """``matrix = M[to <- frm]``; ``cov`` (rad^2) of the small rotation error in ``cov_axes``
+    (always the ``frm`` frame): ``M_true = matrix @ exp([d]x)``."""
+
+    frm: str
+    to: str
+    matrix: np.ndarray
+    cov: np.ndarray
+    cov_axes: str
+
+    @property
+    def sigma_arcsec(self) -> np.ndarray:
+        return np.sqrt(np.clip(np.diag(self.cov), 0, None)) / ARCSEC
+
+    def direction_roll(self, boresight: int = 2) -> DirectionRoll:
+        return direction_roll(np.sqrt(np.clip(np.diag(self.cov), 0, None)), boresight)
+
+    def to_dict(self) -> dict:
+        return {"from": self.frm, "to": self.to, "matrix": self.matrix.tolist(),
+                "cov_rad2": self.cov.tolist(), "cov_axes": self.cov_axes,
+                "sigma_arcsec": self.sigma_arcsec.tolist()}
+
+
+@dataclass
+class Residual:
+    """Residual (measured minus adjusted) of one part of one observation, in arcsec.
+
+    Components: theodolite part ``(dHz*sin V, dV)``; tracker part ``(dx, dy)`` across the
+    reported vector, x and y near the internal axes. ``normalised`` divides by the residual's
+    own standard deviation (w-test).
+    """
+
+    observation: int
+    part: str  #: "theodolite" or "tracker"
+    type: str
+    arcsec: tuple[float, float]
+    normalised: tuple[float, float]
+    outlier: bool
+
+    def to_dict(self) -> dict:
+        return {"observation": self.observation, "part": self.part, "type": self.type,
+                "arcsec": list(self.arcsec), "normalised": list(self.normalised),
+                "outlier": self.outlier}
+
+
+@dataclass
+class VerticalCheck:
+    a: str
+    b: str
+    n_ab: int
+    n_ba: int
+    misclosure_arcsec: float  #: mean V_A + mean V_B - 180 deg (face-I zenith angles)
+
+
+class _State:
+    """Global unknowns of a session: azimuths and attitudes, their layout in the reduced system."""
+
+    def __init__(self, reference: str, theos: list[str], frames: list[str]):
+        self.reference = reference
+        self.theos = theos  # theodolites with a parameter (non-reference, used)
+        self.frames = frames
+        self.th_col = {t: i for i, t in enumerate(theos)}
+        nt = len(theos)
+        self.fr_col = {f: nt + 3 * i for i, f in enumerate(frames)}
+        self.ng = nt + 3 * len(frames)
+        self.az = {t: 0.0 for t in theos}
+        self.S = {f: np.eye(3) for f in frames}  # M[stand <- F]
+        self.cov = np.zeros((self.ng, self.ng))
+
+    def copy(self) -> _State:
+        s = _State(self.reference, list(self.theos), list(self.frames))
+        s.az = dict(self.az)
+        s.S = {k: v.copy() for k, v in self.S.items()}
+        s.cov = self.cov.copy()
+        return s
+
+    def node(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """``(M[stand <- name], P)`` with ``d_name = P @ dg`` (name's axes)."""
+        P = np.zeros((3, self.ng))
+        if name in self.S:
+            c = self.fr_col[name]
+            P[:, c:c + 3] = np.eye(3)
+            return self.S[name], P
+        if name == self.reference or name == "stand":
+            return np.eye(3), P
+        if name in self.az:
+            P[2, self.th_col[name]] = 1.0
+            return _rz(self.az[name]), P
+        raise KeyError(f"frame {name!r} is not determined by this session")
+
+    def transition(self, frm: str, to: str) -> Transition:
+        Sa, Pa = self.node(frm)
+        Sb, Pb = self.node(to)
+        M = Sb.T @ Sa
+        J = Pa - M.T @ Pb
+        C = J @ self.cov @ J.T
+        return Transition(frm, to, M, 0.5 * (C + C.T), frm)
+
+    def apply(self, dg: np.ndarray):
+        for t, c in self.th_col.items():
+            self.az[t] += dg[c]
+        for f, c in self.fr_col.items():
+            self.S[f] = self.S[f] @ rotvec_to_matrix(dg[c:c + 3])
+
+
+@dataclass
+class Solution:
+    transitions: list[Transition]
+    residuals: list[Residual]
+    chi2: float
+    dof: int
+    iterations: int
+    azimuth_deg: dict[str, float]  #: theodolite azimuths, M[stand <- T] = Rz(az)
+    azimuth_sigma_arcsec: dict[str, float]
+    vertical_checks: list[VerticalCheck]
+    warnings: list[str] = field(default_factory=list)
+    _state: _State | None = field(default=None, repr=False)
+
+    @property
+    def reference(self) -> str:
+        return self._state.reference
+
+    @property
+    def outliers(self) -> list[Residual]:
+        return [r for r in self.residuals if r.outlier]
+
+    @property
+    def p_value(self) -> float:
+        """Probability of a chi-square at least this large if the sigmas are right."""
+        from scipy.special import chdtrc
+        return float(chdtrc(self.dof, self.chi2)) if self.dof > 0 else float("nan")
+
+    def frames(self) -> list[str]:
+        return list(self._state.frames)
+
+    def attitude(self, frame: str) -> np.ndarray:
+        """``M[stand <- frame]`` (stand = the reference theodolite's frame)."""
+        return self._state.node(frame)[0].copy()
+
+    def transition(self, frm: str, to: str) -> Transition:
+        """``M[to <- frm]`` between any two determined frames or theodolites, with covariance
+        (correlations of the adjustment included)."""
+        return self._state.transition(frm, to)
+
+    def joint_covariance(self, pairs: Sequence[tuple[str, str]]) -> np.ndarray:
+        """Joint covariance (3k x 3k) of several transitions, each in its ``from`` axes."""
+        rows = []
+        for a, b in pairs:
+            Sa, Pa = self._state.node(a)
+            Sb, Pb = self._state.node(b)
+            rows.append(Pa - (Sb.T @ Sa).T @ Pb)
+        J = np.vstack(rows)
+        return J @ self._state.cov @ J.T
+
+    def edges(self) -> list[Transition]:
+        """A spanning tree of transitions (no loops, so nothing is counted twice when fused):
+        every determined frame linked to the first one (an internal frame when there is one).
+        Correlations between these edges are not carried."""
+        fr = self._state.frames
+        return [self._state.transition(fr[0], f) for f in fr[1:]]
+
+    def to_frame_graph(self, graph, provenance: str | dict | None = None):
+        """Add :meth:`edges` to a :class:`staralign.core.frames.FrameGraph`."""
+        added = []
+        for t in self.edges():
+            prov = provenance if provenance is not None else {
+                "source": "staralign.core.solver", "chi2": self.chi2, "dof": self.dof}
+            added.append(graph.add_transition(t.frm, t.to, t.matrix, cov=t.cov, axes=t.frm,
+                                              provenance=prov))
+        return added
+
+    def to_dict(self) -> dict:
+        return {"chi2": self.chi2, "dof": self.dof, "iterations": self.iterations,
+                "azimuth_deg": self.azimuth_deg,
+                "azimuth_sigma_arcsec": self.azimuth_sigma_arcsec,
+                "vertical_checks": [vc.__dict__ for vc in self.vertical_checks],
+                "transitions": [t.to_dict() for t in self.transitions],
+                "residuals": [r.to_dict() for r in self.residuals],
+                "warnings": list(self.warnings)}
+
+
+# --------------------------------------------------------------------------- helpers
+
+def _rz(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _tangent(v: np.ndarray) -> np.ndarray:
+    """3x2 orthonormal basis across unit vector ``v``."""
+    a = np.array([1.0, 0, 0]) if abs(v[0]) < 0.9 else np.array([0, 1.0, 0])
+    e1 = np.cross(v, a)
+    e1 /= np.linalg.norm(e1)
+    return np.column_stack([e1, np.cross(v, e1)])
+
+
+def _tangents(V: np.ndarray) -> np.ndarray:
+    """Batch of :func:`_tangent` (K,3) -> (K,3,2)."""
+    a = np.where((np.abs(V[:, 0]) < 0.9)[:, None], [1.0, 0, 0], [0, 1.0, 0])
+    e1 = np.cross(V, a)
+    e1 /= np.linalg.norm(e1, axis=1)[:, None]
+    return np.stack([e1, np.cross(V, e1)], axis=2)
+
+
+def _theo_basis(m: np.ndarray) -> np.ndarray:
+    """(direction of increasing Hz, direction of increasing V) at line of sight ``m``."""
+    h = np.array([m[1], -m[0], 0.0])  # -ez x m: clockwise seen from above
+    nh = np.linalg.norm(h)
+    h = h / nh if nh > 1e-9 else np.array([0.0, -1.0, 0.0])
+    return np.column_stack([h, np.cross(h, m)])
+
+
+def _tracker_basis(u: np.ndarray) -> np.ndarray:
+    a = np.array([1.0, 0, 0]) if abs(u[0]) < 0.9 else np.array([0, 1.0, 0])
+    e1 = a - (a @ u) * u
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(u, e1)
+    if a[1] == 1.0:
+        e1, e2 = -e2, e1  # keep (x-like, y-like) ordering
+    return np.column_stack([e1, e2])
+
+
+def _skews(V: np.ndarray) -> np.ndarray:
+    K = V.shape[0]
+    S = np.zeros((K, 3, 3))
+    S[:, 0, 1], S[:, 0, 2] = -V[:, 2], V[:, 1]
+    S[:, 1, 0], S[:, 1, 2] = V[:, 2], -V[:, 0]
+    S[:, 2, 0], S[:, 2, 1] = -V[:, 1], V[:, 0]
+    return S
+
+
+def _rzT_apply(th: np.ndarray, Q: np.ndarray) -> np.ndarray:
+    """Rz(th_k)^T q_k for batches; works on (K,3) or (K,3,c)."""
+    c, s = np.cos(th), np.sin(th)
+    if Q.ndim == 3:
+        c, s = c[:, None], s[:, None]
+    out = np.empty_like(Q)
+    out[:, 0] = c * Q[:, 0] + s * Q[:, 1]
+    out[:, 1] = -s * Q[:, 0] + c * Q[:, 1]
+    out[:, 2] = Q[:, 2]
+    return out
+
+
+def _align(a_list, b_list) -> np.ndarray:
+    """Rotation R with a ~ R b (least squares), as a matrix."""
+    from scipy.spatial.transform import Rotation
+    A, B = np.asarray(a_list, float), np.asarray(b_list, float)
+    if len(A) == 1:
+        return np.eye(3)
+    r, _ = Rotation.align_vectors(A, B)
+    return r.as_matrix()
+
+
+# --------------------------------------------------------------------------- the problem
+
+class _Problem:
+    """Observations of a session arranged for vectorised Gauss-Newton."""
+
+    def __init__(self, session: obsfile.Session):
+        self.session = session
+        self.warnings: list[str] = []
+        problems: list[str] = []
+        s = session
+        ref = s.reference_id
+        sigma_t = {t.id: t.sigma_arcsec * ARCSEC for t in s.theodolites}
+        instr = {i.id: i for i in s.instruments}
+        frames = {f.id: f for f in s.frames}
+        if not s.observations:
+            raise SolverError(["the session has no observations"])
+
+        # -- sightings: keep lines seen from both ends
+        sight: dict[tuple[str, str], list[int]] = {}
+        for k, o in enumerate(s.observations):
+            if o.type == "sighting":
+                sight.setdefault((o.theodolite, o.target), []).append(k)
+        pairs = []
+        for (a, b) in sight:
+            if (b, a) in sight:
+                if a < b:
+                    pairs.append((a, b))
+            else:
+                self.warnings.append(
+                    f"sighting {a}->{b} has no reverse {b}->{a}: one-way sightings carry no "
+                    f"information and were left out (observations {sight[(a, b)]})")
+        self.pairs = pairs
+
+        # -- structure checks
+        for i in s.instruments:
+            if not any(o.type == "star" and o.instrument == i.id for o in s.observations):
+                problems.append(
+                    f"instrument {i.id!r} has no star observations, so its internal frame "
+                    f"{i.frame!r} cannot be determined: project the star at two or more scan "
+                    f"points (or remove the instrument from the session)")
+        ac_faces: dict[str, dict[str, np.ndarray]] = {}
+        for o in s.observations:
+            if o.type == "autocollimation":
+                n = np.array(frames[o.frame].normal(o.face), float)
+                ac_faces.setdefault(o.frame, {})[o.face] = n / np.linalg.norm(n)
+        for f, faces in ac_faces.items():
+            ns = list(faces.values())
+            if not any(np.linalg.norm(np.cross(ns[0], n)) > PARALLEL_TOL for n in ns[1:]):
+                if len(faces) == 1:
+                    problems.append(
+                        f"frame {f!r} is autocollimated on one face only ({next(iter(faces))}): "
+                        f"the rotation about that face's normal is undetermined; observe at "
+                        f"least two non-parallel faces")
+                else:
+                    problems.append(
+                        f"frame {f!r} is autocollimated only on parallel faces "
+                        f"({', '.join(faces)}): the rotation about their common normal is "
+                        f"undetermined; observe two non-parallel faces")
+        self.vectors = {}
+        cams = {}
+        for k, o in enumerate(s.observations):
+            if o.type == "star" and o.vector is None:
+                ins = instr[o.instrument]
+                try:
+                    if ins.id not in cams:
+                        from .camera import from_dict as camera_from_dict
+                        cams[ins.id] = camera_from_dict(ins.camera or {},
+                                                        where=f"instrument {ins.id!r} camera")
+                    self.vectors[k] = cams[ins.id].pixel_to_vector(np.array(o.pixel, float))
+                except (ImportError, ValueError) as exc:
+                    problems.append(f"observations[{k}].pixel: cannot turn the centroid into a "
+                                    f"direction ({exc})")
+            elif o.type == "star":
+                self.vectors[k] = np.array(o.vector, float)
+        for i in s.instruments:
+            U = [self.vectors[k] for k, o in enumerate(s.observations)
+                 if o.type == "star" and o.instrument == i.id and k in self.vectors]
+            if len(U) >= 1:
+                sv = np.linalg.svd(np.array(U), compute_uv=False)
+                if len(sv) < 2 or sv[1] / sv[0] < COLLINEAR_TOL:
+                    problems.append(
+                        f"instrument {i.id!r}: all {len(U)} star directions lie on one line "
+                        f"(spread {sv[1] / sv[0] if len(sv) > 1 else 0.0:.1e} rad), so the "
+                        f"rotation of {i.frame!r} about it is undetermined; scan points at "
+                        f"different places in the field of view are needed")
+        if problems:
+            raise SolverError(problems)
+
+        # -- unknowns
+        used_t = []
+        for o in s.observations:
+            if o.type == "sighting" and not any(o.theodolite in p and o.target in p
+                                                for p in pairs):
+                continue
+            if o.theodolite not in used_t:
+                used_t.append(o.theodolite)
+        theos = [t for t in used_t if t != ref]
+        fr = []
+        for f in s.frames:
+            if f.id in ac_faces or any(i.frame == f.id for i in s.instruments):
+                fr.append(f.id)
+        if not fr:
+            raise SolverError(["the session observes no frame: nothing to determine"])
+        self.state = _State(ref, theos, fr)
+
+        # -- observation groups
+        th_idx = {t: i for i, t in enumerate([ref] + theos)}
+        self.th_names = [ref] + theos
+        fidx = {f: i for i, f in enumerate(fr)}
+        A, T, U = [], [], []  # rows
+        loc_key: dict = {}
+        loc_seed: list = []  # (theodolite, m) used to initialise each local
+
+        def local(key, seed_item):
+            if key not in loc_key:
+                loc_key[key] = len(loc_key)
+                loc_seed.append(seed_item)
+            return loc_key[key]
+
+        for k, o in enumerate(s.observations):
+            m = line_of_sight(o.hz_deg, o.v_deg, o.circle)
+            sig = sigma_t[o.theodolite]
+            if o.type == "autocollimation":
+                A.append((k, th_idx[o.theodolite], fidx[o.frame], ac_faces[o.frame][o.face], m,
+                          _theo_basis(m), sig))
+            elif o.type == "sighting":
+                a, b = o.theodolite, o.target
+                key = (a, b) if (a, b) in pairs else (b, a)
+                if key not in pairs:
+                    continue
+                sign = 1.0 if key == (a, b) else -1.0
+                li = local(("sight", key), (o.theodolite, sign * m))
+                T.append((k, th_idx[a], li, sign, m, _theo_basis(m), sig))
+            else:
+                key = ("star", o.instrument, o.point if o.point is not None else ("obs", k))
+                li = local(key, (o.theodolite, m))
+                T.append((k, th_idx[o.theodolite], li, 1.0, m, _theo_basis(m), sig))
+                u = self.vectors[k] / np.linalg.norm(self.vectors[k])
+                ins = instr[o.instrument]
+                U.append((k, fidx[ins.frame], li, u, _tracker_basis(u),
+                          ins.sigma_arcsec * ARCSEC))
+        self.nl = len(loc_key)
+        self.loc_keys = list(loc_key)
+        self.loc_seed = loc_seed
+
+        def arr(rows, i, dtype=float):
+            return np.array([r[i] for r in rows], dtype=dtype)
+
+        self.A = {"k": arr(A, 0, int), "t": arr(A, 1, int), "f": arr(A, 2, int),
+                  "n": arr(A, 3).reshape(-1, 3), "m": arr(A, 4).reshape(-1, 3),
+                  "B": arr(A, 5).reshape(-1, 3, 2), "sig": arr(A, 6)}
+        self.T = {"k": arr(T, 0, int), "t": arr(T, 1, int), "l": arr(T, 2, int),
+                  "sgn": arr(T, 3), "m": arr(T, 4).reshape(-1, 3),
+                  "B": arr(T, 5).reshape(-1, 3, 2), "sig": arr(T, 6)}
+        self.U = {"k": arr(U, 0, int), "f": arr(U, 1, int), "l": arr(U, 2, int),
+                  "u": arr(U, 3).reshape(-1, 3), "B": arr(U, 4).reshape(-1, 3, 2),
+                  "sig": arr(U, 5)}
+        self.nA, self.nT, self.nU = len(A), len(T), len(U)
+        self.nr = 2 * (self.nA + self.nT + self.nU)
+        self.D = np.zeros((self.nl, 3))  # local directions (stand)
+
+    # -- initial values
+    def initialise(self):
+        s, st = self.session, self.state
+        ref = st.reference
+        known = {ref: 0.0}
+        obs = s.observations
+        # azimuths from sighting pairs
+        changed = True
+        while changed:
+            changed = False
+            for a, b in self.pairs:
+                if (a in known) == (b in known):
+                    continue
+                ka = next(k for k, o in enumerate(obs) if o.type == "sighting"
+                          and o.theodolite == a and o.target == b)
+                kb = next(k for k, o in enumerate(obs) if o.type == "sighting"
+                          and o.theodolite == b and o.target == a)
+                ma = line_of_sight(obs[ka].hz_deg, obs[ka].v_deg, obs[ka].circle)
+                mb = line_of_sight(obs[kb].hz_deg, obs[kb].v_deg, obs[kb].circle)
+                pa, pb = math.atan2(ma[1], ma[0]), math.atan2(mb[1], mb[0])
+                if a in known:
+                    known[b] = known[a] + pa + math.pi - pb
+                else:
+                    known[a] = known[b] + pb + math.pi - pa
+                changed = True
+        # alternate: frames from known theodolites, theodolites from known frames
+        A = self.A
+        th_names = self.th_names
+        frames_known: dict[int, np.ndarray] = {}
+        for _ in range(len(st.frames) + len(st.theos) + 1):
+            progress = False
+            for fi in range(len(st.frames)):
+                if fi in frames_known:
+                    continue
+                sel = [j for j in range(self.nA) if A["f"][j] == fi
+                       and th_names[A["t"][j]] in known]
+                if not sel:
+                    continue
+                q = [-(_rz(known[th_names[A["t"][j]]]) @ A["m"][j]) for j in sel]
+                n = [A["n"][j] for j in sel]
+                if not _spans(n):
+                    continue
+                frames_known[fi] = _align(q, n)
+                progress = True
+            for t in st.theos:
+                if t in known:
+                    continue
+                for j in range(self.nA):
+                    if th_names[A["t"][j]] == t and A["f"][j] in frames_known:
+                        q = -(frames_known[A["f"][j]] @ A["n"][j])
+                        m = A["m"][j]
+                        known[t] = math.atan2(q[1], q[0]) - math.atan2(m[1], m[0])
+                        progress = True
+                        break
+            if not progress:
+                break
+        missing = [t for t in st.theos if t not in known]
+        if missing:
+            linked = ", ".join(f"{a}<->{b}" for a, b in self.pairs) or "none"
+            raise SolverError([
+                f"theodolite {t!r} is not linked to the reference {ref!r}: no mutual sighting "
+                f"pair ({t}->X and X->{t}) connects it, and no frame it observes is fixed by "
+                f"linked theodolites (mutual pairs present: {linked})" for t in missing])
+        for t in st.theos:
+            st.az[t] = (known[t] + math.pi) % (2 * math.pi) - math.pi
+        # local directions
+        for li, (t, m) in enumerate(self.loc_seed):
+            self.D[li] = _rz(known[t]) @ m
+        # internal frames from stars, remaining frames
+        U = self.U
+        for fi, f in enumerate(st.frames):
+            if fi in frames_known:
+                st.S[f] = frames_known[fi]
+                continue
+            sel = np.nonzero(U["f"] == fi)[0]
+            if len(sel) == 0:
+                raise SolverError([f"frame {f!r} cannot be located: none of its observations "
+                                   f"comes from a linked theodolite"])
+            st.S[f] = _align(-self.D[U["l"][sel]], U["u"][sel])
+
+    # -- linearisation
+    def linearise(self, D=None):
+        st = self.state
+        D = self.D if D is None else D
+        az = np.array([0.0] + [st.az[t] for t in st.theos])
+        S = np.array([st.S[f] for f in st.frames])
+        ng, nl = st.ng, self.nl
+        E = _tangents(D) if nl else np.zeros((0, 3, 2))
+        J = np.zeros((self.nr, ng + 2 * nl))
+        r = np.zeros(self.nr)
+        th_col = np.array([-1] + [st.th_col[t] for t in st.theos])
+        fr_col = np.array([st.fr_col[f] for f in st.frames])
+        row = 0
+
+        def put(row, cols, vals, which=None):
+            K = vals.shape[0]
+            if K == 0:
+                return
+            k = np.arange(K) if which is None else which
+            rr = row + 2 * k[:, None, None] + np.arange(2)[None, :, None]
+            J[rr, cols[:, None, :]] = vals
+
+        def theta_part(row, t, p, B, sig):
+            dp = np.stack([p[:, 1], -p[:, 0], np.zeros(len(p))], axis=1)
+            vals = -np.einsum("kji,kj->ki", B, dp) / sig[:, None]
+            ok = np.nonzero(th_col[t] >= 0)[0]  # the reference azimuth is fixed
+            put(row, th_col[t][ok][:, None], vals[ok][:, :, None], ok)
+
+        a = self.A
+        if self.nA:
+            th = az[a["t"]]
+            Sf = S[a["f"]]
+            q = -np.einsum("kij,kj->ki", Sf, a["n"])
+            p = _rzT_apply(th, q)
+            rr = np.einsum("kji,kj->ki", a["B"], a["m"] - p) / a["sig"][:, None]
+            r[row:row + 2 * self.nA] = rr.ravel()
+            theta_part(row, a["t"], p, a["B"], a["sig"])
+            dpd = _rzT_apply(th, Sf @ _skews(a["n"]))
+            vals = -np.einsum("kji,kjc->kic", a["B"], dpd) / a["sig"][:, None, None]
+            put(row, fr_col[a["f"]][:, None] + np.arange(3)[None, :], vals)
+            row += 2 * self.nA
+        t_ = self.T
+        if self.nT:
+            th = az[t_["t"]]
+            q = t_["sgn"][:, None] * D[t_["l"]]
+            p = _rzT_apply(th, q)
+            rr = np.einsum("kji,kj->ki", t_["B"], t_["m"] - p) / t_["sig"][:, None]
+            r[row:row + 2 * self.nT] = rr.ravel()
+            theta_part(row, t_["t"], p, t_["B"], t_["sig"])
+            dpa = _rzT_apply(th, t_["sgn"][:, None, None] * E[t_["l"]])
+            vals = -np.einsum("kji,kjc->kic", t_["B"], dpa) / t_["sig"][:, None, None]
+            put(row, ng + 2 * t_["l"][:, None] + np.arange(2)[None, :], vals)
+            row += 2 * self.nT
+        u = self.U
+        if self.nU:
+            Sf = S[u["f"]]
+            p = -np.einsum("kji,kj->ki", Sf, D[u["l"]])
+            rr = np.einsum("kji,kj->ki", u["B"], u["u"] - p) / u["sig"][:, None]
+            r[row:row + 2 * self.nU] = rr.ravel()
+            dpd = _skews(p)
+            vals = -np.einsum("kji,kjc->kic", u["B"], dpd) / u["sig"][:, None, None]
+            put(row, fr_col[u["f"]][:, None] + np.arange(3)[None, :], vals)
+            dpa = -np.einsum("kji,kjc->kic", Sf, E[u["l"]])
+            vals = -np.einsum("kji,kjc->kic", u["B"], dpa) / u["sig"][:, None, None]
+            put(row, ng + 2 * u["l"][:, None] + np.arange(2)[None, :], vals)
+        return J, r, E
+
+    def reduced(self, J, r):
+        """Schur complement on the local directions: (Nr, br, Nll_inv blocks, Nlg, bl)."""
+        ng, nl = self.state.ng, self.nl
+        N = J.T @ J
+        b = -J.T @ r
+        Ngg, Ngl = N[:ng, :ng], N[:ng, ng:]
+        idx = np.arange(nl)
+        Nll = N[ng:, ng:].reshape(nl, 2, nl, 2)[idx, :, idx, :]  # (nl,2,2)
+        Li = np.linalg.inv(Nll)
+        Ngl3 = Ngl.reshape(ng, nl, 2)
+        bl = b[ng:].reshape(nl, 2)
+        X = np.einsum("gla,lab->glb", Ngl3, Li)  # Ngl Nll^-1
+        Nr = Ngg - X.reshape(ng, -1) @ Ngl.T
+        br = b[:ng] - X.reshape(ng, -1) @ b[ng:]
+        return Nr, br, Li, Ngl3, bl, N
+
+    def rank_check(self, Nr):
+        st = self.state
+        d = np.sqrt(np.clip(np.diag(Nr), 0, None))
+        names = ([f"azimuth of theodolite {t!r}" for t in st.theos]
+                 + [f"rotation of frame {f!r} about its {ax} axis" for f in st.frames
+                    for ax in "XYZ"])
+        zero = [names[i] for i in range(st.ng) if d[i] == 0]
+        if zero:
+            raise SolverError([f"nothing in the session determines the {z}" for z in zero])
+        Ns = Nr / np.outer(d, d)
+        w, V = np.linalg.eigh(Ns)
+        bad = w < RANK_TOL * w[-1]
+        if bad.any():
+            msgs = []
+            for j in np.nonzero(bad)[0]:
+                v = V[:, j] / d
+                v = v / np.abs(v).max()
+                involved = [names[i] for i in range(st.ng) if abs(v[i]) > 0.05]
+                msgs.append("the session does not determine a combination of: "
+                            + "; ".join(involved)
+                            + " (add observations that link them: a second face, mutual "
+                              "sightings, more scan points)")
+            raise SolverError(msgs)
+
+
+def _spans(vecs) -> bool:
+    v = [np.asarray(x, float) for x in vecs]
+    return any(np.linalg.norm(np.cross(v[0], w)) > PARALLEL_TOL for w in v[1:])
+
+
+# --------------------------------------------------------------------------- solving
+
+def solve(session: obsfile.Session, max_iter: int = GN_MAX_ITER) -> Solution:
+    """Adjust the whole session; raises :class:`SolverError` when it is underdetermined."""
+    pb = _Problem(session)
+    pb.initialise()
+    st = pb.state
+    it = 0
+    for it in range(1, max_iter + 1):  # noqa: B007
+        J, r, E = pb.linearise()
+        Nr, br, Li, Ngl3, bl, _ = pb.reduced(J, r)
+        if it == 1:
+            pb.rank_check(Nr)
+        dg = np.linalg.solve(Nr, br)
+        dl = np.einsum("lab,lb->la", Li, bl - np.einsum("gla,g->la", Ngl3, dg))
+        st.apply(dg)
+        if pb.nl:
+            D = pb.D + np.einsum("lij,lj->li", E, dl)
+            pb.D = D / np.linalg.norm(D, axis=1)[:, None]
+        step = max(np.abs(dg).max(initial=0.0), np.abs(dl).max(initial=0.0))
+        if step < GN_TOL:
+            break
+    else:
+        pb.warnings.append(f"Gauss-Newton did not converge in {max_iter} iterations "
+                           f"(last step {step / ARCSEC:.3g}\")")
+    J, r, E = pb.linearise()
+    Nr, br, Li, Ngl3, bl, N = pb.reduced(J, r)
+    Ninv = np.linalg.inv(N)
+    st.cov = 0.5 * (Ninv[:st.ng, :st.ng] + Ninv[:st.ng, :st.ng].T)
+    return _make_solution(pb, J, r, Ninv, it, Nr)
+
+
+def _make_solution(pb: _Problem, J, r, Ninv, it, Nr) -> Solution:
+    st = pb.state
+    s = pb.session
+    chi2 = float(r @ r)
+    dof = pb.nr - (st.ng + 2 * pb.nl)
+    # residual covariance (whitened): I - J N^-1 J^T
+    h = np.einsum("ij,jk,ik->i", J, Ninv, J)
+    q = np.clip(1.0 - h, 0.0, None)
+    w = np.where(q > 1e-12, r / np.sqrt(np.where(q > 1e-12, q, 1.0)), 0.0)
+    sig = np.concatenate([pb.A["sig"], pb.T["sig"], pb.U["sig"]])
+    ks = np.concatenate([pb.A["k"], pb.T["k"], pb.U["k"]])
+    parts = (["theodolite"] * (pb.nA + pb.nT)) + (["tracker"] * pb.nU)
+    res = []
+    for j in range(len(ks)):
+        k = int(ks[j])
+        rr = r[2 * j:2 * j + 2] * sig[j] / ARCSEC
+        ww = w[2 * j:2 * j + 2]
+        res.append(Residual(k, parts[j], s.observations[k].type, (float(rr[0]), float(rr[1])),
+                            (float(ww[0]), float(ww[1])), bool(np.abs(ww).max() > OUTLIER_W)))
+    res.sort(key=lambda x: (x.observation, x.part != "theodolite"))
+    # transitions the session determines
+    kinds = {f.id: f.kind for f in s.frames}
+    internal = [f for f in st.frames if kinds[f] == "internal"]
+    observed = [f for f in st.frames if kinds[f] != "internal"]
+    trans = [st.transition(i, f) for i in internal for f in observed]
+    trans += [st.transition(a, b) for n, a in enumerate(observed) for b in observed[n + 1:]]
+    trans += [st.transition(a, b) for n, a in enumerate(internal) for b in internal[n + 1:]]
+    az = {st.reference: 0.0}
+    az_sig = {st.reference: 0.0}
+    for t in st.theos:
+        az[t] = math.degrees(st.az[t]) % 360.0
+        c = st.th_col[t]
+        az_sig[t] = math.sqrt(max(st.cov[c, c], 0.0)) / ARCSEC
+    vchecks = []
+    for a, b in pb.pairs:
+        va = [to_face_one(o.hz_deg, o.v_deg, o.circle)[1] for o in s.observations
+              if o.type == "sighting" and o.theodolite == a and o.target == b]
+        vb = [to_face_one(o.hz_deg, o.v_deg, o.circle)[1] for o in s.observations
+              if o.type == "sighting" and o.theodolite == b and o.target == a]
+        vchecks.append(VerticalCheck(a, b, len(va), len(vb),
+                                     (np.mean(va) + np.mean(vb) - 180.0) * 3600.0))
+    return Solution(trans, res, chi2, int(dof), it, az, az_sig, vchecks, list(pb.warnings),
+                    _state=st)
+
+
+# --------------------------------------------------------------------------- incremental
+
+@dataclass
+class PointUpdate:
+    step_arcsec: float  #: largest change of any azimuth or attitude
+    chi2: float
+    dof: int
+    direction: np.ndarray  #: adjusted beam direction of the new point (stand)
+
+
+class IncrementalSolver:
+    """A solved session to which scan points are added one at a time.
+
+    Keeps the reduced normal matrix ``Nr`` of the global unknowns at the solution. Adding a
+    point linearises its observations at the current estimate, eliminates its direction by the
+    Schur complement, adds the result to ``Nr`` and takes one Gauss-Newton step (exact for the
+    linearised problem; the earlier points' directions are implicitly re-adjusted through
+    ``Nr``). Call :meth:`refine` for a full re-solve. Observations of an already used point
+    number are treated as a new beam direction.
+    """
+
+    def __init__(self, session: obsfile.Session, solution: Solution | None = None):
+        self.session = session
+        self.solution = solution if solution is not None else solve(session)
+        self.state = self.solution._state.copy()
+        self.Nr = np.linalg.inv(self.state.cov)
+        self.chi2 = self.solution.chi2
+        self.dof = self.solution.dof
+        self._theo_sig = {t.id: t.sigma_arcsec * ARCSEC for t in session.theodolites}
+        self._instr = {i.id: i for i in session.instruments}
+        self.added: list[obsfile.Observation] = []
+
+    def add_point(self, observations: Sequence[obsfile.Observation]) -> PointUpdate:
+        """Add the star observations of one new scan point and update the estimate."""
+        st = self.state
+        obs = list(observations)
+        if not obs or any(o.type != "star" or o.vector is None for o in obs):
+            raise SolverError(["add_point takes the star observations (with 'vector') of one "
+                               "scan point"])
+        rows_g, rows_l, res = [], [], []
+        d0 = None
+        for o in obs:
+            ins = self._instr.get(o.instrument)
+            if ins is None or ins.frame not in st.S:
+                raise SolverError([f"instrument {o.instrument!r} is not part of the solved "
+                                   f"session"])
+            t = o.theodolite
+            if t != st.reference and t not in st.az:
+                raise SolverError([f"theodolite {t!r} is not part of the solved session"])
+            Rz = _rz(st.az.get(t, 0.0))
+            m = line_of_sight(o.hz_deg, o.v_deg, o.circle)
+            if d0 is None:
+                d0 = Rz @ m
+                E = _tangent(d0)
+            # theodolite part
+            sig = self._theo_sig[t]
+            B = _theo_basis(m)
+            p = Rz.T @ d0
+            res.append(B.T @ (m - p) / sig)
+            g = np.zeros((2, st.ng))
+            if t in st.th_col:
+                g[:, st.th_col[t]] = -B.T @ np.array([p[1], -p[0], 0.0]) / sig
+            rows_g.append(g)
+            rows_l.append(-B.T @ (Rz.T @ E) / sig)
+            # tracker part
+            S = st.S[ins.frame]
+            sig = ins.sigma_arcsec * ARCSEC
+            u = np.array(o.vector, float)
+            u /= np.linalg.norm(u)
+            B = _tracker_basis(u)
+            p = -S.T @ d0
+            res.append(B.T @ (u - p) / sig)
+            g = np.zeros((2, st.ng))
+            c = st.fr_col[ins.frame]
+            g[:, c:c + 3] = -B.T @ np.array([[0, -p[2], p[1]], [p[2], 0, -p[0]],
+                                              [-p[1], p[0], 0]]) / sig
+            rows_g.append(g)
+            rows_l.append(-B.T @ (-S.T @ E) / sig)
+        Jg, Jl, r = np.vstack(rows_g), np.vstack(rows_l), np.concatenate(res)
+        Nll = Jl.T @ Jl
+        Li = np.linalg.inv(Nll)
+        Nlg = Jl.T @ Jg
+        bl, bg = -Jl.T @ r, -Jg.T @ r
+        X = Nlg.T @ Li
+        self.Nr += Jg.T @ Jg - X @ Nlg
+        br = bg - X @ bl
+        dg = np.linalg.solve(self.Nr, br)
+        dl = Li @ (bl - Nlg @ dg)
+        st.apply(dg)
+        d = d0 + E @ dl
+        d /= np.linalg.norm(d)
+        self.chi2 += float(r @ r - bl @ Li @ bl - br @ dg)
+        self.dof += len(r) - 2
+        st.cov = np.linalg.inv(self.Nr)
+        self.added.extend(obs)
+        return PointUpdate(float(np.abs(dg).max() / ARCSEC), self.chi2, self.dof, d)
+
+    def transition(self, frm: str, to: str) -> Transition:
+        return self.state.transition(frm, to)
+
+    def refine(self) -> Solution:
+        """Full re-solve of the session with every added point; resets the incremental state."""
+        s = self.session
+        full = obsfile.Session(s.theodolites, s.frames, s.instruments,
+                               list(s.observations) + self.added, s.reference, s.meta,
+                               s.format, s.version, s.extra)
+        self.session = full
+        self.added = []
+        self.solution = solve(full)
+        self.state = self.solution._state.copy()
+        self.Nr = np.linalg.inv(self.state.cov)
+        self.chi2, self.dof = self.solution.chi2, self.solution.dof
+        return self.solution
