@@ -156,8 +156,23 @@ def result_record(r: StoredResult) -> dict:
     }
 
 
+def latest_results(store: SessionStore, session_id: int):
+    """``(solution or None, results)``: the results of the latest solution of the session (all
+    stored results when there is no solution record)."""
+    sols = store.solutions(session_id)
+    if not sols:
+        return None, store.results(session_id)
+    return sols[-1], store.results(session_id, sols[-1].id)
+
+
 def results_document(store: SessionStore, session_id: int) -> dict:
     sess = store.get_session(session_id)
+    sol, results = latest_results(store, session_id)
+    solution = None
+    if sol is not None:
+        solution = {"id": sol.id, "solver": sol.solver, "created": sol.created,
+                    "chi2": sol.chi2, "dof": sol.dof, "summary": sol.summary,
+                    "residuals": sol.residuals}
     return {
         "format": "staralign.results", "version": 1,
         "session": {"id": sess.id, "uuid": sess.uuid, "stand": sess.stand,
@@ -170,7 +185,8 @@ def results_document(store: SessionStore, session_id: int) -> dict:
                        "roll about the src z axis; quaternion (w, x, y, z) scalar first whose "
                        "rotation matrix is M"),
         "exported_with": software_version(),
-        "results": [result_record(r) for r in store.results(session_id)],
+        "solution": solution,
+        "results": [result_record(r) for r in results],
     }
 
 

@@ -1,0 +1,135 @@
+"""Export: observation file v1 that the solver accepts, results JSON/CSV, onboard matrices."""
+from __future__ import annotations
+
+import csv
+import importlib.util
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from staralign.app import cli
+from staralign.core import export, obsfile, solver
+from staralign.core import store as st
+from staralign.core.rotations import ARCSEC, matrix_to_rotvec
+
+
+@pytest.fixture(scope="module")
+def scanned(tmp_path_factory):
+    d = tmp_path_factory.mktemp("export")
+    db = d / "s.db"
+    assert cli.main(["scan", "--simulated", "--db", str(db), "--points", "14", "--seed", "5"]) == 0
+    return db
+
+
+def _quat_to_matrix(q):
+    """Hamilton quaternion (w, x, y, z) -> rotation matrix, written out independently."""
+    w, x, y, z = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def test_export_solve_round_trip(scanned, tmp_path, capsys):
+    capsys.readouterr()
+    out = tmp_path / "sess.json"
+    assert cli.main(["export", "1", "--db", str(scanned), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out.split()
+    names = [tmp_path / n for n in ("sess.json", "sess.results.json", "sess.results.csv",
+                                    "sess.onboard.txt")]
+    assert printed == [str(n) for n in names] and all(n.exists() for n in names)
+
+    s = st.open_store(scanned)
+    sess = s.get_session(1)
+    (sol_rec,) = s.solutions(1)
+    stored = {(r.src, r.dst): r for r in s.results(1, sol_rec.id)}
+    n_obs = len(s.observations(1))
+    s.close()
+    # the observation file is valid v1, complete, and the solver reproduces the stored results
+    doc = obsfile.load(out)
+    assert len(doc.observations) == n_obs == sess.planned_steps
+    assert doc.meta["operator"] == sess.operator and doc.meta["session_uuid"] == sess.uuid
+    assert [o.extra["step"] for o in doc.observations] == list(range(n_obs))
+    sol = solver.solve(doc)
+    assert sol.chi2 == pytest.approx(sol_rec.chi2, rel=1e-9)
+    assert len(sol.transitions) == len(stored) == 3
+    for t in sol.transitions:
+        r = stored[(t.frm, t.to)]
+        assert np.allclose(t.matrix, r.matrix, atol=1e-13, rtol=0)
+        assert np.allclose(t.cov, r.covariance, rtol=1e-8, atol=1e-24)
+    # and the op 2a matrix is the true one within its own sigmas
+    truth = doc.truth
+    m_true = (np.array(truth["frames"]["st1.cube"]["M_frame_from_stand"])
+              @ np.array(truth["frames"]["st1.internal"]["M_frame_from_stand"]).T)
+    r = stored[("st1.internal", "st1.cube")]
+    err = matrix_to_rotvec(np.asarray(r.matrix).T @ m_true)  # src-axes error
+    sig = np.sqrt(np.diag(r.covariance))
+    assert np.all(np.abs(err) < 5 * sig), (err / ARCSEC, sig / ARCSEC)
+    assert r.operation == "stage1.op2a"
+    assert r.provenance["observations"] and r.provenance["software_version"].startswith(
+        "staralign")
+
+    # results JSON
+    res = json.loads((tmp_path / "sess.results.json").read_text())
+    assert res["solution"]["chi2"] == pytest.approx(sol_rec.chi2)
+    rec = next(x for x in res["results"] if x["dst"] == "st1.cube")
+    assert np.allclose(rec["matrix"], r.matrix, atol=0)
+    assert np.allclose(_quat_to_matrix(rec["quaternion_wxyz"]), r.matrix, atol=1e-12)
+    assert rec["sigma_roll_arcsec"] == pytest.approx(sig[2] / ARCSEC)
+    assert rec["sigma_direction_arcsec"] == pytest.approx(
+        np.sqrt((sig[0] ** 2 + sig[1] ** 2) / 2) / ARCSEC)
+
+    # CSV: full-precision matrices
+    rows = list(csv.DictReader(open(tmp_path / "sess.results.csv")))
+    assert len(rows) == 3
+    row = next(x for x in rows if x["dst"] == "st1.cube")
+    m_csv = np.array([[float(row[f"m{i}{j}"]) for j in (1, 2, 3)] for i in (1, 2, 3)])
+    assert np.array_equal(m_csv, np.asarray(r.matrix))
+
+    # onboard file: convention stated, 12 significant digits, quaternion consistent
+    text = (tmp_path / "sess.onboard.txt").read_text()
+    assert "M[dst <- src]" in text and "scalar first" in text and "12 significant" in text
+    mats = export.parse_onboard(text)
+    ob = mats["M[st1.cube <- st1.internal]"]
+    assert np.allclose(ob["matrix"], r.matrix, atol=1e-11, rtol=0)
+    m1 = text.split("M1 =")[1].split("\n")[0].split()
+    assert all(len(x.lstrip("-").split("e")[0].replace(".", "")) == 12 for x in m1)
+    assert np.allclose(_quat_to_matrix(ob["q"]), r.matrix, atol=1e-11)
+    assert ob["q"][0] >= 0
+
+
+def test_staralign_solve_accepts_the_export(scanned, tmp_path):
+    if importlib.util.find_spec("staralign.app.commands.solve") is None:
+        pytest.skip("`staralign solve` (app/commands/solve.py) not built yet")
+    out = tmp_path / "x.json"
+    assert cli.main(["export", "1", "--db", str(scanned), "--out", str(out)]) == 0
+    r = subprocess.run([sys.executable, "-m", "staralign", "solve", str(out)],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+
+
+def test_excluded_observation_is_left_out_with_its_reason(scanned, tmp_path):
+    db = tmp_path / "copy.db"
+    src = st.open_store(scanned)
+    src._conn.execute("VACUUM INTO ?", (str(db),))
+    src.close()
+    s = st.open_store(db)
+    o = s.observations(1)[12]
+    s.exclude_observation(o.id, who="petrov", why="star image doubled")
+    doc = export.observation_document(s, 1)
+    s.close()
+    assert len(doc["observations"]) == 23
+    assert 12 not in [x["step"] for x in doc["observations"]]
+    (ex,) = doc["excluded_observations"]
+    assert ex["step"] == 12 and ex["excluded"]["why"] == "star image doubled"
+    obsfile.from_dict(json.loads(json.dumps(doc)))  # still a valid file
+
+
+def test_export_paths_naming():
+    p = export.export_paths("out/run7.json")
+    assert [str(x) for x in p.all()] == ["out/run7.json", "out/run7.results.json",
+                                         "out/run7.results.csv", "out/run7.onboard.txt"]
+    assert str(export.export_paths("run7").observations) == "run7.json"
