@@ -67,8 +67,9 @@ SNAPSHOT_FORMAT = "staralign.framegraph"
 
 #: an exact loop (all of its edges exact) closing within this angle (rad) is considered closed
 EXACT_LOOP_TOL = 1e-9
-#: Gauss-Newton stops when the largest update is below this (rad)
-GN_TOL = 1e-12
+#: Gauss-Newton stops when the remaining error predicted from the last two updates (linear
+#: convergence, rate = ratio of successive update sizes) or the last update is below this (rad)
+GN_TOL = 1e-11
 GN_MAX_ITER = 50
 #: components with at most this many clusters use dense normal equations, larger ones sparse
 DENSE_MAX_CLUSTERS = 200
@@ -116,31 +117,51 @@ def _log(m: np.ndarray) -> np.ndarray:
     return Rotation.from_matrix(m).as_rotvec()
 
 
+_SKEW_DST = np.array([1, 2, 3, 5, 6, 7])  # flat positions of [r]x entries
+_SKEW_SRC = np.array([2, 1, 2, 0, 1, 0])
+_VEE_P = np.array([7, 2, 3])
+_VEE_M = np.array([5, 6, 1])
+_SKEW_SGN = np.array([-1.0, 1.0, 1.0, -1.0, -1.0, 1.0])
+_SMALL = 1e-2  # below this angle (rad) the series below are exact to double precision
+
+
 def _skew_batch(r: np.ndarray) -> np.ndarray:
-    k = np.zeros((len(r), 3, 3))
-    k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -r[:, 2], r[:, 1], -r[:, 0]
-    k[:, 1, 0], k[:, 2, 0], k[:, 2, 1] = r[:, 2], -r[:, 1], r[:, 0]
-    return k
+    k = np.zeros((len(r), 9))
+    k[:, _SKEW_DST] = r[:, _SKEW_SRC] * _SKEW_SGN
+    return k.reshape(-1, 3, 3)
+
+
+def _sq_skew(r: np.ndarray, th2: np.ndarray) -> np.ndarray:
+    """``[r]x^2 = r r^T - |r|^2 I`` batched."""
+    return r[:, :, None] * r[:, None, :] - th2[:, None, None] * _I3
 
 
 def _exp_batch(r: np.ndarray) -> np.ndarray:
     """Batched Rodrigues formula, (E, 3) -> (E, 3, 3)."""
     th2 = np.einsum("ei,ei->e", r, r)
-    th = np.sqrt(th2)
-    small = th < 1e-4
-    ths = np.where(small, 1.0, th)
-    a = np.where(small, 1.0 - th2 / 6.0, np.sin(ths) / ths)
-    b = np.where(small, 0.5 - th2 / 24.0, (1.0 - np.cos(ths)) / ths**2)
-    k = _skew_batch(r)
-    return _I3 + a[:, None, None] * k + b[:, None, None] * np.matmul(k, k)
+    if th2.max(initial=0.0) < _SMALL**2:
+        a = 1.0 - th2 / 6.0 * (1.0 - th2 / 20.0)
+        b = 0.5 - th2 / 24.0 * (1.0 - th2 / 30.0)
+    else:
+        th = np.sqrt(th2)
+        small = th < 1e-4
+        ths = np.where(small, 1.0, th)
+        a = np.where(small, 1.0 - th2 / 6.0, np.sin(ths) / ths)
+        b = np.where(small, 0.5 - th2 / 24.0, (1.0 - np.cos(ths)) / ths**2)
+    return _I3 + a[:, None, None] * _skew_batch(r) + b[:, None, None] * _sq_skew(r, th2)
 
 
 def _log_batch(m: np.ndarray) -> np.ndarray:
     """Batched rotation vector of rotation matrices, (E, 3, 3) -> (E, 3)."""
-    v = 0.5 * np.stack([m[:, 2, 1] - m[:, 1, 2], m[:, 0, 2] - m[:, 2, 0],
-                        m[:, 1, 0] - m[:, 0, 1]], axis=1)
-    s = np.sqrt(np.einsum("ei,ei->e", v, v))
-    c = 0.5 * (np.trace(m, axis1=1, axis2=2) - 1.0)
+    mf = m.reshape(-1, 9)
+    v = 0.5 * (mf[:, _VEE_P] - mf[:, _VEE_M])
+    s2 = np.einsum("ei,ei->e", v, v)
+    tr = np.einsum("eii->e", m)
+    if s2.max(initial=0.0) < _SMALL**2 and tr.min(initial=3.0) > 1.0:
+        # theta = asin(s) for theta < pi/2: asin(s)/s = 1 + s^2/6 + 3 s^4/40 + ...
+        return v * (1.0 + s2 / 6.0 + 0.075 * s2 * s2)[:, None]
+    s = np.sqrt(s2)
+    c = 0.5 * (tr - 1.0)
     th = np.arctan2(s, c)
     fac = np.where(s > 1e-12, th / np.where(s > 1e-12, s, 1.0), 1.0)
     out = v * fac[:, None]
@@ -156,13 +177,15 @@ def _jr_inv(r: np.ndarray) -> np.ndarray:
     (E, 3) -> (E, 3, 3). Used so that the Gauss-Newton Jacobians are exact (as GTSAM's are).
     """
     th2 = np.einsum("ei,ei->e", r, r)
-    th = np.sqrt(th2)
-    small = th < 1e-4
-    ths = np.where(small, 1.0, th)
-    coef = np.where(small, 1.0 / 12.0 + th2 / 720.0,
-                    1.0 / ths**2 - (1.0 + np.cos(ths)) / (2.0 * ths * np.sin(ths)))
-    k = _skew_batch(r)
-    return _I3 + 0.5 * k + coef[:, None, None] * np.matmul(k, k)
+    if th2.max(initial=0.0) < _SMALL**2:
+        coef = 1.0 / 12.0 + th2 / 720.0
+    else:
+        th = np.sqrt(th2)
+        small = th < 1e-4
+        ths = np.where(small, 1.0, th)
+        coef = np.where(small, 1.0 / 12.0 + th2 / 720.0,
+                        1.0 / ths**2 - (1.0 + np.cos(ths)) / (2.0 * ths * np.sin(ths)))
+    return _I3 + 0.5 * _skew_batch(r) + coef[:, None, None] * _sq_skew(r, th2)
 
 
 def _chi2_sf(x: float, dof: int) -> float:
@@ -464,135 +487,84 @@ class _FusedSolution:
     """Maximum-likelihood attitudes of one component (Gauss-Newton on SO(3))."""
 
     def __init__(self, graph: FrameGraph, frames: list[str], edge_ids: list[int]):
-        edges = [graph._edges[i] for i in edge_ids]
+        all_edges = graph._edges
+        edges = [all_edges[i] for i in edge_ids]
         self.frames = frames
         self.notes: list[str] = [e.note for e in edges if e.note]
-        # --- rigid clusters of frames joined by exact edges: offsets O_f = M[cluster root <- f]
-        cl_of: dict[str, int] = {}
-        off: dict[str, np.ndarray] = {}
-        roots: list[str] = []
+        unc = [e for e in edges if e.cov_src is not None]
+        self.unc_edges = unc
+        self.n_edges = len(edges)
+        self.n_exact = len(edges) - len(unc)
         self.exact_misclosures: list[tuple[int, float]] = []
-        adj = graph._adj
-        for f in frames:
-            if f in cl_of:
-                continue
-            k = len(roots)
-            roots.append(f)
-            cl_of[f] = k
-            off[f] = _I3
-            queue = deque([f])
-            while queue:
-                u = queue.popleft()
-                for v, eids in adj[u].items():
-                    for eid in eids:
-                        e = graph._edges[eid]
-                        if e.cov_src is not None:
-                            continue
-                        m_vu = e.matrix if e.src == u else e.matrix.T  # M[v <- u]
-                        if v not in cl_of:
-                            cl_of[v] = k
-                            off[v] = off[u] @ m_vu.T
-                            queue.append(v)
-        for e in edges:  # exact edges that the cluster offsets do not reproduce
-            if e.cov_src is None:
-                pred = off[e.dst].T @ off[e.src]
-                ang = float(np.linalg.norm(_log(e.matrix.T @ pred)))
-                if ang > EXACT_LOOP_TOL:
-                    self.exact_misclosures.append((e.id, ang))
-        for eid, ang in self.exact_misclosures:
-            self.notes.append(f"exact loop through edge #{eid} does not close by "
-                              f"{ang / ARCSEC:.4g} arcsec; exact edges kept as a spanning tree")
-        nc = len(roots)
+        # --- rigid clusters of frames joined by exact edges: offsets O_f = M[cluster root <- f]
+        if self.n_exact == 0:
+            cl_of = {f: k for k, f in enumerate(frames)}
+            off = None
+            nc = len(frames)
+        else:
+            cl_of, off, nc = self._clusters(graph, frames, edges)
         self.cl_of = cl_of
         self.off = off
         self.n_clusters = nc
-        unc = [e for e in edges if e.cov_src is not None]
-        self.n_edges = len(edges)
-        self.n_exact = len(edges) - len(unc)
-        inter = [e for e in unc if cl_of[e.src] != cl_of[e.dst]]
-        self.unc_edges = unc
-        # --- initial cluster attitudes X_c = M[W <- root_c] by BFS over uncertain edges
-        x_att: list[np.ndarray | None] = [None] * nc
-        x_att[0] = _I3
-        cadj: list[list] = [[] for _ in range(nc)]
-        for e in inter:
-            cadj[cl_of[e.src]].append(e)
-            cadj[cl_of[e.dst]].append(e)
-        queue = deque([0])
-        while queue:
-            c = queue.popleft()
-            for e in cadj[c]:
-                cs, cd = cl_of[e.src], cl_of[e.dst]
-                if x_att[cs] is not None and x_att[cd] is None:
-                    a_s = x_att[cs] @ off[e.src]
-                    x_att[cd] = a_s @ e.matrix.T @ off[e.dst].T
-                    queue.append(cd)
-                elif x_att[cd] is not None and x_att[cs] is None:
-                    a_d = x_att[cd] @ off[e.dst]
-                    x_att[cs] = a_d @ e.matrix @ off[e.src].T
-                    queue.append(cs)
-        x = np.array(x_att, dtype=float).reshape(nc, 3, 3)
+        # --- initial cluster attitudes X_c = M[W <- root_c] by BFS over the uncertain edges
+        x = self._initial(nc, cl_of, off, unc)
         self.iterations = 0
         self.converged = True
-        ne = len(inter)
         self.dense = nc <= DENSE_MAX_CLUSTERS
         self._lu = None
+        self._h = None
+        self._cho = None
+        self._n_solves = 0
         self._sigma = None
         nv = 3 * (nc - 1)
         self.nv = nv
-        if ne:
-            cs = np.array([cl_of[e.src] for e in inter])
-            cd = np.array([cl_of[e.dst] for e in inter])
-            os_ = np.array([off[e.src] for e in inter])
-            od = np.array([off[e.dst] for e in inter])
-            ost = os_.transpose(0, 2, 1)
-            odt = od.transpose(0, 2, 1)
-            mt = np.array([e.matrix.T for e in inter])
-            wgt = np.linalg.inv(np.array([e.cov_src for e in inter]))
-            # variable index of each cluster (anchor = cluster 0 is fixed): -1 for the anchor
-            pos = np.arange(nc) - 1
-            # scatter indices of the 2x2 blocks (ss, sd, ds, dd) of each edge into H (nv x nv)
-            ii, jj = np.meshgrid(np.arange(3), np.arange(3), indexing="ij")
-            rows, cols, keep = [], [], []
-            for pa, pb in ((cs, cs), (cs, cd), (cd, cs), (cd, cd)):
-                ra = pos[pa][:, None, None] * 3 + ii
-                cb = pos[pb][:, None, None] * 3 + jj
-                ok = (pos[pa] >= 0) & (pos[pb] >= 0)
-                rows.append(ra)
-                cols.append(cb)
-                keep.append(np.broadcast_to(ok[:, None, None], ra.shape))
-            rows = np.stack(rows, 1).ravel()
-            cols = np.stack(cols, 1).ravel()
-            keep = np.stack(keep, 1).ravel()
-            flat = (rows * nv + cols)[keep]
-            gs_idx = (pos[cs][:, None] * 3 + np.arange(3))
-            gd_idx = (pos[cd][:, None] * 3 + np.arange(3))
-            gk_s = np.broadcast_to((pos[cs] >= 0)[:, None], gs_idx.shape)
-            gk_d = np.broadcast_to((pos[cd] >= 0)[:, None], gd_idx.shape)
-            g_idx = np.concatenate([gs_idx[gk_s], gd_idx[gk_d]])
+        self.chi2 = 0.0
+        if unc:
+            ne = len(unc)
+            cs = np.fromiter((cl_of[e.src] for e in unc), dtype=np.intp, count=ne)
+            cd = np.fromiter((cl_of[e.dst] for e in unc), dtype=np.intp, count=ne)
+            mt = np.array([e.matrix for e in unc]).transpose(0, 2, 1)
+            wgt = np.linalg.inv(np.array([e.cov_src for e in unc]))
+            if off is not None:
+                os_ = np.array([off[e.src] for e in unc])
+                od = np.array([off[e.dst] for e in unc])
+                ost = os_.transpose(0, 2, 1)
+                odt = od.transpose(0, 2, 1)
+            # Jacobian of each residual wrt the 6 values (delta_cs, delta_cd): scatter indices of
+            # its 6x6 block of J^T W J into the full (3 nc)^2 matrix; cluster 0 (the anchor)
+            # is dropped afterwards by slicing.
+            n3 = 3 * nc
+            idx6 = np.concatenate([3 * cs[:, None] + np.arange(3), 3 * cd[:, None] + np.arange(3)],
+                                  axis=1)
+            flat = (idx6[:, :, None] * n3 + idx6[:, None, :]).ravel()
+            gflat = idx6.ravel()
+            jac = np.empty((ne, 3, 6))
             h = None
+            prev = math.inf
             for it in range(GN_MAX_ITER):
-                a_s = np.matmul(x[cs], os_)
-                a_d = np.matmul(x[cd], od)
+                if off is None:
+                    a_s, a_d = x[cs], x[cd]
+                else:
+                    a_s, a_d = np.matmul(x[cs], os_), np.matmul(x[cd], od)
                 p = np.matmul(a_d.transpose(0, 2, 1), a_s)  # predicted M[dst <- src]
                 r = _log_batch(np.matmul(mt, p))
+                wr = np.matmul(wgt, r[:, :, None])
+                if nv == 0:
+                    break
                 # r(delta) = Log(M^T P exp(delta_s - P^T delta_d)) ~ r + Jr^-1(r) (...)
                 jri = _jr_inv(r)
-                ja = np.matmul(jri, ost)
-                jb = -np.matmul(jri, np.matmul(p.transpose(0, 2, 1), odt))
-                wja = np.matmul(wgt, ja)
-                wjb = np.matmul(wgt, jb)
-                jat = ja.transpose(0, 2, 1)
-                jbt = jb.transpose(0, 2, 1)
-                blocks = np.stack([jat @ wja, jat @ wjb, jbt @ wja, jbt @ wjb], 1)
-                data = blocks.ravel()[keep]
-                wr = np.einsum("eij,ej->ei", wgt, r)
-                gs = np.einsum("eji,ej->ei", ja, wr)
-                gd = np.einsum("eji,ej->ei", jb, wr)
-                gdata = np.concatenate([gs[gk_s], gd[gk_d]])
-                grad = np.bincount(g_idx, weights=gdata, minlength=nv)
+                if off is None:
+                    jac[:, :, :3] = jri
+                    jac[:, :, 3:] = -np.matmul(jri, p.transpose(0, 2, 1))
+                else:
+                    jac[:, :, :3] = np.matmul(jri, ost)
+                    jac[:, :, 3:] = -np.matmul(jri, np.matmul(p.transpose(0, 2, 1), odt))
+                jt = jac.transpose(0, 2, 1)
+                blocks = np.matmul(jt, np.matmul(wgt, jac))
+                grad = np.bincount(gflat, weights=np.matmul(jt, wr).ravel(), minlength=n3)[3:]
                 if self.dense:
-                    h = np.bincount(flat, weights=data, minlength=nv * nv).reshape(nv, nv)
+                    h = np.bincount(flat, weights=blocks.ravel(),
+                                    minlength=n3 * n3).reshape(n3, n3)[3:, 3:]
                     try:
                         step = -np.linalg.solve(h, grad)
                     except np.linalg.LinAlgError as exc:
@@ -602,44 +574,111 @@ class _FusedSolution:
                     from scipy.sparse import coo_matrix
                     from scipy.sparse.linalg import splu
 
-                    rr, cc = np.divmod(flat, nv)
-                    h = coo_matrix((data, (rr, cc)), shape=(nv, nv)).tocsc()
-                    lu = splu(h)
-                    step = -lu.solve(grad)
-                    self._lu = lu
+                    rr, cc = np.divmod(flat, n3)
+                    hs = coo_matrix((blocks.ravel(), (rr, cc)), shape=(n3, n3)).tocsc()
+                    self._lu = splu(hs[3:, 3:].tocsc())
+                    step = -self._lu.solve(grad)
                 self.iterations = it + 1
-                dx = np.zeros((nc, 3))
-                dx[1:] = step.reshape(nc - 1, 3)
-                x = np.matmul(x, _exp_batch(dx))
-                if np.max(np.abs(step)) < GN_TOL:
+                x[1:] = np.matmul(x[1:], _exp_batch(step.reshape(nc - 1, 3)))
+                size = float(np.abs(step).max())
+                if size < GN_TOL or (it and size * size / prev < GN_TOL):
                     break
+                prev = size
             else:
                 self.converged = False
                 self.notes.append(f"Gauss-Newton did not converge in {GN_MAX_ITER} iterations "
                                   f"(component of {frames[0]!r})")
-            if self.dense:
-                self._sigma = np.linalg.inv(h)
-                self._sigma = 0.5 * (self._sigma + self._sigma.T)
+            # chi-square at the last linearisation point (the final update is tiny)
+            self.chi2 = float(np.einsum("ei,eij->", r, wr))
+            self._h = h
         self.x = x
-        self.att = {f: x[cl_of[f]] @ off[f] for f in frames}
-        # --- chi-square of the fit at the solution
-        chi2 = 0.0
-        if unc:
-            a_s = np.array([self.att[e.src] for e in unc])
-            a_d = np.array([self.att[e.dst] for e in unc])
-            mt_all = np.array([e.matrix.T for e in unc])
-            r = _log_batch(np.matmul(mt_all, np.matmul(a_d.transpose(0, 2, 1), a_s)))
-            w_all = np.linalg.inv(np.array([e.cov_src for e in unc]))
-            chi2 = float(np.einsum("ei,eij,ej->", r, w_all, r))
-        self.chi2 = chi2
+        if off is None:
+            self.att = dict(zip(frames, x, strict=True))
+        else:
+            self.att = {f: x[cl_of[f]] @ off[f] for f in frames}
         self.dof = 3 * len(unc) - 3 * (nc - 1)
+
+    def _clusters(self, graph, frames, edges):
+        cl_of: dict[str, int] = {}
+        off: dict[str, np.ndarray] = {}
+        nc = 0
+        adj = graph._adj
+        for f in frames:
+            if f in cl_of:
+                continue
+            cl_of[f] = nc
+            off[f] = _I3
+            queue = deque([f])
+            while queue:
+                u = queue.popleft()
+                for v, eids in adj[u].items():
+                    if v in cl_of:
+                        continue
+                    for eid in eids:
+                        e = graph._edges[eid]
+                        if e.cov_src is None:
+                            m_vu = e.matrix if e.src == u else e.matrix.T  # M[v <- u]
+                            cl_of[v] = nc
+                            off[v] = off[u] @ m_vu.T
+                            queue.append(v)
+                            break
+            nc += 1
+        for e in edges:  # exact edges that the cluster offsets do not reproduce
+            if e.cov_src is None:
+                pred = off[e.dst].T @ off[e.src]
+                ang = float(np.linalg.norm(_log(e.matrix.T @ pred)))
+                if ang > EXACT_LOOP_TOL:
+                    self.exact_misclosures.append((e.id, ang))
+                    self.notes.append(f"exact loop through edge #{e.id} does not close by "
+                                      f"{ang / ARCSEC:.4g} arcsec; exact edges kept as a "
+                                      "spanning tree")
+        return cl_of, off, nc
+
+    @staticmethod
+    def _initial(nc, cl_of, off, unc) -> np.ndarray:
+        x_att: list[np.ndarray | None] = [None] * nc
+        x_att[0] = _I3
+        cadj: list[list] = [[] for _ in range(nc)]
+        for e in unc:
+            cadj[cl_of[e.src]].append(e)
+            cadj[cl_of[e.dst]].append(e)
+        queue = deque([0])
+        while queue:
+            c = queue.popleft()
+            for e in cadj[c]:
+                cs, cd = cl_of[e.src], cl_of[e.dst]
+                if x_att[cd] is None:
+                    # A_d = A_s M^T; X_c = A_f O_f^T
+                    if off is None:
+                        x_att[cd] = x_att[cs] @ e.matrix.T
+                    else:
+                        x_att[cd] = x_att[cs] @ off[e.src] @ e.matrix.T @ off[e.dst].T
+                    queue.append(cd)
+                elif x_att[cs] is None:
+                    if off is None:
+                        x_att[cs] = x_att[cd] @ e.matrix
+                    else:
+                        x_att[cs] = x_att[cd] @ off[e.dst] @ e.matrix @ off[e.src].T
+                    queue.append(cs)
+        return np.array(x_att, dtype=float).reshape(nc, 3, 3)
 
     # -- covariance access --------------------------------------------------------------
     def _sigma_times(self, u: np.ndarray) -> np.ndarray:
-        """``Sigma @ u`` for ``u`` of shape (nv, k)."""
+        """``Sigma @ u`` for ``u`` of shape (nv, k) (Sigma = H^-1, anchor gauge)."""
         if self._sigma is not None:
             return self._sigma @ u
-        return self._lu.solve(u)
+        if self._h is None:
+            return self._lu.solve(u)
+        from scipy.linalg import cho_factor, cho_solve
+
+        if self._cho is None:
+            self._cho = cho_factor(self._h)
+        self._n_solves += 1
+        if self._n_solves > 8:  # many look-ups: keep the dense inverse
+            sig = cho_solve(self._cho, np.eye(self.nv))
+            self._sigma = 0.5 * (sig + sig.T)
+            return self._sigma @ u
+        return cho_solve(self._cho, u)
 
     def _block_u(self, frames_and_mats) -> np.ndarray:
         """Dense (nv, 3) matrix ``u^T`` from ``[(frame, 3x3 block of d/d delta_frame)]``."""
@@ -649,7 +688,8 @@ class _FusedSolution:
             if c == 0:
                 continue
             # d(delta_f) = O_f^T d(delta_c)
-            u[3 * (c - 1):3 * c] += (blk @ self.off[f].T).T
+            o = _I3 if self.off is None else self.off[f]
+            u[3 * (c - 1):3 * c] += (blk @ o.T).T
         return u
 
     def relative_cov(self, a: str, b: str, p: np.ndarray) -> np.ndarray:
@@ -657,8 +697,11 @@ class _FusedSolution:
         ca, cb = self.cl_of[a], self.cl_of[b]
         if ca == cb or self.nv == 0:
             return _Z3.copy()
-        ua = self.off[a].T
-        ub = -p.T @ self.off[b].T
+        if self.off is None:
+            ua, ub = _I3, -p.T
+        else:
+            ua = self.off[a].T
+            ub = -p.T @ self.off[b].T
         sig = self._sigma
         if sig is not None:
             c = np.zeros((3, 3))
@@ -700,12 +743,14 @@ class FrameGraph:
         self.notes: list[str] = []
         self._comp: dict[str, int] | None = None
         self._comp_frames: list[list[str]] = []
+        self._comp_tree: dict[int, bool] = {}
         self._tree_cache: dict[int, _TreeSolution] = {}
         self._fused_cache: dict[int, _FusedSolution] = {}
 
     # -- structure ----------------------------------------------------------------------
     def _changed(self) -> None:
         self._comp = None
+        self._comp_tree.clear()
         self._tree_cache.clear()
         self._fused_cache.clear()
 
@@ -812,10 +857,14 @@ class FrameGraph:
             a = np.array(mat, dtype=float)
         except (TypeError, ValueError) as exc:
             raise InvalidMatrixError(f"{name}: matrix is not numeric ({exc})") from None
-        if a.shape == (3, 3) and np.isfinite(a).all():
-            err = np.abs(a @ a.T - _I3).max()
-            if err <= 1e-12 and np.linalg.det(a) > 0:
-                return a
+        if a.shape == (3, 3):
+            # fast path: orthonormal to round-off and right-handed (NaN/inf fail the test)
+            err = float(np.abs(a @ a.T - _I3).max())
+            if err <= 1e-12:
+                (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = a.tolist()
+                det = a0 * (b1 * c2 - b2 * c1) - a1 * (b0 * c2 - b2 * c0) + a2 * (b0 * c1 - b1 * c0)
+                if det > 0:
+                    return a
         try:
             r, note = orthonormal_check(a, name=name, tol=ORTHO_ACCEPT_TOL)
         except RotationMatrixError as exc:
@@ -827,42 +876,62 @@ class FrameGraph:
         if sigma_arcsec is not None and cov is not None:
             raise InvalidEdgeError(f"{name}: give sigma_arcsec or cov, not both")
         if sigma_arcsec is not None:
-            s = np.asarray(sigma_arcsec, dtype=float)
-            if s.ndim == 0:
-                s = np.full(3, float(s))
-            if s.shape != (3,):
+            try:
+                s = np.asarray(sigma_arcsec, dtype=float).tolist()
+            except (TypeError, ValueError):
+                raise InvalidEdgeError(f"{name}: sigma_arcsec is not numeric: "
+                                       f"{sigma_arcsec!r}") from None
+            if isinstance(s, float):
+                s = [s, s, s]
+            if not isinstance(s, list) or len(s) != 3 or isinstance(s[0], list):
                 raise InvalidEdgeError(f"{name}: sigma_arcsec must be a scalar or 3 values, "
-                                       f"got shape {s.shape}")
-            if not np.isfinite(s).all():
+                                       f"got {sigma_arcsec!r}")
+            if not all(math.isfinite(v) for v in s):
                 raise InvalidEdgeError(f"{name}: sigma_arcsec contains NaN or infinity: {s}")
-            if (s < 0).any():
-                raise InvalidEdgeError(f"{name}: negative sigma_arcsec {s.tolist()}")
-            if not s.any():
+            if min(s) < 0:
+                raise InvalidEdgeError(f"{name}: negative sigma_arcsec {s}")
+            if max(s) == 0.0:
                 return None
-            if not (s > 0).all():
-                raise InvalidEdgeError(f"{name}: sigma_arcsec {s.tolist()} is zero on some axes "
-                                       "only; give all three positive, or none for an exact edge")
-            return np.diag((s * ARCSEC) ** 2)
+            if min(s) == 0.0:
+                raise InvalidEdgeError(f"{name}: sigma_arcsec {s} is zero on some axes only; "
+                                       "give all three positive, or none for an exact edge")
+            c = np.zeros((3, 3))
+            c[0, 0], c[1, 1], c[2, 2] = ((v * ARCSEC) ** 2 for v in s)
+            return c
         if cov is not None:
-            c = np.asarray(cov, dtype=float)
+            try:
+                c = np.array(cov, dtype=float)
+            except (TypeError, ValueError):
+                raise InvalidEdgeError(f"{name}: cov is not numeric") from None
             if c.shape != (3, 3):
                 raise InvalidEdgeError(f"{name}: cov must be 3x3, got shape {c.shape}")
-            if not np.isfinite(c).all():
+            (c00, c01, c02), (c10, c11, c12), (c20, c21, c22) = c.tolist()
+            vals = (c00, c01, c02, c10, c11, c12, c20, c21, c22)
+            if not all(math.isfinite(v) for v in vals):
                 raise InvalidEdgeError(f"{name}: cov contains NaN or infinity")
-            scale = np.abs(c).max()
+            scale = max(abs(v) for v in vals)
             if scale == 0.0:
                 return None
-            if np.abs(c - c.T).max() > 1e-9 * scale:
+            tol = 1e-9 * scale
+            if abs(c01 - c10) > tol or abs(c02 - c20) > tol or abs(c12 - c21) > tol:
                 raise InvalidEdgeError(f"{name}: cov is not symmetric")
             c = 0.5 * (c + c.T)
+            c01, c02, c12 = c[0, 1], c[0, 2], c[1, 2]
+            # positive definite (Sylvester) and condition number below ~1e12 (trace bound)
+            m2 = c00 * c11 - c01 * c01
+            det = c00 * (c11 * c22 - c12 * c12) - c01 * (c01 * c22 - c12 * c02) \
+                + c02 * (c01 * c12 - c11 * c02)
+            tr = c00 + c11 + c22
+            tr_adj = (c11 * c22 - c12 * c12) + (c00 * c22 - c02 * c02) + m2
+            if c00 > 0 and m2 > 0 and det > 0 and tr * tr_adj < 1e12 * det:
+                return c
             w = np.linalg.eigvalsh(c)
             if w[0] < -1e-12 * scale:
                 raise InvalidEdgeError(f"{name}: cov is not positive semi-definite "
                                        f"(eigenvalues {w.tolist()})")
-            if w[0] <= 1e-12 * w[-1]:
-                raise InvalidEdgeError(f"{name}: cov is singular (eigenvalues {w.tolist()}); "
-                                       "give a positive-definite cov, or none for an exact edge")
-            return c
+            raise InvalidEdgeError(f"{name}: cov is singular or nearly so (eigenvalues "
+                                   f"{w.tolist()}); give a positive-definite cov, or none for "
+                                   "an exact edge")
         return None
 
     def remove_edge(self, edge_id: int) -> Edge:
@@ -934,9 +1003,12 @@ class FrameGraph:
         return sorted(ids)
 
     def _is_tree(self, k: int) -> bool:
-        frames = self._comp_frames[k]
-        n_edges = sum(len(ids) for f in frames for ids in self._adj[f].values()) // 2
-        return n_edges == len(frames) - 1
+        flag = self._comp_tree.get(k)
+        if flag is None:
+            frames = self._comp_frames[k]
+            n_edges = sum(len(ids) for f in frames for ids in self._adj[f].values()) // 2
+            flag = self._comp_tree[k] = n_edges == len(frames) - 1
+        return flag
 
     def _pair_component(self, a: str, b: str) -> int:
         self._need(a)
@@ -973,7 +1045,11 @@ class FrameGraph:
         """
         if path is not None:
             return self._path_transition(a, b, list(path))
-        k = self._pair_component(a, b)
+        comp = self._comp if self._comp is not None else self._components()
+        ka, kb = comp.get(a), comp.get(b)
+        if ka is None or kb is None or ka != kb:
+            self._pair_component(a, b)  # raises the right error
+        k = ka
         if a == b:
             return Transition(a, b, _I3.copy(), _Z3.copy(), [a], [], "tree")
         if solver == "auto":
