@@ -1,0 +1,230 @@
+"""GeoCOM driver: command/reply transcripts, return codes, and faults over a loopback line."""
+import json
+import math
+import subprocess
+import sys
+import time
+
+import pytest
+from staralign.core import devices as dv
+from staralign.plugins.leica_geocom import geocom
+from staralign.plugins.leica_geocom.driver import LeicaGeoCOMTheodolite
+from staralign.plugins.sim_devices.servers import start_sim_devices
+from staralign.plugins.sim_devices.stand import SimStand
+from staralign.plugins.testing import expected_protocol
+
+HZ, V = 1.2345678901234, 1.5700000000001  # radians
+
+
+def angle1_reply(tr, rc=0, hz=HZ, v=V, face=0):
+    return (f"%R1P,0,{tr}:{rc},{hz!r},{v!r},1.5e-06,123456,9.7e-06,-7.3e-06,1.5e-06,123456,"
+            f"{face}\r\n").encode()
+
+
+def q(rpc, tr, params=""):
+    return f"%R1Q,{rpc},{tr}:{params}\r\n".encode()
+
+
+def test_connect_identity_and_read_transcript():
+    script = [
+        (q(0, 1), b"%R1P,0,1:0\r\n"),
+        (q(5004, 2), b'%R1P,0,2:0,"TS30"\r\n'),
+        (q(5003, 3), b"%R1P,0,3:0,362514\r\n"),
+        (q(5034, 4), b"%R1P,0,4:0,3,0,1\r\n"),
+        (q(2007, 5), b"%R1P,0,5:0,1\r\n"),
+        (q(2003, 6, "1"), angle1_reply(6)),
+    ]
+    with expected_protocol(LeicaGeoCOMTheodolite, script, connect=True) as th:
+        ident = th.identity()
+        r = th.read_angles()
+    assert (ident.model, ident.serial, ident.firmware) == ("TS30", "362514", "3.0.1")
+    assert r.hz == pytest.approx(HZ, abs=1e-15) and r.v == pytest.approx(V, abs=1e-15)
+    assert r.hz_deg == pytest.approx(math.degrees(HZ))
+    assert r.circle == "I" and r.compensator_on is True and r.warnings == ()
+    assert r.cross_incline == pytest.approx(9.7e-6)
+
+
+def test_face_two_and_inclination_mode_and_positioning():
+    script = [
+        (q(2007, 1), b"%R1P,0,1:0,0\r\n"),
+        (q(2003, 2, "0"), angle1_reply(2, face=1, v=4.7)),
+        (q(9027, 3, "0.5,1.6,1,0,0"), b"%R1P,0,3:0\r\n"),
+        (q(9028, 4, "0,0,0"), b"%R1P,0,4:0\r\n"),
+        (q(2026, 5), b"%R1P,0,5:0,1\r\n"),
+    ]
+    with expected_protocol(LeicaGeoCOMTheodolite, script) as th:
+        r = th.read_angles(dv.ReadAngles("measure", 1.0))
+        th.position(dv.PositionTo(0.5, 1.6))
+        th.change_face()
+        assert th.face() == "II"
+    assert r.circle == "II" and r.compensator_on is False and r.cross_incline is None
+
+
+@pytest.mark.parametrize("rc,name", [
+    (1283, "GRC_TMC_NO_FULL_CORRECTION"), (1284, "GRC_TMC_ACCURACY_GUARANTEE"),
+    (1285, "GRC_TMC_ANGLE_OK"), (1288, "GRC_TMC_ANGLE_NO_FULL_CORRECTION"),
+    (1289, "GRC_TMC_ANGLE_ACCURACY_GUARANTEE")])
+def test_warning_codes_keep_the_angles(rc, name):
+    script = [(q(2007, 1), b"%R1P,0,1:0,1\r\n"), (q(2003, 2, "1"), angle1_reply(2, rc))]
+    with expected_protocol(LeicaGeoCOMTheodolite, script) as th:
+        r = th.read_angles()
+    assert r.hz == pytest.approx(HZ) and [(w.code, w.name) for w in r.warnings] == [(rc, name)]
+    assert r.as_dict()["warning"] == f"{rc} {name}"
+
+
+@pytest.mark.parametrize("reply,exc,text", [
+    (b"%R1P,0,2:1290\r\n", dv.InstrumentError, "1290 GRC_TMC_ANGLE_ERROR"),
+    (b"%R1P,0,2:1293\r\n", dv.InstrumentError, "1293 GRC_TMC_BUSY"),
+    (b"%R1P,0,2:4711\r\n", dv.InstrumentError, "4711"),
+    (b"%R1P,3081,2:0\r\n", dv.InstrumentError, "GRC_COM_PROC_UNAVAIL"),
+    (b"%R1P,0,2:0,1.0,2.0\r\n", dv.DeviceProtocolError, "expected more"),
+    (b"%R1P,0,2:0,abc,1,1,1,1,1,1,1,0\r\n", dv.DeviceProtocolError, "not a number"),
+    (b"\x15\x00garbage\r\n", dv.DeviceProtocolError, "garbled"),
+    (None, dv.DeviceTimeout, "no reply to TMC_GetAngle1"),
+    (dv.DeviceDisconnected("cable pulled"), dv.DeviceDisconnected, "cable pulled"),
+])
+def test_errors_are_typed(reply, exc, text):
+    script = [(q(2007, 1), b"%R1P,0,1:0,1\r\n"), (q(2003, 2, "1"), reply)]
+    with pytest.raises(exc, match=text):
+        with expected_protocol(LeicaGeoCOMTheodolite, script) as th:
+            th.read_angles(dv.ReadAngles(timeout_s=0.2))
+    if exc is dv.InstrumentError:
+        with pytest.raises(dv.InstrumentError) as ei:
+            with expected_protocol(LeicaGeoCOMTheodolite, script) as th:
+                th.read_angles()
+        assert isinstance(ei.value.code, int) and ei.value.name.startswith("GRC_")
+
+
+def test_late_reply_is_never_taken_for_the_next_one():
+    """Request k times out; its reply arrives just before the reply to k+1 (scripted)."""
+    script = [
+        (q(2007, 1), b"%R1P,0,1:0,1\r\n"),
+        (q(2007, 2), b"%R1P,0,2:0,1\r\n"),
+        (q(2003, 3, "1"), None),  # silent: timeout
+        (q(2007, 4), angle1_reply(3, hz=0.1) + b"%R1P,0,4:0,1\r\n"),  # stale 3, then 4
+        (q(2003, 5, "1"), b"%R1P,0,4:0,1\r\n" + angle1_reply(5, hz=0.2)),  # dup stale 4
+    ]
+    t = None
+    with expected_protocol(LeicaGeoCOMTheodolite, script) as th:
+        t = th.client.transport
+        th.compensator_on()
+        with pytest.raises(dv.DeviceTimeout):
+            th.read_angles(dv.ReadAngles(timeout_s=0.1))
+        r = th.read_angles()
+    assert r.hz == pytest.approx(0.2)  # not the stale 0.1 of request 2
+    assert th.client.stale_replies == 2 and t.resets == 1  # flushed once after the timeout
+
+
+def test_transaction_id_wraps():
+    c = geocom.GeoComClient(None, first_tr=geocom.MAX_TR)
+    assert [c._next_tr() for _ in range(3)] == [geocom.MAX_TR, 1, 2]
+
+
+# --------------------------------------------------------------------------- loopback faults
+
+@pytest.fixture
+def sim():
+    s = start_sim_devices(SimStand())
+    yield s
+    s.stop()
+
+
+def connect(sim, timeout=0.4):
+    th = LeicaGeoCOMTheodolite(port=sim.theodolite.url, timeout_s=timeout)
+    th.connect()
+    return th
+
+
+def test_loopback_delay_then_resync(sim):
+    th = connect(sim, timeout=1.5)
+    try:
+        th.position(dv.PositionTo(math.radians(10.0), math.radians(80.0)))
+        sim.theodolite.faults.delay(0.6)  # reply to the next request comes after our timeout
+        t0 = time.monotonic()
+        with pytest.raises(dv.DeviceTimeout):
+            th.compensator_on(0.3)
+        assert time.monotonic() - t0 < 0.6  # the timeout is honoured
+        for _ in range(3):
+            r = th.read_angles()
+            assert r.hz_deg == pytest.approx(10.0, abs=1e-9)
+            assert r.v_deg == pytest.approx(80.0, abs=1e-9)
+        assert th.client.stale_replies == 1
+    finally:
+        th.close()
+
+
+def test_loopback_dropped_garbage_noise_codes(sim):
+    th = connect(sim)
+    f = sim.theodolite.faults
+    try:
+        f.drop()
+        with pytest.raises(dv.DeviceTimeout):
+            th.read_angles(dv.ReadAngles(timeout_s=0.2))
+        assert th.read_angles().circle == "I"
+        f.garbage()
+        with pytest.raises(dv.DeviceProtocolError, match="garbled"):
+            th.read_angles(dv.ReadAngles(timeout_s=0.2))
+        f.noise()  # junk before a good reply is skipped
+        assert th.read_angles().v_deg == pytest.approx(90.0)
+        f.none().code(1290)
+        with pytest.raises(dv.InstrumentError, match="1290"):
+            th.read_angles()
+        f.none().code(1285)
+        assert th.read_angles().warnings[0].code == 1285
+        th.change_face()
+        r = th.read_angles()
+        assert r.circle == "II" and r.v_deg == pytest.approx(270.0)
+    finally:
+        th.close()
+
+
+def test_loopback_disconnect_mid_read(sim):
+    th = connect(sim)
+    sim.theodolite.faults.none().disconnect()  # after the incline switch, before the angles
+    with pytest.raises(dv.DeviceDisconnected):
+        th.read_angles()
+    th.close()
+    th = connect(sim)  # a fresh connection works again
+    assert th.read_angles().circle == "I"
+    th.close()
+
+
+# --------------------------------------------------------------------------- CLI
+
+def run_cli(*args, stdin=None):
+    return subprocess.run([sys.executable, "-m", "staralign", *args], capture_output=True,
+                          text=True, timeout=60, input=stdin)
+
+
+def test_cli_device_read_json_over_loopback(sim):
+    sim.stand.point(33.5, 85.25)
+    sim.theodolite.faults.none().none().code(1284)  # connect, incline switch, angles
+    out = run_cli("device", "read", "leica-geocom", "--port", sim.theodolite.url,
+                  "--timeout", "1", "--json")
+    assert out.returncode == 0, out.stderr
+    doc = json.loads(out.stdout)
+    assert doc["hz_deg"] == pytest.approx(33.5, abs=1e-9)
+    assert doc["v_deg"] == pytest.approx(85.25, abs=1e-9)
+    assert doc["circle"] == "I" and doc["compensator"] is True
+    assert doc["warning"] == "1284 GRC_TMC_ACCURACY_GUARANTEE"
+    assert doc["identity"]["serial"] == "123456"
+
+
+@pytest.mark.parametrize("fault,code,text", [
+    ("drop", 3, "no reply"), ("garbage", 3, "garbled"), ("code", 3, "1290"),
+    ("refused", 3, "cannot open")])
+def test_cli_device_errors_are_one_line(sim, fault, code, text):
+    f = sim.theodolite.faults
+    port = sim.theodolite.url
+    if fault == "drop":
+        f.drop(10)
+    elif fault == "garbage":
+        f.garbage()
+    elif fault == "code":
+        f.none().none().code(1290)
+    else:
+        port = "socket://127.0.0.1:1"
+    out = run_cli("device", "read", "leica-geocom", "--port", port, "--timeout", "0.3")
+    assert out.returncode == code
+    assert text in out.stderr and "Traceback" not in out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1 and out.stdout == ""
