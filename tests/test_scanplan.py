@@ -102,3 +102,11 @@ def test_face_two_settings_and_star_vectors():
         assert b.v_deg > 180.0
     u = p1.star_vectors(np.eye(3))
     assert np.allclose(u[0], -p1.nodes[0].line_of_sight())
+
+
+def test_cross_offsets_for_the_simulator():
+    off = scanplan.cross_offsets(14)
+    plan = scanplan.crosshair_plan(14)
+    assert off == [(n.dhz_deg, n.dv_deg) for n in plan]
+    assert scanplan.cross_offsets(3) == [(-1.0, 0.0), (0.0, 0.0), (1.0, 0.0)]
+    assert len(scanplan.cross_offsets(40)) == 40  # no 14..26 limit in the low-level helper

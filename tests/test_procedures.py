@@ -1,0 +1,225 @@
+"""Tests of core.procedures on the virtual stand (core.simulator): plans, resume, end-to-end
+accuracy against the simulator's truth, covariance honesty, the op 3 / op 4 check."""
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+from staralign.core import procedures as pr
+from staralign.core import simulator as sim
+from staralign.core.frames import FrameGraph
+from staralign.core.rotations import ARCSEC, DEG, axis_rotation
+
+
+def make_stand(seed=0, points=14, nonperp=20.0):
+    lay = sim.stage1_layout(points)
+    # mount of the bracket: +Z (plane mirror) toward T1, +Y (ruler mirror) toward T2
+    m_mount_stand = np.array([[0, 0, 1.0], [0, 1.0, 0], [-1.0, 0, 0]])
+    nominal = m_mount_stand @ axis_rotation("z", 4.0 * DEG).T
+    lay.frames.append(sim.FrameSpec("st1.mount", "mount", "bracket.cube", sim._rows(nominal),
+                                    misalign_arcmin=5.0, nonperp_arcsec=nonperp,
+                                    face_normals={"+Z": (0, 0, 1.0), "+Y": (0, 1.0, 0)}))
+    truth = sim.make_truth(lay, np.random.default_rng(seed))
+    stand = sim.VirtualStand(lay, truth)
+    cfg = pr.StandConfig(normals={f: dict(d) for f, d in truth.faces.items()},
+                         boresight=stand.boresight_reading("T3", "st1"), scan_points=points)
+    return stand, truth, cfg
+
+
+def taker(stand, rng):
+    def take(step):
+        c = step.circle
+        if step.kind == "sighting":
+            hz, v = stand.read_sighting(step.theodolite, step.target, c, rng)
+        elif step.kind == "autocollimation":
+            hz, v = stand.read_autocollimation(step.theodolite, step.frame, step.face, c, rng)
+        else:
+            s = stand.projected_direction(step.theodolite, *step.setting, c)
+            hz, v = stand.theodolite_reading(step.theodolite,
+                                             stand.to_theodolite(step.theodolite, s), c, rng)
+            u = stand.tracker_report(step.instrument, s, rng)
+        d = dict(step.spec(), hz_deg=float(hz), v_deg=float(v))
+        if step.kind == "star":
+            d["vector"] = [float(x) for x in u]
+        return d
+    return take
+
+
+def err_arcsec(truth, r):
+    return Rotation.from_matrix(truth.transition(r.src, r.dst).T @ r.matrix).as_rotvec() / ARCSEC
+
+
+@pytest.fixture(scope="module")
+def stand0():
+    return make_stand(0)
+
+
+def test_plans_are_typed_and_grouped(stand0):
+    _, _, cfg = stand0
+    p1, p2a, p2b = pr.Op1(cfg), pr.Op2a(cfg), pr.Op2b(cfg)
+    assert [s.kind for s in p1.plan] == ["sighting"] * 2 + ["autocollimation"] * 4
+    assert [s.group for s in p1.plan if s.checkpoint] == ["sightings", "bracket cube",
+                                                          "plane mirror", "pattern ruler"]
+    assert p1.plan[4].frame == "st1.mount" and p1.plan[4].face == "+Z"
+    assert "plane-parallel mirror" in p1.plan[4].instruction
+    stars = [s for s in p2a.plan if s.kind == "star"]
+    assert len(stars) == 14 and [s.point for s in stars] == list(range(14))
+    assert all(s.theodolite == "T3" and s.setting is not None for s in stars)
+    # 2b sees both cubes; sightings link T2 and T3 to the reference T1
+    assert {s.frame for s in p2b.plan if s.kind == "autocollimation"} == {"bracket.cube",
+                                                                         "st1.cube"}
+    assert {(s.theodolite, s.target) for s in p2b.plan if s.kind == "sighting"} == {
+        ("T1", "T2"), ("T2", "T1"), ("T1", "T3"), ("T3", "T1")}
+    assert [s.index for s in p2b.plan] == list(range(p2b.total))
+    # repeats and faces multiply the readings of every pointing
+    cfg2 = pr.StandConfig(**{**cfg.__dict__, "repeats": 3, "two_face": True})
+    q = pr.Op1(cfg2)
+    assert q.total == 6 * 6
+    assert {(s.circle, s.repeat) for s in q.plan if s.face == "+Z"} == {
+        (c, k) for c in ("I", "II") for k in range(3)}
+    assert q.plan[0].spec() == {"type": "sighting", "theodolite": "T1", "circle": "I",
+                                "target": "T2", "repeat": 0}
+
+
+def test_noise_free_session_recovers_truth_exactly(stand0):
+    stand, truth, cfg = stand0
+    take = taker(stand, None)
+    g = FrameGraph()
+    r = {op: pr.drive(pr.PROCEDURES[op](cfg), take, graph=g) for op in ("1", "2a", "2b")}
+    for res in r.values():
+        for x in res.results.values():
+            assert np.max(np.abs(err_arcsec(truth, x))) < 1e-6, x.name
+    chk = pr.mount_from_two_paths(r["1"], r["2a"], r["2b"])
+    assert chk.angle_arcsec < 1e-6 and chk.consistent
+    assert np.max(np.abs(err_arcsec(truth, chk.op3))) < 1e-6
+    # the frame graph holds the measured edges with provenance
+    edges = g.edges()
+    assert len(edges) == 4
+    prov = {e.provenance["op"] for e in edges}
+    assert prov == {"1", "2a", "2b"}
+    e1 = next(e for e in edges if e.provenance["op"] == "1")
+    assert (e1.src, e1.dst) == ("st1.mount", "bracket.cube")
+    assert e1.provenance["observations"] == list(range(6))
+    tr = g.transition("st1.internal", "st1.mount")
+    assert np.allclose(tr.matrix, truth.transition("st1.internal", "st1.mount"), atol=1e-9)
+
+
+def test_resume_no_step_repeated_none_skipped(stand0):
+    stand, _, cfg = stand0
+    take = taker(stand, np.random.default_rng(5))
+    proc = pr.Op2b(cfg)
+    full = [take(s) for s in proc.plan]
+    ref = proc.finish(full)
+    for k in (0, 1, 7, proc.total - 1, proc.total):
+        seen = []
+        gen = proc.run(full[:k])
+        try:
+            step = next(gen)
+            while True:
+                seen.append(step.index)
+                step = gen.send(full[step.index])
+        except StopIteration as stop:
+            res = stop.value
+        assert seen == list(range(k, proc.total))
+        assert np.allclose(res["cubeK<-int"].matrix, ref["cubeK<-int"].matrix, atol=1e-15)
+    # stored observations (scan-runner style) carry their step index, in any order
+    class Stored:
+        def __init__(self, step, data):
+            self.step, self.data = step, data
+    taken = [Stored(i, full[i]) for i in (3, 0, 5)]
+    assert [s.index for s in proc.remaining(taken)] == [1, 2, 4] + list(range(6, proc.total))
+    assert [p.index for p in proc.steps(taken)][:3] == [1, 2, 4]
+    with pytest.raises(pr.ProcedureError, match="taken twice"):
+        proc.remaining([Stored(0, full[0]), Stored(0, full[0])])
+    with pytest.raises(pr.ProcedureError, match="does not match step 1"):
+        proc.remaining([full[0], full[2]])
+
+
+def test_refused_observations(stand0):
+    stand, _, cfg = stand0
+    take = taker(stand, None)
+    proc = pr.Op1(cfg)
+    gen = proc.run()
+    step = next(gen)
+    bad = dict(take(step), tilt_arcsec=[10.0, 300.0])
+    with pytest.raises(ValueError, match="compensator out of range"):
+        gen.send(bad)
+    gen = proc.run()
+    step = next(gen)
+    with pytest.raises(pr.ProcedureError, match="target"):
+        gen.send(dict(take(step), target="T3"))
+
+
+def test_missing_sighting_gives_clear_message(stand0):
+    stand, _, cfg = stand0
+    take = taker(stand, None)
+    proc = pr.Op2a(cfg)
+    obs = [take(s) for s in proc.plan]
+    # drop the T3 -> T1 half of the mutual sighting: T3 is no longer linked
+    plan_wo = [s for s in proc.plan if not (s.theodolite == "T3" and s.kind == "sighting")]
+    meas = [pr._to_meas(obs[s.index], i, cfg) for i, s in enumerate(plan_wo)]
+    with pytest.raises(pr.ProcedureError, match="T3 is not linked"):
+        pr._compute("2a", meas, cfg)
+
+
+def test_two_path_covariance_matches_bruteforce_stacked_jacobian(stand0):
+    stand, _, cfg = stand0
+    take = taker(stand, np.random.default_rng(9))
+    r = {op: pr.drive(pr.PROCEDURES[op](cfg), take) for op in ("1", "2a", "2b")}
+    chk = pr.mount_from_two_paths(r["1"], r["2a"], r["2b"])
+    n1, n2a = len(r["1"].meas), len(r["2a"].meas)
+
+    def fn(ms):  # the whole chain recomputed from the stacked raw readings
+        a = pr._compute("1", ms[:n1], cfg)["cubeK<-mount"]
+        b = pr._compute("2a", ms[n1:n1 + n2a], cfg)["cube<-int"]
+        c = pr._compute("2b", ms[n1 + n2a:], cfg)
+        m3, m4 = a.T @ c["cubeK<-int"], a.T @ c["cubeK<-cube"] @ b
+        return {"d": m3 @ m4.T, "op3": m3}
+
+    meas = r["1"].meas + r["2a"].meas + r["2b"].meas
+    mats, jac, sig = pr._jacobian(fn, meas)
+    # the d Jacobian is taken about D (src axes of D = mount axes, since D ~ I)
+    cd = jac["d"] @ np.diag(sig ** 2) @ jac["d"].T
+    # equal to first order (D differs from I by ~10", hence ~1e-3 relative differences)
+    scale = np.max(np.diag(cd))
+    assert np.allclose(cd, chk.cov_difference, rtol=0, atol=2e-3 * scale)
+    c3 = jac["op3"] @ np.diag(sig ** 2) @ jac["op3"].T
+    assert np.allclose(c3, chk.op3.cov_src, rtol=0, atol=1e-6 * np.max(np.diag(c3)))
+    # ignoring the correlation (C3 + C4) would overstate the difference's covariance
+    # (both rotated into mount axes): the shared M[cubeK <- mount] would count twice
+    m3 = chk.op3.matrix
+    naive = m3 @ (chk.op3.cov_src + chk.op4.cov_src) @ m3.T
+    ratio = np.diag(naive) / np.diag(chk.cov_difference)
+    assert np.max(ratio) > 2.0 and np.min(ratio) > 0.9
+
+
+def test_monte_carlo_errors_and_two_path_chi2_follow_covariances():
+    stand, truth, cfg = make_stand(1)
+    rng = np.random.default_rng(11)
+    nees, chi2s = [], []
+    for _ in range(40):
+        take = taker(stand, rng)
+        r = {op: pr.drive(pr.PROCEDURES[op](cfg), take) for op in ("1", "2a", "2b")}
+        x = r["2a"]["cube<-int"]
+        e = err_arcsec(truth, x) * ARCSEC
+        nees.append(e @ np.linalg.solve(x.cov_src, e))
+        chi2s.append(pr.mount_from_two_paths(r["1"], r["2a"], r["2b"]).chi2)
+    # mean of a chi2(3) over 40 runs: 3 +- 0.39 (1 sigma)
+    assert 2.0 < np.mean(nees) < 4.2
+    assert 2.0 < np.mean(chi2s) < 4.2
+
+
+def test_biased_cube_face_is_flagged_by_two_paths():
+    stand, truth, cfg = make_stand(2)
+    rng = np.random.default_rng(3)
+    take = taker(stand, rng)
+    r1 = pr.drive(pr.Op1(cfg), take)
+    r2b = pr.drive(pr.Op2b(cfg), take)
+
+    def biased(step):  # op 2a: the instrument cube's -X face read 150" off
+        d = take(step)
+        if step.kind == "autocollimation" and step.face == "-X":
+            d["v_deg"] += 150.0 / 3600.0
+        return d
+
+    r2a = pr.drive(pr.Op2a(cfg), biased)
+    chk = pr.mount_from_two_paths(r1, r2a, r2b)
+    assert not chk.consistent and chk.chi2 > 20
