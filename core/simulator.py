@@ -197,7 +197,8 @@ class StandTruth:
 
     def theodolite_matrix(self, tid: str) -> np.ndarray:
         """``M[stand <- T]``."""
-        return axis_rotation("z", self.azimuth[tid])
+        c, s = math.cos(self.azimuth[tid]), math.sin(self.azimuth[tid])
+        return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
     def transition(self, frm: str, to: str) -> np.ndarray:
         """True ``M[to <- frm]`` between frames and/or theodolites (``'stand'`` allowed)."""
@@ -279,13 +280,19 @@ def _perturb(v: np.ndarray, sigma_rad: float, rng) -> np.ndarray:
     """Unit vector ``v`` perturbed isotropically across its direction, ``sigma`` per axis."""
     if rng is None or sigma_rad <= 0:
         return v
-    a = np.array([1.0, 0, 0]) if abs(v[0]) < 0.9 else np.array([0, 1.0, 0])
-    e1 = np.cross(v, a)
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(v, e1)
-    d = rng.normal(0.0, sigma_rad, 2)
-    w = v + d[0] * e1 + d[1] * e2
-    return w / np.linalg.norm(w)
+    x, y, z = (float(c) for c in v)
+    # e1 = v x a (a = x or y axis), e2 = v x e1
+    if abs(x) < 0.9:
+        e1 = (0.0, z, -y)
+    else:
+        e1 = (-z, 0.0, x)
+    n = math.sqrt(e1[0] ** 2 + e1[1] ** 2 + e1[2] ** 2)
+    e1 = (e1[0] / n, e1[1] / n, e1[2] / n)
+    e2 = (y * e1[2] - z * e1[1], z * e1[0] - x * e1[2], x * e1[1] - y * e1[0])
+    d0, d1 = rng.normal(0.0, sigma_rad, 2)
+    w = np.array([x + d0 * e1[0] + d1 * e2[0], y + d0 * e1[1] + d1 * e2[1],
+                  z + d0 * e1[2] + d1 * e2[2]])
+    return w / math.sqrt(float(w @ w))
 
 
 class VirtualStand:

@@ -289,6 +289,40 @@ def _tracker_basis(u: np.ndarray) -> np.ndarray:
     return np.column_stack([e1, e2])
 
 
+def _face_one_rad(o) -> tuple[float, float]:
+    hz, v = to_face_one(o.hz_deg, o.v_deg, o.circle)
+    return math.radians(hz), math.radians(v)
+
+
+def _los_batch(hz: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Face-I lines of sight (same formula as :func:`staralign.core.readings.line_of_sight`)."""
+    sv = np.sin(v)
+    return np.column_stack([sv * np.cos(hz), -sv * np.sin(hz), np.cos(v)])
+
+
+def _theo_bases(M: np.ndarray) -> np.ndarray:
+    """Batch of :func:`_theo_basis` (K,3) -> (K,3,2)."""
+    if len(M) == 0:
+        return np.zeros((0, 3, 2))
+    h = np.column_stack([M[:, 1], -M[:, 0], np.zeros(len(M))])
+    nh = np.linalg.norm(h, axis=1)
+    h = np.where((nh > 1e-9)[:, None], h / np.where(nh > 1e-9, nh, 1.0)[:, None], [0, -1.0, 0])
+    return np.stack([h, np.cross(h, M)], axis=2)
+
+
+def _tracker_bases(U: np.ndarray) -> np.ndarray:
+    return (np.array([_tracker_basis(u) for u in U]) if len(U) else np.zeros((0, 3, 2)))
+
+
+def _inv2(A: np.ndarray) -> np.ndarray:
+    """Inverses of a batch of 2x2 matrices."""
+    det = A[:, 0, 0] * A[:, 1, 1] - A[:, 0, 1] * A[:, 1, 0]
+    out = np.empty_like(A)
+    out[:, 0, 0], out[:, 1, 1] = A[:, 1, 1] / det, A[:, 0, 0] / det
+    out[:, 0, 1], out[:, 1, 0] = -A[:, 0, 1] / det, -A[:, 1, 0] / det
+    return out
+
+
 def _skews(V: np.ndarray) -> np.ndarray:
     K = V.shape[0]
     S = np.zeros((K, 3, 3))
@@ -439,12 +473,14 @@ class _Problem:
                 loc_seed.append(seed_item)
             return loc_key[key]
 
+        hzv = np.array([_face_one_rad(o) for o in s.observations]).reshape(-1, 2)
+        Mlos = _los_batch(hzv[:, 0], hzv[:, 1])
         for k, o in enumerate(s.observations):
-            m = line_of_sight(o.hz_deg, o.v_deg, o.circle)
+            m = Mlos[k]
             sig = sigma_t[o.theodolite]
             if o.type == "autocollimation":
                 A.append((k, th_idx[o.theodolite], fidx[o.frame], ac_faces[o.frame][o.face], m,
-                          _theo_basis(m), sig))
+                          sig))
             elif o.type == "sighting":
                 a, b = o.theodolite, o.target
                 key = (a, b) if (a, b) in pairs else (b, a)
@@ -452,15 +488,13 @@ class _Problem:
                     continue
                 sign = 1.0 if key == (a, b) else -1.0
                 li = local(("sight", key), (o.theodolite, sign * m))
-                T.append((k, th_idx[a], li, sign, m, _theo_basis(m), sig))
+                T.append((k, th_idx[a], li, sign, m, sig))
             else:
                 key = ("star", o.instrument, o.point if o.point is not None else ("obs", k))
                 li = local(key, (o.theodolite, m))
-                T.append((k, th_idx[o.theodolite], li, 1.0, m, _theo_basis(m), sig))
-                u = self.vectors[k] / np.linalg.norm(self.vectors[k])
+                T.append((k, th_idx[o.theodolite], li, 1.0, m, sig))
                 ins = instr[o.instrument]
-                U.append((k, fidx[ins.frame], li, u, _tracker_basis(u),
-                          ins.sigma_arcsec * ARCSEC))
+                U.append((k, fidx[ins.frame], li, self.vectors[k], ins.sigma_arcsec * ARCSEC))
         self.nl = len(loc_key)
         self.loc_keys = list(loc_key)
         self.loc_seed = loc_seed
@@ -468,15 +502,16 @@ class _Problem:
         def arr(rows, i, dtype=float):
             return np.array([r[i] for r in rows], dtype=dtype)
 
+        am, tm_ = arr(A, 4).reshape(-1, 3), arr(T, 4).reshape(-1, 3)
+        uu = arr(U, 3).reshape(-1, 3)
+        uu = uu / np.linalg.norm(uu, axis=1)[:, None] if len(uu) else uu
         self.A = {"k": arr(A, 0, int), "t": arr(A, 1, int), "f": arr(A, 2, int),
-                  "n": arr(A, 3).reshape(-1, 3), "m": arr(A, 4).reshape(-1, 3),
-                  "B": arr(A, 5).reshape(-1, 3, 2), "sig": arr(A, 6)}
+                  "n": arr(A, 3).reshape(-1, 3), "m": am, "B": _theo_bases(am),
+                  "sig": arr(A, 5)}
         self.T = {"k": arr(T, 0, int), "t": arr(T, 1, int), "l": arr(T, 2, int),
-                  "sgn": arr(T, 3), "m": arr(T, 4).reshape(-1, 3),
-                  "B": arr(T, 5).reshape(-1, 3, 2), "sig": arr(T, 6)}
+                  "sgn": arr(T, 3), "m": tm_, "B": _theo_bases(tm_), "sig": arr(T, 5)}
         self.U = {"k": arr(U, 0, int), "f": arr(U, 1, int), "l": arr(U, 2, int),
-                  "u": arr(U, 3).reshape(-1, 3), "B": arr(U, 4).reshape(-1, 3, 2),
-                  "sig": arr(U, 5)}
+                  "u": uu, "B": _tracker_bases(uu), "sig": arr(U, 4)}
         self.nA, self.nT, self.nU = len(A), len(T), len(U)
         self.nr = 2 * (self.nA + self.nT + self.nU)
         self.D = np.zeros((self.nl, 3))  # local directions (stand)
@@ -563,86 +598,94 @@ class _Problem:
 
     # -- linearisation
     def linearise(self, D=None):
+        """Per observation part k (2 residual rows): whitened residual ``r`` (K,2), Jacobian
+        blocks on the globals ``Jg`` (K,2,ng) and on its direction unknown ``Jl`` (K,2,2),
+        the direction index ``lk`` (K,) (-1: none), and the tangent bases ``E`` of the
+        directions."""
         st = self.state
         D = self.D if D is None else D
         az = np.array([0.0] + [st.az[t] for t in st.theos])
         S = np.array([st.S[f] for f in st.frames])
         ng, nl = st.ng, self.nl
         E = _tangents(D) if nl else np.zeros((0, 3, 2))
-        J = np.zeros((self.nr, ng + 2 * nl))
-        r = np.zeros(self.nr)
+        K = self.nA + self.nT + self.nU
+        Jg = np.zeros((K, 2, ng))
+        Jl = np.zeros((K, 2, 2))
+        lk = np.full(K, -1)
+        r = np.zeros((K, 2))
         th_col = np.array([-1] + [st.th_col[t] for t in st.theos])
         fr_col = np.array([st.fr_col[f] for f in st.frames])
-        row = 0
+        c3 = np.arange(3)
 
-        def put(row, cols, vals, which=None):
-            K = vals.shape[0]
-            if K == 0:
-                return
-            k = np.arange(K) if which is None else which
-            rr = row + 2 * k[:, None, None] + np.arange(2)[None, :, None]
-            J[rr, cols[:, None, :]] = vals
-
-        def theta_part(row, t, p, B, sig):
+        def theta_part(rows, t, p, B, sig):
             dp = np.stack([p[:, 1], -p[:, 0], np.zeros(len(p))], axis=1)
             vals = -np.einsum("kji,kj->ki", B, dp) / sig[:, None]
             ok = np.nonzero(th_col[t] >= 0)[0]  # the reference azimuth is fixed
-            put(row, th_col[t][ok][:, None], vals[ok][:, :, None], ok)
+            Jg[rows[ok], :, th_col[t][ok]] = vals[ok]
 
         a = self.A
+        o = 0
         if self.nA:
+            rows = np.arange(o, o + self.nA)
             th = az[a["t"]]
             Sf = S[a["f"]]
             q = -np.einsum("kij,kj->ki", Sf, a["n"])
             p = _rzT_apply(th, q)
-            rr = np.einsum("kji,kj->ki", a["B"], a["m"] - p) / a["sig"][:, None]
-            r[row:row + 2 * self.nA] = rr.ravel()
-            theta_part(row, a["t"], p, a["B"], a["sig"])
+            r[rows] = np.einsum("kji,kj->ki", a["B"], a["m"] - p) / a["sig"][:, None]
+            theta_part(rows, a["t"], p, a["B"], a["sig"])
             dpd = _rzT_apply(th, Sf @ _skews(a["n"]))
             vals = -np.einsum("kji,kjc->kic", a["B"], dpd) / a["sig"][:, None, None]
-            put(row, fr_col[a["f"]][:, None] + np.arange(3)[None, :], vals)
-            row += 2 * self.nA
+            Jg[rows[:, None, None], np.arange(2)[None, :, None],
+               (fr_col[a["f"]][:, None] + c3)[:, None, :]] = vals
+            o += self.nA
         t_ = self.T
         if self.nT:
+            rows = np.arange(o, o + self.nT)
             th = az[t_["t"]]
             q = t_["sgn"][:, None] * D[t_["l"]]
             p = _rzT_apply(th, q)
-            rr = np.einsum("kji,kj->ki", t_["B"], t_["m"] - p) / t_["sig"][:, None]
-            r[row:row + 2 * self.nT] = rr.ravel()
-            theta_part(row, t_["t"], p, t_["B"], t_["sig"])
+            r[rows] = np.einsum("kji,kj->ki", t_["B"], t_["m"] - p) / t_["sig"][:, None]
+            theta_part(rows, t_["t"], p, t_["B"], t_["sig"])
             dpa = _rzT_apply(th, t_["sgn"][:, None, None] * E[t_["l"]])
-            vals = -np.einsum("kji,kjc->kic", t_["B"], dpa) / t_["sig"][:, None, None]
-            put(row, ng + 2 * t_["l"][:, None] + np.arange(2)[None, :], vals)
-            row += 2 * self.nT
+            Jl[rows] = -np.einsum("kji,kjc->kic", t_["B"], dpa) / t_["sig"][:, None, None]
+            lk[rows] = t_["l"]
+            o += self.nT
         u = self.U
         if self.nU:
+            rows = np.arange(o, o + self.nU)
             Sf = S[u["f"]]
             p = -np.einsum("kji,kj->ki", Sf, D[u["l"]])
-            rr = np.einsum("kji,kj->ki", u["B"], u["u"] - p) / u["sig"][:, None]
-            r[row:row + 2 * self.nU] = rr.ravel()
-            dpd = _skews(p)
-            vals = -np.einsum("kji,kjc->kic", u["B"], dpd) / u["sig"][:, None, None]
-            put(row, fr_col[u["f"]][:, None] + np.arange(3)[None, :], vals)
+            r[rows] = np.einsum("kji,kj->ki", u["B"], u["u"] - p) / u["sig"][:, None]
+            vals = -np.einsum("kji,kjc->kic", u["B"], _skews(p)) / u["sig"][:, None, None]
+            Jg[rows[:, None, None], np.arange(2)[None, :, None],
+               (fr_col[u["f"]][:, None] + c3)[:, None, :]] = vals
             dpa = -np.einsum("kji,kjc->kic", Sf, E[u["l"]])
-            vals = -np.einsum("kji,kjc->kic", u["B"], dpa) / u["sig"][:, None, None]
-            put(row, ng + 2 * u["l"][:, None] + np.arange(2)[None, :], vals)
-        return J, r, E
+            Jl[rows] = -np.einsum("kji,kjc->kic", u["B"], dpa) / u["sig"][:, None, None]
+            lk[rows] = u["l"]
+        return (Jg, Jl, lk), r, E
 
-    def reduced(self, J, r):
-        """Schur complement on the local directions: (Nr, br, Nll_inv blocks, Nlg, bl)."""
+    def reduced(self, blocks, r):
+        """Normal equations with the directions eliminated (Schur complement):
+        ``(Nr, br, Li, Ngl, bl)`` with ``Li`` the (nl,2,2) inverse direction blocks and
+        ``Ngl`` (nl,ng,2). Built from the blocks without dense products (small matrices are
+        slow in threaded BLAS on a busy machine)."""
+        Jg, Jl, lk = blocks
         ng, nl = self.state.ng, self.nl
-        N = J.T @ J
-        b = -J.T @ r
-        Ngg, Ngl = N[:ng, :ng], N[:ng, ng:]
-        idx = np.arange(nl)
-        Nll = N[ng:, ng:].reshape(nl, 2, nl, 2)[idx, :, idx, :]  # (nl,2,2)
-        Li = np.linalg.inv(Nll)
-        Ngl3 = Ngl.reshape(ng, nl, 2)
-        bl = b[ng:].reshape(nl, 2)
-        X = np.einsum("gla,lab->glb", Ngl3, Li)  # Ngl Nll^-1
-        Nr = Ngg - X.reshape(ng, -1) @ Ngl.T
-        br = b[:ng] - X.reshape(ng, -1) @ b[ng:]
-        return Nr, br, Li, Ngl3, bl, N
+        Ngg = np.einsum("kai,kaj->ij", Jg, Jg)
+        bg = -np.einsum("kai,ka->i", Jg, r)
+        has = lk >= 0
+        L = lk[has]
+        Nll = np.zeros((nl, 2, 2))
+        np.add.at(Nll, L, np.einsum("kai,kaj->kij", Jl[has], Jl[has]))
+        Ngl = np.zeros((nl, ng, 2))
+        np.add.at(Ngl, L, np.einsum("kai,kaj->kij", Jg[has], Jl[has]))
+        bl = np.zeros((nl, 2))
+        np.add.at(bl, L, -np.einsum("kai,ka->ki", Jl[has], r[has]))
+        Li = _inv2(Nll)
+        X = np.einsum("lga,lab->lgb", Ngl, Li)
+        Nr = Ngg - np.einsum("lga,lha->gh", X, Ngl)
+        br = bg - np.einsum("lga,la->g", X, bl)
+        return 0.5 * (Nr + Nr.T), br, Li, Ngl, bl
 
     def rank_check(self, Nr):
         st = self.state
@@ -682,13 +725,14 @@ def solve(session: obsfile.Session, max_iter: int = GN_MAX_ITER) -> Solution:
     pb.initialise()
     st = pb.state
     it = 0
+    step = float("inf")
     for it in range(1, max_iter + 1):  # noqa: B007
-        J, r, E = pb.linearise()
-        Nr, br, Li, Ngl3, bl, _ = pb.reduced(J, r)
+        blocks, r, E = pb.linearise()
+        Nr, br, Li, Ngl, bl = pb.reduced(blocks, r)
         if it == 1:
             pb.rank_check(Nr)
         dg = np.linalg.solve(Nr, br)
-        dl = np.einsum("lab,lb->la", Li, bl - np.einsum("gla,g->la", Ngl3, dg))
+        dl = np.einsum("lab,lb->la", Li, bl - np.einsum("lga,g->la", Ngl, dg))
         st.apply(dg)
         if pb.nl:
             D = pb.D + np.einsum("lij,lj->li", E, dl)
@@ -699,32 +743,45 @@ def solve(session: obsfile.Session, max_iter: int = GN_MAX_ITER) -> Solution:
     else:
         pb.warnings.append(f"Gauss-Newton did not converge in {max_iter} iterations "
                            f"(last step {step / ARCSEC:.3g}\")")
-    J, r, E = pb.linearise()
-    Nr, br, Li, Ngl3, bl, N = pb.reduced(J, r)
-    Ninv = np.linalg.inv(N)
-    st.cov = 0.5 * (Ninv[:st.ng, :st.ng] + Ninv[:st.ng, :st.ng].T)
-    return _make_solution(pb, J, r, Ninv, it, Nr)
+    blocks, r, E = pb.linearise()
+    Nr, br, Li, Ngl, bl = pb.reduced(blocks, r)
+    C = np.linalg.inv(Nr)
+    st.cov = 0.5 * (C + C.T)
+    return _make_solution(pb, blocks, r, Li, Ngl, it)
 
 
-def _make_solution(pb: _Problem, J, r, Ninv, it, Nr) -> Solution:
+def _make_solution(pb: _Problem, blocks, r, Li, Ngl, it) -> Solution:
     st = pb.state
     s = pb.session
-    chi2 = float(r @ r)
+    Jg, Jl, lk = blocks
+    chi2 = float(np.sum(r * r))
     dof = pb.nr - (st.ng + 2 * pb.nl)
-    # residual covariance (whitened): I - J N^-1 J^T
-    h = np.einsum("ij,jk,ik->i", J, Ninv, J)
+    # leverage diag(J N^-1 J^T) from the blocks of N^-1: C_gg, C_lg = -Li Ngl^T C_gg,
+    # C_ll = Li + Li Ngl^T C_gg Ngl Li
+    C = st.cov
+    h = np.einsum("kai,ij,kaj->ka", Jg, C, Jg)
+    has = lk >= 0
+    if has.any():
+        L = lk[has]
+        G = np.einsum("lab,lgb->lag", Li, Ngl)  # Li Ngl^T  (nl,2,ng)
+        Clg = -np.einsum("lag,gh->lah", G, C)
+        Cll = Li + np.einsum("lag,lbg->lab", -Clg, G)
+        JgH, JlH = Jg[has], Jl[has]
+        h[has] += 2 * np.einsum("kab,kbi,kai->ka", JlH, Clg[L], JgH)
+        h[has] += np.einsum("kab,kbc,kac->ka", JlH, Cll[L], JlH)
     q = np.clip(1.0 - h, 0.0, None)
     w = np.where(q > 1e-12, r / np.sqrt(np.where(q > 1e-12, q, 1.0)), 0.0)
     sig = np.concatenate([pb.A["sig"], pb.T["sig"], pb.U["sig"]])
     ks = np.concatenate([pb.A["k"], pb.T["k"], pb.U["k"]])
     parts = (["theodolite"] * (pb.nA + pb.nT)) + (["tracker"] * pb.nU)
+    rs = r * (sig / ARCSEC)[:, None]
     res = []
     for j in range(len(ks)):
         k = int(ks[j])
-        rr = r[2 * j:2 * j + 2] * sig[j] / ARCSEC
-        ww = w[2 * j:2 * j + 2]
-        res.append(Residual(k, parts[j], s.observations[k].type, (float(rr[0]), float(rr[1])),
-                            (float(ww[0]), float(ww[1])), bool(np.abs(ww).max() > OUTLIER_W)))
+        res.append(Residual(k, parts[j], s.observations[k].type,
+                            (float(rs[j, 0]), float(rs[j, 1])),
+                            (float(w[j, 0]), float(w[j, 1])),
+                            bool(np.abs(w[j]).max() > OUTLIER_W)))
     res.sort(key=lambda x: (x.observation, x.part != "theodolite"))
     # transitions the session determines
     kinds = {f.id: f.kind for f in s.frames}

@@ -191,13 +191,13 @@ def test_empty_and_one_way_sightings(small):
 def test_rank_check_names_unknowns():
     pb = solver._Problem(sim.simulate_stage1(points=14, seed=3))
     pb.initialise()
-    J, r, _ = pb.linearise()
-    Nr = pb.reduced(J, r)[0]
+    blocks, r, _ = pb.linearise()
+    Nr = pb.reduced(blocks, r)[0]
     c = pb.state.th_col["T2"]
     Nr[c, :] = Nr[:, c] = 0.0
     with pytest.raises(SolverError, match="azimuth of theodolite 'T2'"):
         pb.rank_check(Nr)
-    Nr = pb.reduced(J, r)[0]
+    Nr = pb.reduced(blocks, r)[0]
     f = pb.state.fr_col["st1.cube"]
     Nr[f + 2] = Nr[f + 1] * 1.0
     Nr[:, f + 2] = Nr[:, f + 1] * 1.0
@@ -321,3 +321,33 @@ def test_full_solve_is_fast(session):
         solver.solve(session)
         ts.append(time.perf_counter() - t0)
     assert min(ts) < 0.060  # target 20 ms (bench measures it); slack for a loaded machine
+
+
+def test_normalised_residuals_use_dense_leverage(small):
+    """w = r / sqrt(1 - h), h = diag(J (J^T J)^-1 J^T) computed densely here."""
+    sol = solver.solve(small)
+    pb2 = solver._Problem(small)
+    pb2.initialise()
+    for _ in range(5):  # converge an independent copy of the problem
+        blocks, r, E = pb2.linearise()
+        Nr, br, Li, Ngl, bl = pb2.reduced(blocks, r)
+        dg = np.linalg.solve(Nr, br)
+        dl = np.einsum("lab,lb->la", Li, bl - np.einsum("lga,g->la", Ngl, dg))
+        pb2.state.apply(dg)
+        D = pb2.D + np.einsum("lij,lj->li", E, dl)
+        pb2.D = D / np.linalg.norm(D, axis=1)[:, None]
+    (Jg, Jl, lk), r, _ = pb2.linearise()
+    K, ng, nl = len(r), pb2.state.ng, pb2.nl
+    J = np.zeros((2 * K, ng + 2 * nl))
+    for k in range(K):
+        J[2 * k:2 * k + 2, :ng] = Jg[k]
+        if lk[k] >= 0:
+            J[2 * k:2 * k + 2, ng + 2 * lk[k]:ng + 2 * lk[k] + 2] = Jl[k]
+    h = np.diag(J @ np.linalg.inv(J.T @ J) @ J.T)
+    w = r.ravel() / np.sqrt(1 - h)
+    got = np.array([[x.normalised for x in sol.residuals if x.observation == k and x.part == p]
+                    for k, p in zip(np.concatenate([pb2.A["k"], pb2.T["k"], pb2.U["k"]]),
+                                    ["theodolite"] * (pb2.nA + pb2.nT) + ["tracker"] * pb2.nU,
+                                    strict=True)]).reshape(-1)
+    assert np.allclose(got, w, rtol=1e-6, atol=1e-9)
+    assert sol.chi2 == pytest.approx(float(r.ravel() @ r.ravel()), rel=1e-9)
