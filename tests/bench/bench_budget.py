@@ -1,0 +1,60 @@
+"""Bench: the budget's roll rule vs Monte Carlo, and the flight estimator's sigma vs truth.
+
+1. Vector-observation Monte Carlo (NOT the virtual stand) of the internal-frame fit for a
+   crosshair, points on the FOV edge and points spread over the FOV, against the exact
+   information-matrix sigmas and the paper's rule sigma_z ~ sigma_xy * 2/phi.
+2. Stage III: NEES of M[st2 <- st1] and M[gyro1 <- st1] over many simulated flights, for
+   several lengths of data (in correlation times), and the ratio honest/naive sigma.
+"""
+import math
+import time
+
+import numpy as np
+from staralign.core import budget as B
+from staralign.core import flight as F
+
+
+def roll_rule_mc(runs=3000):
+    sp = math.sqrt(10.0)
+    print(f"internal frame, {sp:.2f}\"/point, {runs} Monte Carlo runs (vector LSQ)")
+    print(f"{'layout':8s} {'N':>3s} {'FOV':>5s} {'xy MC':>8s} {'xy exact':>8s} {'z MC':>8s} "
+          f"{'z exact':>8s} {'z rule':>8s}")
+    for layout, n, fov in (("cross", 14, 20), ("cross", 26, 20), ("edge", 14, 20),
+                           ("disk", 14, 20), ("edge", 14, 10)):
+        c = B.roll_check(layout, n, fov, sp)
+        if layout == "cross":
+            dirs = B.cross_directions(n, 1.0)
+        elif layout == "edge":
+            dirs = B.edge_directions(n, fov)
+        else:
+            dirs = B.disk_directions(n, fov)
+        mc = B.monte_carlo_internal_frame(B.simulate_vector_lsq(dirs, sp * B.ARCSEC), runs,
+                                          seed=n + fov)
+        print(f"{layout:8s} {n:3d} {fov:5.1f} {mc['sigma_xy']:8.3f} {c.exact_xy:8.3f} "
+              f"{mc['sigma_z']:8.3f} {c.exact_z:8.3f} {c.rule_z:8.3f}")
+
+
+def flight_nees(seeds=40):
+    print(f"\nStage III over {seeds} seeds (2 Hz, Gauss-Markov tau 30 s, 10\", 20 deg)")
+    print(f"{'duration':>8s} {'T/tau':>6s} {'pair NEES':>9s} {'z rms x y z':>20s} "
+          f"{'gyro NEES':>9s} {'honest/naive':>12s}")
+    for dur in (600.0, 1800.0, 3600.0, 7200.0):
+        pn, gn, z, ratio = [], [], [], []
+        for s in range(seeds):
+            res = F.analyse(F.parse_flight_csv(F.simulate_stage3(
+                F.Stage3Config(seed=1000 + s, duration=dur))))
+            p, g = res["pairs"][0], res["gyros"][0]
+            pn.append(p["nees"])
+            gn.append(g["nees"])
+            z.append(np.array(p["truth_error_arcsec"]) / np.array(p["sigma_arcsec"]))
+            ratio.append(np.mean(np.array(p["sigma_arcsec"]) / np.array(p["naive_sigma_arcsec"])))
+        zr = np.sqrt(np.mean(np.array(z) ** 2, axis=0))
+        print(f"{dur:8.0f} {dur / 30:6.0f} {np.mean(pn):9.2f} "
+              f"{zr[0]:6.2f} {zr[1]:6.2f} {zr[2]:6.2f} {np.mean(gn):9.2f} {np.mean(ratio):12.1f}")
+
+
+if __name__ == "__main__":
+    t0 = time.time()
+    roll_rule_mc()
+    flight_nees()
+    print(f"\n{time.time() - t0:.1f} s")
