@@ -63,9 +63,9 @@ def _scan(args) -> int:
     if not args.simulated:
         return error("only --simulated scans are available from the command line so far "
                      "(real devices: use the GUI or `staralign device`)")
-    if not 2 <= args.points <= 30:
-        return error(f"--points must be between 2 and 30 (1 degree nodes inside the field of "
-                     f"view), got {args.points}")
+    if not 5 <= args.points <= 30:
+        return error(f"--points must be between 5 and 30 (a cross of 1 degree nodes inside "
+                     f"the field of view; the paper uses 14 to 26), got {args.points}")
     if args.delay < 0:
         return error("--delay must not be negative")
     store = open_db_or_report(args, create=True)
@@ -145,7 +145,7 @@ def register(sub) -> None:
                    help="use the virtual stand and simulated devices")
     add_db_argument(p)
     p.add_argument("--points", type=int, default=14, metavar="N",
-                   help="crosshair scan nodes, 1 degree apart (default 14)")
+                   help="crosshair scan nodes, 1 degree apart, 5 to 30 (default 14)")
     p.add_argument("--seed", type=int, default=0, metavar="S",
                    help="seed of the simulated stand and its noise (default 0)")
     p.add_argument("--delay", type=float, default=0.0, metavar="SECONDS",

@@ -1,0 +1,155 @@
+"""`staralign scan/sessions/resume/export/report` on foreign and damaged files, status listing,
+and the simulated devices (serial GeoCOM/STL-1 path == direct path, readings near the truth)."""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from staralign.app import cli
+from staralign.core import scan as sc
+from staralign.core import store as st
+from staralign.core.readings import line_of_sight
+
+
+def _run(*args, timeout=60):
+    return subprocess.run([sys.executable, "-m", "staralign", *args], capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def _sha(p):
+    return hashlib.sha256(open(p, "rb").read()).hexdigest()
+
+
+def _bad_files(tmp_path):
+    rnd = tmp_path / "random.db"
+    rnd.write_bytes(np.random.default_rng(0).bytes(4096))
+    txt = tmp_path / "notes.txt"
+    txt.write_text("not a database\n")
+    foreign = tmp_path / "foreign.db"
+    c = sqlite3.connect(foreign)
+    c.execute("CREATE TABLE accounts (id INTEGER PRIMARY KEY)")
+    c.commit()
+    c.close()
+    good = tmp_path / "good.db"
+    assert cli.main(["scan", "--simulated", "--db", str(good), "--points", "5"]) == 0
+    trunc = tmp_path / "truncated.db"
+    data = good.read_bytes()
+    trunc.write_bytes(data[: len(data) // 2 - 100])
+    return [rnd, txt, foreign, trunc]
+
+
+def test_commands_refuse_foreign_and_damaged_files_without_traceback(tmp_path):
+    files = _bad_files(tmp_path)
+    for f in files:
+        before = _sha(f)
+        for args in (["sessions", "--db", str(f)],
+                     ["scan", "--simulated", "--db", str(f), "--points", "5"],
+                     ["resume", "1", "--db", str(f)],
+                     ["export", "1", "--db", str(f), "--out", str(tmp_path / "x.json")],
+                     ["report", "1", "--db", str(f), "--pdf", str(tmp_path / "x.pdf")]):
+            r = _run(*args)
+            assert r.returncode == 2, (f, args, r.stdout, r.stderr)
+            assert "Traceback" not in r.stderr
+            lines = r.stderr.strip().splitlines()
+            assert len(lines) == 1 and lines[0].startswith("staralign: error: "), r.stderr
+            assert ("not an SQLite file" in lines[0] or "another application" in lines[0]
+                    or "damaged" in lines[0]), lines[0]
+            assert _sha(f) == before, f"{f.name} was modified by {args[0]}"
+        assert not (tmp_path / "x.json").exists() and not (tmp_path / "x.pdf").exists()
+
+
+def test_sessions_lists_status_and_counts_and_resume_completes(tmp_path):
+    db = tmp_path / "s.db"
+    proc = subprocess.Popen([sys.executable, "-m", "staralign", "scan", "--simulated", "--db",
+                             str(db), "--points", "6", "--delay", "0.2", "--json-lines"],
+                            stdout=subprocess.PIPE, text=True)
+    lines = []
+    for line in proc.stdout:
+        lines.append(json.loads(line))
+        if sum("step" in x for x in lines) == 3:
+            break
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(10)
+    r = _run("sessions", "--db", str(db), "--json")
+    assert r.returncode == 0, r.stderr
+    (s,) = json.loads(r.stdout)
+    assert s["status"] == "interrupted" and s["planned_steps"] == 16
+    assert 3 <= s["observations"] < 16 and s["results"] == 0
+    r = _run("sessions", "--db", str(db))
+    assert "interrupted" in r.stdout and f"{s['observations']}/16" in r.stdout
+    r = _run("resume", "1", "--db", str(db), "--delay", "0", "--json-lines")
+    assert r.returncode == 0, r.stderr
+    out = [json.loads(x) for x in r.stdout.splitlines()]
+    steps = [x["step"] for x in out if "step" in x]
+    assert steps == list(range(s["observations"], 16))
+    assert out[-1]["summary"]["status"] == "complete"
+    (s2,) = json.loads(_run("sessions", "--db", str(db), "--json").stdout)
+    assert s2["status"] == "complete" and s2["observations"] == 16 and s2["results"] == 3
+    r = _run("resume", "1", "--db", str(db))
+    assert r.returncode == 2 and "already complete" in r.stderr
+
+
+def test_serial_devices_give_the_same_observations_as_the_direct_path():
+    params = sc.simulated_params(seed=4, points=6, delay=0)
+    a = sc.SimulatedSession.build(params, serial=True)
+    b = sc.SimulatedSession.build(params, serial=False)
+    assert a._servers is not None and "GeoCOM" in a.device_note
+    a.connect()
+    b.connect()
+    try:
+        for step in a.procedure.plan:
+            oa, ob = a.measure(step), b.measure(step)
+            assert oa.keys() == ob.keys()
+            assert oa["hz_deg"] == pytest.approx(ob["hz_deg"], abs=1e-10)
+            assert oa["v_deg"] == pytest.approx(ob["v_deg"], abs=1e-10)
+            if "vector" in oa:
+                assert np.allclose(oa["vector"], ob["vector"], atol=1e-8)
+    finally:
+        a.close()
+        b.close()
+
+
+def test_simulated_readings_are_noisy_versions_of_the_truth():
+    params = sc.simulated_params(seed=9, points=14, delay=0)
+    sim = sc.SimulatedSession.build(params, serial=False)
+    sim.connect()
+    stand = sim.stand
+    errs = []
+    for step in sim.procedure.plan:
+        o = sim.measure(step)
+        s_meas = line_of_sight(o["hz_deg"], o["v_deg"], o["circle"])
+        tid = o["theodolite"]
+        if o["type"] == "autocollimation":
+            s_true = -stand.to_theodolite(tid, stand.face_normal_stand(o["frame"], o["face"]))
+        elif o["type"] == "sighting":
+            d = stand._position(o["target"]) - stand._position(tid)
+            s_true = stand.to_theodolite(tid, d / np.linalg.norm(d))
+        else:
+            hz, v = step.payload
+            s_true = line_of_sight(hz, v)
+        errs.append(math.degrees(math.acos(min(1.0, float(s_meas @ s_true)))) * 3600)
+    errs = np.array(errs)
+    # 3" per axis: the angular error is Rayleigh with mean 3*sqrt(pi/2) = 3.76"
+    assert 0 < errs.min() and errs.max() < 20 and 2.0 < errs.mean() < 6.0
+
+
+def test_store_acknowledgement_order_in_process(tmp_path, capsys):
+    db = tmp_path / "s.db"
+    assert cli.main(["scan", "--simulated", "--db", str(db), "--points", "5",
+                     "--json-lines"]) == 0
+    out = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
+    events = [x for x in out if "step" in x]
+    assert [e["step"] for e in events] == list(range(15))
+    assert {e["type"] for e in events} == {"sighting", "autocollimation", "star"}
+    s = st.open_store(db)
+    stored = {o.step: o.data for o in s.observations(1)}
+    s.close()
+    assert all(stored[e["step"]] == e["observation"] for e in events)
