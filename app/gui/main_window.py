@@ -247,12 +247,12 @@ class MainWindow(QMainWindow):
         """Manual mode: take the current step only, then wait for Next."""
         if self.worker is None or not self.worker.running:
             self._new_worker(self.wizard.points.value())
-            self.wizard.set_mode("review")
+            self.wizard.set_mode("taking")
             self.worker.start(step_mode=True)
             return
         if self.wizard.mode in ("stepping", "paused"):
             self.worker.set_step_mode(True)
-            self.wizard.set_mode("review")
+            self.wizard.set_mode("taking")
             self.worker.resume()
 
     def next_step(self) -> None:
@@ -309,7 +309,8 @@ class MainWindow(QMainWindow):
         self._dirty = True
 
     def _on_step_paused(self, next_index: int) -> None:
-        if self.wizard.mode == "review":
+        if self.wizard.mode == "taking":
+            self.wizard.set_mode("review")
             res = self.last
             self.wizard.message.setText(self.tr("Reading stored: %1. Press Next (F6).")
                                         .replace("%1", res.reading_text if res else ""))

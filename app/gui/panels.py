@@ -172,7 +172,7 @@ class WizardPanel(QGroupBox):
         self.shortcuts = [QShortcut(QKeySequence(Qt.Key_F5), self, self.take_btn.click),
                           QShortcut(QKeySequence(Qt.Key_F6), self, self.next_btn.click)]
         for s in self.shortcuts:
-            s.setContext(Qt.WindowShortcut)
+            s.setContext(Qt.ApplicationShortcut)
         self.set_mode("idle")
 
     def describe(self, step, total: int) -> None:
@@ -224,13 +224,13 @@ class WizardPanel(QGroupBox):
                                    .replace("%3", f"{seconds_left:.0f}"))
 
     def set_mode(self, mode: str) -> None:
-        """idle | running | paused | stepping | review | done"""
+        """idle | running | paused | stepping | taking | review | done"""
         self.mode = mode
         self.start_btn.setEnabled(mode in ("idle", "done"))
         self.points.setEnabled(mode in ("idle", "done"))
         self.pause_btn.setEnabled(mode == "running")
         self.resume_btn.setEnabled(mode == "paused")
-        self.abort_btn.setEnabled(mode in ("running", "paused", "stepping", "review"))
+        self.abort_btn.setEnabled(mode in ("running", "paused", "stepping", "taking", "review"))
         self.take_btn.setEnabled(mode in ("idle", "stepping", "paused"))
         self.next_btn.setEnabled(mode == "review")
 

@@ -1,0 +1,341 @@
+"""The Qt shell driven end to end on the simulated stand (pytest-qt under pytest-xvfb's Xvfb).
+
+Screenshots go to tests/artifacts/ (the ``artifacts_dir`` fixture).
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.gui
+
+pytest.importorskip("pytestqt")
+pytest.importorskip("pyvistaqt")
+
+if not os.environ.get("DISPLAY"):
+    pytest.skip("needs an X server (pytest-xvfb starts Xvfb when installed)",
+                allow_module_level=True)
+
+from PySide6.QtCore import QCoreApplication, QElapsedTimer, Qt, QTimer  # noqa: E402
+
+from staralign.core.rotations import ARCSEC, format_dms, matrix_to_rotvec  # noqa: E402
+
+MAIN = "M[st1.cube <- st1.internal]"
+
+
+def _args(tmp_path, **kw):
+    ns = argparse.Namespace(seed=kw.get("seed", 7), db=str(tmp_path / "s.sqlite"),
+                            settings=str(tmp_path / "settings.ini"), lang=None,
+                            delay=kw.get("delay", 0.02))
+    return ns
+
+
+@pytest.fixture
+def window(qtbot, tmp_path):
+    from staralign.app.gui.app import build_window
+    wins = []
+
+    def make(**kw):
+        w = build_window(_args(tmp_path, **kw))
+        qtbot.addWidget(w)
+        w.show()
+        qtbot.waitExposed(w)
+        qtbot.waitUntil(lambda: w.view3d.plotter is not None, timeout=10000)
+        qtbot.wait(50)
+        w.raise_()
+        w.activateWindow()           # keyboard shortcuts need the active window
+        from PySide6.QtTest import QTest
+        QTest.qWaitForWindowActive(w, 3000)
+        print("active:", w.isActiveWindow())
+        wins.append(w)
+        return w
+    yield make
+    for w in wins:
+        w.close()
+
+
+def _connect_all(qtbot, w):
+    w.connect_all()
+    qtbot.waitUntil(lambda: all(w.backend.is_connected(d.id) for d in w.backend.devices()),
+                    timeout=5000)
+    qtbot.waitUntil(lambda: all(w.devices.state_text(i) == "connected" for i in w.devices.ids),
+                    timeout=5000)
+
+
+def _points_done(w) -> int:
+    s = w.session
+    return sum(1 for st in s.star_steps if st.index in s.done)
+
+
+class LatencyProbe:
+    """A 10 ms QTimer; records how late each tick arrives (event-loop latency)."""
+
+    def __init__(self):
+        self.t = QElapsedTimer()
+        self.t.start()
+        self.last = 0
+        self.late: list[float] = []
+        self.timer = QTimer()
+        self.timer.setInterval(10)
+        self.timer.timeout.connect(self._tick)
+        self.timer.start()
+
+    def _tick(self):
+        now = self.t.elapsed()
+        if self.last:
+            self.late.append(max(0, now - self.last - 10))
+        self.last = now
+
+    def stop(self):
+        self.timer.stop()
+        return np.asarray(self.late, float)
+
+
+def _independent_solution(db_path, session_id, stand):
+    """Re-solve the stored observations with a fresh solver (not the GUI's instance)."""
+    from staralign.app.gui import fallback as fb
+    from staralign.core.readings import line_of_sight
+    from staralign.core.store import open_store
+    store = open_store(db_path, create=False)
+    obs = store.observations(session_id)
+    store.close()
+    so = fb.StarPairSolver(sigma_theod=stand.sigma_theod, sigma_star=stand.sigma_star,
+                           face_normals={f: n for f, n in stand.faces.values()})
+    for o in obs:
+        d = o.data
+        s = line_of_sight(d["hz_deg"], d["v_deg"], d["circle"])
+        if d["type"] == "sighting":
+            so.add_sighting(d["theodolite"], d["target"], s)
+        elif d["type"] == "autocollimation":
+            so.add_autocollimation(d["theodolite"], d["face"], s)
+        else:
+            so.add_star(d["theodolite"], s, np.asarray(d["vector"]))
+    est, _, chi2, dof = so.solve()
+    return obs, next(e for e in est if e.src == "st1.internal" and e.dst == "st1.cube"), \
+        chi2, dof
+
+
+def test_full_scan_pause_resume_fault(qtbot, window, artifacts_dir):
+    w = window(delay=0.03)
+    qtbot.waitUntil(lambda: w.view3d.plotter is not None, timeout=10000)
+    _connect_all(qtbot, w)
+    probe = LatencyProbe()
+    w.start_scan(14)
+    assert w.wizard.mode == "running"
+    qtbot.waitUntil(lambda: _points_done(w) >= 3, timeout=15000)
+
+    # pause: nothing is taken while paused
+    w.wizard.pause_btn.click()
+    assert w.wizard.mode == "paused"
+    qtbot.wait(150)                      # let the worker reach its checkpoint
+    n_paused = len(w.session.done)
+    qtbot.wait(400)
+    assert len(w.session.done) == n_paused, "a step was taken while paused"
+    assert w.wizard.resume_btn.isEnabled()
+    w.wizard.resume_btn.click()
+    qtbot.waitUntil(lambda: len(w.session.done) > n_paused, timeout=5000)
+
+    # a device fault: the scan pauses with a clear message and keeps its place
+    with qtbot.waitSignal(w.worker.fault, timeout=10000) as blocker:
+        w.inject_fault("st1")
+    fault_step, msg = blocker.args
+    assert "st1" in msg and "fault" in msg
+    assert w.wizard.mode == "paused"
+    assert "Device fault at step" in w.wizard.message.text()
+    assert "Resume" in w.wizard.message.text()
+    assert w.devices.table.item(w.devices.ids.index("st1"), 3).text() == msg
+    assert fault_step not in w.session.done
+    done_at_fault = set(w.session.done)
+    qtbot.wait(300)
+    assert set(w.session.done) == done_at_fault
+    w.grab().save(str(artifacts_dir / "gui_fault_paused.png"))
+
+    with qtbot.waitSignal(w.scan_finished, timeout=30000) as fin:
+        w.wizard.resume_btn.click()
+    assert fin.args == ["complete"]
+    late = probe.stop()
+    assert w.wizard.progress.value() == 14 == w.wizard.progress.maximum()
+
+    # the store holds every step exactly once, in order; the faulted step was taken on resume
+    obs, ref, chi2, dof = _independent_solution(w.session.db_path, w.session.session_id,
+                                                w.backend.stand)
+    assert [o.step for o in obs] == list(range(len(w.session.steps)))
+    assert fault_step in {o.step for o in obs}
+
+    # the results panel shows the solver's values
+    qtbot.waitUntil(lambda: MAIN in [t.key for t in w.results.trans], timeout=3000)
+    rv = matrix_to_rotvec(ref.matrix)
+    for col, a in zip((1, 2, 3), rv, strict=True):
+        assert w.results.cell(MAIN, col) == format_dms(math.degrees(a), 2, signed=True)
+    sig = np.sqrt(np.diag(ref.cov)) / ARCSEC
+    d = math.sqrt((sig[0] ** 2 + sig[1] ** 2) / 2)
+    assert w.results.cell(MAIN, 4) == f"{d:.2f}\""
+    assert w.results.cell(MAIN, 5) == f"{sig[2]:.2f}\""
+    assert f"chi2 = {chi2:.2f} with {dof} dof" in w.results.title.text()
+    w.results.unit_btn.click()
+    assert w.results.cell(MAIN, 1) == f"{rv[0] / ARCSEC:+.2f}\""
+    # and the estimate is where the simulator's truth says, within 4 sigma per axis
+    err = matrix_to_rotvec(ref.matrix.T @ w.backend.stand.truth.m_cube_from_int) / ARCSEC
+    assert np.all(np.abs(err) < 4 * sig + 0.5), (err, sig)
+
+    # the views got the data: 14 star points in the FOV plot, sigma history, 3D rendered
+    assert len(w.plots.taken.data) == 14
+    assert len(w.plots.hist) == 13           # from the 2nd point on
+    assert w.plots.hist[-1][2] < w.plots.hist[0][2]   # roll sigma shrinks with points
+    assert w.view3d.n_renders >= 2
+    assert w.view3d.n_renders < 10 * (len(w.session.steps) + 30)  # timer-driven, not per call
+    assert late.size > 20
+    print(f"event-loop latency during the scan: median {np.median(late):.1f} ms, "
+          f"max {late.max():.1f} ms over {late.size} ticks")
+    assert np.median(late) < 50
+    assert w.session_panel.get("status") == "complete"
+    assert w.grab_png(artifacts_dir / "gui_scan_complete.png")
+
+
+def test_manual_take_next_and_abort(qtbot, window, artifacts_dir):
+    w = window(delay=0.0)
+    _connect_all(qtbot, w)
+    assert "Connect the devices" in w.wizard.instruction.text()
+    qtbot.keyClick(w, Qt.Key_F5)             # take the first reading
+    qtbot.waitUntil(lambda: w.session is not None and len(w.session.done) == 1, timeout=5000)
+    qtbot.waitUntil(lambda: "Reading stored" in w.wizard.message.text(), timeout=3000)
+    assert w.wizard.mode == "review" and w.wizard.next_btn.isEnabled()
+    assert not w.wizard.take_btn.isEnabled()
+    qtbot.wait(200)
+    assert len(w.session.done) == 1          # waits for the operator
+    qtbot.keyClick(w, Qt.Key_F6)             # next
+    assert w.wizard.mode == "stepping"
+    assert "Mutual sighting: point theodolite T2 at the telescope of T1" in \
+        w.wizard.instruction.text()
+    assert w.wizard.step_label.text() == "Step 2 of 20"
+    qtbot.keyClick(w, Qt.Key_F5)
+    qtbot.waitUntil(lambda: len(w.session.done) == 2, timeout=5000)
+    for _ in range(4):                        # T1<->T3 and both autocollimations
+        qtbot.waitUntil(lambda: w.wizard.mode == "review", timeout=3000)
+        qtbot.waitUntil(lambda: w.wizard.next_btn.isEnabled(), timeout=3000)
+        qtbot.keyClick(w, Qt.Key_F6)
+        qtbot.keyClick(w, Qt.Key_F5)
+    qtbot.waitUntil(lambda: len(w.session.done) == 6, timeout=5000)
+    qtbot.waitUntil(lambda: w.wizard.next_btn.isEnabled(), timeout=3000)
+    qtbot.keyClick(w, Qt.Key_F6)
+    assert "Scan point 1" in w.wizard.instruction.text()
+    assert "star tracker st1" in w.wizard.target.text()
+    w.grab().save(str(artifacts_dir / "gui_manual_step.png"))
+    with qtbot.waitSignal(w.scan_finished, timeout=5000) as fin:
+        w.wizard.abort_btn.click()
+    assert fin.args == ["interrupted"]
+    from staralign.core.store import open_store
+    st = open_store(w.session.db_path, create=False)
+    sess = st.get_session(w.session.session_id)
+    assert sess.status == "interrupted" and sess.n_observations == 6
+    st.close()
+
+
+def test_explorer_and_budget(qtbot, window, artifacts_dir):
+    w = window(delay=0.0)
+    _connect_all(qtbot, w)
+    with qtbot.waitSignal(w.scan_finished, timeout=20000):
+        w.start_scan(10)
+    w.tabs.setCurrentWidget(w.explorer)
+    ex = w.explorer
+    gv = ex.gv
+    assert gv is not None and gv.engine == "core.frames"
+    assert set(gv.nodes) == {"T1", "T2", "T3", "st1.cube", "st1.internal"}
+    assert len(ex.picture.edge_items) == 4              # measured edges; derived one excluded
+    # click an edge: matrix, covariance, provenance
+    item = next(i for i in ex.picture.edge_items if i.edge.src == "st1.internal")
+    ex.picture.edge_clicked.emit(item.edge)
+    txt = ex.detail.toPlainText()
+    assert "M[T1 <- st1.internal]" in txt and "covariance" in txt and "star points" in txt
+    # pick two frames: the path and the estimate agree with the results panel
+    ex.frame_a.setCurrentText("st1.internal")
+    ex.frame_b.setCurrentText("st1.cube")
+    ex.query_btn.click()
+    txt = ex.detail.toPlainText()
+    assert "Path: st1.internal -> T1 -> st1.cube" in txt
+    main = next(t for t in w.results.trans if t.key == MAIN)
+    fused = gv.fused("st1.internal", "st1.cube")
+    assert np.allclose(fused.matrix, main.matrix, atol=1e-12)
+    assert np.allclose(fused.sigma_arcsec(), main.sigma_arcsec(), rtol=1e-6)
+    w.grab().save(str(artifacts_dir / "gui_explorer_graph.png"))
+    # the budget what-if: totals follow sqrt(sum n sigma^2) live
+    ex.tabs.setCurrentWidget(ex.budget)
+    b = ex.budget
+    total = lambda: float(b.table.item(2, 1).text().rstrip('"'))  # noqa: E731
+    before = total()
+    b.inputs["n_points"].setValue(26)
+    after = total()
+    p = b.params()
+    s_xy = math.hypot(p["sigma_star"], p["sigma_theod"]) / math.sqrt(26)
+    expect = math.hypot(s_xy, p["sigma_theod"] * math.sqrt(p["n_transfer"]))
+    assert after < before and after == pytest.approx(expect, abs=0.006)
+    w.grab().save(str(artifacts_dir / "gui_explorer_budget.png"))
+    ex.tabs.setCurrentWidget(ex.frames3d)
+    qtbot.waitUntil(lambda: ex.frames3d.plotter is not None and not ex.frames3d.dirty,
+                    timeout=10000)
+    assert set(ex.frames3d.frames) == set(gv.nodes)
+    w.grab().save(str(artifacts_dir / "gui_explorer_3d.png"))
+
+
+def test_settings_remembered(qtbot, window, tmp_path):
+    w = window()
+    w.wizard.points.setValue(22)
+    w.view3d.set_exaggeration(1000)
+    w.close()
+    w2 = window()
+    assert w2.wizard.points.value() == 22
+    assert w2.view3d.exaggeration == pytest.approx(1000, rel=1e-6)
+
+
+def test_russian_translation(qtbot, qapp):
+    from staralign.app.gui.app import I18N_DIR, install_translator
+    from staralign.app.gui.panels import WizardPanel
+    assert (I18N_DIR / "staralign_ru.ts").is_file() and (I18N_DIR / "staralign_ru.qm").is_file()
+    tr = install_translator(qapp, "ru")
+    assert tr is not None
+    try:
+        p = WizardPanel()
+        qtbot.addWidget(p)
+        assert p.start_btn.text() == "Начать скан"
+        assert p.pause_btn.text() == "Пауза"
+        assert QCoreApplication.translate("WizardPanel", "Abort") == "Прервать"
+    finally:
+        qapp.removeTranslator(tr)
+    assert WizardPanel().start_btn.text() == "Start scan"
+
+
+def test_gui_command_screenshot_and_startup(tmp_path, artifacts_dir):
+    """`staralign gui --demo --screenshot` runs a scan, saves a PNG and quits."""
+    shot = artifacts_dir / "gui_command_screenshot.png"
+    if shot.exists():
+        shot.unlink()
+    t0 = time.perf_counter()
+    out = subprocess.run(
+        [sys.executable, "-m", "staralign", "gui", "--demo", "--screenshot", str(shot),
+         "--delay", "0.01", "--points", "14", "--startup-report",
+         "--settings", str(tmp_path / "s.ini"), "--db", str(tmp_path / "d.sqlite")],
+        capture_output=True, text=True, timeout=90, env={**os.environ})
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert shot.is_file() and shot.stat().st_size > 50_000
+    line = next(ln for ln in out.stdout.splitlines() if ln.startswith("startup:"))
+    startup = float(line.split("after")[1].split()[0])
+    print(f"startup {startup:.2f} s; whole command {time.perf_counter() - t0:.1f} s")
+    assert startup < 4.0      # target 2 s; slack for the loaded test machine (bench measures)
+
+
+def test_demo_without_display_runs_cli_scan(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    out = subprocess.run([sys.executable, "-m", "staralign", "demo", "--db",
+                          str(tmp_path / "d.sqlite"), "--points", "10"],
+                         capture_output=True, text=True, timeout=60, env=env)
+    assert out.returncode == 0, out.stderr
+    assert "no display" in out.stderr
+    assert "complete, 16/16 observations stored" in out.stdout
+    assert MAIN in out.stdout
