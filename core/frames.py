@@ -858,12 +858,16 @@ class FrameGraph:
         except (TypeError, ValueError) as exc:
             raise InvalidMatrixError(f"{name}: matrix is not numeric ({exc})") from None
         if a.shape == (3, 3):
-            # fast path: orthonormal to round-off and right-handed (NaN/inf fail the test)
-            err = float(np.abs(a @ a.T - _I3).max())
-            if err <= 1e-12:
-                (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = a.tolist()
+            # fast path: finite, orthonormal to round-off and right-handed
+            (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = a.tolist()
+            if math.isfinite(a0 + a1 + a2 + b0 + b1 + b2 + c0 + c1 + c2):
+                err = max(abs(a0 * a0 + a1 * a1 + a2 * a2 - 1.0),
+                          abs(b0 * b0 + b1 * b1 + b2 * b2 - 1.0),
+                          abs(c0 * c0 + c1 * c1 + c2 * c2 - 1.0),
+                          abs(a0 * b0 + a1 * b1 + a2 * b2), abs(a0 * c0 + a1 * c1 + a2 * c2),
+                          abs(b0 * c0 + b1 * c1 + b2 * c2))
                 det = a0 * (b1 * c2 - b2 * c1) - a1 * (b0 * c2 - b2 * c0) + a2 * (b0 * c1 - b1 * c0)
-                if det > 0:
+                if err <= 1e-12 and det > 0:
                     return a
         try:
             r, note = orthonormal_check(a, name=name, tol=ORTHO_ACCEPT_TOL)
@@ -907,16 +911,16 @@ class FrameGraph:
                 raise InvalidEdgeError(f"{name}: cov must be 3x3, got shape {c.shape}")
             (c00, c01, c02), (c10, c11, c12), (c20, c21, c22) = c.tolist()
             vals = (c00, c01, c02, c10, c11, c12, c20, c21, c22)
-            if not all(math.isfinite(v) for v in vals):
+            if not math.isfinite(sum(vals)):
                 raise InvalidEdgeError(f"{name}: cov contains NaN or infinity")
-            scale = max(abs(v) for v in vals)
+            scale = max(map(abs, vals))
             if scale == 0.0:
                 return None
             tol = 1e-9 * scale
             if abs(c01 - c10) > tol or abs(c02 - c20) > tol or abs(c12 - c21) > tol:
                 raise InvalidEdgeError(f"{name}: cov is not symmetric")
-            c = 0.5 * (c + c.T)
-            c01, c02, c12 = c[0, 1], c[0, 2], c[1, 2]
+            c01, c02, c12 = 0.5 * (c01 + c10), 0.5 * (c02 + c20), 0.5 * (c12 + c21)
+            c = np.array([[c00, c01, c02], [c01, c11, c12], [c02, c12, c22]])
             # positive definite (Sylvester) and condition number below ~1e12 (trace bound)
             m2 = c00 * c11 - c01 * c01
             det = c00 * (c11 * c22 - c12 * c12) - c01 * (c01 * c22 - c12 * c02) \

@@ -36,19 +36,23 @@ except ImportError:  # pragma: no cover
     gtsam = None
 
 
-def timed(fn, min_time=0.3, max_rep=200, min_rep=3):
-    """Median wall time (s) of ``fn()`` over repeats (one run if a run takes > min_time)."""
+def timed(fn, min_time=0.3, max_rep=200, min_rep=3, keep=False):
+    """Median wall time (s) of ``fn()`` over repeats (one run if a run takes > min_time).
+
+    With ``keep`` returns ``(time, last result)``.
+    """
     times = []
     t_start = time.perf_counter()
     while True:
         t0 = time.perf_counter()
-        fn()
+        out = fn()
         times.append(time.perf_counter() - t0)
         total = time.perf_counter() - t_start
         if times[-1] > min_time or len(times) >= max_rep or (total > min_time
                                                               and len(times) >= min_rep):
             break
-    return statistics.median(times)
+    med = statistics.median(times)
+    return (med, out) if keep else med
 
 
 def fmt_t(s: float) -> str:
@@ -101,16 +105,13 @@ def bench_build_lookup(rows, sizes, n_lookup, rng):
             pairs = make_topology(kind, n, rng)
             edges = make_edges(pairs, rng)
             edges4 = [(a, b, homog(m)) for a, b, m, _ in edges]
-            t_ours = timed(lambda edges=edges: build_ours(edges))
-            t_p3f = timed(lambda e4=edges4: build_p3d(e4, False), min_time=0.5)
-            t_p3t = timed(lambda e4=edges4: build_p3d(e4, True), min_time=0.5)
+            t_ours, g = timed(lambda edges=edges: build_ours(edges), keep=True)
+            t_p3f, tmf = timed(lambda e4=edges4: build_p3d(e4, False), min_time=0.5, keep=True)
+            t_p3t, tmt = timed(lambda e4=edges4: build_p3d(e4, True), min_time=0.5, keep=True)
             rows.append((f"build {kind} {n}", t_ours, t_p3f, t_p3t,
                          100.0 if n == 1000 else None))
             q = rng.integers(0, n, size=(n_lookup, 2))
             qn = [(f"f{a}", f"f{b}") for a, b in q if a != b]
-            g = build_ours(edges)
-            tmf = build_p3d(edges4, False)
-            tmt = build_p3d(edges4, True)
             # correctness on a few pairs: same matrix as pytransform3d (M[b <- a] = T_a2b)
             for a, b in qn[:20]:
                 t = g.transition(a, b)
