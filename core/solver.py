@@ -184,6 +184,7 @@ class Solution:
     vertical_checks: list[VerticalCheck]
     warnings: list[str] = field(default_factory=list)
     _state: _State | None = field(default=None, repr=False)
+    _kinds: dict = field(default_factory=dict, repr=False)
 
     @property
     def reference(self) -> str:
@@ -225,8 +226,10 @@ class Solution:
         """A spanning tree of transitions (no loops, so nothing is counted twice when fused):
         every determined frame linked to the first one (an internal frame when there is one).
         Correlations between these edges are not carried."""
-        fr = self._state.frames
-        return [self._state.transition(fr[0], f) for f in fr[1:]]
+        fr = list(self._state.frames)
+        internal = [f for f in fr if self._kinds.get(f) == "internal"]
+        root = internal[0] if internal else fr[0]
+        return [self._state.transition(root, f) for f in fr if f != root]
 
     def to_frame_graph(self, graph, provenance: str | dict | None = None):
         """Add :meth:`edges` to a :class:`staralign.core.frames.FrameGraph`."""
@@ -805,7 +808,7 @@ def _make_solution(pb: _Problem, blocks, r, Li, Ngl, it) -> Solution:
         vchecks.append(VerticalCheck(a, b, len(va), len(vb),
                                      (np.mean(va) + np.mean(vb) - 180.0) * 3600.0))
     return Solution(trans, res, chi2, int(dof), it, az, az_sig, vchecks, list(pb.warnings),
-                    _state=st)
+                    _state=st, _kinds=kinds)
 
 
 # --------------------------------------------------------------------------- incremental
@@ -839,14 +842,15 @@ class IncrementalSolver:
         self._theo_sig = {t.id: t.sigma_arcsec * ARCSEC for t in session.theodolites}
         self._instr = {i.id: i for i in session.instruments}
         self.added: list[obsfile.Observation] = []
+        self._cams: dict = {}
 
     def add_point(self, observations: Sequence[obsfile.Observation]) -> PointUpdate:
         """Add the star observations of one new scan point and update the estimate."""
         st = self.state
         obs = list(observations)
-        if not obs or any(o.type != "star" or o.vector is None for o in obs):
-            raise SolverError(["add_point takes the star observations (with 'vector') of one "
-                               "scan point"])
+        if not obs or any(o.type != "star" or (o.vector is None and o.pixel is None)
+                          for o in obs):
+            raise SolverError(["add_point takes the star observations of one scan point"])
         rows_g, rows_l, res = [], [], []
         d0 = None
         for o in obs:
@@ -875,8 +879,7 @@ class IncrementalSolver:
             # tracker part
             S = st.S[ins.frame]
             sig = ins.sigma_arcsec * ARCSEC
-            u = np.array(o.vector, float)
-            u /= np.linalg.norm(u)
+            u = self._vector(o, ins)
             B = _tracker_basis(u)
             p = -S.T @ d0
             res.append(B.T @ (u - p) / sig)
@@ -904,6 +907,21 @@ class IncrementalSolver:
         st.cov = np.linalg.inv(self.Nr)
         self.added.extend(obs)
         return PointUpdate(float(np.abs(dg).max() / ARCSEC), self.chi2, self.dof, d)
+
+    def _vector(self, o: obsfile.Observation, ins: obsfile.Instrument) -> np.ndarray:
+        if o.vector is not None:
+            u = np.array(o.vector, float)
+        else:
+            if ins.id not in self._cams:
+                try:
+                    from .camera import from_dict as camera_from_dict
+                    self._cams[ins.id] = camera_from_dict(ins.camera or {},
+                                                          where=f"instrument {ins.id!r} camera")
+                except (ImportError, ValueError) as exc:
+                    raise SolverError([f"cannot turn pixels of {ins.id!r} into directions "
+                                       f"({exc})"]) from None
+            u = self._cams[ins.id].pixel_to_vector(np.array(o.pixel, float))
+        return u / np.linalg.norm(u)
 
     def transition(self, frm: str, to: str) -> Transition:
         return self.state.transition(frm, to)

@@ -351,3 +351,15 @@ def test_normalised_residuals_use_dense_leverage(small):
                                     strict=True)]).reshape(-1)
     assert np.allclose(got, w, rtol=1e-6, atol=1e-9)
     assert sol.chi2 == pytest.approx(float(r.ravel() @ r.ravel()), rel=1e-9)
+
+
+def test_edges_root_at_internal_frame(small):
+    s = copy.deepcopy(small)
+    s.frames = s.frames[::-1]  # internal frame listed last
+    sol = solver.solve(s)
+    assert {(e.frm, e.to) for e in sol.edges()} == {("st1.internal", "st1.cube"),
+                                                    ("st1.internal", "bracket.cube")}
+    # the joint covariance reproduces each transition's own
+    C = sol.joint_covariance([("st1.internal", "st1.cube"), ("st1.cube", "bracket.cube")])
+    assert np.allclose(C[:3, :3], sol.transition("st1.internal", "st1.cube").cov)
+    assert np.allclose(C[3:, 3:], sol.transition("st1.cube", "bracket.cube").cov)
