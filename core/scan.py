@@ -169,6 +169,9 @@ class ScanRunner:
                 self.control.sleep(self.delay)
                 obs = dict(self.measure(step))
                 obs.setdefault("type", step.type)
+                accept = getattr(self.procedure, "accept", None)
+                if accept is not None and step.payload is not None:
+                    obs = dict(accept(step.payload, obs))  # the procedure's own checks
                 if obs["type"] != step.type:
                     raise StoreError(f"step {step.index}: measured a {obs['type']!r}, "
                                      f"plan says {step.type!r}")
@@ -452,8 +455,8 @@ class SimulatedSession:
         setup["truth"] = {**truth.to_dict(), "seed": seed}
         note = ("devices: virtual theodolites and star tracker implementing the "
                 "staralign.core.devices Protocols, driving staralign.core.simulator directly")
-        self = cls(params, layout, truth, stand, TaskProcedure(layout, stand), theos, tracker,
-                   setup, note)
+        self = cls(params, layout, truth, stand, _procedure(params, layout, truth, stand),
+                   theos, tracker, setup, note)
         if serial:
             self._attach_serial_devices()
         return self
@@ -535,8 +538,9 @@ class SimulatedSession:
         elif step.type == "autocollimation":
             s_theo = -st.to_theodolite(tid, st.face_normal_stand(spec["frame"], spec["face"]))
         elif step.type == "star":
-            hz_set, v_set = step.payload
-            s_true = st.projected_direction(tid, hz_set, v_set)
+            setting = getattr(step.payload, "setting", step.payload)  # procedures.Step or tuple
+            hz_set, v_set = setting
+            s_true = st.projected_direction(tid, hz_set, v_set, circle)
             s_theo = st.to_theodolite(tid, s_true)
         else:
             raise ValueError(f"unknown step type {step.type!r}")
@@ -571,9 +575,45 @@ class SimulatedSession:
         return obs
 
 
-def simulated_params(*, seed: int, points: int, delay: float) -> dict:
+def simulated_params(*, seed: int, points: int, delay: float,
+                     procedure: str | None = None) -> dict:
+    """Parameters stored with a simulated session; enough to rebuild it exactly on resume.
+
+    ``procedure``: ``"procedures.Op2a"`` (Table 2 op 2a of :mod:`staralign.core.procedures`,
+    the default when that module is present) or ``"simulator.tasks"`` (the simulator's own
+    Stage I task list: also the bracket cube and all three mutual sightings).
+    """
+    if procedure is None:
+        try:
+            from staralign.core import procedures  # noqa: F401
+            procedure = "procedures.Op2a"
+        except ImportError:
+            procedure = "simulator.tasks"
+    if procedure not in ("procedures.Op2a", "simulator.tasks"):
+        raise ValueError(f"unknown procedure {procedure!r}")
     return {"kind": SIM_PARAMS_KIND, "simulated": True, "seed": int(seed),
-            "points": int(points), "delay": float(delay)}
+            "points": int(points), "delay": float(delay), "procedure": procedure}
+
+
+def _procedure(params: dict, layout, truth, stand):
+    """The session's step generator, as recorded in its parameters."""
+    name = params.get("procedure", "simulator.tasks")
+    if name == "simulator.tasks":
+        return TaskProcedure(layout, stand)
+    from staralign.core import procedures as pr
+
+    (inst,) = layout.instruments
+    scan = next(t for t in layout.tasks if type(t).__name__ == "Scan")
+    faces = {f: {k: [float(x) for x in v] for k, v in fn.items()}
+             for f, fn in truth.faces.items()}
+    cfg = pr.StandConfig(
+        reference=layout.reference_id, projection=scan.theodolite, instrument=inst.id,
+        internal=inst.frame, normals=faces,
+        sigma_theodolite_arcsec={t.id: t.sigma_arcsec for t in layout.theodolites},
+        sigma_star_arcsec=inst.sigma_arcsec, scan_points=int(params["points"]),
+        scan_step_deg=float(scan.step_deg),
+        boresight=stand.boresight_reading(scan.theodolite, inst.id))
+    return pr.Op2a(cfg)
 
 
 # =========================================================================== results

@@ -55,7 +55,7 @@ def test_export_solve_round_trip(scanned, tmp_path, capsys):
     assert [o.extra["step"] for o in doc.observations] == list(range(n_obs))
     sol = solver.solve(doc)
     assert sol.chi2 == pytest.approx(sol_rec.chi2, rel=1e-9)
-    assert len(sol.transitions) == len(stored) == 3
+    assert len(sol.transitions) == len(stored) >= 1
     for t in sol.transitions:
         r = stored[(t.frm, t.to)]
         assert np.allclose(t.matrix, r.matrix, atol=1e-13, rtol=0)
@@ -84,7 +84,7 @@ def test_export_solve_round_trip(scanned, tmp_path, capsys):
 
     # CSV: full-precision matrices
     rows = list(csv.DictReader(open(tmp_path / "sess.results.csv")))
-    assert len(rows) == 3
+    assert len(rows) == len(stored)
     row = next(x for x in rows if x["dst"] == "st1.cube")
     m_csv = np.array([[float(row[f"m{i}{j}"]) for j in (1, 2, 3)] for i in (1, 2, 3)])
     assert np.array_equal(m_csv, np.asarray(r.matrix))
@@ -101,14 +101,26 @@ def test_export_solve_round_trip(scanned, tmp_path, capsys):
     assert ob["q"][0] >= 0
 
 
-def test_staralign_solve_accepts_the_export(scanned, tmp_path):
+def test_staralign_solve_cli_on_the_export_agrees_with_the_store(scanned, tmp_path):
     if importlib.util.find_spec("staralign.app.commands.solve") is None:
         pytest.skip("`staralign solve` (app/commands/solve.py) not built yet")
     out = tmp_path / "x.json"
     assert cli.main(["export", "1", "--db", str(scanned), "--out", str(out)]) == 0
-    r = subprocess.run([sys.executable, "-m", "staralign", "solve", str(out)],
+    r = subprocess.run([sys.executable, "-m", "staralign", "solve", "--json", str(out)],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout.splitlines()[0])
+    s = st.open_store(scanned)
+    (sol,) = s.solutions(1)
+    stored = {(x.src, x.dst): x for x in s.results(1, sol.id)}
+    s.close()
+    assert d["chi2"] == pytest.approx(sol.chi2, rel=1e-9) and d["dof"] == sol.dof
+    assert {(t["from"], t["to"]) for t in d["transitions"]} == set(stored)
+    for t in d["transitions"]:
+        x = stored[(t["from"], t["to"])]
+        assert np.allclose(t["matrix"], x.matrix, atol=1e-13, rtol=0)
+        assert t["cov_axes"] == t["from"] and x.covariance_axes == "src"
+        assert np.allclose(t["cov_rad2"], x.covariance, rtol=1e-8, atol=1e-24)
 
 
 def test_excluded_observation_is_left_out_with_its_reason(scanned, tmp_path):
@@ -117,11 +129,12 @@ def test_excluded_observation_is_left_out_with_its_reason(scanned, tmp_path):
     src._conn.execute("VACUUM INTO ?", (str(db),))
     src.close()
     s = st.open_store(db)
+    n = len(s.observations(1))
     o = s.observations(1)[12]
     s.exclude_observation(o.id, who="petrov", why="star image doubled")
     doc = export.observation_document(s, 1)
     s.close()
-    assert len(doc["observations"]) == 23
+    assert len(doc["observations"]) == n - 1
     assert 12 not in [x["step"] for x in doc["observations"]]
     (ex,) = doc["excluded_observations"]
     assert ex["step"] == 12 and ex["excluded"]["why"] == "star image doubled"

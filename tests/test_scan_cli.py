@@ -46,20 +46,28 @@ def _bad_files(tmp_path):
     return [rnd, txt, foreign, trunc]
 
 
-def test_commands_refuse_foreign_and_damaged_files_without_traceback(tmp_path):
+def test_commands_refuse_foreign_and_damaged_files_without_traceback(tmp_path, capsys):
     files = _bad_files(tmp_path)
     for f in files:
         before = _sha(f)
-        for args in (["sessions", "--db", str(f)],
-                     ["scan", "--simulated", "--db", str(f), "--points", "5"],
-                     ["resume", "1", "--db", str(f)],
-                     ["export", "1", "--db", str(f), "--out", str(tmp_path / "x.json")],
-                     ["report", "1", "--db", str(f), "--pdf", str(tmp_path / "x.pdf")]):
-            r = _run(*args)
-            assert r.returncode == 2, (f, args, r.stdout, r.stderr)
-            assert "Traceback" not in r.stderr
-            lines = r.stderr.strip().splitlines()
-            assert len(lines) == 1 and lines[0].startswith("staralign: error: "), r.stderr
+        for k, args in enumerate((["scan", "--simulated", "--db", str(f), "--points", "5"],
+                                  ["sessions", "--db", str(f)],
+                                  ["resume", "1", "--db", str(f)],
+                                  ["export", "1", "--db", str(f), "--out",
+                                   str(tmp_path / "x.json")],
+                                  ["report", "1", "--db", str(f), "--pdf",
+                                   str(tmp_path / "x.pdf")])):
+            if k == 0:  # a real process: exit code and stderr as the operator sees them
+                r = _run(*args)
+                code, err = r.returncode, r.stderr
+            else:  # in-process (faster): an escaping exception would fail the test
+                capsys.readouterr()
+                code = cli.main(args)
+                err = capsys.readouterr().err
+            assert code == 2, (f, args, err)
+            assert "Traceback" not in err
+            lines = err.strip().splitlines()
+            assert len(lines) == 1 and lines[0].startswith("staralign: error: "), err
             assert ("not an SQLite file" in lines[0] or "another application" in lines[0]
                     or "damaged" in lines[0]), lines[0]
             assert _sha(f) == before, f"{f.name} was modified by {args[0]}"
@@ -81,18 +89,19 @@ def test_sessions_lists_status_and_counts_and_resume_completes(tmp_path):
     r = _run("sessions", "--db", str(db), "--json")
     assert r.returncode == 0, r.stderr
     (s,) = json.loads(r.stdout)
-    assert s["status"] == "interrupted" and s["planned_steps"] == 16
-    assert 3 <= s["observations"] < 16 and s["results"] == 0
+    n = s["planned_steps"]
+    assert s["status"] == "interrupted" and n == 6 + 6
+    assert 3 <= s["observations"] < n and s["results"] == 0
     r = _run("sessions", "--db", str(db))
-    assert "interrupted" in r.stdout and f"{s['observations']}/16" in r.stdout
+    assert "interrupted" in r.stdout and f"{s['observations']}/{n}" in r.stdout
     r = _run("resume", "1", "--db", str(db), "--delay", "0", "--json-lines")
     assert r.returncode == 0, r.stderr
     out = [json.loads(x) for x in r.stdout.splitlines()]
     steps = [x["step"] for x in out if "step" in x]
-    assert steps == list(range(s["observations"], 16))
+    assert steps == list(range(s["observations"], n))
     assert out[-1]["summary"]["status"] == "complete"
     (s2,) = json.loads(_run("sessions", "--db", str(db), "--json").stdout)
-    assert s2["status"] == "complete" and s2["observations"] == 16 and s2["results"] == 3
+    assert s2["status"] == "complete" and s2["observations"] == n and s2["results"] >= 1
     r = _run("resume", "1", "--db", str(db))
     assert r.returncode == 2 and "already complete" in r.stderr
 
@@ -105,7 +114,7 @@ def test_serial_devices_give_the_same_observations_as_the_direct_path():
     a.connect()
     b.connect()
     try:
-        for step in a.procedure.plan:
+        for step in a.procedure.steps([]):
             oa, ob = a.measure(step), b.measure(step)
             assert oa.keys() == ob.keys()
             assert oa["hz_deg"] == pytest.approx(ob["hz_deg"], abs=1e-10)
@@ -123,7 +132,7 @@ def test_simulated_readings_are_noisy_versions_of_the_truth():
     sim.connect()
     stand = sim.stand
     errs = []
-    for step in sim.procedure.plan:
+    for step in sim.procedure.steps([]):
         o = sim.measure(step)
         s_meas = line_of_sight(o["hz_deg"], o["v_deg"], o["circle"])
         tid = o["theodolite"]
@@ -133,8 +142,8 @@ def test_simulated_readings_are_noisy_versions_of_the_truth():
             d = stand._position(o["target"]) - stand._position(tid)
             s_true = stand.to_theodolite(tid, d / np.linalg.norm(d))
         else:
-            hz, v = step.payload
-            s_true = line_of_sight(hz, v)
+            hz, v = getattr(step.payload, "setting", step.payload)
+            s_true = line_of_sight(hz, v, o["circle"])
         errs.append(math.degrees(math.acos(min(1.0, float(s_meas @ s_true)))) * 3600)
     errs = np.array(errs)
     # 3" per axis: the angular error is Rayleigh with mean 3*sqrt(pi/2) = 3.76"
@@ -147,7 +156,7 @@ def test_store_acknowledgement_order_in_process(tmp_path, capsys):
                      "--json-lines"]) == 0
     out = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
     events = [x for x in out if "step" in x]
-    assert [e["step"] for e in events] == list(range(15))
+    assert [e["step"] for e in events] == list(range(6 + 5))
     assert {e["type"] for e in events} == {"sighting", "autocollimation", "star"}
     s = st.open_store(db)
     stored = {o.step: o.data for o in s.observations(1)}

@@ -21,7 +21,7 @@ import time
 import pytest
 from staralign.core import store as st
 
-POINTS = 14  # 10 sightings/autocollimations + 14 star points = 24 steps
+POINTS = 14  # op 2a: 4 sightings + 2 autocollimations + 14 star points = 20 steps
 SEED = 11
 
 
@@ -89,7 +89,7 @@ def test_sigkill_at_random_moments_loses_nothing_and_resume_completes(tmp_path):
     db = tmp_path / "crash.db"
     reference = _reference_observations(tmp_path)
     planned = len(reference)
-    assert planned == 10 + POINTS
+    assert planned == 6 + POINTS
     kills = 0
     acked_all: list[dict] = []
     sessions_done = 0
