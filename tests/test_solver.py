@@ -363,3 +363,35 @@ def test_edges_root_at_internal_frame(small):
     C = sol.joint_covariance([("st1.internal", "st1.cube"), ("st1.cube", "bracket.cube")])
     assert np.allclose(C[:3, :3], sol.transition("st1.internal", "st1.cube").cov)
     assert np.allclose(C[3:, 3:], sol.transition("st1.cube", "bracket.cube").cov)
+
+
+def test_mount_mirrors_with_wedge():
+    """A mount realised by the plane-parallel mirror (normal tilted by its known wedge) and the
+    pattern-ruler mirror: the calibrated normals are what the solver must use."""
+    wedge = 30.0 * ARCSEC
+    n_plane = (0.0, np.sin(wedge), np.cos(wedge))  # mount +Z tilted 30" about x
+    layout = sim.stage1_layout(14, star_sigma_arcsec=0.01, theodolite_sigma_arcsec=0.01)
+    layout.frames.append(sim.FrameSpec(
+        "st1.mount", "mount", "stand", ((0, 0, 1), (0, 1, 0), (-1, 0, 0)), misalign_arcmin=5,
+        face_normals={"+Z": n_plane, "ruler": (0.0, 1.0, 0.0)}))
+    layout.tasks += [sim.Autocollimation("T1", "st1.mount", "+Z"),
+                     sim.Autocollimation("T2", "st1.mount", "ruler")]
+    truth = sim.make_truth(layout, np.random.default_rng(3))
+    s = sim.simulate(layout, truth, np.random.default_rng(4))
+    assert np.allclose(s.frame("st1.mount").faces["+Z"], n_plane)
+    t = solver.solve(s).transition("st1.internal", "st1.mount")
+    M_true = truth.transition("st1.internal", "st1.mount")
+    assert np.abs(rot_err(t.matrix, M_true)).max() / ARCSEC < 0.1
+    # ignoring the wedge (ideal +Z normal): the 30" error about mount x moves both mirror
+    # normals, so the fit takes half of it and leaves large residuals on the two mirrors
+    s2 = copy.deepcopy(s)
+    s2.frame("st1.mount").faces["+Z"] = (0.0, 0.0, 1.0)
+    sol2 = solver.solve(s2)
+    e = rot_err(sol2.transition("st1.internal", "st1.mount").matrix, M_true)
+    e_mount = truth.transition("st1.internal", "st1.mount") @ e  # in mount axes
+    assert abs(e_mount[0]) / ARCSEC == pytest.approx(15.0, rel=0.02)
+    assert np.abs(e_mount[1:]).max() / ARCSEC < 0.1
+    k = [i for i, o in enumerate(s2.observations) if o.frame == "st1.mount"]
+    rr = [np.hypot(*r.arcsec) for r in sol2.residuals if r.observation in k]
+    assert len(rr) == 2 and min(rr) > 8.0
+    assert sol2.chi2 > 1e4 * solver.solve(s).chi2
