@@ -43,8 +43,18 @@ def test_export_solve_round_trip(scanned, tmp_path, capsys):
     assert printed == [str(n) for n in names] and all(n.exists() for n in names)
 
     s = st.open_store(scanned)
+    assert isinstance(s, st.SessionStore)  # the embedded store implements the protocol
     sess = s.get_session(1)
     (sol_rec,) = s.solutions(1)
+    # a frame-graph snapshot of the solution was stored and rebuilds into a FrameGraph
+    from staralign.core.frames import FrameGraph
+
+    ((_, _, label, graph),) = s.frame_snapshots(1)
+    g = FrameGraph.from_dict(graph)
+    assert label == f"solution {sol_rec.id}"
+    t = g.transition("st1.internal", "st1.cube")
+    r0 = next(r for r in s.results(1) if r.dst == "st1.cube")
+    assert np.allclose(t.matrix, r0.matrix, atol=1e-12)
     stored = {(r.src, r.dst): r for r in s.results(1, sol_rec.id)}
     n_obs = len(s.observations(1))
     s.close()
