@@ -14,7 +14,7 @@ from staralign import __version__
 
 #: sub-command modules in help order; each is staralign.app.commands.<name>
 COMMAND_MODULES = [
-    "demo", "simulate", "solve", "budget", "flight", "plugins", "device",
+    "demo", "simulate", "solve", "plan", "budget", "flight", "plugins", "device",
     "scan", "sessions", "export", "report", "gui",
 ]
 

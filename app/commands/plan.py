@@ -1,0 +1,41 @@
+"""``staralign plan``: predicted accuracy of M[cube <- internal] for a planned Stage I scan."""
+from __future__ import annotations
+
+import json
+import sys
+
+
+def register(sub) -> None:
+    p = sub.add_parser("plan", help="accuracy planner: predicted sigma of a planned scan",
+                       description="Predict the 1-sigma of M[cube <- internal] for a planned "
+                       "Stage I scan before measuring (Cramer-Rao bound of the planned "
+                       "geometry on the virtual stand), next to the paper's analytic rule.")
+    p.add_argument("--points", type=int, default=14, help="nodes of the cross (default 14)")
+    p.add_argument("--step", type=float, default=1.0, help="node spacing, deg (default 1)")
+    p.add_argument("--repeats", type=int, default=1, help="readings per pointing (default 1)")
+    p.add_argument("--face-two", action="store_true", help="read every pointing on both faces")
+    p.add_argument("--theodolite", type=float, default=3.0,
+                   help="theodolite class: 1-sigma of one pointing, arcsec (default 3)")
+    p.add_argument("--star-sigma", type=float, default=None,
+                   help="1-sigma of one star direction, arcsec (default resolution/10)")
+    p.add_argument("--resolution", type=float, default=10.0,
+                   help="star tracker angular resolution, arcsec (default 10)")
+    p.add_argument("--fov", type=float, default=20.0, help="field of view, deg (default 20)")
+    p.add_argument("--json", action="store_true", help="one JSON object")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from staralign.core import planner, solver
+
+    plan = planner.ScanPlan(points=args.points, step_deg=args.step, repeats=args.repeats,
+                            face_two=args.face_two, theodolite_sigma_arcsec=args.theodolite,
+                            star_sigma_arcsec=args.star_sigma,
+                            resolution_arcsec=args.resolution, fov_deg=args.fov)
+    try:
+        pred = planner.predict(plan)
+    except (ValueError, solver.SolverError) as exc:
+        print(f"staralign plan: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps(pred.to_dict()) if args.json else pred.text())
+    return 0

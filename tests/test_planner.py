@@ -1,0 +1,64 @@
+"""Accuracy planner: prediction = Cramer-Rao bound of the planned session, checked against
+actual noisy sessions on the virtual stand solved by the session solver."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from staralign.core import planner, simulator, solver
+from staralign.core.rotations import ARCSEC, matrix_to_rotvec
+
+
+def test_prediction_matches_monte_carlo_of_real_sessions():
+    plan = planner.ScanPlan(points=14, theodolite_sigma_arcsec=3.0, star_sigma_arcsec=2.0)
+    pred = planner.predict(plan)
+    cov = np.asarray(pred.cov_rad2)
+    errs = []
+    for seed in range(60):
+        s = simulator.simulate_stage1(points=14, seed=seed, star_sigma_arcsec=2.0,
+                                      theodolite_sigma_arcsec=3.0)
+        m_true = simulator.StandTruth.from_dict(s.truth).transition("st1.internal", "st1.cube")
+        t = solver.solve(s).transition("st1.internal", "st1.cube")
+        errs.append(matrix_to_rotvec(np.asarray(t.matrix).T @ m_true))  # internal axes
+    errs = np.array(errs)
+    nees = np.mean([e @ np.linalg.solve(cov, e) for e in errs])
+    assert 2.2 < nees < 3.9, nees
+    emp = errs.std(axis=0) / ARCSEC
+    pr = np.array(pred.sigma_arcsec)
+    assert np.all(np.abs(emp / pr - 1) < 0.3), (emp, pr)
+
+
+def test_more_points_help_roll_and_repeats_scale_as_sqrt():
+    p14 = planner.predict(planner.ScanPlan(points=14))
+    p26 = planner.predict(planner.ScanPlan(points=26))
+    assert p26.roll_arcsec < 0.6 * p14.roll_arcsec
+    p14x4 = planner.predict(planner.ScanPlan(points=14, repeats=4))
+    # every pointing read 4 times: the whole information matrix scales by 4
+    assert np.allclose(np.array(p14x4.sigma_arcsec), np.array(p14.sigma_arcsec) / 2, rtol=1e-3)
+    better = planner.predict(planner.ScanPlan(points=14, theodolite_sigma_arcsec=1.0))
+    assert better.direction_arcsec < p14.direction_arcsec / 2
+
+
+def test_rule_is_optimistic_for_a_small_cross():
+    # the paper's sigma_Z ~ sigma_XY*2/phi assumes stars at the edge of the field of view:
+    # a 14-point cross 1 deg apart in a 20 deg field is far from that
+    p = planner.predict(planner.ScanPlan(points=14, fov_deg=20))
+    assert p.roll_arcsec > 3 * p.rule_roll_arcsec
+
+
+def test_invalid_plans_are_refused_clearly():
+    with pytest.raises(ValueError, match="field of view"):
+        planner.predict(planner.ScanPlan(points=26, step_deg=2, fov_deg=10))
+    with pytest.raises(ValueError, match="repeats"):
+        planner.predict(planner.ScanPlan(repeats=0))
+
+
+def test_cli_plan_json():
+    out = subprocess.run([sys.executable, "-m", "staralign", "plan", "--points", "18", "--json"],
+                         capture_output=True, text=True, check=True).stdout
+    d = json.loads(out)
+    assert d["plan"]["points"] == 18 and len(d["sigma_arcsec"]) == 3
+    r = subprocess.run([sys.executable, "-m", "staralign", "plan", "--fov", "2", "--points", "26"],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "field of view" in r.stderr and "Traceback" not in r.stderr
