@@ -100,16 +100,16 @@ def test_sigkill_at_random_moments_loses_nothing_and_resume_completes(tmp_path):
         attempts += 1
         if session_id is None:
             args = ["scan", "--simulated", "--db", str(db), "--points", str(POINTS), "--seed",
-                    str(SEED), "--delay", "0.01", "--json-lines"]
+                    str(SEED), "--delay", "0.02", "--json-lines"]
         else:
-            args = ["resume", str(session_id), "--db", str(db), "--json-lines"]
+            args = ["resume", str(session_id), "--db", str(db), "--json-lines"]  # same delay
         proc = _spawn(args)
         reader = Reader(proc)
         if attempts % 5 == 0:  # now and then: anywhere from process start (imports, opening)
             time.sleep(rng.uniform(0.0, 0.6))
         else:  # mostly: at a random moment during the scan
             reader.header.wait(15)
-            time.sleep(rng.uniform(0.0, 0.3))
+            time.sleep(rng.uniform(0.0, 0.4))
         if proc.poll() is None:
             os.kill(proc.pid, signal.SIGKILL)
             kills += 1
@@ -137,7 +137,7 @@ def test_sigkill_at_random_moments_loses_nothing_and_resume_completes(tmp_path):
           f"sessions completed before a kill={sessions_done}")
     assert kills >= 10, f"only {kills} kills landed in {attempts} attempts"
     # at least some kills happened in mid-scan, after some but not all observations
-    assert any(0 < k < planned for k in kill_steps), kill_steps
+    assert sum(0 < k < planned for k in kill_steps) >= 4, kill_steps
     if session_id is not None:
         r = subprocess.run([sys.executable, "-m", "staralign", "resume", str(session_id),
                             "--db", str(db), "--json-lines"], capture_output=True, text=True,
