@@ -12,7 +12,6 @@ import sys
 
 def _cli_demo(args) -> int:
     import numpy as np
-
     from staralign.app.gui.backend import Backend
     from staralign.core.rotations import ARCSEC, format_dms, matrix_to_rotvec
     from staralign.core.scan import ScanControl
@@ -27,7 +26,6 @@ def _cli_demo(args) -> int:
 
     def on_result(r):
         last[:] = [r]
-        o = r.observation
         print(f"  step {r.step.index + 1:2d} {r.step.kind:15s} {r.reading_text}")
 
     out = s.run(ScanControl(), on_result)

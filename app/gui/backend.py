@@ -20,7 +20,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-
 from staralign.core.rotations import ARCSEC, direction_roll, matrix_to_rotvec
 
 from . import fallback as fb

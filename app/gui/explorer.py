@@ -161,7 +161,7 @@ class FramesView3D(QWidget):
         import pyvista as pv
         pv.OFF_SCREEN = False
         from pyvistaqt import QtInteractor
-        self.plotter = QtInteractor(self, auto_update=False)
+        self.plotter = QtInteractor(self, auto_update=False, multi_samples=1)
         self.plotter.set_background("white")
         self.v.insertWidget(1, self.plotter.interactor, 1)
         self.timer.start()

@@ -24,7 +24,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial.transform import Rotation
-
 from staralign.core.readings import line_of_sight, reading_from_los
 from staralign.core.rotations import ARCSEC, DEG, axis_rotation, matrix_to_rotvec, rotvec_to_matrix
 

@@ -220,7 +220,7 @@ class MainWindow(QMainWindow):
         self.worker.result.connect(self._on_result)
         self.worker.fault.connect(self._on_fault)
         self.worker.paused.connect(self._on_step_paused)
-        self.worker.resumed.connect(lambda: self.log.log(self.tr("scan resumed")))
+        self.worker.resumed.connect(self._on_resumed)
         self.worker.finished.connect(self._on_finished)
         self.worker.opened.connect(self._on_opened)
         self.plots.reset(self.session.planned_fov())
@@ -308,6 +308,11 @@ class MainWindow(QMainWindow):
                 self.wizard.describe(self.session.steps[i], len(self.session.steps))
         self._dirty = True
 
+    def _on_resumed(self) -> None:
+        self.status_label.setText("")
+        self.wizard.message.setStyleSheet("")
+        self.log.log(self.tr("scan resumed"))
+
     def _on_step_paused(self, next_index: int) -> None:
         if self.wizard.mode == "taking":
             self.wizard.set_mode("review")
@@ -333,6 +338,7 @@ class MainWindow(QMainWindow):
 
     def _on_finished(self, status: str, msg: str) -> None:
         self.wizard.message.setStyleSheet("")
+        self.status_label.setText("")
         for d in self.devices.ids:
             self.devices.set_warning(d, "")
         if status == "complete":

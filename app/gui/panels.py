@@ -22,7 +22,6 @@ from PySide6.QtWidgets import (
     QVBoxLayout,
     QWidget,
 )
-
 from staralign.core.rotations import format_dms
 
 
@@ -156,6 +155,8 @@ class WizardPanel(QGroupBox):
         lay.addLayout(grid)
         self.progress = QProgressBar()
         self.progress.setFormat(self.tr("%v / %m points"))
+        # with its text shown QProgressBar.setValue repaints synchronously; the label says it
+        self.progress.setTextVisible(False)
         self.time_left = QLabel("")
         self.message = QLabel("")
         self.message.setWordWrap(True)
@@ -214,10 +215,13 @@ class WizardPanel(QGroupBox):
         self.repeats.setText("-")
 
     def set_progress(self, done: int, total: int, seconds_left: float | None) -> None:
-        self.progress.setMaximum(max(total, 1))
-        self.progress.setValue(done)
+        if self.progress.maximum() != max(total, 1):
+            self.progress.setMaximum(max(total, 1))
+        if self.progress.value() != done:
+            self.progress.setValue(done)
         if seconds_left is None:
-            self.time_left.setText("")
+            self.time_left.setText(self.tr("%1 of %2 points done").replace("%1", str(done))
+                                   .replace("%2", str(total)))
         else:
             self.time_left.setText(self.tr("%1 of %2 points done, about %3 s left")
                                    .replace("%1", str(done)).replace("%2", str(total))

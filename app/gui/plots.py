@@ -7,7 +7,6 @@ import math
 import numpy as np
 import pyqtgraph as pg
 from PySide6.QtWidgets import QLabel, QVBoxLayout, QWidget
-
 from staralign.core.rotations import ARCSEC
 
 #: residual arrows in the field-of-view plot: 1 arcsec is drawn as this many degrees
@@ -38,7 +37,8 @@ class ScanPlots(QWidget):
         self.arrows = pg.PlotDataItem(pen=pg.mkPen("#d62728", width=2), connect="pairs")
         for it in (self.planned, self.taken, self.arrows):
             self.fov.addItem(it)
-        self.sigma = pg.PlotWidget(title=self.tr("sigma of M[cube <- internal] vs points").replace("<", "&lt;"))
+        title = self.tr("sigma of M[cube <- internal] vs points").replace("<", "&lt;")
+        self.sigma = pg.PlotWidget(title=title)
         self.sigma.setLabel("bottom", self.tr("points taken"))
         self.sigma.setLabel("left", self.tr("sigma, arcsec"))
         self.sigma.addLegend(offset=(-5, 5))

@@ -107,6 +107,7 @@ class ResultsPanel(QWidget):
             self.table.selectRow(0)
         self.export_btn.setEnabled(bool(order))
         self.report_btn.setEnabled(bool(order))
+        self._show_detail()          # the selection may be unchanged while its data changed
 
     def _fill_row(self, r: int, t) -> None:
         a = t.angles_rad

@@ -15,7 +15,6 @@ import time
 import numpy as np
 from PySide6.QtCore import Qt, QTimer, Signal
 from PySide6.QtWidgets import QHBoxLayout, QLabel, QSlider, QVBoxLayout, QWidget
-
 from staralign.core.rotations import matrix_to_rotvec, rotvec_to_matrix
 
 RESIDUAL_GAIN = 10.0
@@ -87,7 +86,7 @@ class StandView(QWidget):
             self._placeholder.setText(self.tr("3D view unavailable: %1").replace(
                 "%1", str(exc)))
             return False
-        self.plotter = QtInteractor(self, auto_update=False)
+        self.plotter = QtInteractor(self, auto_update=False, multi_samples=1)
         self.plotter.set_background("white")
         self._holder.removeWidget(self._placeholder)
         self._placeholder.deleteLater()
@@ -161,49 +160,65 @@ class StandView(QWidget):
         p.add_mesh(pv.Cube(center=b - (0, 0, 0.1), x_length=0.3, y_length=0.3, z_length=0.1),
                    color="#bcbd22", opacity=0.6, name="bracket")
 
-    def _axes(self, name: str, origin, m_frame_from_stand, length: float, width: float,
-              opacity: float = 1.0):
-        import pyvista as pv
-        for i, c in enumerate(AXIS_COLORS):
-            axis = m_frame_from_stand[i]
-            line = pv.Line(origin, origin + length * axis)
-            self.plotter.add_mesh(line, color=c, line_width=width, opacity=opacity,
-                                  name=f"{name}-{i}", render=False)
+    # -- persistent actors, updated in place (no actor churn per frame)
+    def _actor(self, name, make, **kw):
+        if name not in self._actors:
+            mesh = make()
+            actor = self.plotter.add_mesh(mesh, name=name, render=False, **kw)
+            self._actors[name] = (mesh, actor)
+        return self._actors[name]
 
-    def _box(self, name, center, m_frame_from_stand, size, color, opacity=1.0):
-        import pyvista as pv
-        cube = pv.Cube(center=(0, 0, 0), x_length=size[0], y_length=size[1], z_length=size[2])
+    def _pose(self, name, make, center, m_frame_from_stand, **kw):
+        _, actor = self._actor(name, make, **kw)
         mat = np.eye(4)
-        mat[:3, :3] = m_frame_from_stand.T        # columns: frame axes in stand
+        mat[:3, :3] = m_frame_from_stand.T        # columns: the frame's axes in stand axes
         mat[:3, 3] = center
-        cube = cube.transform(mat, inplace=False)
-        self.plotter.add_mesh(cube, color=color, opacity=opacity, name=name, render=False)
+        actor.user_matrix = mat
+
+    def _segments(self, name, segs, **kw):
+        import pyvista as pv
+        mesh, actor = self._actor(name, lambda: pv.line_segments_from_points(
+            np.zeros((2, 3))), **kw)
+        if segs:
+            pts = np.array([q for sg in segs for q in sg], float)
+            mesh.copy_from(pv.line_segments_from_points(pts))
+            actor.SetVisibility(True)
+        else:
+            actor.SetVisibility(False)
+
+    def _axes(self, name, origin, m_frame_from_stand, length, width, opacity=1.0):
+        for i, c in enumerate(AXIS_COLORS):
+            self._segments(f"{name}-{i}", [(origin, origin + length * m_frame_from_stand[i])],
+                           color=c, line_width=width, opacity=opacity)
 
     def _build_dynamic(self) -> None:
         import pyvista as pv
-        p, st, k = self.plotter, self.stand, self.exaggeration
+        st, k = self.stand, self.exaggeration
+        if not hasattr(self, "_actors"):
+            self._actors = {}
         trk = np.asarray(st["tracker"], float)
         m_int = _frame_from_stand(self.trans, "st1.internal")
         m_int = st["nominal_int_from_stand"] if m_int is None else m_int
         m_cube = _frame_from_stand(self.trans, "st1.cube")
-        # instrument: a box along its internal axes, lens along the boresight
-        self._box("tracker", trk - 0.09 * m_int[2], m_int, (0.14, 0.14, 0.18), "#4c4c4c")
-        lens = pv.Cylinder(center=trk + 0.02 * m_int[2], direction=m_int[2], radius=0.045,
-                           height=0.04)
-        p.add_mesh(lens, color="#17becf", name="lens", render=False)
+        # instrument: a box along its internal axes, lens along the boresight (+z)
+        self._pose("tracker", lambda: pv.Cube(center=(0, 0, -0.09), x_length=0.14,
+                                              y_length=0.14, z_length=0.18),
+                   trk, m_int, color="#4c4c4c")
+        self._pose("lens", lambda: pv.Cylinder(center=(0, 0, 0.02), direction=(0, 0, 1),
+                                               radius=0.045, height=0.04),
+                   trk, m_int, color="#17becf")
         self._axes("int-axes", trk, m_int, 0.45, 4)
         # instrument cube: its misalignment to the internal frame exaggerated k times
         cpos = np.asarray(st["cube"], float)
-        if m_cube is not None:
-            rel = m_cube @ m_int.T                     # M[cube <- int]
-            m_cube_disp = exaggerate(rel, k) @ m_int
-        else:
-            m_cube_disp = m_int
-        self._box("cube", cpos, m_cube_disp, (0.05, 0.05, 0.05), "#aec7e8", 0.9)
+        m_cube_disp = exaggerate(m_cube @ m_int.T, k) @ m_int if m_cube is not None else m_int
+        self._pose("cube", lambda: pv.Cube(x_length=0.05, y_length=0.05, z_length=0.05),
+                   cpos, m_cube_disp, color="#aec7e8", opacity=0.9)
         self._axes("cube-axes", cpos, m_cube_disp, 0.3, 3)
-        mb = exaggerate(st["bracket_from_stand"], 1.0)
+        mb = np.asarray(st["bracket_from_stand"], float)
         bpos = np.asarray(st["bracket"], float)
-        self._box("bracket-cube", bpos, mb, (0.05, 0.05, 0.05), "#ffbb78", 0.9)
+        self._pose("bracket-cube", lambda: pv.Cube(x_length=0.05, y_length=0.05,
+                                                   z_length=0.05),
+                   bpos, mb, color="#ffbb78", opacity=0.9)
         self._axes("bracket-axes", bpos, mb, 0.2, 2, 0.7)
         # star rays from the projection theodolite, measured vs predicted at the tracker
         t3 = np.asarray(st["theodolites"]["T3"]["position"], float)
@@ -216,16 +231,12 @@ class StandView(QWidget):
                 continue
             d_pred = m_int.T @ sp.predicted               # toward the star, stand axes
             d_meas = m_int.T @ sp.measured
-            d_meas_disp = d_pred + k * RESIDUAL_GAIN * (d_meas - d_pred)
+            d_disp = d_pred + k * RESIDUAL_GAIN * (d_meas - d_pred)
+            d_disp /= np.linalg.norm(d_disp)
             pred.append((trk, trk + L * d_pred))
-            meas.append((trk, trk + L * d_meas_disp / np.linalg.norm(d_meas_disp)))
-            resid.append((trk + L * d_pred, trk + L * d_meas_disp / np.linalg.norm(d_meas_disp)))
-        for name, segs, color, w in (("rays", rays, "#ffd700", 2), ("pred", pred, "#2ca02c", 2),
-                                     ("meas", meas, "#d62728", 2),
-                                     ("resid", resid, "#9467bd", 4)):
-            if segs:
-                pts = np.array([q for s in segs for q in s])
-                p.add_mesh(pv.line_segments_from_points(pts), color=color, line_width=w,
-                           name=name, render=False)
-            else:
-                p.remove_actor(name, render=False)
+            meas.append((trk, trk + L * d_disp))
+            resid.append((trk + L * d_pred, trk + L * d_disp))
+        self._segments("rays", rays, color="#ffd700", line_width=2)
+        self._segments("pred", pred, color="#2ca02c", line_width=2)
+        self._segments("meas", meas, color="#d62728", line_width=2)
+        self._segments("resid", resid, color="#9467bd", line_width=4)

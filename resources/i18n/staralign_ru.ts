@@ -62,57 +62,57 @@
 <context>
     <name>DevicesPanel</name>
     <message>
-        <location filename="../../app/gui/panels.py" line="41" />
+        <location filename="../../app/gui/panels.py" line="40" />
         <source>device</source>
         <translation>прибор</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="41" />
+        <location filename="../../app/gui/panels.py" line="40" />
         <source>state</source>
         <translation>состояние</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="42" />
+        <location filename="../../app/gui/panels.py" line="41" />
         <source>last reading</source>
         <translation>последний отсчёт</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="42" />
+        <location filename="../../app/gui/panels.py" line="41" />
         <source>warning</source>
         <translation>предупреждение</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="57" />
+        <location filename="../../app/gui/panels.py" line="56" />
         <source>Connect all</source>
         <translation>Подключить все</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="58" />
+        <location filename="../../app/gui/panels.py" line="57" />
         <source>Connect</source>
         <translation>Подключить</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="59" />
+        <location filename="../../app/gui/panels.py" line="58" />
         <source>Disconnect</source>
         <translation>Отключить</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="60" />
+        <location filename="../../app/gui/panels.py" line="59" />
         <source>Inject fault</source>
         <translation>Внести сбой</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="61" />
+        <location filename="../../app/gui/panels.py" line="60" />
         <source>Simulated stand only: the selected device fails its next reading</source>
         <translation>Только для имитатора стенда: следующий отсчёт выбранного прибора завершится сбоем</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="89" />
+        <location filename="../../app/gui/panels.py" line="88" />
         <source>connected</source>
         <translation>подключён</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="89" />
+        <location filename="../../app/gui/panels.py" line="88" />
         <source>disconnected</source>
         <translation>отключён</translation>
     </message>
@@ -347,7 +347,7 @@
         <translation>сбой задан для %1: его следующий отсчёт не удастся</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="223" />
+        <location filename="../../app/gui/main_window.py" line="314" />
         <source>scan resumed</source>
         <translation>скан продолжен</translation>
     </message>
@@ -387,57 +387,57 @@
         <translation>шаг %1 сохранён (%2): %3</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="315" />
+        <location filename="../../app/gui/main_window.py" line="320" />
         <source>Reading stored: %1. Press Next (F6).</source>
         <translation>Отсчёт сохранён: %1. Нажмите «Далее» (F6).</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="325" />
+        <location filename="../../app/gui/main_window.py" line="330" />
         <source>Device fault at step %1: %2. The scan is paused; fix the device (reconnect it if needed) and press Resume: it continues from step %1.</source>
         <translation>Сбой прибора на шаге %1: %2. Скан приостановлен; устраните неисправность (при необходимости переподключите прибор) и нажмите «Продолжить»: скан продолжится с шага %1.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="340" />
+        <location filename="../../app/gui/main_window.py" line="346" />
         <source>Scan complete. Results are in the Results panel; export or report them.</source>
         <translation>Скан завершён. Результаты на панели «Результаты»; их можно экспортировать или оформить отчёт.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="343" />
+        <location filename="../../app/gui/main_window.py" line="349" />
         <source>scan complete</source>
         <translation>скан завершён</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="350" />
+        <location filename="../../app/gui/main_window.py" line="356" />
         <source>Scan interrupted: %1. The session is kept in the store.</source>
         <translation>Скан прерван: %1. Сеанс сохранён в хранилище.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="352" />
+        <location filename="../../app/gui/main_window.py" line="358" />
         <source>scan interrupted: %1</source>
         <translation>скан прерван: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="402" />
+        <location filename="../../app/gui/main_window.py" line="408" />
         <source>Export observation file</source>
         <translation>Экспорт файла наблюдений</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="412" />
+        <location filename="../../app/gui/main_window.py" line="418" />
         <source>exported %1</source>
         <translation>экспортировано: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="419" />
+        <location filename="../../app/gui/main_window.py" line="425" />
         <source>Calibration report</source>
         <translation>Протокол калибровки</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="425" />
+        <location filename="../../app/gui/main_window.py" line="431" />
         <source>report: staralign.app.report is not available yet</source>
         <translation>протокол: модуль staralign.app.report ещё не готов</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="428" />
+        <location filename="../../app/gui/main_window.py" line="434" />
         <source>report written: %1</source>
         <translation>протокол записан: %1</translation>
     </message>
@@ -451,7 +451,7 @@
     </message>
     <message>
         <location filename="../../app/gui/results.py" line="45" />
-        <location filename="../../app/gui/results.py" line="151" />
+        <location filename="../../app/gui/results.py" line="152" />
         <source>Angles in arcsec</source>
         <translation>Углы в угл. с</translation>
     </message>
@@ -511,42 +511,42 @@
         <translation>Пока не определено: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="129" />
+        <location filename="../../app/gui/results.py" line="130" />
         <source>Loop checks: no independent loop among the measured transitions (nothing to close).</source>
         <translation>Проверка контуров: среди измеренных переходов нет независимых контуров (замыкать нечего).</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="141" />
+        <location filename="../../app/gui/results.py" line="142" />
         <source>Loop checks: </source>
         <translation>Проверка контуров: </translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="151" />
+        <location filename="../../app/gui/results.py" line="152" />
         <source>Angles in DMS</source>
         <translation>Углы в ° ' "</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="166" />
+        <location filename="../../app/gui/results.py" line="167" />
         <source>rotation vector: </source>
         <translation>вектор поворота: </translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="168" />
+        <location filename="../../app/gui/results.py" line="169" />
         <source>sigma in %1 axes: </source>
         <translation>СКО в осях %1: </translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="170" />
+        <location filename="../../app/gui/results.py" line="171" />
         <source>direction / roll: </source>
         <translation>направление / разворот: </translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="171" />
+        <location filename="../../app/gui/results.py" line="172" />
         <source>covariance (rad^2, %1 axes):</source>
         <translation>ковариация (рад^2, в осях %1):</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="172" />
+        <location filename="../../app/gui/results.py" line="173" />
         <source>provenance: </source>
         <translation>происхождение: </translation>
     </message>
@@ -554,23 +554,23 @@
 <context>
     <name>ScanPlots</name>
     <message>
-        <location filename="../../app/gui/plots.py" line="29" />
+        <location filename="../../app/gui/plots.py" line="28" />
         <source>Cross in the field of view (arrows: 1" = %1)</source>
         <extracomment>residual arrows in the field-of-view plot: 1 arcsec is drawn as this many degrees</extracomment>
         <translation>Крест в поле зрения (стрелки: 1" = %1)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="32" />
+        <location filename="../../app/gui/plots.py" line="31" />
         <source>x, deg</source>
         <translation>x, град</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="33" />
+        <location filename="../../app/gui/plots.py" line="32" />
         <source>y, deg</source>
         <translation>y, град</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="41" />
+        <location filename="../../app/gui/plots.py" line="40" />
         <source>sigma of M[cube &lt;- internal] vs points</source>
         <translation>СКО M[куб &lt;- ВСК] от числа точек</translation>
     </message>
@@ -614,37 +614,37 @@
 <context>
     <name>SessionPanel</name>
     <message>
-        <location filename="../../app/gui/panels.py" line="255" />
+        <location filename="../../app/gui/panels.py" line="259" />
         <source>Store</source>
         <translation>Хранилище</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="255" />
+        <location filename="../../app/gui/panels.py" line="259" />
         <source>Session</source>
         <translation>Сеанс</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="256" />
+        <location filename="../../app/gui/panels.py" line="260" />
         <source>Operation</source>
         <translation>Операция</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="256" />
+        <location filename="../../app/gui/panels.py" line="260" />
         <source>Status</source>
         <translation>Состояние</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="257" />
+        <location filename="../../app/gui/panels.py" line="261" />
         <source>Observations</source>
         <translation>Наблюдения</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="258" />
+        <location filename="../../app/gui/panels.py" line="262" />
         <source>Started</source>
         <translation>Начат</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="258" />
+        <location filename="../../app/gui/panels.py" line="262" />
         <source>Engine</source>
         <translation>Расчёт</translation>
     </message>
@@ -652,22 +652,22 @@
 <context>
     <name>StandView</name>
     <message>
-        <location filename="../../app/gui/view3d.py" line="56" />
+        <location filename="../../app/gui/view3d.py" line="55" />
         <source>Loading the 3D view...</source>
         <translation>Загрузка 3D-вида...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="62" />
+        <location filename="../../app/gui/view3d.py" line="61" />
         <source>Exaggeration</source>
         <translation>Увеличение</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="67" />
+        <location filename="../../app/gui/view3d.py" line="66" />
         <source>Misalignments are drawn this many times larger; residual vectors another 10 times</source>
         <translation>Рассогласования показаны во столько раз крупнее; векторы невязок ещё в 10 раз</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="87" />
+        <location filename="../../app/gui/view3d.py" line="86" />
         <source>3D view unavailable: %1</source>
         <translation>3D-вид недоступен: %1</translation>
     </message>
@@ -675,102 +675,107 @@
 <context>
     <name>WizardPanel</name>
     <message>
-        <location filename="../../app/gui/panels.py" line="116" />
+        <location filename="../../app/gui/panels.py" line="115" />
         <source>Stage I, operation 2a: M[cube &lt;- internal]</source>
         <translation>Этап I, операция 2а: M[куб &lt;- ВСК]</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="119" />
+        <location filename="../../app/gui/panels.py" line="118" />
         <source>Connect the devices, then start the scan.</source>
         <translation>Подключите приборы, затем начните скан.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="130" />
+        <location filename="../../app/gui/panels.py" line="129" />
         <source>Point at:</source>
         <translation>Наведение на:</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="131" />
+        <location filename="../../app/gui/panels.py" line="130" />
         <source>Face / circle:</source>
         <translation>Грань / круг:</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="132" />
+        <location filename="../../app/gui/panels.py" line="131" />
         <source>Repeats:</source>
         <translation>Повторы:</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="137" />
+        <location filename="../../app/gui/panels.py" line="136" />
         <source>Take reading (F5)</source>
         <translation>Снять отсчёт (F5)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="138" />
+        <location filename="../../app/gui/panels.py" line="137" />
         <source>Next (F6)</source>
         <translation>Далее (F6)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="146" />
+        <location filename="../../app/gui/panels.py" line="145" />
         <source> points</source>
         <translation> точек</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="147" />
+        <location filename="../../app/gui/panels.py" line="146" />
         <source>Start scan</source>
         <translation>Начать скан</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="148" />
+        <location filename="../../app/gui/panels.py" line="147" />
         <source>Pause</source>
         <translation>Пауза</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="149" />
+        <location filename="../../app/gui/panels.py" line="148" />
         <source>Resume</source>
         <translation>Продолжить</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="150" />
+        <location filename="../../app/gui/panels.py" line="149" />
         <source>Abort</source>
         <translation>Прервать</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="158" />
+        <location filename="../../app/gui/panels.py" line="157" />
         <source>%v / %m points</source>
         <translation>%v / %m точек</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="180" />
+        <location filename="../../app/gui/panels.py" line="181" />
         <source>Step %1 of %2</source>
         <translation>Шаг %1 из %2</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="183" />
+        <location filename="../../app/gui/panels.py" line="184" />
         <source>Mutual sighting: point theodolite %1 at the telescope of %2 and read both circles.</source>
         <translation>Взаимное визирование: наведите теодолит %1 на трубу теодолита %2 и снимите отсчёты по обоим кругам.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="186" />
+        <location filename="../../app/gui/panels.py" line="187" />
         <source>theodolite %1</source>
         <translation>теодолит %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="189" />
+        <location filename="../../app/gui/panels.py" line="190" />
         <source>Autocollimation: with theodolite %1, bring the reflected reticle of face %2 of %3 onto the crosshair and read both circles.</source>
         <translation>Автоколлимация: теодолитом %1 совместите отражённое изображение сетки от грани %2 куба %3 с перекрестием и снимите отсчёты по обоим кругам.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="196" />
+        <location filename="../../app/gui/panels.py" line="197" />
         <source>Scan point %1: turn the projection theodolite %2 to the node (%3, %4) deg of the cross; read its circles and the star tracker.</source>
         <translation>Точка скана %1: поверните проекционный теодолит %2 на узел (%3, %4) град креста; снимите отсчёты по кругам и показания звёздного датчика.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="200" />
+        <location filename="../../app/gui/panels.py" line="201" />
         <source>star tracker %1, node (%2, %3)</source>
         <translation>звёздный датчик %1, узел (%2, %3)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="222" />
+        <location filename="../../app/gui/panels.py" line="223" />
+        <source>%1 of %2 points done</source>
+        <translation>снято %1 из %2 точек</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="226" />
         <source>%1 of %2 points done, about %3 s left</source>
         <translation>снято %1 из %2 точек, осталось около %3 с</translation>
     </message>

@@ -24,7 +24,6 @@ if not os.environ.get("DISPLAY"):
                 allow_module_level=True)
 
 from PySide6.QtCore import QCoreApplication, QElapsedTimer, Qt, QTimer  # noqa: E402
-
 from staralign.core.rotations import ARCSEC, format_dms, matrix_to_rotvec  # noqa: E402
 
 MAIN = "M[st1.cube <- st1.internal]"
@@ -179,6 +178,8 @@ def test_full_scan_pause_resume_fault(qtbot, window, artifacts_dir):
     assert w.results.cell(MAIN, 4) == f"{d:.2f}\""
     assert w.results.cell(MAIN, 5) == f"{sig[2]:.2f}\""
     assert f"chi2 = {chi2:.2f} with {dof} dof" in w.results.title.text()
+    detail = w.results.detail.toPlainText()
+    assert f"direction / roll: {d:.3f}\" / {sig[2]:.3f}\"" in detail   # detail is current
     w.results.unit_btn.click()
     assert w.results.cell(MAIN, 1) == f"{rv[0] / ARCSEC:+.2f}\""
     # and the estimate is where the simulator's truth says, within 4 sigma per axis

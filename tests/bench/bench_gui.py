@@ -1,0 +1,162 @@
+"""GUI bench: startup time, per-point update latency and event-loop latency during a scan.
+
+Run: ``.venv/bin/python tests/bench/bench_gui.py`` (needs an X server; without DISPLAY it
+re-runs itself under ``xvfb-run`` when that is installed).
+
+1. Startup: ``staralign gui --demo --startup-report`` in a fresh process, N times; the time from
+   process creation to the main window shown (target 2 s), and the time until the 3D view is
+   live.
+2. A 26-point simulated scan in one window: per point, the time from the observation being
+   stored (worker) to the GUI slot (signal latency), the slot's own cost, the refresh and 3D
+   render costs (timer-driven), and a 10 ms QTimer probe's lateness (event-loop latency).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+
+def _reexec_under_xvfb() -> int:
+    xr = shutil.which("xvfb-run")
+    if not xr:
+        print("bench_gui: no DISPLAY and no xvfb-run; skipped")
+        return 0
+    return subprocess.call([xr, "-a", "-s", "-screen 0 1600x1000x24", sys.executable,
+                            os.path.abspath(__file__)])
+
+
+def bench_startup(runs: int = 3) -> list[float]:
+    out = []
+    for _ in range(runs):
+        with tempfile.TemporaryDirectory() as d:
+            p = subprocess.Popen(
+                [sys.executable, "-m", "staralign", "gui", "--demo", "--startup-report",
+                 "--settings", f"{d}/s.ini", "--db", f"{d}/d.sqlite"],
+                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            try:
+                line = p.stdout.readline()
+                out.append(float(line.split("after")[1].split()[0]))
+            finally:
+                p.terminate()
+                p.wait(10)
+    return out
+
+
+def bench_scan(points: int = 26, delay: float = 0.1) -> dict:
+    from PySide6.QtCore import QElapsedTimer, QTimer
+    from PySide6.QtWidgets import QApplication
+
+    app = QApplication.instance() or QApplication([])
+    from staralign.app.gui.app import build_window
+    d = tempfile.mkdtemp(prefix="bench-gui-")
+    w = build_window(argparse.Namespace(seed=3, db=f"{d}/d.sqlite", settings=f"{d}/s.ini",
+                                        lang=None, delay=delay))
+    stats: dict[str, list[float]] = {"signal_ms": [], "slot_ms": [], "refresh_ms": [],
+                                     "render_ms": [], "solve_ms": [], "late_ms": []}
+    orig_slot, orig_refresh = w._on_result, w._refresh
+
+    def slot(res):
+        stats["signal_ms"].append((time.perf_counter() - res.t_stored) * 1e3)
+        t = time.perf_counter()
+        orig_slot(res)
+        stats["slot_ms"].append((time.perf_counter() - t) * 1e3)
+        stats["solve_ms"].append(res.solve_s * 1e3)
+
+    def refresh(force=False):
+        t = time.perf_counter()
+        orig_refresh(force)
+        if w._dirty is False:
+            stats["refresh_ms"].append((time.perf_counter() - t) * 1e3)
+
+    w._refresh = refresh
+    w.refresh.timeout.disconnect()
+    w.refresh.timeout.connect(refresh)
+    w.view3d.rendered.connect(lambda s: stats["render_ms"].append(s * 1e3))
+    el = QElapsedTimer()
+    last = [0]
+
+    def probe():
+        now = el.elapsed()
+        if last[0]:
+            stats["late_ms"].append(max(0, now - last[0] - 10))
+        last[0] = now
+    pt = QTimer()
+    pt.setInterval(10)
+    pt.timeout.connect(probe)
+    done = {}
+
+    def start():
+        if w.view3d.plotter is None or not all(w.backend.is_connected(x.id)
+                                               for x in w.backend.devices()):
+            QTimer.singleShot(50, start)
+            return
+        w.start_scan(points)
+        w.worker.result.disconnect(w._on_result)
+        w.worker.result.connect(slot)
+        el.start()
+        pt.start()
+        done["t0"] = time.perf_counter()
+
+    def finished(status):
+        pt.stop()
+        done["status"] = status
+        done["t"] = time.perf_counter() - done["t0"]
+        QTimer.singleShot(300, app.quit)
+
+    w.scan_finished.connect(finished)
+    w.show()
+    w.connect_all()
+    QTimer.singleShot(300, start)
+    app.exec()
+    w.close()
+    res = {k: np.asarray(v, float) for k, v in stats.items()}
+    res["status"] = done.get("status")
+    res["scan_s"] = done.get("t")
+    res["steps"] = len(w.session.steps)
+    return res
+
+
+def main() -> int:
+    if not os.environ.get("DISPLAY"):
+        return _reexec_under_xvfb()
+    # time the observation was stored: stamp StepResults as the worker creates them
+    from staralign.app.gui import backend as be
+    orig_accept = be.ScanSession.accept
+
+    def accept(self, i, obs):
+        t = time.perf_counter()
+        r = orig_accept(self, i, obs)
+        r.t_stored = t
+        return r
+    be.ScanSession.accept = accept
+
+    st = bench_startup()
+    print(f"startup to window shown (fresh process, {len(st)} runs): "
+          + ", ".join(f"{x:.2f}" for x in st) + f" s; median {np.median(st):.2f} s "
+          f"(target 2 s: {'met' if np.median(st) < 2 else 'NOT met'})")
+    r = bench_scan()
+    print(f"scan: {r['steps']} steps (26 points), {r['status']}, {r['scan_s']:.2f} s with "
+          "0.1 s between readings")
+    print(f"{'quantity':34s} {'n':>4s} {'median':>8s} {'p95':>8s} {'max':>8s}  (ms)")
+    for k, label in (("solve_ms", "add-one-point solve (worker)"),
+                     ("signal_ms", "stored -> GUI slot (queued signal)"),
+                     ("slot_ms", "GUI slot per point"),
+                     ("refresh_ms", "plots+results refresh (10 Hz timer)"),
+                     ("render_ms", "3D build+render (10 Hz, if dirty)"),
+                     ("late_ms", "event-loop lateness (10 ms probe)")):
+        a = r[k]
+        if a.size:
+            print(f"{label:34s} {a.size:4d} {np.median(a):8.2f} {np.percentile(a, 95):8.2f} "
+                  f"{a.max():8.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
