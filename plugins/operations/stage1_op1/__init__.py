@@ -1,0 +1,1 @@
+"""Manifest package of the stage1-op1 operation plugin (import-free)."""

@@ -1,0 +1,1 @@
+"""Manifest package of the stage1-op2a operation plugin (import-free)."""

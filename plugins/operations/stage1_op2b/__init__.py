@@ -1,0 +1,1 @@
+"""Manifest package of the stage1-op2b operation plugin (import-free)."""
