@@ -136,21 +136,6 @@ def _sq_skew(r: np.ndarray, th2: np.ndarray) -> np.ndarray:
     return r[:, :, None] * r[:, None, :] - th2[:, None, None] * _I3
 
 
-def _exp_batch(r: np.ndarray) -> np.ndarray:
-    """Batched Rodrigues formula, (E, 3) -> (E, 3, 3)."""
-    th2 = np.einsum("ei,ei->e", r, r)
-    if th2.max(initial=0.0) < _SMALL**2:
-        a = 1.0 - th2 / 6.0 * (1.0 - th2 / 20.0)
-        b = 0.5 - th2 / 24.0 * (1.0 - th2 / 30.0)
-    else:
-        th = np.sqrt(th2)
-        small = th < 1e-4
-        ths = np.where(small, 1.0, th)
-        a = np.where(small, 1.0 - th2 / 6.0, np.sin(ths) / ths)
-        b = np.where(small, 0.5 - th2 / 24.0, (1.0 - np.cos(ths)) / ths**2)
-    return _I3 + a[:, None, None] * _skew_batch(r) + b[:, None, None] * _sq_skew(r, th2)
-
-
 def _log_batch(m: np.ndarray) -> np.ndarray:
     """Batched rotation vector of rotation matrices, (E, 3, 3) -> (E, 3)."""
     mf = m.reshape(-1, 9)
@@ -579,7 +564,7 @@ class _FusedSolution:
                     self._lu = splu(hs[3:, 3:].tocsc())
                     step = -self._lu.solve(grad)
                 self.iterations = it + 1
-                x[1:] = np.matmul(x[1:], _exp_batch(step.reshape(nc - 1, 3)))
+                x[1:] = np.matmul(x[1:], Rotation.from_rotvec(step.reshape(nc - 1, 3)).as_matrix())
                 size = float(np.abs(step).max())
                 if size < GN_TOL or (it and size * size / prev < GN_TOL):
                     break

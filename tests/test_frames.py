@@ -221,6 +221,24 @@ def test_fusion_matches_gtsam(n, pairs):
             assert t.path is None and t.method == "fused"
 
 
+def test_fusion_matches_gtsam_with_large_errors():
+    """Degree-level errors exercise the non-small-angle branches of the SO(3) maps."""
+    gtsam = pytest.importorskip("gtsam")
+    rng = np.random.default_rng(99)
+    pairs = [(0, 1), (1, 2), (2, 3), (3, 0), (0, 2), (1, 3)]
+    g, truth, edges = simulate_graph(rng, 4, pairs, lo=3000.0, hi=20000.0)
+    init = [truth[0].T @ truth[k] for k in range(4)]
+    graph, res, marg = gtsam_solution(gtsam, 4, edges, init)
+    assert g.fusion_stats("f0").chi2 == pytest.approx(2.0 * graph.error(res), rel=1e-6)
+    for b in (1, 2, 3):
+        t = g.transition("f0", f"f{b}")
+        p = res.atRot3(b).matrix().T @ res.atRot3(0).matrix()
+        assert np.linalg.norm(log(p.T @ t.matrix)) / ARCSEC < 1e-3
+        u = np.hstack([np.eye(3), -p.T])
+        c_gt = u @ marg.jointMarginalCovariance(gtsam.KeyVector([0, b])).fullMatrix() @ u.T
+        assert rel(t.cov("f0"), c_gt) < 1e-6
+
+
 def test_sparse_solver_matches_dense(monkeypatch):
     rng = np.random.default_rng(5)
     pairs = [(i, (i + 1) % 7) for i in range(7)] + [(0, 3), (2, 5), (1, 6)]
