@@ -337,9 +337,24 @@ class ScanSession:
             on_result(self.accept(ev.step, ev.observation))
 
         runner = ScanRunner(self.store, self.session_id, _Procedure(self), self.measure,
-                            control=control, on_observation=on_obs, delay=self.delay_s)
+                            control=control, on_observation=on_obs, delay=self.delay_s,
+                            on_finished=self._store_results)
         self._t_step = time.perf_counter()
         return runner.run()
+
+    def _store_results(self, store, session_id) -> list:
+        """Final transitions into the store (results with covariance and provenance)."""
+        out = []
+        if self.last is None:
+            return out
+        for t in self.last.transitions:
+            out.append(store.add_result(
+                session_id, operation="stage1.op2a", src=t.src, dst=t.dst, matrix=t.matrix,
+                covariance=t.cov, covariance_axes="src" if t.cov_axes == t.src else "dst",
+                provenance={"solver": "app/gui/fallback.py StarPairSolver", "how": t.provenance,
+                            "chi2": self.last.chi2, "dof": self.last.dof,
+                            "observations": len(self.observations)}))
+        return out
 
     def close(self) -> None:
         if self.store is not None:
@@ -493,7 +508,8 @@ class Backend:
         used_here = {"frames": self._frames is not None and hasattr(self._frames, "FrameGraph"),
                      "devices": fb._dev is not None,
                      "store": _try_import(CORE_PARTS["store"]) is not None,
-                     "scan runner": _try_import(CORE_PARTS["scan runner"]) is not None}
+                     "scan runner": _try_import(CORE_PARTS["scan runner"]) is not None,
+                     "report": _try_import(CORE_PARTS["report"]) is not None}
         for part, mod in CORE_PARTS.items():
             present = importlib.util.find_spec(mod) is not None if _spec_ok(mod) else False
             if used_here.get(part):
@@ -552,11 +568,18 @@ class Backend:
         return path
 
     def report(self, session: ScanSession, path: str) -> str | None:
+        """PDF calibration report by ``staralign.app.report.write_report`` (GUI thread: it
+        uses Qt's PDF writer); None when that module is missing."""
         rep = _try_import(CORE_PARTS["report"])
-        fn = getattr(rep, "render_report", None) if rep else None
-        if fn is None:
+        fn = getattr(rep, "write_report", None) if rep else None
+        if fn is None or session.db_path is None or session.session_id is None:
             return None
-        fn(session.document(), path)
+        from staralign.core.store import open_store
+        st = open_store(session.db_path, create=False)
+        try:
+            fn(st, session.session_id, path)
+        finally:
+            st.close()
         return path
 
     # -- stand picture

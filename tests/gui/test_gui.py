@@ -340,3 +340,16 @@ def test_demo_without_display_runs_cli_scan(tmp_path):
     assert "no display" in out.stderr
     assert "complete, 16/16 observations stored" in out.stdout
     assert MAIN in out.stdout
+
+
+def test_export_and_report_buttons(qtbot, window, tmp_path):
+    w = window(delay=0.0)
+    _connect_all(qtbot, w)
+    with qtbot.waitSignal(w.scan_finished, timeout=20000):
+        w.start_scan(6)
+    from staralign.core import obsfile
+    out = w.export_dialog(str(tmp_path / "session.json"))
+    sess = obsfile.load(out)
+    assert len(sess.observations) == 12
+    pdf = w.report_dialog(str(tmp_path / "report.pdf"))
+    assert pdf is not None and (tmp_path / "report.pdf").read_bytes()[:4] == b"%PDF"
