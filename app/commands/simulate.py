@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import importlib
 
-STAGES = ["stage1", "stage2", "stage3"]
+STAGES = ["stage1", "stage2", "stage3", "devices"]
 
 
 def register(sub) -> None:
