@@ -1,0 +1,97 @@
+"""``staralign chain``: M[body <- internal] of every instrument by the cube and the mount path."""
+from __future__ import annotations
+
+import json
+import sys
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "chain", help="M[body <- int] per instrument via cube and via mount, and their check",
+        description="Usage: staralign chain STAGE1 STAGE2 [MORE...]. Every file is solved and "
+                    "classified by its content: an observation file with star observations is "
+                    "a Stage I session (gives M[cube <- int] and M[mount <- int] with their "
+                    "joint covariance; the cube and mount are the frames named "
+                    "'<instrument>.<x>' of kind cube / mount); one without stars is a Stage II "
+                    "session (variant 1: instrument cubes + sc.cube; variant 2: seat-simulator "
+                    "cubes + sc.cube, and the simulators' calibration sessions), whose "
+                    "meta.body {realised_by, M_body_from_realising, sigma_arcsec} links 'body' "
+                    "to the spacecraft cube and meta.seats {instrument: simulator} says which "
+                    "simulator's mount stands for which instrument's mount. A "
+                    "staralign.stage1-results or staralign.link-network document or a FrameGraph "
+                    "snapshot is accepted too (FrameGraph edges: correlations unknown, taken as "
+                    "zero). Prints both chains side by side with per-axis and direction/roll "
+                    "sigmas (internal axes, boresight Z), their difference with its covariance, "
+                    "chi2 (3 dof) and p-value (consistent when p >= 0.01), and the Stage II "
+                    "transitions M[body <- cube], M[body <- mount], M[cube2 <- cube1], "
+                    "M[mount2 <- mount1], M[int2 <- int1].")
+    p.add_argument("files", nargs="+", metavar="FILE")
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    p.add_argument("--interface", default="0/0", metavar="D/R",
+                   help="mounting-frame realisation sigma (direction/roll arcsec, e.g. 7/28), "
+                        "counted twice (Stage I bracket seat, spacecraft seat) on the mount path")
+    p.add_argument("--save-stage1", metavar="FILE",
+                   help="write the Stage I links (staralign.stage1-results) to FILE")
+    p.set_defaults(func=run)
+
+
+def _v(x, fmt="{:7.2f}") -> str:
+    return "/".join(fmt.format(v).strip() for v in x)
+
+
+def run(args) -> int:
+    from staralign.app.commands.simulate_stage2 import parse_pair
+    from staralign.core import stage2 as S2
+    from staralign.core.obsfile import ObservationFileError
+    from staralign.core.rotations import ARCSEC
+    from staralign.core.solver import SolverError
+
+    try:
+        interface = parse_pair(args.interface)
+        net, load_notes = S2.network_from_files(args.files, interface)
+        rep = S2.chains(net)
+    except (OSError, ValueError, KeyError, ObservationFileError, SolverError,
+            S2.Stage2Error) as exc:
+        print(f"staralign chain: {exc}", file=sys.stderr)
+        return 2
+    if args.save_stage1:
+        doc = S2.stage1_results_doc([g for g in net.groups if g.kind == "stage1"])
+        with open(args.save_stage1, "w", encoding="utf-8") as f:
+            json.dump(doc, f, indent=1)
+    if args.json:
+        out = rep.to_dict()
+        out["inputs"] = load_notes
+        print(json.dumps(out, indent=1))
+        return 0
+    for n in load_notes:
+        print(n)
+    for ch in rep.chains:
+        print(f"\n{ch.instrument}: M[body <- {ch.internal}]  (sigmas in internal axes, "
+              f"boresight Z)")
+        cols = [("via cube", ch.cube), ("via mount", ch.mount)]
+        for name, pr in cols:
+            if pr is None:
+                print(f"  {name:10s} -")
+                continue
+            dr = pr.direction_roll
+            print(f"  {name:10s} sigma x/y/z {_v(pr.sigma_arcsec)}\"  direction/roll "
+                  f"{dr.direction / ARCSEC:.2f}\"/{dr.roll / ARCSEC:.2f}\"  path "
+                  f"{' > '.join(pr.path)}")
+        for name, pr in cols:
+            if pr is not None:
+                print(f"  {name:10s} matrix rows " + "  ".join(
+                    "[" + " ".join(f"{x:+.8f}" for x in r) + "]" for r in pr.matrix))
+        if ch.difference_rad is not None:
+            import numpy as np
+            sd = np.sqrt(np.diag(ch.cov_difference)) / ARCSEC
+            verdict = "consistent" if ch.consistent else "INCONSISTENT"
+            print(f"  difference (mount vs cube, internal axes) {_v(ch.difference_rad / ARCSEC)}"
+                  f"\" +- {_v(sd)}\"  chi2 {ch.chi2:.2f} (3 dof)  p {ch.p_value:.3g}  "
+                  f"-> {verdict}")
+    if rep.links:
+        print("\nStage II transitions (sigma x/y/z in the source frame's axes):")
+        for b in rep.links:
+            print(f"  {b.name:48s} {_v(b.sigma_arcsec)}\"")
+    for n in rep.notes:
+        print(f"note: {n}")
+    return 0
