@@ -708,11 +708,29 @@ class _FusedSolution:
         p = self.att[b].T @ aa
         return Transition(a, b, p, self.relative_cov(a, b, p), None, list(self.notes), "fused")
 
-    def edge_jac_cov(self, e: Edge) -> np.ndarray:
-        """``J Sigma J^T``: covariance (src axes) of the fused prediction of edge ``e``."""
-        p = self.att[e.dst].T @ self.att[e.src]
-        jri = _jr_inv(_log(e.matrix.T @ p)[None, :])[0]
-        return jri @ self.relative_cov(e.src, e.dst, p) @ jri.T
+    def edge_jac_covs(self, edges: list[Edge]) -> list[np.ndarray]:
+        """``J Sigma J^T`` per edge: covariance (src axes) of the fused prediction of the edge."""
+        ps = [self.att[e.dst].T @ self.att[e.src] for e in edges]
+        jris = _jr_inv(_log_batch(np.array([e.matrix.T @ p for e, p in zip(edges, ps,
+                                                                          strict=True)])))
+        if self._sigma is None and self._h is None and self._lu is not None:
+            # sparse: one multi-column solve per chunk of edges instead of one per edge
+            out = []
+            chunk = 128
+            for i0 in range(0, len(edges), chunk):
+                sub = list(range(i0, min(i0 + chunk, len(edges))))
+                u = np.zeros((self.nv, 3 * len(sub)))
+                for j, i in enumerate(sub):
+                    e = edges[i]
+                    if self.cl_of[e.src] != self.cl_of[e.dst]:
+                        u[:, 3 * j:3 * j + 3] = self._block_u([(e.src, _I3), (e.dst, -ps[i].T)])
+                su = self._lu.solve(u)
+                for j, i in enumerate(sub):
+                    blk = u[:, 3 * j:3 * j + 3].T @ su[:, 3 * j:3 * j + 3]
+                    out.append(jris[i] @ (0.5 * (blk + blk.T)) @ jris[i].T)
+            return out
+        return [jri @ self.relative_cov(e.src, e.dst, p) @ jri.T
+                for e, p, jri in zip(edges, ps, jris, strict=True)]
 
 
 # --------------------------------------------------------------------------- the graph
@@ -1210,10 +1228,11 @@ class FrameGraph:
         out = []
         for k in ks:
             sol = self._fused(k)
-            for e in sol.unc_edges:
+            fitted = sol.edge_jac_covs(sol.unc_edges)
+            for e, c_fit in zip(sol.unc_edges, fitted, strict=True):
                 pred = sol.att[e.dst].T @ sol.att[e.src]
                 r = _log(e.matrix.T @ pred)
-                c_r = e.cov_src - sol.edge_jac_cov(e)
+                c_r = e.cov_src - c_fit
                 c_r = 0.5 * (c_r + c_r.T)
                 val, dof, red = _psd_pinv_quadform(r, c_r, e.cov_src)
                 d = np.diag(c_r)
