@@ -19,8 +19,13 @@ Two ways to get a transition between two frames:
   anchor); an edge predicts ``M[dst <- src] = A_dst^T A_src`` and its residual is
   ``r = Log(M_meas^T A_dst^T A_src)`` in src axes (the same residual as GTSAM's
   ``BetweenFactorRot3(dst, src, M_meas)``). Gauss-Newton with right perturbations
-  ``A_f <- A_f exp([delta_f]x)`` on the sparse normal equations; covariances of a relative
-  rotation come from the joint marginal of both attitudes (inverse of the information matrix).
+  ``A_f <- A_f exp([delta_f]x)`` and exact Jacobians (``Jr^-1`` of the residual), started from a
+  spanning-tree composition; the normal equations are assembled block-wise (dense numpy for up
+  to ``DENSE_MAX_CLUSTERS`` attitudes, ``scipy.sparse`` + SuperLU beyond), the anchor's attitude
+  held fixed (the relative covariances do not depend on that gauge). The covariance of a
+  relative rotation ``M[b <- a]`` comes from the joint marginal of both attitudes:
+  ``d_a = delta_a - M^T delta_b``, ``C_a = U H^-1 U^T``. Solutions are cached per component
+  until the graph changes.
   Exact edges are hard constraints: frames linked by exact edges are merged into one rigid
   cluster that carries a single attitude. A component without loops is solved by plain
   composition along its unique paths (identical to Gauss-Newton there, and much faster).
