@@ -9,7 +9,10 @@ and by the mount path with the chi-square test of their difference, and the Stag
 transitions ``M[body <- cube]``, ``M[body <- mount]``, ``M[cube2 <- cube1]``,
 ``M[mount2 <- mount1]``, ``M[int2 <- int1]`` (:func:`staralign.core.stage2.chains`).
 
-It takes no stand readings of its own (``plan()`` is empty). ``run(inputs)`` keys:
+It takes no stand readings of its own (``plan()`` is empty). Without
+:mod:`staralign.core.stage2` the plugin fails to load with the reason "Stage II procedure not
+available" and its traceback (listed as failed by ``staralign plugins``), never silently.
+``run(inputs)`` keys:
 
 * ``stage1``: Stage I sessions (:class:`obsfile.Session`, observation documents or paths);
 * ``stage2``: Stage II sessions (same forms: variant 1, variant 2 and the simulators'
@@ -32,11 +35,20 @@ from collections.abc import Mapping
 from typing import Any
 
 from staralign.core import obsfile
-from staralign.core import stage2 as s2
 from staralign.core.frames import FrameGraph
 from staralign.core.pluginapi import OperationResult
 
-from .base import OperationError, init_settings, load_manifest, matrix_key
+from .base import OperationError, OperationUnavailable, init_settings, load_manifest, matrix_key
+
+try:
+    from staralign.core import stage2 as s2
+except ModuleNotFoundError as exc:
+    if exc.name != "staralign.core.stage2":
+        raise
+    # loading the plugin fails with this reason and its traceback: listed as failed, loudly
+    raise OperationUnavailable(
+        "Stage II procedure not available: staralign.core.stage2 is not installed in this "
+        "StarAlign, so the stage2 operation cannot run") from exc
 
 PACKAGE = "staralign.plugins.operations.stage2"
 
