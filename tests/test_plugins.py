@@ -157,8 +157,9 @@ def test_conformance_kit_checks_devices():
 def test_operation_plugin_wraps_procedures_lazily():
     reg = pa.PluginRegistry()
     reg.discover()
+    rec = reg.get("stage3")
+    assert rec.manifest.extra["procedure"].startswith("staralign.core.flight:")
     op = reg.create("stage3")
-    assert op.target.startswith("staralign.core.procedures:")
     assert callable(op.run)
 
 
