@@ -21,6 +21,19 @@ MAX_LINE = 64 * 1024
 _POLL_S = 0.05
 
 
+def _line_errors() -> tuple[type[BaseException], ...]:
+    """What a dead line raises: pyserial's errors, OS errors, and ``termios.error`` (from
+    ``tcdrain``/``tcflush`` on a hung-up tty; it is not an ``OSError``)."""
+    import serial
+
+    errs: tuple[type[BaseException], ...] = (serial.SerialException, OSError)
+    try:
+        import termios
+    except ImportError:  # Windows
+        return errs
+    return errs + (termios.error,)
+
+
 class SerialTransport:
     def __init__(self, settings: TransportSettings):
         self.settings = settings
@@ -75,14 +88,12 @@ class SerialTransport:
         except serial.SerialTimeoutException as exc:
             raise DeviceTimeout(f"write to {self.settings.port} timed out after {timeout:g} s"
                                 ) from exc
-        except (serial.SerialException, OSError) as exc:
-            raise DeviceDisconnected(f"{self.settings.port}: {exc}") from exc
+        except _line_errors() as exc:
+            raise DeviceDisconnected(f"{self.settings.port}: {_describe(exc)}") from exc
         if n is not None and n != len(data):
             raise DeviceTimeout(f"only {n} of {len(data)} bytes written to {self.settings.port}")
 
     def read_line(self, timeout: float, terminator: bytes = b"\n") -> bytes:
-        import serial
-
         ser = self._port()
         deadline = time.monotonic() + timeout
         while True:
@@ -103,8 +114,8 @@ class SerialTransport:
             try:
                 ser.timeout = min(remaining, _POLL_S)
                 chunk = ser.read(max(1, ser.in_waiting))
-            except (serial.SerialException, OSError) as exc:
-                raise DeviceDisconnected(f"{self.settings.port}: {exc}") from exc
+            except _line_errors() as exc:
+                raise DeviceDisconnected(f"{self.settings.port}: {_describe(exc)}") from exc
             if chunk:
                 self._buf += chunk
 
@@ -115,6 +126,14 @@ class SerialTransport:
                 self._ser.reset_input_buffer()
             except Exception as exc:
                 raise DeviceDisconnected(f"{self.settings.port}: {exc}") from exc
+
+
+def _describe(exc: BaseException) -> str:
+    args = getattr(exc, "args", ())
+    if (not isinstance(exc, OSError) and len(args) == 2 and isinstance(args[0], int)
+            and isinstance(args[1], str)):  # termios.error(5, 'Input/output error')
+        return f"{args[1]} (errno {args[0]}): the line is down"
+    return str(exc)
 
 
 def open_transport(port: str, baud: int = 9600, timeout_s: float = 3.0) -> SerialTransport:

@@ -208,3 +208,26 @@ def test_star_tracker_rejects_non_unit_vectors():
     with pytest.raises(dv.DeviceProtocolError, match="unit vector"):
         with expected_protocol(SerialStarTracker, script) as st:
             st.read_stars(dv.ReadStars("vectors"))
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="termios is POSIX")
+def test_hung_up_tty_is_a_disconnect_not_a_plugin_bug():
+    """``tcdrain`` on a tty whose other end vanished raises ``termios.error``, not OSError."""
+    import termios
+
+    from staralign.plugins.transport import SerialTransport
+
+    class DeadTty:
+        is_open = True
+        write_timeout = None
+
+        def write(self, data):
+            return len(data)
+
+        def flush(self):
+            raise termios.error(5, "Input/output error")
+
+    t = SerialTransport(dv.TransportSettings("/dev/pts/99"))
+    t._ser = DeadTty()
+    with pytest.raises(dv.DeviceDisconnected, match="Input/output error.*line is down"):
+        t.write(b"x\r\n", 0.1)

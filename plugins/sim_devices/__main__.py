@@ -1,8 +1,10 @@
-"""``python -m staralign.plugins.sim_devices [--theodolite-port N] [--star-tracker-port N]``.
+"""``python -m staralign.plugins.sim_devices [--theodolite-port N] [--star-tracker-port N]
+[--pty]``.
 
 Starts the coupled simulated projection theodolite (GeoCOM) and star tracker (STL/1) on
-loopback and prints the pyserial URLs to connect to, e.g. with
-``staralign device read leica-geocom --port socket://127.0.0.1:PORT``.
+loopback, or with ``--pty`` on pseudo-terminals (POSIX), and prints the ports to connect to,
+e.g. ``staralign device read leica-geocom --port socket://127.0.0.1:PORT`` or
+``--port /dev/pts/5``.
 """
 from __future__ import annotations
 
@@ -15,6 +17,8 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m staralign.plugins.sim_devices")
     p.add_argument("--theodolite-port", type=int, default=0)
     p.add_argument("--star-tracker-port", type=int, default=0)
+    p.add_argument("--pty", action="store_true",
+                   help="serve on pseudo-terminal serial ports (/dev/pts/N) instead of TCP")
     p.add_argument("--misaligned", action="store_true",
                    help="rotate the star tracker by (30, -20, 45) arcsec from nominal")
     p.add_argument("--seconds", type=float, default=0.0, help="stop after this long (0: never)")
@@ -23,7 +27,8 @@ def main(argv: list[str] | None = None) -> int:
     from .stand import SimStand
 
     stand = SimStand.misaligned() if a.misaligned else SimStand()
-    sims = start_sim_devices(stand, a.theodolite_port, a.star_tracker_port)
+    sims = start_sim_devices(stand, a.theodolite_port, a.star_tracker_port,
+                             transport="pty" if a.pty else "socket")
     print(f"theodolite   (GeoCOM, leica-geocom):       {sims.theodolite.url}", flush=True)
     print(f"star tracker (STL/1, serial-star-tracker): {sims.star_tracker.url}", flush=True)
     try:

@@ -1,20 +1,26 @@
-"""Loopback servers for the simulated instruments, with fault injection.
+"""Servers for the simulated instruments, over loopback TCP or a pty, with fault injection.
 
-Each server listens on ``127.0.0.1`` (an ephemeral port by default); connect with pyserial as
-``socket://127.0.0.1:PORT`` (the :attr:`LineServer.url`). Every client connection gets its own
-thread; requests on one connection are answered in order, so a *delayed* reply really arrives
-late, after the client has given up on it, exactly as on a slow serial line.
+:class:`LineServer` listens on ``127.0.0.1`` (an ephemeral port by default); connect with
+pyserial as ``socket://127.0.0.1:PORT`` (the :attr:`LineServer.url`). Every client connection
+gets its own thread. :class:`PtyServer` serves the same protocol handler on a pseudo-terminal
+pair: its :attr:`PtyServer.url` is a real serial port path (``/dev/pts/N``) that pyserial opens
+with ``serial.Serial(path)``, so the drivers run through the operating system's tty layer.
+Requests are answered in order, so a *delayed* reply really arrives late, after the client has
+given up on it, exactly as on a slow serial line.
 
 Faults are one-shot and consumed in order, one per request line (:class:`Faults`): ``drop``
 (no reply; the command still takes effect), ``delay(s)``, ``garbage(text)`` (instead of the
 reply), ``noise(text)`` (before the reply), ``code(n)`` (the instrument answers with error or
-warning code ``n``) and ``disconnect`` (the server closes the connection). ``Faults.delay_s``
+warning code ``n``) and ``disconnect`` (TCP: the server closes the connection; pty: the master
+is closed, as when the adapter is unplugged, and a new pair is opened). ``Faults.delay_s``
 slows every reply.
 """
 from __future__ import annotations
 
 import math
+import os
 import re
+import select
 import socket
 import threading
 import time
@@ -80,14 +86,60 @@ class Faults:
 Handler = Callable[[bytes, "Fault | None"], "bytes | None"]
 
 
-class LineServer:
+class _LineProtocol:
+    """What every server transport shares: split requests into lines, apply the next fault,
+    answer through the handler. Subclasses supply the byte pipe (``send``, ``hangup``)."""
+
+    def __init__(self, handler: Handler, faults: Faults | None, name: str):
+        self.handler = handler
+        self.faults = faults or Faults()
+        self.name = name
+        self.requests = 0
+
+    def _feed(self, buf: bytes, chunk: bytes, send: Callable[[bytes], None],
+              hangup: Callable[[], None]) -> tuple[bytes, bool]:
+        """Consume ``chunk``; return the unconsumed rest and whether the line is still up."""
+        buf += chunk
+        while b"\n" in buf:
+            line, buf = buf.split(b"\n", 1)
+            if not line.strip():
+                continue
+            self.requests += 1
+            if not self._answer(send, hangup, line.strip(), self.faults.pop()):
+                return buf, False
+        return buf, True
+
+    def _answer(self, send: Callable[[bytes], None], hangup: Callable[[], None], line: bytes,
+                fault: Fault | None) -> bool:
+        if fault is not None and fault.kind == "disconnect":
+            hangup()
+            return False
+        reply = self.handler(line, fault)
+        if self.faults.delay_s:
+            time.sleep(self.faults.delay_s)
+        if fault is not None:
+            if fault.kind == "drop":
+                return True
+            if fault.kind == "delay":
+                time.sleep(float(fault.value))
+            elif fault.kind == "garbage":
+                reply = fault.value
+            elif fault.kind == "noise":
+                reply = fault.value + (reply or b"")
+        if reply:
+            try:
+                send(reply)
+            except OSError:
+                return False
+        return True
+
+
+class LineServer(_LineProtocol):
     """A TCP line server: ``handler(line, fault) -> reply bytes or None``."""
 
     def __init__(self, handler: Handler, faults: Faults | None = None, host: str = "127.0.0.1",
                  port: int = 0, name: str = "sim"):
-        self.handler = handler
-        self.faults = faults or Faults()
-        self.name = name
+        super().__init__(handler, faults, name)
         self._sock = socket.create_server((host, port))
         self._sock.settimeout(0.2)
         self.host, self.port = self._sock.getsockname()[:2]
@@ -96,7 +148,6 @@ class LineServer:
         self._lock = threading.Lock()
         self._thread = threading.Thread(target=self._accept_loop, name=f"{name}-accept",
                                         daemon=True)
-        self.requests = 0
 
     @property
     def url(self) -> str:
@@ -140,6 +191,10 @@ class LineServer:
     def _serve(self, conn: socket.socket) -> None:
         buf = b""
         conn.settimeout(0.2)
+
+        def hangup() -> None:
+            conn.shutdown(socket.SHUT_RDWR)
+
         try:
             while not self._stop.is_set():
                 try:
@@ -150,42 +205,139 @@ class LineServer:
                     return
                 if not chunk:
                     return
-                buf += chunk
-                while b"\n" in buf:
-                    line, buf = buf.split(b"\n", 1)
-                    if not line.strip():
-                        continue
-                    self.requests += 1
-                    if not self._answer(conn, line.strip(), self.faults.pop()):
-                        return
+                buf, alive = self._feed(buf, chunk, conn.sendall, hangup)
+                if not alive:
+                    return
         finally:
             with self._lock:
                 if conn in self._conns:
                     self._conns.remove(conn)
             conn.close()
 
-    def _answer(self, conn: socket.socket, line: bytes, fault: Fault | None) -> bool:
-        if fault is not None and fault.kind == "disconnect":
-            conn.shutdown(socket.SHUT_RDWR)
-            return False
-        reply = self.handler(line, fault)
-        if self.faults.delay_s:
-            time.sleep(self.faults.delay_s)
-        if fault is not None:
-            if fault.kind == "drop":
-                return True
-            if fault.kind == "delay":
-                time.sleep(float(fault.value))
-            elif fault.kind == "garbage":
-                reply = fault.value
-            elif fault.kind == "noise":
-                reply = fault.value + (reply or b"")
-        if reply:
+
+class PtyServer(_LineProtocol):
+    """The same line protocol over a pseudo-terminal pair: a real serial device node.
+
+    ``os.openpty()`` gives a master and a slave; the server talks on the master, the slave's
+    path (``/dev/pts/N`` on Linux, :attr:`path` = :attr:`url`) is a serial port that any
+    program opens like a USB adapter (``serial.Serial(path)``, ``staralign device read ...
+    --port /dev/pts/N``). The terminal is put in raw mode (``tty.setraw``: no echo, no line
+    editing, no CR/LF translation) so the bytes pass exactly as on a serial line. The server
+    keeps its own slave descriptor open, so a client may close and reopen the port.
+
+    The ``disconnect`` fault closes the master, as when a USB adapter is unplugged: the
+    client's next read or write fails (EIO). The server then opens a fresh pair (read
+    :attr:`path` again: the kernel may or may not reuse the number; :attr:`disconnects` counts
+    them) unless ``reopen=False``. POSIX only.
+    """
+
+    def __init__(self, handler: Handler, faults: Faults | None = None, name: str = "sim",
+                 reopen: bool = True):
+        if not hasattr(os, "openpty"):
+            raise OSError("pseudo-terminals need a POSIX system (os.openpty)")
+        super().__init__(handler, faults, name)
+        self.reopen = reopen
+        self.disconnects = 0
+        self._lock = threading.RLock()
+        self._stop = threading.Event()
+        self._master = -1
+        self._slave = -1
+        self._path = ""
+        self._open_pair()
+        self._thread = threading.Thread(target=self._serve, name=f"{name}-pty", daemon=True)
+
+    def _open_pair(self) -> None:
+        import tty
+
+        master, slave = os.openpty()
+        tty.setraw(slave)
+        os.set_blocking(master, False)
+        self._master, self._slave, self._path = master, slave, os.ttyname(slave)
+
+    def _close_pair(self) -> None:
+        for fd in (self._master, self._slave):
+            if fd >= 0:
+                try:
+                    os.close(fd)
+                except OSError:
+                    pass
+        self._master = self._slave = -1
+
+    @property
+    def path(self) -> str:
+        """The serial port to open (waits while a disconnect is being replaced)."""
+        with self._lock:
+            return self._path
+
+    url = path
+
+    def start(self) -> PtyServer:
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(2.0)
+        with self._lock:
+            self._close_pair()
+
+    def __enter__(self) -> PtyServer:
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    def _send(self, data: bytes) -> None:
+        view = memoryview(data)
+        deadline = time.monotonic() + 2.0
+        while view:
+            _, w, _ = select.select([], [self._master], [], 0.1)
+            if not w:
+                if self._stop.is_set() or time.monotonic() > deadline:
+                    raise OSError(f"{self._path}: nobody reads the terminal")
+                continue
             try:
-                conn.sendall(reply)
-            except OSError:
-                return False
-        return True
+                n = os.write(self._master, view)
+            except BlockingIOError:
+                continue
+            view = view[n:]
+
+    def _hangup(self) -> None:
+        """Unplug: close the master (with the lock held, so :attr:`path` never shows the dead
+        terminal to someone who has just seen the disconnect), then maybe open a new pair."""
+        with self._lock:
+            self._close_pair()
+            self.disconnects += 1
+            if self.reopen and not self._stop.is_set():
+                self._open_pair()
+
+    def _serve(self) -> None:
+        buf = b""
+        while not self._stop.is_set():
+            with self._lock:
+                master = self._master
+            if master < 0:
+                return
+            try:
+                r, _, _ = select.select([master], [], [], 0.1)
+                if not r:
+                    continue
+                chunk = os.read(master, 4096)
+            except BlockingIOError:
+                continue
+            except (OSError, ValueError):
+                # EIO: no slave descriptor open (cannot happen while we hold one) or closed
+                if self._stop.is_set() or self._master < 0:
+                    return
+                time.sleep(0.05)
+                continue
+            if not chunk:
+                continue
+            buf, alive = self._feed(buf, chunk, self._send, self._hangup)
+            if not alive:
+                buf = b""
+                if self._master < 0:
+                    return
 
 
 # --------------------------------------------------------------------------- GeoCOM
@@ -297,11 +449,14 @@ class StarTrackerSim:
 
 # --------------------------------------------------------------------------- both
 
+Server = LineServer | PtyServer
+
+
 @dataclass
 class SimDevices:
     stand: SimStand
-    theodolite: LineServer
-    star_tracker: LineServer
+    theodolite: Server
+    star_tracker: Server
 
     def stop(self) -> None:
         self.theodolite.stop()
@@ -315,9 +470,25 @@ class SimDevices:
 
 
 def start_sim_devices(stand: SimStand | None = None, theodolite_port: int = 0,
-                      star_tracker_port: int = 0, host: str = "127.0.0.1") -> SimDevices:
-    """Start the coupled simulated projection theodolite and star tracker."""
+                      star_tracker_port: int = 0, host: str = "127.0.0.1",
+                      transport: str = "socket") -> SimDevices:
+    """Start the coupled simulated projection theodolite and star tracker.
+
+    ``transport="socket"``: TCP servers on ``host`` (``.url`` is ``socket://host:port``);
+    ``transport="pty"``: pseudo-terminal pairs (``.url`` is a serial port such as
+    ``/dev/pts/5``; the port numbers and host are then unused).
+    """
     stand = stand or SimStand()
+    if transport == "pty":
+        th: Server = PtyServer(GeoComSim(stand), name="sim-theodolite").start()
+        try:
+            st: Server = PtyServer(StarTrackerSim(stand), name="sim-star-tracker").start()
+        except BaseException:
+            th.stop()
+            raise
+        return SimDevices(stand, th, st)
+    if transport != "socket":
+        raise ValueError(f"transport must be 'socket' or 'pty', got {transport!r}")
     th = LineServer(GeoComSim(stand), host=host, port=theodolite_port,
                     name="sim-theodolite").start()
     st = LineServer(StarTrackerSim(stand), host=host, port=star_tracker_port,
