@@ -28,15 +28,19 @@ def _cli_demo(args) -> int:
         last[:] = [r]
         print(f"  step {r.step.index + 1:2d} {r.step.kind:15s} {r.reading_text}")
 
-    out = s.run(ScanControl(), on_result)
+    try:
+        out = s.run(ScanControl(), on_result)
+    finally:
+        s.close()
     print(f"session {out.session_id}: {out.status}, {out.done}/{out.total} observations stored")
-    r = last[0]
-    for t in sorted(r.transitions, key=lambda t: not t.derived):
+    r = s.last        # after the run: core.solver.solve of the stored observations
+    for t in sorted(r.transitions, key=lambda t: not t.main):
         d, rl = t.direction_roll_arcsec()
         ang = ", ".join(format_dms(np.degrees(a), 2, True) for a in t.angles_rad)
         print(f"{t.key:30s} angles {ang}   sigma {d:.2f}\"/{rl:.2f}\"  ({t.provenance})")
-    main = next(t for t in r.transitions if t.derived)
-    err = matrix_to_rotvec(main.matrix @ b.stand.truth.m_cube_from_int.T) / ARCSEC
+    main = next(t for t in r.transitions if t.main)
+    true = s.plan_sim.truth.transition(main.src, main.dst)
+    err = matrix_to_rotvec(main.matrix @ true.T) / ARCSEC
     print(f"chi2 {r.chi2:.2f} with {r.dof} dof; error against the simulator's truth "
           f"{', '.join(f'{e:+.2f}' for e in err)} arcsec (sigma "
           f"{', '.join(f'{x:.2f}' for x in main.sigma_arcsec())})")

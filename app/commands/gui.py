@@ -22,7 +22,7 @@ def add_gui_options(p) -> None:
     p.add_argument("--startup-report", action="store_true",
                    help="print the time from start to the window on screen")
     p.add_argument("--wiring", action="store_true",
-                   help="print which parts run on the real core and which on GUI fallbacks")
+                   help="print which engine module each part of the GUI is bound to")
 
 
 def run(args) -> int:

@@ -1,28 +1,29 @@
 """The GUI's only door to the engine: a thin, Qt-free adapter over core, plugins and store.
 
 Widgets import nothing from ``staralign.core`` directly; they talk to :class:`Backend` and the
-plain data classes below. Each capability binds to the real module when it is importable and
-falls back to :mod:`staralign.app.gui.fallback` otherwise; :meth:`Backend.wiring` reports which
-(shown in the GUI's About box and printed by ``staralign gui --wiring``).
+plain data classes below. There are no private copies of engine logic here: the scan is
+``staralign.core.scan`` (``SimulatedSession`` + ``ScanRunner`` + ``solve_and_store``, exactly
+as ``staralign scan --simulated``), the live estimate ``staralign.core.solver`` (full
+``solve`` until the session is determined, then ``IncrementalSolver.add_point`` per scan
+point), the graph ``staralign.core.frames``, the budget ``staralign.core.budget``, the planner
+``staralign.core.planner``, devices ``staralign.core.pluginapi`` + ``plugins/sim_devices``.
+:meth:`Backend.wiring` reports this (``staralign gui --wiring``).
 
-Threading: :meth:`ScanSession.run_step` does device I/O, stores and solves; it is called only
-from the scan worker thread (:mod:`staralign.app.gui.worker`). Everything else is cheap.
+Threading: :meth:`ScanSession.open`, :meth:`ScanSession.run` and everything they call (device
+I/O, store, solver) run only on the scan worker thread (:mod:`staralign.app.gui.worker`).
 """
 from __future__ import annotations
 
 import importlib
 import importlib.util
-import json
 import math
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from staralign.core.rotations import ARCSEC, direction_roll, matrix_to_rotvec
-
-from . import fallback as fb
 
 
 def _try_import(name: str):
@@ -61,7 +62,7 @@ class TransitionView:
     cov: np.ndarray
     cov_axes: str
     provenance: str = ""
-    derived: bool = False
+    main: bool = False         # the session's goal, M[cube <- internal] (highlighted)
 
     @property
     def key(self) -> str:
@@ -91,8 +92,9 @@ class TransitionView:
 class StarPoint:
     point: int
     node: tuple[float, float]
-    measured: np.ndarray          # unit vector, internal frame
-    predicted: np.ndarray | None  # unit vector, internal frame (from the current solution)
+    measured: np.ndarray          # unit vector, internal frame (tracker report)
+    predicted: np.ndarray | None  # -M[int <- T_proj] s_T: the theodolite reading through the
+    #                               current solution (None before the session is determined)
     beam_stand: np.ndarray        # projection theodolite line of sight, stand frame
 
 
@@ -108,6 +110,8 @@ class StepResult:
     reading_text: str
     duration_s: float
     solve_s: float
+    attitudes: dict = field(default_factory=dict)   # frame -> M[frame <- stand] (solution)
+    solver: str = ""                                # "solve" | "incremental" | "" (not yet)
 
 
 @dataclass
@@ -133,7 +137,7 @@ class GraphEdge:
 class GraphView:
     nodes: list[str]
     edges: list[GraphEdge]
-    engine: str                 # "core.frames" | "fallback"
+    engine: str                 # "core.frames"
     _impl: Any = None
 
     def path(self, a: str, b: str) -> list[str] | None:
@@ -150,58 +154,27 @@ class GraphView:
         return self._impl.loops()
 
 
-# --------------------------------------------------------------------------- graph adapters
-
-
-class _MiniGraphImpl:
-    def __init__(self, trans: list[TransitionView]):
-        self.g = fb.MiniGraph([fb.Estimate(t.src, t.dst, t.matrix, t.cov, t.cov_axes,
-                                           t.provenance) for t in trans])
-
-    def path(self, a, b):
-        return self.g.path(a, b)
-
-    def along(self, a, b):
-        return self.fused(a, b)
-
-    def fused(self, a, b):
-        e = self.g.compose(a, b)
-        if e is None:
-            return None
-        return TransitionView(e.src, e.dst, e.matrix, e.cov, e.cov_axes,
-                              e.provenance + " (single path; fusion needs core.frames)")
-
-    def loops(self):
-        out = []
-        for lp in self.g.loops():
-            mis = self.g.misclosure_arcsec(lp)
-            out.append({"frames": lp, "misclosure_arcsec": mis, "chi2": None, "dof": 3,
-                        "p_value": None})
-        return out
+# --------------------------------------------------------------------------- graph adapter
 
 
 class _FrameGraphImpl:
-    """Adapter over ``staralign.core.frames.FrameGraph`` (contract of issue 2)."""
+    """Adapter over ``staralign.core.frames.FrameGraph``."""
 
-    def __init__(self, mod, trans: list[TransitionView]):
-        self.mini = _MiniGraphImpl(trans)
-        self.g = mod.FrameGraph()
+    def __init__(self, trans: list[TransitionView]):
+        from staralign.core.frames import FrameGraph
+        self.g = FrameGraph()
         for t in trans:
             self.g.add_transition(t.src, t.dst, t.matrix, cov=t.cov, axes=t.cov_axes,
                                   provenance=t.provenance)
 
-    def _path_of(self, a, b):
-        try:
-            t = self.g.transition(a, b)
-        except Exception:
-            return None, None
-        return t, getattr(t, "path", None)
-
     def path(self, a, b):
-        return self.mini.path(a, b)
+        try:
+            return list(self.g.shortest_path(a, b))
+        except Exception:
+            return None
 
     def along(self, a, b):
-        p = self.mini.path(a, b)
+        p = self.path(a, b)
         if p is None:
             return None
         t = self.g.transition(a, b, path=p)
@@ -209,9 +182,11 @@ class _FrameGraphImpl:
                               "path " + " -> ".join(p) + " (core.frames)")
 
     def fused(self, a, b):
-        t, p = self._path_of(a, b)
-        if t is None:
+        try:
+            t = self.g.transition(a, b)
+        except Exception:
             return None
+        p = getattr(t, "path", None)
         how = (f"{t.method}: " + " -> ".join(p)) if p else "fused over all loops"
         return TransitionView(a, b, np.asarray(t.matrix), np.asarray(t.cov(a)), a,
                               how + " (core.frames)")
@@ -225,84 +200,87 @@ class _FrameGraphImpl:
 # --------------------------------------------------------------------------- the session
 
 
-class _Procedure:
-    """Resumable step generator over the session plan (``core.scan.Procedure`` protocol)."""
-
-    def __init__(self, session: ScanSession):
-        self.session = session
-        self.total = len(session.steps)
-
-    def steps(self, taken):
-        from staralign.core.scan import PlannedStep
-        done = {o.step for o in taken}
-        for st in self.session.steps:
-            if st.index not in done:
-                yield PlannedStep(st.index, st.kind, _spec(st), st.device, st)
-
-
-def _spec(st: Step) -> dict:
-    if st.kind == "sighting":
-        return {"type": "sighting", "theodolite": st.device, "target": st.target,
-                "circle": st.circle}
-    if st.kind == "autocollimation":
-        return {"type": "autocollimation", "theodolite": st.device, "frame": st.frame,
-                "face": st.face, "circle": st.circle}
-    return {"type": "star", "theodolite": st.device, "instrument": st.target,
-            "point": st.point, "circle": st.circle}
+def _gui_step(ps, nodes: list[tuple[float, float]]) -> Step:
+    """A ``core.scan.PlannedStep`` (payload: ``core.procedures.Step``) as the GUI shows it."""
+    sp, pl = ps.spec, ps.payload
+    repeats = int(getattr(pl, "repeats", 1) or 1)
+    if ps.type == "sighting":
+        return Step(ps.index, "sighting", sp["theodolite"], sp["target"],
+                    circle=sp.get("circle", "I"), repeats=repeats)
+    if ps.type == "autocollimation":
+        return Step(ps.index, "autocollimation", sp["theodolite"], f"{sp['frame']} {sp['face']}",
+                    frame=sp["frame"], face=sp["face"], circle=sp.get("circle", "I"),
+                    repeats=repeats)
+    k = int(sp["point"])
+    return Step(ps.index, "star", sp["theodolite"], sp["instrument"],
+                circle=sp.get("circle", "I"), repeats=repeats, point=k,
+                node=tuple(float(x) for x in nodes[k]) if k < len(nodes) else (0.0, 0.0))
 
 
 class ScanSession:
-    """A Stage I op 2a session on the stand: its steps, its stored observations, its solution.
+    """One Stage I op 2a session run exactly as ``staralign scan --simulated`` runs it.
 
-    :meth:`open` and :meth:`run` touch the store and the devices: call them from the worker
-    thread only (the SQLite connection belongs to the thread that opened it).
+    The plan (B's ``procedures.Op2a`` through F's ``core.scan``) is built at once from a
+    device-less ``SimulatedSession`` (pure computation); :meth:`open` (worker thread) builds
+    the same session with its simulated GeoCOM / STL-1 devices on loopback, creates the store
+    record and connects the devices; :meth:`run` drives ``core.scan.ScanRunner``.
     """
 
     def __init__(self, backend: Backend, n_points: int, step_deg: float = 1.0,
                  delay_s: float = 0.0):
+        from staralign.core import scan as sc
+        from staralign.core import simulator
         self.backend = backend
-        self.stand = backend.stand
-        self.n_points = n_points
-        self.delay_s = delay_s
-        self.steps = self._plan(n_points, step_deg)
+        self.n_points = int(n_points)
+        self.delay_s = float(delay_s)
+        self.params = sc.simulated_params(seed=backend.seed, points=self.n_points,
+                                          delay=self.delay_s)
+        self.plan_sim = sc.SimulatedSession.build(self.params, serial=False)
+        lay = self.plan_sim.layout
+        self.scan_task = next(t for t in lay.tasks if isinstance(t, simulator.Scan))
+        nodes = (list(self.scan_task.offsets_deg) if self.scan_task.offsets_deg
+                 else simulator.cross_offsets(self.scan_task.n_nodes, self.scan_task.step_deg))
+        self.planned = list(self.plan_sim.procedure.steps([]))
+        self.steps = [_gui_step(ps, nodes) for ps in self.planned]
+        self.projection = self.scan_task.theodolite
+        self.instrument = self.scan_task.instrument
+        ins = next(i for i in lay.instruments if i.id == self.instrument)
+        self.internal = ins.frame
+        self.cube = next(f.id for f in lay.frames if f.kind == "cube"
+                         and f.parent == self.internal)
+        self.reference = lay.reference_id
+        self.sim = None
         self.observations: list[dict] = []
         self.started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
-        self.solver = fb.StarPairSolver(
-            sigma_theod=self.stand.sigma_theod, sigma_star=self.stand.sigma_star,
-            face_normals={f: n for f, n in self.stand.faces.values()})
         self.done: set[int] = set()
         self.last: StepResult | None = None
+        self.final = None          # core.solver.Solution of the stored observations
+        self.prediction = None     # core.planner.Prediction of this plan (after the scan)
+        self.results: list = []    # store result ids written by core.scan.solve_and_store
         self.store = None
         self.session_id: int | None = None
         self.db_path: str | None = None
+        self._inc = None
         self._t_step = time.perf_counter()
         self._lock = threading.Lock()
-
-    def _plan(self, n_points: int, step_deg: float) -> list[Step]:
-        steps: list[Step] = []
-        for a, b in (("T1", "T2"), ("T2", "T1"), ("T1", "T3"), ("T3", "T1")):
-            steps.append(Step(len(steps), "sighting", a, b))
-        for t, (face, _) in self.stand.faces.items():
-            steps.append(Step(len(steps), "autocollimation", t, face, frame="st1.cube",
-                              face=face))
-        for k, node in enumerate(fb.cross_nodes(n_points, step_deg)):
-            steps.append(Step(len(steps), "star", "T3", "st1", point=k, node=node))
-        return steps
 
     @property
     def star_steps(self) -> list[Step]:
         return [s for s in self.steps if s.kind == "star"]
 
     def planned_fov(self) -> list[tuple[float, float]]:
-        """Field-of-view angles (deg) where each scan node should appear, from the nominal
-        layout (internal frame nominally mounted; the real mounting shifts them slightly)."""
+        """Field-of-view angles (deg) where each planned node falls, from the simulator's truth
+        (``VirtualStand.projected_direction`` of each node's setting)."""
+        st, truth = self.plan_sim.stand, self.plan_sim.truth
+        m = truth.attitude[self.internal]
         out = []
-        t3 = self.stand.theodolites["T3"]
-        for s in self.star_steps:
-            hz, v = self.stand.star_nominal_reading(s.node)
-            d = fb.NOMINAL_INT_FROM_STAND @ (-(t3.m_stand_from_t @ fb.line_of_sight(hz, v)))
-            out.append((math.degrees(math.atan2(d[0], d[2])),
-                        math.degrees(math.atan2(d[1], d[2]))))
+        for ps in self.planned:
+            if ps.type != "star":
+                continue
+            hz, v = getattr(ps.payload, "setting", ps.payload)
+            u = -(m @ st.projected_direction(self.projection, hz, v, ps.spec.get("circle", "I")))
+            out.append((math.degrees(math.atan2(u[0], u[2])),
+                        math.degrees(math.atan2(u[1], u[2]))))
         return out
 
     def first_pending(self) -> int:
@@ -313,151 +291,174 @@ class ScanSession:
 
     # -- worker thread
     def open(self) -> None:
-        """Open the store and create the session record (worker thread)."""
+        """Build the session with its devices, open the store, create the session record and
+        connect the devices, as ``staralign scan --simulated`` does (worker thread)."""
+        from staralign.core import scan as sc
         from staralign.core.store import open_store
+        self.sim = sc.SimulatedSession.build(self.params, serial=True)
+        self.backend._attach(self.sim)
         self.db_path = self.backend.db_path()
         self.store = open_store(self.db_path)
-        doc = self.document()
-        doc.pop("observations")
+        inst = [(role, self.store.upsert_instrument(kind, model, serial,
+                                                    verification_due="2027-06-30"))
+                for role, kind, model, serial in self.sim.equipment()]
         self.session_id = self.store.create_session(
-            operator="demo operator", stand=doc["meta"]["stand"],
-            operation="stage1.op2a", setup=doc, params={"points": self.n_points},
-            planned_steps=len(self.steps))
+            operator="demo operator", stand=self.sim.layout.meta["stand"],
+            operation=sc.SIM_OPERATION, setup=self.sim.setup, params=self.params,
+            planned_steps=self.sim.procedure.total, instruments=inst)
+        self.backend.connect_all_now()
 
     def run(self, control, on_result) -> Any:
-        """Run (or resume) the session with ``core.scan.ScanRunner`` until done or paused
-        for good; device errors propagate (the caller pauses and calls again)."""
-        from staralign.core.scan import ScanRunner
+        """Run (or resume) with ``core.scan.ScanRunner`` until done or paused for good; device
+        errors propagate (the worker pauses, and on resume calls this again: the runner
+        continues from the first step not stored)."""
+        from staralign.core import scan as sc
         if self.store is None:
             self.open()
         else:
             self.store.claim_session(self.session_id)
+            self.backend.reconnect_failed()
 
         def on_obs(ev):
             on_result(self.accept(ev.step, ev.observation))
 
-        runner = ScanRunner(self.store, self.session_id, _Procedure(self), self.measure,
-                            control=control, on_observation=on_obs, delay=self.delay_s,
-                            on_finished=self._store_results)
-        self._t_step = time.perf_counter()
-        return runner.run()
+        def finished(store, sid):
+            ids = sc.solve_and_store(store, sid)
+            self._final_from_store(store, sid)
+            return ids
 
-    def _store_results(self, store, session_id) -> list:
-        """Final transitions into the store (results with covariance and provenance)."""
-        out = []
-        if self.last is None:
-            return out
-        for t in self.last.transitions:
-            out.append(store.add_result(
-                session_id, operation="stage1.op2a", src=t.src, dst=t.dst, matrix=t.matrix,
-                covariance=t.cov, covariance_axes="src" if t.cov_axes == t.src else "dst",
-                provenance={"solver": "app/gui/fallback.py StarPairSolver", "how": t.provenance,
-                            "chi2": self.last.chi2, "dof": self.last.dof,
-                            "observations": len(self.observations)}))
+        runner = sc.ScanRunner(self.store, self.session_id, self.sim.procedure,
+                               self.backend._measure(self.sim), control=control,
+                               on_observation=on_obs, delay=self.delay_s, on_finished=finished)
+        self._t_step = time.perf_counter()
+        out = runner.run()
+        self.results = list(out.results)
         return out
+
+    def _final_from_store(self, store, sid) -> None:
+        """The final view: ``core.solver.solve`` of the stored observations (as exported)."""
+        from staralign.core import export, obsfile, solver
+        doc = export.observation_document(store, sid)
+        t0 = time.perf_counter()
+        sol = solver.solve(obsfile.from_dict(doc))
+        self.final = sol
+        try:
+            self.prediction = self.backend.prediction(self.n_points)
+        except Exception:  # the planner refusing a plan must not lose the stored results
+            self.prediction = None
+        if self.last is not None:
+            trans, att = self._views(sol)
+            self.last = StepResult(self.last.step, self.last.observation, trans,
+                                   self._star_points(sol), sol.chi2, sol.dof, [],
+                                   self.last.reading_text, self.last.duration_s,
+                                   time.perf_counter() - t0, att, "solve (final, stored)")
 
     def close(self) -> None:
         if self.store is not None:
             self.store.close()
             self.store = None
+        if self.sim is not None:
+            self.backend._detach(self.sim)
+            self.sim.close()
+            self.sim = None
 
-    def measure(self, planned) -> dict:
-        """Take one step on the (simulated) devices; returns the observation."""
-        st: Step = planned.payload
-        stand, dev = self.stand, self.backend.sim_devices
-        if st.kind == "sighting":
-            th = dev[st.device]
-            th.aim(stand.sighting_los(st.device, st.target))
-            hz, v = _hzv(th.read_angles())
-            return {**_spec(st), "hz_deg": hz, "v_deg": v}
-        if st.kind == "autocollimation":
-            th = dev[st.device]
-            th.aim(stand.autocollimation_los(st.device))
-            hz, v = _hzv(th.read_angles())
-            return {**_spec(st), "hz_deg": hz, "v_deg": v}
-        hz0, v0 = stand.star_nominal_reading(st.node)
-        th, tr = dev["T3"], dev["st1"]
-        los_t = fb.line_of_sight(hz0, v0)
-        th.aim(los_t)
-        tr.illuminate(stand.theodolites["T3"].m_stand_from_t @ los_t)
-        hz, v = _hzv(th.read_angles())
-        vec = _vector(tr.read_stars())
-        return {**_spec(st), "hz_deg": hz, "v_deg": v, "vector": list(vec)}
+    def _document(self) -> dict:
+        doc = dict(self.plan_sim.setup)
+        doc["observations"] = [dict(o) for o in self.observations]
+        return doc
 
     def accept(self, i: int, obs: dict) -> StepResult:
-        """A stored observation: update the solution (add-one-point) and describe it."""
+        """A stored observation: update the estimate (worker thread) and describe it.
+
+        Until the session is determined, every observation triggers ``solver.solve``; from
+        then on each scan point goes through ``IncrementalSolver.add_point``."""
+        from staralign.core import obsfile, solver
         st = self.steps[i]
         self.observations.append(dict(obs))
         t1 = time.perf_counter()
-        s_t = fb.line_of_sight(obs["hz_deg"], obs["v_deg"])
-        if st.kind == "sighting":
-            self.solver.add_sighting(st.device, st.target, s_t)
-        elif st.kind == "autocollimation":
-            self.solver.add_autocollimation(st.device, st.face, s_t)
+        missing: list[str] = []
+        how = ""
+        session = obsfile.from_dict(self._document())
+        if self._inc is not None and st.kind == "star":
+            self._inc.add_point([session.observations[-1]])
+            how = "incremental"
         else:
-            self.solver.add_star("T3", s_t, np.asarray(obs["vector"]))
-        est, _res, chi2, dof = self.solver.solve()
+            try:
+                self._inc = solver.IncrementalSolver(session)
+                how = "solve"
+            except solver.SolverError as exc:
+                self._inc = None
+                missing = list(exc.problems)
         solve_s = time.perf_counter() - t1
-        trans = [TransitionView(e.src, e.dst, e.matrix, e.cov, e.cov_axes, e.provenance,
-                                derived=e.dst == "st1.cube" and e.src == "st1.internal")
-                 for e in est]
-        stars = self._star_points(trans)
+        trans, att = self._views(self._inc) if self._inc is not None else ([], {})
+        chi2 = self._inc.chi2 if self._inc is not None else float("nan")
+        dof = self._inc.dof if self._inc is not None else 0
+        stars = self._star_points(self._inc)
         with self._lock:
             self.done.add(i)
         now = time.perf_counter()
-        res = StepResult(st, obs, trans, stars, chi2, dof, self.solver.missing(),
-                         _reading_text(obs), now - self._t_step, solve_s)
+        res = StepResult(st, obs, trans, stars, chi2, dof, missing, _reading_text(obs),
+                         now - self._t_step, solve_s, att, how)
         self._t_step = now
         self.last = res
         return res
 
-    def _star_points(self, trans: list[TransitionView]) -> list[StarPoint]:
-        m_stand_int = next((t.matrix for t in trans if t.src == "st1.internal"
-                            and t.dst == "T1"), None)
-        az3 = next((t.matrix for t in trans if t.src == "T3"), None)
+    def _views(self, est) -> tuple[list[TransitionView], dict]:
+        """Transitions of ``est`` (Solution or IncrementalSolver): the goal
+        ``M[cube <- internal]`` and a spanning tree rooted at the internal frame (what
+        ``Solution.to_frame_graph`` adds); attitudes ``M[F <- stand]`` for the 3D view."""
+        names = [self.cube] + [t.id for t in self.plan_sim.layout.theodolites]
+        trans = []
+        for f in names:
+            try:
+                t = est.transition(self.internal, f)
+            except Exception:
+                continue
+            trans.append(TransitionView(t.frm, t.to, np.asarray(t.matrix), np.asarray(t.cov),
+                                        t.cov_axes, "staralign.core.solver",
+                                        main=(f == self.cube)))
+        att = {}
+        for f in (self.internal, self.cube):
+            try:
+                att[f] = np.asarray(est.transition(self.reference, f).matrix)
+            except Exception:
+                pass
+        return trans, att
+
+    def _star_points(self, est) -> list[StarPoint]:
+        from staralign.core.readings import line_of_sight
+        m_int_t = m_stand_t = None
+        if est is not None:
+            try:
+                m_int_t = np.asarray(est.transition(self.projection, self.internal).matrix)
+                m_stand_t = np.asarray(est.transition(self.projection, self.reference).matrix)
+            except Exception:
+                m_int_t = None
+        if m_stand_t is None:
+            m_stand_t = self.plan_sim.truth.theodolite_matrix(self.projection)
         nodes = {s.point: s.node for s in self.steps if s.kind == "star"}
         out = []
         for o in self.observations:
             if o["type"] != "star":
                 continue
-            s_t = fb.line_of_sight(o["hz_deg"], o["v_deg"])
-            beam = (az3 if az3 is not None else np.eye(3)) @ s_t
-            pred = None if m_stand_int is None else m_stand_int.T @ (-beam)
-            out.append(StarPoint(o["point"], nodes[o["point"]], np.asarray(o["vector"]), pred,
-                                 beam))
+            s_t = line_of_sight(o["hz_deg"], o["v_deg"], o.get("circle", "I"))
+            pred = None if m_int_t is None else -(m_int_t @ s_t)
+            out.append(StarPoint(o["point"], nodes.get(o["point"], (0.0, 0.0)),
+                                 np.asarray(o["vector"]), pred, m_stand_t @ s_t))
         return out
 
     def document(self) -> dict:
-        """The session as an observation file (version 1)."""
-        st = self.stand
-        return {
-            "format": "staralign.observations", "version": 1,
-            "meta": {"stand": "StarAlign virtual stand (GUI demo)", "operator": "demo operator",
-                     "started": self.started},
-            "reference": "T1",
-            "theodolites": [{"id": t, "sigma_arcsec": st.sigma_theod / ARCSEC}
-                            for t in st.theodolites],
-            "frames": [{"id": "st1.internal", "kind": "internal"},
-                       {"id": "st1.cube", "kind": "cube",
-                        "faces": {f: list(n) for f, n in st.faces.values()}},
-                       {"id": "bracket.cube", "kind": "cube"}],
-            "instruments": [{"id": "st1", "kind": "star_tracker", "frame": "st1.internal",
-                             "sigma_arcsec": st.sigma_star / ARCSEC, "fov_deg": st.fov_deg}],
-            "observations": [dict(o) for o in self.observations],
-            "truth": {"M[st1.cube <- st1.internal]": st.truth.m_cube_from_int.tolist()},
-        }
-
-
-def _hzv(r) -> tuple[float, float]:
-    if isinstance(r, dict):
-        return float(r["hz_deg"]), float(r["v_deg"])
-    return float(r.hz_deg), float(r.v_deg)
-
-
-def _vector(frame) -> tuple[float, float, float]:
-    if isinstance(frame, dict):
-        return tuple(frame["stars"][0]["vector"])
-    return tuple(frame.stars[0].vector)
+        """The session as an observation file (F's ``core.export`` of the store when the
+        session is stored, else setup + observations so far)."""
+        if self.db_path is not None and self.session_id is not None:
+            from staralign.core import export
+            from staralign.core.store import open_store
+            st = open_store(self.db_path, create=False)
+            try:
+                return export.observation_document(st, self.session_id)
+            finally:
+                st.close()
+        return self._document()
 
 
 def _reading_text(o: dict) -> str:
@@ -479,69 +480,226 @@ CORE_PARTS = {
     "procedures": "staralign.core.procedures",
     "frames": "staralign.core.frames",
     "budget": "staralign.core.budget",
+    "planner": "staralign.core.planner",
     "devices": "staralign.core.devices",
     "plugins": "staralign.core.pluginapi",
     "store": "staralign.core.store",
     "scan runner": "staralign.core.scan",
+    "export": "staralign.core.export",
     "report": "staralign.app.report",
 }
 
+WIRING = {
+    "simulator": "C's virtual stand: layout, truth, readings (through core.scan.SimulatedSession)",
+    "solver": "solve() until determined, then IncrementalSolver.add_point per scan point "
+              "(worker thread); final = solve() of the stored observations",
+    "scanplan": "cross nodes via core.simulator / core.procedures (planned FOV from the truth)",
+    "procedures": "B's Op2a plan, step by step (simulated_params procedure 'procedures.Op2a')",
+    "frames": "FrameGraph of the solution's spanning tree: paths, fusion, loop checks",
+    "budget": "paper_budget + apply_overrides + budget_rows (what-if table)",
+    "planner": "predict(ScanPlan(points=...)) next to the achieved sigma",
+    "devices": "DeviceError family from the real drivers pauses the scan",
+    "plugins": "PluginRegistry.discover(): devices panel, failures logged with traceback",
+    "store": "SQLite session store, one durable transaction per observation",
+    "scan runner": "F's ScanRunner + solve_and_store, as `staralign scan --simulated`",
+    "export": "observation_document(store, session) for export and for re-solving",
+    "report": "write_report(store, session, path)",
+}
+
+#: which plugin serves / drives each simulated stand device (plugin ids of the registry)
+_DEVICE_PLUGINS = {"geocom": ("sim-theodolite", "leica-geocom"),
+                   "stl1": ("sim-star-tracker", "serial-star-tracker")}
+
 
 class Backend:
-    """Simulated-stand backend (``demo=True``); the only one so far (see :meth:`wiring`)."""
+    """Simulated-stand backend (``demo=True``); see :meth:`wiring`."""
 
     def __init__(self, seed: int = 1, device_delay_s: float = 0.0, demo: bool = True,
-                 db: str | None = None):
+                 db: str | None = None, default_points: int = 14):
+        from staralign.core import scan as sc
         self.seed = seed
         self.demo = demo
-        self.stand = fb.VirtualStand(seed=seed)
-        d = device_delay_s
-        self.sim_devices: dict[str, Any] = {
-            t: fb.SimTheodolite(self.stand, t, delay_s=d) for t in self.stand.theodolites}
-        self.sim_devices["st1"] = fb.SimStarTracker(self.stand, "st1", delay_s=d)
-        self._frames = _try_import(CORE_PARTS["frames"])
+        self.device_delay_s = device_delay_s
         self._db = db
+        self._stand = sc.SimulatedSession.build(
+            sc.simulated_params(seed=seed, points=default_points, delay=0.0), serial=False)
+        lay = self._stand.layout
+        self._proj = next(t.id for t in lay.theodolites if t.role == "projection")
+        self._instrument = lay.instruments[0].id
+        self._sim = None
+        self._want: dict[str, bool] = {d: False for d in self._device_ids()}
+        self._failed: set[str] = set()
+        self._armed: dict[str, str] = {}
+        self._registry = None
+        self._lock = threading.RLock()
+
+    def _device_ids(self) -> list[str]:
+        return [t.id for t in self._stand.layout.theodolites] + [self._instrument]
 
     # -- what is wired to what
     def wiring(self) -> dict[str, str]:
         out = {}
-        used_here = {"frames": self._frames is not None and hasattr(self._frames, "FrameGraph"),
-                     "devices": fb._dev is not None,
-                     "store": _try_import(CORE_PARTS["store"]) is not None,
-                     "scan runner": _try_import(CORE_PARTS["scan runner"]) is not None,
-                     "report": _try_import(CORE_PARTS["report"]) is not None}
         for part, mod in CORE_PARTS.items():
-            present = importlib.util.find_spec(mod) is not None if _spec_ok(mod) else False
-            if used_here.get(part):
-                out[part] = f"core ({mod})"
-            elif present:
-                out[part] = f"fallback (app/gui/fallback.py); {mod} exists but is not bound yet"
-            else:
-                out[part] = f"fallback (app/gui/fallback.py); {mod} not written yet"
+            ok = _spec_ok(mod) and importlib.util.find_spec(mod) is not None
+            out[part] = f"core ({mod}): {WIRING[part]}" if ok else f"MISSING ({mod})"
+        out["fallbacks"] = "none (app/gui/fallback.py deleted)"
         return out
 
-    # -- devices
+    # -- plugins and devices
+    def registry(self):
+        """``PluginRegistry`` after ``discover()`` (entry points read once, lazily)."""
+        if self._registry is None:
+            from staralign.core.pluginapi import PluginRegistry
+            reg = PluginRegistry()
+            reg.discover()
+            self._registry = reg
+        return self._registry
+
+    def plugin_failures(self) -> list:
+        """``PluginError`` records (``one_line()``, ``traceback``) of plugins that failed."""
+        return list(self.registry().failures())
+
+    def plugins(self) -> list[dict]:
+        return [r.as_dict() for r in self.registry().records()]
+
     def devices(self) -> list[DeviceInfo]:
+        recs = {r.id: r for r in self.registry().records()}
+
+        def name(pid):
+            r = recs.get(pid)
+            if r is None:
+                return f"{pid} (plugin not found)"
+            disp = r.manifest.display_name if r.manifest else pid
+            return f"{disp} [{pid} {r.version}, {r.status}]"
+
         out = []
-        for t, th in self.stand.theodolites.items():
-            out.append(DeviceInfo(t, "theodolite", f"Simulated theodolite {t}", th.role,
-                                  self.sim_devices[t].connected))
-        out.append(DeviceInfo("st1", "star_tracker", "Simulated star tracker st1", "instrument",
-                              self.sim_devices["st1"].connected))
+        for t in self._stand.layout.theodolites:
+            if t.id == self._proj:
+                srv, drv = _DEVICE_PLUGINS["geocom"]
+                disp = (f"{t.id}: simulated GeoCOM theodolite {name(srv)} on loopback, driven "
+                        f"by {name(drv)}")
+            else:
+                disp = (f"{t.id}: virtual theodolite (core.scan.StandTheodolite on "
+                        "core.simulator)")
+            out.append(DeviceInfo(t.id, "theodolite", disp, t.role, self.is_connected(t.id)))
+        srv, drv = _DEVICE_PLUGINS["stl1"]
+        out.append(DeviceInfo(self._instrument, "star_tracker",
+                              f"{self._instrument}: simulated STL/1 star tracker {name(srv)} "
+                              f"on loopback, driven by {name(drv)}", "instrument",
+                              self.is_connected(self._instrument)))
         return out
+
+    def _adapter(self, sim, dev_id: str):
+        if dev_id == self._proj:
+            return getattr(sim, "_serial_theodolite", None) or sim.theodolites[dev_id]
+        if dev_id == self._instrument:
+            return getattr(sim, "_serial_tracker", None) or sim.tracker
+        return sim.theodolites[dev_id]
+
+    def _attach(self, sim) -> None:
+        with self._lock:
+            self._sim = sim
+
+    def _detach(self, sim) -> None:
+        with self._lock:
+            if self._sim is sim:
+                self._sim = None
 
     def connect(self, dev_id: str) -> None:
-        self.sim_devices[dev_id].connect(1.0)
+        """Connect the device (background thread). Before a scan has built its devices this
+        records the operator's choice; the scan connects every device when it starts."""
+        with self._lock:
+            self._want[dev_id] = True
+            sim = self._sim
+        if sim is not None:
+            self._adapter(sim, dev_id).connect(5.0)
+            self._failed.discard(dev_id)
 
     def disconnect(self, dev_id: str) -> None:
-        self.sim_devices[dev_id].close()
+        with self._lock:
+            self._want[dev_id] = False
+            sim = self._sim
+        if sim is not None:
+            self._adapter(sim, dev_id).close()
 
     def is_connected(self, dev_id: str) -> bool:
-        return bool(self.sim_devices[dev_id].connected)
+        return bool(self._want.get(dev_id)) and dev_id not in self._failed
+
+    def connect_all_now(self) -> None:
+        """Connect every device of the running session (worker thread), as the CLI does."""
+        with self._lock:
+            sim = self._sim
+            armed = dict(self._armed)
+            self._armed.clear()
+        sim.connect()
+        for d in self._want:
+            self._want[d] = True
+        self._failed.clear()
+        for dev, msg in armed.items():
+            self.inject_fault(dev, msg)
+
+    def reconnect_failed(self) -> None:
+        """On resume after a fault: reconnect the devices that failed (worker thread)."""
+        with self._lock:
+            sim, failed = self._sim, list(self._failed)
+        for d in failed:
+            a = self._adapter(sim, d)
+            try:
+                a.close()
+            except Exception:
+                pass
+            a.connect(5.0)
+            self._failed.discard(d)
 
     def inject_fault(self, dev_id: str, message: str = "simulated cable pulled",
                      count: int = 1) -> None:
-        self.stand.inject_fault(dev_id, message, count)
+        """Arm a fault on the real device path: for the GeoCOM / STL-1 devices the simulated
+        server hangs up (``Faults.disconnect()`` of plugins/sim_devices); for the virtual
+        theodolites the adapter's next ``read_angles`` raises ``DeviceDisconnected``."""
+        with self._lock:
+            sim = self._sim
+            if sim is None:
+                self._armed[dev_id] = message
+                return
+            self._armed[dev_id] = message
+        servers = getattr(sim, "_servers", None)
+        if servers is not None and dev_id == self._proj:
+            for _ in range(count):
+                servers.theodolite.faults.disconnect()
+        elif servers is not None and dev_id == self._instrument:
+            for _ in range(count):
+                servers.star_tracker.faults.disconnect()
+        else:
+            from staralign.core.devices import DeviceDisconnected
+            a = self._adapter(sim, dev_id)
+            orig = type(a).read_angles
+            left = [count]
+
+            def read_angles(cmd=None, _a=a):
+                if left[0] > 0:
+                    left[0] -= 1
+                    if left[0] == 0:
+                        del _a.read_angles
+                    raise DeviceDisconnected(f"{dev_id}: no reply")
+                return orig(_a, cmd)
+            a.read_angles = read_angles
+
+    def _measure(self, sim):
+        """``sim.measure`` that names the failed device and marks it for reconnection."""
+        from staralign.core.devices import DeviceError
+
+        def measure(step):
+            try:
+                return sim.measure(step)
+            except DeviceError as exc:
+                devs = step.device.split("+")
+                with self._lock:
+                    hit = [d for d in devs if d in self._armed] or devs
+                    why = "; ".join(self._armed.pop(d) for d in hit if d in self._armed)
+                    self._failed.update(hit)
+                raise DeviceError(f"{', '.join(hit)}: {why + ': ' if why else ''}{exc}") \
+                    from exc
+        return measure
 
     # -- sessions and store
     def new_session(self, n_points: int = 14, step_deg: float = 1.0,
@@ -557,14 +715,10 @@ class Backend:
         return str(self._db)
 
     def export(self, session: ScanSession, path: str) -> str:
-        """Write the session as an observation file, validated by ``core.obsfile``."""
-        obsfile = _try_import("staralign.core.obsfile")
-        doc = session.document()
-        if obsfile is not None:
-            obsfile.dump(obsfile.from_dict(doc, source="GUI session"), path)
-        else:
-            with open(path, "w", encoding="utf-8") as f:
-                json.dump(doc, f, indent=1)
+        """Write the session as an observation file (``core.export``), validated by
+        ``core.obsfile``."""
+        from staralign.core import obsfile
+        obsfile.dump(obsfile.from_dict(session.document(), source="GUI session"), path)
         return path
 
     def report(self, session: ScanSession, path: str) -> str | None:
@@ -582,40 +736,82 @@ class Backend:
             st.close()
         return path
 
-    # -- stand picture
+    # -- stand picture (simulator layout and truth)
     def layout(self) -> dict:
-        st = self.stand
+        lay, truth = self._stand.layout, self._stand.truth
+        pos = {k: np.asarray(v, float) for k, v in lay.positions_m.items()}
+        internal = lay.instruments[0].frame
+        cube = next(f.id for f in lay.frames if f.kind == "cube" and f.parent == internal)
+        bracket = next((f.id for f in lay.frames if f.kind == "cube" and f.parent == "stand"),
+                       None)
+        nominal = next(np.asarray(f.nominal, float) for f in lay.frames if f.id == internal)
+        cube_pos = pos.get(cube, np.zeros(3))
         return {
-            "theodolites": {t: {"position": th.position, "role": th.role,
-                                "m_stand_from_t": th.m_stand_from_t}
-                            for t, th in st.theodolites.items()},
-            "tracker": st.tracker_pos, "cube": st.cube_pos, "bracket": st.bracket_pos,
-            "nominal_int_from_stand": fb.NOMINAL_INT_FROM_STAND,
-            "bracket_from_stand": st.truth.m_bracket_from_stand,
-            "fov_deg": st.fov_deg,
+            "theodolites": {t.id: {"position": np.asarray(truth.position[t.id], float),
+                                   "role": t.role,
+                                   "m_stand_from_t": truth.theodolite_matrix(t.id)}
+                            for t in lay.theodolites},
+            # the layout places the cube; the instrument body is drawn just behind it
+            "tracker": cube_pos + np.array([0.0, 0.12, 0.0]), "cube": cube_pos,
+            "bracket": pos.get(bracket, cube_pos - (0, 0, 0.15)),
+            "nominal_int_from_stand": nominal,
+            "bracket_from_stand": (truth.attitude[bracket] if bracket else np.eye(3)),
+            "truth_from_stand": {f: np.asarray(m) for f, m in truth.attitude.items()},
+            "projection": self._proj, "internal": internal, "cube_frame": cube,
+            "fov_deg": lay.instruments[0].fov_deg,
         }
 
     # -- explorer
     def graph(self, trans: list[TransitionView]) -> GraphView:
-        base = [t for t in trans if not t.derived]
-        if self._frames is not None and hasattr(self._frames, "FrameGraph"):
-            try:
-                impl = _FrameGraphImpl(self._frames, base)
-                engine = "core.frames"
-            except Exception:  # core API differs from the contract: fall back, say so
-                impl, engine = _MiniGraphImpl(base), "fallback (core.frames refused the edges)"
-        else:
-            impl, engine = _MiniGraphImpl(base), "fallback"
-        nodes = sorted({t.src for t in base} | {t.dst for t in base})
-        edges = [GraphEdge(t.src, t.dst, float(np.max(t.sigma_arcsec())), t) for t in base]
-        return GraphView(nodes, edges, engine, impl)
+        impl = _FrameGraphImpl(trans)
+        nodes = sorted({t.src for t in trans} | {t.dst for t in trans})
+        edges = [GraphEdge(t.src, t.dst, float(np.max(t.sigma_arcsec())), t) for t in trans]
+        return GraphView(nodes, edges, "core.frames", impl)
 
-    # -- budget
+    # -- budget (core.budget) and planner (core.planner)
     def budget_defaults(self) -> dict:
-        return dict(fb.BUDGET_DEFAULTS)
+        """Editable what-if inputs, at the paper's values (``paper_budget().params``)."""
+        from staralign.core import budget as bu
+        b = bu.paper_budget()
+        th = bu.evaluate(b, b.variants[0], "model").get("theodolite")
+        return {"points": int(b.param("points", "low")),
+                "repeats": int(b.param("repeats", "low")),
+                "fov_deg@low": b.param("fov_deg", "low"),
+                "fov_deg@high": b.param("fov_deg", "high"),
+                "resolution_arcsec@low": b.param("resolution_arcsec", "low"),
+                "resolution_arcsec@high": b.param("resolution_arcsec", "high"),
+                "theodolite": float(th.xy) if th is not None else 3.0}
 
     def budget(self, params: dict) -> list[dict]:
-        return fb.budget_rows(params)
+        """``core.budget.budget_rows`` of the paper budget with ``params`` as what-ifs."""
+        from staralign.core import budget as bu
+        base = bu.paper_budget()
+        d = self.budget_defaults()
+        settings = [f"{k}={v:g}" for k, v in params.items() if k in d and float(v) != d[k]]
+        b = bu.apply_overrides(base, settings)
+        out = []
+        for r in bu.budget_rows(b, base):
+            if r.model is None:
+                continue
+            out.append({"table": r.table, "id": r.id, "variant": r.variant or "",
+                        "item": r.item, "xy": r.model.xy, "z": r.model.z,
+                        "base_xy": r.baseline.xy if r.baseline else None,
+                        "base_z": r.baseline.z if r.baseline else None,
+                        "printed": r.printed.text() if r.printed else "",
+                        "settings": settings})
+        return out
+
+    def prediction(self, n_points: int, sigma_theod: float = 3.0,
+                   sigma_star: float | None = None):
+        """``core.planner.predict`` of the planned scan (runs the solver: worker thread)."""
+        from staralign.core import planner
+        if sigma_star is None:
+            sigma_star = float(self._stand.layout.instruments[0].sigma_arcsec)
+        fov = float(self._stand.layout.instruments[0].fov_deg)
+        return planner.predict(planner.ScanPlan(points=int(n_points),
+                                                theodolite_sigma_arcsec=sigma_theod,
+                                                star_sigma_arcsec=sigma_star, fov_deg=fov),
+                               instrument=self._instrument)
 
 
 def _spec_ok(mod: str) -> bool:

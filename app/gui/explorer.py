@@ -214,24 +214,29 @@ def _rv(m):
 
 
 class BudgetPanel(QWidget):
-    """What-if: change a component and every total updates at once."""
+    """What-if on ``core.budget``: change a parameter and every total updates at once."""
 
     def __init__(self, backend, parent=None):
         super().__init__(parent)
         self.backend = backend
         lay = QHBoxLayout(self)
-        box = QGroupBox(self.tr("Components"))
+        box = QGroupBox(self.tr("What-if (paper budget)"))
         form = QFormLayout(box)
         p = backend.budget_defaults()
+        self.defaults = p
         self.inputs = {}
-        specs = [("sigma_star", self.tr("star direction sigma, arcsec"), 0.1, 100.0, False),
-                 ("sigma_theod", self.tr("theodolite pointing sigma, arcsec"), 0.1, 100.0,
+        specs = [("points", self.tr("scan points"), 2, 200, True),
+                 ("repeats", self.tr("repeats of each reading"), 1, 20, True),
+                 ("theodolite", self.tr("single theodolite measurement, arcsec"), 0.1, 100.0,
                   False),
-                 ("n_points", self.tr("scan points"), 2, 200, True),
-                 ("fov_deg", self.tr("field of view, deg"), 1.0, 90.0, False),
-                 ("n_transfer", self.tr("theodolite measurements in the transfer"), 1, 100,
-                  True),
-                 ("repeats", self.tr("repeats of each reading"), 1, 20, True)]
+                 ("fov_deg@low", self.tr("field of view (low-res tracker), deg"), 1.0, 90.0,
+                  False),
+                 ("fov_deg@high", self.tr("field of view (high-res tracker), deg"), 1.0, 90.0,
+                  False),
+                 ("resolution_arcsec@low", self.tr("resolution (low), arcsec"), 0.1, 500.0,
+                  False),
+                 ("resolution_arcsec@high", self.tr("resolution (high), arcsec"), 0.1, 500.0,
+                  False)]
         for key, label, lo, hi, integer in specs:
             w = QSpinBox() if integer else QDoubleSpinBox()
             w.setRange(lo, hi)
@@ -242,9 +247,10 @@ class BudgetPanel(QWidget):
             form.addRow(label, w)
             self.inputs[key] = w
         lay.addWidget(box)
-        self.table = QTableWidget(0, 4)
-        self.table.setHorizontalHeaderLabels([self.tr("result"), self.tr("sigma xy"),
-                                              self.tr("sigma z"), self.tr("rule")])
+        self.table = QTableWidget(0, 7)
+        self.table.setHorizontalHeaderLabels([
+            self.tr("table"), self.tr("result"), self.tr("variant"), self.tr("sigma xy"),
+            self.tr("sigma z"), self.tr("paper model xy / z"), self.tr("printed")])
         self.table.horizontalHeader().setSectionResizeMode(QHeaderView.ResizeToContents)
         self.table.horizontalHeader().setStretchLastSection(True)
         self.table.verticalHeader().setVisible(False)
@@ -255,12 +261,19 @@ class BudgetPanel(QWidget):
         return {k: w.value() for k, w in self.inputs.items()}
 
     def recompute(self) -> None:
-        rows = self.backend.budget(self.params())
+        try:
+            rows = self.backend.budget(self.params())
+        except Exception as exc:     # a what-if core.budget refuses: show why, keep the table
+            self.table.setToolTip(str(exc))
+            return
         self.rows = rows
         self.table.setRowCount(len(rows))
         for r, row in enumerate(rows):
-            for c, txt in enumerate([row["item"], f"{row['xy']:.2f}\"", f"{row['z']:.2f}\"",
-                                     row.get("rule", "")]):
+            base = ("" if row["base_xy"] is None
+                    else f"{row['base_xy']:.2f}\" / {row['base_z']:.2f}\"")
+            for c, txt in enumerate([str(row["table"]), row["item"], row["variant"],
+                                     f"{row['xy']:.2f}\"", f"{row['z']:.2f}\"", base,
+                                     row["printed"]]):
                 self.table.setItem(r, c, QTableWidgetItem(txt))
 
 

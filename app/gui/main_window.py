@@ -108,8 +108,25 @@ class MainWindow(QMainWindow):
         self._restore()
         self.log.log(self.tr("StarAlign ready on the simulated stand: connect the devices "
                              "(Devices panel) and press Start scan."))
+        self._log_plugins()
         self.explorer.set_transitions([])
         self.explorer.budget.recompute()
+
+    def _log_plugins(self) -> None:
+        """Plugin discovery (``PluginRegistry.discover``): failures go to the log with their
+        traceback; the shell goes on without them."""
+        try:
+            recs = self.backend.plugins()
+            fails = self.backend.plugin_failures()
+        except Exception as exc:  # the registry itself broke: say so, keep going
+            import traceback
+            self.log.log(f"plugin discovery failed: {exc}\n{traceback.format_exc()}", "error")
+            return
+        self.log.log(self.tr("plugins: %1").replace("%1", ", ".join(
+            f"{r['id']} ({r['status']})" for r in recs)))
+        for f in fails:
+            self.log.log(f.one_line() + ("\n" + f.traceback if f.traceback else ""), "error")
+        self.plugin_failures = fails
 
     # -- construction helpers
     def _dock(self, w, title, area, name) -> QDockWidget:
@@ -227,7 +244,7 @@ class MainWindow(QMainWindow):
         self.results_history = []
         self._step_times = []
         self.last = None
-        self.view3d.set_state([], [])
+        self.view3d.set_state({}, [])
         self.session_panel.set(operation="Stage I op 2a (M[cube <- internal])",
                                status=self.tr("starting"), observations=0,
                                started=self.session.started)
@@ -297,11 +314,11 @@ class MainWindow(QMainWindow):
             self.devices.set_reading("st1", f"({v[0]:+.5f}, {v[1]:+.5f}, {v[2]:+.5f})")
         self.log.log(self.tr("step %1 stored (%2): %3").replace("%1", str(st.index + 1))
                      .replace("%2", st.kind).replace("%3", res.reading_text))
-        main = next((t for t in res.transitions if t.derived), None)
+        main = next((t for t in res.transitions if t.main), None)
         if main is not None and st.kind == "star":
             d, r = main.direction_roll_arcsec()
             self.plots.add_history(sum(1 for s in res.stars), d, r, res.chi2, res.dof)
-        self.view3d.set_state(res.transitions, res.stars)
+        self.view3d.set_state(res.attitudes, res.stars)
         if self.session is not None and self.wizard.mode == "running":
             i = self.session.first_pending()
             if i < len(self.session.steps):
@@ -385,6 +402,10 @@ class MainWindow(QMainWindow):
         self.plots.refresh(res.stars)
         self.results.set_results(res.transitions, res.chi2, res.dof, missing=res.missing,
                                  loops=self._loops(res, force))
+        pred = getattr(self.session, "prediction", None)
+        main = next((t for t in res.transitions if t.main), None)
+        if force and pred is not None and main is not None:
+            self.results.set_prediction(pred, main)
         self.session_panel.set(observations=len(self.session.done))
         if force:
             self.explorer.set_transitions(res.transitions)

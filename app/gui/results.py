@@ -79,14 +79,33 @@ class ResultsPanel(QWidget):
         self.loop_label = QLabel("")
         self.loop_label.setWordWrap(True)
         lay.addWidget(self.loop_label)
+        self.prediction_label = QLabel("")
+        self.prediction_label.setWordWrap(True)
+        lay.addWidget(self.prediction_label)
+        self.prediction = None
         self.export_btn.setEnabled(False)
         self.report_btn.setEnabled(False)
 
     # -- data
+    def set_prediction(self, pred, main) -> None:
+        """The planner's prediction (``core.planner.Prediction``) next to the achieved sigma
+        of ``main`` (``M[cube <- internal]``)."""
+        self.prediction = pred
+        d, r = main.direction_roll_arcsec()
+        self.achieved = (d, r)
+        self.prediction_label.setText(
+            self.tr("%1: planned (core.planner.predict, %2 points) sigma direction %3\" roll "
+                    "%4\" (paper rule %5\" / %6\"); achieved %7\" / %8\"")
+            .replace("%1", main.key).replace("%2", str(pred.plan.points))
+            .replace("%3", f"{pred.direction_arcsec:.2f}").replace("%4", f"{pred.roll_arcsec:.2f}")
+            .replace("%5", f"{pred.rule_direction_arcsec:.2f}")
+            .replace("%6", f"{pred.rule_roll_arcsec:.2f}")
+            .replace("%7", f"{d:.2f}").replace("%8", f"{r:.2f}"))
+
     def set_results(self, trans: list, chi2: float | None = None, dof: int | None = None,
                     loops: list[dict] | None = None, missing: list[str] | None = None) -> None:
         sel = self.selected_key()
-        order = sorted(trans, key=lambda t: (not t.derived, t.key))
+        order = sorted(trans, key=lambda t: (not t.main, t.key))
         self.trans = order
         self.loops = loops or []
         self.table.setRowCount(len(order))
@@ -120,7 +139,7 @@ class ResultsPanel(QWidget):
                 it = QTableWidgetItem()
                 self.table.setItem(r, c, it)
             it.setText(txt)
-            if c == 0 and t.derived:
+            if c == 0 and t.main:
                 f = it.font()
                 f.setBold(True)
                 it.setFont(f)

@@ -26,12 +26,6 @@ def exaggerate(m_rel: np.ndarray, k: float) -> np.ndarray:
     return rotvec_to_matrix(k * matrix_to_rotvec(m_rel))
 
 
-def _frame_from_stand(trans, src: str) -> np.ndarray | None:
-    """``M[src <- stand]`` from a ``src -> T1`` transition (``M[T1 <- src]``)."""
-    for t in trans:
-        if t.src == src and t.dst == "T1":
-            return t.matrix.T
-    return None
 
 
 class StandView(QWidget):
@@ -44,7 +38,7 @@ class StandView(QWidget):
         self.stand = layout
         self.plotter = None
         self.exaggeration = 300.0
-        self.trans: list = []
+        self.attitudes: dict = {}
         self.stars: list = []
         self.dirty = True
         self.n_renders = 0
@@ -100,9 +94,10 @@ class StandView(QWidget):
     def set_exaggeration(self, k: float) -> None:
         self.slider.setValue(int(round(10 * np.log10(max(1.0, k)))))
 
-    def set_state(self, trans: list, stars: list) -> None:
-        """New data (cheap: only marks the scene dirty; the timer renders)."""
-        self.trans, self.stars = trans, stars
+    def set_state(self, attitudes: dict, stars: list) -> None:
+        """New data (cheap: only marks the scene dirty; the timer renders). ``attitudes``:
+        frame -> ``M[frame <- stand]`` of the current solution; ``stars``: StarPoints."""
+        self.attitudes, self.stars = dict(attitudes or {}), stars
         self.dirty = True
 
     def render_now(self) -> None:
@@ -197,9 +192,9 @@ class StandView(QWidget):
         if not hasattr(self, "_actors"):
             self._actors = {}
         trk = np.asarray(st["tracker"], float)
-        m_int = _frame_from_stand(self.trans, "st1.internal")
+        m_int = self.attitudes.get(st.get("internal", "st1.internal"))
         m_int = st["nominal_int_from_stand"] if m_int is None else m_int
-        m_cube = _frame_from_stand(self.trans, "st1.cube")
+        m_cube = self.attitudes.get(st.get("cube_frame", "st1.cube"))
         # instrument: a box along its internal axes, lens along the boresight (+z)
         self._pose("tracker", lambda: pv.Cube(center=(0, 0, -0.09), x_length=0.14,
                                               y_length=0.14, z_length=0.18),
@@ -221,7 +216,7 @@ class StandView(QWidget):
                    bpos, mb, color="#ffbb78", opacity=0.9)
         self._axes("bracket-axes", bpos, mb, 0.2, 2, 0.7)
         # star rays from the projection theodolite, measured vs predicted at the tracker
-        t3 = np.asarray(st["theodolites"]["T3"]["position"], float)
+        t3 = np.asarray(st["theodolites"][st.get("projection", "T3")]["position"], float)
         rays, meas, pred, resid = [], [], [], []
         L = 0.7
         for sp in self.stars:

@@ -16,14 +16,8 @@ from .backend import ScanSession
 
 
 def _device_errors() -> tuple[type[BaseException], ...]:
-    from . import fallback as fb
-    errs: list[type[BaseException]] = [fb.SimulatedFault]
-    try:
-        from staralign.core.devices import DeviceError
-        errs.append(DeviceError)
-    except ImportError:  # pragma: no cover
-        pass
-    return tuple(errs)
+    from staralign.core.devices import DeviceError
+    return (DeviceError,)
 
 
 class _ScanJob(QObject):
