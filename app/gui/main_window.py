@@ -354,6 +354,8 @@ class MainWindow(QMainWindow):
         self.log.log(text, "warning")
 
     def _on_finished(self, status: str, msg: str) -> None:
+        if self.session is not None and self.session.last is not None:
+            self.last = self.session.last     # after completion: solve() of the stored session
         self.wizard.message.setStyleSheet("")
         self.status_label.setText("")
         for d in self.devices.ids:

@@ -97,28 +97,18 @@ class LatencyProbe:
         return np.asarray(self.late, float)
 
 
-def _independent_solution(db_path, session_id, stand):
-    """Re-solve the stored observations with a fresh solver (not the GUI's instance)."""
-    from staralign.app.gui import fallback as fb
-    from staralign.core.readings import line_of_sight
+def _independent_solution(db_path, session_id):
+    """Re-solve the stored observations (F's export, a fresh ``core.solver.solve``)."""
+    from staralign.core import export, obsfile, solver
     from staralign.core.store import open_store
     store = open_store(db_path, create=False)
-    obs = store.observations(session_id)
-    store.close()
-    so = fb.StarPairSolver(sigma_theod=stand.sigma_theod, sigma_star=stand.sigma_star,
-                           face_normals={f: n for f, n in stand.faces.values()})
-    for o in obs:
-        d = o.data
-        s = line_of_sight(d["hz_deg"], d["v_deg"], d["circle"])
-        if d["type"] == "sighting":
-            so.add_sighting(d["theodolite"], d["target"], s)
-        elif d["type"] == "autocollimation":
-            so.add_autocollimation(d["theodolite"], d["face"], s)
-        else:
-            so.add_star(d["theodolite"], s, np.asarray(d["vector"]))
-    est, _, chi2, dof = so.solve()
-    return obs, next(e for e in est if e.src == "st1.internal" and e.dst == "st1.cube"), \
-        chi2, dof
+    try:
+        obs = store.observations(session_id)
+        doc = export.observation_document(store, session_id)
+    finally:
+        store.close()
+    sol = solver.solve(obsfile.from_dict(doc))
+    return obs, sol.transition("st1.internal", "st1.cube"), sol.chi2, sol.dof
 
 
 def test_full_scan_pause_resume_fault(qtbot, window, artifacts_dir):
@@ -146,6 +136,7 @@ def test_full_scan_pause_resume_fault(qtbot, window, artifacts_dir):
         w.inject_fault("st1")
     fault_step, msg = blocker.args
     assert "st1" in msg and "fault" in msg
+    assert "disconnected" in msg             # the simulated STL/1 server hung up on the driver
     assert w.wizard.mode == "paused"
     assert "Device fault at step" in w.wizard.message.text()
     assert "Resume" in w.wizard.message.text()
@@ -163,8 +154,7 @@ def test_full_scan_pause_resume_fault(qtbot, window, artifacts_dir):
     assert w.wizard.progress.value() == 14 == w.wizard.progress.maximum()
 
     # the store holds every step exactly once, in order; the faulted step was taken on resume
-    obs, ref, chi2, dof = _independent_solution(w.session.db_path, w.session.session_id,
-                                                w.backend.stand)
+    obs, ref, chi2, dof = _independent_solution(w.session.db_path, w.session.session_id)
     assert [o.step for o in obs] == list(range(len(w.session.steps)))
     assert fault_step in {o.step for o in obs}
 
@@ -183,7 +173,8 @@ def test_full_scan_pause_resume_fault(qtbot, window, artifacts_dir):
     w.results.unit_btn.click()
     assert w.results.cell(MAIN, 1) == f"{rv[0] / ARCSEC:+.2f}\""
     # and the estimate is where the simulator's truth says, within 4 sigma per axis
-    err = matrix_to_rotvec(ref.matrix.T @ w.backend.stand.truth.m_cube_from_int) / ARCSEC
+    true = w.session.plan_sim.truth.transition("st1.internal", "st1.cube")
+    err = matrix_to_rotvec(ref.matrix.T @ true) / ARCSEC
     assert np.all(np.abs(err) < 4 * sig + 0.5), (err, sig)
 
     # the views got the data: 14 star points in the FOV plot, sigma history, 3D rendered
@@ -197,6 +188,13 @@ def test_full_scan_pause_resume_fault(qtbot, window, artifacts_dir):
           f"max {late.max():.1f} ms over {late.size} ticks")
     assert np.median(late) < 50
     assert w.session_panel.get("status") == "complete"
+    # the planner's prediction next to the achieved sigma
+    from staralign.core import planner
+    pred = planner.predict(planner.ScanPlan(points=14, theodolite_sigma_arcsec=3.0,
+                                            star_sigma_arcsec=3.0, fov_deg=20.0))
+    txt = w.results.prediction_label.text()
+    assert f"direction {pred.direction_arcsec:.2f}\" roll {pred.roll_arcsec:.2f}\"" in txt
+    assert f"achieved {d:.2f}\" / {sig[2]:.2f}\"" in txt
     assert w.grab_png(artifacts_dir / "gui_scan_complete.png")
 
 
@@ -249,34 +247,39 @@ def test_explorer_and_budget(qtbot, window, artifacts_dir):
     gv = ex.gv
     assert gv is not None and gv.engine == "core.frames"
     assert set(gv.nodes) == {"T1", "T2", "T3", "st1.cube", "st1.internal"}
-    assert len(ex.picture.edge_items) == 4              # measured edges; derived one excluded
+    assert len(ex.picture.edge_items) == 4    # the solution's spanning tree (root: internal)
     # click an edge: matrix, covariance, provenance
-    item = next(i for i in ex.picture.edge_items if i.edge.src == "st1.internal")
+    item = next(i for i in ex.picture.edge_items if i.edge.dst == "T1")
     ex.picture.edge_clicked.emit(item.edge)
     txt = ex.detail.toPlainText()
-    assert "M[T1 <- st1.internal]" in txt and "covariance" in txt and "star points" in txt
+    assert "M[T1 <- st1.internal]" in txt and "covariance" in txt
+    assert "staralign.core.solver" in txt
     # pick two frames: the path and the estimate agree with the results panel
     ex.frame_a.setCurrentText("st1.internal")
     ex.frame_b.setCurrentText("st1.cube")
     ex.query_btn.click()
     txt = ex.detail.toPlainText()
-    assert "Path: st1.internal -> T1 -> st1.cube" in txt
+    assert "Path: st1.internal -> st1.cube" in txt
     main = next(t for t in w.results.trans if t.key == MAIN)
     fused = gv.fused("st1.internal", "st1.cube")
     assert np.allclose(fused.matrix, main.matrix, atol=1e-12)
     assert np.allclose(fused.sigma_arcsec(), main.sigma_arcsec(), rtol=1e-6)
     w.grab().save(str(artifacts_dir / "gui_explorer_graph.png"))
-    # the budget what-if: totals follow sqrt(sum n sigma^2) live
+    # the budget what-if is core.budget's: totals update live
+    from staralign.core import budget as bu
     ex.tabs.setCurrentWidget(ex.budget)
     b = ex.budget
-    total = lambda: float(b.table.item(2, 1).text().rstrip('"'))  # noqa: E731
-    before = total()
-    b.inputs["n_points"].setValue(26)
-    after = total()
-    p = b.params()
-    s_xy = math.hypot(p["sigma_star"], p["sigma_theod"]) / math.sqrt(26)
-    expect = math.hypot(s_xy, p["sigma_theod"] * math.sqrt(p["n_transfer"]))
-    assert after < before and after == pytest.approx(expect, abs=0.006)
+
+    def cell(rid, variant, col):
+        r = next(k for k, row in enumerate(b.rows) if row["id"] == rid
+                 and row["variant"] == variant)
+        return b.table.item(r, col).text()
+    before = float(cell("cube_from_int", "low", 3).rstrip('"'))
+    b.inputs["points"].setValue(26)
+    after = float(cell("cube_from_int", "low", 3).rstrip('"'))
+    ev = bu.evaluate(bu.apply_overrides(bu.paper_budget(), ["points=26"]), "low", "model")
+    assert after < before and after == pytest.approx(ev["cube_from_int"].xy, abs=0.006)
+    assert cell("internal_frame", "low", 4) == f"{ev['internal_frame'].z:.2f}\""
     w.grab().save(str(artifacts_dir / "gui_explorer_budget.png"))
     ex.tabs.setCurrentWidget(ex.frames3d)
     qtbot.waitUntil(lambda: ex.frames3d.plotter is not None and not ex.frames3d.dirty,
@@ -353,3 +356,20 @@ def test_export_and_report_buttons(qtbot, window, tmp_path):
     assert len(sess.observations) == 12
     pdf = w.report_dialog(str(tmp_path / "report.pdf"))
     assert pdf is not None and (tmp_path / "report.pdf").read_bytes()[:4] == b"%PDF"
+
+
+def test_plugin_failure_logged_shell_goes_on(qtbot, window):
+    """A plugin that fails discovery is logged with its traceback; the shell keeps working."""
+    from importlib.metadata import EntryPoint
+
+    from staralign.core.pluginapi import PluginRegistry
+    w = window(delay=0.0)
+    reg = PluginRegistry()
+    reg.discover([EntryPoint("broken-plugin", "staralign_no_such_pkg_xyz",
+                             "staralign.plugins")])
+    w.backend._registry = reg
+    w._log_plugins()
+    text = w.log.toPlainText()
+    assert "broken-plugin" in text and "Traceback" in text
+    assert [f.plugin for f in w.plugin_failures] == ["broken-plugin"]
+    assert len(w.backend.devices()) == 4          # the stand devices are still listed
