@@ -9,7 +9,8 @@
 * :func:`check_plugin` / :func:`assert_plugin_conforms`: the conformance kit. It reads a
   plugin's manifest the way discovery does, validates it, imports the factory, and (given a
   transcript or a live device) checks the device against the protocols of
-  :mod:`staralign.core.devices`.
+  :mod:`staralign.core.devices`, or (given inputs) runs an operation and checks its result
+  (:func:`check_operation`).
 """
 from __future__ import annotations
 
@@ -146,9 +147,51 @@ def check_device(dev: Any, device_type: str) -> list[str]:
     return problems
 
 
+def check_operation(op: Any, inputs: Any) -> list[str]:
+    """Run ``op`` on ``inputs`` and check its result against the operation contract: an
+    :class:`~staralign.core.pluginapi.OperationResult` whose matrices are proper 3x3 rotations
+    keyed ``"dst<-src"``, each with a finite, symmetric, positive semi-definite 3x3 covariance.
+    """
+    import numpy as np
+
+    if not callable(getattr(op, "run", None)):
+        return [f"{type(op).__name__} has no run(inputs)"]
+    res = op.run(inputs)
+    if not isinstance(res, pa.OperationResult):
+        return [f"run returned {type(res).__name__}, not OperationResult"]
+    problems: list[str] = []
+    if not res.matrices:
+        problems.append("the result has no matrices")
+    for key, m in res.matrices.items():
+        dst, sep, src = str(key).partition("<-")
+        if not (sep and dst.strip() and src.strip()):
+            problems.append(f"matrix key {key!r} is not 'dst<-src'")
+        a = np.asarray(m, dtype=float)
+        if a.shape != (3, 3) or not np.all(np.isfinite(a)):
+            problems.append(f"{key}: not a finite 3x3 matrix")
+            continue
+        if np.abs(a @ a.T - np.eye(3)).max() > 1e-9 or np.linalg.det(a) < 0:
+            problems.append(f"{key}: not a proper rotation (orthonormal, det +1)")
+        if key not in res.covariances:
+            problems.append(f"{key}: no covariance (every matrix carries one)")
+            continue
+        c = np.asarray(res.covariances[key], dtype=float)
+        if c.shape != (3, 3) or not np.all(np.isfinite(c)):
+            problems.append(f"{key}: covariance is not a finite 3x3 matrix")
+        elif np.abs(c - c.T).max() > 1e-12 * max(1.0, np.abs(c).max()) or \
+                np.linalg.eigvalsh((c + c.T) / 2).min() < -1e-12 * max(1e-30, np.abs(c).max()):
+            problems.append(f"{key}: covariance is not symmetric positive semi-definite")
+    extra = set(res.covariances) - set(res.matrices)
+    if extra:
+        problems.append(f"covariances without a matrix: {sorted(extra)}")
+    return problems
+
+
 def check_plugin(package: str, expected_id: str | None = None,
-                 device: Any | None = None) -> list[str]:
-    """The conformance kit: manifest, factory import, and (if given) a device check."""
+                 device: Any | None = None, operation_inputs: Any | None = None) -> list[str]:
+    """The conformance kit: manifest, factory import, and (if given) a device check, or for an
+    operation plugin a run on ``operation_inputs`` (:func:`check_operation`), the operation
+    created with the manifest's default settings as the host creates it."""
     man, problems = check_manifest(package, expected_id)
     reg = pa.PluginRegistry()
     import importlib.metadata as md
@@ -162,10 +205,17 @@ def check_plugin(package: str, expected_id: str | None = None,
         problems.append("operation factory is not callable")
     if device is not None and man.kind == "device":
         problems += check_device(device, man.device_type or "")
+    if operation_inputs is not None and man.kind == "operation":
+        try:
+            op = reg.create(man.id)
+        except (pa.PluginLoadError, pa.SettingsError) as exc:
+            return problems + [f"creating the operation with default settings failed: {exc}"]
+        problems += check_operation(op, operation_inputs)
     return problems
 
 
 def assert_plugin_conforms(package: str, expected_id: str | None = None,
-                           device: Any | None = None) -> None:
-    problems = check_plugin(package, expected_id, device)
+                           device: Any | None = None, operation_inputs: Any | None = None
+                           ) -> None:
+    problems = check_plugin(package, expected_id, device, operation_inputs)
     assert not problems, "plugin does not conform:\n  " + "\n  ".join(problems)
