@@ -54,6 +54,8 @@ class SerialTransport:
         return self
 
     def close(self) -> None:
+        """Close the port; safe from another thread: a read or write in progress then raises
+        :class:`DeviceDisconnected` ("closed while ...")."""
         ser, self._ser = self._ser, None
         if ser is not None:
             try:
@@ -76,6 +78,9 @@ class SerialTransport:
             raise DeviceDisconnected(f"{self.settings.port} is not open")
         return self._ser
 
+    def _closed_meanwhile(self, doing: str) -> DeviceDisconnected:
+        return DeviceDisconnected(f"{self.settings.port}: closed while {doing}")
+
     # ---- I/O
     def write(self, data: bytes, timeout: float) -> None:
         import serial
@@ -90,6 +95,10 @@ class SerialTransport:
                                 ) from exc
         except _line_errors() as exc:
             raise DeviceDisconnected(f"{self.settings.port}: {_describe(exc)}") from exc
+        except Exception as exc:
+            if self._ser is not ser:  # close() from another thread pulled the port away
+                raise self._closed_meanwhile("writing") from exc
+            raise
         if n is not None and n != len(data):
             raise DeviceTimeout(f"only {n} of {len(data)} bytes written to {self.settings.port}")
 
@@ -106,6 +115,8 @@ class SerialTransport:
                 self._buf.clear()
                 raise DeviceProtocolError(f"{self.settings.port}: no line end in "
                                           f"{MAX_LINE} bytes (garbage or wrong baud rate?)")
+            if self._ser is not ser:
+                raise self._closed_meanwhile("waiting for a reply")
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 partial = bytes(self._buf[:40])
@@ -115,7 +126,13 @@ class SerialTransport:
                 ser.timeout = min(remaining, _POLL_S)
                 chunk = ser.read(max(1, ser.in_waiting))
             except _line_errors() as exc:
+                if self._ser is not ser:
+                    raise self._closed_meanwhile("waiting for a reply") from exc
                 raise DeviceDisconnected(f"{self.settings.port}: {_describe(exc)}") from exc
+            except Exception as exc:  # pyserial internals on a port closed under our feet
+                if self._ser is not ser:
+                    raise self._closed_meanwhile("waiting for a reply") from exc
+                raise
             if chunk:
                 self._buf += chunk
 

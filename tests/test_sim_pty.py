@@ -176,6 +176,43 @@ def test_no_reopen_leaves_the_port_dead():
         th.close()
 
 
+@pytest.mark.parametrize("transport", ["pty", "socket"])
+def test_close_from_another_thread_aborts_a_pending_read(transport):
+    """docs/plugins.md, threading rules: close() aborts a read cleanly (a typed error)."""
+    import threading
+
+    with start_sim_devices(transport=transport) as s:
+        th = LeicaGeoCOMTheodolite(port=s.theodolite.url, timeout_s=3.0)
+        st = SerialStarTracker(port=s.star_tracker.url, timeout_s=3.0)
+        th.connect()
+        st.connect()
+        s.theodolite.faults.delay(2.0)
+        s.star_tracker.faults.delay(2.0)
+        got = {}
+
+        def read(name, fn):
+            t0 = time.monotonic()
+            try:
+                fn()
+                got[name] = ("returned", 0.0)
+            except Exception as exc:  # the type is what is tested
+                got[name] = (exc, time.monotonic() - t0)
+
+        workers = [threading.Thread(target=read, args=("th", th.read_angles)),
+                   threading.Thread(target=read, args=("st", st.read_stars))]
+        for w in workers:
+            w.start()
+        time.sleep(0.2)
+        th.close()
+        st.close()
+        for w in workers:
+            w.join(5)
+        for name in ("th", "st"):
+            exc, dt = got[name]
+            assert isinstance(exc, dv.DeviceDisconnected), (name, exc)
+            assert "closed while" in str(exc) and dt < 1.0
+
+
 # --------------------------------------------------------------------------- CLI
 
 def run_cli(*args):
