@@ -633,20 +633,31 @@ def operation_label(kinds: dict[str, str], instruments: dict[str, str], src: str
     return "transition"
 
 
-def solve_and_store(store: SessionStore, session_id: int) -> list[int]:
+def solve_and_store(store: SessionStore, session_id: int, *, reuse: bool = True) -> list[int]:
     """Solve the session's (non-excluded) observations and store the solution (chi-square,
-    residuals per stored step) and every transition with its covariance and provenance, in one
-    transaction. Returns the new result ids."""
+    residuals per stored step), every transition with its covariance and provenance, and the
+    frame-graph snapshot, in one transaction. Returns the new result ids.
+
+    ``reuse`` (default): when the latest stored solution was made by this solver from exactly
+    the observations (ids) in use now, nothing is added and its result ids are returned, so a
+    scan killed between storing its solution and being marked complete, then resumed, does not
+    get a second, identical solution. ``reuse=False`` always adds a new solution.
+    """
     from staralign.core import export, obsfile, solver
 
     doc = export.observation_document(store, session_id)
-    session = obsfile.from_dict(doc)
-    sol = solver.solve(session)
     steps = [o["step"] for o in doc["observations"]]
     ids = {o.step: o.id for o in store.observations(session_id)}
+    used = [ids[k] for k in steps]
+    if reuse:
+        sols = store.solutions(session_id)
+        if (sols and sols[-1].solver == SOLVER_NAME
+                and sols[-1].summary.get("observations") == used):
+            return [r.id for r in store.results(session_id, sols[-1].id)]
+    session = obsfile.from_dict(doc)
+    sol = solver.solve(session)
     kinds = {f.id: f.kind for f in session.frames}
     insts = {i.frame: i.id for i in session.instruments}
-    used = [ids[k] for k in steps]
     residuals = []
     for r in sol.residuals:
         step = steps[r.observation]
@@ -664,17 +675,23 @@ def solve_and_store(store: SessionStore, session_id: int) -> list[int]:
         results.append({"operation": op, "src": t.frm, "dst": t.to, "matrix": t.matrix,
                         "covariance": t.cov, "covariance_axes": "src",
                         "provenance": {"observations": used, "operation": op,
-                                       "solver": "staralign.core.solver.solve",
+                                       "solver": SOLVER_NAME,
                                        "chi2": sol.chi2, "dof": sol.dof}})
-    sol_id, rids = store.add_solution(session_id, solver="staralign.core.solver.solve",
-                                      chi2=sol.chi2, dof=sol.dof, residuals=residuals,
-                                      summary=summary, results=results)
+    graph = None
     try:
         from staralign.core.frames import FrameGraph
-
-        g = FrameGraph()
-        sol.to_frame_graph(g, provenance={"session": session_id, "solution": sol_id})
-        store.add_frame_snapshot(session_id, g.to_dict(), label=f"solution {sol_id}")
     except ImportError:
-        pass
+        FrameGraph = None  # noqa: N806
+    if FrameGraph is not None:
+        # the solution id is not known before the insert: the graph's provenance names the
+        # session and the observations; the snapshot's label names the solution
+        g = FrameGraph()
+        sol.to_frame_graph(g, provenance={"session": session_id, "observations": len(used)})
+        graph = g.to_dict()
+    _, rids = store.add_solution(session_id, solver=SOLVER_NAME, chi2=sol.chi2, dof=sol.dof,
+                                 residuals=residuals, summary=summary, results=results,
+                                 frame_graph=graph)
     return rids
+
+
+SOLVER_NAME = "staralign.core.solver.solve"

@@ -22,10 +22,13 @@ import getpass
 import json
 import math
 import os
+import shutil
 import socket
 import sqlite3
 import struct
+import tempfile
 from collections.abc import Callable, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -111,6 +114,11 @@ class Session:
     software_version: str
     host: str
     pid: int | None
+    #: the process that runs (or last ran) the session: host, boot_id, pid, start (clock ticks
+    #: after boot, from /proc/<pid>/stat); see :func:`runner_alive`
+    runner: dict = field(default_factory=dict)
+    #: why ``effective_status`` differs from ``status`` (empty when it does not)
+    status_note: str = ""
 
 
 @dataclass(frozen=True)
@@ -207,7 +215,8 @@ class SessionStore(Protocol):
 
     def add_solution(self, session_id: int, *, solver: str, chi2: float | None,
                      dof: int | None, residuals: list, summary: dict,
-                     results: Sequence[dict]) -> tuple[int, list[int]]: ...
+                     results: Sequence[dict], frame_graph: dict | None = None
+                     ) -> tuple[int, list[int]]: ...
 
     def solutions(self, session_id: int) -> list[StoredSolution]: ...
 
@@ -336,8 +345,14 @@ ALTER TABLE results ADD COLUMN solution_id INTEGER REFERENCES solutions(id);
 CREATE INDEX solutions_session ON solutions(session_id);
 """
 
+# version 4: who runs a session, robustly: host, boot id, pid and the start time of that
+# process (a reused pid or a reboot is not mistaken for the running scan)
+_M4 = """
+ALTER TABLE sessions ADD COLUMN runner TEXT NOT NULL DEFAULT '{}';
+"""
+
 #: migrations in order; migration i takes the schema from version i to version i + 1
-MIGRATIONS: list[str] = [_M1, _M2, _M3]
+MIGRATIONS: list[str] = [_M1, _M2, _M3, _M4]
 SCHEMA_VERSION = len(MIGRATIONS)
 
 
@@ -430,13 +445,7 @@ def inspect_file(path: str | os.PathLike) -> str:
             raise CorruptDatabaseError(
                 f"{p} is damaged: truncated to {size} bytes, its header says "
                 f"{n_pages * page_size}; it was left untouched.")
-    # read-only open (sees committed WAL content): the file itself is never written
-    uri = Path(os.path.abspath(p)).as_uri() + "?mode=ro"
-    try:
-        conn = sqlite3.connect(uri, uri=True, timeout=10.0)
-    except sqlite3.Error as exc:
-        raise CorruptDatabaseError(f"{p} cannot be opened: {exc}") from None
-    try:
+    with _readonly_view(p, ours=app_id == APPLICATION_ID, size=size) as conn:
         try:
             conn.execute("PRAGMA busy_timeout = 10000")
             app_id = conn.execute("PRAGMA application_id").fetchone()[0]
@@ -457,9 +466,53 @@ def inspect_file(path: str | os.PathLike) -> str:
             first = "; ".join(str(r[0]) for r in rows[:3])
             raise CorruptDatabaseError(
                 f"{p} is damaged (quick_check: {first}); it was left untouched.")
-    finally:
-        conn.close()
     return "new" if app_id == 0 else "store"
+
+
+#: an SQLite file without our application_id in its header and with a pending write-ahead log
+#: is copied (with its log) to a temporary directory to be read; above this size it is refused
+_MAX_FOREIGN_COPY = 64 * 1024 * 1024
+
+
+@contextmanager
+def _readonly_view(p: Path, *, ours: bool, size: int):
+    """A read-only connection that shows the committed content of ``p`` without writing to
+    ``p`` or creating anything next to it (for a file that is not known to be ours).
+
+    - header says StarAlign (``ours``): ``mode=ro`` on the file itself; SQLite may create the
+      ``-shm`` index of *our* write-ahead log, never writes the database;
+    - otherwise, no pending ``-wal``: ``immutable=1`` (no locks, no journal, no side files);
+    - otherwise (e.g. a store whose first commit is still only in its log, or a foreign WAL
+      database): the file and its log are copied to a temporary directory and read there.
+    """
+    wal = Path(str(p) + "-wal")
+    tmp = None
+    try:
+        if ours:
+            uri = Path(os.path.abspath(p)).as_uri() + "?mode=ro"
+        elif not (wal.exists() and wal.stat().st_size > 0):
+            uri = Path(os.path.abspath(p)).as_uri() + "?mode=ro&immutable=1"
+        else:
+            if size + wal.stat().st_size > _MAX_FOREIGN_COPY:
+                raise ForeignDatabaseError(
+                    f"{p} is an SQLite database without the StarAlign application id (and a "
+                    "pending write-ahead log), not a StarAlign store; it was left untouched.")
+            tmp = tempfile.TemporaryDirectory(prefix="staralign-inspect-")
+            copy = Path(tmp.name) / "db.sqlite"
+            shutil.copyfile(p, copy)
+            shutil.copyfile(wal, Path(str(copy) + "-wal"))
+            uri = copy.as_uri()
+        try:
+            conn = sqlite3.connect(uri, uri=True, timeout=10.0)
+        except sqlite3.Error as exc:
+            raise CorruptDatabaseError(f"{p} cannot be opened: {exc}") from None
+        try:
+            yield conn
+        finally:
+            conn.close()
+    finally:
+        if tmp is not None:
+            tmp.cleanup()
 
 
 def open_store(path: str | os.PathLike | None = None, *, create: bool = True) -> SqliteStore:
@@ -492,12 +545,69 @@ def _pid_alive(pid: int | None) -> bool:
         return False
     except PermissionError:
         return True
-    try:  # a zombie (killed child not yet reaped) is not running
-        with open(f"/proc/{pid}/stat", encoding="ascii", errors="replace") as fh:
-            state = fh.read().rsplit(")", 1)[1].split()[0]
-        return state not in ("Z", "X")
+    except OverflowError:
+        return False
+    state = _proc_stat(pid)
+    return state is None or state[0] not in ("Z", "X")  # a zombie is not running
+
+
+def _proc_stat(pid: int) -> tuple[str, str] | None:
+    """``(state, starttime)`` of a process from ``/proc/<pid>/stat`` (None if unavailable)."""
+    try:
+        with open(f"/proc/{int(pid)}/stat", encoding="ascii", errors="replace") as fh:
+            fields = fh.read().rsplit(")", 1)[1].split()
+        return fields[0], fields[19]  # fields 3 and 22 of proc(5)
+    except (OSError, IndexError, ValueError):
+        return None
+
+
+def _boot_id() -> str:
+    try:
+        with open("/proc/sys/kernel/random/boot_id", encoding="ascii") as fh:
+            return fh.read().strip()
     except OSError:
-        return True
+        return ""
+
+
+def process_identity(pid: int | None = None) -> dict:
+    """What identifies a running process beyond its pid: host, boot id, pid, start time."""
+    pid = os.getpid() if pid is None else int(pid)
+    st = _proc_stat(pid)
+    return {"host": socket.gethostname(), "boot_id": _boot_id(), "pid": pid,
+            "start": st[1] if st else ""}
+
+
+def runner_alive(runner: dict, host: str = "", pid: int | None = None) -> tuple[bool, str]:
+    """Is the process recorded as running a session still running? ``(alive, why)``.
+
+    With a full identity (schema 4): alive only if it is this machine since the same boot
+    (same boot id), the pid exists and is not a zombie, and its start time is the recorded
+    one, so neither a reboot nor a reused pid looks like the scan still running. A process on
+    *another* host cannot be running the session in this file: a WAL database is only ever
+    shared between processes of one host (SQLite's WAL needs shared memory; it does not work
+    over a network file system), so the file was copied or moved here. Sessions recorded
+    before schema 4 (host and pid only) fall back to the pid check on this host.
+    """
+    me = process_identity()
+    r_host = runner.get("host", host) if runner else host
+    r_pid = runner.get("pid", pid) if runner else pid
+    if runner and runner.get("boot_id") and me["boot_id"]:
+        if runner["boot_id"] != me["boot_id"]:
+            if r_host != me["host"]:
+                return False, (f"recorded by process {r_pid} on host {r_host}; a WAL database "
+                               "is not shared between hosts, so it is not running here")
+            return False, f"process {r_pid} ran before this machine was restarted"
+        if not _pid_alive(r_pid):
+            return False, f"process {r_pid} has ended"
+        st = _proc_stat(r_pid)
+        if runner.get("start") and st is not None and st[1] != runner["start"]:
+            return False, f"process {r_pid} has ended (its pid now belongs to another process)"
+        return True, ""
+    if r_host and r_host != me["host"]:
+        return True, f"recorded by process {r_pid} on host {r_host}: cannot be checked here"
+    if not _pid_alive(r_pid):
+        return False, f"process {r_pid} has ended"
+    return True, ""
 
 
 def _matrix3(m, name: str) -> list:
@@ -612,11 +722,11 @@ class SqliteStore:
         def fn(c):
             c.execute(
                 "INSERT INTO sessions (uuid, operator, stand_id, operation, started, status, "
-                "params, setup, planned_steps, software_version, host, pid) "
-                "VALUES (?, ?, ?, ?, ?, 'running', ?, ?, ?, ?, ?, ?)",
+                "params, setup, planned_steps, software_version, host, pid, runner) "
+                "VALUES (?, ?, ?, ?, ?, 'running', ?, ?, ?, ?, ?, ?, ?)",
                 (str(_uuid.uuid4()), operator, stand_id, operation, utc_now(),
                  _json(params or {}), _json(setup), planned_steps, software_version(),
-                 self._host, os.getpid()))
+                 self._host, os.getpid(), _json(process_identity())))
             sid = c.execute("SELECT last_insert_rowid()").fetchone()[0]
             for role, inst_id in instruments:
                 c.execute("INSERT INTO session_instruments (session_id, instrument_id, role) "
@@ -629,6 +739,7 @@ class SqliteStore:
     _SESSION_SQL = (
         "SELECT s.id, s.uuid, s.operator, st.name, s.operation, s.started, s.finished, "
         "s.status, s.params, s.setup, s.planned_steps, s.software_version, s.host, s.pid, "
+        "s.runner, "
         "(SELECT COUNT(*) FROM observations o WHERE o.session_id = s.id), "
         "(SELECT COUNT(*) FROM observations o WHERE o.session_id = s.id AND o.excluded), "
         "(SELECT COUNT(*) FROM results r WHERE r.session_id = s.id) "
@@ -636,13 +747,16 @@ class SqliteStore:
 
     def _session(self, r) -> Session:
         (sid, uuid, operator, stand, operation, started, finished, status, params, setup,
-         planned, version, host, pid, n_obs, n_exc, n_res) = r
-        eff = status
-        if status == "running" and host == self._host and not _pid_alive(pid):
-            eff = "interrupted"
+         planned, version, host, pid, runner, n_obs, n_exc, n_res) = r
+        eff, note = status, ""
+        runner = json.loads(runner or "{}")
+        if status == "running":
+            alive, note = runner_alive(runner, host, pid)
+            if not alive:
+                eff = "interrupted"
         return Session(sid, uuid, operator, stand, operation, started, finished, status, eff,
                        json.loads(params), json.loads(setup), planned, n_obs, n_exc, n_res,
-                       version, host, pid)
+                       version, host, pid, runner, note)
 
     def get_session(self, session_id: int | str) -> Session:
         key = str(session_id).strip()
@@ -681,21 +795,27 @@ class SqliteStore:
     def claim_session(self, session_id: int, *, who: str | None = None) -> None:
         """Mark a session as running in this process (before resuming it)."""
         def fn(c):
-            row = c.execute("SELECT status, host, pid FROM sessions WHERE id = ?",
+            row = c.execute("SELECT status, host, pid, runner FROM sessions WHERE id = ?",
                             (session_id,)).fetchone()
             if row is None:
                 raise SessionNotFoundError(f"no session {session_id}")
-            status, host, pid = row
+            status, host, pid, runner = row
+            runner = json.loads(runner or "{}")
             if status == "complete":
                 raise StoreError(f"session {session_id} is complete; nothing to resume")
-            if (status == "running" and pid != os.getpid()
-                    and (host != self._host or _pid_alive(pid))):
-                raise StoreError(f"session {session_id} is being run by process {pid} on "
-                                 f"{host or 'an unknown host'}")
+            me = process_identity()
+            mine = (pid == os.getpid() and host == self._host
+                    and (not runner or runner.get("start") == me["start"]))
+            if status == "running" and not mine and runner_alive(runner, host, pid)[0]:
+                r_pid, r_host = runner.get("pid", pid), runner.get("host", host)
+                raise StoreError(f"session {session_id} is being run by process {r_pid} on "
+                                 f"{r_host or 'an unknown host'}")
             c.execute("UPDATE sessions SET status = 'running', finished = NULL, host = ?, "
-                      "pid = ? WHERE id = ?", (self._host, os.getpid(), session_id))
+                      "pid = ?, runner = ? WHERE id = ?",
+                      (self._host, os.getpid(), _json(me), session_id))
             self._audit_row(c, "session.resume", "", who, session_id,
-                            {"from": status, "previous_pid": pid})
+                            {"from": status, "previous_pid": pid,
+                             "previous_runner": runner})
         self._tx(fn)
 
     # -- observations
@@ -774,11 +894,14 @@ class SqliteStore:
 
     def add_solution(self, session_id: int, *, solver: str, chi2: float | None,
                      dof: int | None, residuals: list, summary: dict,
-                     results: Sequence[dict]) -> tuple[int, list[int]]:
+                     results: Sequence[dict], frame_graph: dict | None = None
+                     ) -> tuple[int, list[int]]:
         """Store one adjustment and its transitions atomically (all or nothing).
 
         Each item of ``results`` has ``operation, src, dst, matrix, covariance`` and optional
-        ``covariance_axes`` and ``provenance``. Returns ``(solution_id, result_ids)``.
+        ``covariance_axes`` and ``provenance``. ``frame_graph`` (optional): a frame-graph
+        snapshot stored in the same transaction, labelled ``solution <id>``. Returns
+        ``(solution_id, result_ids)``.
         """
         def fn(c):
             c.execute("INSERT INTO solutions (session_id, created, solver, chi2, dof, summary, "
@@ -792,6 +915,10 @@ class SqliteStore:
                                     r.get("covariance_axes", "src"),
                                     {"solution": sol, **r.get("provenance", {})})
                    for r in results]
+            if frame_graph is not None:
+                c.execute("INSERT INTO frame_snapshots (session_id, created, label, graph) "
+                          "VALUES (?, ?, ?, ?)",
+                          (session_id, utc_now(), f"solution {sol}", _json(frame_graph)))
             self._audit_row(c, "session.solve", "", None, session_id,
                             {"solution": sol, "results": ids})
             return sol, ids

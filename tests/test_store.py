@@ -38,7 +38,7 @@ def test_new_store_pragmas_and_header(tmp_path):
     c = s._conn
     assert c.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
     assert c.execute("PRAGMA synchronous").fetchone()[0] == 2  # FULL
-    assert c.execute("PRAGMA user_version").fetchone()[0] == st.SCHEMA_VERSION == 3
+    assert c.execute("PRAGMA user_version").fetchone()[0] == st.SCHEMA_VERSION == 4
     assert c.execute("PRAGMA application_id").fetchone()[0] == st.APPLICATION_ID
     s.close()
     head = open(p, "rb").read(100)
@@ -163,7 +163,7 @@ def test_migrate_from_version_1_keeps_data(tmp_path):
               "VALUES (1, 0, 'sighting', 'T1', 't', '{\"type\": \"sighting\"}')")
     c.close()
     s = st.open_store(p)
-    assert s.schema_version == st.SCHEMA_VERSION == 3
+    assert s.schema_version == st.SCHEMA_VERSION == 4
     (sess,) = s.list_sessions()
     assert (sess.operator, sess.stand, sess.status, sess.n_observations) == (
         "sidorov", "old stand", "complete", 1)
@@ -255,3 +255,133 @@ def test_directory_and_missing_file(tmp_path):
     with pytest.raises(st.StoreError, match="no StarAlign database"):
         st.open_store(tmp_path / "none.db", create=False)
     assert not (tmp_path / "none.db").exists()
+
+
+# --------------------------------------------------------------------------- who runs a session
+
+def test_reused_pid_reboot_and_other_host_are_not_taken_for_the_running_scan(tmp_path):
+    p = tmp_path / "s.db"
+    s = st.open_store(p)
+    sid = s.create_session(operator="o", stand="s", operation="op", setup={})
+    me = st.process_identity()
+    sess = s.get_session(sid)
+    assert sess.runner == me and me["start"] and sess.effective_status == "running"
+
+    def as_runner(**kw):
+        s._conn.execute("UPDATE sessions SET runner = ?, status = 'running' WHERE id = ?",
+                        (st._json({**me, **kw}), sid))
+        return s.get_session(sid)
+
+    # this very pid, but another start time: the recorded process ended, its pid was reused
+    sess = as_runner(start=str(int(me["start"]) + 1))
+    assert sess.effective_status == "interrupted" and "another process" in sess.status_note
+    s.claim_session(sid)  # so it may be resumed
+    assert s.get_session(sid).runner == me
+    # same host and pid, but recorded before the last restart of this machine
+    sess = as_runner(boot_id="0-old-boot")
+    assert sess.effective_status == "interrupted" and "restarted" in sess.status_note
+    # another host: a WAL database is never shared live between hosts
+    sess = as_runner(host="stand-pc-2", boot_id="other", pid=1)
+    assert sess.effective_status == "interrupted" and "stand-pc-2" in sess.status_note
+    s.claim_session(sid)
+    # a live process with its true identity (pid 1 here) is running: not claimable
+    init = st.process_identity(1)
+    if init["start"]:
+        sess = as_runner(**init)
+        assert sess.effective_status == "running"
+        with pytest.raises(st.StoreError, match="being run by process 1"):
+            s.claim_session(sid)
+    s.close()
+
+
+def test_sessions_of_schema_3_fall_back_to_the_pid(tmp_path):
+    p = tmp_path / "v3.db"
+    c = sqlite3.connect(p, isolation_level=None)
+    st._apply_migrations(c, upto=3)
+    c.execute("INSERT INTO stands (name, created) VALUES ('A', 't')")
+    import socket
+    for k, (host, pid) in enumerate([(socket.gethostname(), os.getpid()),
+                                     (socket.gethostname(), 2 ** 22 + 7),
+                                     ("elsewhere", 1)]):
+        c.execute("INSERT INTO sessions (uuid, operator, stand_id, operation, started, status, "
+                  "host, pid) VALUES (?, 'o', 1, 'op', 't', 'running', ?, ?)",
+                  (f"u{k}", host, pid))
+    c.close()
+    s = st.open_store(p)
+    assert s.schema_version == 4
+    assert [x.effective_status for x in s.list_sessions()] == ["running", "interrupted",
+                                                               "running"]
+    s.close()
+
+
+# --------------------------------------------------------------------------- no side files
+
+def _listing(d):
+    return sorted(os.listdir(d))
+
+
+@pytest.mark.parametrize("pending_wal", [False, True])
+def test_foreign_wal_database_gets_no_side_files(tmp_path, pending_wal):
+    d = tmp_path / "d"
+    d.mkdir()
+    p = d / "foreign.db"
+    c = sqlite3.connect(p)
+    c.execute("PRAGMA journal_mode = WAL")
+    c.execute("PRAGMA wal_autocheckpoint = 0")
+    c.execute("CREATE TABLE readings (id INTEGER PRIMARY KEY, v REAL)")
+    c.execute("INSERT INTO readings (v) VALUES (1.5)")
+    c.commit()
+    if pending_wal:  # freeze the file with its log still pending (as after a crash)
+        import shutil
+        shutil.copyfile(p, d / "copy.db")
+        shutil.copyfile(str(p) + "-wal", d / "copy.db-wal")
+        c.close()
+        for f in ("foreign.db", "foreign.db-wal", "foreign.db-shm"):
+            if (d / f).exists():
+                (d / f).unlink()
+        (d / "copy.db").rename(p)
+        (d / "copy.db-wal").rename(str(p) + "-wal")
+        assert os.path.getsize(str(p) + "-wal") > 0
+    else:
+        c.close()  # checkpointed, log removed; header says WAL
+        assert open(p, "rb").read(20)[18:20] == b"\x02\x02"
+    before = _listing(d)
+    digests = {f: _digest(d / f) for f in before}
+    for _ in range(2):
+        with pytest.raises(st.ForeignDatabaseError, match="another application.*readings"):
+            st.open_store(p)
+    assert _listing(d) == before  # no -shm, no -wal, no journal created
+    assert {f: _digest(d / f) for f in before} == digests
+
+
+def test_store_whose_first_commit_is_still_in_its_log_is_recognised(tmp_path):
+    """A store killed before its first checkpoint: the header has no application id yet, the
+    schema is only in the -wal. It must open as ours (not be refused as foreign)."""
+    p = tmp_path / "s.db"
+    code = (f"import os; from staralign.core import store as st; s = st.open_store({str(p)!r});"
+            "s.create_session(operator='o', stand='s', operation='op', setup={}); os._exit(0)")
+    subprocess.run([sys.executable, "-c", code], check=True)
+    assert open(p, "rb").read(100)[68:72] == b"\0\0\0\0"  # not checkpointed
+    assert os.path.getsize(str(p) + "-wal") > 0
+    assert st.inspect_file(p) == "store"
+    s = st.open_store(p)
+    (sess,) = s.list_sessions()
+    assert sess.effective_status == "interrupted"
+    s.close()
+
+
+def test_solution_and_its_frame_snapshot_are_one_transaction(tmp_path):
+    s = st.open_store(tmp_path / "s.db")
+    sid = s.create_session(operator="o", stand="s", operation="op", setup={})
+    res = [{"operation": "op", "src": "a", "dst": "b", "matrix": np.eye(3),
+            "covariance": np.eye(3) * 1e-10}]
+    with pytest.raises(ValueError):  # a bad second result: nothing of the solution is stored
+        s.add_solution(sid, solver="x", chi2=1.0, dof=1, residuals=[], summary={},
+                       results=res + [{**res[0], "matrix": [[1, 0], [0, 1]]}],
+                       frame_graph={"edges": []})
+    assert s.solutions(sid) == [] and s.results(sid) == [] and s.frame_snapshots(sid) == []
+    sol, (rid,) = s.add_solution(sid, solver="x", chi2=1.0, dof=1, residuals=[], summary={},
+                                 results=res, frame_graph={"edges": [1]})
+    ((_, _, label, graph),) = s.frame_snapshots(sid)
+    assert label == f"solution {sol}" and graph == {"edges": [1]}
+    s.close()
