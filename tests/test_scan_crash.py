@@ -22,6 +22,7 @@ import pytest
 from staralign.core import store as st
 
 POINTS = 14  # op 2a: 4 sightings + 2 autocollimations + 14 star points = 20 steps
+KILLS = 16
 SEED = 11
 
 
@@ -70,11 +71,11 @@ def _check_db(db, acked_all):
 
 
 def _reference_observations(tmp_path):
+    from staralign.app import cli
+
     db = tmp_path / "ref.db"
-    r = subprocess.run([sys.executable, "-m", "staralign", "scan", "--simulated", "--db",
-                        str(db), "--points", str(POINTS), "--seed", str(SEED), "--json-lines"],
-                       capture_output=True, text=True, timeout=60)
-    assert r.returncode == 0, r.stderr
+    assert cli.main(["scan", "--simulated", "--db", str(db), "--points", str(POINTS),
+                     "--seed", str(SEED)]) == 0
     s = st.open_store(db)
     (sess,) = s.list_sessions()
     obs = [(o.step, o.type, o.data) for o in s.observations(sess.id)]
@@ -96,7 +97,7 @@ def test_sigkill_at_random_moments_loses_nothing_and_resume_completes(tmp_path):
     session_id = None
     attempts = 0
     kill_steps = []
-    while kills < 10 and attempts < 40 and time.monotonic() - t_start < 30:
+    while kills < KILLS and attempts < 60 and time.monotonic() - t_start < 40:
         attempts += 1
         if session_id is None:
             args = ["scan", "--simulated", "--db", str(db), "--points", str(POINTS), "--seed",
@@ -120,6 +121,9 @@ def test_sigkill_at_random_moments_loses_nothing_and_resume_completes(tmp_path):
         acked_all += acked
         _check_db(db, acked_all)
         s = st.open_store(db, create=False) if db.exists() else None
+        if s is not None:  # never more than one solution per session, whenever the kill
+            for x in s.list_sessions():
+                assert len(s.solutions(x.id)) <= 1, x
         if s is not None:
             sessions = s.list_sessions()
             s.close()
@@ -135,7 +139,7 @@ def test_sigkill_at_random_moments_loses_nothing_and_resume_completes(tmp_path):
                     session_id = None
     print(f"kills={kills} attempts={attempts} acked per run={kill_steps} "
           f"sessions completed before a kill={sessions_done}")
-    assert kills >= 10, f"only {kills} kills landed in {attempts} attempts"
+    assert kills >= KILLS, f"only {kills} kills landed in {attempts} attempts"
     # at least some kills happened in mid-scan, after some but not all observations
     assert sum(0 < k < planned for k in kill_steps) >= 4, kill_steps
     if session_id is not None:
@@ -151,7 +155,47 @@ def test_sigkill_at_random_moments_loses_nothing_and_resume_completes(tmp_path):
     # every acknowledgement is unique: no step was taken twice
     keys = [(d["session"], d["step"]) for d in acked_all]
     assert len(keys) == len(set(keys))
-    assert time.monotonic() - t_start < 60
+    s = st.open_store(db, create=False)
+    for x in s.list_sessions():
+        assert x.effective_status == "complete" and len(s.solutions(x.id)) == 1
+    s.close()
+    assert time.monotonic() - t_start < 70
+
+
+def test_kill_between_solution_and_complete_then_resume_adds_no_second_solution(tmp_path):
+    """The one moment a random kill rarely hits: the solution is stored, the session is not
+    yet marked complete. Resume must complete it without a second solution."""
+    db = tmp_path / "s.db"
+    code = ("import os, sys\n"
+            "from staralign.core import store as st\n"
+            "orig = st.SqliteStore.set_status\n"
+            "def set_status(self, sid, status, **kw):\n"
+            "    if status == 'complete':\n"
+            "        os.kill(os.getpid(), 9)\n"
+            "    return orig(self, sid, status, **kw)\n"
+            "st.SqliteStore.set_status = set_status\n"
+            "from staralign.app import cli\n"
+            f"sys.exit(cli.main(['scan', '--simulated', '--db', {str(db)!r}, '--points', '5']))\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == -signal.SIGKILL, r.stderr
+    s = st.open_store(db, create=False)
+    (sess,) = s.list_sessions()
+    assert sess.effective_status == "interrupted" and sess.n_observations == 11
+    (sol,) = s.solutions(sess.id)
+    rids = [x.id for x in s.results(sess.id)]
+    s.close()
+    r = subprocess.run([sys.executable, "-m", "staralign", "resume", "1", "--db", str(db),
+                        "--json-lines"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    lines = [json.loads(x) for x in r.stdout.splitlines()]
+    assert not [x for x in lines if "step" in x]  # nothing left to take
+    assert lines[-1]["summary"]["status"] == "complete"
+    s = st.open_store(db, create=False)
+    assert s.get_session(1).status == "complete"
+    assert [x.id for x in s.solutions(1)] == [sol.id]
+    assert [x.id for x in s.results(1)] == rids
+    assert len(s.frame_snapshots(1)) == 1
+    s.close()
 
 
 def _check_complete(db, sid, reference):
