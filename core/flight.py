@@ -8,16 +8,17 @@ File format (CSV, UTF-8), a header comment block then a column row::
     # trackers: st1,st2
     # gyros: gyro1                      (optional)
     # rate_unit: deg/s                  (rad/s, deg/s, arcsec/s; for rate columns)
-    # frame: M[int <- inertial]
+    # frame: M[int <- inertial]         (or M[inertial <- int]: quaternions inverted)
     # truth: {...JSON...}               (optional, written by the simulator)
     time,st1.q0,st1.q1,st1.q2,st1.q3,st2.q0,...,gyro1.wx,gyro1.wy,gyro1.wz
 
 Quaternion columns are ``<tracker>.q0..q3`` in the declared order, or named ``.qw .qx .qy .qz``.
 A quaternion ``q`` of tracker ``k`` is the rotation whose matrix (Hamilton convention, as
-``scipy.spatial.transform.Rotation.from_quat(q).as_matrix()``) is ``M[int_k <- inertial]``.
-An empty cell means no sample of that instrument in that row. Rate columns ``<name>.wx/.wy/.wz``
-hold an angular-rate vector in that instrument's own frame (a gyro, or a tracker's own rate
-output). Header values can also be given as options; a conflict is an error.
+``scipy.spatial.transform.Rotation.from_quat(q).as_matrix()``) is ``M[int_k <- inertial]``
+(with ``frame: M[inertial <- int]`` it is the inverse). An empty cell means no sample of that
+instrument in that row. Rate columns ``<name>.wx/.wy/.wz`` hold an angular-rate vector in that
+instrument's own frame (a gyro, or a tracker's own rate output). Header values can also be
+given as options; a conflict is an error.
 
 Estimates follow the small-rotation convention of :mod:`staralign.core.rotations`: for
 ``M = M[dst <- src]`` the covariance is of ``d`` with ``M_true = exp([d]x) @ M_hat`` (dst axes).
@@ -25,7 +26,9 @@ Estimates follow the small-rotation convention of :mod:`staralign.core.rotations
 Star-tracker errors are correlated in time (a tracker sees the same stars for minutes), so the
 mean of N samples is not sqrt(N) better than one: the per-axis effective sample size
 ``N_eff = N / tau`` comes from the autocorrelation of the residual series
-(:func:`effective_sample_size`, Geyer's initial positive sequence), and covariances use it.
+(:func:`sample_size`, Geyer's initial positive sequence), and covariances use it, times a
+small-sample factor ``sqrt(nu/(nu-2))`` for the scatter of that estimate when the data span only
+a few tens of correlation times (:class:`SampleSize`).
 """
 from __future__ import annotations
 
@@ -120,10 +123,22 @@ def _resolve(header: dict, key: str, option, allowed=None, lineno=None):
     return val
 
 
+FRAMES = ("M[int <- inertial]", "M[inertial <- int]")
+
+
+def _frame_key(text: str) -> str:
+    return text.replace(" ", "").lower()
+
+
 def parse_flight_csv(text: str, *, quat_order: str | None = None, time_unit: str | None = None,
                      rate_unit: str | None = None, trackers: Sequence[str] | None = None,
+                     gyros: Sequence[str] | None = None, frame: str | None = None,
                      source: str = "<text>") -> FlightData:
-    """Parse the flight CSV text; see the module docstring. Errors name the line."""
+    """Parse the flight CSV text; see the module docstring. Errors name the line.
+
+    Options override nothing: an option that conflicts with the header is an error. ``frame``
+    (header ``# frame:``) is ``M[int <- inertial]`` (default) or ``M[inertial <- int]`` (the
+    quaternions are then inverted on reading); ``trackers`` / ``gyros`` name the instruments."""
     header: dict = {}
     lines = text.splitlines()
     col_line = None
@@ -141,10 +156,20 @@ def parse_flight_csv(text: str, *, quat_order: str | None = None, time_unit: str
     qo = _resolve(header, "quat_order", quat_order, QUAT_ORDERS)
     tu = _resolve(header, "time_unit", time_unit, tuple(TIME_UNITS)) or "s"
     ru = _resolve(header, "rate_unit", rate_unit, tuple(RATE_UNITS)) or "rad/s"
-    frame = header.get("frame")
-    if frame is not None and frame.replace(" ", "") != "M[int<-inertial]":
+    hframe = header.get("frame")
+    if frame is not None and hframe is not None and _frame_key(frame) != _frame_key(hframe):
+        raise FlightFormatError(f"header says frame: {hframe}, option says {frame!r}")
+    frame = frame if frame is not None else hframe
+    if frame is not None and _frame_key(frame) not in {_frame_key(f) for f in FRAMES}:
         raise FlightFormatError(f"frame {frame!r} is not supported: quaternions must give "
-                                "M[int <- inertial]")
+                                f"{FRAMES[0]} or {FRAMES[1]}")
+    invert = frame is not None and _frame_key(frame) == _frame_key(FRAMES[1])
+    if trackers and header.get("trackers") and list(trackers) != header["trackers"]:
+        raise FlightFormatError(f"header says trackers: {','.join(header['trackers'])}, option "
+                                f"says {','.join(trackers)}")
+    if gyros and header.get("gyros") and list(gyros) != header["gyros"]:
+        raise FlightFormatError(f"header says gyros: {','.join(header['gyros'])}, option "
+                                f"says {','.join(gyros)}")
     cols = [c.strip() for c in next(csv.reader([lines[col_line - 1]]))]
     if len(set(cols)) != len(cols):
         dup = sorted({c for c in cols if cols.count(c) > 1})
@@ -203,7 +228,7 @@ def parse_flight_csv(text: str, *, quat_order: str | None = None, time_unit: str
         declared = list(quat_idx)
     if not declared:
         raise FlightFormatError(f"line {col_line}: no quaternion columns")
-    gyros = header.get("gyros") or [k for k in rate_idx if k not in quat_idx]
+    gyros = list(gyros or header.get("gyros") or [k for k in rate_idx if k not in quat_idx])
     for gname in gyros:
         if gname not in rate_idx:
             raise FlightFormatError(f"declared gyro {gname!r} has no wx,wy,wz columns")
@@ -267,12 +292,14 @@ def parse_flight_csv(text: str, *, quat_order: str | None = None, time_unit: str
         if len(rows) < 2:
             raise FlightFormatError(f"{source}: tracker {inst!r} has {len(rows)} sample(s); "
                                     "need at least 2")
+        rot = Rotation.from_quat(np.array([r[1] for r in rows]))
         series[inst] = AttitudeSeries(inst, np.array([r[0] for r in rows]),
-                                      Rotation.from_quat(np.array([r[1] for r in rows])))
+                                      rot.inv() if invert else rot)
     rates = {inst: RateSeries(inst, np.array([r[0] for r in rows]),
                               np.array([r[1] for r in rows]).reshape(-1, 3))
              for inst, rows in wdata.items() if rows}
-    header.update(quat_order=qo, time_unit=tu, rate_unit=ru)
+    header.update(quat_order=qo, time_unit=tu, rate_unit=ru,
+                  frame=FRAMES[1] if invert else FRAMES[0])
     return FlightData(header=header, trackers=series, rates=rates, gyros=list(gyros),
                       truth=header.get("truth"), source=source)
 
@@ -381,17 +408,47 @@ def autocorrelation(x: np.ndarray, segments: Sequence[tuple[int, int]] | None = 
     return acov / acov[0]
 
 
-def effective_sample_size(x: np.ndarray, segments: Sequence[tuple[int, int]] | None = None,
-                          max_lag: int | None = None) -> tuple[float, float]:
-    """``(N_eff, tau)``: the integrated autocorrelation time ``tau = 1 + 2 sum rho_k``, truncated
-    by Geyer's initial positive sequence (pair sums rho_2m + rho_2m+1 taken while positive,
-    made non-increasing), and the effective number of independent samples for the variance of
-    the mean, ``Var(mean) = s^2 / N_eff``.
+@dataclass(frozen=True)
+class SampleSize:
+    """What :func:`sample_size` found for one series."""
+
+    n_eff: float  #: effective number of independent samples for the variance of the mean
+    tau: float  #: integrated autocorrelation time, samples
+    lag: int  #: last lag L summed
+    dof: float  #: equivalent degrees of freedom of the variance estimate, ``N / (2L + 1)``
+
+    @property
+    def small_sample_factor(self) -> float:
+        """Factor on the sigma for the uncertainty of the variance estimate itself:
+        ``sqrt(nu / (nu - 2))`` (Student-t with ``nu`` = :attr:`dof`), 1 for long data.
+        ``nu`` is floored at 2.5 (factor 2.24): below that the sigma is not reliable at all
+        (:data:`MIN_DOF` warns)."""
+        nu = max(self.dof, 2.5)
+        return math.sqrt(nu / (nu - 2.0))
+
+
+#: below this many equivalent degrees of freedom the output warns that the data are too short
+MIN_DOF = 5.0
+
+
+def sample_size(x: np.ndarray, segments: Sequence[tuple[int, int]] | None = None,
+                max_lag: int | None = None) -> SampleSize:
+    """The integrated autocorrelation time ``tau = 1 + 2 sum rho_k``, truncated by Geyer's
+    initial positive sequence (pair sums rho_2m + rho_2m+1 taken while positive, made
+    non-increasing), and the effective number of independent samples for the variance of the
+    mean, ``Var(mean) = s^2 / N_eff``.
 
     ``N_eff = (N - (2L + 1)) / tau`` with L the last lag summed: the autocovariances of a series
     whose own mean was removed are each low by about Var(mean), which the ``2L + 1`` term puts
     back (negligible when tau << N, it matters for a few correlation times of data). Limited to
     ``[1, N]``. For AR(1) with coefficient rho and tau << N, ``N_eff ~ N (1 - rho)/(1 + rho)``.
+
+    ``dof = N / (2L + 1)``: the estimate of Var(mean) is a sum of 2L + 1 sample
+    autocovariances (a flat lag window), whose relative variance is ``2 (2L + 1) / N``
+    (Priestley), i.e. it scatters like ``chi2_nu / nu`` with ``nu = N / (2L + 1)``. With a few
+    correlation times of data nu is small (600 s of a 30 s Gauss-Markov error at 2 Hz:
+    nu ~ 6) and a sigma taken at face value is too small for the error it describes
+    (E[e^2 / s^2] = nu / (nu - 2)); :attr:`SampleSize.small_sample_factor` corrects that.
     """
     n = len(x)
     rho = autocorrelation(x, segments, max_lag)
@@ -410,7 +467,15 @@ def effective_sample_size(x: np.ndarray, segments: Sequence[tuple[int, int]] | N
         last = 2 * m + 1
     tau = max(tau, 1.0)
     usable = max(n - (2 * last + 1), 1)
-    return float(min(max(usable / tau, 1.0), n)), float(tau)
+    return SampleSize(float(min(max(usable / tau, 1.0), n)), float(tau), int(last),
+                      float(n / (2 * last + 1)))
+
+
+def effective_sample_size(x: np.ndarray, segments: Sequence[tuple[int, int]] | None = None,
+                          max_lag: int | None = None) -> tuple[float, float]:
+    """``(N_eff, tau)`` of :func:`sample_size`."""
+    s = sample_size(x, segments, max_lag)
+    return s.n_eff, s.tau
 
 
 # --------------------------------------------------------------------------- estimates
@@ -429,10 +494,18 @@ class Estimate:
     residual_sigma: np.ndarray  #: rad, per axis, of one sample
     rejected: int = 0
     extras: dict = field(default_factory=dict)
+    dof: np.ndarray | None = None  #: per axis, equivalent dof of the variance estimate
+    factor: np.ndarray | None = None  #: per axis small-sample factor already in ``cov``
 
     @property
     def sigma(self) -> np.ndarray:
         return np.sqrt(np.diag(self.cov))
+
+    @property
+    def sigma_uncorrected(self) -> np.ndarray:
+        """The sigma without the small-sample factor (residual sigma / sqrt(N_eff) for a
+        tracker pair)."""
+        return self.sigma / (1.0 if self.factor is None else self.factor)
 
     @property
     def naive_sigma(self) -> np.ndarray:
@@ -448,22 +521,30 @@ class Estimate:
         return float(d @ np.linalg.solve(self.cov, d))
 
 
-def _cov_from_residuals(res: np.ndarray, segments) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Covariance of the mean of residual rows ``res`` (N, 3) using per-axis N_eff."""
+def _factors(stats: Sequence[SampleSize], small_sample: bool) -> np.ndarray:
+    return np.array([st.small_sample_factor if small_sample else 1.0 for st in stats])
+
+
+def _cov_from_residuals(res: np.ndarray, segments, small_sample: bool = True):
+    """Covariance of the mean of residual rows ``res`` (N, 3) using per-axis N_eff (and the
+    per-axis small-sample factor): ``(cov, n_eff, tau, sigma, dof, factor)``."""
     n = len(res)
     sig = res.std(axis=0, ddof=1) if n > 1 else np.zeros(3)
-    stats = [effective_sample_size(res[:, k], segments) for k in range(3)]
-    n_eff = np.array([s[0] for s in stats])
-    tau = np.array([s[1] for s in stats])
+    stats = [sample_size(res[:, k], segments) for k in range(3)]
+    n_eff = np.array([s.n_eff for s in stats])
+    tau = np.array([s.tau for s in stats])
+    f = _factors(stats, small_sample)
     c = np.cov(res.T, ddof=1)
-    scale = 1.0 / np.sqrt(np.outer(n_eff, n_eff))
-    return c * scale, n_eff, tau, sig
+    scale = np.outer(f, f) / np.sqrt(np.outer(n_eff, n_eff))
+    return c * scale, n_eff, tau, sig, np.array([s.dof for s in stats]), f
 
 
-def estimate_relative(aligned: Aligned, src: str, dst: str, iterations: int = 3) -> Estimate:
+def estimate_relative(aligned: Aligned, src: str, dst: str, iterations: int = 3,
+                      small_sample: bool = True) -> Estimate:
     """``M[dst <- src] = M[dst <- in] @ M[src <- in].T`` averaged on SO(3) over the common
     samples (chordal mean, then Karcher refinement), with the covariance of the mean from the
-    residuals and their per-axis effective sample size."""
+    residuals and their per-axis effective sample size, times the small-sample factor of
+    :class:`SampleSize` unless ``small_sample`` is false."""
     for k in (src, dst):
         if k not in aligned.rots:
             raise FlightDataError(f"no tracker {k!r} in the aligned data")
@@ -473,9 +554,9 @@ def estimate_relative(aligned: Aligned, src: str, dst: str, iterations: int = 3)
         res = (d * m.inv()).as_rotvec()  # d_i = exp([res]x) m  (dst axes)
         m = Rotation.from_rotvec(res.mean(axis=0)) * m
     res = (d * m.inv()).as_rotvec()
-    cov, n_eff, tau, sig = _cov_from_residuals(res, aligned.segments)
+    cov, n_eff, tau, sig, dof, f = _cov_from_residuals(res, aligned.segments, small_sample)
     return Estimate(src, dst, m.as_matrix(), cov, len(res), n_eff, tau, sig,
-                    rejected=sum(aligned.rejected.values()))
+                    rejected=sum(aligned.rejected.values()), dof=dof, factor=f)
 
 
 def tracker_rates(series: AttitudeSeries, max_gap: float | None = None) -> RateSeries:
@@ -500,14 +581,14 @@ def _interp_rates(r: RateSeries, t: np.ndarray, max_gap: float):
 
 
 def link_gyro(data: FlightData, gyro: str, tracker: str, max_gap: float | None = None,
-              estimate_bias: bool = True) -> Estimate:
+              estimate_bias: bool = True, small_sample: bool = True) -> Estimate:
     """``M[gyro <- int]`` from simultaneous angular-rate vectors: the gyro's rates (its frame)
     against the tracker's (its own rate columns, else differentiated attitudes), interpolated
     linearly to the tracker's rate times; Wahba's problem by ``Rotation.align_vectors``. With
     ``estimate_bias`` a constant gyro bias is removed by centring both vector sets
     (``w_g - mean = M (w_int - mean)``) and reported in ``extras['bias']`` (rad/s).
     Covariance from the linearised least squares with the residual scale, each axis inflated by
-    its residual autocorrelation time."""
+    its residual autocorrelation time (and the small-sample factor of :class:`SampleSize`)."""
     if gyro not in data.rates:
         raise FlightDataError(f"no rate columns for gyro {gyro!r}")
     if tracker not in data.trackers:
@@ -535,15 +616,16 @@ def link_gyro(data: FlightData, gyro: str, tracker: str, max_gap: float | None =
     info = (np.sum(c * c) * np.eye(3) - c.T @ c) / s2
     cov = np.linalg.inv(info)
     segs = [(0, n)]
-    stats = [effective_sample_size(res[:, k], segs) for k in range(3)]
-    tau = np.array([s[1] for s in stats])
-    infl = np.sqrt(np.outer(tau, tau))
-    cov = cov * infl
-    n_eff = np.array([s[0] for s in stats])
+    stats = [sample_size(res[:, k], segs) for k in range(3)]
+    tau = np.array([s.tau for s in stats])
+    f = _factors(stats, small_sample)
+    cov = cov * np.sqrt(np.outer(tau, tau)) * np.outer(f, f)
+    n_eff = np.array([s.n_eff for s in stats])
     return Estimate(tracker, gyro, mat, cov, n, n_eff, tau, res.std(axis=0, ddof=1),
                     extras={"bias": bias, "rate_rms": float(np.sqrt(np.mean(np.sum(bc ** 2, 1)))),
                             "from": "rate columns" if tracker in data.rates
-                            else "differentiated attitudes"})
+                            else "differentiated attitudes"},
+                    dof=np.array([s.dof for s in stats]), factor=f)
 
 
 # --------------------------------------------------------------------------- simulation
@@ -678,24 +760,44 @@ def simulate_stage3(cfg: Stage3Config) -> str:
 
 # --------------------------------------------------------------------------- report
 
+SIGMA_METHOD = (
+    "Star-tracker errors are correlated in time, so the sigma of a mean is not the sample sigma "
+    "/ sqrt(N). N_eff, the effective number of independent samples, is estimated from the data: "
+    "per axis, from the autocorrelation of the residuals (integrated autocorrelation time tau, "
+    "Geyer's initial positive sequence, lags up to L), N_eff = (N - 2L - 1) / tau. The sigma is "
+    "the residual sigma / sqrt(N_eff)")
+SMALL_SAMPLE_ON = (
+    ", times a small-sample factor sqrt(nu / (nu - 2)), nu = N / (2L + 1), for the scatter of "
+    "that estimate itself (it matters with a few tens of correlation times of data or less).")
+SMALL_SAMPLE_OFF = (
+    "; the small-sample factor sqrt(nu / (nu - 2)), nu = N / (2L + 1), is OFF, so with short "
+    "data the sigma is optimistic.")
+NAIVE_NOTE = " 'naive' = residual sigma / sqrt(N) is NOT a valid sigma."
+
+
 def analyse(data: FlightData, max_gap: float | None = None,
-            reference: str | None = None) -> dict:
+            reference: str | None = None, small_sample: bool = True) -> dict:
     """Every tracker against the reference one, every gyro against the reference tracker,
     as a JSON-ready dict (arcsec at the edge); truth errors and NEES when the file has truth."""
     al = align(data, reference, max_gap)
     ref = al.reference
+    if len(data.trackers) < 2 and not data.gyros:
+        raise FlightDataError(f"only one tracker ({ref}) and no gyro: nothing to link")
     out = {"source": data.source, "reference": ref, "n_common": len(al.t),
            "outside_common_span": al.outside, "rejected_for_gaps": al.rejected,
-           "max_gap_s": al.max_gap, "segments": len(al.segments), "pairs": [], "gyros": []}
+           "max_gap_s": al.max_gap, "segments": len(al.segments),
+           "sigma_method": SIGMA_METHOD + (SMALL_SAMPLE_ON if small_sample else
+                                           SMALL_SAMPLE_OFF) + NAIVE_NOTE,
+           "small_sample_correction": bool(small_sample), "pairs": [], "gyros": []}
     truth = data.truth or {}
     for name in data.trackers:
         if name == ref:
             continue
-        e = estimate_relative(al, ref, name)
+        e = estimate_relative(al, ref, name, small_sample=small_sample)
         out["pairs"].append(_est_json(e, f"M[{name} <- {ref}]", truth))
     for g in data.gyros:
         try:
-            e = link_gyro(data, g, ref, max_gap)
+            e = link_gyro(data, g, ref, max_gap, small_sample=small_sample)
         except FlightDataError as exc:
             out["gyros"].append({"name": f"M[{g} <- {ref}]", "error": str(exc)})
             continue
@@ -714,7 +816,15 @@ def _est_json(e: Estimate, name: str, truth: dict) -> dict:
     j = {"name": name, "matrix": e.matrix.tolist(), "cov_rad2": e.cov.tolist(),
          "sigma_arcsec": (e.sigma / ARCSEC).tolist(), "n": e.n, "n_eff": e.n_eff.tolist(),
          "tau": e.tau.tolist(), "residual_sigma_arcsec": (e.residual_sigma / ARCSEC).tolist(),
-         "naive_sigma_arcsec": (e.naive_sigma / ARCSEC).tolist()}
+         "naive_sigma_arcsec": (e.naive_sigma / ARCSEC).tolist(),
+         "sigma_uncorrected_arcsec": (e.sigma_uncorrected / ARCSEC).tolist(),
+         "dof": None if e.dof is None else e.dof.tolist(),
+         "small_sample_factor": None if e.factor is None else e.factor.tolist()}
+    if e.dof is not None and float(np.min(e.dof)) < MIN_DOF:
+        j["warning"] = (f"short data: only {float(np.min(e.dof)):.1f} equivalent degrees of "
+                        "freedom for the sigma; it is uncertain by about "
+                        f"{100 / math.sqrt(2 * max(float(np.min(e.dof)), 1.0)):.0f} %. "
+                        "Use more correlation times of data.")
     if name in truth:
         err = e.error_vs(np.asarray(truth[name]))
         j["truth_error_arcsec"] = (err / ARCSEC).tolist()

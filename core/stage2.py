@@ -658,7 +658,10 @@ def groups_from_file(path, interface_arcsec=(0.0, 0.0)) -> tuple[str, list[LinkG
     ``staralign.link-network`` document, or a FrameGraph snapshot (each edge its own group:
     correlations between edges unknown, taken as zero). Returns ``(stage, groups)``."""
     p = pathlib.Path(path)
-    doc = json.loads(p.read_text(encoding="utf-8"))
+    try:
+        doc = json.loads(p.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise Stage2Error(f"{p}: not a JSON document ({exc})") from None
     fmt = doc.get("format") if isinstance(doc, dict) else None
     if fmt == obsfile.FORMAT:
         s = obsfile.from_dict(doc, str(p))

@@ -40,8 +40,17 @@ GOOD = [f"0,{Q0},{Q0}", f"1,{Q0},{Q0}", f"2,{Q0},{Q0}"]
     (_csv(GOOD, header=("# quat_order: scalar_last", "# trackers: st1,st3")),
      r"declared tracker\(s\) \['st3'\]"),
     (_csv(GOOD, header=("# quat_order: sideways",)), "not one of"),
-    (_csv(GOOD, header=("# quat_order: scalar_last", "# frame: M[inertial <- int]")),
+    (_csv(GOOD, header=("# quat_order: scalar_last", "# frame: M[body <- int]")),
      "not supported"),
+    (_csv(GOOD, cols="time,st1.q0,st1.q1,st1.q2,st1.q3,st2.q0,st2.q1,st2.q2,st2q3"),
+     "column 'st2q3' is not"),
+    (_csv(GOOD, cols="time,st1.q0,st1.q1,st1.q2,st1.q3,st2.q0,st2.q1,st2.q2,st2.qw"),
+     "quaternion columns must be"),
+    (_csv(GOOD, cols="time,st1.q0,st1.q1,st1.q2,st1.q3,st2.q0,st2.q1,st2.q2,st1.q3"),
+     "duplicate column"),
+    (_csv([*GOOD[:2], f"2,0,0,0,1.01,{Q0}"]), "line 6: st1 quaternion has norm 1.01"),
+    (_csv([*GOOD[:2], f"2,0,0,0,nan,{Q0}"]), "line 6, column 'st1.q3': not finite"),
+    (_csv([*GOOD[:2], f",{Q0},{Q0}"]), "line 6: empty time"),
     (_csv([f"0,{Q0},{Q0}"]), "has 1 sample"),
     ("# staralign-flight v1\n", "no column row"),
 ])
@@ -54,6 +63,13 @@ def test_csv_errors_name_the_line(text, words):
 def test_header_option_conflict():
     with pytest.raises(F.FlightFormatError, match="header says quat_order"):
         F.parse_flight_csv(_csv(GOOD), quat_order="scalar_first")
+    with pytest.raises(F.FlightFormatError, match="header says trackers"):
+        F.parse_flight_csv(_csv(GOOD, header=("# quat_order: scalar_last", "# trackers: st1,st2")),
+                           trackers=["st2", "st1"])
+    with pytest.raises(F.FlightFormatError, match="header says frame"):
+        F.parse_flight_csv(_csv(GOOD, header=("# quat_order: scalar_last",
+                                              "# frame: M[int <- inertial]")),
+                           frame="M[inertial <- int]")
     d = F.parse_flight_csv(_csv(GOOD, header=()), quat_order="scalar_first")
     assert d.header["quat_order"] == "scalar_first"
 
@@ -74,6 +90,19 @@ def test_scalar_first_vs_last_and_named_columns():
     # an unrolled scalar-first file read as scalar-last is a different rotation: order matters
     wrong = F.parse_flight_csv(_csv(first))
     assert np.max(np.abs(wrong.trackers["st1"].rot.as_matrix() - r.as_matrix())) > 1e-3
+
+
+def test_inverse_frame_is_inverted_on_reading():
+    r = Rotation.random(3, random_state=np.random.default_rng(9))
+    q = r.as_quat()
+    rows = [f"{k},{','.join(map(_r, q[k]))},{','.join(map(_r, q[k]))}" for k in range(3)]
+    inv = F.parse_flight_csv(_csv(rows, header=("# quat_order: scalar_last",
+                                                "# frame: M[inertial <- int]")))
+    opt = F.parse_flight_csv(_csv(rows), frame="M[inertial <- int]")
+    for d in (inv, opt):
+        np.testing.assert_allclose(d.trackers["st1"].rot.as_matrix(),
+                                   np.transpose(r.as_matrix(), (0, 2, 1)), atol=1e-12)
+        assert d.header["frame"] == "M[inertial <- int]"
 
 
 def test_units_and_empty_cells():
@@ -158,6 +187,29 @@ def test_n_eff_segments_do_not_mix():
     assert a == pytest.approx(20000 * 0.3 / 1.7, rel=0.12)
 
 
+def test_small_sample_factor_makes_short_data_sigmas_honest():
+    """600 s of a 30 s Gauss-Markov error at 2 Hz (the simulator's tracker error): the sigma of
+    the mean from N_eff alone is too small for the error it describes (E[e^2/s^2] ~ 1.5);
+    with the factor sqrt(nu/(nu-2)) the ratio comes back near 1. Truth: the mean is 0."""
+    rng = np.random.default_rng(21)
+    raw, corr, dofs = [], [], []
+    for _ in range(300):
+        x = F.gauss_markov(rng, 1200, 0.5, 30.0, np.array([0.98]))[:, 0] + \
+            rng.normal(0, 0.2, 1200)
+        st = F.sample_size(x)
+        v = x.var(ddof=1) / st.n_eff
+        raw.append(x.mean() ** 2 / v)
+        corr.append(x.mean() ** 2 / (v * st.small_sample_factor ** 2))
+        dofs.append(st.dof)
+        assert st.dof == pytest.approx(1200 / (2 * st.lag + 1))
+    assert np.mean(raw) > 1.25
+    assert 0.8 < np.mean(corr) < 1.15
+    assert 4 < np.mean(dofs) < 9
+    # long data: the factor goes to 1
+    x = F.gauss_markov(rng, 40000, 0.5, 30.0, np.array([1.0]))[:, 0]
+    assert F.sample_size(x).small_sample_factor < 1.02
+
+
 # ------------------------------------------------------------------ simulated flights
 
 @pytest.fixture(scope="module")
@@ -191,7 +243,7 @@ def test_relative_estimate_vs_truth_and_consistent_sigma(sims):
         assert np.all(np.array(p["sigma_arcsec"]) > 3 * np.array(p["naive_sigma_arcsec"]))
         assert np.all(np.array(p["n_eff"]) < p["n"] / 20)
         nees.append(p["nees"])
-    assert 1.5 < np.mean(nees) < 5.5, nees
+    assert 1.6 < np.mean(nees) < 4.6, nees
 
 
 def test_n_eff_tracks_the_correlation_time(sims):
@@ -210,7 +262,7 @@ def test_gyro_link_vs_truth(sims):
         assert np.all(err < 5 * np.array(g["sigma_arcsec"]))
         np.testing.assert_allclose(g["bias_arcsec_s"], g["truth_bias_arcsec_s"], atol=0.25)
         nees.append(g["nees"])
-    assert 0.8 < np.mean(nees) < 6.0, nees
+    assert 1.2 < np.mean(nees) < 5.0, nees
 
 
 def test_gyro_link_from_rate_columns_and_unobservable():
@@ -253,6 +305,17 @@ def test_cli_simulate_and_flight(tmp_path):
     txt = subprocess.run(py + ["flight", str(out), "--max-gap", "100"], check=True,
                          capture_output=True, text=True).stdout
     assert "N_eff" in txt and "st2 0" in txt
+    # the output says how the sigma is obtained
+    assert "estimated from the autocorrelation" in txt and "small-sample factor" in txt
+    assert "estimated from the data" in res["sigma_method"] and p["dof"] and \
+        p["small_sample_factor"][0] >= 1.0
+    one = tmp_path / "one.csv"
+    one.write_text(_csv(["0,0,0,0,1", "1,0,0,0,1", "2,0,0,0,1"],
+                        cols="time,st1.q0,st1.q1,st1.q2,st1.q3"))
+    r = subprocess.run(py + ["flight", str(one)], capture_output=True, text=True)
+    assert r.returncode == 2 and "nothing to link" in r.stderr and "Traceback" not in r.stderr
+    r = subprocess.run(py + ["flight", str(tmp_path / "nope.csv")], capture_output=True, text=True)
+    assert r.returncode == 2 and "nope.csv" in r.stderr
     bad = tmp_path / "bad.csv"
     bad.write_text(_csv([*GOOD[:2], "2,0,0,0,2,0,0,0,1"]))
     r = subprocess.run(py + ["flight", str(bad)], capture_output=True, text=True)

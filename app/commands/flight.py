@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import sys
+import textwrap
 
 
 def register(sub) -> None:
@@ -11,8 +12,11 @@ def register(sub) -> None:
         description="Estimate M[int_k <- int_ref] of every star tracker against the first one "
                     "(or --reference) and M[gyro <- int_ref] of every gyro, from simultaneous "
                     "attitude quaternions (M[int <- inertial]) and angular rates in a "
-                    "'# staralign-flight v1' CSV. Sigmas use the effective number of "
-                    "independent samples from the residual autocorrelation, not sqrt(N).")
+                    "'# staralign-flight v1' CSV (header: time_unit, quat_order, trackers, "
+                    "gyros, rate_unit, frame; each can be given as an option instead). Sigmas "
+                    "use the effective number of independent samples N_eff estimated from the "
+                    "residual autocorrelation, not sqrt(N), with a small-sample factor for "
+                    "short data. Simulated data: 'staralign simulate stage3'.")
     p.add_argument("file", metavar="FILE.csv")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--max-gap", type=float, default=None, metavar="S",
@@ -23,6 +27,17 @@ def register(sub) -> None:
                    help="quaternion order when the file does not declare it")
     p.add_argument("--time-unit", choices=["s", "ms", "us", "min"], default=None)
     p.add_argument("--rate-unit", choices=["rad/s", "deg/s", "arcsec/s"], default=None)
+    p.add_argument("--frame", choices=["M[int <- inertial]", "M[inertial <- int]"],
+                   default=None, help="what the quaternions give when the file does not say "
+                                      "(default M[int <- inertial])")
+    p.add_argument("--trackers", default=None, metavar="A,B",
+                   help="star-tracker names (quaternion column prefixes) when the file does "
+                        "not declare them")
+    p.add_argument("--gyros", default=None, metavar="G,...",
+                   help="gyro names (rate column prefixes) when the file does not declare them")
+    p.add_argument("--no-small-sample", action="store_true",
+                   help="leave out the small-sample factor sqrt(nu/(nu-2)) (for comparison: "
+                        "with short data the sigmas are then optimistic)")
     p.set_defaults(func=run)
 
 
@@ -33,10 +48,18 @@ def _v(x, fmt="{:8.3f}") -> str:
 def run(args) -> int:
     from staralign.core import flight as F
 
+    if args.max_gap is not None and not args.max_gap > 0:
+        print("staralign flight: --max-gap must be a positive number of seconds",
+              file=sys.stderr)
+        return 2
     try:
+        names = {k: [x.strip() for x in v.split(",") if x.strip()] or None
+                 for k, v in (("trackers", args.trackers), ("gyros", args.gyros)) if v}
         data = F.read_flight_csv(args.file, quat_order=args.quat_order,
-                                 time_unit=args.time_unit, rate_unit=args.rate_unit)
-        res = F.analyse(data, max_gap=args.max_gap, reference=args.reference)
+                                 time_unit=args.time_unit, rate_unit=args.rate_unit,
+                                 frame=args.frame, **names)
+        res = F.analyse(data, max_gap=args.max_gap, reference=args.reference,
+                        small_sample=not args.no_small_sample)
     except (F.FlightFormatError, F.FlightDataError, OSError) as exc:
         print(f"staralign flight: {exc}", file=sys.stderr)
         return 2
@@ -48,9 +71,7 @@ def run(args) -> int:
           f"outside the common span {res['outside_common_span']}; rejected for gaps "
           + ", ".join(f"{k} {v} (max gap {res['max_gap_s'][k]:g} s)"
                       for k, v in res["rejected_for_gaps"].items()))
-    print("Star-tracker errors are correlated in time: each sigma below is the residual sigma "
-          "divided by sqrt(N_eff),\nN_eff = N/tau per axis from the residual autocorrelation; "
-          "'naive' divides by sqrt(N) and is NOT a valid sigma.")
+    print(textwrap.fill(res["sigma_method"], 100))
     for e in res["pairs"] + res["gyros"]:
         print(f"\n{e['name']}")
         if "error" in e:
@@ -58,9 +79,10 @@ def run(args) -> int:
             continue
         for row in e["matrix"]:
             print("  [" + " ".join(f"{x:+.9f}" for x in row) + "]")
-        print(f"  N = {e['n']}, N_eff (x y z) = {_v(e['n_eff'], '{:8.1f}')}, "
-              f"tau = {_v(e['tau'], '{:6.1f}')} samples")
-        print(f"  sigma x y z (arcsec, dst axes)  {_v(e['sigma_arcsec'])}")
+        print(f"  N = {e['n']}, N_eff x y z = {_v(e['n_eff'], '{:.1f}')} (estimated from the "
+              f"autocorrelation), tau = {_v(e['tau'], '{:.1f}')} samples")
+        print(f"  sigma x y z (arcsec, dst axes)  {_v(e['sigma_arcsec'])}   (small-sample "
+              f"factor {_v(e['small_sample_factor'], '{:.2f}')}, nu {_v(e['dof'], '{:.1f}')})")
         if "bias_arcsec_s" in e:
             print(f"  rate residual per sample (\"/s)  {_v(e['residual_sigma_arcsec'])}")
         else:
@@ -72,6 +94,8 @@ def run(args) -> int:
                      else ""))
             print(f"  tracker rates from {e['rates_from']}; rate variation RMS "
                   f"{e['rate_rms_deg_s']:.4f} deg/s")
+        if "warning" in e:
+            print(f"  WARNING: {e['warning']}")
         if "truth_error_arcsec" in e:
             print(f"  error vs truth (arcsec)         {_v(e['truth_error_arcsec'])}   "
                   f"NEES {e['nees']:.2f} (expect about 3)")

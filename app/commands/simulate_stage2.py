@@ -35,11 +35,15 @@ def register(sub) -> None:
 
 
 def parse_pair(text: str) -> tuple[float, float]:
+    """``"7/28"`` -> (7.0, 28.0); ``"5"`` -> (5.0, 5.0) (arcsec, direction/roll)."""
     parts = text.split("/")
-    vals = [float(x) for x in parts]
+    try:
+        vals = [float(x) for x in parts]
+    except ValueError:
+        raise ValueError(f"expected D/R in arcsec (e.g. 7/28), got {text!r}") from None
     if len(vals) == 1:
         vals = vals * 2
-    if len(vals) != 2 or any(v < 0 for v in vals):
+    if len(vals) != 2 or any(not (v >= 0 and v < float("inf")) for v in vals):
         raise ValueError(f"expected D/R in arcsec (e.g. 7/28), got {text!r}")
     return vals[0], vals[1]
 
@@ -82,7 +86,11 @@ def run(args) -> int:
         if path == "-":
             sys.stdout.write(obsfile.dumps(s))
         else:
-            obsfile.dump(s, path)
+            try:
+                obsfile.dump(s, path)
+            except OSError as exc:
+                print(f"staralign simulate stage2: cannot write {path}: {exc}", file=sys.stderr)
+                return 2
             n = len(s.observations)
             print(f"wrote {path}: {s.meta.get('stand', '')} ({n} observations)",
                   file=sys.stderr)

@@ -44,7 +44,11 @@ def run(args) -> int:
     if args.out == "-":
         sys.stdout.write(text)
     else:
-        with open(args.out, "w", encoding="utf-8", newline="") as f:
-            f.write(text)
+        try:
+            with open(args.out, "w", encoding="utf-8", newline="") as f:
+                f.write(text)
+        except OSError as exc:
+            print(f"staralign simulate stage3: cannot write {args.out}: {exc}", file=sys.stderr)
+            return 2
         print(f"wrote {args.out}: {args.duration:g} s at {args.rate:g} Hz", file=sys.stderr)
     return 0
