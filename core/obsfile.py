@@ -26,6 +26,9 @@ VERSION = 1
 #: 1-sigma of one theodolite pointing, per axis of the line of sight (paper Table 6)
 DEFAULT_THEODOLITE_SIGMA = 3.0
 UNIT_TOL = 1e-6  #: a vector is "unit" if | |v| - 1 | <= this
+#: default working range of a theodolite's compensator, arcsec (a theodolite entry may give its
+#: own ``compensator_range_arcsec``); same value as ``readings.COMPENSATOR_RANGE_ARCSEC``
+COMPENSATOR_LIMIT_ARCSEC = 240.0
 
 FRAME_KINDS = ("internal", "cube", "mount", "body", "mirror", "other")
 OBS_TYPES = ("autocollimation", "sighting", "star")
@@ -258,6 +261,38 @@ _OBS_KEYS = ("type", "theodolite", "hz_deg", "v_deg", "circle", "frame", "face",
              "instrument", "point", "vector", "pixel", "repeat")
 
 
+def _compensator(c: _Collector, where: str, o: dict, limit: float) -> None:
+    """The compensator's limit, checked before a reading is accepted (see
+    :func:`staralign.core.readings.accept_reading`): a reading taken with the compensator off,
+    or with a reported tilt beyond the theodolite's ``compensator_range_arcsec`` (default
+    :data:`COMPENSATOR_LIMIT_ARCSEC`), is refused."""
+    from .readings import TILT_KEYS, compensator_off, reported_tilt
+
+    if compensator_off(o):
+        c.add(f"{where}.compensator", "the reading was taken with the compensator off; "
+              "take it again with the compensator on")
+        return
+    for k in TILT_KEYS:
+        if k in o and o[k] is not None:
+            v = o[k]
+            vals = v if isinstance(v, list) else [v]
+            if (k != "tilt_arcsec" and isinstance(v, list)) or not 1 <= len(vals) <= 2 or any(
+                    isinstance(x, bool) or not isinstance(x, (int, float))
+                    or not math.isfinite(x) for x in vals):
+                c.add(f"{where}.{k}", f"must be a finite number of arcsec"
+                      f"{' or two' if k == 'tilt_arcsec' else ''}, got {json.dumps(v)[:40]}")
+                return
+    tilt = reported_tilt(o)
+    if tilt is None:
+        return
+    worst = max(abs(float(x)) for x in (tilt if isinstance(tilt, (list, tuple)) else [tilt]))
+    if worst > limit:
+        key = "tilt_arcsec" if "tilt_arcsec" in o else next(
+            k for k in TILT_KEYS[1:] if o.get(k) is not None and abs(float(o[k])) == worst)
+        c.add(f"{where}.{key}", f"compensator out of range ({worst:.0f}\" > {limit:.0f}\"); "
+              "the theodolite was not level: re-level it and take the reading again")
+
+
 def _camera_module():
     try:
         from staralign.core import camera  # written by another engineer; optional
@@ -305,6 +340,13 @@ def from_dict(doc: Any, source: str | None = None) -> Session:
     if not theos and not any("theodolites" in p for p in c.problems):
         c.add("theodolites", "at least one theodolite is needed")
     theo_ids = {t.id for t in theos}
+    theo_limit: dict[str, float] = {}
+    for t in theos:
+        lim = t.extra.get("compensator_range_arcsec")
+        if lim is not None:
+            x = _num(c, f"theodolites[{t.id!r}].compensator_range_arcsec", lim, positive=True)
+            if x is not None:
+                theo_limit[t.id] = x
 
     reference = doc.get("reference", None)
     if reference is not None:
@@ -395,6 +437,7 @@ def from_dict(doc: Any, source: str | None = None) -> Session:
         circle = o.get("circle", "I")
         if circle not in ("I", "II"):
             c.add(f"{w}.circle", f"must be 'I' or 'II', got {json.dumps(circle)[:20]}")
+        _compensator(c, w, o, theo_limit.get(tid, COMPENSATOR_LIMIT_ARCSEC))
         repeat = o.get("repeat")
         if repeat is not None and (isinstance(repeat, bool) or not isinstance(repeat, int)):
             c.add(f"{w}.repeat", "must be an integer")

@@ -201,6 +201,17 @@ class StandConfig:
     scan_step_deg: float = 1.0
     boresight: tuple[float, float] | None = None  #: projection theodolite's boresight (Hz, V)
     compensator_limit_arcsec: float = 240.0
+    #: camera model of the instrument (a ``camera`` entry of an observation file, or a
+    #: :class:`staralign.core.camera.CameraModel`), used when a star observation gives only a
+    #: ``pixel`` centroid
+    camera: Any = None
+
+    def camera_model(self):
+        """The :class:`~staralign.core.camera.CameraModel` of ``camera`` (``None`` if absent)."""
+        if self.camera is None or hasattr(self.camera, "pixel_to_vector"):
+            return self.camera
+        from .camera import from_dict
+        return from_dict(self.camera, where=f"camera of {self.instrument}")
 
     def circles(self) -> tuple[str, ...]:
         return ("I", "II") if self.two_face else ("I",)
@@ -248,12 +259,31 @@ def _to_meas(obs: dict, idx: int, cfg: StandConfig) -> _Meas:
     if m.kind == "star":
         vec = obs.get("vector")
         if vec is None:
-            raise ProcedureError(f"observation {idx}: a star observation needs 'vector' here "
-                                 "(turn pixels into vectors with the camera model first)")
+            vec = _pixel_vector(obs, idx, cfg)
         u = np.asarray(vec, dtype=float)
         m.u = u / np.linalg.norm(u)
         m.sig_u = cfg.sigma_star_arcsec * ARCSEC
     return m
+
+
+def _pixel_vector(obs: dict, idx, cfg: StandConfig) -> np.ndarray:
+    """The star vector of a pixel-only star observation, through the configured camera."""
+    pix = obs.get("pixel")
+    if pix is None:
+        raise ProcedureError(f"observation {idx}: the star tracker reported no star (neither "
+                             "'vector' nor 'pixel')")
+    try:
+        cam = cfg.camera_model()
+    except ValueError as exc:
+        raise ProcedureError(f"observation {idx}: {exc}") from None
+    if cam is None:
+        raise ProcedureError(f"observation {idx}: only a pixel centroid was given and the stand "
+                             f"configuration has no camera model for {cfg.instrument} "
+                             "(StandConfig.camera)")
+    try:
+        return cam.pixel_to_vector(np.asarray(pix, dtype=float))
+    except ValueError as exc:
+        raise ProcedureError(f"observation {idx}: pixel {list(pix)}: {exc}") from None
 
 
 def _theodolite_frames(meas: list[_Meas], reference: str) -> dict[str, np.ndarray]:
@@ -499,9 +529,15 @@ class Procedure:
         why = step.mismatch(obs)
         if why:
             raise ProcedureError(f"step {step.index} ({step.instruction}): {why}")
-        accept_reading(obs, limit_arcsec=self.config.compensator_limit_arcsec)
-        if step.kind == "star" and obs.get("vector") is None and obs.get("pixel") is None:
-            raise ProcedureError(f"step {step.index}: the star tracker reported no star")
+        try:
+            accept_reading(obs, limit_arcsec=self.config.compensator_limit_arcsec)
+        except ValueError as exc:
+            raise ProcedureError(f"step {step.index} ({step.instruction}): {exc}") from None
+        if step.kind == "star":
+            if obs.get("vector") is None and obs.get("pixel") is None:
+                raise ProcedureError(f"step {step.index}: the star tracker reported no star")
+            if obs.get("vector") is None:
+                _pixel_vector(obs, f"of step {step.index}", self.config)
         return obs
 
     def run(self, taken: Sequence = ()) -> Generator[Step, dict, OpResult]:
@@ -528,6 +564,10 @@ class Procedure:
             why = s.mismatch(o)
             if why:
                 raise ProcedureError(f"op {self.op} step {s.index}: {why}")
+            try:  # resumed or stored readings pass the same acceptance checks
+                accept_reading(o, limit_arcsec=self.config.compensator_limit_arcsec)
+            except ValueError as exc:
+                raise ProcedureError(f"op {self.op} step {s.index}: {exc}") from None
         cfg = self.config
         meas = [_to_meas(o, self.index_base + i, cfg) for i, o in enumerate(observations)]
         mats, jac, sig = _jacobian(lambda ms: _compute(self.op, ms, cfg), meas)
@@ -777,4 +817,93 @@ def mount_from_two_paths(r1: OpResult, r2a: OpResult, r2b: OpResult,
                 r.src, r.dst, r.matrix, cov=r.cov_src, axes=r.src,
                 provenance={"op": name, "kind": "derived", "transition": "mount<-int",
                             "observations": obs}))
+    return out
+
+
+def two_paths_from_solutions(sol1, sol2a, sol2b, *, internal: str = "st1.internal",
+                             cube: str = "st1.cube", bracket_cube: str = "bracket.cube",
+                             mount: str = "st1.mount") -> TwoPathCheck:
+    """Ops 3 and 4 from the maximum-likelihood solutions (:func:`staralign.core.solver.solve`)
+    of three separately solved sessions: op 1 (``M[cubeK <- mount]``), op 2a
+    (``M[cube <- int]``) and op 2b (``M[cubeK <- int]`` and ``M[cubeK <- cube]``).
+
+    The sessions are independent set-ups, so their errors are independent; within op 2b the two
+    transitions are correlated and their joint covariance is used. As in
+    :func:`mount_from_two_paths`, the shared ``M[cubeK <- mount]`` cancels from the difference.
+    """
+    from .solver import SolverError
+
+    try:
+        km = sol1.transition(mount, bracket_cube)
+        ci = sol2a.transition(internal, cube)
+        ki = sol2b.transition(internal, bracket_cube)
+        kc = sol2b.transition(cube, bracket_cube)
+        joint = sol2b.joint_covariance([(internal, bracket_cube), (cube, bracket_cube)])
+    except (KeyError, SolverError) as exc:
+        raise ProcedureError(f"ops 3 and 4 need op 1 ({mount}, {bracket_cube}), op 2a "
+                             f"({internal}, {cube}) and op 2b ({internal}, {cube}, "
+                             f"{bracket_cube}): {exc}") from None
+    a_, e_, b_, c_ = km.cov, ci.cov, ki.cov, kc.cov
+    cbc = joint[:3, 3:]
+    m3 = km.matrix.T @ ki.matrix
+    m4 = km.matrix.T @ kc.matrix @ ci.matrix
+    # src-axis errors (see mount_from_two_paths): e3 = b - M3^T a, e4 = e + ci^T c - M4^T a
+    cim = ci.matrix
+    c3 = b_ + m3.T @ a_ @ m3
+    c4 = e_ + cim.T @ c_ @ cim + m4.T @ a_ @ m4
+    # d = M3 e3 - M4 e4 = M3 b - M4 e - M4 ci^T c   (a cancels)
+    x = m3 @ cbc @ cim @ m4.T
+    cd = m3 @ b_ @ m3.T + m4 @ e_ @ m4.T + m4 @ cim.T @ c_ @ cim @ m4.T - x - x.T
+    d = Rotation.from_matrix(m3 @ m4.T).as_rotvec()
+    try:
+        chi2 = float(d @ np.linalg.solve(cd, d))
+    except np.linalg.LinAlgError as exc:
+        raise ProcedureError("the covariance of the op 3 / op 4 difference is singular") from exc
+    return TwoPathCheck(Result("op3", mount, internal, m3, 0.5 * (c3 + c3.T)),
+                        Result("op4", mount, internal, m4, 0.5 * (c4 + c4.T)),
+                        d, 0.5 * (cd + cd.T), chi2, 3, float(_chi2.sf(chi2, 3)))
+
+
+def find_op_sets(items) -> list[dict]:
+    """Which solved sessions are the ops 1, 2a and 2b of one instrument on one bracket.
+
+    ``items``: ``(name, session, solution)`` triples. A session's op is its ``meta["op"]``
+    when given, else read from what it determines: op 1 a mount frame and a cube without an
+    internal frame; op 2b an internal frame and two cubes, one of them op 1's cube (the bracket
+    cube); op 2a the internal frame and the other cube. Returns one dict per complete set:
+    ``{"1": name, "2a": name, "2b": name, "internal", "cube", "bracket_cube", "mount",
+    "check": TwoPathCheck}`` (a set whose check cannot be formed carries ``"error"`` instead).
+    """
+    info = []
+    for name, session, sol in items:
+        kinds = {f.id: f.kind for f in session.frames}
+        fr = set(sol.frames())
+        info.append((name, session.meta.get("op") if isinstance(session.meta, dict) else None,
+                     sol, {k for k in fr if kinds.get(k) == "internal"},
+                     {k for k in fr if kinds.get(k) == "cube"},
+                     {k for k in fr if kinds.get(k) == "mount"}))
+    out = []
+    for n1, op1, s1, i1, c1, m1 in info:
+        if op1 not in (None, "1") or i1 or not m1 or not c1:
+            continue
+        for mount in sorted(m1):
+            for kb in sorted(c1):
+                for nb, opb, sb, ib, cb, _ in info:
+                    if opb not in (None, "2b") or kb not in cb or len(cb) < 2 or not ib:
+                        continue
+                    for internal in sorted(ib):
+                        for cube in sorted(cb - {kb}):
+                            for na, opa, sa, ia, ca, _ in info:
+                                if (opa not in (None, "2a") or na == nb or internal not in ia
+                                        or cube not in ca or kb in ca):
+                                    continue
+                                d = {"1": n1, "2a": na, "2b": nb, "internal": internal,
+                                     "cube": cube, "bracket_cube": kb, "mount": mount}
+                                try:
+                                    d["check"] = two_paths_from_solutions(
+                                        s1, sa, sb, internal=internal, cube=cube,
+                                        bracket_cube=kb, mount=mount)
+                                except ProcedureError as exc:
+                                    d["error"] = str(exc)
+                                out.append(d)
     return out

@@ -259,21 +259,50 @@ def check_compensator(tilt_arcsec, *, limit_arcsec: float = COMPENSATOR_RANGE_AR
             "take the reading again")
 
 
+#: observation keys that carry the compensator's tilt, arcsec: the format's ``tilt_arcsec``
+#: (number or ``[longitudinal, transverse]``) and the device layer's ``length_incline_arcsec``
+#: / ``cross_incline_arcsec`` (:meth:`staralign.core.devices.TheodoliteReading.as_dict`)
+TILT_KEYS = ("tilt_arcsec", "length_incline_arcsec", "cross_incline_arcsec")
+
+
+def reported_tilt(obs: dict):
+    """The compensator tilt an observation entry reports (arcsec), or ``None``.
+
+    ``tilt_arcsec`` wins; otherwise ``(length_incline_arcsec, cross_incline_arcsec)`` as the
+    device layer writes them (a missing one of the two counts as 0).
+    """
+    if obs.get("tilt_arcsec") is not None:
+        return obs["tilt_arcsec"]
+    li, ci = obs.get("length_incline_arcsec"), obs.get("cross_incline_arcsec")
+    if li is None and ci is None:
+        return None
+    return (0.0 if li is None else li, 0.0 if ci is None else ci)
+
+
+def compensator_off(obs: dict) -> bool:
+    """True when the entry says the compensator was off (``"off"``, ``false``, ``0``)."""
+    c = obs.get("compensator", "on")
+    if c is None:  # not known (manual entry)
+        return False
+    return c is False or str(c).strip().lower() in ("off", "false", "0")
+
+
 def accept_reading(obs: dict, *, limit_arcsec: float = COMPENSATOR_RANGE_ARCSEC,
                    require_tilt: bool = False) -> dict:
     """Validate one observation entry before it is accepted into a session.
 
     Checks ``hz_deg``/``v_deg`` are finite and in range (0 <= Hz < 360, 0 <= V <= 360),
-    ``circle`` is ``I`` or ``II``, and the compensator state: an optional key
-    ``tilt_arcsec`` (number or ``[longitudinal, transverse]``) must be within
-    ``limit_arcsec``; ``"compensator": "off"`` is refused. With ``require_tilt`` a missing tilt
-    is refused too (for devices that report it). Returns the entry unchanged; raises
-    ``ValueError`` (:class:`CompensatorRangeError` for the compensator) otherwise.
+    ``circle`` is ``I`` or ``II``, and the compensator state: ``"compensator": "off"`` (or
+    ``false``, as the device layer writes it) is refused, and a reported tilt (any of
+    :data:`TILT_KEYS`, see :func:`reported_tilt`) must be within ``limit_arcsec``. With
+    ``require_tilt`` a missing tilt is refused too (for devices that report it). Returns the
+    entry unchanged; raises ``ValueError`` (:class:`CompensatorRangeError` for the compensator)
+    otherwise.
     """
     where = f"{obs.get('type', 'reading')} by {obs.get('theodolite', '?')}"
     for key in ("hz_deg", "v_deg"):
         val = obs.get(key)
-        if not isinstance(val, (int, float)) or not math.isfinite(val):
+        if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
             raise ValueError(f"{where}: {key} missing or not a finite number ({val!r})")
     if not 0.0 <= obs["hz_deg"] < 360.0:
         raise ValueError(f"{where}: hz_deg {obs['hz_deg']} outside [0, 360)")
@@ -282,12 +311,85 @@ def accept_reading(obs: dict, *, limit_arcsec: float = COMPENSATOR_RANGE_ARCSEC,
     circle = obs.get("circle", "I")
     if circle not in ("I", "II"):
         raise ValueError(f"{where}: circle must be 'I' or 'II', got {circle!r}")
-    if str(obs.get("compensator", "on")).lower() in ("off", "false", "0"):
+    if compensator_off(obs):
         raise CompensatorRangeError(f"{where}: taken with the compensator off; switch it on "
                                     "and read again")
-    if "tilt_arcsec" in obs or require_tilt:
-        check_compensator(obs.get("tilt_arcsec"), limit_arcsec=limit_arcsec, where=where)
+    tilt = reported_tilt(obs)
+    if tilt is not None or require_tilt:
+        check_compensator(tilt, limit_arcsec=limit_arcsec, where=where)
     return obs
+
+
+# =========================================================================== two-face checks
+
+@dataclass(frozen=True)
+class TwoFaceCheck:
+    """Index and collimation errors of one theodolite from the pointings it read on both
+    faces (:func:`two_face_checks`). ``pointings`` maps a pointing key to its
+    :class:`TwoFaceResult` (face-I and face-II readings of the pointing averaged first)."""
+
+    theodolite: str
+    pointings: dict
+    index_arcsec: float         #: mean over pointings
+    collimation_arcsec: float   #: mean over pointings
+    index_sem_arcsec: float     #: standard error of the mean (NaN for one pointing)
+    collimation_sem_arcsec: float
+
+    @property
+    def n(self) -> int:
+        return len(self.pointings)
+
+
+def _get(o, k, default=None):
+    return o.get(k, default) if isinstance(o, dict) else getattr(o, k, default)
+
+
+def pointing_key(o) -> tuple:
+    """What a theodolite was pointed at: ``(type, frame/face, target or instrument:point)``."""
+    t = _get(o, "type")
+    if t == "autocollimation":
+        return (t, _get(o, "frame"), _get(o, "face"))
+    if t == "sighting":
+        return (t, _get(o, "target"))
+    return (t, _get(o, "instrument"), _get(o, "point"))
+
+
+def two_face_checks(observations) -> dict[str, TwoFaceCheck]:
+    """Per theodolite, the index and collimation errors from every pointing read on both faces.
+
+    ``observations``: observation-file entries (dicts) or :class:`staralign.core.obsfile.
+    Observation` objects. Readings of one pointing (same theodolite and :func:`pointing_key`)
+    are split by circle; each face's readings are averaged (circular mean of Hz), then
+    :func:`two_face` gives the pointing's ``i`` and ``c``. Theodolites with no two-face pointing
+    are absent from the result.
+    """
+    groups: dict[tuple, dict[str, list]] = {}
+    for o in observations:
+        c = _get(o, "circle", "I")
+        key = (_get(o, "theodolite"), pointing_key(o))
+        groups.setdefault(key, {"I": [], "II": []})[c].append(
+            (float(_get(o, "hz_deg")), float(_get(o, "v_deg"))))
+    per: dict[str, dict] = {}
+    for (tid, pk), faces in groups.items():
+        if not faces["I"] or not faces["II"]:
+            continue
+        h1 = circular_mean_deg([h for h, _ in faces["I"]])
+        v1 = float(np.mean([v for _, v in faces["I"]]))
+        h2 = circular_mean_deg([h for h, _ in faces["II"]])
+        v2 = float(np.mean([v for _, v in faces["II"]]))
+        try:
+            per.setdefault(tid, {})[pk] = two_face(h1, v1, h2, v2)
+        except ValueError as exc:
+            raise ValueError(f"theodolite {tid}, pointing {pk}: {exc}") from None
+    out = {}
+    for tid, pts in per.items():
+        i = np.array([r.index_arcsec for r in pts.values()])
+        c = np.array([r.collimation_arcsec for r in pts.values()])
+        n = len(pts)
+        sem_i = _sample_rms(i) / math.sqrt(n) if n > 1 else float("nan")
+        sem_c = _sample_rms(c) / math.sqrt(n) if n > 1 else float("nan")
+        out[tid] = TwoFaceCheck(tid, pts, float(i.mean()), float(c.mean()), sem_i, sem_c)
+    return out
 
 
 # =========================================================================== mutual sightings

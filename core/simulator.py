@@ -17,6 +17,17 @@ into an observation :class:`~staralign.core.obsfile.Session` with a ``truth`` bl
 Noise model (paper Tables 5 and 6), the same one the solver assumes: each theodolite line of
 sight is perturbed isotropically across its direction with ``sigma`` per axis (3"), each star
 direction reported by the tracker likewise (1" to 10").
+
+Instrumental errors (optional, default none): each theodolite may have a collimation error
+``c`` and a vertical index error ``i`` with the sign conventions of
+:mod:`staralign.core.readings` (``Hz_I = Hz + c/sin V``, ``Hz_II = Hz + 180 - c/sin V``,
+``V_I = V + i``, ``V_II = 360 - V + i``), so that two-face pairs recover them
+(:func:`staralign.core.readings.two_face_checks`) and the solver estimates them when a
+theodolite reads on both faces. :func:`simulate` can also write each reading's compensator
+tilt (``tilt_arcsec``), which the observation-file loader checks against the compensator's
+range. :func:`simulate_stage1_ops` writes the three set-ups of Table 2 (ops 1, 2a, 2b; the
+mounting frame realised by the plane-parallel mirror with a wedge and the pattern-ruler
+mirror) as separate sessions of one stand, from which ops 3 and 4 follow.
 """
 from __future__ import annotations
 
@@ -42,6 +53,10 @@ class TheodoliteSpec:
     position_m: tuple[float, float, float]  #: axes intersection in stand coordinates
     sigma_arcsec: float = 3.0
     azimuth_jitter_deg: float = 0.5  #: random part of the azimuth drawn with the truth
+    #: collimation error c (arcsec): face I reads Hz + c/sin V, face II Hz + 180 - c/sin V
+    collimation_arcsec: float = 0.0
+    #: vertical index error i (arcsec): face I reads V + i, face II 360 - V + i
+    index_arcsec: float = 0.0
 
 
 @dataclass
@@ -325,9 +340,20 @@ class VirtualStand:
 
     # -- theodolite readings
     def theodolite_reading(self, tid: str, s_theo, circle: str = "I", rng=None):
-        """The reading of theodolite ``tid`` whose true line of sight is ``s_theo`` (its frame)."""
-        s = _perturb(np.asarray(s_theo, float), self._theo[tid].sigma_arcsec * ARCSEC, rng)
-        return reading_from_los(s, circle)
+        """The reading of theodolite ``tid`` whose true line of sight is ``s_theo`` (its frame),
+        with its collimation and index errors (if any) on ``circle``."""
+        spec = self._theo[tid]
+        s = _perturb(np.asarray(s_theo, float), spec.sigma_arcsec * ARCSEC, rng)
+        c, i = spec.collimation_arcsec / 3600.0, spec.index_arcsec / 3600.0
+        if c == 0.0 and i == 0.0:
+            return reading_from_los(s, circle)
+        hz, v = reading_from_los(s, "I")
+        dh = c / max(math.sin(math.radians(v)), 1e-9)
+        if circle == "I":
+            return (hz + dh) % 360.0, v + i
+        if circle == "II":
+            return (hz + 180.0 - dh) % 360.0, 360.0 - v + i
+        raise ValueError(f"circle must be 'I' or 'II', got {circle!r}")
 
     def read_autocollimation(self, tid: str, frame: str, face: str, circle="I", rng=None):
         """Autocollimation on ``face`` of ``frame``: the line of sight is minus its normal."""
@@ -375,20 +401,35 @@ def _session_skeleton(layout: StandLayout, truth: StandTruth) -> obsfile.Session
 
 
 def simulate(layout: StandLayout, truth: StandTruth, rng: np.random.Generator, *,
-             face_two: bool = False, repeats: int = 1, seed=None) -> obsfile.Session:
+             face_two: bool = False, repeats: int = 1, seed=None,
+             tilt_arcsec: float | None = None) -> obsfile.Session:
     """Take every task of the layout's plan on the virtual stand and return the session.
 
     Each pointing is read ``repeats`` times on face I (and as many on face II when
     ``face_two``), each with fresh noise. A scan node's beam direction is fixed; each repeat
-    reads the theodolite and the tracker anew.
+    reads the theodolite and the tracker anew. With ``tilt_arcsec`` every reading carries the
+    compensator's reported tilt ``tilt_arcsec: [longitudinal, transverse]``: a level residual
+    per theodolite drawn uniformly within +-``tilt_arcsec`` plus 0.5" of reading noise (drawn
+    from a stream of its own, so the readings are those of the same seed without tilt).
     """
     stand = VirtualStand(layout, truth)
     s = _session_skeleton(layout, truth)
     circles = ("I", "II") if face_two else ("I",)
     obs = s.observations
+    tilt = None
+    if tilt_arcsec is not None:
+        trng = np.random.default_rng(int(rng.integers(2 ** 62)))
+        level = {t.id: trng.uniform(-1, 1, 2) * float(tilt_arcsec) for t in layout.theodolites}
 
-    def rep_kw(k):
-        return {"repeat": k} if repeats > 1 else {}
+        def tilt(tid):
+            return {"tilt_arcsec": [round(float(x), 2)
+                                    for x in level[tid] + trng.normal(0.0, 0.5, 2)]}
+
+    def rep_kw(k, tid=None):
+        d = {"repeat": k} if repeats > 1 else {}
+        if tilt is not None and tid is not None:
+            d["extra"] = tilt(tid)
+        return d
 
     for task in layout.tasks:
         if isinstance(task, Sighting):
@@ -397,7 +438,7 @@ def simulate(layout: StandLayout, truth: StandTruth, rng: np.random.Generator, *
                     for k in range(repeats):
                         hz, v = stand.read_sighting(a, b, c, rng)
                         obs.append(obsfile.Observation("sighting", a, hz, v, c, target=b,
-                                                       **rep_kw(k)))
+                                                       **rep_kw(k, a)))
         elif isinstance(task, Autocollimation):
             for c in circles:
                 for k in range(repeats):
@@ -405,7 +446,7 @@ def simulate(layout: StandLayout, truth: StandTruth, rng: np.random.Generator, *
                                                        rng)
                     obs.append(obsfile.Observation("autocollimation", task.theodolite, hz, v, c,
                                                    frame=task.frame, face=task.face,
-                                                   **rep_kw(k)))
+                                                   **rep_kw(k, task.theodolite)))
         elif isinstance(task, Scan):
             hz0, v0 = stand.boresight_reading(task.theodolite, task.instrument)
             for p, (hz1, v1) in enumerate(task.settings(hz0, v0)):
@@ -419,10 +460,15 @@ def simulate(layout: StandLayout, truth: StandTruth, rng: np.random.Generator, *
                         u = stand.tracker_report(task.instrument, s_true, rng)
                         obs.append(obsfile.Observation(
                             "star", task.theodolite, hz, v, c, instrument=task.instrument,
-                            point=p, vector=tuple(float(x) for x in u), **rep_kw(k)))
+                            point=p, vector=tuple(float(x) for x in u),
+                            **rep_kw(k, task.theodolite)))
         else:
             raise TypeError(f"unknown task {task!r}")
     t = truth.to_dict()
+    for spec in layout.theodolites:
+        if spec.id in t["theodolites"] and (spec.collimation_arcsec or spec.index_arcsec):
+            t["theodolites"][spec.id].update(collimation_arcsec=spec.collimation_arcsec,
+                                             index_arcsec=spec.index_arcsec)
     if seed is not None:
         t["seed"] = seed
     t["star_directions_stand"] = _star_truth(layout, stand)
@@ -441,23 +487,146 @@ def _star_truth(layout: StandLayout, stand: VirtualStand) -> dict:
     return out
 
 
+def _per_theodolite(value, tid: str) -> float:
+    if value is None:
+        return 0.0
+    if isinstance(value, dict):
+        return float(value.get(tid, 0.0))
+    return float(value)
+
+
+def set_instrument_errors(layout: StandLayout, collimation_arcsec=None,
+                          index_arcsec=None) -> StandLayout:
+    """Give the layout's theodolites collimation and index errors (arcsec): one number for
+    all, or a dict per theodolite id (missing ids: none). Returns the layout (changed)."""
+    for t in layout.theodolites:
+        t.collimation_arcsec = _per_theodolite(collimation_arcsec, t.id)
+        t.index_arcsec = _per_theodolite(index_arcsec, t.id)
+    return layout
+
+
 def simulate_stage1(points: int = 26, seed: int = 0, *, star_sigma_arcsec: float = 3.0,
                     theodolite_sigma_arcsec: float = 3.0, face_two: bool = False,
                     repeats: int = 1, misalign_arcmin: float = 5.0, nonperp_arcsec: float = 3.0,
-                    truth: StandTruth | None = None, noise_seed: int | None = None
-                    ) -> obsfile.Session:
+                    truth: StandTruth | None = None, noise_seed: int | None = None,
+                    collimation_arcsec=None, index_arcsec=None,
+                    tilt_arcsec: float | None = None) -> obsfile.Session:
     """A simulated Stage I session, deterministic in ``seed``.
 
     ``seed`` draws the truth and the noise; give ``truth`` (and ``noise_seed``) to repeat the
     same stand with fresh noise, as a Monte Carlo over one session needs.
+    ``collimation_arcsec`` / ``index_arcsec``: theodolite instrumental errors (a number for all
+    or a dict per theodolite; see :func:`set_instrument_errors`); ``tilt_arcsec``: write the
+    compensator's tilt with every reading (see :func:`simulate`).
     """
     layout = stage1_layout(points, star_sigma_arcsec=star_sigma_arcsec,
                            theodolite_sigma_arcsec=theodolite_sigma_arcsec,
                            misalign_arcmin=misalign_arcmin, nonperp_arcsec=nonperp_arcsec)
+    set_instrument_errors(layout, collimation_arcsec, index_arcsec)
     truth_ss, noise_ss = np.random.SeedSequence(seed).spawn(2)
     if truth is None:
         truth = make_truth(layout, np.random.default_rng(truth_ss))
     if noise_seed is not None:
         noise_ss = np.random.SeedSequence(noise_seed)
     return simulate(layout, truth, np.random.default_rng(noise_ss), face_two=face_two,
-                    repeats=repeats, seed=seed)
+                    repeats=repeats, seed=seed, tilt_arcsec=tilt_arcsec)
+
+
+# --------------------------------------------------------------------------- ops of Table 2
+
+#: calibrated mirrors of the bracket's mounting frame (mount axes): the plane-parallel mirror
+#: with a wedge of (20", -12") (:func:`staralign.core.cubes.plane_mirror_normal`) and the
+#: pattern-ruler mirror along +Y with a yaw of 15" and a tilt of -8"
+def _mount_normals() -> dict:
+    wx, wy = 20.0 * ARCSEC, -12.0 * ARCSEC
+    plane = rotvec_to_matrix([wx, wy, 0.0]) @ np.array([0.0, 0.0, 1.0])
+    yaw, tilt = 15.0 * ARCSEC, -8.0 * ARCSEC
+    ruler = rotvec_to_matrix([0.0, 0.0, yaw]) @ np.array([0.0, math.cos(tilt), math.sin(tilt)])
+    return {"+Z": tuple(float(x) for x in plane), "+Y": tuple(float(x) for x in ruler)}
+
+
+#: the frames each op of Table 2 observes
+OPS_FRAMES = {"1": ("bracket.cube", "st1.mount"), "2a": ("st1.internal", "st1.cube"),
+              "2b": ("st1.internal", "st1.cube", "bracket.cube")}
+
+
+def stage1_ops_layout(points: int = 14, **kw) -> dict[str, StandLayout]:
+    """The three measuring set-ups of Table 2 on the Stage I stand, as layouts sharing frames.
+
+    The frames of :func:`stage1_layout` plus the bracket's mounting frame ``st1.mount``: its
+    +Z (the plane-parallel mirror on the mounting plane, wedge included) faces T1, its +Y (the
+    pattern-ruler mirror on the class pins) faces T2. Op 1: bracket cube -X (T1) and +Y (T2),
+    plane mirror (T1), ruler mirror (T2). Op 2a: instrument cube -X (T1), -Z (T2) and the scan
+    (T3). Op 2b: both cubes and the scan (the Stage I layout itself). Keyword arguments go to
+    :func:`stage1_layout`.
+    """
+    base = stage1_layout(points, **kw)
+    m_mount_stand = np.array([[0, 0, 1.0], [0, 1.0, 0], [-1.0, 0, 0]])
+    nominal = m_mount_stand @ axis_rotation("z", 4.0 * DEG).T   # M[mount <- bracket.cube]
+    mount = FrameSpec("st1.mount", "mount", "bracket.cube", _rows(nominal),
+                      misalign_arcmin=kw.get("misalign_arcmin", 5.0), nonperp_arcsec=0.0,
+                      face_normals=_mount_normals())
+    frames = base.frames + [mount]
+    sight = [t for t in base.tasks if isinstance(t, Sighting)]
+    scan = [t for t in base.tasks if isinstance(t, Scan)]
+    tasks = {
+        "1": [Sighting("T1", "T2"), Autocollimation("T1", "bracket.cube", "-X"),
+              Autocollimation("T2", "bracket.cube", "+Y"),
+              Autocollimation("T1", "st1.mount", "+Z"), Autocollimation("T2", "st1.mount", "+Y")],
+        "2a": sight + [Autocollimation("T1", "st1.cube", "-X"),
+                       Autocollimation("T2", "st1.cube", "-Z")] + scan,
+        "2b": list(base.tasks),
+    }
+    out = {}
+    for op, tk in tasks.items():
+        used = {t.id for t in base.theodolites if any(
+            t.id in (getattr(x, "a", None), getattr(x, "b", None), getattr(x, "theodolite", None))
+            for x in tk)}
+        out[op] = StandLayout(
+            [t for t in base.theodolites if t.id in used],
+            [f for f in frames if f.id in OPS_FRAMES[op]],
+            [i for i in base.instruments if i.frame in OPS_FRAMES[op]],
+            tk, reference=base.reference, positions_m=dict(base.positions_m),
+            meta={**base.meta, "stand": f"virtual stand, Stage I op {op}", "op": op})
+    out["all"] = StandLayout(base.theodolites, frames, base.instruments, [],
+                             reference=base.reference, positions_m=dict(base.positions_m),
+                             meta=dict(base.meta))
+    return out
+
+
+def simulate_stage1_ops(points: int = 14, seed: int = 0, *, star_sigma_arcsec: float = 3.0,
+                        theodolite_sigma_arcsec: float = 3.0, face_two: bool = False,
+                        repeats: int = 1, misalign_arcmin: float = 5.0,
+                        nonperp_arcsec: float = 3.0, collimation_arcsec=None,
+                        index_arcsec=None, tilt_arcsec: float | None = None,
+                        truth: StandTruth | None = None, noise_seed: int | None = None
+                        ) -> dict[str, obsfile.Session]:
+    """Ops 1, 2a and 2b of Table 2 as three sessions (keys ``"1"``, ``"2a"``, ``"2b"``) of one
+    stand with one truth; each op is its own set-up, so the theodolites' azimuths are drawn
+    anew for each (every file's ``truth`` block holds its own). Deterministic in ``seed``.
+    Solving them and combining (``staralign solve op1.json op2a.json op2b.json``, or
+    :func:`staralign.core.procedures.two_paths_from_solutions`) gives ``M[mount <- int]`` by
+    ops 3 and 4.
+    """
+    lays = stage1_ops_layout(points, star_sigma_arcsec=star_sigma_arcsec,
+                             theodolite_sigma_arcsec=theodolite_sigma_arcsec,
+                             misalign_arcmin=misalign_arcmin, nonperp_arcsec=nonperp_arcsec)
+    for lay in lays.values():
+        set_instrument_errors(lay, collimation_arcsec, index_arcsec)
+    truth_ss, noise_ss = np.random.SeedSequence(seed).spawn(2)
+    if truth is None:
+        truth = make_truth(lays["all"], np.random.default_rng(truth_ss))
+    if noise_seed is not None:
+        noise_ss = np.random.SeedSequence(noise_seed)
+    out = {}
+    for op, ss in zip(("1", "2a", "2b"), noise_ss.spawn(3), strict=True):
+        rng = np.random.default_rng(ss)
+        lay = lays[op]
+        az = dict(truth.azimuth)
+        for t in lay.theodolites:
+            if t.id != lay.reference_id:
+                az[t.id] = math.radians(t.azimuth_deg + rng.uniform(-1, 1) * t.azimuth_jitter_deg)
+        t_op = StandTruth(truth.reference, az, truth.position, truth.attitude, truth.faces)
+        out[op] = simulate(lay, t_op, rng, face_two=face_two, repeats=repeats, seed=seed,
+                           tilt_arcsec=tilt_arcsec)
+    return out

@@ -7,11 +7,20 @@ Unknowns (conventions: ``shared/docs/observation-format.md``, :mod:`staralign.co
 * the attitude ``S_F = M[stand <- F]`` of every observed frame (cubes, mounts, mirrors) and of
   every instrument's internal frame, perturbed on the right, ``S_F <- S_F exp([d_F]x)`` with
   ``d_F`` in the axes of F;
-* the true direction (2 dof, stand frame) of every scan point and of every mutual-sighting line.
+* the true direction (2 dof, stand frame) of every scan point and of every mutual-sighting line;
+* for every theodolite that read at least one pointing on both faces, its collimation error
+  ``c`` and vertical index error ``i`` (conventions of :mod:`staralign.core.readings`:
+  ``Hz_I = Hz + c/sin V``, ``Hz_II = Hz + 180 - c/sin V``, ``V_I = V + i``,
+  ``V_II = 360 - V + i``). A face-I-only theodolite has them absorbed in its azimuth and in the
+  frames' attitudes (they cannot be separated without face II); see :attr:`Solution.
+  instrument_errors`.
 
 Measurement models (each a unit vector with isotropic noise ``sigma`` across it, the same model
 the virtual stand uses):
 
+* every theodolite reading, converted to face I: ``m = s_T + f (c h + i v)`` with ``f = +1`` on
+  face I and ``-1`` on face II, ``h``, ``v`` the unit directions of increasing Hz and V at the
+  line of sight (``c = i = 0`` for theodolites without two-face pointings), and ``s_T`` below;
 * autocollimation on face ``n`` (outward normal, F axes, as calibrated):
   ``s_T = Rz(a_T)^T (-S_F n)``;
 * sighting A->B of the line ``d`` (from A to B): ``s_A = Rz(a_A)^T d``; B->A:
@@ -36,7 +45,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import obsfile
-from .readings import line_of_sight, to_face_one
+from .readings import line_of_sight, pointing_key, to_face_one
 from .rotations import ARCSEC, DirectionRoll, direction_roll, rotvec_to_matrix
 
 #: a residual is flagged as an outlier when its normalised value exceeds this (w-test)
@@ -124,22 +133,29 @@ class VerticalCheck:
 class _State:
     """Global unknowns of a session: azimuths and attitudes, their layout in the reduced system."""
 
-    def __init__(self, reference: str, theos: list[str], frames: list[str]):
+    def __init__(self, reference: str, theos: list[str], frames: list[str],
+                 ci: Sequence[str] = ()):
         self.reference = reference
         self.theos = theos  # theodolites with a parameter (non-reference, used)
         self.frames = frames
+        self.ci = list(ci)  # theodolites with collimation / index unknowns (two-face pointings)
         self.th_col = {t: i for i, t in enumerate(theos)}
         nt = len(theos)
         self.fr_col = {f: nt + 3 * i for i, f in enumerate(frames)}
-        self.ng = nt + 3 * len(frames)
+        n0 = nt + 3 * len(frames)
+        self.ci_col = {t: n0 + 2 * i for i, t in enumerate(self.ci)}  # c at col, i at col + 1
+        self.ng = n0 + 2 * len(self.ci)
         self.az = {t: 0.0 for t in theos}
         self.S = {f: np.eye(3) for f in frames}  # M[stand <- F]
+        self.c = {t: 0.0 for t in self.ci}  # collimation, rad
+        self.i = {t: 0.0 for t in self.ci}  # vertical index, rad
         self.cov = np.zeros((self.ng, self.ng))
 
     def copy(self) -> _State:
-        s = _State(self.reference, list(self.theos), list(self.frames))
+        s = _State(self.reference, list(self.theos), list(self.frames), self.ci)
         s.az = dict(self.az)
         s.S = {k: v.copy() for k, v in self.S.items()}
+        s.c, s.i = dict(self.c), dict(self.i)
         s.cov = self.cov.copy()
         return s
 
@@ -170,6 +186,9 @@ class _State:
             self.az[t] += dg[c]
         for f, c in self.fr_col.items():
             self.S[f] = self.S[f] @ rotvec_to_matrix(dg[c:c + 3])
+        for t, c in self.ci_col.items():
+            self.c[t] += dg[c]
+            self.i[t] += dg[c + 1]
 
 
 @dataclass
@@ -183,6 +202,10 @@ class Solution:
     azimuth_sigma_arcsec: dict[str, float]
     vertical_checks: list[VerticalCheck]
     warnings: list[str] = field(default_factory=list)
+    #: per theodolite with two-face pointings, its adjusted collimation and index errors:
+    #: ``{"collimation_arcsec", "collimation_sigma_arcsec", "index_arcsec",
+    #: "index_sigma_arcsec"}`` (sign conventions of :mod:`staralign.core.readings`)
+    instrument_errors: dict[str, dict] = field(default_factory=dict)
     _state: _State | None = field(default=None, repr=False)
     _kinds: dict = field(default_factory=dict, repr=False)
 
@@ -246,6 +269,7 @@ class Solution:
                 "azimuth_deg": self.azimuth_deg,
                 "azimuth_sigma_arcsec": self.azimuth_sigma_arcsec,
                 "vertical_checks": [vc.__dict__ for vc in self.vertical_checks],
+                "instrument_errors": self.instrument_errors,
                 "transitions": [t.to_dict() for t in self.transitions],
                 "residuals": [r.to_dict() for r in self.residuals],
                 "warnings": list(self.warnings)}
@@ -460,13 +484,23 @@ class _Problem:
                 fr.append(f.id)
         if not fr:
             raise SolverError(["the session observes no frame: nothing to determine"])
-        self.state = _State(ref, theos, fr)
+        # theodolites that read some pointing on both faces get collimation / index unknowns
+        faces_of: dict[tuple, set] = {}
+        for o in s.observations:
+            if o.type == "sighting" and not any(o.theodolite in p and o.target in p
+                                                for p in pairs):
+                continue
+            faces_of.setdefault((o.theodolite, pointing_key(o)), set()).add(o.circle)
+        ci = [t for t in [ref] + theos
+              if any(k[0] == t and len(v) == 2 for k, v in faces_of.items())]
+        self.state = _State(ref, theos, fr, ci)
 
         # -- observation groups
         th_idx = {t: i for i, t in enumerate([ref] + theos)}
         self.th_names = [ref] + theos
         fidx = {f: i for i, f in enumerate(fr)}
         A, T, U = [], [], []  # rows
+        ci_col = self.state.ci_col
         loc_key: dict = {}
         loc_seed: list = []  # (theodolite, m) used to initialise each local
 
@@ -483,7 +517,7 @@ class _Problem:
             sig = sigma_t[o.theodolite]
             if o.type == "autocollimation":
                 A.append((k, th_idx[o.theodolite], fidx[o.frame], ac_faces[o.frame][o.face], m,
-                          sig))
+                          sig, 1.0 if o.circle == "I" else -1.0, ci_col.get(o.theodolite, -1)))
             elif o.type == "sighting":
                 a, b = o.theodolite, o.target
                 key = (a, b) if (a, b) in pairs else (b, a)
@@ -491,11 +525,13 @@ class _Problem:
                     continue
                 sign = 1.0 if key == (a, b) else -1.0
                 li = local(("sight", key), (o.theodolite, sign * m))
-                T.append((k, th_idx[a], li, sign, m, sig))
+                T.append((k, th_idx[a], li, sign, m, sig, 1.0 if o.circle == "I" else -1.0,
+                          ci_col.get(o.theodolite, -1)))
             else:
                 key = ("star", o.instrument, o.point if o.point is not None else ("obs", k))
                 li = local(key, (o.theodolite, m))
-                T.append((k, th_idx[o.theodolite], li, 1.0, m, sig))
+                T.append((k, th_idx[o.theodolite], li, 1.0, m, sig,
+                          1.0 if o.circle == "I" else -1.0, ci_col.get(o.theodolite, -1)))
                 ins = instr[o.instrument]
                 U.append((k, fidx[ins.frame], li, self.vectors[k], ins.sigma_arcsec * ARCSEC))
         self.nl = len(loc_key)
@@ -510,9 +546,10 @@ class _Problem:
         uu = uu / np.linalg.norm(uu, axis=1)[:, None] if len(uu) else uu
         self.A = {"k": arr(A, 0, int), "t": arr(A, 1, int), "f": arr(A, 2, int),
                   "n": arr(A, 3).reshape(-1, 3), "m": am, "B": _theo_bases(am),
-                  "sig": arr(A, 5)}
+                  "sig": arr(A, 5), "fs": arr(A, 6), "ci": arr(A, 7, int)}
         self.T = {"k": arr(T, 0, int), "t": arr(T, 1, int), "l": arr(T, 2, int),
-                  "sgn": arr(T, 3), "m": tm_, "B": _theo_bases(tm_), "sig": arr(T, 5)}
+                  "sgn": arr(T, 3), "m": tm_, "B": _theo_bases(tm_), "sig": arr(T, 5),
+                  "fs": arr(T, 6), "ci": arr(T, 7, int)}
         self.U = {"k": arr(U, 0, int), "f": arr(U, 1, int), "l": arr(U, 2, int),
                   "u": uu, "B": _tracker_bases(uu), "sig": arr(U, 4)}
         self.nA, self.nT, self.nU = len(A), len(T), len(U)
@@ -620,11 +657,27 @@ class _Problem:
         fr_col = np.array([st.fr_col[f] for f in st.frames])
         c3 = np.arange(3)
 
+        ci_val = np.zeros((ng + 2, 2))  # (c, i) at each ci column
+        for t_, c_ in st.ci_col.items():
+            ci_val[c_] = st.c[t_], st.i[t_]
+
         def theta_part(rows, t, p, B, sig):
             dp = np.stack([p[:, 1], -p[:, 0], np.zeros(len(p))], axis=1)
             vals = -np.einsum("kji,kj->ki", B, dp) / sig[:, None]
             ok = np.nonzero(th_col[t] >= 0)[0]  # the reference azimuth is fixed
             Jg[rows[ok], :, th_col[t][ok]] = vals[ok]
+
+        def ci_part(rows, g):
+            """Collimation / index: the reading is m = s + f (c h + i v), and B = (h, -v)."""
+            sel = np.nonzero(g["ci"] >= 0)[0]
+            if not len(sel):
+                return
+            col, f, sg = g["ci"][sel], g["fs"][sel], g["sig"][sel]
+            cv = ci_val[col]
+            r[rows[sel], 0] -= f * cv[:, 0] / sg
+            r[rows[sel], 1] += f * cv[:, 1] / sg
+            Jg[rows[sel], 0, col] = -f / sg
+            Jg[rows[sel], 1, col + 1] = f / sg
 
         a = self.A
         o = 0
@@ -636,6 +689,7 @@ class _Problem:
             p = _rzT_apply(th, q)
             r[rows] = np.einsum("kji,kj->ki", a["B"], a["m"] - p) / a["sig"][:, None]
             theta_part(rows, a["t"], p, a["B"], a["sig"])
+            ci_part(rows, a)
             dpd = _rzT_apply(th, Sf @ _skews(a["n"]))
             vals = -np.einsum("kji,kjc->kic", a["B"], dpd) / a["sig"][:, None, None]
             Jg[rows[:, None, None], np.arange(2)[None, :, None],
@@ -649,6 +703,7 @@ class _Problem:
             p = _rzT_apply(th, q)
             r[rows] = np.einsum("kji,kj->ki", t_["B"], t_["m"] - p) / t_["sig"][:, None]
             theta_part(rows, t_["t"], p, t_["B"], t_["sig"])
+            ci_part(rows, t_)
             dpa = _rzT_apply(th, t_["sgn"][:, None, None] * E[t_["l"]])
             Jl[rows] = -np.einsum("kji,kjc->kic", t_["B"], dpa) / t_["sig"][:, None, None]
             lk[rows] = t_["l"]
@@ -695,7 +750,9 @@ class _Problem:
         d = np.sqrt(np.clip(np.diag(Nr), 0, None))
         names = ([f"azimuth of theodolite {t!r}" for t in st.theos]
                  + [f"rotation of frame {f!r} about its {ax} axis" for f in st.frames
-                    for ax in "XYZ"])
+                    for ax in "XYZ"]
+                 + [f"{what} of theodolite {t!r}" for t in st.ci
+                    for what in ("collimation error", "index error")])
         zero = [names[i] for i in range(st.ng) if d[i] == 0]
         if zero:
             raise SolverError([f"nothing in the session determines the {z}" for z in zero])
@@ -807,8 +864,20 @@ def _make_solution(pb: _Problem, blocks, r, Li, Ngl, it) -> Solution:
               if o.type == "sighting" and o.theodolite == b and o.target == a]
         vchecks.append(VerticalCheck(a, b, len(va), len(vb),
                                      (np.mean(va) + np.mean(vb) - 180.0) * 3600.0))
+    ierr = {}
+    for t, c in st.ci_col.items():
+        ierr[t] = {"collimation_arcsec": float(st.c[t] / ARCSEC),
+                   "collimation_sigma_arcsec": math.sqrt(max(st.cov[c, c], 0.0)) / ARCSEC,
+                   "index_arcsec": float(st.i[t] / ARCSEC),
+                   "index_sigma_arcsec": math.sqrt(max(st.cov[c + 1, c + 1], 0.0)) / ARCSEC}
+    one_face = sorted({o.theodolite for o in s.observations} - set(st.ci_col))
+    if st.ci_col and one_face:
+        pb.warnings.append(
+            f"collimation and index errors estimated for {', '.join(st.ci_col)} (two-face "
+            f"pointings) but not for {', '.join(one_face)} (face I only: any such errors are "
+            f"absorbed in the azimuths and attitudes)")
     return Solution(trans, res, chi2, int(dof), it, az, az_sig, vchecks, list(pb.warnings),
-                    _state=st, _kinds=kinds)
+                    instrument_errors=ierr, _state=st, _kinds=kinds)
 
 
 # --------------------------------------------------------------------------- incremental
@@ -870,10 +939,15 @@ class IncrementalSolver:
             sig = self._theo_sig[t]
             B = _theo_basis(m)
             p = Rz.T @ d0
-            res.append(B.T @ (m - p) / sig)
+            rt = B.T @ (m - p) / sig
             g = np.zeros((2, st.ng))
             if t in st.th_col:
                 g[:, st.th_col[t]] = -B.T @ np.array([p[1], -p[0], 0.0]) / sig
+            if t in st.ci_col:
+                f, cc = (1.0 if o.circle == "I" else -1.0), st.ci_col[t]
+                rt = rt + f * np.array([-st.c[t], st.i[t]]) / sig
+                g[0, cc], g[1, cc + 1] = -f / sig, f / sig
+            res.append(rt)
             rows_g.append(g)
             rows_l.append(-B.T @ (Rz.T @ E) / sig)
             # tracker part
