@@ -33,6 +33,22 @@ class ReportData:
     loop_checks: list[dict]
     budget: dict | None
     notes: list[str] = field(default_factory=list)
+    #: the same transitions by the paper's operation-by-operation processing (Table 2)
+    stepwise: list[dict] = field(default_factory=list)
+    excluded: list[dict] = field(default_factory=list)  #: step, type, who, why, when
+    events: list[dict] = field(default_factory=list)  #: the session's audit log
+
+
+def _color(r: int, g: int, b: int):
+    from PySide6.QtGui import QColor
+
+    return QColor(r, g, b)
+
+
+def _utc_now() -> str:
+    from datetime import datetime, timezone
+
+    return datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
 
 
 def _dms(rad: float) -> str:
@@ -59,18 +75,7 @@ def report_data(store, session_id) -> ReportData:
         equipment.append({"role": i.role, "kind": i.kind.replace("_", " "), "model": i.model,
                           "serial": i.serial, "verification_due": due or "-",
                           "overdue": bool(due and due < day)})
-    res = []
-    for r in results:
-        rec = export.result_record(r)
-        m = np.asarray(rec["matrix"])
-        rv = matrix_to_rotvec(m)
-        sig = np.asarray(rec["sigma_arcsec"]) * ARCSEC
-        dr = direction_roll(sig, 2)
-        rec.update(angles_dms=[_dms(a) for a in rv],
-                   angle_dms=format_dms(math.degrees(float(np.linalg.norm(rv))), 1),
-                   sigma_text=" / ".join(f"{s / ARCSEC:.2f}\"" for s in sig),
-                   dr_text=f"{dr.direction / ARCSEC:.2f}\" / {dr.roll / ARCSEC:.2f}\"")
-        res.append(rec)
+    res = [_decorate(export.result_record(r)) for r in results]
     solution = None
     rows: list[dict] = []
     stars: list[dict] = []
@@ -102,35 +107,149 @@ def report_data(store, session_id) -> ReportData:
                 stars.append({"point": o.get("point"), "x_deg": math.degrees(u[0] / u[2]),
                               "y_deg": math.degrees(u[1] / u[2]),
                               "tracker": d["tracker"], "theo": d["theo"]})
-    loops = _loop_checks(res, solution)
-    budget = _budget(store, sess, res, notes)
-    return ReportData(session, equipment, res, solution, rows, stars, loops, budget, notes)
+    stepwise, op_checks = _stepwise(sess, store.observations(sid), notes)
+    sig_t = {t.get("id"): float(t.get("sigma_arcsec", 3.0))
+             for t in (sess.setup or {}).get("theodolites", [])}
+    loops = _loop_checks(res, solution, stepwise, op_checks, sig_t)
+    budget = _budget(store, sess, res, solution, notes)
+    excluded = _excluded(store, sid, obs)
+    events = [{"at": a.at, "who": a.who, "what": a.what, "why": a.why}
+              for a in store.audit_log(sid)]
+    return ReportData(session, equipment, res, solution, rows, stars, loops, budget, notes,
+                      stepwise, excluded, events)
 
 
-def _loop_checks(results: list[dict], solution: dict | None) -> list[dict]:
+def _decorate(rec: dict) -> dict:
+    """Add the text of a result's angles (DMS) and sigmas to its record."""
+    m = np.asarray(rec["matrix"])
+    rv = matrix_to_rotvec(m)
+    sig = np.asarray(rec["sigma_arcsec"]) * ARCSEC
+    dr = direction_roll(sig, 2)
+    rec.update(angles_dms=[_dms(a) for a in rv],
+               angle_dms=format_dms(math.degrees(float(np.linalg.norm(rv))), 1),
+               sigma_text=" / ".join(f"{s / ARCSEC:.2f}\"" for s in sig),
+               dr_text=f"{dr.direction / ARCSEC:.2f}\" / {dr.roll / ARCSEC:.2f}\"")
+    return rec
+
+
+_OP_NAMES = {"cube<-int": "stage1.op2a", "cubeK<-int": "stage1.op2b",
+             "cubeK<-cube": "stage1.op2b", "cubeK<-mount": "stage1.op1"}
+
+
+def _stepwise(sess, observations, notes: list[str]) -> tuple[list[dict], dict]:
+    """The session's transitions by :mod:`staralign.core.procedures` (the paper's
+    operation-by-operation processing, Jacobian covariances) from the stored observations, and
+    that procedure's own checks. Only for sessions whose plan can be rebuilt (the simulated
+    stand records its plan in the session parameters)."""
+    from staralign.core import scan as sc
+
+    params = sess.params or {}
+    if params.get("kind") != sc.SIM_PARAMS_KIND or params.get("procedure") != "procedures.Op2a":
+        notes.append("operation-by-operation processing not shown: the session's plan is not "
+                     "a procedures.Op2a plan that can be rebuilt from its parameters")
+        return [], {}
+    try:
+        proc = sc.SimulatedSession.build(params, serial=False).procedure
+        if len(observations) != proc.total:
+            notes.append(f"operation-by-operation processing not shown: it needs all "
+                         f"{proc.total} planned steps, {len(observations)} are stored")
+            return [], {}
+        if any(o.excluded for o in observations):
+            notes.append("operation-by-operation processing not shown: it needs every step "
+                         "of the plan and some observations are excluded")
+            return [], {}
+        out = proc.finish([o.data for o in observations])
+    except Exception as exc:  # the report must still render; say why
+        notes.append(f"operation-by-operation processing failed: {type(exc).__name__}: {exc}")
+        return [], {}
+    recs = []
+    for key, r in out.results.items():
+        cov = np.asarray(r.cov_src)
+        sig = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+        dr = direction_roll(sig, 2)
+        recs.append(_decorate({
+            "name": f"M[{r.dst} <- {r.src}]", "src": r.src, "dst": r.dst,
+            "operation": _OP_NAMES.get(key, key), "matrix": np.asarray(r.matrix).tolist(),
+            "covariance_rad2": cov.tolist(), "sigma_arcsec": (sig / ARCSEC).tolist(),
+            "sigma_direction_arcsec": dr.direction / ARCSEC,
+            "sigma_roll_arcsec": dr.roll / ARCSEC,
+            "source": f"staralign.core.procedures.Op{out.op}.finish"}))
+    return recs, out.checks
+
+
+def _loop_checks(results: list[dict], solution: dict | None, stepwise: list[dict],
+                 op_checks: dict, sig_t: dict | None = None) -> list[dict]:
+    """Misclosures that can fail: each with its value, its 1-sigma and a verdict (|z| <= 3)."""
     out = []
+
+    def verdict(z):
+        return "ok" if abs(z) <= 3.0 else "FAIL"
+
     if solution:
         for vc in solution.get("vertical_checks", []):
-            out.append({"name": f"mutual sighting {vc['a']} <-> {vc['b']}: V_A + V_B - 180 deg",
-                        "value": f"{vc['misclosure_arcsec']:+.2f}\"",
-                        "detail": f"{vc['n_ab']} + {vc['n_ba']} readings"})
-    by = {(r["src"], r["dst"]): np.asarray(r["matrix"]) for r in results}
-    for (a, b), m_ab in by.items():
-        for (b2, c), m_bc in by.items():
-            if b2 != b or (a, c) not in by:
-                continue
-            loop = by[(a, c)].T @ m_bc @ m_ab
-            ang = float(np.linalg.norm(matrix_to_rotvec(loop))) / ARCSEC
-            out.append({"name": f"loop {a} -> {b} -> {c} -> {a}",
-                        "value": f"{ang:.3f}\"",
-                        "detail": "one adjustment: closes by construction"})
-    out.append({"name": "op 3 vs op 4: M[mount <- int] by two paths", "value": "n/a",
-                "detail": "needs op 1, M[cubeK <- mount]"})
+            mis = vc["misclosure_arcsec"]
+            n_ab, n_ba = vc["n_ab"], vc["n_ba"]
+            row = {"name": f"mutual sighting {vc['a']} <-> {vc['b']} (V_A + V_B - 180 deg)",
+                   "value": f"{mis:+.2f}\"", "sigma": "", "verdict": "",
+                   "detail": f"{n_ab} + {n_ba} readings"}
+            if sig_t:
+                s = math.sqrt(sig_t.get(vc["a"], 3.0) ** 2 / n_ab
+                              + sig_t.get(vc["b"], 3.0) ** 2 / n_ba)
+                row.update(sigma=f"{s:.2f}\"", verdict=verdict(mis / s))
+            out.append(row)
+    for name, fc in (op_checks.get("face_angles") or {}).items():
+        frame, faces = name.split(":", 1)
+        out.append({"name": f"{frame} faces {faces}: angle measured - calibrated",
+                    "value": f"{fc.difference_arcsec:+.2f}\"",
+                    "sigma": f"{fc.sigma_arcsec:.2f}\"", "verdict": verdict(fc.z),
+                    "detail": f"via the mutual sightings; calibrated {fc.calibrated_deg:.5f} deg"})
+    joint = {(r["src"], r["dst"]): r for r in results}
+    for w in stepwise:
+        j = joint.get((w["src"], w["dst"]))
+        if j is None:
+            continue
+        mj, mw = np.asarray(j["matrix"]), np.asarray(w["matrix"])
+        d = matrix_to_rotvec(mj.T @ mw)  # src axes
+        # the two estimates use the same readings: their difference is far smaller than
+        # either sigma; its sigma is bounded by |cov_w - cov_j| (the joint one is efficient)
+        cd = np.asarray(w["covariance_rad2"]) - np.asarray(j["covariance_rad2"])
+        sd = np.sqrt(np.clip(np.diag(cd), 0.0, None))
+        z = max((abs(a) / b for a, b in zip(d, sd, strict=True) if b > 0), default=0.0)
+        out.append({"name": f"{w['name']}: joint adjustment - op-by-op processing",
+                    "value": f"{np.linalg.norm(d) / ARCSEC:.2f}\"",
+                    "sigma": f"{np.linalg.norm(sd) / ARCSEC:.2f}\"", "verdict": verdict(z),
+                    "detail": "x/y/z " + " / ".join(f"{a / ARCSEC:+.2f}" for a in d)
+                    + "\"; same readings, two computations"})
+    ops = {r["operation"] for r in results}
+    if not {"stage1.op1", "stage1.op2b"} <= ops:
+        missing = " and ".join(n for n, op in (("op 1", "stage1.op1"), ("op 2b", "stage1.op2b"))
+                               if op not in ops)
+        out.append({"name": "op 3 vs op 4: M[mount <- int] by two paths", "value": "not run",
+                    "sigma": "", "verdict": "",
+                    "detail": f"this session has no {missing}: both paths need them"})
     return out
 
 
-def _budget(store, sess, results: list[dict], notes: list[str]) -> dict | None:
-    """Prediction of the paper's rules for M[cube <- int] next to the achieved sigma."""
+def _excluded(store, sid, obs) -> list[dict]:
+    why = {}
+    for a in store.audit_log(sid):
+        if a.what in ("observation.exclude", "observation.include"):
+            why[a.ref.get("observation")] = (a.who, a.why, a.at) if a.what.endswith(
+                "exclude") else None
+    out = []
+    for o in obs.values():
+        if o.excluded:
+            who, reason, at = why.get(o.id) or ("?", "?", "?")
+            out.append({"step": o.step, "type": o.type, "who": who, "why": reason, "at": at})
+    return out
+
+
+def _budget(store, sess, results: list[dict], solution: dict | None,
+            notes: list[str]) -> dict | None:
+    """For M[cube <- int]: the accuracy planner's prediction (Cramer-Rao bound of the planned
+    scan, :func:`staralign.core.planner.predict`) and the paper's rule, next to the achieved
+    sigma (a priori, and scaled by the adjustment's sqrt(chi2/dof)) and, for a simulated
+    session, the actual error against the simulator's truth."""
     op2a = next((r for r in results if r["operation"] == "stage1.op2a"), None)
     setup = sess.setup or {}
     if op2a is None:
@@ -140,28 +259,56 @@ def _budget(store, sess, results: list[dict], notes: list[str]) -> dict | None:
     theos = setup.get("theodolites", [])
     if inst is None or not theos:
         return None
-    n = sum(1 for o in store.observations(sess.id, include_excluded=False)
-            if o.type == "star" and o.data.get("instrument") == inst["id"])
+    stars = [o for o in store.observations(sess.id, include_excluded=False)
+             if o.type == "star" and o.data.get("instrument") == inst["id"]]
+    n = len(stars)
+    points = len({o.data.get("point") for o in stars})
+    seen = {(o.data.get("theodolite"), o.data.get("target"))
+            for o in store.observations(sess.id, include_excluded=False) if o.type == "sighting"}
+    pairs = sorted({tuple(sorted(x)) for x in seen if x[::-1] in seen})
+    faces = {o.data.get("circle", "I") for o in stars}
     sigma_star = float(inst.get("sigma_arcsec", 1.0))
     sigma_theod = float(np.mean([t.get("sigma_arcsec", 3.0) for t in theos]))
-    fov = math.radians(float(inst.get("fov_deg") or 20.0))
-    try:
-        from staralign.core.budget import internal_frame_sigma
+    fov_deg = float(inst.get("fov_deg") or 20.0)
+    fov = math.radians(fov_deg)
+    from staralign.core.budget import internal_frame_sigma
 
-        s = internal_frame_sigma(sigma_star, sigma_theod, n, fov)
-        xy, z = s.xy, s.z
-        source = "staralign.core.budget.internal_frame_sigma (paper Table 5, note **)"
-    except ImportError:
-        xy = math.sqrt(sigma_star ** 2 + sigma_theod ** 2) / math.sqrt(n)
-        z = xy * 2.0 / fov
-        source = "computed here: sigma_XY = sqrt(s_star^2 + s_theod^2)/sqrt(n), sigma_Z = 2/phi"
-        notes.append("budget module not available: internal-frame rule computed in the report")
+    rule = internal_frame_sigma(sigma_star, sigma_theod, n, fov)
     six = sigma_theod * math.sqrt(6.0)  # Table 5: transition by six measurements, n = 6
-    return {"n": n, "sigma_star": sigma_star, "sigma_theod": sigma_theod,
-            "fov_deg": math.degrees(fov), "internal": (xy, z), "six": six,
-            "total": (math.hypot(xy, six), math.hypot(z, six)),
-            "achieved": (op2a["sigma_direction_arcsec"], op2a["sigma_roll_arcsec"]),
-            "source": source, "name": op2a["name"]}
+    out = {"n": n, "points": points, "sigma_star": sigma_star, "sigma_theod": sigma_theod,
+           "fov_deg": fov_deg, "internal": (rule.xy, rule.z), "six": six,
+           "total": (math.hypot(rule.xy, six), math.hypot(rule.z, six)),
+           "achieved": (op2a["sigma_direction_arcsec"], op2a["sigma_roll_arcsec"]),
+           "name": op2a["name"], "planner": None, "aposteriori": None, "truth": None,
+           "pairs": [f"{a}-{b}" for a, b in pairs], "n_theodolites": len(theos)}
+    step = float((sess.params or {}).get("step_deg", 1.0))
+    try:
+        from staralign.core import planner
+
+        repeats = max(1, round(n / max(points, 1) / len(faces)))
+        pred = planner.predict(planner.ScanPlan(
+            points=points, step_deg=step, repeats=repeats, face_two=len(faces) > 1,
+            theodolite_sigma_arcsec=sigma_theod, star_sigma_arcsec=sigma_star,
+            resolution_arcsec=float(inst.get("resolution_arcsec") or 10.0), fov_deg=fov_deg))
+        out["planner"] = {"direction": pred.direction_arcsec, "roll": pred.roll_arcsec,
+                          "sigma": pred.sigma_arcsec, "repeats": repeats, "step_deg": step}
+    except Exception as exc:
+        notes.append(f"accuracy planner not available: {type(exc).__name__}: {exc}")
+    if solution and solution.get("dof"):
+        k = math.sqrt(max(solution["chi2"], 0.0) / solution["dof"])
+        out["aposteriori"] = (k * op2a["sigma_direction_arcsec"], k * op2a["sigma_roll_arcsec"],
+                              k)
+    frames = (setup.get("truth") or {}).get("frames") or {}
+    try:
+        m_true = (np.asarray(frames[op2a["dst"]]["M_frame_from_stand"], float)
+                  @ np.asarray(frames[op2a["src"]]["M_frame_from_stand"], float).T)
+        err = matrix_to_rotvec(np.asarray(op2a["matrix"]).T @ m_true) / ARCSEC  # src axes
+        out["truth"] = {"xyz": err.tolist(),
+                        "direction": float(np.sqrt((err[0] ** 2 + err[1] ** 2) / 2)),
+                        "roll": float(abs(err[2]))}
+    except (KeyError, TypeError, ValueError):
+        pass
+    return out
 
 
 # --------------------------------------------------------------------------- PDF rendering
@@ -189,7 +336,9 @@ class _Doc:
         self.w.setPageLayout(QPageLayout(QPageSize(QPageSize.PageSizeId.A4),
                                          QPageLayout.Orientation.Portrait,
                                          QMarginsF(0, 0, 0, 0)))
-        self.p = QPainter(self.w)
+        self.p = QPainter()
+        if not self.p.begin(self.w):
+            raise PermissionError(13, "cannot write the PDF", path)
         self.k = 300 / 25.4  # device units per mm
         self.page_w, self.page_h = 210.0, 297.0
         self.y = self.MARGIN
@@ -248,21 +397,27 @@ class _Doc:
         if advance:
             self.y += h
 
-    def para(self, s: str, size: float = 8.5) -> None:
-        """Word-wrapped paragraph over the text width."""
-        self.font(size)
+    def wrap(self, s: str, width_mm: float) -> list[str]:
+        """Split ``s`` into lines no wider than ``width_mm`` in the current font."""
         fm = self.p.fontMetrics()
-        width = self.u(self.page_w - 2 * self.MARGIN)
-        line = ""
-        for word in s.split():
+        width = self.u(width_mm)
+        lines, line = [], ""
+        for word in str(s).split():
             trial = f"{line} {word}".strip()
             if fm.horizontalAdvance(trial) > width and line:
-                self.text(line, size)
+                lines.append(line)
                 line = word
             else:
                 line = trial
         if line:
-            self.text(line, size)
+            lines.append(line)
+        return lines or [""]
+
+    def para(self, s: str, size: float = 8.5, bold: bool = False) -> None:
+        """Word-wrapped paragraph over the text width."""
+        self.font(size, bold)
+        for line in self.wrap(s, self.page_w - 2 * self.MARGIN):
+            self.text(line, size, bold=bold)
 
     def heading(self, s: str) -> None:
         self.y += 2.5
@@ -284,20 +439,32 @@ class _Doc:
             self.need(h * (len(rows) + 1) + 1)
 
         def draw_row(cells, bold, mono_all=False):
-            self.need(h)
-            x = self.MARGIN
+            # text cells wrap onto more lines; right-aligned (numeric) cells are cut
+            cols = []
             for i, (c, wmm) in enumerate(zip(cells, widths, strict=False)):
                 self.font(size, bold, mono_all or i in mono_cols)
+                if i in align_right or i in mono_cols:
+                    fm = self.p.fontMetrics()
+                    s = str(c)
+                    while s and fm.horizontalAdvance(s) > self.u(wmm - 1.0):
+                        s = s[:-1]
+                    cols.append([s])
+                else:
+                    cols.append(self.wrap(c, wmm - 1.0))
+            n = max(len(c) for c in cols)
+            self.need(h * n)
+            x = self.MARGIN
+            for i, (lines, wmm) in enumerate(zip(cols, widths, strict=False)):
+                self.font(size, bold, mono_all or i in mono_cols)
                 fm = self.p.fontMetrics()
-                s = str(c)
-                while s and fm.horizontalAdvance(s) > self.u(wmm - 1.0):
-                    s = s[:-1]
-                dx = 0.0
-                if i in align_right:
-                    dx = self.u(wmm - 1.5) - fm.horizontalAdvance(s)
-                self.p.drawText(QPointF(self.u(x) + dx, self.u(self.y + h * 0.75)), s)
+                for k, s in enumerate(lines):
+                    dx = 0.0
+                    if i in align_right:
+                        dx = self.u(wmm - 1.5) - fm.horizontalAdvance(s)
+                    self.p.drawText(QPointF(self.u(x) + dx, self.u(self.y + h * (k + 0.75))),
+                                    s)
                 x += wmm
-            self.y += h
+            self.y += h * n
 
         def draw_header():
             if header is None:
@@ -338,8 +505,6 @@ def _residual_plot(doc: _Doc, stars: list[dict], size_mm: float = 120.0) -> None
         cy = y0 + size_mm / 2 - yd / extent * size_mm / 2
         return QPointF(doc.u(cx), doc.u(cy))
 
-    p.setPen(QPen(QColor(0, 0, 0), doc.u(0.25)))
-    p.drawRect(box)
     grid = QPen(QColor(200, 200, 200), doc.u(0.15))
     doc.font(6.5)
     for g in range(-extent, extent + 1):
@@ -352,6 +517,9 @@ def _residual_plot(doc: _Doc, stars: list[dict], size_mm: float = 120.0) -> None
             p.drawText(QPointF(a.x() - doc.u(1.5), a.y() + doc.u(3.5)), f"{g}°")
             b = to_px(-extent, g)
             p.drawText(QPointF(b.x() - doc.u(6), b.y() + doc.u(1)), f"{g}°")
+    p.setPen(QPen(QColor(0, 0, 0), doc.u(0.25)))
+    p.setBrush(Qt.BrushStyle.NoBrush)
+    p.drawRect(box)  # over the grid
     mags = [math.hypot(*s["tracker"]) for s in stars if s["tracker"]]
     vmax = max(mags + [1e-9])
     scale_mm = 12.0 / vmax  # mm per arcsec
@@ -402,8 +570,42 @@ def _residual_plot(doc: _Doc, stars: list[dict], size_mm: float = 120.0) -> None
     doc.y = ly + 4
 
 
+def _result_block(doc: _Doc, r: dict, label: str | None = None) -> None:
+    doc.need(34)
+    doc.y += 1.5
+    doc.text(f"{r['name']}    ({label or r['operation']})", 9.5, bold=True)
+    m = np.asarray(r["matrix"])
+    for row in m:
+        doc.text("    [" + "  ".join(f"{x: .10f}" for x in row) + " ]", 8.5, mono=True)
+    doc.text("rotation about x, y, z:  " + "   ".join(r["angles_dms"])
+             + f"     (angle {r['angle_dms']})", 8.5)
+    doc.text(f"sigma x / y / z:  {r['sigma_text']}      direction / roll:  {r['dr_text']}",
+             8.5)
+    q = r.get("quaternion_wxyz")
+    if q is not None:
+        doc.text("quaternion (w, x, y, z):  " + "  ".join(f"{x:.12f}" for x in q), 8.0,
+                 mono=True)
+
+
 def render_pdf(data: ReportData, out: str | Path) -> int:
-    """Write the report; returns the number of pages."""
+    """Write the report; returns the number of pages.
+
+    The PDF is drawn into a temporary file next to ``out`` and renamed over it when complete;
+    :class:`OSError` if it cannot be written (missing directory, no permission)."""
+    out = Path(out)
+    if not out.parent.is_dir():
+        raise FileNotFoundError(2, "No such directory", str(out.parent))
+    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
+    try:
+        pages = _render(data, tmp)
+        tmp.replace(out)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return pages
+
+
+def _render(data: ReportData, out: Path) -> int:
     _app()
     s = data.session
     from staralign import __version__
@@ -419,10 +621,18 @@ def render_pdf(data: ReportData, out: str | Path) -> int:
             ["Started", s["started"]], ["Finished", s["finished"] or "not finished"],
             ["Status", f"{s['status']}, {s['observations']} of {s['planned']} planned "
                        f"observations stored, {s['excluded']} excluded"],
-            ["Recorded with", s["recorded_with"]]]
+            ["Recorded with", s["recorded_with"]],
+            ["Report made", f"{_utc_now()} with StarAlign {__version__}"]]
     if s["params"].get("simulated"):
         info.append(["Source", f"virtual stand (simulation), seed {s['params'].get('seed')}"])
     doc.table(None, info, [34, 144], size=8.5)
+    if s["status"] != "complete" or not data.results:
+        doc.y += 1
+        doc.p.setPen(_color(190, 0, 0))
+        doc.para(f"DRAFT, NOT FOR SIGNATURE: the session is {s['status']} "
+                 f"({s['observations']} of {s['planned']} planned observations stored)"
+                 + ("" if data.results else " and has no results") + ".", 10, bold=True)
+        doc.p.setPen(_color(0, 0, 0))
 
     doc.heading("Instruments")
     doc.table(["role", "kind", "model", "serial number", "verification due"],
@@ -436,21 +646,16 @@ def render_pdf(data: ReportData, out: str | Path) -> int:
              "x, y, z. Sigmas (1-sigma) of the small rotation error in src axes; "
              "direction / roll about the src z axis (the boresight for an internal frame).")
     if not data.results:
-        doc.text("No results stored for this session (not solved).", 9, bold=True)
+        doc.text("No results stored for this session (not solved: "
+                 f"{s['observations']} of {s['planned']} planned observations).", 9, bold=True)
     for r in data.results:
-        doc.need(40)
+        _result_block(doc, r)
+    if data.stepwise:
         doc.y += 1.5
-        doc.text(f"{r['name']}    ({r['operation']})", 9.5, bold=True)
-        m = np.asarray(r["matrix"])
-        for row in m:
-            doc.text("    [" + "  ".join(f"{x: .10f}" for x in row) + " ]", 8.5, mono=True)
-        doc.text("rotation about x, y, z:  " + "   ".join(r["angles_dms"])
-                 + f"     (angle {r['angle_dms']})", 8.5)
-        doc.text(f"sigma x / y / z:  {r['sigma_text']}      direction / roll:  {r['dr_text']}",
-                 8.5)
-        q = r["quaternion_wxyz"]
-        doc.text("quaternion (w, x, y, z):  " + "  ".join(f"{x:.12f}" for x in q), 8.0,
-                 mono=True)
+        doc.para("The same transition by the operation-by-operation processing of the paper "
+                 "(Table 2; covariance by a Jacobian on the raw readings):", 8.5, bold=True)
+        for r in data.stepwise:
+            _result_block(doc, r, label=r["source"])
 
     sol = data.solution
     if sol:
@@ -470,33 +675,74 @@ def render_pdf(data: ReportData, out: str | Path) -> int:
             doc.text(f"warning: {w}", 8.5)
 
     doc.heading("Loop and consistency checks")
-    doc.table(["check", "misclosure", "note"],
-              [[c["name"], c["value"], c["detail"]] for c in data.loop_checks],
-              [92, 24, 62], size=7.8, align_right=(1,))
+    doc.table(["check", "misclosure", "1-sigma", "", "note"],
+              [[c["name"], c["value"], c.get("sigma", ""), c.get("verdict", ""), c["detail"]]
+               for c in data.loop_checks],
+              [66, 17, 14, 9, 72], size=7.4, align_right=(1, 2),
+              bold_rows=tuple(k for k, c in enumerate(data.loop_checks)
+                              if c.get("verdict") == "FAIL"))
+    doc.para("Verdict ok: |misclosure| <= 3 sigma. The joint adjustment and the "
+             "operation-by-operation processing use the same readings; the sigma of their "
+             "difference is sqrt(diag(C_op - C_joint)), the joint estimate being the efficient "
+             "one.", 7.5)
 
     b = data.budget
     doc.heading("Error budget: prediction and achieved")
     if b is None:
         doc.text("no M[cube <- int] result: nothing to compare", 8.5)
     else:
-        doc.para(f"{b['name']}: internal frame realised by n = {b['n']} star points "
-                 f"(sigma_star = {b['sigma_star']:g}\", sigma_theod = {b['sigma_theod']:g}\", "
-                 f"field of view phi = {b['fov_deg']:g} deg), rule from {b['source']}; "
-                 f"transition by six measurements sigma_theod * sqrt(6) (Table 5).")
+        doc.para(f"{b['name']}: internal frame realised by n = {b['n']} star readings at "
+                 f"{b['points']} nodes (sigma_star = {b['sigma_star']:g}\", sigma_theod = "
+                 f"{b['sigma_theod']:g}\", field of view phi = {b['fov_deg']:g} deg). "
+                 "Prediction: the accuracy planner (staralign.core.planner.predict), the "
+                 "Cramer-Rao bound of the planned scan on the stand's geometry, next to the "
+                 "paper's rule (Table 5 ** and six theodolite measurements, Table 4).", 8.0)
         ix, iz = b["internal"]
         tx, tz = b["total"]
         ax, az_ = b["achieved"]
-        doc.table(["", "direction", "roll"],
-                  [["internal frame realised (paper rule)", f"{ix:.2f}\"", f"{iz:.2f}\""],
-                   ["transition by six measurements", f"{b['six']:.2f}\"", f"{b['six']:.2f}\""],
-                   ["predicted M[cube <- int] (root sum square)", f"{tx:.2f}\"", f"{tz:.2f}\""],
-                   ["paper Table 4, M[cube <- int]", "8\" to 9\"", "10\" to 36\""],
-                   ["achieved (this adjustment, a-priori sigmas)", f"{ax:.2f}\"", f"{az_:.2f}\""]],
-                  [100, 30, 30], size=8.2, bold_rows=(4,), align_right=(1, 2))
+        rows = [["paper rule: internal frame realised (Table 5 **)", f"{ix:.2f}\"",
+                 f"{iz:.2f}\""],
+                ["paper rule: transition by six measurements (3\" x sqrt 6)",
+                 f"{b['six']:.2f}\"", f"{b['six']:.2f}\""],
+                ["paper rule: M[cube <- int], root sum square", f"{tx:.2f}\"", f"{tz:.2f}\""],
+                ["paper Table 4 as printed, M[cube <- int]", "8\" to 9\"", "10\" to 36\""]]
+        bold = []
+        pl = b.get("planner")
+        if pl:
+            bold.append(len(rows))
+            rows.append([f"PREDICTED, accuracy planner (CRB, {b['points']} nodes "
+                         f"{pl['step_deg']:g} deg apart)", f"{pl['direction']:.2f}\"",
+                         f"{pl['roll']:.2f}\""])
+        bold.append(len(rows))
+        rows.append(["ACHIEVED, this adjustment (a-priori sigmas)", f"{ax:.2f}\"",
+                     f"{az_:.2f}\""])
+        if b.get("aposteriori"):
+            px, pz, k = b["aposteriori"]
+            rows.append([f"achieved, scaled by sqrt(chi2/dof) = {k:.2f}", f"{px:.2f}\"",
+                         f"{pz:.2f}\""])
+        if b.get("truth"):
+            t = b["truth"]
+            rows.append(["actual error against the simulator's truth (one realisation)",
+                         f"{t['direction']:.2f}\"", f"{t['roll']:.2f}\""])
+        doc.table(["", "direction", "roll"], rows, [112, 30, 30], size=8.2,
+                  bold_rows=tuple(bold), align_right=(1, 2))
+        if pl:
+            ratio = (ax / pl["direction"], az_ / pl["roll"])
+            k = b["n_theodolites"]
+            why = ""
+            if len(b["pairs"]) < k * (k - 1) // 2:
+                why = (f" The planner lays out the stand with every theodolite pair linked by "
+                       f"mutual sightings ({k * (k - 1) // 2} pairs); this session linked "
+                       f"{', '.join(b['pairs']) or 'none'} only, which weakens the azimuth "
+                       "link of the projection theodolite, hence the larger direction sigma.")
+            doc.para(f"Achieved / predicted: direction {ratio[0]:.2f}, roll {ratio[1]:.2f}."
+                     + why + " The truth error is one draw: per axis it should lie within about "
+                     "3 sigma; its direction is the RMS of the x and y errors, like the "
+                     "direction sigma.", 7.8)
         doc.para("The paper's rule sigma_Z = sigma_XY * 2/phi assumes star points spread over "
                  "the whole field of view; a crosshair of 1 degree steps spans a smaller "
-                 "part of it, so its achieved roll sigma is larger than the rule predicts.",
-                 8.0)
+                 "part of it, so the roll sigma (planner and achieved) is larger than the rule "
+                 "predicts.", 7.8)
     for n in data.notes:
         doc.para(f"Note: {n}", 8.0)
 
@@ -523,6 +769,20 @@ def render_pdf(data: ReportData, out: str | Path) -> int:
                    "dV", "tr dx", "tr dy", "|w|max", ""], rows,
                   [9, 24, 11, 30, 18, 16, 13, 11, 11, 11, 11, 13], size=6.8,
                   mono_cols=(4, 5, 6, 7, 8, 9, 10), align_right=(0, 4, 5, 6, 7, 8, 9, 10))
+
+    doc.heading("Excluded observations")
+    if data.excluded:
+        doc.table(["step", "type", "excluded by", "when", "reason"],
+                  [[str(e["step"]), e["type"], e["who"], e["at"][:19], e["why"]]
+                   for e in data.excluded], [10, 24, 26, 34, 84], size=7.5)
+    else:
+        doc.text("none: every stored observation was used", 8.2)
+
+    if data.events:
+        doc.heading("Session log (append-only audit log)")
+        doc.table(["when (UTC)", "who", "event", "reason"],
+                  [[e["at"][:19], e["who"], e["what"], e["why"]] for e in data.events],
+                  [34, 26, 34, 84], size=7.2)
 
     doc.heading("Signatures")
     doc.para("I confirm that the measurements were taken as recorded and that the results "

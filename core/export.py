@@ -273,7 +273,8 @@ def export_session(store: SessionStore, session_id: int, out: str | Path) -> Exp
     header = (f"session {sess.id} ({sess.uuid}), stand {sess.stand}, operator {sess.operator}, "
               f"{sess.started} .. {sess.finished or 'not finished'}\n"
               f"exported with {software_version()}")
-    paths.observations.parent.mkdir(parents=True, exist_ok=True)
+    if not paths.observations.parent.is_dir():
+        raise FileNotFoundError(2, "No such directory", str(paths.observations.parent))
     _write(paths.observations, json.dumps(doc, indent=1, ensure_ascii=False, allow_nan=False)
            + "\n")
     _write(paths.results_json, json.dumps(res, indent=1, ensure_ascii=False, allow_nan=False)

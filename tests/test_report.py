@@ -58,9 +58,28 @@ def test_report_pdf_renders_and_contains_the_matrix_angles(scanned, tmp_path, ar
         assert f"{sig[2]:.2f}\"" in text  # roll sigma
     for needle in ["Calibration report", "A. Ivanova", sess.uuid, "virtual stand",
                    "M[st1.cube <- st1.internal]", "Signatures", "Checked by", "Approved by",
-                   "Crosshair residuals", "chi-square", "predicted M[cube <- int]",
-                   "achieved", *serials]:
+                   "Crosshair residuals", "chi-square", "PREDICTED, accuracy planner",
+                   "ACHIEVED", "staralign.core.procedures.Op2a.", "Session log",
+                   "session.complete", sess.started, sess.finished, *serials]:
         assert needle in text, needle
+    assert "DRAFT" not in text
+    # the prediction is the accuracy planner's CRB for this scan, next to the paper's rule
+    from staralign.core import planner
+
+    pred = planner.predict(planner.ScanPlan(points=14, theodolite_sigma_arcsec=3.0,
+                                            star_sigma_arcsec=3.0, resolution_arcsec=30.0,
+                                            fov_deg=20.0))
+    rule_xy = math.sqrt(3.0 ** 2 + 3.0 ** 2) / math.sqrt(14)
+    assert f"{rule_xy:.2f}\"" in text and f"{rule_xy * 2 / math.radians(20):.2f}\"" in text
+    line = next(x for x in text.splitlines() if "PREDICTED, accuracy planner" in x)
+    assert f"{pred.direction_arcsec:.2f}\"" in line and f"{pred.roll_arcsec:.2f}\"" in line
+    line = next(x for x in text.splitlines() if "ACHIEVED" in x)
+    op2a = next(r for r in results if r.dst == "st1.cube")
+    sig = np.sqrt(np.diag(op2a.covariance)) / (math.pi / 180 / 3600)
+    assert f"{math.sqrt((sig[0] ** 2 + sig[1] ** 2) / 2):.2f}\"" in line
+    assert f"{sig[2]:.2f}\"" in line
+    # every loop check passes on this honest session, and none is a tautology
+    assert "closes by construction" not in text and "FAIL" not in text
     # the residual table lists every star point of the scan
     for point in range(14):
         assert f"st1 point {point}" in text
@@ -71,3 +90,67 @@ def test_report_of_missing_session_is_a_clear_error(scanned, tmp_path, capsys):
     err = capsys.readouterr().err
     assert "no session '99'" in err and "Traceback" not in err
     assert not (tmp_path / "x.pdf").exists()
+
+
+def _copy(scanned, tmp_path):
+    db = tmp_path / "copy.db"
+    src = st.open_store(scanned)
+    src._conn.execute("VACUUM INTO ?", (str(db),))
+    src.close()
+    return db
+
+
+def test_loop_checks_catch_a_bad_autocollimation(scanned, tmp_path):
+    """Shift the T1 autocollimation on the instrument cube by 30": the face-angle misclosure
+    moves by about 30" and fails, the joint and op-by-op results part; untouched, all pass."""
+    from staralign.app import report
+    from staralign.core import scan as sc
+
+    def checks(db):
+        s = st.open_store(db)
+        try:
+            return {c["name"]: c for c in report.report_data(s, 1).loop_checks}
+        finally:
+            s.close()
+
+    db = _copy(scanned, tmp_path)
+    good = checks(db)
+    face = next(k for k in good if "faces" in k)
+    assert all(c["verdict"] in ("ok", "") for c in good.values()), good
+    assert any("joint adjustment - op-by-op" in k for k in good)
+    s = st.open_store(db)
+    o = next(x for x in s.observations(1) if x.type == "autocollimation"
+             and x.data["theodolite"] == "T1")
+    data = dict(o.data, hz_deg=o.data["hz_deg"] + 30.0 / 3600.0)
+    s._conn.execute("UPDATE observations SET data = ? WHERE id = ?", (st._json(data), o.id))
+    sc.solve_and_store(s, 1, reuse=False)
+    s.close()
+    bad = checks(db)
+    before = float(good[face]["value"].rstrip('"'))
+    after = float(bad[face]["value"].rstrip('"'))
+    assert 25.0 < abs(after - before) < 35.0 and bad[face]["verdict"] == "FAIL"
+
+
+def test_draft_banner_exclusions_and_unwritable_path(scanned, tmp_path, capsys):
+    from staralign.app import report
+
+    db = _copy(scanned, tmp_path)
+    s = st.open_store(db)
+    o = s.observations(1)[10]
+    s.exclude_observation(o.id, who="petrov", why="star image doubled")
+    s.set_status(1, "interrupted", why="test")
+    data = report.report_data(s, 1)
+    s.close()
+    assert [(e["step"], e["who"], e["why"]) for e in data.excluded] == [
+        (10, "petrov", "star image doubled")]
+    pdf = tmp_path / "r.pdf"
+    assert cli.main(["report", "1", "--db", str(db), "--pdf", str(pdf)]) == 0
+    text = _pdftotext(pdf)
+    assert "DRAFT, NOT FOR SIGNATURE" in text and "star image doubled" in text
+    capsys.readouterr()
+    assert cli.main(["report", "1", "--db", str(db), "--pdf",
+                     str(tmp_path / "none" / "r.pdf")]) == 2
+    err = capsys.readouterr().err
+    assert "cannot write" in err and "Traceback" not in err and "QPainter" not in err
+    assert not (tmp_path / "none").exists()
+    assert [p.name for p in tmp_path.iterdir() if p.suffix == ".tmp"] == []

@@ -162,3 +162,41 @@ def test_store_acknowledgement_order_in_process(tmp_path, capsys):
     stored = {o.step: o.data for o in s.observations(1)}
     s.close()
     assert all(stored[e["step"]] == e["observation"] for e in events)
+
+
+def test_foreign_wal_database_no_side_files_from_any_command(tmp_path, capsys):
+    d = tmp_path / "lab"
+    d.mkdir()
+    f = d / "inventory.db"
+    c = sqlite3.connect(f)
+    c.execute("PRAGMA journal_mode = WAL")
+    c.execute("CREATE TABLE items (id INTEGER PRIMARY KEY, name TEXT)")
+    c.execute("INSERT INTO items (name) VALUES ('theodolite')")
+    c.commit()
+    c.close()
+    before = sorted(os.listdir(d)), _sha(f)
+    out = tmp_path / "out"
+    out.mkdir()
+    for args in (["scan", "--simulated", "--db", str(f), "--points", "5"],
+                 ["sessions", "--db", str(f), "--json"], ["resume", "1", "--db", str(f)],
+                 ["export", "1", "--db", str(f), "--out", str(out / "x.json")],
+                 ["report", "1", "--db", str(f), "--pdf", str(out / "x.pdf")]):
+        capsys.readouterr()
+        assert cli.main(args) == 2
+        err = capsys.readouterr().err
+        assert "another application (tables: items)" in err, err
+        assert (sorted(os.listdir(d)), _sha(f)) == before, args
+    assert os.listdir(out) == []
+
+
+def test_export_to_a_missing_directory_is_a_clear_error(tmp_path, capsys):
+    db = tmp_path / "s.db"
+    assert cli.main(["scan", "--simulated", "--db", str(db), "--points", "5"]) == 0
+    capsys.readouterr()
+    assert cli.main(["export", "1", "--db", str(db), "--out",
+                     str(tmp_path / "typo" / "x.json")]) == 2
+    err = capsys.readouterr().err
+    assert "cannot write" in err and "typo" in err and "Traceback" not in err
+    assert not (tmp_path / "typo").exists()
+    assert cli.main(["export", "7", "--db", str(db), "--out", str(tmp_path / "x.json")]) == 2
+    assert "no session '7'" in capsys.readouterr().err
