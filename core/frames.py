@@ -42,6 +42,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from scipy.linalg.lapack import dpotrf as _potrf
+from scipy.linalg.lapack import dpotrs as _potrs
 from scipy.spatial.transform import Rotation
 
 from .rotations import (
@@ -219,6 +221,76 @@ def _psd_pinv_quadform(r: np.ndarray, c: np.ndarray, scale: np.ndarray, rtol: fl
     keep = w > rtol
     val = float(np.sum(rw[keep] ** 2 / w[keep]))
     return val, int(np.count_nonzero(keep)), np.clip(w, 0.0, None)
+
+
+def _fast_rotation(mat) -> np.ndarray | None:
+    """A copy of ``mat`` if it is a finite float64 3x3 ndarray, orthonormal to 1e-12 and
+    right-handed (a computed rotation: kept bit-exact); ``None`` otherwise (full checks)."""
+    if type(mat) is not np.ndarray or mat.shape != (3, 3) or mat.dtype != np.float64:
+        return None
+    (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = mat.tolist()
+    # NaN or inf make every comparison below false, so they fall through to the full check
+    if (abs(a0 * a0 + a1 * a1 + a2 * a2 - 1.0) <= 1e-12
+            and abs(b0 * b0 + b1 * b1 + b2 * b2 - 1.0) <= 1e-12
+            and abs(c0 * c0 + c1 * c1 + c2 * c2 - 1.0) <= 1e-12
+            and abs(a0 * b0 + a1 * b1 + a2 * b2) <= 1e-12
+            and abs(a0 * c0 + a1 * c1 + a2 * c2) <= 1e-12
+            and abs(b0 * c0 + b1 * c1 + b2 * c2) <= 1e-12
+            and a0 * (b1 * c2 - b2 * c1) - a1 * (b0 * c2 - b2 * c0)
+            + a2 * (b0 * c1 - b1 * c0) > 0.0):
+        return mat.copy()
+    return None
+
+
+def _fast_sigma(sig) -> np.ndarray | None:
+    """Diagonal covariance (rad^2) for a positive finite scalar or 3 positive finite numbers
+    (arcsec) given as a float, int, tuple or list; ``None`` otherwise (full checks)."""
+    t = type(sig)
+    if t is float or t is int:
+        sx = sy = sz = sig
+    elif (t is tuple or t is list) and len(sig) == 3:
+        sx, sy, sz = sig
+        if not (isinstance(sx, (float, int)) and isinstance(sy, (float, int))
+                and isinstance(sz, (float, int))):
+            return None
+    else:
+        return None
+    # NaN fails every comparison; bool is an int subclass but True/False are no sigmas
+    if not (0.0 < sx < math.inf and 0.0 < sy < math.inf and 0.0 < sz < math.inf) \
+            or type(sx) is bool or type(sy) is bool or type(sz) is bool:
+        return None
+    c = np.zeros((3, 3))
+    c[0, 0] = (sx * ARCSEC) ** 2
+    c[1, 1] = (sy * ARCSEC) ** 2
+    c[2, 2] = (sz * ARCSEC) ** 2
+    return c
+
+
+def _fast_cov(cov) -> np.ndarray | None:
+    """A symmetric copy of ``cov`` if it is a float64 3x3 ndarray, symmetric to 1e-9, positive
+    definite (Sylvester) and conditioned better than ~1e12; ``None`` otherwise (full checks)."""
+    if type(cov) is not np.ndarray or cov.shape != (3, 3) or cov.dtype != np.float64:
+        return None
+    (c00, c01, c02), (c10, c11, c12), (c20, c21, c22) = cov.tolist()
+    symmetric = c01 == c10 and c02 == c20 and c12 == c21
+    if not symmetric:
+        # symmetric to round-off (as ``Q D Q^T`` computed in floats is): the full check's
+        # tolerance, relative to the largest entry, which is on the diagonal when PD
+        tol = 1e-9 * max(c00, c11, c22)
+        if not (abs(c01 - c10) <= tol and abs(c02 - c20) <= tol and abs(c12 - c21) <= tol):
+            return None
+        c01, c02, c12 = 0.5 * (c01 + c10), 0.5 * (c02 + c20), 0.5 * (c12 + c21)
+    m2 = c00 * c11 - c01 * c01
+    det = c00 * (c11 * c22 - c12 * c12) - c01 * (c01 * c22 - c12 * c02) \
+        + c02 * (c01 * c12 - c11 * c02)
+    tr = c00 + c11 + c22
+    tr_adj = (c11 * c22 - c12 * c12) + (c00 * c22 - c02 * c02) + m2
+    # NaN or inf make one of these false (inf - inf, inf < inf), so they fall through
+    if c00 > 0.0 and m2 > 0.0 and det > 0.0 and tr * tr_adj < 1e12 * det and tr < math.inf:
+        if symmetric:
+            return cov.copy()
+        return np.array([[c00, c01, c02], [c01, c11, c12], [c02, c12, c22]])
+    return None
 
 
 # --------------------------------------------------------------------------- public records
@@ -497,7 +569,9 @@ class _FusedSolution:
         self.off = off
         self.n_clusters = nc
         # --- initial cluster attitudes X_c = M[W <- root_c] by BFS over the uncertain edges
-        x = self._initial(nc, cl_of, off, unc)
+        cs_l = [cl_of[e.src] for e in unc]
+        cd_l = [cl_of[e.dst] for e in unc]
+        x = self._initial(nc, cs_l, cd_l, off, unc)
         self.iterations = 0
         self.converged = True
         self.dense = nc <= DENSE_MAX_CLUSTERS
@@ -511,8 +585,8 @@ class _FusedSolution:
         self.chi2 = 0.0
         if unc:
             ne = len(unc)
-            cs = np.fromiter((cl_of[e.src] for e in unc), dtype=np.intp, count=ne)
-            cd = np.fromiter((cl_of[e.dst] for e in unc), dtype=np.intp, count=ne)
+            cs = np.array(cs_l, dtype=np.intp)
+            cd = np.array(cd_l, dtype=np.intp)
             mt = np.array([e.matrix for e in unc]).transpose(0, 2, 1)
             wgt = np.linalg.inv(np.array([e.cov_src for e in unc]))
             if off is not None:
@@ -555,11 +629,14 @@ class _FusedSolution:
                 if self.dense:
                     h = np.bincount(flat, weights=blocks.ravel(),
                                     minlength=n3 * n3).reshape(n3, n3)[3:, 3:]
-                    try:
-                        step = -np.linalg.solve(h, grad)
-                    except np.linalg.LinAlgError as exc:
+                    # H is symmetric positive definite when the component is connected by
+                    # uncertain edges: Cholesky (LAPACK potrf/potrs) solves it, and the factor
+                    # of the last iteration serves the covariance look-ups
+                    cho, info = _potrf(h, lower=True, clean=False)
+                    if info != 0:
                         raise FrameGraphError("singular normal equations in the fusion of "
-                                              f"the component of {frames[0]!r}") from exc
+                                              f"the component of {frames[0]!r}")
+                    step = -_potrs(cho, grad, lower=True)[0]
                 else:
                     from scipy.sparse import coo_matrix
                     from scipy.sparse.linalg import splu
@@ -569,6 +646,7 @@ class _FusedSolution:
                     self._lu = splu(hs[3:, 3:].tocsc())
                     step = -self._lu.solve(grad)
                 self.iterations = it + 1
+                # scipy's compiled exp beats a numpy Rodrigues at these sizes
                 x[1:] = np.matmul(x[1:], Rotation.from_rotvec(step.reshape(nc - 1, 3)).as_matrix())
                 size = float(np.abs(step).max())
                 if size < GN_TOL or (it and size * size / prev < GN_TOL):
@@ -581,6 +659,8 @@ class _FusedSolution:
             # chi-square at the last linearisation point (the final update is tiny)
             self.chi2 = float(np.einsum("ei,eij->", r, wr))
             self._h = h
+            if h is not None and nv:
+                self._cho = cho
         self.x = x
         if off is None:
             self.att = dict(zip(frames, x, strict=True))
@@ -625,26 +705,28 @@ class _FusedSolution:
         return cl_of, off, nc
 
     @staticmethod
-    def _initial(nc, cl_of, off, unc) -> np.ndarray:
+    def _initial(nc, cs_l, cd_l, off, unc) -> np.ndarray:
+        """Spanning-tree composition: ``X_c`` for every cluster (cluster 0 = identity)."""
         x_att: list[np.ndarray | None] = [None] * nc
         x_att[0] = _I3
-        cadj: list[list] = [[] for _ in range(nc)]
-        for e in unc:
-            cadj[cl_of[e.src]].append(e)
-            cadj[cl_of[e.dst]].append(e)
-        queue = deque([0])
-        while queue:
-            c = queue.popleft()
-            for e in cadj[c]:
-                cs, cd = cl_of[e.src], cl_of[e.dst]
+        cadj: list[list[int]] = [[] for _ in range(nc)]
+        for k in range(len(unc)):
+            cadj[cs_l[k]].append(k)
+            cadj[cd_l[k]].append(k)
+        queue = [0]
+        for c in queue:  # the list grows while iterating: a BFS
+            for k in cadj[c]:
+                cs, cd = cs_l[k], cd_l[k]
                 if x_att[cd] is None:
                     # A_d = A_s M^T; X_c = A_f O_f^T
+                    e = unc[k]
                     if off is None:
                         x_att[cd] = x_att[cs] @ e.matrix.T
                     else:
                         x_att[cd] = x_att[cs] @ off[e.src] @ e.matrix.T @ off[e.dst].T
                     queue.append(cd)
                 elif x_att[cs] is None:
+                    e = unc[k]
                     if off is None:
                         x_att[cs] = x_att[cd] @ e.matrix
                     else:
@@ -659,16 +741,12 @@ class _FusedSolution:
             return self._sigma @ u
         if self._h is None:
             return self._lu.solve(u)
-        from scipy.linalg import cho_factor, cho_solve
-
-        if self._cho is None:
-            self._cho = cho_factor(self._h)
         self._n_solves += 1
         if self._n_solves > 8:  # many look-ups: keep the dense inverse
-            sig = cho_solve(self._cho, np.eye(self.nv))
+            sig = _potrs(self._cho, np.eye(self.nv), lower=True)[0]
             self._sigma = 0.5 * (sig + sig.T)
             return self._sigma @ u
-        return cho_solve(self._cho, u)
+        return _potrs(self._cho, u, lower=True)[0]
 
     def _block_u(self, frames_and_mats) -> np.ndarray:
         """Dense (nv, 3) matrix ``u^T`` from ``[(frame, 3x3 block of d/d delta_frame)]``."""
@@ -752,15 +830,18 @@ class FrameGraph:
         self._comp: dict[str, int] | None = None
         self._comp_frames: list[list[str]] = []
         self._comp_tree: dict[int, bool] = {}
+        self._comp_edges: list[list[int]] | None = None
         self._tree_cache: dict[int, _TreeSolution] = {}
         self._fused_cache: dict[int, _FusedSolution] = {}
 
     # -- structure ----------------------------------------------------------------------
     def _changed(self) -> None:
         self._comp = None
-        self._comp_tree.clear()
-        self._tree_cache.clear()
-        self._fused_cache.clear()
+        self._comp_edges = None
+        if self._comp_tree:
+            self._comp_tree.clear()
+            self._tree_cache.clear()
+            self._fused_cache.clear()
 
     def add_frame(self, name: str, **meta) -> str:
         """Create a frame (if new) and merge ``meta`` (free JSON-safe data) into its record."""
@@ -827,35 +908,62 @@ class FrameGraph:
         for f in (src, dst):
             if not isinstance(f, str) or not f.strip():
                 raise FrameGraphError(f"frame names must be non-empty strings, got {f!r}")
-        name = f"edge #{self._next_id} {src!r} -> {dst!r}"
         if src == dst:
-            raise InvalidEdgeError(f"{name}: a transition needs two different frames")
+            raise InvalidEdgeError(f"{self._edge_name(src, dst)}: a transition needs two "
+                                   "different frames")
         if axes is None:
             axes = src
-        elif axes not in (src, dst):
-            raise InvalidEdgeError(f"{name}: axes frame {axes!r} must be one of its end frames "
-                                   f"({src!r} or {dst!r})")
-        m = self._check_matrix(M, name)
+        elif axes != src and axes != dst:
+            raise InvalidEdgeError(f"{self._edge_name(src, dst)}: axes frame {axes!r} must be "
+                                   f"one of its end frames ({src!r} or {dst!r})")
         note = None
-        if isinstance(m, tuple):
-            m, note = m
-        c = self._check_uncertainty(sigma_arcsec, cov, name)
+        # fast paths (a float ndarray already orthonormal to round-off, a positive-definite
+        # ndarray cov) skip building the edge's name and the SVD; anything else, or anything
+        # doubtful, goes through the full checks with their messages
+        m = _fast_rotation(M)
+        if m is None:
+            m = self._check_matrix(M, self._edge_name(src, dst))
+            if isinstance(m, tuple):
+                m, note = m
+        if cov is not None and sigma_arcsec is None:
+            c = _fast_cov(cov)
+            if c is None:
+                c = self._check_uncertainty(None, cov, self._edge_name(src, dst))
+        elif sigma_arcsec is None:
+            c = None
+        else:
+            c = _fast_sigma(sigma_arcsec) if cov is None else None
+            if c is None:
+                c = self._check_uncertainty(sigma_arcsec, cov, self._edge_name(src, dst))
         if c is not None and axes == dst:
             c = m.T @ c @ m  # C_src = M^T C_dst M
             c = 0.5 * (c + c.T)
-        if src not in self._frames:
-            self.add_frame(src)
-        if dst not in self._frames:
-            self.add_frame(dst)
-        e = Edge(self._next_id, src, dst, m, c, provenance, note)
-        self._next_id += 1
-        self._edges[e.id] = e
-        self._adj[src].setdefault(dst, []).append(e.id)
-        self._adj[dst].setdefault(src, []).append(e.id)
+        frames, adj = self._frames, self._adj
+        if src not in frames:
+            frames[src] = {}
+            adj[src] = {}
+        if dst not in frames:
+            frames[dst] = {}
+            adj[dst] = {}
+        eid = self._next_id
+        e = Edge(eid, src, dst, m, c, provenance, note)
+        self._next_id = eid + 1
+        self._edges[eid] = e
+        a_s = adj[src]
+        if dst in a_s:
+            a_s[dst].append(eid)
+            adj[dst][src].append(eid)
+        else:
+            a_s[dst] = [eid]
+            adj[dst][src] = [eid]
         if note:
             self.notes.append(note)
         self._changed()
         return e
+
+    def _edge_name(self, src: str, dst: str) -> str:
+        """How errors name the edge about to be added."""
+        return f"edge #{self._next_id} {src!r} -> {dst!r}"
 
     @staticmethod
     def _check_matrix(mat, name: str):
@@ -1008,18 +1116,22 @@ class FrameGraph:
         return comp[a] == comp[b]
 
     def _component_edges(self, k: int) -> list[int]:
-        ids = set()
-        for f in self._comp_frames[k]:
-            for eids in self._adj[f].values():
-                ids.update(eids)
-        return sorted(ids)
+        """Sorted edge ids of component ``k`` (all components listed in one pass, cached)."""
+        if self._comp_edges is None:
+            comp = self._components()
+            lists: list[list[int]] = [[] for _ in self._comp_frames]
+            for e in self._edges.values():
+                lists[comp[e.src]].append(e.id)
+            for ids in lists:
+                ids.sort()
+            self._comp_edges = lists
+        return self._comp_edges[k]
 
     def _is_tree(self, k: int) -> bool:
         flag = self._comp_tree.get(k)
         if flag is None:
-            frames = self._comp_frames[k]
-            n_edges = sum(len(ids) for f in frames for ids in self._adj[f].values()) // 2
-            flag = self._comp_tree[k] = n_edges == len(frames) - 1
+            flag = len(self._component_edges(k)) == len(self._comp_frames[k]) - 1
+            self._comp_tree[k] = flag
         return flag
 
     def _pair_component(self, a: str, b: str) -> int:

@@ -12,6 +12,7 @@ expressed in the axes of ``dst`` as ``M_true = exp([delta_dst]x) @ M_hat``, so
 from __future__ import annotations
 
 import math
+import operator
 import re
 from dataclasses import dataclass
 
@@ -22,7 +23,8 @@ ARCSEC = math.pi / (180.0 * 3600.0)  #: one arcsecond in radians
 ARCMIN = 60.0 * ARCSEC
 DEG = math.pi / 180.0
 
-#: a typed matrix orthonormal to this tolerance is accepted (and re-orthonormalised)
+#: a typed matrix whose entries are all within this of a rotation matrix's is accepted (and
+#: replaced by that rotation, with a note); 6 typed decimals are always within 1e-6
 ORTHO_ACCEPT_TOL = 1e-6
 
 
@@ -40,52 +42,122 @@ def rad_to_arcsec(x):
 
 # --------------------------------------------------------------------------- DMS
 
-_DMS_RE = re.compile(
-    r"""^\s*(?P<sign>[-+\u2212])?\s*
-    (?P<deg>\d+(?:\.\d*)?)\s*(?:°|d|deg|\s)\s*
-    (?:(?P<min>\d+(?:\.\d*)?)\s*(?:'|′|m|min|\s)\s*)?
-    (?:(?P<sec>\d+(?:\.\d*)?)\s*(?:"|″|''|s|sec)?\s*)?$""",
-    re.VERBOSE,
+#: unit marks accepted after a number (0: degrees, 1: minutes, 2: seconds). Besides the ASCII
+#: ``° ' "`` and the Unicode primes ``′ ″`` this takes what keyboards and word processors put in
+#: their place: the masculine ordinal ``º`` and ring ``˚`` for degrees, typographic quotes
+#: ``’ ‘ ” “``, the acute accent ``´`` and the modifier primes ``ʹ ʺ``; ``''`` counts as seconds.
+_UNIT_MARKS = (
+    ("deg", 0), ("d", 0), ("°", 0), ("º", 0), ("˚", 0),
+    ("''", 2), ("′′", 2), ("’’", 2), ("sec", 2), ("s", 2), ('"', 2), ("″", 2), ("”", 2),
+    ("“", 2), ("ʺ", 2),
+    ("min", 1), ("m", 1), ("'", 1), ("′", 1), ("’", 1), ("‘", 1), ("´", 1), ("ʹ", 1),
 )
+_TOKEN_RE = re.compile(
+    r"(?P<num>\d+(?:[.,]\d*)?|[.,]\d+)|(?P<unit>"
+    + "|".join(re.escape(u) for u, _ in _UNIT_MARKS) + r")|(?P<space>\s+)|(?P<bad>.)",
+    re.IGNORECASE,
+)
+_UNIT_OF = {u.lower(): k for u, k in _UNIT_MARKS}
+_UNIT_NAMES = ("degrees", "minutes", "seconds")
+_MINUS = ("-", "\u2212", "\u2013")  # hyphen-minus, minus sign, en dash
 
 
 def parse_dms(text: str) -> float:
     """Parse an angle in degrees-minutes-seconds and return **degrees**.
 
-    Accepts ``12°34'56.7"``, ``12 34 56.7``, ``-0°00'05"``, ``12d34m56.7s`` and a plain decimal
-    number of degrees (``12.5``). Minutes and seconds must be below 60. Raises ``ValueError``
-    with the offending text otherwise.
+    Accepts ``12°34'56.7"``, ``12 34 56.7`` (unmarked numbers are degrees, minutes, seconds in
+    turn), ``-0°00'05"`` (the sign applies to the whole angle), ``12d34m56.7s``, ``12°34.5'``,
+    Unicode primes and their usual look-alikes (``12°34′56.7″``, ``12º34’56.7”``), a decimal
+    comma (``56,7``) and a plain decimal number of degrees (``12.5``, ``-1e-3``).
+    Rejected with a ``ValueError`` quoting the text: empty text, NaN or infinity, anything else
+    than numbers, unit marks, spaces and one leading sign, units out of order or repeated,
+    a fraction anywhere but in the last number, minutes or seconds of 60 or more after a
+    larger unit.
     """
     if not isinstance(text, str):
         raise ValueError(f"DMS angle must be text, got {type(text).__name__}")
     t = text.strip()
     try:
-        return float(t)
+        val = float(t)
     except ValueError:
         pass
-    m = _DMS_RE.match(t)
-    if not m:
-        raise ValueError(f"cannot read {text!r} as an angle in degrees-minutes-seconds "
-                         f"(expected e.g. 12°34'56.7\")")
-    d = float(m.group("deg"))
-    mi = float(m.group("min") or 0.0)
-    s = float(m.group("sec") or 0.0)
-    if mi >= 60 or s >= 60:
-        raise ValueError(f"minutes and seconds must be below 60 in {text!r}")
-    if m.group("min") is None and m.group("sec") is not None and not re.search(r"[\"″s]", t):
-        # "12 56.7" is ambiguous; treat the second number as minutes (done by the regex)
-        pass
-    val = d + mi / 60.0 + s / 3600.0
-    return -val if m.group("sign") in ("-", "\u2212") else val
+    else:
+        if not math.isfinite(val):
+            raise ValueError(f"angle {text!r} is not a finite number")
+        return val
+
+    def fail(why: str):
+        return ValueError(f"cannot read {text!r} as an angle in degrees-minutes-seconds: {why} "
+                          f"(expected e.g. 12°34'56.7\")")
+
+    negative = False
+    if t[:1] in _MINUS or t[:1] == "+":
+        negative = t[0] != "+"
+        t = t[1:].lstrip()
+    parts: list[list] = []  # [number text, unit or None]
+    gap = True  # a space or a unit mark since the last number
+    for m in _TOKEN_RE.finditer(t):
+        kind = m.lastgroup
+        if kind == "num":
+            if not gap:
+                raise fail(f"numbers must be separated by a space or a unit mark near "
+                           f"{m.group()!r}")
+            parts.append([m.group(), None])
+            gap = False
+        elif kind == "unit":
+            if not parts or parts[-1][1] is not None:
+                raise fail(f"unit mark {m.group()!r} without a number before it")
+            parts[-1][1] = _UNIT_OF[m.group().lower()]
+            gap = True
+        elif kind == "space":
+            gap = True
+        else:
+            ch = m.group()
+            why = ("a sign is only allowed in front" if ch in _MINUS or ch == "+"
+                   else f"unexpected character {ch!r}")
+            raise fail(why)
+    if not parts:
+        raise fail("no number")
+    if len(parts) > 3:
+        raise fail("more than three numbers")
+    val = 0.0
+    prev = -1
+    for k, (num, unit) in enumerate(parts):
+        unit = prev + 1 if unit is None else unit
+        if unit > 2:
+            raise fail("too many numbers after the seconds")
+        if unit <= prev:
+            raise fail(f"{_UNIT_NAMES[unit]} after {_UNIT_NAMES[prev]}")
+        x = float(num.replace(",", "."))
+        if k < len(parts) - 1 and not float(x).is_integer():
+            raise fail(f"only the last number may have a fraction, not {num!r}")
+        if k > 0 and x >= 60.0:
+            raise fail(f"{_UNIT_NAMES[unit]} must be below 60, got {num}")
+        val += x / 60.0**unit
+        prev = unit
+    return -val if negative else val
 
 
 def format_dms(deg: float, decimals: int = 1, signed: bool = False) -> str:
-    """Format **degrees** as ``12°34'56.7"`` (rounding carried into minutes and degrees)."""
+    """Format **degrees** as ``12°34'56.7"``.
+
+    Seconds are rounded to ``decimals`` places with the carry taken into minutes and degrees
+    (``59.99999999`` gives ``60°00'00.0"``). The sign follows the rounded value, so a tiny
+    negative angle prints as ``0°00'00.0"``, never ``-0°00'00.0"``; ``signed`` adds ``+`` to
+    positive and zero angles. NaN and infinities print as ``nan``, ``inf``, ``-inf``.
+    """
+    try:
+        decimals = operator.index(decimals)
+    except TypeError:
+        decimals = -1
+    if decimals < 0:
+        raise ValueError(f"decimals must be a non-negative integer, got {decimals!r}")
+    deg = float(deg)
     if not math.isfinite(deg):
         return str(deg)
-    sign = "-" if deg < 0 else ("+" if signed else "")
     scale = 10 ** decimals
     total = round(abs(deg) * 3600.0 * scale)  # in units of 10^-decimals arcsec
+    sign = "-" if deg < 0 and total else ("+" if signed else "")
     d, rem = divmod(total, 3600 * scale)
     m, s = divmod(rem, 60 * scale)
     s_txt = f"{s / scale:0{3 + decimals if decimals else 2}.{decimals}f}"
@@ -120,10 +192,12 @@ def axis_rotation(axis: str, angle: float) -> np.ndarray:
 def orthonormal_check(m, name: str = "matrix", tol: float = ORTHO_ACCEPT_TOL):
     """Validate a typed or computed rotation matrix.
 
-    Returns ``(R, note)`` where ``R`` is the nearest proper rotation (SVD) and ``note`` is
-    ``None`` or a sentence saying it was re-orthonormalised. Raises :class:`RotationMatrixError`
-    naming ``name`` for wrong shape, non-finite entries, a left-handed matrix, or a deviation
-    from orthonormality above ``tol``.
+    Returns ``(R, note)`` where ``R`` is the nearest proper rotation (SVD, Frobenius norm) and
+    ``note`` is ``None`` or a sentence saying it was re-orthonormalised. The matrix is accepted
+    when every entry is within ``tol`` of ``R``'s ("orthonormal to 1e-6": a rotation typed
+    with 6 decimals always is, although its ``M M^T - I`` may reach 2e-6). Raises
+    :class:`RotationMatrixError` naming ``name`` for wrong shape, non-finite entries, a
+    left-handed or singular matrix, or an entry further than ``tol`` from ``R``.
     """
     a = np.asarray(m, dtype=float)
     if a.shape != (3, 3):
@@ -135,15 +209,17 @@ def orthonormal_check(m, name: str = "matrix", tol: float = ORTHO_ACCEPT_TOL):
         raise RotationMatrixError(f"{name}: matrix is left-handed or singular (det = {det:.6g});"
                                   " a transition matrix must be a proper rotation")
     err = float(np.max(np.abs(a @ a.T - np.eye(3))))
-    if err > tol:
-        raise RotationMatrixError(f"{name}: matrix is not orthonormal (max |M M^T - I| = "
-                                  f"{err:.3g} > {tol:g})")
     u, _, vt = np.linalg.svd(a)
     r = u @ vt
+    corr = float(np.max(np.abs(r - a)))
+    if corr > tol:
+        raise RotationMatrixError(f"{name}: matrix is not orthonormal (max |M M^T - I| = "
+                                  f"{err:.3g}; an entry is {corr:.3g} away from the nearest "
+                                  f"rotation, more than the {tol:g} accepted)")
     note = None
     if err > 1e-12:
         note = (f"{name}: re-orthonormalised (max |M M^T - I| was {err:.3g}, "
-                f"correction {np.max(np.abs(r - a)):.3g})")
+                f"largest entry correction {corr:.3g})")
     return r, note
 
 
