@@ -91,6 +91,7 @@ def test_sessions_lists_status_and_counts_and_resume_completes(tmp_path):
     (s,) = json.loads(r.stdout)
     n = s["planned_steps"]
     assert s["status"] == "interrupted" and n == 6 + 6
+    assert s["status_note"] == f"process {proc.pid} has ended"
     assert 3 <= s["observations"] < n and s["results"] == 0
     r = _run("sessions", "--db", str(db))
     assert "interrupted" in r.stdout and f"{s['observations']}/{n}" in r.stdout

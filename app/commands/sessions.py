@@ -38,7 +38,9 @@ def session_summary(s) -> dict:
             "stand": s.stand, "operation": s.operation, "started": s.started,
             "finished": s.finished, "observations": s.n_observations,
             "planned_steps": s.planned_steps, "excluded": s.n_excluded, "results": s.n_results,
-            "software_version": s.software_version}
+            "software_version": s.software_version,
+            "status_note": getattr(s, "status_note", ""),
+            "host": s.host, "pid": s.pid}
 
 
 def _list(args) -> int:
