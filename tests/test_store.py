@@ -385,3 +385,17 @@ def test_solution_and_its_frame_snapshot_are_one_transaction(tmp_path):
     ((_, _, label, graph),) = s.frame_snapshots(sid)
     assert label == f"solution {sol}" and graph == {"edges": [1]}
     s.close()
+
+
+def test_default_database_is_in_the_user_data_directory(tmp_path, monkeypatch):
+    import platformdirs
+
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "xdg"))
+    expected = tmp_path / "xdg" / "staralign" / "staralign.sqlite"
+    if sys.platform.startswith("linux"):
+        assert st.default_db_path() == expected
+    assert st.default_db_path().parent == __import__("pathlib").Path(
+        platformdirs.user_data_dir("staralign"))
+    s = st.open_store()  # no path: the default, created with its directory
+    assert s.path == st.default_db_path() and s.path.exists()
+    s.close()
