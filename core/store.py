@@ -14,7 +14,14 @@ so a caller may acknowledge an observation to the operator as soon as
 
 Safety of foreign files: :func:`open_store` inspects an existing file *read-only* first (SQLite
 header, ``application_id``, page count against file size, ``PRAGMA quick_check``) and raises a
-:class:`StoreError` with a one-line explanation; such a file is never written to.
+:class:`StoreError` with a one-line explanation; such a file is never written to, and nothing
+is created next to a file that is not ours (``immutable=1``, or a temporary copy when it has a
+pending write-ahead log).
+
+Interrupted sessions: a session is stored as ``running`` with the identity of the process that
+runs it (host, boot id, pid, process start time); it reads as ``interrupted``
+(:attr:`Session.effective_status`, with the reason in :attr:`Session.status_note`) once that
+process is gone, see :func:`runner_alive`.
 """
 from __future__ import annotations
 
