@@ -5,7 +5,9 @@
   from the script fails at once with both byte strings; unused pairs fail at the end.
 * :class:`ScriptedTransport`: the fake transport behind it. A reply of ``None`` means the
   instrument stays silent (the next read times out immediately, no waiting); a reply that is an
-  exception instance is raised by the next read (e.g. ``DeviceDisconnected``).
+  exception instance is raised by the next read (e.g. ``DeviceDisconnected``). A reply without
+  a line end times out like a cut line: the ``DeviceTimeout`` carries the bytes as
+  ``exc.partial``, as :class:`~staralign.plugins.transport.SerialTransport` does.
 * :func:`check_plugin` / :func:`assert_plugin_conforms`: the conformance kit. It reads a
   plugin's manifest the way discovery does, validates it, imports the factory, and (given a
   transcript or a live device) checks the device against the protocols of
@@ -62,7 +64,9 @@ class ScriptedTransport:
         if self._pending_exc is not None:
             exc, self._pending_exc = self._pending_exc, None
             raise exc
-        raise dv.DeviceTimeout(f"scripted instrument is silent (timeout {timeout:g} s)")
+        exc = dv.DeviceTimeout(f"scripted instrument is silent (timeout {timeout:g} s)")
+        exc.partial = bytes(self._buf)  # type: ignore[attr-defined]  # as SerialTransport
+        raise exc
 
     def reset_input(self) -> None:
         self.resets += 1

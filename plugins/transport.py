@@ -35,8 +35,12 @@ def _line_errors() -> tuple[type[BaseException], ...]:
 
 
 class SerialTransport:
-    def __init__(self, settings: TransportSettings):
+    def __init__(self, settings: TransportSettings, line_gap_s: float | None = None):
         self.settings = settings
+        #: a line whose bytes stop arriving for this long before its terminator is cut off:
+        #: ``read_line`` then times out early (``DeviceTimeout`` with ``partial``) instead of
+        #: waiting out a long command timeout on garbage (None: wait the whole timeout)
+        self.line_gap_s = line_gap_s
         self._ser = None
         self._buf = bytearray()
 
@@ -103,8 +107,11 @@ class SerialTransport:
             raise DeviceTimeout(f"only {n} of {len(data)} bytes written to {self.settings.port}")
 
     def read_line(self, timeout: float, terminator: bytes = b"\n") -> bytes:
+        """One line (terminator included). On timeout the :class:`DeviceTimeout` carries the
+        bytes received without a terminator as ``exc.partial`` (they stay buffered)."""
         ser = self._port()
         deadline = time.monotonic() + timeout
+        last_rx = time.monotonic()
         while True:
             i = self._buf.find(terminator)
             if i >= 0:
@@ -117,11 +124,23 @@ class SerialTransport:
                                           f"{MAX_LINE} bytes (garbage or wrong baud rate?)")
             if self._ser is not ser:
                 raise self._closed_meanwhile("waiting for a reply")
-            remaining = deadline - time.monotonic()
-            if remaining <= 0:
+            now = time.monotonic()
+            remaining = deadline - now
+            cut = bool(self._buf) and self.line_gap_s is not None and \
+                now - last_rx > self.line_gap_s
+            if remaining <= 0 or cut:
                 partial = bytes(self._buf[:40])
-                raise DeviceTimeout(f"no reply from {self.settings.port} within {timeout:g} s"
-                                    + (f" (partial {partial!r})" if partial else ""))
+                port = self.settings.port
+                if not partial:
+                    text = f"no reply from {port} within {timeout:g} s"
+                elif cut:
+                    text = (f"no line end from {port} {now - last_rx:.2g} s after the last "
+                            f"byte (partial {partial!r})")
+                else:
+                    text = f"no line end from {port} within {timeout:g} s (partial {partial!r})"
+                exc = DeviceTimeout(text)
+                exc.partial = bytes(self._buf)  # type: ignore[attr-defined]
+                raise exc
             try:
                 ser.timeout = min(remaining, _POLL_S)
                 chunk = ser.read(max(1, ser.in_waiting))
@@ -135,6 +154,7 @@ class SerialTransport:
                 raise
             if chunk:
                 self._buf += chunk
+                last_rx = time.monotonic()
 
     def reset_input(self) -> None:
         self._buf.clear()
@@ -153,5 +173,7 @@ def _describe(exc: BaseException) -> str:
     return str(exc)
 
 
-def open_transport(port: str, baud: int = 9600, timeout_s: float = 3.0) -> SerialTransport:
-    return SerialTransport(TransportSettings(port=port, baud=baud, timeout_s=timeout_s)).open()
+def open_transport(port: str, baud: int = 9600, timeout_s: float = 3.0,
+                   line_gap_s: float | None = None) -> SerialTransport:
+    return SerialTransport(TransportSettings(port=port, baud=baud, timeout_s=timeout_s),
+                           line_gap_s).open()

@@ -167,6 +167,28 @@ def test_star_tracker_faults_over_loopback():
         st.close()
 
 
+def test_star_tracker_garbage_costs_at_most_the_configured_timeout():
+    """Garbage (a full line, or bytes without a line end) ends a read with a long command
+    timeout within the link timeout; the next exchange is in step."""
+    import time
+
+    with start_sim_devices() as sims:
+        st = SerialStarTracker(port=sims.star_tracker.url, timeout_s=0.3)
+        st.connect()
+        f = sims.star_tracker.faults
+        try:
+            for text in (b"$CEN,2,0,0*FF\r\n", b"\x00\xff$CEN,"):
+                f.garbage(text)
+                t0 = time.monotonic()
+                with pytest.raises(dv.DeviceProtocolError, match="garbled"):
+                    st.read_stars(dv.ReadStars(timeout_s=20.0))
+                assert time.monotonic() - t0 < 1.2
+                assert len(st.read_stars().stars) == 1
+            assert st.bad_lines == 2
+        finally:
+            st.close()
+
+
 def test_execute_dispatches_typed_commands():
     dev = ManualTheodolite()
     dev.submit("1", "2")

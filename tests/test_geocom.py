@@ -62,8 +62,8 @@ def test_face_two_and_inclination_mode_and_positioning():
 
 @pytest.mark.parametrize("rc,name", [
     (1283, "GRC_TMC_NO_FULL_CORRECTION"), (1284, "GRC_TMC_ACCURACY_GUARANTEE"),
-    (1285, "GRC_TMC_ANGLE_OK"), (1288, "GRC_TMC_ANGLE_NO_FULL_CORRECTION"),
-    (1289, "GRC_TMC_ANGLE_ACCURACY_GUARANTEE")])
+    (1285, "GRC_TMC_ANGLE_OK"), (1288, "GRC_TMC_ANGLE_NOT_FULL_CORR"),
+    (1289, "GRC_TMC_ANGLE_NO_ACC_GUARANTY")])
 def test_warning_codes_keep_the_angles(rc, name):
     script = [(q(2007, 1), b"%R1P,0,1:0,1\r\n"), (q(2003, 2, "1"), angle1_reply(2, rc))]
     with expected_protocol(LeicaGeoCOMTheodolite, script) as th:
@@ -80,6 +80,7 @@ def test_warning_codes_keep_the_angles(rc, name):
     (b"%R1P,0,2:0,1.0,2.0\r\n", dv.DeviceProtocolError, "expected more"),
     (b"%R1P,0,2:0,abc,1,1,1,1,1,1,1,0\r\n", dv.DeviceProtocolError, "not a number"),
     (b"\x15\x00garbage\r\n", dv.DeviceProtocolError, "garbled"),
+    (b"%R1P,0,2:0,1.2", dv.DeviceProtocolError, "no line end"),  # line cut mid-reply
     (None, dv.DeviceTimeout, "no reply to TMC_GetAngle1"),
     (dv.DeviceDisconnected("cable pulled"), dv.DeviceDisconnected, "cable pulled"),
 ])
@@ -176,6 +177,40 @@ def test_loopback_dropped_garbage_noise_codes(sim):
         assert r.circle == "II" and r.v_deg == pytest.approx(270.0)
     finally:
         th.close()
+
+
+def test_garbage_costs_at_most_the_configured_timeout(sim):
+    """A garbled reply to a 30 s motorised move ends the exchange within the link timeout
+    (``timeout_s``), not after the move's 30 s; the stream is in step afterwards."""
+    th = connect(sim, timeout=0.4)
+    f = sim.theodolite.faults
+    try:
+        for fault in (lambda: f.garbage(), lambda: f.garbage(b"\xff\xfe%R1P,0,")):  # no EOL
+            fault()
+            t0 = time.monotonic()
+            with pytest.raises(dv.DeviceProtocolError, match="garbled"):
+                th.position(dv.PositionTo(math.radians(20.0), math.radians(70.0),
+                                          timeout_s=30.0))
+            assert time.monotonic() - t0 < 1.5
+            r = th.read_angles()  # the move happened; the next exchange is clean
+            assert (r.hz_deg, r.v_deg) == pytest.approx((20.0, 70.0), abs=1e-9)
+        assert th.client.garbage_lines == 2
+        f.delay(0.6)  # a slow but valid reply within the command's timeout is still awaited
+        th.position(dv.PositionTo(math.radians(21.0), math.radians(70.0), timeout_s=2.0))
+        assert th.read_angles().hz_deg == pytest.approx(21.0, abs=1e-9)
+    finally:
+        th.close()
+
+
+def test_return_code_table_matches_the_geocom_reference():
+    """Names and numbers of the TMC codes per the Leica GeoCOM reference (TPS1200), which
+    geocompy's return-code table repeats; 1283 and 1284 are easily swapped."""
+    ref = {1283: "TMC_NO_FULL_CORRECTION", 1284: "TMC_ACCURACY_GUARANTEE",
+           1285: "TMC_ANGLE_OK", 1288: "TMC_ANGLE_NOT_FULL_CORR",
+           1289: "TMC_ANGLE_NO_ACC_GUARANTY", 1290: "TMC_ANGLE_ERROR", 1293: "TMC_BUSY"}
+    for code, name in ref.items():
+        assert geocom.code_name(code) == "GRC_" + name
+    assert geocom.ANGLE_WARNINGS == {1283, 1284, 1285, 1288, 1289}
 
 
 def test_loopback_disconnect_mid_read(sim):

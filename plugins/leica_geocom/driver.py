@@ -54,7 +54,12 @@ class LeicaGeoCOMTheodolite:
         self.inclination = inclination
         self._transport = transport
         self._owns_transport = transport is None
-        self._client: GeoComClient | None = None if transport is None else GeoComClient(transport)
+        self._client: GeoComClient | None = (None if transport is None
+                                             else self._new_client(transport))
+
+    def _new_client(self, transport: Transport) -> GeoComClient:
+        # garbage ends an exchange within the configured timeout, whatever the command's own
+        return GeoComClient(transport, garbage_grace_s=self.settings.timeout_s)
 
     # ---- lifecycle
     def connect(self, timeout: float | None = None) -> None:
@@ -62,8 +67,9 @@ class LeicaGeoCOMTheodolite:
         if self._client is None:
             from staralign.plugins.transport import SerialTransport
 
-            self._transport = SerialTransport(self.settings).open()
-            self._client = GeoComClient(self._transport)
+            self._transport = SerialTransport(self.settings,
+                                              line_gap_s=self.settings.timeout_s).open()
+            self._client = self._new_client(self._transport)
         reply = self._client.request(0, (), t)  # COM_NullProc: is anybody there?
         _check_rc(reply, "COM_NullProc")
 

@@ -6,8 +6,18 @@ request and **only accepts the reply carrying the same id**: a late reply to an 
 (one that timed out) is discarded, never taken as the answer to the current one; garbage lines
 are skipped too. After a timeout or garbage the input buffer is flushed before the next request.
 
-Return-code names and meanings follow the GeoCOM reference manuals (TPS1100/TPS1200); the TMC
-warnings 1283, 1284, 1285, 1288 and 1289 come with valid angles.
+**Garbage is bounded by the link timeout.** Once a garbled line has arrived the instrument has
+answered, if unreadably: the client then waits at most ``garbage_grace_s`` more (the driver
+sets it to its configured ``timeout_s``) for a valid reply, not the rest of a long command
+timeout (a motorised ``AUT_MakePositioning`` may be given 30 s), and raises
+:class:`DeviceProtocolError`. Bytes without a line end when the time runs out (wrong baud
+rate, a line cut mid-reply) are reported as garbled too, not as "no reply".
+
+Return-code names and meanings follow the Leica GeoCOM reference manuals (TPS1100/TPS1200,
+cross-checked against geocompy's ``tps1200p/grc.py``): the TMC codes 1283
+``TMC_NO_FULL_CORRECTION``, 1284 ``TMC_ACCURACY_GUARANTEE``, 1285 ``TMC_ANGLE_OK``, 1288
+``TMC_ANGLE_NOT_FULL_CORR`` and 1289 ``TMC_ANGLE_NO_ACC_GUARANTY`` come with valid angles;
+1290 ``TMC_ANGLE_ERROR`` does not.
 """
 from __future__ import annotations
 
@@ -68,9 +78,9 @@ RETURN_CODES: dict[int, tuple[str, str]] = {
     1283: ("GRC_TMC_NO_FULL_CORRECTION", "measurement without full correction"),
     1284: ("GRC_TMC_ACCURACY_GUARANTEE", "accuracy can not be guaranteed"),
     1285: ("GRC_TMC_ANGLE_OK", "only the angle measurement is valid (no distance)"),
-    1288: ("GRC_TMC_ANGLE_NO_FULL_CORRECTION",
+    1288: ("GRC_TMC_ANGLE_NOT_FULL_CORR",
            "only the angle measurement is valid, without full correction"),
-    1289: ("GRC_TMC_ANGLE_ACCURACY_GUARANTEE",
+    1289: ("GRC_TMC_ANGLE_NO_ACC_GUARANTY",
            "only the angle measurement is valid, accuracy can not be guaranteed"),
     1290: ("GRC_TMC_ANGLE_ERROR", "no angle measurement (check the inclination mode)"),
     1291: ("GRC_TMC_DIST_PPM", "wrong PPM or MM setting on the EDM"),
@@ -179,8 +189,12 @@ def format_param(p) -> str:
 class GeoComClient:
     """Numbered GeoCOM RPCs over a transport. Thread-safe (one request at a time)."""
 
-    def __init__(self, transport: Transport, first_tr: int = 1):
+    def __init__(self, transport: Transport, first_tr: int = 1,
+                 garbage_grace_s: float | None = None):
         self.transport = transport
+        #: after a garbled line, wait at most this long for a valid reply (None: the whole
+        #: request timeout)
+        self.garbage_grace_s = garbage_grace_s
         self._tr = first_tr
         self._dirty = False
         self._lock = threading.Lock()
@@ -215,8 +229,12 @@ class GeoComClient:
                     if remaining <= 0:
                         raise DeviceTimeout("deadline passed")
                     raw = self.transport.read_line(remaining, b"\n")
-                except DeviceTimeout:
+                except DeviceTimeout as exc:
                     self._dirty = True
+                    partial = getattr(exc, "partial", b"")
+                    if garbage is None and partial:
+                        self.garbage_lines += 1
+                        garbage = partial.decode("ascii", errors="replace") + " (no line end)"
                     if garbage is not None:
                         raise DeviceProtocolError(
                             f"garbled reply to {name}: {garbage[:60]!r}") from None
@@ -230,6 +248,8 @@ class GeoComClient:
                 m = _REPLY.match(text)
                 if not m:
                     self.garbage_lines += 1
+                    if garbage is None and self.garbage_grace_s is not None:
+                        deadline = min(deadline, time.monotonic() + self.garbage_grace_s)
                     garbage = text
                     continue
                 com_rc, rtr, rc, vals = int(m[1]), int(m[2]), int(m[3]), m[4]

@@ -59,7 +59,8 @@ class SerialStarTracker:
         if self._transport is None:
             from staralign.plugins.transport import SerialTransport
 
-            self._transport = SerialTransport(self.settings).open()
+            self._transport = SerialTransport(self.settings,
+                                              line_gap_s=self.settings.timeout_s).open()
         self.identity(GetIdentity(self.settings.timeout_s if timeout is None else timeout))
 
     def close(self) -> None:
@@ -89,8 +90,12 @@ class SerialStarTracker:
                     if remaining <= 0:
                         raise DeviceTimeout("deadline passed")
                     line = self._transport.read_line(remaining, b"\n")
-                except DeviceTimeout:
+                except DeviceTimeout as exc:
                     self._dirty = True
+                    partial = getattr(exc, "partial", b"")
+                    if bad is None and partial:
+                        self.bad_lines += 1
+                        bad = f"no line end after {partial[:40]!r}"
                     if bad is not None:
                         raise DeviceProtocolError(f"garbled reply to {command}: {bad}") from None
                     raise DeviceTimeout(f"no reply to {command} within {timeout:g} s") from None
@@ -103,6 +108,8 @@ class SerialStarTracker:
                     msg = Message.parse(unframe(line))
                 except DeviceProtocolError as exc:
                     self.bad_lines += 1
+                    if bad is None:  # answered, if unreadably: wait at most the link timeout
+                        deadline = min(deadline, time.monotonic() + self.settings.timeout_s)
                     bad = str(exc)
                     continue
                 if msg.seq != seq:
