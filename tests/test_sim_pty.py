@@ -243,3 +243,76 @@ def test_cli_device_read_over_pty(sims):
                   "--timeout", "0.3")
     assert out.returncode == 3 and "no reply" in out.stderr
     assert len(out.stderr.strip().splitlines()) == 1 and "Traceback" not in out.stderr
+
+
+def test_cli_simulate_devices_pty_serves_real_serial_ports():
+    import signal
+
+    p = subprocess.Popen([sys.executable, "-m", "staralign", "simulate", "devices", "--pty",
+                          "--json", "--seconds", "60"], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    try:
+        doc = json.loads(p.stdout.readline())
+        assert doc["transport"] == "pty"
+        th_port, st_port = doc["theodolite"]["url"], doc["star_tracker"]["url"]
+        assert th_port.startswith("/dev/") and os.isatty(fd := os.open(th_port, os.O_RDWR))
+        os.close(fd)
+        th = LeicaGeoCOMTheodolite(th_port, timeout_s=5.0)
+        st = SerialStarTracker(st_port, timeout_s=5.0)
+        th.connect()
+        st.connect()
+        th.position(dv.PositionTo(math.radians(1.0), math.radians(90.5)))
+        r = th.read_angles()
+        u = st.read_stars(dv.ReadStars("vectors")).stars[0].vector
+        th.close()
+        st.close()
+        assert r.hz_deg == pytest.approx(1.0, abs=1e-9) and r.circle == "I"
+        m = SimStand().m_int_from_t  # the nominal stand of the command
+        assert np.allclose(u, expected_star_vector(m, 1.0, 90.5), atol=1e-8)
+    finally:
+        p.send_signal(signal.SIGINT)
+        rc = p.wait(timeout=20)
+    assert rc == 0, p.stderr.read()
+
+
+def test_cli_simulate_devices_reports_a_renamed_pty(monkeypatch, capsys):
+    """After a simulated unplug the kernel may give the re-opened pty another name: the
+    command prints the new one."""
+    import argparse
+    import threading
+
+    from staralign.app.commands import simulate_devices as cmd
+    from staralign.plugins.sim_devices import servers
+
+    started = []
+    real = servers.start_sim_devices
+
+    def spy(*a, **kw):
+        started.append(real(*a, **kw))
+        return started[-1]
+
+    monkeypatch.setattr(servers, "start_sim_devices", spy)
+    parser = argparse.ArgumentParser()
+    cmd.register(parser.add_subparsers())
+    args = parser.parse_args(["devices", "--pty", "--seconds", "1.5"])
+    t = threading.Thread(target=lambda: started.append(args.func(args)))
+    t.start()
+    while not started:
+        time.sleep(0.02)
+    sims = started[0]
+    old = sims.theodolite.url
+    keep = os.open(old, os.O_RDWR | os.O_NOCTTY)  # holds the old number: the new pair differs
+    try:
+        th = LeicaGeoCOMTheodolite(old, timeout_s=1.0)
+        th.connect()
+        sims.theodolite.faults.disconnect()
+        with pytest.raises(dv.DeviceDisconnected):
+            th.read_angles()
+        th.close()
+        new = sims.theodolite.url
+        t.join(10)
+    finally:
+        os.close(keep)
+    assert started[-1] == 0 and new != old
+    out = capsys.readouterr().out
+    assert old in out and f"theodolite port is now {new}" in out

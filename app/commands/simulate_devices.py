@@ -6,6 +6,10 @@ Starts the simulated projection theodolite (Leica GeoCOM) and star tracker (STL/
 :func:`~staralign.plugins.sim_devices.servers.start_sim_devices`), prints the pyserial URLs to
 connect to, and serves until Ctrl-C or ``--seconds``. The star tracker sees the star that the
 theodolite projects, wherever the theodolite is turned.
+
+``--pty`` (POSIX) serves them on pseudo-terminals instead: the printed ports are real serial
+devices (``/dev/pts/N``) that any serial program opens. If a simulated unplug gives a port a new
+name, the new name is printed (``--json``: one JSON line ``{"changed": ...}``).
 """
 from __future__ import annotations
 
@@ -20,12 +24,15 @@ def register(sub) -> None:
                         "loopback ports",
         description="Start the coupled simulated projection theodolite (GeoCOM, plugin "
                     "leica-geocom) and star tracker (STL/1, plugin serial-star-tracker) on "
-                    "127.0.0.1 and print their pyserial URLs (socket://127.0.0.1:PORT). Runs "
-                    "until Ctrl-C or --seconds.")
+                    "127.0.0.1 and print their pyserial URLs (socket://127.0.0.1:PORT), or with "
+                    "--pty on pseudo-terminals (/dev/pts/N). Runs until Ctrl-C or --seconds.")
     p.add_argument("--theodolite-port", type=int, default=0, metavar="N",
                    help="TCP port of the theodolite (default: any free port)")
     p.add_argument("--star-tracker-port", type=int, default=0, metavar="N",
                    help="TCP port of the star tracker (default: any free port)")
+    p.add_argument("--pty", action="store_true",
+                   help="serve on pseudo-terminal serial ports (/dev/pts/N, POSIX) instead of "
+                        "loopback TCP; the --*-port options are then unused")
     p.add_argument("--misaligned", action="store_true",
                    help="rotate the star tracker by (30, -20, 45) arcsec from nominal")
     p.add_argument("--theodolite-sigma-arcsec", type=float, default=0.0, metavar="S",
@@ -60,14 +67,20 @@ def run(args) -> int:
     kw = {"theodolite_sigma_arcsec": args.theodolite_sigma_arcsec,
           "star_sigma_arcsec": args.star_sigma_arcsec, "seed": args.seed}
     stand = SimStand.misaligned(**kw) if args.misaligned else SimStand(**kw)
+    transport = "pty" if args.pty else "socket"
+    if args.pty and (args.theodolite_port or args.star_tracker_port):
+        print("note: --pty serves on pseudo-terminals; the --*-port options are unused",
+              file=sys.stderr)
     try:
-        sims = start_sim_devices(stand, args.theodolite_port, args.star_tracker_port)
+        sims = start_sim_devices(stand, args.theodolite_port, args.star_tracker_port,
+                                 transport=transport)
     except OSError as exc:
         return _error(f"cannot start the simulated devices: {exc}")
     th, st = sims.theodolite.url, sims.star_tracker.url
     try:
         if args.json:
-            print(json.dumps({"theodolite": {"url": th, "protocol": "GeoCOM",
+            print(json.dumps({"transport": transport,
+                              "theodolite": {"url": th, "protocol": "GeoCOM",
                                              "plugin": "leica-geocom"},
                               "star_tracker": {"url": st, "protocol": "STL/1",
                                                "plugin": "serial-star-tracker"}}), flush=True)
@@ -78,8 +91,19 @@ def run(args) -> int:
             until = "Ctrl-C" if not args.seconds else f"{args.seconds:g} s or Ctrl-C"
             print(f"serving until {until}", file=sys.stderr, flush=True)
         t0 = time.monotonic()
+        shown = {"theodolite": th, "star_tracker": st}
         while not args.seconds or time.monotonic() - t0 < args.seconds:
             time.sleep(min(0.2, args.seconds or 0.2))
+            for name, server in (("theodolite", sims.theodolite),
+                                 ("star_tracker", sims.star_tracker)):
+                url = server.url  # a pty re-plugged after a disconnect may get a new name
+                if url != shown[name]:
+                    shown[name] = url
+                    if args.json:
+                        print(json.dumps({"changed": {name: {"url": url}}}), flush=True)
+                    else:
+                        print(f"{name.replace('_', ' ')} port is now {url} (re-plugged after "
+                              f"a disconnect)", flush=True)
     except KeyboardInterrupt:
         pass
     finally:
