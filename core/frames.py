@@ -487,7 +487,7 @@ class _TreeSolution:
         queue = deque([root])
         edges = graph._edges
         adj = graph._adj
-        notes = []
+        notes: dict[str, str] = {}  # frame -> note of the edge to its parent
         while queue:
             u = queue.popleft()
             au, su, du = att[u], pre[u], depth[u] + 1
@@ -496,7 +496,7 @@ class _TreeSolution:
                     continue
                 e = edges[eids[0]]
                 if e.note:
-                    notes.append(e.note)
+                    notes[v] = e.note
                 parent[v] = u
                 depth[v] = du
                 if e.src == u:  # M = M[v <- u]  ->  A_v = A_u M^T; cov in u axes
@@ -535,6 +535,10 @@ class _TreeSolution:
             down.append(y)
             x = parent[x]
             y = parent[y]
+        notes = self.notes
+        # the edges used are those from each path frame but the meeting point x to its parent
+        used = [notes[f] for f in up if f in notes] + [notes[f] for f in down if f in notes] \
+            if notes else []
         up.append(x)
         up.extend(reversed(down))
         pre = self.pre
@@ -542,7 +546,7 @@ class _TreeSolution:
         c_root = pre[a] + pre[b] - 2.0 * pre[x]
         c_a = aa.T @ c_root @ aa
         m = self.att[b].T @ aa
-        return Transition(a, b, m, c_a, up, list(self.notes), "tree")
+        return Transition(a, b, m, c_a, up, used, "tree")
 
 
 class _FusedSolution:
@@ -892,6 +896,8 @@ class FrameGraph:
         return list(self._adj[frame])
 
     def _need(self, frame) -> None:
+        if not isinstance(frame, str):
+            raise UnknownFrameError(frame, f"frame names are strings, got {frame!r}")
         if frame not in self._frames:
             raise UnknownFrameError(frame)
 
@@ -1170,7 +1176,10 @@ class FrameGraph:
         if path is not None:
             return self._path_transition(a, b, list(path))
         comp = self._comp if self._comp is not None else self._components()
-        ka, kb = comp.get(a), comp.get(b)
+        try:
+            ka, kb = comp.get(a), comp.get(b)
+        except TypeError:  # unhashable: not a frame name
+            ka = kb = None
         if ka is None or kb is None or ka != kb:
             self._pair_component(a, b)  # raises the right error
         k = ka

@@ -497,3 +497,122 @@ def test_inverse_neighbors_components_and_direction_roll():
     assert g.connected("int", "cube") and len(g) == 2 and "int" in g
     assert [e.id for e in g.edges("cube")] == [0] and g.edges_between("cube", "int")[0].id == 0
     assert np.allclose(g.edge(0).cov("cube"), m @ g.edge(0).cov("int") @ m.T)
+
+
+# --------------------------------------------------------------------------- validation paths
+
+def _bad_matrices():
+    r = rot([0.1, 0.2, 0.3])
+    nan, inf = r.copy(), r.copy()
+    nan[1, 2] = np.nan
+    inf[0, 0] = np.inf
+    return [(nan, "NaN"), (inf, "NaN or infinite"), (np.diag([1.0, 1.0, -1.0]), "left-handed"),
+            (r + 1e-4, "not orthonormal"), (np.zeros((3, 3)), "singular"),
+            (r[:2], "shape"), (np.round(r, 5) * (1 + 3e-6), "not orthonormal")]
+
+
+def _bad_covs():
+    good = np.diag([1e-10, 2e-10, 3e-10])
+    nan, inf = good.copy(), good.copy()
+    nan[0, 1] = nan[1, 0] = np.nan
+    inf[2, 2] = np.inf
+    asym = good.copy()
+    asym[0, 1] = 5e-11
+    ill = np.diag([1e-10, 1e-10, 1e-24])
+    return [(nan, "NaN"), (inf, "NaN or infinity"), (asym, "symmetric"),
+            (np.diag([1e-10, -1e-10, 1e-10]), "positive semi-definite"),
+            (np.diag([1e-10, 0.0, 1e-10]), "singular"), (ill, "singular"),
+            (np.zeros((3, 2)), "3x3")]
+
+
+@pytest.mark.parametrize("as_list", [False, True])
+@pytest.mark.parametrize("k", range(7))
+def test_bad_matrix_refused_as_array_or_list(k, as_list):
+    """The fast path for ndarrays must refuse exactly what the full check refuses."""
+    m, why = _bad_matrices()[k]
+    g = FrameGraph()
+    with pytest.raises(InvalidMatrixError, match=f"edge #0 'a' -> 'b'.*{why}"):
+        g.add_transition("a", "b", m.tolist() if as_list else m, sigma_arcsec=1)
+    assert len(g) == 0 and g.edges() == []
+
+
+@pytest.mark.parametrize("as_list", [False, True])
+@pytest.mark.parametrize("k", range(7))
+def test_bad_cov_refused_as_array_or_list(k, as_list):
+    c, why = _bad_covs()[k]
+    g = FrameGraph()
+    with pytest.raises(InvalidEdgeError, match=f"edge #0 'a' -> 'b'.*{why}"):
+        g.add_transition("a", "b", np.eye(3), cov=c.tolist() if as_list else c)
+    assert len(g) == 0
+
+
+def test_fast_and_full_validation_store_the_same():
+    rng = np.random.default_rng(12)
+    m = rand_rot(rng)
+    q = rand_rot(rng)
+    c = q @ np.diag(np.array([3.0, 8.0, 20.0]) ** 2 * ARCSEC**2) @ q.T   # symmetric to round-off
+    g = FrameGraph()
+    e1 = g.add_transition("a", "b", m, cov=c)                          # ndarrays: fast path
+    e2 = g.add_transition("a", "b", m.tolist(), cov=c.tolist())        # lists: full checks
+    assert np.array_equal(e1.matrix, m) and np.array_equal(e2.matrix, m)
+    assert np.array_equal(e1.cov_src, e2.cov_src)
+    assert np.array_equal(e1.cov_src, e1.cov_src.T) and rel(e1.cov_src, c) < 1e-14
+    assert e1.matrix is not m and e1.cov_src is not c                  # copies, not views
+    m_in = m.copy()
+    e3 = g.add_transition("a", "b", m_in, sigma_arcsec=2)
+    m_in[:] = 0.0
+    assert np.array_equal(e3.matrix, m)
+    # sigma given as int, float, tuple of numpy floats, list or ndarray: one diagonal cov
+    ref = np.diag((np.array([2.0, 3.0, 4.0]) * ARCSEC) ** 2)
+    for sig in ((2, 3, 4), [2.0, 3.0, 4.0], tuple(np.array([2.0, 3.0, 4.0])),
+                np.array([2, 3, 4])):
+        assert np.array_equal(g.add_transition("a", "b", m, sigma_arcsec=sig).cov_src, ref)
+    for sig in (5, 5.0, np.float64(5.0), np.array(5.0)):
+        e = g.add_transition("a", "b", m, sigma_arcsec=sig)
+        assert np.array_equal(e.cov_src, np.eye(3) * (5 * ARCSEC) ** 2)
+    for bad, why in (((1, np.nan, 1), "NaN"), ((1, -1, 1), "negative"), ((1, 2), "3 values"),
+                     ((0, 1, 1), "zero on some axes"), ("x", "not numeric"),
+                     (math.inf, "NaN or infinity")):
+        with pytest.raises(InvalidEdgeError, match=why):
+            g.add_transition("a", "b", m, sigma_arcsec=bad)
+    assert g.add_transition("a", "b", m, sigma_arcsec=(0, 0, 0)).exact
+
+
+def test_reorthonormalisation_note_follows_the_edge():
+    """A typed matrix (6 decimals) is accepted with a note, which goes with every result that
+    uses the edge, and only with those."""
+    rng = np.random.default_rng(31)
+    typed = np.round(rand_rot(rng), 6)
+    g = FrameGraph()
+    g.add_transition("int", "cube", rand_rot(rng), sigma_arcsec=3)
+    e = g.add_transition("cube", "bracket", typed, sigma_arcsec=5)     # the typed edge
+    g.add_transition("int", "mount", rand_rot(rng), sigma_arcsec=7)
+    assert e.note and "re-orthonormalised" in e.note and "edge #1 'cube' -> 'bracket'" in e.note
+    assert g.notes == [e.note]
+    assert np.abs(e.matrix - typed).max() <= 1e-6
+    assert np.abs(e.matrix @ e.matrix.T - np.eye(3)).max() < 1e-14 and np.linalg.det(e.matrix) > 0
+    assert g.transition("mount", "bracket").notes == [e.note]          # tree, through the edge
+    assert g.transition("mount", "cube").notes == []                   # tree, not through it
+    assert g.transition("int", "bracket", path=["int", "cube", "bracket"]).notes == [e.note]
+    assert g.transition("int", "cube", path=["int", "cube"]).notes == []
+    g.add_transition("bracket", "int", rand_rot(rng), sigma_arcsec=4)  # closes a loop
+    t = g.transition("int", "cube")
+    assert t.method == "fused" and t.notes == [e.note]
+    assert e.note in g.fusion_stats("int").notes
+    h = FrameGraph.from_dict(json.loads(json.dumps(g.to_dict())))
+    assert h.edge(1).note == e.note and h.notes == g.notes
+    # five decimals is worse than 1e-6: refused, naming the edge
+    with pytest.raises(InvalidMatrixError, match="edge #4 'cube' -> 'x'.*not orthonormal"):
+        g.add_transition("cube", "x", np.round(rand_rot(rng), 6) * (1 + 3e-6))
+
+
+def test_non_string_frame_names():
+    g = FrameGraph()
+    g.add_transition("a", "b", np.eye(3), sigma_arcsec=1)
+    for a, b in ((["a"], "b"), (1, "a"), ("a", None)):
+        with pytest.raises(UnknownFrameError, match="frame names are strings"):
+            g.transition(a, b)
+    with pytest.raises(FrameGraphError, match="non-empty strings"):
+        g.add_transition("a", 3, np.eye(3))
+    with pytest.raises(FrameGraphError, match="non-empty strings"):
+        g.add_transition(" ", "b", np.eye(3))

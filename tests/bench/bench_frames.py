@@ -55,6 +55,29 @@ def timed(fn, min_time=0.3, max_rep=200, min_rep=3, keep=False):
     return (med, out) if keep else med
 
 
+def timed_interleaved(fns, rounds=25, batch_time=0.01):
+    """Median per-call wall time (s) of each of ``fns``, measured in alternating batches.
+
+    Each round runs every function once in a batch of calls sized to take ~``batch_time``, in
+    turn, so that load from other processes on a shared machine hits all of them alike.
+    """
+    reps = []
+    for fn in fns:
+        fn()  # warm-up (imports, caches of the library itself)
+        t0 = time.perf_counter()
+        fn()
+        one = max(time.perf_counter() - t0, 1e-7)
+        reps.append(max(1, int(batch_time / one)))
+    times = [[] for _ in fns]
+    for _ in range(rounds):
+        for k, fn in enumerate(fns):
+            t0 = time.perf_counter()
+            for _ in range(reps[k]):
+                fn()
+            times[k].append((time.perf_counter() - t0) / reps[k])
+    return [statistics.median(t) for t in times]
+
+
 def fmt_t(s: float) -> str:
     if s < 1e-3:
         return f"{s * 1e6:.1f} us"
@@ -220,12 +243,13 @@ def bench_fusion(rows, checks, rng):
         checks.append((label, d_est, d_cov, g.fusion_stats("f0").iterations, iters))
 
         def fuse_only(g=g, a=a, b=b):
-            g._changed()
+            g._changed()  # drop every cached solution: the fusion runs again in full
             g.transition(f"f{a}", f"f{b}").cov(f"f{a}")
 
-        t_ours = timed(fuse_only)
-        t_ours_b = timed(lambda e=edges, a=a, b=b: ours_fused(e, a, b))
-        t_gt = timed(lambda e=edges, i=init, a=a, b=b: run_gtsam(e, i, a, b))
+        t_ours, t_ours_b, t_gt = timed_interleaved([
+            fuse_only,
+            lambda e=edges, a=a, b=b: ours_fused(e, a, b),
+            lambda e=edges, i=init, a=a, b=b: run_gtsam(e, i, a, b)])
         rows.append((f"fusion {label}", t_ours, t_gt, None,
                      1.0 if nf == 20 else None))
         rows.append((f"fusion {label}, incl. graph build", t_ours_b, t_gt, None,
@@ -235,6 +259,8 @@ def bench_fusion(rows, checks, rng):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="sizes 10 and 100 only")
+    ap.add_argument("--fusion-only", action="store_true",
+                    help="only the fusion comparison with GTSAM (skips pytransform3d)")
     ap.add_argument("--seed", type=int, default=20261214)
     args = ap.parse_args(argv)
     if TransformManager is None or gtsam is None:
@@ -246,8 +272,10 @@ def main(argv=None) -> int:
     checks: list = []
     print(f"python {platform.python_version()}, numpy {np.__version__}, "
           f"{platform.machine()}, {platform.processor() or platform.system()}", flush=True)
-    bench_build_lookup(rows, sizes, 300, rng)
-    bench_fusion(rows, checks, rng)
+    if not args.fusion_only:
+        bench_build_lookup(rows, sizes, 300, rng)
+    # its own generator: the same fusion graphs with and without --fusion-only
+    bench_fusion(rows, checks, np.random.default_rng([args.seed, 1]))
 
     print("\n| case | staralign | pytransform3d check=False / GTSAM | pytransform3d check=True "
           "| speed-up vs first | speed-up vs check=True | target |")
@@ -277,7 +305,7 @@ def main(argv=None) -> int:
           "each timed batch); pytransform3d the 4x4 matrix only.\nFusion: staralign = "
           "Gauss-Newton + marginal covariance of one pair on a built graph (and incl. building "
           "it); GTSAM = factor graph + Gauss-Newton + Marginals, initial values given "
-          "(their computation not timed).")
+          "(their computation not timed). Fusion timings: medians of 25 interleaved batches.")
     print(f"\nall targets met: {all_met}; fusion agrees with GTSAM: {ok}")
     return 0 if ok else 1
 
