@@ -28,7 +28,9 @@ Values here are in **arcseconds** (the budget is an edge artefact, like the pape
 
 A second part checks the paper's roll rule against the exact least-squares information matrix
 of vector observations (:func:`vector_lsq_sigmas`, :func:`roll_check`), and
-:func:`monte_carlo_internal_frame` is the hook for Monte Carlo runs with a simulator.
+:func:`monte_carlo_internal_frame` is the hook for Monte Carlo runs with a simulator; the
+virtual-stand Monte Carlo of a budget's own parameters is
+:func:`staralign.core.montecarlo.budget_study` (``staralign budget --monte-carlo N``).
 """
 from __future__ import annotations
 
@@ -372,8 +374,10 @@ def load_budget(path: str | pathlib.Path) -> Budget:
     p = pathlib.Path(path)
     try:
         doc = json.loads(p.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise BudgetError(f"{p}: not valid JSON: {exc}") from None
+    except OSError as exc:
+        raise BudgetError(f"cannot read {p}: {exc.strerror or exc}") from None
     return budget_from_dict(doc)
 
 

@@ -259,20 +259,78 @@ def test_monte_carlo_hook_matches_information_matrix():
     assert mc["ratio_z"] == pytest.approx(1.0, abs=0.12)
 
 
-def test_cli_budget_json_and_what_if():
-    run = [sys.executable, "-m", "staralign", "budget", "--json"]
-    out = json.loads(subprocess.run(run, capture_output=True, text=True, check=True).stdout)
-    table_rows = [r for r in out if r["kind"] == "table"]
-    for r in table_rows:
-        assert {"table", "item", "variant", "sigma_xy", "sigma_z", "printed_xy", "printed_z",
-                "flag"} <= set(r)
-        assert r["table"] in (3, 4, 5, 6)
-    assert sum(r["flag"] for r in table_rows) == sum(v[4] for v in EXPECTED.values())
-    assert any(r["kind"] == "roll_check" for r in out)
-    out2 = json.loads(subprocess.run(run + ["--set", "points=26"], capture_output=True,
-                                     text=True, check=True).stdout)
-    a = {(r["id"], r["variant"]): r for r in out2 if r["kind"] == "table"}
+SCHEMA = {"table", "item", "variant", "sigma_xy", "sigma_z", "printed_xy", "printed_z", "flag"}
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "staralign", "budget", *args],
+                          capture_output=True, text=True, timeout=120)
+
+
+def test_cli_budget_json_rows_follow_the_issue_schema(rows):
+    r = _cli("--json")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert isinstance(out, list) and len(out) == len(rows)
+    for row in out:  # every element is a table row, nothing else mixed in
+        assert SCHEMA <= set(row), row
+        assert row["table"] in (3, 4, 5, 6) and isinstance(row["item"], str)
+        assert row["variant"] in (None, "low", "high") and isinstance(row["flag"], bool)
+        ref = rows[(row["id"], row["variant"])]
+        if ref.printed is None:
+            assert row["printed_xy"] is None and row["printed_z"] is None
+        else:
+            assert (row["printed_xy"], row["printed_z"]) == (ref.printed.xy, ref.printed.z)
+        if ref.computed is not None:
+            assert row["sigma_xy"] == pytest.approx(ref.computed.xy, abs=1e-6)
+            assert row["sigma_z"] == pytest.approx(ref.computed.z, abs=1e-6)
+        assert row["flag"] is ref.flag
+    by = {(x["id"], x["variant"]): x for x in out}
+    # a single-valued row repeats its value in both fields
+    assert by[("transition6", None)]["sigma_xy"] == by[("transition6", None)]["sigma_z"] == \
+        pytest.approx(3 * sq(6), abs=1e-6)
+    assert by[("body_from_cube", None)]["printed_z"] == 11
+    # a range end is named by its variant
+    assert by[("via_cube", "high")]["printed_z"] == 38
+    assert by[("via_cube", "low")]["printed_z"] == 15
+    assert sum(x["flag"] for x in out) == sum(v[4] for v in EXPECTED.values())
+    # the roll-rule check rides on the internal-frame rows, for that variant's FOV
+    rc = {c["layout"]: c for c in by[("internal_frame", "high")]["roll_check"]}
+    assert rc["cross"]["fov_deg"] == 10 and rc["edge"]["exact_over_rule_z"] == \
+        pytest.approx(1.0, abs=0.02)
+    assert rc["cross"]["exact_over_rule_z"] > 2
+
+
+def test_cli_budget_what_if_and_errors():
+    out2 = json.loads(_cli("--json", "--set", "points=26").stdout)
+    a = {(r["id"], r["variant"]): r for r in out2}
     assert a[("via_cube", "low")]["model_z"] < a[("via_cube", "low")]["baseline_z"]
-    bad = subprocess.run([sys.executable, "-m", "staralign", "budget", "--set", "zz=1"],
-                         capture_output=True, text=True)
-    assert bad.returncode == 2 and "zz" in bad.stderr
+    # the comparison with the paper never moves
+    assert a[("via_cube", "low")]["sigma_z"] == pytest.approx(sq(10**2 + 11**2), abs=1e-6)
+    for args, words in ((("--set", "zz=1"), "zz"), (("--monte-carlo", "1"), "at least 2"),
+                        (("--file", "/nonexistent.json"), "nonexistent")):
+        bad = _cli(*args)
+        assert bad.returncode == 2 and words in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_cli_budget_help_points_to_the_planner():
+    r = _cli("--help")
+    assert "staralign plan" in r.stdout and "virtual stand" in r.stdout
+    text = _cli().stdout
+    assert "staralign plan" in text and "10 of 22 printed figures flagged" in text
+
+
+def test_cli_budget_monte_carlo_is_the_virtual_stand():
+    r = _cli("--json", "--monte-carlo", "3", "--set", "points=18")
+    assert r.returncode == 0, r.stderr
+    out = {(x["id"], x["variant"]): x for x in json.loads(r.stdout)}
+    sim = [k for k, x in out.items() if x["mc_xy"] is not None]
+    assert {k[0] for k in sim} == {"internal_frame", "cube_from_int", "mount_from_int",
+                                   "body_from_cube", "body_from_mount", "via_cube", "via_mount"}
+    inf = out[("internal_frame", "low")]
+    assert inf["mc_runs"] == 3 and inf["mc_roll_rule"]["scan"]["points_used"] == 18
+    assert inf["mc_predicted_z"] > 2 * inf["model_z"]  # solver: the roll rule is optimistic
+    assert out[("via_mount", "low")]["mc_nees"] > 0
+    assert SCHEMA <= set(inf) and inf["table"] == 5
+    txt = _cli("--monte-carlo", "2").stdout
+    assert "Monte Carlo on the virtual stand" in txt and "ring on the FOV edge" in txt

@@ -67,3 +67,52 @@ def test_cli_montecarlo_smoke():
     r = subprocess.run([sys.executable, "-m", "staralign.app.cli", "montecarlo", "--runs", "1"],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2
+
+
+# ------------------------------------------------------------------ budget --monte-carlo
+
+@pytest.fixture(scope="module")
+def budget_mc():
+    return MC.budget_study(B.paper_budget(), 12, seed=4, variants=["low"])
+
+
+def test_budget_study_simulates_the_budgets_own_parameters(budget_mc):
+    st = budget_mc
+    p = st.params["low"]
+    assert (p["points"], p["repeats"], p["fov_deg"]) == (14, 1, 20.0)
+    assert p["star_sigma"] == pytest.approx(1.0) and p["theodolite_sigma"] == pytest.approx(3.0)
+    mf = B.evaluate(B.paper_budget(), "low")["mount_frame"]
+    assert p["seat_interface"] == pytest.approx((mf.xy * 2 ** 0.5, mf.z * 2 ** 0.5))
+    model = B.evaluate(B.paper_budget(), "low")
+    assert {r.result for r in st.rows} == set(MC.BUDGET_QUANTITIES)
+    for r in st.rows:
+        assert (r.model_xy, r.model_z) == pytest.approx((model[r.result].xy, model[r.result].z))
+        # measured errors at the level the solver / propagation predicts
+        assert r.mc_xy == pytest.approx(r.predicted_xy, rel=0.45), r
+        assert r.mc_z == pytest.approx(r.predicted_z, rel=0.45), r
+        if r.nees is not None:
+            assert 1.5 < r.nees < 5.0, r
+    inf = st.row("internal_frame", "low")
+    assert inf.mc_xy == pytest.approx(inf.model_xy, rel=0.35)  # the direction rule holds
+    # the roll rule: far off for the paper's 1-degree cross, right for a ring at the FOV edge
+    assert st.scans["low"].z_over_rule_fov > 2.5
+    ring = st.rings["low"]
+    assert ring.layout == "ring" and ring.reach_deg == pytest.approx(9.0, abs=0.05)
+    assert 0.7 < ring.z_over_rule_fov < 1.45
+    assert ring.solver_z == pytest.approx(ring.rule_z_reach, rel=0.1)  # phi = 2 x radius: exact
+
+
+def test_budget_study_follows_what_ifs():
+    b = B.apply_overrides(B.paper_budget(), ["points=26", "theodolite=1.5", "repeats=2"])
+    st = MC.budget_study(b, 3, seed=1, variants=["low"])
+    p = st.params["low"]
+    assert (p["points"], p["repeats"], p["theodolite_sigma"]) == (26, 2, 1.5)
+    c = st.scans["low"]
+    assert c.used == 26 and c.repeats == 2
+    # solver-predicted sigma of the scan follows the better theodolite and the bigger scan
+    base = MC.budget_study(B.paper_budget(), 3, seed=1, variants=["low"]).scans["low"]
+    assert c.solver_xy < 0.6 * base.solver_xy and c.solver_z < 0.5 * base.solver_z
+    with pytest.raises(B.BudgetError, match="points >= 5"):
+        MC.budget_study(B.apply_overrides(B.paper_budget(), ["points=3"]), 3)
+    with pytest.raises(B.BudgetError, match="at least 2 runs"):
+        MC.budget_study(B.paper_budget(), 1)

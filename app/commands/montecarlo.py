@@ -15,14 +15,17 @@ def register(sub) -> None:
                     "sigma_z ~ sigma_xy*2/phi with phi = FOV, = the scan's reach, = twice its "
                     "RMS off-axis angle) and the chains M[body <- int] by cube and by mount "
                     "(a new spacecraft per run) against Table 3 and the propagated covariance. "
-                    "(staralign budget --monte-carlo runs a plain vector fit, not this.)")
+                    "'staralign budget --monte-carlo N' runs the same virtual stand with the "
+                    "budget's own parameters (and what-ifs) next to every simulated row.")
     p.add_argument("--runs", type=int, default=100, metavar="N")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--study", choices=("internal", "chains", "all"), default="all")
     p.add_argument("--star-sigma", type=float, default=1.0, metavar="ARCSEC")
     p.add_argument("--theodolite-sigma", type=float, default=3.0, metavar="ARCSEC")
-    p.add_argument("--interface", default="7/28", metavar="D/R",
-                   help="mounting-frame realisation sigma for the chain study (default 7/28)")
+    p.add_argument("--interface", default="9.9/39.6", metavar="D/R",
+                   help="chain study: error of one seat (Stage I bracket, spacecraft seat) "
+                        "against the instrument's own mount, direction/roll arcsec; default "
+                        "9.9/39.6 = sqrt(2) x the paper's 7\"/28\" (two surfaces per seat)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=run)
 

@@ -2,8 +2,11 @@
 
 Run: .venv/bin/python tests/bench/bench_montecarlo.py [--runs N]
 Prints the internal-frame table (N = 14, 26; 1-degree cross and a cross stretched to 90 % of
-the field-of-view half-angle; FOV 20 and 10 deg) and the chain table M[body <- int] by cube and
-by mount with the 7"/28" mounting-frame realisation error, each run a new spacecraft.
+the field-of-view half-angle; FOV 20 and 10 deg), the chain table M[body <- int] by cube and
+by mount (and the Table 4 links) with each seat sqrt(2) x 7"/28" off the instrument's mount,
+each run a new spacecraft, and the study behind 'staralign budget --monte-carlo N' (the paper's
+budget, both variants: model vs measured vs predicted, and the roll rule on a cross and on a
+ring at the field-of-view edge).
 """
 from __future__ import annotations
 
@@ -30,13 +33,28 @@ def main(argv=None) -> int:
               f"MC {c.mc_xy:.2f}\"/{c.mc_z:.2f}\", rule {c.rule_xy:.2f}\"/{c.rule_z_fov:.2f}\" "
               f"(MC/rule z {c.z_over_rule_fov:.2f})")
     t2 = time.perf_counter()
-    st = MC.chain_study(a.runs, a.seed, interface_arcsec=(7.0, 28.0))
+    st = MC.chain_study(a.runs, a.seed, interface_arcsec=MC.SEAT_INTERFACE_ARCSEC)
     t3 = time.perf_counter()
-    print(f"\nChains M[body <- int], interface 7\"/28\", {a.runs} runs ({t3 - t2:.1f} s)")
+    print(f"\nChains M[body <- int], each seat sqrt(2) x 7\"/28\" off the mount, {a.runs} runs "
+          f"({t3 - t2:.1f} s)")
     print(MC.chain_table(st))
     st0 = MC.chain_study(a.runs, a.seed, interface_arcsec=(0.0, 0.0))
     print(f"\nChains without the interface error, {a.runs} runs")
     print(MC.chain_table(st0))
+    from staralign.core import budget as B
+
+    t4 = time.perf_counter()
+    bs = MC.budget_study(B.paper_budget(), a.runs, a.seed)
+    print(f"\nstaralign budget --monte-carlo {a.runs} ({time.perf_counter() - t4:.1f} s)")
+    print(f"{'row':16s} {'variant':7s} {'model':>15s} {'MC':>15s} {'predicted':>15s} NEES")
+    for r in bs.rows:
+        print(f"{r.result:16s} {r.variant:7s} {r.model_xy:6.2f}\"/{r.model_z:6.2f}\" "
+              f"{r.mc_xy:6.2f}\"/{r.mc_z:6.2f}\" {r.predicted_xy:6.2f}\"/{r.predicted_z:6.2f}\" "
+              + ("-" if r.nees is None else f"{r.nees:.2f}"))
+    for v in bs.scans:
+        for name, c in (("cross", bs.scans[v]), ("ring", bs.rings[v])):
+            print(f"roll rule {v:5s} {name:5s} reach {c.reach_deg:5.2f} deg: MC z {c.mc_z:6.2f}\" "
+                  f"= {c.z_over_rule_fov:.2f} x rule {c.rule_z_fov:.2f}\"")
     return 0
 
 
