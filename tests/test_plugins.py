@@ -206,3 +206,64 @@ def test_external_vendor_package_installed_with_pip(tmp_path):
         assert math.isclose(rd.v_deg, 271.25)
     finally:
         sys.path.remove(str(target))
+
+
+@pytest.fixture
+def fake_dist_env(tmp_path):
+    """The fake vendor packages as an installed distribution (a ``.dist-info`` with their entry
+    points) on ``PYTHONPATH``, so the CLI in a subprocess discovers them as it would pip's."""
+    site = tmp_path / "site"
+    info = site / "staralign_fakevendor-0.1.dist-info"
+    info.mkdir(parents=True)
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: staralign-fakevendor\n"
+                                   "Version: 0.1\n")
+    (info / "entry_points.txt").write_text(
+        f"[{GROUP}]\nfv-good = fv_good\nfv-badimport = fv_badimport\n"
+        "fv-wrongapi = fv_wrongapi\nfv-badjson = fv_badjson\n")
+    path = os.pathsep.join([str(site), str(FIXTURES / "fakevendor")])
+    return dict(os.environ, PYTHONPATH=path)
+
+
+def cli(*args, env):
+    return subprocess.run([sys.executable, "-m", "staralign", *args], capture_output=True,
+                          text=True, timeout=60, env=env)
+
+
+def test_cli_plugins_reports_failures_with_name_and_traceback(fake_dist_env):
+    out = cli("plugins", env=fake_dist_env)
+    assert out.returncode == 0, out.stderr
+    rows = {line.split()[0]: line for line in out.stdout.splitlines()}
+    assert "loaded" in rows["fv-good"] and "Fake good" in rows["fv-good"]
+    assert "failed (import: ImportError: libvendor.so.3" in rows["fv-badimport"]
+    assert "failed (api_version:" in rows["fv-wrongapi"] and "2.0" in rows["fv-wrongapi"]
+    assert "failed (manifest: JSONDecodeError" in rows["fv-badjson"]
+    assert all("loaded" in rows[p] for p in BUILTIN)  # everything else keeps working
+    err = out.stderr.replace(os.sep, "/")
+    assert "plugin fv-badimport [staralign-fakevendor]: import failed" in err
+    assert "Traceback (most recent call last)" in err and "fv_badimport/driver.py" in err
+    assert "plugin fv-wrongapi [staralign-fakevendor]: api_version failed" in err
+    doc = {p["id"]: p for p in json.loads(cli("plugins", "--json", env=fake_dist_env).stdout)
+           ["plugins"]}
+    bad = doc["fv-badimport"]
+    assert bad["status"] == "failed" and bad["distribution"] == "staralign-fakevendor"
+    assert "libvendor.so.3" in bad["reason"] and "Traceback" in bad["error"]["traceback"]
+    assert doc["fv-good"]["status"] == "loaded" and doc["fv-good"]["version"] == "0.3.1"
+
+
+@pytest.mark.parametrize("extra,code,stage,text", [
+    (["--set", "mode=raise_connect"], 4, "connect", "RuntimeError: vendor bug in connect"),
+    (["--set", "mode=raise_read"], 4, "read", "ZeroDivisionError: vendor bug in read"),
+    ([], 2, "import", "ImportError: libvendor.so.3"),
+])
+def test_cli_device_read_reports_plugin_failures_with_traceback(fake_dist_env, extra, code,
+                                                                stage, text):
+    plugin = "fv-badimport" if stage == "import" else "fv-good"
+    out = cli("device", "read", plugin, "--port", "x", *extra, env=fake_dist_env)
+    assert out.returncode == code and out.stdout == ""
+    first = next(x for x in out.stderr.splitlines() if x.startswith("staralign device read"))
+    assert first.startswith(f"staralign device read {plugin}: plugin {plugin} ")
+    assert stage in first and text in first
+    assert "Traceback (most recent call last)" in out.stderr
+    ok = cli("device", "read", "fv-good", "--port", "x", "--json", env=fake_dist_env)
+    assert ok.returncode == 0, ok.stderr
+    assert json.loads(ok.stdout)["hz_deg"] == pytest.approx(10.0)

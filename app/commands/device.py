@@ -2,8 +2,11 @@
 
 Connects, reads once, prints, closes. A device that does not answer, answers garbage or an
 error code gives one line on stderr and a non-zero exit code, no traceback (``--traceback``
-adds it). Exit codes: 0 read, 2 usage / plugin not usable, 3 device error, 4 the plugin raised
-something unexpected (a bug in the plugin; recorded against it).
+adds it). A *plugin* that fails (its code does not import, its API version is wrong, its
+factory raises, or it raises something other than a ``DeviceError`` while connecting or
+reading: a bug in the plugin, recorded against it) is reported on stderr with its name, the
+stage and the traceback. Exit codes: 0 read, 2 usage / plugin not usable, 3 device error, 4 the
+plugin raised something unexpected.
 """
 from __future__ import annotations
 
@@ -29,9 +32,14 @@ def register(sub) -> None:
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1] if a.action is None else 0)
 
 
-def _fail(args, code: int, msg: str, exc: BaseException | None = None) -> int:
+def _fail(args, code: int, msg: str, exc: BaseException | None = None,
+          plugin_tb: str = "") -> int:
+    """One line on stderr; then ``plugin_tb`` (a plugin failure's recorded traceback, always
+    shown), or with ``--traceback`` the traceback of ``exc``."""
     print(f"staralign device read {args.plugin}: {msg}", file=sys.stderr)
-    if exc is not None and args.traceback:
+    if plugin_tb:
+        print(plugin_tb.rstrip(), file=sys.stderr)
+    elif exc is not None and args.traceback:
         import traceback
 
         traceback.print_exception(type(exc), exc, exc.__traceback__, file=sys.stderr)
@@ -60,8 +68,9 @@ def read(args) -> int:
     if rec.manifest is not None and rec.manifest.kind != "device":
         return _fail(args, 2, f"{args.plugin} is an {rec.manifest.kind} plugin, not a device")
     if rec.status == "failed":
-        return _fail(args, 2, f"plugin not usable: {rec.error.message} "
-                              f"(`staralign plugins` shows the traceback)")
+        err = rec.error
+        return _fail(args, 2, f"plugin {err.plugin} not usable: {err.stage} failed: "
+                              f"{err.message}", plugin_tb=err.traceback)
     man = rec.manifest
     assert man is not None
     given = {"port": args.port, "baud": args.baud, "timeout_s": args.timeout}
@@ -81,7 +90,9 @@ def read(args) -> int:
     except SettingsError as exc:
         return _fail(args, 2, str(exc))
     except PluginLoadError as exc:
-        return _fail(args, 2, f"{exc.error.stage} failed: {exc.error.message}", exc)
+        err = exc.error
+        return _fail(args, 2, f"plugin {err.plugin} not usable: {err.stage} failed: "
+                              f"{err.message}", plugin_tb=err.traceback)
     timeout = float(values.get("timeout_s", dv.DEFAULT_TIMEOUT_S))
     attach = getattr(dev, "attach_prompt", None)
     if callable(attach):
@@ -115,7 +126,8 @@ def read(args) -> int:
         return _fail(args, 3, str(exc), exc)
     except Exception as exc:  # a bug in the plugin: one line, recorded against it
         err = reg.record_failure(args.plugin, stage, exc)
-        return _fail(args, 4, f"plugin raised during {stage}: {err.message}", exc)
+        return _fail(args, 4, f"plugin {err.plugin} raised during {stage} (a bug in the "
+                              f"plugin): {err.message}", plugin_tb=err.traceback)
     finally:
         try:
             dev.close()
