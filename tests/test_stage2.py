@@ -197,7 +197,18 @@ def test_cli_simulate_and_chain(tmp_path):
         for k in ("cube_path", "mount_path"):
             e = err(np.array(ch[k]["matrix"]), S2.truth_chain(sc, ch["instrument"]))
             assert np.all(np.abs(e) < 4 * np.array(ch[k]["sigma_arcsec"]))
+            assert np.allclose(ch[k]["truth_error_arcsec"], e, atol=1e-6)
     r = run_cli("chain", "s1.json", "a.json", cwd=tmp_path)
     assert r.returncode == 0 and "via cube" in r.stdout and "no mount path" in r.stdout
+    r = run_cli("chain", *names, cwd=tmp_path)
+    assert r.returncode == 0 and "error vs the simulated truth" in r.stdout
+    assert r.stdout.count("-> consistent") == 2
     r = run_cli("chain", "missing.json", cwd=tmp_path)
     assert r.returncode == 2 and "staralign chain" in r.stderr
+    (tmp_path / "junk.txt").write_text("not json")
+    for args, words in ((("chain", "junk.txt", "a.json"), "junk.txt: not a JSON document"),
+                        (("chain", "a.json", "--interface", "7/x"), "expected D/R"),
+                        (("simulate", "stage2", "--variant", "1", "--out", "no/such/dir.json"),
+                         "cannot write")):
+        r = run_cli(*args, cwd=tmp_path)
+        assert r.returncode == 2 and words in r.stderr and "Traceback" not in r.stderr, r.stderr

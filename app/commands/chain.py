@@ -35,6 +35,30 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
+def _truth(paths):
+    """The simulated spacecraft when every input that carries one carries the same."""
+    import pathlib
+
+    from staralign.core import stage2 as S2
+
+    found = []
+    for p in paths:
+        try:
+            doc = json.loads(pathlib.Path(p).read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            return None
+        t = doc.get("truth") if isinstance(doc, dict) else None
+        sc = t.get("spacecraft") if isinstance(t, dict) else None
+        if sc is not None:
+            found.append(sc)
+    if not found or any(f != found[0] for f in found[1:]):
+        return None
+    try:
+        return S2.SpacecraftTruth.from_dict(found[0])
+    except (KeyError, TypeError, ValueError):
+        return None
+
+
 def _v(x, fmt="{:7.2f}") -> str:
     return "/".join(fmt.format(v).strip() for v in x)
 
@@ -58,9 +82,22 @@ def run(args) -> int:
         doc = S2.stage1_results_doc([g for g in net.groups if g.kind == "stage1"])
         with open(args.save_stage1, "w", encoding="utf-8") as f:
             json.dump(doc, f, indent=1)
+    truth = _truth(args.files)
+    errors = {}
+    if truth is not None:
+        for ch in rep.chains:
+            for kind, pr in (("cube", ch.cube), ("mount", ch.mount)):
+                if pr is not None and ch.instrument in truth.instruments:
+                    errors[(ch.instrument, kind)] = S2.error_arcsec(
+                        pr.matrix, S2.truth_chain(truth, ch.instrument))
     if args.json:
         out = rep.to_dict()
         out["inputs"] = load_notes
+        for c in out["chains"]:
+            for kind in ("cube", "mount"):
+                e = errors.get((c["instrument"], kind))
+                if e is not None:
+                    c[f"{kind}_path"]["truth_error_arcsec"] = e.tolist()
         print(json.dumps(out, indent=1))
         return 0
     for n in load_notes:
@@ -77,6 +114,11 @@ def run(args) -> int:
             print(f"  {name:10s} sigma x/y/z {_v(pr.sigma_arcsec)}\"  direction/roll "
                   f"{dr.direction / ARCSEC:.2f}\"/{dr.roll / ARCSEC:.2f}\"  path "
                   f"{' > '.join(pr.path)}")
+        for (name, pr), kind in zip(cols, ("cube", "mount"), strict=True):
+            e = errors.get((ch.instrument, kind))
+            if e is not None:
+                print(f"  {name:10s} error vs the simulated truth {_v(e)}\"  "
+                      f"(= {_v(e / pr.sigma_arcsec, '{:.1f}')} sigma)")
         for name, pr in cols:
             if pr is not None:
                 print(f"  {name:10s} matrix rows " + "  ".join(
