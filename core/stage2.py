@@ -803,8 +803,8 @@ def chains(net: Network, body: str = BODY) -> ChainReport:
     """Every instrument's ``M[body <- int]`` by the cube path (Stage I ``M[cube <- int]``, then
     Stage II variant 1) and the mount path (Stage I ``M[mount <- int]``, then Stage II variant
     2), their difference and its chi-square; plus the Stage II transitions ``M[body <- cube]``,
-    ``M[body <- mount]``, ``M[cube2 <- cube1]``, ``M[mount2 <- mount1]`` and ``M[int2 <- int1]``
-    by each path."""
+    ``M[body <- mount]``, the seat simulators' calibrations ``M[sim.cube <- sim.mount]``,
+    ``M[cube2 <- cube1]``, ``M[mount2 <- mount1]`` and ``M[int2 <- int1]`` by each path."""
     C = net.covariance()
     notes = []
     out = []
@@ -848,6 +848,19 @@ def chains(net: Network, body: str = BODY) -> ChainReport:
             if p:
                 m, c = net.transition(p)
                 links.append(Between(f"M[{body} <- {f}]", p, m, c))
+    for g in net.groups:  # variant 2: each seat simulator's own calibration
+        if g.kind != "seat":
+            continue
+        sim_mount = g.links[0].src
+        sim_cube = sim_mount[: -len(".mount")] + ".cube" if sim_mount.endswith(".mount") \
+            else None
+        inst_mount = g.links[0].dst
+        if sim_cube is None or sim_cube not in net.frames():
+            continue
+        p = net.find_path(sim_mount, sim_cube, exclude={inst_mount})
+        if p and not any(b.name.startswith(f"M[{sim_cube} <- {sim_mount}]") for b in links):
+            m, c = net.transition(p)
+            links.append(Between(f"M[{sim_cube} <- {sim_mount}] (seat simulator)", p, m, c))
     for (_, n1, c1, m1), (_, n2, c2, m2) in zip(insts[:-1], insts[1:], strict=True):
         for a, b in ((c1, c2), (m1, m2)):
             if a and b:

@@ -79,6 +79,10 @@ def test_noise_free_variants_and_chains_are_exact(exact):
     assert np.abs(err(m, sc.transition("st1.mount", "st2.mount"))).max() < 1e-6
     m = byname["M[body <- st2.cube]"].matrix
     assert np.abs(err(m, sc.transition("st2.cube", "body"))).max() < 1e-6
+    for k in (1, 2):  # variant 2: the seat simulators' own calibration is reported
+        b = byname[f"M[sim{k}.cube <- sim{k}.mount] (seat simulator)"]
+        assert b.path == [f"sim{k}.mount", f"sim{k}.cube"]
+        assert np.abs(err(b.matrix, sc.transition(f"sim{k}.mount", f"sim{k}.cube"))).max() < 1e-6
 
 
 def test_noisy_results_within_a_few_sigma(noisy):
@@ -200,6 +204,10 @@ def test_cli_simulate_and_chain(tmp_path):
             assert np.allclose(ch[k]["truth_error_arcsec"], e, atol=1e-6)
     r = run_cli("chain", "s1.json", "a.json", cwd=tmp_path)
     assert r.returncode == 0 and "via cube" in r.stdout and "no mount path" in r.stdout
+    for b in out["stage2_links"]:
+        e = err(np.array(b["matrix"]), sc.transition(b["path"][0], b["path"][-1]))
+        assert np.allclose(b["truth_error_arcsec"], e, atol=1e-6)
+        assert np.all(np.abs(e) < 4.5 * np.array(b["sigma_arcsec"])), b["name"]
     r = run_cli("chain", *names, cwd=tmp_path)
     assert r.returncode == 0 and "error vs the simulated truth" in r.stdout
     assert r.stdout.count("-> consistent") == 2

@@ -59,6 +59,15 @@ def _truth(paths):
         return None
 
 
+def _link_error(truth, b):
+    from staralign.core import stage2 as S2
+
+    a, c = b.path[0], b.path[-1]
+    if truth is None or a not in truth.attitude or c not in truth.attitude:
+        return None
+    return S2.error_arcsec(b.matrix, truth.transition(a, c))
+
+
 def _v(x, fmt="{:7.2f}") -> str:
     return "/".join(fmt.format(v).strip() for v in x)
 
@@ -93,6 +102,10 @@ def run(args) -> int:
     if args.json:
         out = rep.to_dict()
         out["inputs"] = load_notes
+        for b, d in zip(rep.links, out["stage2_links"], strict=True):
+            e = _link_error(truth, b)
+            if e is not None:
+                d["truth_error_arcsec"] = e.tolist()
         for c in out["chains"]:
             for kind in ("cube", "mount"):
                 e = errors.get((c["instrument"], kind))
@@ -131,9 +144,14 @@ def run(args) -> int:
                   f"\" +- {_v(sd)}\"  chi2 {ch.chi2:.2f} (3 dof)  p {ch.p_value:.3g}  "
                   f"-> {verdict}")
     if rep.links:
-        print("\nStage II transitions (sigma x/y/z in the source frame's axes):")
+        print("\nStage II transitions (sigma x/y/z in the source frame's axes"
+              + ("; error vs the simulated truth" if truth is not None else "") + "):")
         for b in rep.links:
-            print(f"  {b.name:48s} {_v(b.sigma_arcsec)}\"")
+            line = f"  {b.name:48s} {_v(b.sigma_arcsec)}\""
+            e = _link_error(truth, b)
+            if e is not None:
+                line += f"   error {_v(e)}\""
+            print(line)
     for n in rep.notes:
         print(f"note: {n}")
     return 0
