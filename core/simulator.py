@@ -416,20 +416,9 @@ def simulate(layout: StandLayout, truth: StandTruth, rng: np.random.Generator, *
     s = _session_skeleton(layout, truth)
     circles = ("I", "II") if face_two else ("I",)
     obs = s.observations
-    tilt = None
-    if tilt_arcsec is not None:
-        trng = np.random.default_rng(int(rng.integers(2 ** 62)))
-        level = {t.id: trng.uniform(-1, 1, 2) * float(tilt_arcsec) for t in layout.theodolites}
-
-        def tilt(tid):
-            return {"tilt_arcsec": [round(float(x), 2)
-                                    for x in level[tid] + trng.normal(0.0, 0.5, 2)]}
 
     def rep_kw(k, tid=None):
-        d = {"repeat": k} if repeats > 1 else {}
-        if tilt is not None and tid is not None:
-            d["extra"] = tilt(tid)
-        return d
+        return {"repeat": k} if repeats > 1 else {}
 
     for task in layout.tasks:
         if isinstance(task, Sighting):
@@ -464,6 +453,11 @@ def simulate(layout: StandLayout, truth: StandTruth, rng: np.random.Generator, *
                             **rep_kw(k, task.theodolite)))
         else:
             raise TypeError(f"unknown task {task!r}")
+    if tilt_arcsec is not None:  # drawn after the readings: they stay those of the seed
+        level = {t.id: rng.uniform(-1, 1, 2) * float(tilt_arcsec) for t in layout.theodolites}
+        for o in obs:
+            o.extra["tilt_arcsec"] = [round(float(x), 2)
+                                      for x in level[o.theodolite] + rng.normal(0.0, 0.5, 2)]
     t = truth.to_dict()
     for spec in layout.theodolites:
         if spec.id in t["theodolites"] and (spec.collimation_arcsec or spec.index_arcsec):

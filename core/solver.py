@@ -1013,3 +1013,120 @@ class IncrementalSolver:
         self.Nr = np.linalg.inv(self.state.cov)
         self.chi2, self.dof = self.solution.chi2, self.solution.dof
         return self.solution
+
+
+# --------------------------------------------------------------------------- face angles
+
+@dataclass
+class FaceAngle:
+    """Measured angle between two autocollimated faces of one frame against its calibrated
+    value (a perpendicularity check of the cube and of the readings)."""
+
+    frame: str
+    check: object  #: :class:`staralign.core.cubes.FaceAngleCheck`
+    theodolites: tuple[str, str]
+
+    def to_dict(self) -> dict:
+        c = self.check
+        return {"frame": self.frame, "faces": list(c.faces), "theodolites": list(self.theodolites),
+                "measured_deg": c.measured_deg, "calibrated_deg": c.calibrated_deg,
+                "difference_arcsec": c.difference_arcsec, "sigma_arcsec": c.sigma_arcsec,
+                "z": c.z, "ok": c.ok}
+
+
+def _sighting_azimuths(session: obsfile.Session, st: _State, corrected) -> dict:
+    """``{theodolite: (azimuth, variance)}`` from the mutual sightings alone (breadth-first from
+    the reference), independent of the autocollimation readings."""
+    sig_t = {t.id: t.sigma_arcsec * ARCSEC for t in session.theodolites}
+    dirs: dict[tuple[str, str], list] = {}
+    for o in session.observations:
+        if o.type == "sighting":
+            dirs.setdefault((o.theodolite, o.target), []).append(corrected(o))
+    links: dict[str, list] = {}
+    for (a, b), ma in dirs.items():
+        mb = dirs.get((b, a))
+        if mb is None or a > b:
+            continue
+        sa, sb = np.mean(ma, axis=0), np.mean(mb, axis=0)
+        # Rz(az_a) sa = -Rz(az_b) sb  =>  az_b = az_a + atan2(sa) + pi - atan2(sb)
+        om = math.atan2(sa[1], sa[0]) + math.pi - math.atan2(sb[1], sb[0])
+        va = sig_t[a] ** 2 / len(ma) / max(sa[0] ** 2 + sa[1] ** 2, 1e-12)
+        vb = sig_t[b] ** 2 / len(mb) / max(sb[0] ** 2 + sb[1] ** 2, 1e-12)
+        links.setdefault(a, []).append((b, om, va + vb))
+        links.setdefault(b, []).append((a, -om, va + vb))
+    out = {st.reference: (0.0, 0.0)}
+    todo = [st.reference]
+    while todo:
+        a = todo.pop(0)
+        for b, om, v in links.get(a, []):
+            if b not in out:
+                out[b] = (out[a][0] + om, out[a][1] + v)
+                todo.append(b)
+    return out
+
+
+def face_angle_checks(session: obsfile.Session, solution: Solution) -> list[FaceAngle]:
+    """For every frame autocollimated on two or more faces, the angle between each pair of
+    observed normals against the angle between their calibrated normals.
+
+    The observed normals are the raw readings (corrected for the adjusted collimation / index
+    errors when the theodolite has them, repeats averaged), carried into the stand frame with
+    azimuths from the **mutual sightings alone** (so the check is independent of the fit of the
+    faces). The sigma combines the pointing sigmas of the readings and, for faces seen by
+    different theodolites, the sighting-derived azimuths' variances. Faces seen by a theodolite
+    not linked by sightings are skipped.
+    """
+    from .cubes import face_angle_check
+
+    st = solution._state
+    frames = {f.id: f for f in session.frames}
+    sig_t = {t.id: t.sigma_arcsec * ARCSEC for t in session.theodolites}
+
+    def corrected(o):
+        m = line_of_sight(o.hz_deg, o.v_deg, o.circle)
+        t = o.theodolite
+        if t in st.ci_col:
+            B = _theo_basis(m)
+            f = 1.0 if o.circle == "I" else -1.0
+            m = m - f * (st.c[t] * B[:, 0] - st.i[t] * B[:, 1])
+            m /= np.linalg.norm(m)
+        return m
+
+    az = _sighting_azimuths(session, st, corrected)
+    by: dict[str, dict[str, list]] = {}
+    for o in session.observations:
+        if o.type == "autocollimation" and o.theodolite in az:
+            by.setdefault(o.frame, {}).setdefault(o.face, []).append(
+                (o.theodolite, corrected(o)))
+
+    def normal(face_rows, shift=None):
+        n = np.zeros(3)
+        for t, m in face_rows:
+            n += -(_rz(az[t][0] + (shift.get(t, 0.0) if shift else 0.0)) @ m)
+        return n / np.linalg.norm(n)
+
+    def angle(a, b):
+        return math.atan2(float(np.linalg.norm(np.cross(a, b))), float(a @ b))
+
+    out = []
+    for fid, faces in by.items():
+        names = sorted(faces)
+        for x in range(len(names)):
+            for y in range(x + 1, len(names)):
+                fa, fb = names[x], names[y]
+                ra, rb = faces[fa], faces[fb]
+                sa = math.sqrt(sum(sig_t[t] ** 2 for t, _ in ra)) / len(ra)
+                sb = math.sqrt(sum(sig_t[t] ** 2 for t, _ in rb)) / len(rb)
+                na, nb = normal(ra), normal(rb)
+                var_az = 0.0
+                for t in {t for t, _ in ra + rb}:
+                    if az[t][1] > 0:
+                        eps = 1e-6
+                        g = (angle(normal(ra, {t: eps}), normal(rb, {t: eps}))
+                             - angle(normal(ra, {t: -eps}), normal(rb, {t: -eps}))) / (2 * eps)
+                        var_az += g * g * az[t][1]
+                chk = face_angle_check(na, nb, frames[fid].normal(fa), frames[fid].normal(fb),
+                                       faces=(fa, fb), sigma1_rad=sa,
+                                       sigma2_rad=math.sqrt(sb ** 2 + var_az))
+                out.append(FaceAngle(fid, chk, (ra[0][0], rb[0][0])))
+    return out

@@ -171,3 +171,25 @@ def test_bad_camera_model_named():
                                      "pixel_pitch_um": 5.5}
     probs = problems_of(d)
     assert any(p.startswith("instruments[0].camera.focal_length_mm") for p in probs), probs
+
+
+def test_compensator_state_checked_on_load():
+    doc = copy.deepcopy(DOC)
+    doc["observations"][0]["tilt_arcsec"] = [10.0, 250.0]
+    doc["observations"][1]["compensator"] = "off"
+    doc["observations"][2]["cross_incline_arcsec"] = "x"
+    doc["observations"][3]["length_incline_arcsec"] = -245.0
+    p = problems_of(doc)
+    assert p[0].startswith("observations[0].tilt_arcsec: compensator out of range (250\"")
+    assert p[1].startswith("observations[1].compensator: the reading was taken with the "
+                           "compensator off")
+    assert p[2].startswith("observations[2].cross_incline_arcsec: must be a finite number")
+    assert p[3].startswith("observations[3].length_incline_arcsec: compensator out of range")
+    # a theodolite with a wider compensator range accepts the tilt; in-range tilts load
+    doc = copy.deepcopy(DOC)
+    doc["theodolites"][0]["compensator_range_arcsec"] = 300.0
+    doc["observations"][0]["tilt_arcsec"] = [10.0, 250.0]
+    doc["observations"][3]["length_incline_arcsec"] = -20.0
+    s = obsfile.from_dict(doc)
+    assert s.observations[0].extra["tilt_arcsec"] == [10.0, 250.0]
+    assert obsfile.loads(obsfile.dumps(s)) == s

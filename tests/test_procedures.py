@@ -223,3 +223,104 @@ def test_biased_cube_face_is_flagged_by_two_paths():
     r2a = pr.drive(pr.Op2a(cfg), biased)
     chk = pr.mount_from_two_paths(r1, r2a, r2b)
     assert not chk.consistent and chk.chi2 > 20
+
+
+# --------------------------------------------------------------------------- acceptance, pixels
+
+def test_compensator_limit_enforced_in_accept_and_finish(stand0):
+    stand, _, cfg = stand0
+    take = taker(stand, np.random.default_rng(1))
+    proc = pr.Op1(cfg)
+    obs = [take(s) for s in proc.plan]
+    # device-layer keys (TheodoliteReading.as_dict): inclines and compensator flag
+    gen = proc.run()
+    step = next(gen)
+    with pytest.raises(pr.ProcedureError, match="compensator out of range"):
+        gen.send(dict(obs[0], cross_incline_arcsec=-260.0, length_incline_arcsec=3.0))
+    gen = proc.run()
+    next(gen)
+    with pytest.raises(pr.ProcedureError, match="compensator off"):
+        gen.send(dict(obs[0], compensator=False))
+    assert step.index == 0
+    # readings handed to finish (resumed / stored) pass the same check
+    bad = list(obs)
+    bad[3] = dict(bad[3], tilt_arcsec=[0.0, 300.0])
+    with pytest.raises(pr.ProcedureError, match="step 3.*compensator out of range"):
+        proc.finish(bad)
+    ok = list(obs)
+    ok[3] = dict(ok[3], tilt_arcsec=[0.0, 30.0], compensator=True)
+    proc.finish(ok)
+
+
+def test_pixel_only_stars_through_the_camera_model(stand0):
+    from staralign.core import camera
+    stand, truth, cfg = stand0
+    cam = {"focal_length_mm": 50.0, "principal_point_px": [1024.0, 1024.0],
+           "pixel_pitch_um": 5.5, "distortion": {"k1": -0.05}}
+    cm = camera.from_dict(cam)
+    take = taker(stand, np.random.default_rng(4))
+    proc = pr.Op2a(cfg)
+    obs = [take(s) for s in proc.plan]
+    pix = []
+    for o in obs:
+        o = dict(o)
+        if o["type"] == "star":
+            o["pixel"] = [float(x) for x in cm.vector_to_pixel(np.array(o.pop("vector")))]
+        pix.append(o)
+    with pytest.raises(pr.ProcedureError, match="no camera model"):
+        proc.finish(pix)
+    cfg_c = pr.StandConfig(**{**cfg.__dict__, "camera": cam})
+    a = proc.finish(obs)["cube<-int"].matrix
+    b = pr.Op2a(cfg_c).finish(pix)["cube<-int"].matrix
+    assert np.abs(Rotation.from_matrix(a.T @ b).as_rotvec()).max() / ARCSEC < 1e-6
+    # accept checks it too, before the reading is taken into the run
+    gen = pr.Op2a(cfg).run(obs[:-1])
+    step = next(gen)
+    with pytest.raises(pr.ProcedureError, match="no camera model"):
+        gen.send(pix[step.index])
+
+
+# --------------------------------------------------------------------------- ops 3/4 from files
+
+def test_two_paths_from_solved_sessions_noise_free_and_found():
+    from staralign.core import solver
+    ops = sim.simulate_stage1_ops(6, seed=8, star_sigma_arcsec=1e-6,
+                                  theodolite_sigma_arcsec=1e-6)
+    truth = sim.StandTruth.from_dict(ops["1"].truth)
+    items = [(f"op{k}.json", s, solver.solve(s)) for k, s in ops.items()]
+    sets = pr.find_op_sets(items[::-1])  # order of the files does not matter
+    assert len(sets) == 1
+    d = sets[0]
+    assert (d["1"], d["2a"], d["2b"]) == ("op1.json", "op2a.json", "op2b.json")
+    assert (d["mount"], d["bracket_cube"], d["cube"]) == ("st1.mount", "bracket.cube",
+                                                         "st1.cube")
+    c = d["check"]
+    assert c.angle_arcsec < 1e-3
+    for r in (c.op3, c.op4):
+        assert np.abs(err_arcsec(truth, r)).max() < 1e-3
+    # two files only: no set
+    assert pr.find_op_sets(items[:2]) == []
+
+
+def test_two_paths_from_solutions_chi2_and_blunder():
+    from staralign.core import solver
+    first = sim.simulate_stage1_ops(10, seed=6)
+    truth = sim.StandTruth.from_dict(first["1"].truth)
+    chi2, nees3 = [], []
+    for n in range(40):
+        ops = sim.simulate_stage1_ops(10, seed=6, truth=truth, noise_seed=300 + n)
+        sol = {k: solver.solve(s) for k, s in ops.items()}
+        c = pr.two_paths_from_solutions(sol["1"], sol["2a"], sol["2b"])
+        chi2.append(c.chi2)
+        e = err_arcsec(truth, c.op3) * ARCSEC
+        nees3.append(e @ np.linalg.solve(c.op3.cov_src, e))
+    assert 2.0 < np.mean(chi2) < 4.2 and 2.0 < np.mean(nees3) < 4.2
+    # op 2a's instrument cube read 60" off in Hz on one face: the two paths disagree
+    for o in ops["2a"].observations:
+        if o.type == "autocollimation" and o.face == "-Z":
+            o.hz_deg += 60.0 / 3600.0
+    sol["2a"] = solver.solve(ops["2a"])
+    c = pr.two_paths_from_solutions(sol["1"], sol["2a"], sol["2b"])
+    assert not c.consistent and c.chi2 > 20
+    with pytest.raises(pr.ProcedureError, match="ops 3 and 4 need"):
+        pr.two_paths_from_solutions(sol["2a"], sol["2a"], sol["2b"])

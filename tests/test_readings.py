@@ -162,3 +162,36 @@ def test_mutual_sighting_vertical_check_sees_index_errors():
     both = rd.mean_mutual_sightings([ms, rd.mutual_sighting(10.0 + 2 * AS, 90.0, 190.0, 90.0)])
     assert math.degrees(both.omega_rad) == pytest.approx(360.0 - 180.0 + 10.0 - 190.0 + AS,
                                                          abs=1e-9)
+
+
+def test_accept_reading_understands_device_keys():
+    ok = {"type": "star", "theodolite": "T3", "hz_deg": 1.0, "v_deg": 90.0}
+    assert rd.reported_tilt(ok) is None
+    d = dict(ok, length_incline_arcsec=5.0, cross_incline_arcsec=-20.0, compensator=True)
+    assert rd.reported_tilt(d) == (5.0, -20.0) and rd.accept_reading(d) is d
+    with pytest.raises(rd.CompensatorRangeError, match="transverse 300"):
+        rd.accept_reading(dict(d, cross_incline_arcsec=300.0))
+    with pytest.raises(rd.CompensatorRangeError, match="compensator off"):
+        rd.accept_reading(dict(ok, compensator=False))
+    assert rd.accept_reading(dict(ok, compensator=None))  # unknown (manual entry) passes
+
+
+def test_two_face_checks_pair_pointings():
+    # T1 on a cube face: c = 10", i = -6" by construction; T2 only face I
+    c, i, v = 10.0 / 3600, -6.0 / 3600, 80.0
+    dh = c / math.sin(math.radians(v))
+    obs = [{"type": "autocollimation", "theodolite": "T1", "frame": "k", "face": "+X",
+            "hz_deg": 30.0 + dh, "v_deg": v + i, "circle": "I"},
+           {"type": "autocollimation", "theodolite": "T1", "frame": "k", "face": "+X",
+            "hz_deg": 210.0 - dh, "v_deg": 360.0 - v + i, "circle": "II"},
+           {"type": "autocollimation", "theodolite": "T1", "frame": "k", "face": "+Y",
+            "hz_deg": 120.0, "v_deg": 90.0, "circle": "I"},
+           {"type": "sighting", "theodolite": "T2", "target": "T1", "hz_deg": 5.0,
+            "v_deg": 90.0, "circle": "I"}]
+    out = rd.two_face_checks(obs)
+    assert list(out) == ["T1"] and out["T1"].n == 1
+    assert out["T1"].collimation_arcsec == pytest.approx(10.0, abs=1e-6)
+    assert out["T1"].index_arcsec == pytest.approx(-6.0, abs=1e-6)
+    assert math.isnan(out["T1"].index_sem_arcsec)
+    r = out["T1"].pointings[("autocollimation", "k", "+X")]
+    assert r.hz_deg == pytest.approx(30.0) and r.v_deg == pytest.approx(80.0)

@@ -173,3 +173,79 @@ def test_azimuths_follow_layout():
     truth = sim.make_truth(layout, np.random.default_rng(9))
     for spec in layout.theodolites[1:]:
         assert abs(truth.azimuth[spec.id] / DEG - spec.azimuth_deg) <= spec.azimuth_jitter_deg
+
+
+# --------------------------------------------------------------------------- instrument errors
+
+C_ERR = {"T1": 20.0, "T2": -35.0, "T3": 12.0}
+I_ERR = {"T1": -15.0, "T2": 8.0, "T3": 25.0}
+
+
+def test_collimation_and_index_errors_follow_their_definition():
+    """Noise-free: each reading is the true direction's (Hz, V) shifted by the stated formulas,
+    so the two-face checks (an independent restatement here) give c and i exactly."""
+    from staralign.core import readings as rd
+    s = sim.simulate_stage1(points=6, seed=2, face_two=True, collimation_arcsec=C_ERR,
+                            index_arcsec=I_ERR, star_sigma_arcsec=1e-9,
+                            theodolite_sigma_arcsec=1e-9)
+    ref = sim.simulate_stage1(points=6, seed=2, face_two=True, star_sigma_arcsec=1e-9,
+                              theodolite_sigma_arcsec=1e-9)
+    assert s.truth["theodolites"]["T2"]["collimation_arcsec"] == -35.0
+    for o, r in zip(s.observations, ref.observations, strict=True):
+        t = o.theodolite
+        sgn = 1.0 if o.circle == "I" else -1.0
+        v_true = r.v_deg if o.circle == "I" else 360.0 - r.v_deg
+        dh = ((o.hz_deg - r.hz_deg + 180.0) % 360.0 - 180.0) * 3600.0
+        assert dh == pytest.approx(sgn * C_ERR[t] / math.sin(math.radians(v_true)), abs=1e-6)
+        assert (o.v_deg - r.v_deg) * 3600.0 == pytest.approx(I_ERR[t], abs=1e-6)
+    checks = rd.two_face_checks(s.observations)
+    assert set(checks) == {"T1", "T2", "T3"} and checks["T3"].n == 6 + 2  # stars, sightings
+    for t, c in checks.items():
+        assert c.collimation_arcsec == pytest.approx(C_ERR[t], abs=1e-5)
+        assert c.index_arcsec == pytest.approx(I_ERR[t], abs=1e-5)
+
+
+def test_two_face_checks_recover_errors_within_their_spread():
+    from staralign.core import readings as rd
+    s = sim.simulate_stage1(points=20, seed=4, face_two=True, repeats=2,
+                            collimation_arcsec=C_ERR, index_arcsec=I_ERR)
+    for t, c in rd.two_face_checks(s.observations).items():
+        assert abs(c.collimation_arcsec - C_ERR[t]) < 4 * c.collimation_sem_arcsec + 0.5, t
+        assert abs(c.index_arcsec - I_ERR[t]) < 4 * c.index_sem_arcsec + 0.5, t
+    # face I only: nothing to pair
+    one = sim.simulate_stage1(points=6, seed=4, collimation_arcsec=C_ERR)
+    assert rd.two_face_checks(one.observations) == {}
+
+
+def test_compensator_tilt_written_and_checked_on_load():
+    a = sim.simulate_stage1(points=6, seed=9)
+    b = sim.simulate_stage1(points=6, seed=9, tilt_arcsec=30.0)
+    for x, y in zip(a.observations, b.observations, strict=True):
+        assert (x.hz_deg, x.v_deg) == (y.hz_deg, y.v_deg)  # same readings, tilt added
+        t = y.extra["tilt_arcsec"]
+        assert len(t) == 2 and max(abs(v) for v in t) < 33.0
+    doc = obsfile.loads(obsfile.dumps(b)).to_dict()
+    doc["observations"][4]["tilt_arcsec"] = [3.0, -250.0]
+    with pytest.raises(obsfile.ObservationFileError, match=r"observations\[4\].tilt_arcsec: "
+                       "compensator out of range"):
+        obsfile.from_dict(doc)
+
+
+def test_ops_sessions_share_one_truth():
+    ops = sim.simulate_stage1_ops(6, seed=3, star_sigma_arcsec=1e-9,
+                                  theodolite_sigma_arcsec=1e-9)
+    assert set(ops) == {"1", "2a", "2b"}
+    for op, s in ops.items():
+        assert s.meta["op"] == op
+        assert {f.id for f in s.frames} == set(sim.OPS_FRAMES[op])
+    assert not ops["1"].instruments and not any(o.type == "star"
+                                                for o in ops["1"].observations)
+    # each op is its own set-up: the theodolites' azimuths differ, the frames do not
+    az = [ops[k].truth["theodolites"]["T2"]["azimuth_deg"] for k in ("1", "2a", "2b")]
+    assert len(set(az)) == 3
+    m = [np.array(ops[k].truth["frames"]["bracket.cube"]["M_frame_from_stand"])
+         for k in ("1", "2b")]
+    assert np.array_equal(m[0], m[1])
+    # the plane mirror carries its wedge: its calibrated normal is ~23" off mount +Z
+    n = np.array(ops["1"].frame("st1.mount").faces["+Z"])
+    assert math.degrees(math.acos(n[2])) * 3600 == pytest.approx(math.hypot(20, 12), rel=1e-6)

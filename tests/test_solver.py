@@ -2,6 +2,7 @@
 incremental updates, frame-graph export."""
 import copy
 import dataclasses
+import math
 import time
 
 import numpy as np
@@ -395,3 +396,97 @@ def test_mount_mirrors_with_wedge():
     rr = [np.hypot(*r.arcsec) for r in sol2.residuals if r.observation in k]
     assert len(rr) == 2 and min(rr) > 8.0
     assert sol2.chi2 > 1e4 * solver.solve(s).chi2
+
+
+# --------------------------------------------------------------------------- c and i, checks
+
+C_ERR = {"T1": 20.0, "T2": -35.0, "T3": 12.0}
+I_ERR = {"T1": -15.0, "T2": 8.0, "T3": 25.0}
+
+
+def test_collimation_and_index_estimated_exactly_without_noise():
+    s = sim.simulate_stage1(points=6, seed=2, face_two=True, collimation_arcsec=C_ERR,
+                            index_arcsec=I_ERR, star_sigma_arcsec=1e-6,
+                            theodolite_sigma_arcsec=1e-6)
+    sol = solver.solve(s)
+    truth = truth_of(s)
+    for t in C_ERR:
+        e = sol.instrument_errors[t]
+        assert e["collimation_arcsec"] == pytest.approx(C_ERR[t], abs=1e-4)
+        assert e["index_arcsec"] == pytest.approx(I_ERR[t], abs=1e-4)
+    for t in sol.transitions:
+        assert np.abs(rot_err(t.matrix, truth.transition(t.frm, t.to))).max() / ARCSEC < 1e-3
+    # without the c and i unknowns the same data do not fit: that is what they absorb
+    pb = solver._Problem(s)
+    assert set(pb.state.ci) == {"T1", "T2", "T3"} and sol.dof == pb.nr - pb.state.ng - 2 * pb.nl
+
+
+def test_collimation_and_index_covariance_is_honest():
+    base = sim.simulate_stage1(points=14, seed=3, face_two=True, collimation_arcsec=C_ERR,
+                               index_arcsec=I_ERR)
+    truth = truth_of(base)
+    z, ne, chi = [], [], []
+    for n in range(50):
+        s = sim.simulate_stage1(points=14, seed=3, face_two=True, collimation_arcsec=C_ERR,
+                                index_arcsec=I_ERR, truth=truth, noise_seed=100 + n)
+        sol = solver.solve(s)
+        for t in C_ERR:
+            e = sol.instrument_errors[t]
+            z.append((e["collimation_arcsec"] - C_ERR[t]) / e["collimation_sigma_arcsec"])
+            z.append((e["index_arcsec"] - I_ERR[t]) / e["index_sigma_arcsec"])
+        ne.append(nees(sol.transition("st1.internal", "st1.cube"), truth))
+        chi.append(sol.chi2 / sol.dof)
+    assert abs(np.mean(z)) < 0.2 and 0.8 < np.std(z) < 1.2
+    assert 2.0 < np.mean(ne) < 4.0 and 0.85 < np.mean(chi) < 1.15
+
+
+def test_face_one_only_keeps_no_instrument_unknowns(small):
+    sol = solver.solve(small)
+    assert sol.instrument_errors == {} and "instrument_errors" in sol.to_dict()
+
+
+def test_incremental_with_two_face_points():
+    full = sim.simulate_stage1(points=14, seed=12, face_two=True, collimation_arcsec=C_ERR,
+                               index_arcsec=I_ERR)
+    base = without(full, lambda o: o.type == "star" and o.point >= 8)
+    inc = solver.IncrementalSolver(base)
+    for p in range(8, 14):
+        inc.add_point([o for o in full.observations if o.type == "star" and o.point == p])
+    ref = solver.solve(full)
+    a, b = inc.transition("st1.internal", "st1.cube"), ref.transition("st1.internal",
+                                                                      "st1.cube")
+    assert np.abs(rot_err(a.matrix, b.matrix)).max() / ARCSEC < 0.05 * b.sigma_arcsec.min()
+    c = inc.state.ci_col["T3"]
+    assert inc.state.c["T3"] / ARCSEC == pytest.approx(
+        ref.instrument_errors["T3"]["collimation_arcsec"], abs=0.01)
+    assert math.sqrt(inc.state.cov[c, c]) / ARCSEC == pytest.approx(
+        ref.instrument_errors["T3"]["collimation_sigma_arcsec"], rel=1e-3)
+
+
+def test_face_angle_checks_against_calibrated_normals():
+    s = sim.simulate_stage1(points=6, seed=5, nonperp_arcsec=40.0, face_two=True,
+                            collimation_arcsec=C_ERR, index_arcsec=I_ERR,
+                            star_sigma_arcsec=1e-4, theodolite_sigma_arcsec=1e-4)
+    checks = {(f.frame, f.check.faces): f.check for f in
+              solver.face_angle_checks(s, solver.solve(s))}
+    assert set(checks) == {("st1.cube", ("-X", "-Z")), ("bracket.cube", ("+Y", "-X"))}
+    for (fid, (fa, fb)), c in checks.items():
+        na, nb = np.array(s.frame(fid).normal(fa)), np.array(s.frame(fid).normal(fb))
+        assert c.calibrated_deg == pytest.approx(math.degrees(math.acos(na @ nb)), abs=1e-9)
+        assert abs(c.difference_arcsec) < 1e-3 and c.ok
+    assert max(abs(c.calibrated_deg - 90.0) * 3600 for c in checks.values()) > 5.0
+    # a 30" error in the horizontal reading of one face (in the plane of the two normals,
+    # which are both near horizontal) shows up as a bad face angle
+    bad = sim.simulate_stage1(points=6, seed=5, nonperp_arcsec=40.0)
+    good = next(f.check for f in solver.face_angle_checks(bad, solver.solve(bad))
+                if f.frame == "st1.cube")
+    for o in bad.observations:
+        if o.type == "autocollimation" and o.frame == "st1.cube" and o.face == "-Z":
+            o.hz_deg += 30.0 / 3600.0
+    c = next(f.check for f in solver.face_angle_checks(bad, solver.solve(bad))
+             if f.frame == "st1.cube")
+    assert abs(abs(c.difference_arcsec - good.difference_arcsec) - 30.0) < 0.5 and not c.ok
+    assert good.ok
+    # one reading per face (3" each) and the sighting-derived azimuth of T2
+    # (one reading each way, 3" each, lines near horizontal): sqrt(3^2 + 3^2 + 3^2 + 3^2)
+    assert c.sigma_arcsec == pytest.approx(6.0, rel=0.01)

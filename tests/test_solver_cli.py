@@ -78,3 +78,60 @@ def test_cli_imports_no_qt():
     assert p.returncode == 0 and "--json" in p.stdout
     p = run("simulate", "stage1", "--help")
     assert p.returncode == 0 and "--face-two" in p.stdout and "--star-sigma" in p.stdout
+
+
+def test_ops_files_give_ops_3_and_4(tmp_path):
+    d = tmp_path / "ops"
+    p = run("simulate", "stage1", "--ops", str(d), "--points", "10", "--seed", "5",
+            "--face-two", "--collimation", "T1=20,T2=-15", "--index", "12", "--tilt", "30")
+    assert p.returncode == 0, p.stderr
+    files = [str(d / f"op{k}.json") for k in ("1", "2a", "2b")]
+    s1 = obsfile.load(files[0])
+    assert s1.meta["op"] == "1" and {f.id for f in s1.frames} == {"bracket.cube", "st1.mount"}
+    assert all("tilt_arcsec" in o.extra for o in s1.observations)
+    p = run("solve", *files)
+    assert p.returncode == 0, p.stderr
+    out = p.stdout
+    assert "== ops 3 and 4: M[st1.mount <- st1.internal]" in out
+    assert "op 3 = M[bracket.cube <- st1.mount].T @ M[bracket.cube <- st1.internal]" in out
+    assert "difference Log(M3 M4^T) about st1.mount" in out and "consistent with" in out
+    assert "two-face check T1" in out and "face angle st1.mount +Y/+Z" in out
+    assert "direction/roll (boresight Z)" in out.split("== ops 3 and 4")[1]
+    p = run("solve", *files, "--json")
+    lines = [json.loads(x) for x in p.stdout.strip().splitlines()]
+    assert [x["file"] for x in lines] == files  # one object per file, in order
+    assert "ops_3_4" not in lines[0] and "ops_3_4" not in lines[1]
+    (o34,) = lines[2]["ops_3_4"]
+    assert o34["files"] == {"1": files[0], "2a": files[1], "2b": files[2]}
+    assert o34["from"] == "st1.internal" and o34["to"] == "st1.mount"
+    M3, M4 = np.array(o34["op3"]["matrix"]), np.array(o34["op4"]["matrix"])
+    truth = sim.StandTruth.from_dict(s1.truth)
+    Mt = truth.transition("st1.internal", "st1.mount")
+    for M, key in ((M3, "op3"), (M4, "op4")):
+        assert np.abs(M - Mt).max() < 5 * max(o34[key]["sigma_arcsec"]) * np.pi / 648000
+    assert o34["dof"] == 3 and 0 <= o34["p_value"] <= 1 and o34["chi2"] >= 0
+    # the adjusted collimation and index errors are in the JSON, near the simulated ones
+    e = lines[1]["instrument_errors"]["T1"]
+    assert abs(e["collimation_arcsec"] - 20.0) < 5 * e["collimation_sigma_arcsec"]
+    assert abs(e["index_arcsec"] - 12.0) < 5 * e["index_sigma_arcsec"]
+    tf = lines[1]["two_face_checks"]["T2"]
+    # T2 in op 2a: the -Z face and two sightings
+    assert abs(tf["collimation_arcsec"] + 15.0) < 5.0 and tf["pointings"] == 1 + 2
+
+
+def test_simulate_bad_flags_are_clear(tmp_path):
+    for args, msg in ((("--collimation", "T9=3"), "unknown theodolite"),
+                      (("--collimation", "oops"), "expected a number or THEODOLITE=ARCSEC"),
+                      (("--index", "nan"), "--index must be finite"),
+                      (("--tilt", "-1"), "--tilt must be between")):
+        p = run("simulate", "stage1", *args)
+        assert p.returncode == 2 and msg in p.stderr and "Traceback" not in p.stderr, args
+    bad = tmp_path / "tilt.json"
+    assert run("simulate", "stage1", "--points", "6", "--tilt", "20", "--out",
+               str(bad)).returncode == 0
+    doc = json.loads(bad.read_text())
+    doc["observations"][2]["tilt_arcsec"] = [400.0, 0.0]
+    bad.write_text(json.dumps(doc))
+    p = run("solve", str(bad))
+    assert p.returncode == 2 and "observations[2].tilt_arcsec: compensator out of range" \
+        in p.stderr and "Traceback" not in p.stderr

@@ -22,7 +22,43 @@ def register(sub) -> None:
     p.add_argument("--face-two", action="store_true", help="also read every pointing on face II")
     p.add_argument("--repeats", type=int, default=1, metavar="N",
                    help="readings of each pointing per face")
+    p.add_argument("--collimation", default=None, metavar="ARCSEC",
+                   help="theodolite collimation error c: one number for all, or T1=20,T2=-15 "
+                        "(face I reads Hz + c/sin V, face II Hz + 180 - c/sin V)")
+    p.add_argument("--index", default=None, metavar="ARCSEC",
+                   help="theodolite vertical index error i, same forms (V_I = V + i, "
+                        "V_II = 360 - V + i); use --face-two to see both recovered")
+    p.add_argument("--tilt", type=float, default=None, metavar="ARCSEC",
+                   help="write each reading's compensator tilt (level residual within "
+                        "+-ARCSEC per theodolite); the loader refuses readings beyond the "
+                        "compensator's range (240\")")
+    p.add_argument("--ops", default=None, metavar="DIR",
+                   help="write the three set-ups of Table 2 instead: DIR/op1.json (bracket "
+                        "cube, plane-parallel mirror with wedge, pattern-ruler mirror), "
+                        "DIR/op2a.json, DIR/op2b.json; `staralign solve` of the three gives "
+                        "M[mount <- internal] by ops 3 and 4")
     p.set_defaults(func=run)
+
+
+def _errors(text, name: str):
+    """``None``, one number, or ``{theodolite: number}`` from ``T1=20,T2=-15``."""
+    if text is None:
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        pass
+    out = {}
+    for part in text.split(","):
+        tid, sep, val = part.partition("=")
+        try:
+            if not sep or not tid.strip():
+                raise ValueError
+            out[tid.strip()] = float(val)
+        except ValueError:
+            raise ValueError(f"--{name}: expected a number or THEODOLITE=ARCSEC,... "
+                             f"(e.g. T1=20,T2=-15), got {text!r}") from None
+    return out
 
 
 def run(args) -> int:
@@ -37,12 +73,48 @@ def run(args) -> int:
     if args.star_sigma <= 0 or args.theodolite_sigma <= 0:
         print(f"{prog}: sigmas must be positive", file=sys.stderr)
         return 2
+    try:
+        coll = _errors(args.collimation, "collimation")
+        index = _errors(args.index, "index")
+    except ValueError as exc:
+        print(f"{prog}: {exc}", file=sys.stderr)
+        return 2
+    for name, v in (("collimation", coll), ("index", index)):
+        vals = v.values() if isinstance(v, dict) else ([] if v is None else [v])
+        if any(not abs(x) < 3600.0 for x in vals):
+            print(f"{prog}: --{name} must be finite and below 3600 arcsec", file=sys.stderr)
+            return 2
+        if isinstance(v, dict) and set(v) - {"T1", "T2", "T3"}:
+            print(f"{prog}: --{name}: unknown theodolite(s) {sorted(set(v) - {'T1', 'T2', 'T3'})}"
+                  " (the stand has T1, T2, T3)", file=sys.stderr)
+            return 2
+    if args.tilt is not None and not 0 <= args.tilt < 3600:
+        print(f"{prog}: --tilt must be between 0 and 3600 arcsec", file=sys.stderr)
+        return 2
     from staralign.core import obsfile
-    from staralign.core.simulator import simulate_stage1
+    from staralign.core.simulator import simulate_stage1, simulate_stage1_ops
 
-    s = simulate_stage1(points=args.points, seed=args.seed, star_sigma_arcsec=args.star_sigma,
-                        theodolite_sigma_arcsec=args.theodolite_sigma, face_two=args.face_two,
-                        repeats=args.repeats)
+    kw = dict(points=args.points, seed=args.seed, star_sigma_arcsec=args.star_sigma,
+              theodolite_sigma_arcsec=args.theodolite_sigma, face_two=args.face_two,
+              repeats=args.repeats, collimation_arcsec=coll, index_arcsec=index,
+              tilt_arcsec=args.tilt)
+    if args.ops is not None:
+        import pathlib
+
+        d = pathlib.Path(args.ops)
+        try:
+            d.mkdir(parents=True, exist_ok=True)
+            sessions = simulate_stage1_ops(**kw)
+            for op, sess in sessions.items():
+                (d / f"op{op}.json").write_text(obsfile.dumps(sess), encoding="utf-8")
+        except OSError as exc:
+            print(f"{prog}: cannot write to {args.ops}: {exc.strerror or exc}", file=sys.stderr)
+            return 2
+        for op, sess in sessions.items():
+            print(f"wrote {d / f'op{op}.json'}: op {op}, {len(sess.observations)} observations",
+                  file=sys.stderr)
+        return 0
+    s = simulate_stage1(**kw)
     text = obsfile.dumps(s)
     if args.out == "-":
         sys.stdout.write(text)

@@ -10,9 +10,14 @@ def register(sub) -> None:
     p = sub.add_parser(
         "solve", help="solve observation files: every transition with covariance, residuals",
         description="Adjusts each observation file as one session (theodolite azimuths, frame "
-                    "attitudes, star directions) and prints every transition it determines. "
-                    "A file that cannot be read or solved is reported on stderr (exit code 2); "
-                    "the other files are still processed.")
+                    "attitudes, star directions, and the collimation and index errors of "
+                    "theodolites that read on both faces) and prints every transition it "
+                    "determines, the vertical, two-face and face-angle checks. When the files "
+                    "include the three set-ups of Table 2 (op 1: bracket cube and mount mirrors; "
+                    "op 2a: instrument cube and scan; op 2b: both cubes and scan), "
+                    "M[mount <- internal] is formed by ops 3 and 4 and their difference tested "
+                    "against its covariance. A file that cannot be read or solved is reported "
+                    "on stderr (exit code 2); the other files are still processed.")
     p.add_argument("files", nargs="+", metavar="FILE")
     p.add_argument("--json", action="store_true",
                    help="one JSON object per file per line (matrix = M[to <- from], covariance "
@@ -20,8 +25,54 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def _json_line(path: str, sol) -> str:
-    return json.dumps({
+def _finite(x):
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def _checks(session, sol) -> tuple[dict, list, list[str]]:
+    """Two-face checks per theodolite, face-angle checks, and warnings from computing them."""
+    from staralign.core import readings, solver
+
+    warn = []
+    try:
+        tf = readings.two_face_checks(session.observations)
+    except ValueError as exc:
+        tf = {}
+        warn.append(f"two-face checks skipped: {exc}")
+    try:
+        fa = solver.face_angle_checks(session, sol)
+    except (ValueError, KeyError) as exc:
+        fa = []
+        warn.append(f"face-angle checks skipped: {exc}")
+    return tf, fa, warn
+
+
+def _two_path_dict(d: dict) -> dict:
+    out = {"files": {"1": d["1"], "2a": d["2a"], "2b": d["2b"]}, "from": d["internal"],
+           "to": d["mount"], "via": {"cube": d["cube"], "bracket_cube": d["bracket_cube"]}}
+    if "error" in d:
+        out["error"] = d["error"]
+        return out
+    c = d["check"]
+    out.update({
+        "op3": {"matrix": c.op3.matrix.tolist(), "cov_rad2": c.op3.cov_src.tolist(),
+                "cov_axes": d["internal"], "sigma_arcsec": c.op3.sigma_arcsec.tolist()},
+        "op4": {"matrix": c.op4.matrix.tolist(), "cov_rad2": c.op4.cov_src.tolist(),
+                "cov_axes": d["internal"], "sigma_arcsec": c.op4.sigma_arcsec.tolist()},
+        "difference_arcsec": c.difference_arcsec.tolist(), "difference_axes": d["mount"],
+        "difference_sigma_arcsec": [float(x) for x in
+                                    (c.cov_difference.diagonal().clip(0) ** 0.5) / _ARCSEC],
+        "angle_arcsec": c.angle_arcsec, "chi2": c.chi2, "dof": c.dof, "p_value": c.p_value,
+        "consistent": c.consistent})
+    return out
+
+
+_ARCSEC = math.pi / 648000.0
+
+
+def _json_obj(path: str, session, sol, ops=()) -> dict:
+    tf, fa, warn = _checks(session, sol)
+    obj = {
         "file": path, "chi2": sol.chi2, "dof": sol.dof,
         "transitions": [t.to_dict() for t in sol.transitions],
         "residuals": [r.to_dict() for r in sol.residuals],
@@ -29,9 +80,36 @@ def _json_line(path: str, sol) -> str:
         "vertical_checks_arcsec": [
             {"a": v.a, "b": v.b, "misclosure": float(v.misclosure_arcsec)}
             for v in sol.vertical_checks],
+        "instrument_errors": sol.instrument_errors,
+        "two_face_checks": {t: {"pointings": c.n, "index_arcsec": c.index_arcsec,
+                                "index_sem_arcsec": _finite(c.index_sem_arcsec),
+                                "collimation_arcsec": c.collimation_arcsec,
+                                "collimation_sem_arcsec": _finite(c.collimation_sem_arcsec)}
+                            for t, c in tf.items()},
+        "face_angles": [f.to_dict() for f in fa],
         "outliers": [r.observation for r in sol.outliers],
-        "warnings": sol.warnings,
-    }, allow_nan=False)
+        "warnings": sol.warnings + warn,
+    }
+    if ops:
+        obj["ops_3_4"] = [_two_path_dict(d) for d in ops]
+    return obj
+
+
+def _json_line(path: str, sol, session=None, ops=()) -> str:
+    if session is None:  # backwards compatible: the session is only needed for the checks
+        return json.dumps({
+            "file": path, "chi2": sol.chi2, "dof": sol.dof,
+            "transitions": [t.to_dict() for t in sol.transitions],
+            "residuals": [r.to_dict() for r in sol.residuals],
+            "azimuth_deg": sol.azimuth_deg,
+            "vertical_checks_arcsec": [
+                {"a": v.a, "b": v.b, "misclosure": float(v.misclosure_arcsec)}
+                for v in sol.vertical_checks],
+            "instrument_errors": sol.instrument_errors,
+            "outliers": [r.observation for r in sol.outliers],
+            "warnings": sol.warnings,
+        }, allow_nan=False)
+    return json.dumps(_json_obj(path, session, sol, ops), allow_nan=False)
 
 
 def _report(path: str, session, sol) -> str:
@@ -48,6 +126,25 @@ def _report(path: str, session, sol) -> str:
     for v in sol.vertical_checks:
         out.append(f"vertical check {v.a}<->{v.b}: V_A + V_B - 180 = "
                    f"{v.misclosure_arcsec:+.1f}\"")
+    tf, fa, warn = _checks(session, sol)
+    for t, c in tf.items():
+        sem_i = f" +/- {c.index_sem_arcsec:.1f}\"" if c.n > 1 else ""
+        sem_c = f" +/- {c.collimation_sem_arcsec:.1f}\"" if c.n > 1 else ""
+        line = (f"two-face check {t} ({c.n} pointing{'s' if c.n > 1 else ''} on faces I and "
+                f"II): index i = {c.index_arcsec:+.1f}\"{sem_i}, collimation c = "
+                f"{c.collimation_arcsec:+.1f}\"{sem_c}")
+        e = sol.instrument_errors.get(t)
+        if e:
+            line += (f"; adjusted i = {e['index_arcsec']:+.1f}\" +/- "
+                     f"{e['index_sigma_arcsec']:.1f}\", c = {e['collimation_arcsec']:+.1f}\" "
+                     f"+/- {e['collimation_sigma_arcsec']:.1f}\"")
+        out.append(line)
+    for f in fa:
+        c = f.check
+        out.append(f"face angle {f.frame} {c.faces[0]}/{c.faces[1]} ({f.theodolites[0]}/"
+                   f"{f.theodolites[1]}): measured {format_dms(c.measured_deg)}, calibrated "
+                   f"{format_dms(c.calibrated_deg)}, difference {c.difference_arcsec:+.1f}\" "
+                   f"+/- {c.sigma_arcsec:.1f}\" ({'ok' if c.ok else 'CHECK: beyond 3 sigma'})")
     for t in sol.transitions:
         out.append("")
         out.append(f"M[{t.to} <- {t.frm}]")
@@ -73,15 +170,55 @@ def _report(path: str, session, sol) -> str:
     worst = max(sol.residuals, key=lambda r: max(abs(r.normalised[0]), abs(r.normalised[1])))
     out.append(f"largest normalised residual: observations[{worst.observation}] {worst.part} "
                f"w = {max(worst.normalised, key=abs):+.2f}")
-    for w in sol.warnings:
+    for w in sol.warnings + warn:
         out.append(f"warning: {w}")
     return "\n".join(out)
 
 
+def _sigma_text(cov, boresight_roll: bool = True) -> str:
+    from staralign.core.rotations import direction_roll
+
+    sig = cov.diagonal().clip(0) ** 0.5
+    txt = ", ".join(f"{s / _ARCSEC:.2f}\"" for s in sig)
+    if boresight_roll:
+        txt += f" ; direction/roll (boresight Z) {direction_roll(sig, 2).as_arcsec_text(1)}"
+    return txt
+
+
+def _two_path_report(d: dict) -> str:
+    out = [f"== ops 3 and 4: M[{d['mount']} <- {d['internal']}] from op 1 {d['1']}, "
+           f"op 2a {d['2a']}, op 2b {d['2b']}"]
+    if "error" in d:
+        out.append(f"cannot form ops 3 and 4: {d['error']}")
+        return "\n".join(out)
+    c = d["check"]
+    for tag, r, how in (
+            ("op 3", c.op3, f"M[{d['bracket_cube']} <- {d['mount']}].T @ "
+                            f"M[{d['bracket_cube']} <- {d['internal']}]"),
+            ("op 4", c.op4, f"M[{d['bracket_cube']} <- {d['mount']}].T @ "
+                            f"M[{d['bracket_cube']} <- {d['cube']}] @ "
+                            f"M[{d['cube']} <- {d['internal']}]")):
+        out.append(f"{tag} = {how}")
+        for row in r.matrix:
+            out.append("  " + "  ".join(f"{x:+.9f}" for x in row))
+        out.append(f"  sigma about {d['internal']} x, y, z: {_sigma_text(r.cov_src)}")
+    dsig = c.cov_difference.diagonal().clip(0) ** 0.5 / _ARCSEC
+    out.append(f"difference Log(M3 M4^T) about {d['mount']} x, y, z: "
+               + ", ".join(f"{x:+.2f}\" +/- {s:.2f}\""
+                           for x, s in zip(c.difference_arcsec, dsig, strict=True))
+               + f" (angle {c.angle_arcsec:.2f}\")")
+    verdict = ("consistent with the covariances" if c.consistent else
+               "NOT consistent with the covariances: look for a blunder or a moved cube")
+    out.append(f"chi2 = {c.chi2:.2f} for {c.dof} dof, p = {c.p_value:.3f}: {verdict} "
+               "(test at 1 %)")
+    return "\n".join(out)
+
+
 def run(args) -> int:
-    from staralign.core import obsfile, solver
+    from staralign.core import obsfile, procedures, solver
 
     rc = 0
+    solved = []
     for path in args.files:
         try:
             session = obsfile.load(path)
@@ -94,9 +231,17 @@ def run(args) -> int:
             print(f"staralign solve: {path}: cannot solve: {exc}", file=sys.stderr)
             rc = 2
             continue
+        solved.append((path, session, sol))
+    ops = procedures.find_op_sets(solved) if len(solved) >= 3 else []
+    for path, session, sol in solved:
         if args.json:
-            print(_json_line(path, sol), flush=True)
+            mine = [d for d in ops if d["2b"] == path]
+            print(_json_line(path, sol, session, mine), flush=True)
         else:
             print(_report(path, session, sol), flush=True)
+            print()
+    if not args.json:
+        for d in ops:
+            print(_two_path_report(d), flush=True)
             print()
     return rc
