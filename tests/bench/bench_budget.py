@@ -4,7 +4,8 @@
    crosshair, points on the FOV edge and points spread over the FOV, against the exact
    information-matrix sigmas and the paper's rule sigma_z ~ sigma_xy * 2/phi.
 2. Stage III: NEES of M[st2 <- st1] and M[gyro1 <- st1] over many simulated flights, for
-   several lengths of data (in correlation times), and the ratio honest/naive sigma.
+   several lengths of data (in correlation times), with and without the small-sample factor
+   sqrt(nu/(nu-2)), and the ratio honest/naive sigma.
 """
 import math
 import time
@@ -34,23 +35,27 @@ def roll_rule_mc(runs=3000):
               f"{mc['sigma_z']:8.3f} {c.exact_z:8.3f} {c.rule_z:8.3f}")
 
 
-def flight_nees(seeds=40):
+def flight_nees(seeds=100):
     print(f"\nStage III over {seeds} seeds (2 Hz, Gauss-Markov tau 30 s, 10\", 20 deg)")
-    print(f"{'duration':>8s} {'T/tau':>6s} {'pair NEES':>9s} {'z rms x y z':>20s} "
-          f"{'gyro NEES':>9s} {'honest/naive':>12s}")
-    for dur in (600.0, 1800.0, 3600.0, 7200.0):
-        pn, gn, z, ratio = [], [], [], []
+    print(f"{'duration':>8s} {'T/tau':>6s} {'pair NEES':>9s} {'no factor':>9s} {'nu':>5s} "
+          f"{'z rms x y z':>20s} {'gyro NEES':>9s} {'honest/naive':>12s}")
+    for dur in (300.0, 600.0, 1800.0, 3600.0, 7200.0):
+        pn, pn0, nu, gn, z, ratio = [], [], [], [], [], []
         for s in range(seeds):
-            res = F.analyse(F.parse_flight_csv(F.simulate_stage3(
-                F.Stage3Config(seed=1000 + s, duration=dur))))
+            data = F.parse_flight_csv(F.simulate_stage3(
+                F.Stage3Config(seed=1000 + s, duration=dur)))
+            res = F.analyse(data)
             p, g = res["pairs"][0], res["gyros"][0]
             pn.append(p["nees"])
+            pn0.append(F.analyse(data, small_sample=False)["pairs"][0]["nees"])
+            nu.append(np.mean(p["dof"]))
             gn.append(g["nees"])
             z.append(np.array(p["truth_error_arcsec"]) / np.array(p["sigma_arcsec"]))
             ratio.append(np.mean(np.array(p["sigma_arcsec"]) / np.array(p["naive_sigma_arcsec"])))
         zr = np.sqrt(np.mean(np.array(z) ** 2, axis=0))
-        print(f"{dur:8.0f} {dur / 30:6.0f} {np.mean(pn):9.2f} "
-              f"{zr[0]:6.2f} {zr[1]:6.2f} {zr[2]:6.2f} {np.mean(gn):9.2f} {np.mean(ratio):12.1f}")
+        print(f"{dur:8.0f} {dur / 30:6.0f} {np.mean(pn):9.2f} {np.mean(pn0):9.2f} "
+              f"{np.mean(nu):5.1f} {zr[0]:6.2f} {zr[1]:6.2f} {zr[2]:6.2f} {np.mean(gn):9.2f} "
+              f"{np.mean(ratio):12.1f}")
 
 
 if __name__ == "__main__":
