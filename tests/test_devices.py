@@ -253,3 +253,29 @@ def test_hung_up_tty_is_a_disconnect_not_a_plugin_bug():
     t._ser = DeadTty()
     with pytest.raises(dv.DeviceDisconnected, match="Input/output error.*line is down"):
         t.write(b"x\r\n", 0.1)
+
+
+def test_every_io_call_of_the_contracts_has_a_timeout():
+    """Each protocol method that talks to an instrument takes ``timeout`` or a command that
+    carries ``timeout_s`` (a positive default); only non-blocking calls are exempt."""
+    import dataclasses
+    import inspect
+    import typing
+
+    exempt = {"close", "camera", "reset_input", "is_open"}
+    seen = 0
+    for proto in (dv.Theodolite, dv.MotorisedTheodolite, dv.StarTracker, dv.Transport):
+        for name, fn in inspect.getmembers(proto, inspect.isfunction):
+            if name.startswith("_") or name in exempt:
+                continue
+            hints = typing.get_type_hints(fn, vars(dv))
+            params = [p for p in inspect.signature(fn).parameters if p != "self"]
+            cmds = [hints[p] for p in params if dataclasses.is_dataclass(hints.get(p))]
+            assert "timeout" in params or any(
+                "timeout_s" in {f.name for f in dataclasses.fields(c)} for c in cmds), \
+                f"{proto.__name__}.{name} has no timeout"
+            seen += 1
+    assert seen == 3 + 5 + 4 + 2  # theodolite, motorised, star tracker, transport
+    for cmd in (dv.ReadAngles(), dv.PositionTo(0.0, 1.0), dv.ChangeFace(), dv.GetIdentity(),
+                dv.ReadStars(), dv.ReadAttitude()):
+        assert cmd.timeout_s > 0

@@ -246,6 +246,92 @@ def test_scan_runner_drives_an_operation_plugin(registry, stand0, tmp_path):
     assert nees(e, res.covariances[key]) < NEES_LIMIT
 
 
+def serial_taker(stand, theodolites, tracker, retries=2, timeout=0.5):
+    """Takes a plan step through the real drivers: aims the (motorised, simulated) GeoCOM
+    theodolite of the step, reads it, and for a star step reads the STL/1 star tracker. A
+    timed-out exchange is retried, as an operator would press Retry."""
+    import math
+
+    from staralign.core import devices as dv
+    from staralign.core.readings import reading_from_los
+
+    def again(fn, *a):
+        for attempt in range(retries + 1):
+            try:
+                return fn(*a)
+            except dv.DeviceTimeout:
+                if attempt == retries:
+                    raise
+
+    def take(step):
+        tid = step.theodolite
+        if step.kind == "sighting":
+            d = stand._position(step.target) - stand._position(tid)
+            hz, v = reading_from_los(stand.to_theodolite(tid, d / np.linalg.norm(d)), "I")
+        elif step.kind == "autocollimation":
+            hz, v = reading_from_los(
+                -stand.to_theodolite(tid, stand.face_normal_stand(step.frame, step.face)), "I")
+        else:
+            hz, v = step.setting  # the projection theodolite is set to the grid node
+        th = theodolites[tid]
+        again(th.position, dv.PositionTo(math.radians(hz % 360.0), math.radians(v),
+                                         timeout_s=timeout))
+        r = again(th.read_angles, dv.ReadAngles(timeout_s=timeout))
+        d = dict(step.spec(), hz_deg=r.hz_deg, v_deg=r.v_deg, circle=r.circle)
+        if step.kind == "star":
+            (star,) = again(tracker.read_stars, dv.ReadStars("vectors", timeout)).stars
+            d["vector"] = list(star.vector)
+        return d
+    return take
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "openpty"), reason="needs POSIX ptys")
+def test_op2a_plugin_through_the_serial_drivers_and_simulators(registry):
+    """Op 2a, created from its plugin, with every reading taken by the leica-geocom and
+    serial-star-tracker plugins over pseudo-terminals from the simulated instruments of the
+    virtual stand (one GeoCOM server per theodolite, the STL/1 tracker coupled to the
+    projection theodolite); a dropped reply mid-scan is retried and the stream stays in step."""
+    from staralign.core.scan import CoupledStandTruth
+    from staralign.plugins.sim_devices.servers import GeoComSim, PtyServer, StarTrackerSim
+
+    stand, truth, setup, settings = make_stand(3)
+    op = registry.create("stage1-op2a", settings)
+    proj = next(s.theodolite for s in op.plan() if s.kind == "star")
+    tids = sorted({s.theodolite for s in op.plan()})
+    coupled = {t: CoupledStandTruth(stand, t, "st1", serial=f"70000{k}")
+               for k, t in enumerate(tids)}
+    servers = {t: PtyServer(GeoComSim(coupled[t]), name=t).start() for t in tids}
+    servers["st1"] = PtyServer(StarTrackerSim(coupled[proj]), name="st1").start()
+    devs = {t: registry.create("leica-geocom", {"port": servers[t].url, "timeout_s": 0.3})
+            for t in tids}
+    tracker = registry.create("serial-star-tracker", {"port": servers["st1"].url,
+                                                      "timeout_s": 0.3})
+    key = "st1.cube<-st1.internal"
+    try:
+        for d in [*devs.values(), tracker]:
+            d.connect(2.0)
+        assert {d.identity().serial for d in devs.values()} == {"700000", "700001", "700002"}
+        take = serial_taker(stand, devs, tracker, timeout=0.3)
+        ref = base.drive(op, taker(stand, None), setup=setup)  # the direct path, noise-free
+        res = base.drive(op, take, setup=setup)
+        e = err_src(res.matrices[key], ref.matrices[key])
+        assert np.max(np.abs(e)) / ARCSEC < 1e-3  # only the print precision of the protocols
+        for c in coupled.values():
+            c.rng = np.random.default_rng(21)
+        servers[proj].faults.none().none().drop()  # the 2nd exchange of some step is lost
+        servers["st1"].faults.none().drop()
+        res = base.drive(op, take, setup=setup)
+        assert servers[proj].faults.pending() == servers["st1"].faults.pending() == 0  # hit
+        e = err_src(res.matrices[key], truth.transition("st1.internal", "st1.cube"))
+        assert nees(e, res.covariances[key]) < NEES_LIMIT
+        assert 0.5 < np.sqrt(res.covariances[key][0][0]) / ARCSEC < 10.0
+    finally:
+        for d in [*devs.values(), tracker]:
+            d.close()
+        for srv in servers.values():
+            srv.stop()
+
+
 # --------------------------------------------------------------------------- ops 1..4
 
 def test_full_stage1_and_ops_3_4_plugins(registry):
