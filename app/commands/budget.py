@@ -70,6 +70,18 @@ def run(args) -> int:
     except B.BudgetError as exc:
         print(f"staralign budget: {exc}", file=sys.stderr)
         return 2
+    if args.list and not args.json:
+        print("parameters:")
+        for name, vals in b.params.items():
+            v = ", ".join(f"{k}={x:g}" for k, x in vals.items())
+            print(f"  {name:20s} {v:28s} {b.param_docs.get(name, '')}")
+        print("results and components:")
+        for rid, r in b.results.items():
+            print(f"  {rid:18s} (table {r.table}) {r.item}")
+            for c in r.components:
+                print(f"    {rid}.{c.id:16s} n={c.n:g}  {c.name}")
+        return 0
+
     checks = B.standard_roll_checks()
     mc = None
     if args.monte_carlo:
@@ -88,18 +100,6 @@ def run(args) -> int:
 
     if args.json:
         print(json.dumps([_json_row(B, b, r, mc) for r in rows], indent=1))
-        return 0
-
-    if args.list:
-        print("parameters:")
-        for name, vals in b.params.items():
-            v = ", ".join(f"{k}={x:g}" for k, x in vals.items())
-            print(f"  {name:20s} {v:28s} {b.param_docs.get(name, '')}")
-        print("results and components:")
-        for rid, r in b.results.items():
-            print(f"  {rid:18s} (table {r.table}) {r.item}")
-            for c in r.components:
-                print(f"    {rid}.{c.id:16s} n={c.n:g}  {c.name}")
         return 0
 
     print(b.title or "error budget")
