@@ -13,12 +13,17 @@
   transcript or a live device) checks the device against the protocols of
   :mod:`staralign.core.devices`, or (given inputs) runs an operation and checks its result
   (:func:`check_operation`).
+* :func:`pip_install`: the install test's ``pip install --target`` with a bounded run time and
+  a clear :class:`PackageIndexUnavailable` when the build backend cannot be fetched.
 """
 from __future__ import annotations
 
 import contextlib
 import json
 import math
+import os
+import subprocess
+import sys
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
@@ -223,3 +228,71 @@ def assert_plugin_conforms(package: str, expected_id: str | None = None,
                            ) -> None:
     problems = check_plugin(package, expected_id, device, operation_inputs)
     assert not problems, "plugin does not conform:\n  " + "\n  ".join(problems)
+
+
+# --------------------------------------------------------------------------- install test
+
+class PackageIndexUnavailable(RuntimeError):
+    """pip could not reach the package index (offline, proxy, DNS) or did not finish in time."""
+
+
+_NETWORK_SIGNS = ("NewConnectionError", "Failed to establish a new connection",
+                  "Temporary failure in name resolution", "Name or service not known",
+                  "Network is unreachable", "Connection refused", "ConnectTimeout",
+                  "ReadTimeoutError", "ProxyError", "No matching distribution found",
+                  "Could not find a version that satisfies the requirement")
+
+
+def _local_build_backend(python: str) -> bool:
+    """Whether ``python`` can build a setuptools wheel without the index (setuptools >= 70.1
+    builds wheels itself; older ones need the ``wheel`` package)."""
+    code = ("import importlib.util as u, setuptools as s; v = tuple(int(x) for x in "
+            "s.__version__.split('.')[:2]); raise SystemExit(0 if v >= (70, 1) or "
+            "(v >= (61, 0) and u.find_spec('wheel')) else 1)")
+    try:
+        return subprocess.run([python, "-c", code], capture_output=True,
+                              timeout=60).returncode == 0
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+
+
+def pip_install(sources: Sequence[str | os.PathLike], target: str | os.PathLike, *,
+                timeout_s: float = 180.0, python: str = sys.executable,
+                env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
+    """``pip install --no-deps --target TARGET SOURCES...`` (a plugin package's install test).
+
+    Without network when the interpreter has a setuptools that builds wheels
+    (``--no-build-isolation``); otherwise pip fetches the build backend from the package
+    index, with short network timeouts and at most ``timeout_s`` in all. An unreachable index
+    or a run that does not finish raises :class:`PackageIndexUnavailable` with pip's reason
+    (tests turn it into a skip); any other pip failure raises ``RuntimeError`` with pip's
+    output.
+    """
+    cmd = [python, "-m", "pip", "install", "-q", "--no-deps", "--no-input",
+           "--disable-pip-version-check", "--timeout", "10", "--retries", "1",
+           "--target", os.fspath(target)]
+    if _local_build_backend(python):
+        cmd.append("--no-build-isolation")
+    cmd += [os.fspath(s) for s in sources]
+    run_env = dict(os.environ if env is None else env)
+    run_env.setdefault("PIP_RETRIES", "1")  # also for the build-isolation child pip
+    run_env["PIP_DEFAULT_TIMEOUT"] = "10"
+    try:
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s,
+                           env=run_env)
+    except subprocess.TimeoutExpired:
+        raise PackageIndexUnavailable(
+            f"pip install did not finish within {timeout_s:g} s (is the package index slow "
+            f"or unreachable? build isolation fetches setuptools from it)") from None
+    if r.returncode != 0:
+        text = r.stderr + r.stdout
+        sign = next((s for s in _NETWORK_SIGNS if s in text), None)
+        if sign is not None:
+            lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+            why = next((ln for ln in lines if ln.startswith("ERROR:")),
+                       next((ln for ln in lines if sign in ln), sign))
+            raise PackageIndexUnavailable(
+                "pip could not fetch the build backend (setuptools) from the package index: "
+                + why[:300])
+        raise RuntimeError(f"pip install failed (exit {r.returncode}):\n{text[-4000:]}")
+    return r

@@ -139,11 +139,12 @@ def test_pip_installed_packages_are_discovered_and_usable(generated, tmp_path):
     """Both generated packages, pip-installed from their folders, are found via their entry
     points; the device plugin then reads a simulated instrument over a real serial port."""
     target = tmp_path / "site"
-    # build isolation fetches setuptools from the package index (cached after the first run)
-    r = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target",
-                        str(target), str(generated / "acme-dt5"), str(generated / "acme-mean")],
-                       capture_output=True, text=True, timeout=240)
-    assert r.returncode == 0, r.stderr
+    # build isolation fetches setuptools from the package index: bounded, skipped if offline
+    try:
+        kit.pip_install([generated / "acme-dt5", generated / "acme-mean"], target,
+                        timeout_s=180)
+    except kit.PackageIndexUnavailable as exc:
+        pytest.skip(f"package index unreachable, cannot build the generated packages: {exc}")
     env = dict(os.environ, PYTHONPATH=str(target))
     out = run_cli("plugins", "--json", env=env, cwd=tmp_path)
     assert out.returncode == 0, out.stderr

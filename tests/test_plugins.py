@@ -183,11 +183,11 @@ def test_external_vendor_package_installed_with_pip(tmp_path):
     import shutil
 
     shutil.copytree(FIXTURES / "vendor_pkg", build)
-    # build isolation fetches setuptools from the package index (cached after the first run)
-    r = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps",
-                        "--target", str(target), str(build)],
-                       capture_output=True, text=True, timeout=240)
-    assert r.returncode == 0, r.stderr
+    # build isolation fetches setuptools from the package index: bounded, skipped if offline
+    try:
+        kit.pip_install([build], target, timeout_s=180)
+    except kit.PackageIndexUnavailable as exc:
+        pytest.skip(f"package index unreachable, cannot build the vendor package: {exc}")
     env = dict(os.environ, PYTHONPATH=str(target))
     out = subprocess.run([sys.executable, "-m", "staralign", "plugins", "--json"],
                          capture_output=True, text=True, env=env, timeout=60)
@@ -267,3 +267,30 @@ def test_cli_device_read_reports_plugin_failures_with_traceback(fake_dist_env, e
     ok = cli("device", "read", "fv-good", "--port", "x", "--json", env=fake_dist_env)
     assert ok.returncode == 0, ok.stderr
     assert json.loads(ok.stdout)["hz_deg"] == pytest.approx(10.0)
+
+
+def test_pip_install_helper_says_clearly_when_the_index_is_unreachable(tmp_path):
+    """With no index (a closed local port, no config, no find-links) the install test ends in
+    seconds with a clear reason, or succeeds if this interpreter can build offline."""
+    import time
+
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PIP_")}
+    env.update(PIP_CONFIG_FILE=os.devnull, PIP_INDEX_URL="http://127.0.0.1:9/simple",
+               PIP_NO_CACHE_DIR="1")
+    import shutil
+
+    src = tmp_path / "src"
+    shutil.copytree(FIXTURES / "vendor_pkg", src)  # pip may build in the source tree
+    t0 = time.monotonic()
+    try:
+        kit.pip_install([src], tmp_path / "site", timeout_s=60, env=env)
+    except kit.PackageIndexUnavailable as exc:
+        assert "package index" in str(exc) and "setuptools" in str(exc)
+    else:
+        assert kit._local_build_backend(sys.executable)  # built without the index
+        assert (tmp_path / "site" / "acme_theodolite" / "plugin.json").is_file()
+    assert time.monotonic() - t0 < 30
+    with pytest.raises(kit.PackageIndexUnavailable, match="did not finish within"):
+        kit.pip_install([src], tmp_path / "site2", timeout_s=0.01)
+    with pytest.raises(RuntimeError, match="pip install failed"):
+        kit.pip_install([tmp_path / "no-such-folder"], tmp_path / "site3", timeout_s=60)
