@@ -842,10 +842,9 @@ class FrameGraph:
     def _changed(self) -> None:
         self._comp = None
         self._comp_edges = None
-        if self._comp_tree:
-            self._comp_tree.clear()
-            self._tree_cache.clear()
-            self._fused_cache.clear()
+        self._comp_tree.clear()
+        self._tree_cache.clear()
+        self._fused_cache.clear()
 
     def add_frame(self, name: str, **meta) -> str:
         """Create a frame (if new) and merge ``meta`` (free JSON-safe data) into its record."""

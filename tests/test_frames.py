@@ -616,3 +616,25 @@ def test_non_string_frame_names():
         g.add_transition("a", 3, np.eye(3))
     with pytest.raises(FrameGraphError, match="non-empty strings"):
         g.add_transition(" ", "b", np.eye(3))
+
+
+def test_every_cached_solution_follows_graph_changes():
+    """Solutions cached by any entry point (GN on a tree, residuals, stats) are dropped when an
+    edge is added or removed."""
+    rng = np.random.default_rng(41)
+    m1, m2 = rand_rot(rng), rand_rot(rng)
+    g = FrameGraph()
+    g.add_transition("a", "b", m1, sigma_arcsec=10)
+    g.add_transition("b", "c", m2, sigma_arcsec=10)
+    t_gn = g.transition("a", "c", solver="gauss-newton")       # a tree solved by GN: cached
+    assert rel(t_gn.cov("a"), g.transition("a", "c", path=["a", "b", "c"]).cov("a")) < 1e-8
+    m3 = m2 @ m1 @ rot(np.array([30.0, 0.0, 0.0]) * ARCSEC)
+    e3 = g.add_transition("a", "c", m3, sigma_arcsec=1)        # a tight direct edge
+    t2 = g.transition("a", "c", solver="gauss-newton")
+    assert np.trace(t2.cov("a")) < 0.1 * np.trace(t_gn.cov("a"))
+    assert np.linalg.norm(log(m3.T @ t2.matrix)) / ARCSEC < 1.0
+    assert g.fusion_stats("a").n_edges == 3 and len(g.edge_residuals()) == 3
+    g.remove_edge(e3.id)
+    assert g.fusion_stats("a").n_edges == 2 and len(g.edge_residuals()) == 2
+    t3 = g.transition("a", "c", solver="gauss-newton")
+    assert np.allclose(t3.matrix, m2 @ m1, atol=1e-12)

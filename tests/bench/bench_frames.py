@@ -55,11 +55,13 @@ def timed(fn, min_time=0.3, max_rep=200, min_rep=3, keep=False):
     return (med, out) if keep else med
 
 
-def timed_interleaved(fns, rounds=25, batch_time=0.01):
-    """Median per-call wall time (s) of each of ``fns``, measured in alternating batches.
+def timed_interleaved(fns, rounds=40, batch_time=0.005):
+    """Best per-call wall time (s) of each of ``fns`` over alternating batches.
 
-    Each round runs every function once in a batch of calls sized to take ~``batch_time``, in
-    turn, so that load from other processes on a shared machine hits all of them alike.
+    Each round runs every function in turn, in a batch of calls sized to take ~``batch_time``,
+    so that all of them see the same machine; the fastest batch of each is kept (as
+    ``timeit`` advises: slower batches measure the load of other processes on this shared
+    machine, not the code).
     """
     reps = []
     for fn in fns:
@@ -75,7 +77,7 @@ def timed_interleaved(fns, rounds=25, batch_time=0.01):
             for _ in range(reps[k]):
                 fn()
             times[k].append((time.perf_counter() - t0) / reps[k])
-    return [statistics.median(t) for t in times]
+    return [min(t) for t in times]
 
 
 def fmt_t(s: float) -> str:
@@ -305,7 +307,7 @@ def main(argv=None) -> int:
           "each timed batch); pytransform3d the 4x4 matrix only.\nFusion: staralign = "
           "Gauss-Newton + marginal covariance of one pair on a built graph (and incl. building "
           "it); GTSAM = factor graph + Gauss-Newton + Marginals, initial values given "
-          "(their computation not timed). Fusion timings: medians of 25 interleaved batches.")
+          "(their computation not timed). Fusion timings: best of 40 interleaved batches of ~5 ms.")
     print(f"\nall targets met: {all_met}; fusion agrees with GTSAM: {ok}")
     return 0 if ok else 1
 
