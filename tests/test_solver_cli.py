@@ -4,6 +4,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 from staralign.core import obsfile
 from staralign.core import simulator as sim
 
@@ -135,3 +136,23 @@ def test_simulate_bad_flags_are_clear(tmp_path):
     p = run("solve", str(bad))
     assert p.returncode == 2 and "observations[2].tilt_arcsec: compensator out of range" \
         in p.stderr and "Traceback" not in p.stderr
+
+
+def test_repeats_statistics_and_outlying_repeat(tmp_path):
+    s = sim.simulate_stage1(points=6, seed=3, repeats=3)
+    k = next(k for k, o in enumerate(s.observations) if o.type == "sighting" and o.repeat == 1)
+    s.observations[k].hz_deg += 40.0 / 3600.0
+    f = tmp_path / "rep.json"
+    obsfile.dump(s, f)
+    p = run("solve", str(f), "--json")
+    d = json.loads(p.stdout)
+    reps = d["repeats"]
+    assert len(reps) == sum(1 for o in s.observations if o.repeat == 0)
+    assert all(r["n"] == 3 for r in reps)
+    bad = [r for r in reps if r["rejected"]]
+    assert [r["rejected"] for r in bad] == [[k]]
+    # the mean of the kept repeats is the mean of the other two readings
+    others = [s.observations[j].hz_deg for j in bad[0]["observations"] if j != k]
+    assert bad[0]["hz_deg"] == pytest.approx(np.mean(others), abs=1e-9)
+    p = run("solve", str(f))
+    assert f"outlying repeat: observations[{k}]" in p.stdout and "repeats: " in p.stdout

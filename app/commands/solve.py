@@ -47,6 +47,31 @@ def _checks(session, sol) -> tuple[dict, list, list[str]]:
     return tf, fa, warn
 
 
+def _repeats(session) -> list[dict]:
+    """Statistics of every pointing read more than once on one face (circular mean, RMS,
+    3 sigma, rejected outlying repeats; :func:`staralign.core.readings.repeat_stats` with the
+    theodolite's sigma as the rejection floor)."""
+    from staralign.core import readings
+
+    sig = {t.id: t.sigma_arcsec for t in session.theodolites}
+    groups: dict[tuple, list[int]] = {}
+    for k, o in enumerate(session.observations):
+        groups.setdefault((o.theodolite, readings.pointing_key(o), o.circle), []).append(k)
+    out = []
+    for (tid, pk, circle), idx in groups.items():
+        if len(idx) < 2:
+            continue
+        obs = session.observations
+        st = readings.repeat_stats([(obs[k].hz_deg, obs[k].v_deg, circle) for k in idx],
+                                   floor_arcsec=sig.get(tid, 3.0))
+        out.append({"theodolite": tid, "pointing": [x for x in pk if x is not None],
+                    "circle": circle, "n": len(idx), "hz_deg": st.hz_deg, "v_deg": st.v_deg,
+                    "hz_sky_rms_arcsec": st.hz_sky_rms_arcsec, "v_rms_arcsec": st.v_rms_arcsec,
+                    "hz_3sigma_arcsec": st.hz_3sigma_arcsec, "v_3sigma_arcsec": st.v_3sigma_arcsec,
+                    "observations": idx, "rejected": [idx[j] for j in st.rejected]})
+    return out
+
+
 def _two_path_dict(d: dict) -> dict:
     out = {"files": {"1": d["1"], "2a": d["2a"], "2b": d["2b"]}, "from": d["internal"],
            "to": d["mount"], "via": {"cube": d["cube"], "bracket_cube": d["bracket_cube"]}}
@@ -87,6 +112,7 @@ def _json_obj(path: str, session, sol, ops=()) -> dict:
                                 "collimation_sem_arcsec": _finite(c.collimation_sem_arcsec)}
                             for t, c in tf.items()},
         "face_angles": [f.to_dict() for f in fa],
+        "repeats": _repeats(session),
         "outliers": [r.observation for r in sol.outliers],
         "warnings": sol.warnings + warn,
     }
@@ -170,6 +196,23 @@ def _report(path: str, session, sol) -> str:
     worst = max(sol.residuals, key=lambda r: max(abs(r.normalised[0]), abs(r.normalised[1])))
     out.append(f"largest normalised residual: observations[{worst.observation}] {worst.part} "
                f"w = {max(worst.normalised, key=abs):+.2f}")
+    reps = _repeats(session)
+    if reps:
+        n = sorted({r["n"] for r in reps})
+        hz = [r["hz_sky_rms_arcsec"] for r in reps]
+        vv = [r["v_rms_arcsec"] for r in reps]
+        out.append(f"repeats: {len(reps)} pointings read {'/'.join(map(str, n))} times per "
+                   f"face; RMS of the repeats (on-sky Hz / V) median "
+                   f"{sorted(hz)[len(hz) // 2]:.1f}\"/{sorted(vv)[len(vv) // 2]:.1f}\", "
+                   f"largest {max(hz):.1f}\"/{max(vv):.1f}\" (3 sigma {3 * max(hz):.1f}\"/"
+                   f"{3 * max(vv):.1f}\")")
+        for r in reps:
+            for k in r["rejected"]:
+                o = session.observations[k]
+                out.append(f"outlying repeat: observations[{k}] ({r['theodolite']} "
+                           f"{' '.join(map(str, r['pointing']))}, face {r['circle']}, "
+                           f"Hz {o.hz_deg:.6f} V {o.v_deg:.6f} vs mean Hz {r['hz_deg']:.6f} "
+                           f"V {r['v_deg']:.6f})")
     for w in sol.warnings + warn:
         out.append(f"warning: {w}")
     return "\n".join(out)

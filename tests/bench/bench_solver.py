@@ -87,15 +87,18 @@ def bench_star_pairs(n=26, trials=400):
           f"(full session machinery), scipy align_vectors {np.median(t_sp) * 1e3:.3f} ms")
 
 
-def bench_full(points=26, runs=100):
-    s = sim.simulate_stage1(points=points, seed=1)
+def bench_full(points=26, runs=100, face_two=False):
+    kw = ({"face_two": True, "collimation_arcsec": {"T1": 20.0, "T2": -15.0, "T3": 10.0},
+           "index_arcsec": 12.0} if face_two else {})
+    s = sim.simulate_stage1(points=points, seed=1, **kw)
     solver.solve(s)
     ts = []
     for _ in range(runs):
         t0 = time.perf_counter()
         solver.solve(s)
         ts.append(time.perf_counter() - t0)
-    print(f"full {points}-point Stage I session ({len(s.observations)} observations): "
+    what = ", faces I and II, collimation and index estimated" if face_two else ""
+    print(f"full {points}-point Stage I session ({len(s.observations)} observations{what}): "
           f"solve median {np.median(ts) * 1e3:.2f} ms, min {np.min(ts) * 1e3:.2f} ms "
           f"(target <= 20 ms)")
 
@@ -133,4 +136,5 @@ def bench_incremental(start=6, points=26, reps=20):
 if __name__ == "__main__":
     bench_star_pairs()
     bench_full()
+    bench_full(face_two=True)
     bench_incremental()
