@@ -242,12 +242,20 @@ def test_cli_device_read_json_over_loopback(sim):
     assert doc["v_deg"] == pytest.approx(85.25, abs=1e-9)
     assert doc["circle"] == "I" and doc["compensator"] is True
     assert doc["warning"] == "1284 GRC_TMC_ACCURACY_GUARANTEE"
+    assert doc["warnings"][0]["code"] == 1284
     assert doc["identity"]["serial"] == "123456"
+    sim.stand.change_face()  # the same pointing, telescope plunged: circle II as reported
+    out = run_cli("device", "read", "leica-geocom", "--port", sim.theodolite.url,
+                  "--timeout", "1", "--json")
+    doc = json.loads(out.stdout)
+    assert doc["circle"] == "II" and doc["warning"] is None and doc["warnings"] == []
+    assert doc["hz_deg"] == pytest.approx(213.5, abs=1e-9)
+    assert doc["v_deg"] == pytest.approx(360.0 - 85.25, abs=1e-9)
 
 
 @pytest.mark.parametrize("fault,code,text", [
     ("drop", 3, "no reply"), ("garbage", 3, "garbled"), ("code", 3, "1290"),
-    ("refused", 3, "cannot open")])
+    ("disconnect", 3, "disconnected"), ("refused", 3, "cannot open")])
 def test_cli_device_errors_are_one_line(sim, fault, code, text):
     f = sim.theodolite.faults
     port = sim.theodolite.url
@@ -257,6 +265,8 @@ def test_cli_device_errors_are_one_line(sim, fault, code, text):
         f.garbage()
     elif fault == "code":
         f.none().none().code(1290)
+    elif fault == "disconnect":
+        f.none().none().disconnect()  # mid-read: after the incline switch
     else:
         port = "socket://127.0.0.1:1"
     out = run_cli("device", "read", "leica-geocom", "--port", port, "--timeout", "0.3")
