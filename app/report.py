@@ -286,12 +286,17 @@ def _budget(store, sess, results: list[dict], solution: dict | None,
         from staralign.core import planner
 
         repeats = max(1, round(n / max(points, 1) / len(faces)))
-        pred = planner.predict(planner.ScanPlan(
+        k = len(theos)
+        # the planner lays out the same observations this session took: op 2a (sightings of
+        # the reference with each other theodolite) or the full Stage I list (every pair)
+        procedure = "full" if len(pairs) >= k * (k - 1) // 2 else "op2a"
+        pred = planner.predict(planner.ScanPlan(procedure=procedure,
             points=points, step_deg=step, repeats=repeats, face_two=len(faces) > 1,
             theodolite_sigma_arcsec=sigma_theod, star_sigma_arcsec=sigma_star,
             resolution_arcsec=float(inst.get("resolution_arcsec") or 10.0), fov_deg=fov_deg))
         out["planner"] = {"direction": pred.direction_arcsec, "roll": pred.roll_arcsec,
-                          "sigma": pred.sigma_arcsec, "repeats": repeats, "step_deg": step}
+                          "sigma": pred.sigma_arcsec, "repeats": repeats, "step_deg": step,
+                          "procedure": procedure}
     except Exception as exc:
         notes.append(f"accuracy planner not available: {type(exc).__name__}: {exc}")
     if solution and solution.get("dof"):
@@ -710,8 +715,8 @@ def _render(data: ReportData, out: Path) -> int:
         pl = b.get("planner")
         if pl:
             bold.append(len(rows))
-            rows.append([f"PREDICTED, accuracy planner (CRB, {b['points']} nodes "
-                         f"{pl['step_deg']:g} deg apart)", f"{pl['direction']:.2f}\"",
+            rows.append([f"PREDICTED, accuracy planner (CRB, {pl['procedure']}, {b['points']} "
+                         f"nodes {pl['step_deg']:g} deg apart)", f"{pl['direction']:.2f}\"",
                          f"{pl['roll']:.2f}\""])
         bold.append(len(rows))
         rows.append(["ACHIEVED, this adjustment (a-priori sigmas)", f"{ax:.2f}\"",
@@ -728,13 +733,9 @@ def _render(data: ReportData, out: Path) -> int:
                   bold_rows=tuple(bold), align_right=(1, 2))
         if pl:
             ratio = (ax / pl["direction"], az_ / pl["roll"])
-            k = b["n_theodolites"]
-            why = ""
-            if len(b["pairs"]) < k * (k - 1) // 2:
-                why = (f" The planner lays out the stand with every theodolite pair linked by "
-                       f"mutual sightings ({k * (k - 1) // 2} pairs); this session linked "
-                       f"{', '.join(b['pairs']) or 'none'} only, which weakens the azimuth "
-                       "link of the projection theodolite, hence the larger direction sigma.")
+            why = (f" The planner laid out the same observations as this session "
+                   f"({pl['procedure']}: mutual sightings {', '.join(b['pairs']) or 'none'}), "
+                   "so achieved and predicted should agree to within the linearisation.")
             doc.para(f"Achieved / predicted: direction {ratio[0]:.2f}, roll {ratio[1]:.2f}."
                      + why + " The truth error is one draw: per axis it should lie within about "
                      "3 sigma; its direction is the RMS of the x and y errors, like the "

@@ -12,7 +12,7 @@ planner also shows how far the rule ``sigma_Z ~ sigma_XY * 2/phi`` is from the r
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -20,6 +20,24 @@ from . import budget, simulator, solver
 from .rotations import ARCSEC, DEG, direction_roll
 
 _NOISE_FREE = 1e-9  # arcsec: the readings the plan is laid on are exact
+
+
+PROCEDURES = ("op2a", "full")
+
+
+def _op2a_tasks(layout, reference: str = "T1"):
+    """The simulator's Stage I tasks cut down to what op 2a observes."""
+    keep = []
+    for t in layout.tasks:
+        if isinstance(t, simulator.Sighting) and reference not in (t.a, t.b):
+            continue
+        if isinstance(t, simulator.Autocollimation) and not t.frame.endswith(".cube"):
+            continue
+        if isinstance(t, simulator.Autocollimation) and t.frame == "bracket.cube":
+            continue
+        keep.append(t)
+    frames = [f for f in layout.frames if f.id != "bracket.cube"]
+    return replace(layout, tasks=keep, frames=frames)
 
 
 @dataclass(frozen=True)
@@ -32,6 +50,11 @@ class ScanPlan:
     star_sigma_arcsec: float | None = None  #: one star direction; default resolution / 10
     resolution_arcsec: float = 10.0  #: the star tracker's angular resolution element
     fov_deg: float = 20.0  #: the star tracker's field of view (for the analytic rule)
+    #: which observations: ``"op2a"`` - Table 2 op 2a as ``staralign scan`` and the GUI run it
+    #: (mutual sightings of the reference with each other theodolite, the instrument cube's two
+    #: faces, the scan); ``"full"`` - the simulator's whole Stage I list (also the bracket cube
+    #: and all three mutual sightings)
+    procedure: str = "op2a"
 
     def star_sigma(self) -> float:
         if self.star_sigma_arcsec is not None:
@@ -46,6 +69,9 @@ class ScanPlan:
         for name in ("step_deg", "theodolite_sigma_arcsec", "resolution_arcsec", "fov_deg"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        if self.procedure not in PROCEDURES:
+            raise ValueError(f"procedure must be one of {', '.join(PROCEDURES)}, "
+                             f"got {self.procedure!r}")
         if self.star_sigma_arcsec is not None and not self.star_sigma_arcsec > 0:
             raise ValueError(f"star_sigma_arcsec must be positive, got {self.star_sigma_arcsec}")
         half_extent = self.step_deg * math.ceil((self.points - 1) / 4)
@@ -73,8 +99,8 @@ class Prediction:
 
     def text(self) -> str:
         p = self.plan
-        return (f"planned scan: {p.points} points {p.step_deg:g} deg apart, {p.repeats} "
-                f"repeat(s){', faces I+II' if p.face_two else ''}; theodolite "
+        return (f"planned scan ({p.procedure}): {p.points} points {p.step_deg:g} deg apart, "
+                f"{p.repeats} repeat(s){', faces I+II' if p.face_two else ''}; theodolite "
                 f"{p.theodolite_sigma_arcsec:g}\", star {p.star_sigma():g}\", "
                 f"FOV {p.fov_deg:g} deg\n"
                 f"predicted M[cube <- internal]: sigma x/y/z = "
@@ -96,6 +122,8 @@ def predict(plan: ScanPlan, instrument: str = "st1") -> Prediction:
                                      theodolite_sigma_arcsec=_NOISE_FREE)
     rng = np.random.default_rng(0)
     truth = simulator.make_truth(layout, rng)
+    if plan.procedure == "op2a":
+        layout = _op2a_tasks(layout, layout.reference_id)
     session = simulator.simulate(layout, truth, rng, face_two=plan.face_two,
                                  repeats=plan.repeats)
     for t in session.theodolites:

@@ -11,7 +11,9 @@ from staralign.core.rotations import ARCSEC, matrix_to_rotvec
 
 
 def test_prediction_matches_monte_carlo_of_real_sessions():
-    plan = planner.ScanPlan(points=14, theodolite_sigma_arcsec=3.0, star_sigma_arcsec=2.0)
+    # simulate_stage1 runs the simulator's whole Stage I list: the "full" procedure
+    plan = planner.ScanPlan(points=14, theodolite_sigma_arcsec=3.0, star_sigma_arcsec=2.0,
+                            procedure="full")
     pred = planner.predict(plan)
     cov = np.asarray(pred.cov_rad2)
     errs = []
@@ -62,3 +64,27 @@ def test_cli_plan_json():
     r = subprocess.run([sys.executable, "-m", "staralign", "plan", "--fov", "2", "--points", "26"],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "field of view" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_op2a_prediction_matches_the_scan_that_staralign_runs(tmp_path):
+    """The default plan is op 2a as `staralign scan --simulated` runs it: the planner's
+    prediction must equal the covariance the solver gives for such a stored session."""
+    db, out = tmp_path / "s.sqlite", tmp_path / "exp.json"
+    run = [sys.executable, "-m", "staralign"]
+    subprocess.run(run + ["scan", "--simulated", "--db", str(db), "--points", "14",
+                          "--seed", "4"], check=True, capture_output=True, timeout=120)
+    subprocess.run(run + ["export", "1", "--db", str(db), "--out", str(out)], check=True,
+                   capture_output=True, timeout=60)
+    from staralign.core import obsfile
+
+    s = obsfile.load(out)
+    got = solver.solve(s).transition("st1.internal", "st1.cube").sigma_arcsec
+    pred = planner.predict(planner.ScanPlan(
+        points=14, theodolite_sigma_arcsec=s.theodolites[0].sigma_arcsec,
+        star_sigma_arcsec=s.instruments[0].sigma_arcsec))
+    assert np.allclose(pred.sigma_arcsec, got, rtol=0.02), (pred.sigma_arcsec, got)
+    full = planner.predict(planner.ScanPlan(
+        points=14, theodolite_sigma_arcsec=s.theodolites[0].sigma_arcsec,
+        star_sigma_arcsec=s.instruments[0].sigma_arcsec, procedure="full"))
+    # the full plan (all three mutual sightings) links the cube faces better
+    assert full.direction_arcsec < pred.direction_arcsec - 0.3

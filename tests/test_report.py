@@ -5,6 +5,7 @@ import math
 import shutil
 import subprocess
 import sys
+import unicodedata
 
 import numpy as np
 import pytest
@@ -24,8 +25,10 @@ def scanned(tmp_path_factory):
 def _pdftotext(pdf):
     if shutil.which("pdftotext") is None:
         pytest.skip("pdftotext not installed")
-    return subprocess.run(["pdftotext", "-layout", str(pdf), "-"], capture_output=True,
+    text = subprocess.run(["pdftotext", "-layout", str(pdf), "-"], capture_output=True,
                           text=True, check=True).stdout
+    # the PDF's font sets "ff", "fi", "fl" as ligatures (U+FB00...): compare plain letters
+    return unicodedata.normalize("NFKC", text)
 
 
 def test_report_pdf_renders_and_contains_the_matrix_angles(scanned, tmp_path, artifacts_dir):

@@ -21,6 +21,9 @@ def register(sub) -> None:
     p.add_argument("--resolution", type=float, default=10.0,
                    help="star tracker angular resolution, arcsec (default 10)")
     p.add_argument("--fov", type=float, default=20.0, help="field of view, deg (default 20)")
+    p.add_argument("--procedure", choices=["op2a", "full"], default="op2a",
+                   help="op2a: Table 2 op 2a as `staralign scan` runs it (default); full: also "
+                   "the bracket cube and all three mutual sightings")
     p.add_argument("--json", action="store_true", help="one JSON object")
     p.set_defaults(func=run)
 
@@ -31,7 +34,8 @@ def run(args) -> int:
     plan = planner.ScanPlan(points=args.points, step_deg=args.step, repeats=args.repeats,
                             face_two=args.face_two, theodolite_sigma_arcsec=args.theodolite,
                             star_sigma_arcsec=args.star_sigma,
-                            resolution_arcsec=args.resolution, fov_deg=args.fov)
+                            resolution_arcsec=args.resolution, fov_deg=args.fov,
+                            procedure=args.procedure)
     try:
         pred = planner.predict(plan)
     except (ValueError, solver.SolverError) as exc:
