@@ -250,20 +250,18 @@ def test_cli_plugins_reports_failures_with_name_and_traceback(fake_dist_env):
     assert doc["fv-good"]["status"] == "loaded" and doc["fv-good"]["version"] == "0.3.1"
 
 
-@pytest.mark.parametrize("extra,code,stage,text", [
-    (["--set", "mode=raise_connect"], 4, "connect", "RuntimeError: vendor bug in connect"),
-    (["--set", "mode=raise_read"], 4, "read", "ZeroDivisionError: vendor bug in read"),
-    ([], 2, "import", "ImportError: libvendor.so.3"),
-])
-def test_cli_device_read_reports_plugin_failures_with_traceback(fake_dist_env, extra, code,
-                                                                stage, text):
-    plugin = "fv-badimport" if stage == "import" else "fv-good"
-    out = cli("device", "read", plugin, "--port", "x", *extra, env=fake_dist_env)
-    assert out.returncode == code and out.stdout == ""
-    first = next(x for x in out.stderr.splitlines() if x.startswith("staralign device read"))
-    assert first.startswith(f"staralign device read {plugin}: plugin {plugin} ")
-    assert stage in first and text in first
-    assert "Traceback (most recent call last)" in out.stderr
+def test_cli_device_read_reports_plugin_failures_with_traceback(fake_dist_env):
+    cases = [(["--set", "mode=raise_connect"], 4, "connect", "RuntimeError: vendor bug in connect"),
+             (["--set", "mode=raise_read"], 4, "read", "ZeroDivisionError: vendor bug in read"),
+             ([], 2, "import", "ImportError: libvendor.so.3")]
+    for extra, code, stage, text in cases:
+        plugin = "fv-badimport" if stage == "import" else "fv-good"
+        out = cli("device", "read", plugin, "--port", "x", *extra, env=fake_dist_env)
+        assert out.returncode == code and out.stdout == ""
+        first = next(x for x in out.stderr.splitlines() if x.startswith("staralign device read"))
+        assert first.startswith(f"staralign device read {plugin}: plugin {plugin} ")
+        assert stage in first and text in first
+        assert "Traceback (most recent call last)" in out.stderr
     ok = cli("device", "read", "fv-good", "--port", "x", "--json", env=fake_dist_env)
     assert ok.returncode == 0, ok.stderr
     assert json.loads(ok.stdout)["hz_deg"] == pytest.approx(10.0)
