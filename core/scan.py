@@ -559,6 +559,12 @@ class SimulatedSession:
             r = theo.read_angles(ReadAngles())
         obs = dict(spec)
         obs.update(hz_deg=r.hz_deg % 360.0, v_deg=r.v_deg, circle=r.circle)
+        # the compensator state travels with the reading, so Procedure.accept can refuse a
+        # reading taken with the compensator off or tilted beyond its range
+        rd = r.as_dict()
+        for key in ("compensator", "length_incline_arcsec", "cross_incline_arcsec"):
+            if rd.get(key) is not None:
+                obs[key] = rd[key]
         if step.type == "star":
             if serial:
                 frame = self._serial_tracker.read_stars(ReadStars(mode="vectors"))

@@ -117,7 +117,10 @@ def test_serial_devices_give_the_same_observations_as_the_direct_path():
     try:
         for step in a.procedure.steps([]):
             oa, ob = a.measure(step), b.measure(step)
-            assert oa.keys() == ob.keys()
+            # the serial GeoCOM path also reports the compensator's inclines
+            incl = {"length_incline_arcsec", "cross_incline_arcsec"}
+            assert oa.keys() - incl == ob.keys() - incl
+            assert oa["compensator"] is True and ob["compensator"] is True
             assert oa["hz_deg"] == pytest.approx(ob["hz_deg"], abs=1e-10)
             assert oa["v_deg"] == pytest.approx(ob["v_deg"], abs=1e-10)
             if "vector" in oa:
