@@ -16,10 +16,14 @@ def _cli_demo(args) -> int:
     from staralign.core.rotations import ARCSEC, format_dms, matrix_to_rotvec
     from staralign.core.scan import ScanControl
 
-    b = Backend(seed=args.seed, db=args.db)
+    n = args.points or 14
+    if not 5 <= n <= 26:
+        print(f"staralign demo: --points must be between 5 and 26 (got {n})", file=sys.stderr)
+        return 2
+    b = Backend(seed=args.seed, db=args.db, default_points=n)
     for d in b.devices():
         b.connect(d.id)
-    n = args.points or 14
+        print(f"  connected {d.display}")
     s = b.new_session(n)
     print(f"Simulated Stage I op 2a: {len(s.steps)} steps ({n} scan points), store {b.db_path()}")
     last = []
@@ -32,6 +36,7 @@ def _cli_demo(args) -> int:
         out = s.run(ScanControl(), on_result)
     finally:
         s.close()
+        b.close()
     print(f"session {out.session_id}: {out.status}, {out.done}/{out.total} observations stored")
     r = s.last        # after the run: core.solver.solve of the stored observations
     for t in sorted(r.transitions, key=lambda t: not t.main):

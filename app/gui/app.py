@@ -76,6 +76,13 @@ def run(args) -> int:
               "a virtual X server: xvfb-run -a -s '-screen 0 1600x1000x24' staralign gui "
               "--demo --run-scan --screenshot out.png", file=sys.stderr)
         return 2
+    n = getattr(args, "points", None)
+    if n is not None and not 5 <= n <= 26:
+        print(f"staralign gui: --points must be between 5 and 26 (got {n})", file=sys.stderr)
+        return 2
+    if getattr(args, "delay", 0.0) is not None and getattr(args, "delay", 0.0) < 0:
+        print("staralign gui: --delay must not be negative", file=sys.stderr)
+        return 2
     from PySide6.QtCore import QCoreApplication, QTimer
     from PySide6.QtWidgets import QApplication
     QCoreApplication.setOrganizationName(ORG)
@@ -88,19 +95,37 @@ def run(args) -> int:
     win.show()
     t_shown = seconds_since_process_start()
     win.log.log(f"window shown {t_shown:.2f} s after start")
-    if getattr(args, "startup_report", False):
+    report = getattr(args, "startup_report", False)
+    if report:
         print(f"startup: window shown after {t_shown:.3f} s", flush=True)
+
+    def loaded(_t):
+        t = seconds_since_process_start()
+        win.log.log(f"engine, plots and 3D view loaded {t:.2f} s after start")
+        if report:
+            print(f"startup: ready (engine, plots, 3D view) after {t:.3f} s", flush=True)
+    win.loaded.connect(loaded)
     shot = getattr(args, "screenshot", None)
     if getattr(args, "run_scan", False) or shot:
-        win.connect_all()
+        n = getattr(args, "points", None)
+        waited = [0.0]
 
         def go():
-            if not all(win.backend.is_connected(d.id) for d in win.backend.devices()):
+            if not all(win.backend.is_connected(d) for d in win.devices.ids):
+                waited[0] += 0.05
+                if waited[0] > 30.0:
+                    print("staralign gui: the devices did not connect within 30 s; see the "
+                          "log", file=sys.stderr)
+                    app.exit(1)
+                    return
                 QTimer.singleShot(50, go)
                 return
-            win.start_scan(win.wizard.points.value() if not getattr(args, "points", None)
-                           else args.points)
-        QTimer.singleShot(100, go)
+            win.start_scan(n or win.wizard.points.value())
+
+        def connect_and_go():
+            win.connect_all()
+            QTimer.singleShot(50, go)
+        win.when_ready(connect_and_go)
     if shot:
         def finished(status):
             def save():

@@ -23,7 +23,10 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from staralign.core.rotations import ARCSEC, direction_roll, matrix_to_rotvec
+
+#: one arcsecond in radians (same value as ``staralign.core.rotations.ARCSEC``; this module
+#: must import without scipy so that the window shows before the engine is loaded)
+ARCSEC = math.pi / 180.0 / 3600.0
 
 
 def _try_import(name: str):
@@ -81,9 +84,11 @@ class TransitionView:
     @property
     def angles_rad(self) -> np.ndarray:
         """Rotation vector of the matrix (rad): for small misalignments, angles about x, y, z."""
+        from staralign.core.rotations import matrix_to_rotvec
         return matrix_to_rotvec(self.matrix)
 
     def direction_roll_arcsec(self) -> tuple[float, float]:
+        from staralign.core.rotations import direction_roll
         dr = direction_roll(self.sigma_arcsec(self.src) * ARCSEC)
         return dr.direction / ARCSEC, dr.roll / ARCSEC
 
@@ -261,6 +266,10 @@ class ScanSession:
         self.session_id: int | None = None
         self.db_path: str | None = None
         self._inc = None
+        self._setup_session = None
+        self._parsed: list = []        # obsfile.Observation, one parsed per stored reading
+        self._stars: list[tuple] = []  # per star observation: see _star_geometry
+        self._nodes = {s.point: s.node for s in self.steps if s.kind == "star"}
         self._t_step = time.perf_counter()
         self._lock = threading.Lock()
 
@@ -291,12 +300,13 @@ class ScanSession:
 
     # -- worker thread
     def open(self) -> None:
-        """Build the session with its devices, open the store, create the session record and
-        connect the devices, as ``staralign scan --simulated`` does (worker thread)."""
+        """Take the backend's device session for this plan (its simulated GeoCOM / STL-1
+        devices on loopback; built now if the operator connected nothing yet or planned
+        another scan), open the store, create the session record and connect every device
+        not connected yet, as ``staralign scan --simulated`` does (worker thread)."""
         from staralign.core import scan as sc
         from staralign.core.store import open_store
-        self.sim = sc.SimulatedSession.build(self.params, serial=True)
-        self.backend._attach(self.sim)
+        self.sim = self.backend.device_session(self.params)
         self.db_path = self.backend.db_path()
         self.store = open_store(self.db_path)
         inst = [(role, self.store.upsert_instrument(kind, model, serial,
@@ -318,6 +328,7 @@ class ScanSession:
         else:
             self.store.claim_session(self.session_id)
             self.backend.reconnect_failed()
+            self.backend.connect_all_now()
 
         def on_obs(ev):
             on_result(self.accept(ev.step, ev.observation))
@@ -354,37 +365,54 @@ class ScanSession:
                                    time.perf_counter() - t0, att, "solve (final, stored)")
 
     def close(self) -> None:
+        """Close the store; the devices stay with the backend (still connected, as on a real
+        stand between two scans)."""
         if self.store is not None:
             self.store.close()
             self.store = None
-        if self.sim is not None:
-            self.backend._detach(self.sim)
-            self.sim.close()
-            self.sim = None
+        self.sim = None
 
     def _document(self) -> dict:
         doc = dict(self.plan_sim.setup)
         doc["observations"] = [dict(o) for o in self.observations]
         return doc
 
+    def _parse(self, obs: dict):
+        """Validate and parse ONE observation (``core.obsfile``, with the session's setup):
+        constant cost per point, the earlier observations are never parsed again."""
+        from staralign.core import obsfile
+        sess = obsfile.from_dict({**self.plan_sim.setup, "observations": [dict(obs)]})
+        if self._setup_session is None:
+            self._setup_session = sess
+        return sess.observations[0]
+
+    def parsed_session(self):
+        """``obsfile.Session`` of the observations so far, from the parsed observations."""
+        import dataclasses
+        return dataclasses.replace(self._setup_session, observations=list(self._parsed))
+
     def accept(self, i: int, obs: dict) -> StepResult:
         """A stored observation: update the estimate (worker thread) and describe it.
 
         Until the session is determined, every observation triggers ``solver.solve``; from
-        then on each scan point goes through ``IncrementalSolver.add_point``."""
-        from staralign.core import obsfile, solver
+        then on each scan point goes through ``IncrementalSolver.add_point`` with only the
+        new observation parsed (no re-parse of the session document)."""
+        from staralign.core import solver
         st = self.steps[i]
         self.observations.append(dict(obs))
         t1 = time.perf_counter()
         missing: list[str] = []
         how = ""
-        session = obsfile.from_dict(self._document())
+        o = self._parse(obs)
+        self._parsed.append(o)
+        if o.type == "star":
+            self._stars.append(self._star_geometry(obs))
         if self._inc is not None and st.kind == "star":
-            self._inc.add_point([session.observations[-1]])
+            self._inc.add_point([o])
             how = "incremental"
         else:
             try:
-                self._inc = solver.IncrementalSolver(session)
+                self._inc = solver.IncrementalSolver(self.parsed_session())
                 how = "solve"
             except solver.SolverError as exc:
                 self._inc = None
@@ -425,8 +453,17 @@ class ScanSession:
                 pass
         return trans, att
 
-    def _star_points(self, est) -> list[StarPoint]:
+    def _star_geometry(self, o: dict) -> tuple:
+        """Per star observation, computed once: point, node, measured vector, line of sight
+        of the projection theodolite (its own frame)."""
         from staralign.core.readings import line_of_sight
+        nodes = self._nodes
+        return (o["point"], nodes.get(o["point"], (0.0, 0.0)), np.asarray(o["vector"], float),
+                np.asarray(line_of_sight(o["hz_deg"], o["v_deg"], o.get("circle", "I"))))
+
+    def _star_points(self, est) -> list[StarPoint]:
+        """Every star point with its prediction through the CURRENT estimate (the estimate
+        moves with each point, so the predictions are recomputed: two 3x3 products each)."""
         m_int_t = m_stand_t = None
         if est is not None:
             try:
@@ -436,16 +473,13 @@ class ScanSession:
                 m_int_t = None
         if m_stand_t is None:
             m_stand_t = self.plan_sim.truth.theodolite_matrix(self.projection)
-        nodes = {s.point: s.node for s in self.steps if s.kind == "star"}
-        out = []
-        for o in self.observations:
-            if o["type"] != "star":
-                continue
-            s_t = line_of_sight(o["hz_deg"], o["v_deg"], o.get("circle", "I"))
-            pred = None if m_int_t is None else -(m_int_t @ s_t)
-            out.append(StarPoint(o["point"], nodes.get(o["point"], (0.0, 0.0)),
-                                 np.asarray(o["vector"]), pred, m_stand_t @ s_t))
-        return out
+        if not self._stars:
+            return []
+        s_t = np.array([g[3] for g in self._stars])
+        beams = s_t @ m_stand_t.T
+        preds = None if m_int_t is None else -(s_t @ m_int_t.T)
+        return [StarPoint(k, node, meas, None if preds is None else preds[j], beams[j])
+                for j, (k, node, meas, _) in enumerate(self._stars)]
 
     def document(self) -> dict:
         """The session as an observation file (F's ``core.export`` of the store when the
@@ -512,26 +546,63 @@ _DEVICE_PLUGINS = {"geocom": ("sim-theodolite", "leica-geocom"),
 
 
 class Backend:
-    """Simulated-stand backend (``demo=True``); see :meth:`wiring`."""
+    """Simulated-stand backend (``demo=True``); see :meth:`wiring`.
+
+    Construction is cheap (nothing of the engine is imported); :meth:`prepare` (any thread)
+    builds the simulated stand and discovers the plugins, and everything that needs them calls
+    it. Devices: :meth:`connect` / :meth:`disconnect` (background threads) act on the device
+    session of the planned scan (:meth:`device_session`): the real GeoCOM / STL-1 drivers
+    talking to the simulated instruments on loopback, and the virtual theodolites.
+    """
 
     def __init__(self, seed: int = 1, device_delay_s: float = 0.0, demo: bool = True,
                  db: str | None = None, default_points: int = 14):
-        from staralign.core import scan as sc
         self.seed = seed
         self.demo = demo
         self.device_delay_s = device_delay_s
         self._db = db
-        self._stand = sc.SimulatedSession.build(
-            sc.simulated_params(seed=seed, points=default_points, delay=0.0), serial=False)
-        lay = self._stand.layout
-        self._proj = next(t.id for t in lay.theodolites if t.role == "projection")
-        self._instrument = lay.instruments[0].id
-        self._sim = None
-        self._want: dict[str, bool] = {d: False for d in self._device_ids()}
-        self._failed: set[str] = set()
+        self.planned_points = int(default_points)
+        self._stand_obj = None
+        self._proj_id: str | None = None
+        self._instrument_id: str | None = None
+        self._sim = None                    # device session (SimulatedSession, serial=True)
+        self._connected: set[str] = set()
+        self._failed: dict[str, str] = {}   # device -> why (fault seen by the scan)
         self._armed: dict[str, str] = {}
         self._registry = None
         self._lock = threading.RLock()
+        self._dev_lock = threading.Lock()    # one connect/disconnect/build at a time
+
+    # -- lazy engine
+    def prepare(self) -> Backend:
+        """Build the simulated stand and discover the plugins (thread-safe, once)."""
+        _ = self._stand
+        self.registry()
+        return self
+
+    @property
+    def _stand(self):
+        with self._lock:
+            if self._stand_obj is None:
+                from staralign.core import scan as sc
+                st = sc.SimulatedSession.build(
+                    sc.simulated_params(seed=self.seed, points=self.planned_points, delay=0.0),
+                    serial=False)
+                lay = st.layout
+                self._proj_id = next(t.id for t in lay.theodolites if t.role == "projection")
+                self._instrument_id = lay.instruments[0].id
+                self._stand_obj = st
+            return self._stand_obj
+
+    @property
+    def _proj(self) -> str:
+        _ = self._stand
+        return self._proj_id
+
+    @property
+    def _instrument(self) -> str:
+        _ = self._stand
+        return self._instrument_id
 
     def _device_ids(self) -> list[str]:
         return [t.id for t in self._stand.layout.theodolites] + [self._instrument]
@@ -548,12 +619,13 @@ class Backend:
     # -- plugins and devices
     def registry(self):
         """``PluginRegistry`` after ``discover()`` (entry points read once, lazily)."""
-        if self._registry is None:
-            from staralign.core.pluginapi import PluginRegistry
-            reg = PluginRegistry()
-            reg.discover()
-            self._registry = reg
-        return self._registry
+        with self._lock:
+            if self._registry is None:
+                from staralign.core.pluginapi import PluginRegistry
+                reg = PluginRegistry()
+                reg.discover()
+                self._registry = reg
+            return self._registry
 
     def plugin_failures(self) -> list:
         """``PluginError`` records (``one_line()``, ``traceback``) of plugins that failed."""
@@ -581,75 +653,126 @@ class Backend:
             else:
                 disp = (f"{t.id}: virtual theodolite (core.scan.StandTheodolite on "
                         "core.simulator)")
-            out.append(DeviceInfo(t.id, "theodolite", disp, t.role, self.is_connected(t.id)))
+            out.append(DeviceInfo(t.id, "theodolite", disp, t.role, self.is_connected(t.id),
+                                  warning=self._failed.get(t.id, "")))
         srv, drv = _DEVICE_PLUGINS["stl1"]
         out.append(DeviceInfo(self._instrument, "star_tracker",
                               f"{self._instrument}: simulated STL/1 star tracker {name(srv)} "
                               f"on loopback, driven by {name(drv)}", "instrument",
-                              self.is_connected(self._instrument)))
+                              self.is_connected(self._instrument),
+                              warning=self._failed.get(self._instrument, "")))
         return out
 
     def _adapter(self, sim, dev_id: str):
+        # NOTE: core.scan.SimulatedSession has no public accessor for its serial drivers
+        # (``_serial_theodolite``, ``_serial_tracker``); read them here until it has one.
         if dev_id == self._proj:
             return getattr(sim, "_serial_theodolite", None) or sim.theodolites[dev_id]
         if dev_id == self._instrument:
             return getattr(sim, "_serial_tracker", None) or sim.tracker
         return sim.theodolites[dev_id]
 
-    def _attach(self, sim) -> None:
-        with self._lock:
-            self._sim = sim
+    def device_session(self, params: dict | None = None):
+        """The simulated stand's live devices (``core.scan.SimulatedSession`` with serial
+        devices), for ``params`` (``simulated_params`` of the scan; default: the planned
+        scan). Built on first use; rebuilt when a scan with another seed or number of points
+        is planned, reconnecting the devices that were connected. Blocking: not on the GUI
+        thread."""
+        from staralign.core import scan as sc
+        with self._dev_lock:
+            if params is None:
+                params = sc.simulated_params(seed=self.seed, points=self.planned_points,
+                                             delay=0.0)
+            key = (int(params["seed"]), int(params["points"]), params.get("procedure"))
+            with self._lock:
+                sim = self._sim
+            if sim is not None and self._sim_key == key:
+                return sim
+            was = set(self._connected)
+            if sim is not None:
+                with self._lock:
+                    self._sim = None
+                    self._connected.clear()
+                sim.close()
+            sim = sc.SimulatedSession.build(params, serial=True)
+            with self._lock:
+                self._sim, self._sim_key = sim, key
+                self.planned_points = int(params["points"])
+            for d in was:
+                self._adapter(sim, d).connect(5.0)
+                with self._lock:
+                    self._connected.add(d)
+            return sim
 
-    def _detach(self, sim) -> None:
-        with self._lock:
-            if self._sim is sim:
-                self._sim = None
+    _sim_key: tuple | None = None
 
     def connect(self, dev_id: str) -> None:
-        """Connect the device (background thread). Before a scan has built its devices this
-        records the operator's choice; the scan connects every device when it starts."""
-        with self._lock:
-            self._want[dev_id] = True
-            sim = self._sim
-        if sim is not None:
-            self._adapter(sim, dev_id).connect(5.0)
-            self._failed.discard(dev_id)
+        """Connect one device through its driver (background thread; raises the driver's
+        error, e.g. ``DeviceError``, when it does not answer)."""
+        if dev_id not in self._device_ids():
+            raise ValueError(f"unknown device {dev_id!r}")
+        sim = self.device_session()
+        with self._dev_lock:
+            a = self._adapter(sim, dev_id)
+            if dev_id in self._failed or dev_id in self._connected:
+                try:
+                    a.close()
+                except Exception:
+                    pass
+            with self._lock:
+                self._connected.discard(dev_id)
+            a.connect(5.0)
+            with self._lock:
+                self._connected.add(dev_id)
+                self._failed.pop(dev_id, None)
 
     def disconnect(self, dev_id: str) -> None:
-        with self._lock:
-            self._want[dev_id] = False
-            sim = self._sim
-        if sim is not None:
-            self._adapter(sim, dev_id).close()
+        """Close the device's connection (background thread). During a scan its next reading
+        then fails and the scan pauses until it is connected again."""
+        with self._dev_lock:
+            with self._lock:
+                sim = self._sim
+                self._connected.discard(dev_id)
+            if sim is not None:
+                self._adapter(sim, dev_id).close()
 
     def is_connected(self, dev_id: str) -> bool:
-        return bool(self._want.get(dev_id)) and dev_id not in self._failed
+        return dev_id in self._connected and dev_id not in self._failed
+
+    def device_state(self, dev_id: str) -> tuple[str, str]:
+        """``("connected" | "disconnected" | "fault", warning)`` as last known."""
+        with self._lock:
+            if dev_id in self._failed:
+                return "fault", self._failed[dev_id]
+            return ("connected" if dev_id in self._connected else "disconnected"), ""
 
     def connect_all_now(self) -> None:
-        """Connect every device of the running session (worker thread), as the CLI does."""
+        """Connect every device not connected yet (worker thread), as the CLI does at the
+        start of a scan; arm the faults requested before the devices existed."""
+        for d in self._device_ids():
+            if d not in self._connected:
+                self.connect(d)
         with self._lock:
-            sim = self._sim
             armed = dict(self._armed)
             self._armed.clear()
-        sim.connect()
-        for d in self._want:
-            self._want[d] = True
-        self._failed.clear()
         for dev, msg in armed.items():
             self.inject_fault(dev, msg)
 
     def reconnect_failed(self) -> None:
         """On resume after a fault: reconnect the devices that failed (worker thread)."""
         with self._lock:
-            sim, failed = self._sim, list(self._failed)
+            failed = list(self._failed)
         for d in failed:
-            a = self._adapter(sim, d)
-            try:
-                a.close()
-            except Exception:
-                pass
-            a.connect(5.0)
-            self._failed.discard(d)
+            self.connect(d)
+
+    def close(self) -> None:
+        """Close the devices and stop the simulated instruments (window closed)."""
+        with self._dev_lock:
+            with self._lock:
+                sim, self._sim = self._sim, None
+                self._connected.clear()
+            if sim is not None:
+                sim.close()
 
     def inject_fault(self, dev_id: str, message: str = "simulated cable pulled",
                      count: int = 1) -> None:
@@ -658,10 +781,11 @@ class Backend:
         theodolites the adapter's next ``read_angles`` raises ``DeviceDisconnected``."""
         with self._lock:
             sim = self._sim
-            if sim is None:
-                self._armed[dev_id] = message
-                return
             self._armed[dev_id] = message
+            if sim is None or dev_id not in self._connected:
+                return                  # armed: applied when the device is connected
+        # NOTE: reaches into core.scan.SimulatedSession._servers (private): there is no public
+        # accessor for the simulated instruments' fault controls yet.
         servers = getattr(sim, "_servers", None)
         if servers is not None and dev_id == self._proj:
             for _ in range(count):
@@ -685,20 +809,30 @@ class Backend:
             a.read_angles = read_angles
 
     def _measure(self, sim):
-        """``sim.measure`` that names the failed device and marks it for reconnection."""
-        from staralign.core.devices import DeviceError
+        """``sim.measure`` that refuses to read a disconnected device, names the device that
+        failed and marks it for reconnection (the scan pauses on the ``DeviceError``)."""
+        from staralign.core.devices import DeviceDisconnected, DeviceError
 
         def measure(step):
+            devs = step.device.split("+")
+            off = [d for d in devs if d not in self._connected]
+            if off:
+                msg = (f"{', '.join(off)}: not connected (connect it in the Devices panel, or "
+                       "press Resume to reconnect)")
+                with self._lock:
+                    for d in off:
+                        self._failed[d] = msg
+                raise DeviceDisconnected(msg)
             try:
                 return sim.measure(step)
             except DeviceError as exc:
-                devs = step.device.split("+")
                 with self._lock:
                     hit = [d for d in devs if d in self._armed] or devs
                     why = "; ".join(self._armed.pop(d) for d in hit if d in self._armed)
-                    self._failed.update(hit)
-                raise DeviceError(f"{', '.join(hit)}: {why + ': ' if why else ''}{exc}") \
-                    from exc
+                    msg = f"{', '.join(hit)}: {why + ': ' if why else ''}{exc}"
+                    for d in hit:
+                        self._failed[d] = msg
+                raise DeviceError(msg) from exc
         return measure
 
     # -- sessions and store

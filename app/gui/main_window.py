@@ -1,11 +1,22 @@
 """The main window: operator workflow (devices, wizard, scan, live views, results, log) and the
 engineer's frame explorer. Computes nothing: the backend and the scan worker do.
 
+Startup: the window is built from light widgets and shown at once; the engine (core.scan,
+scipy), the plugins, pyqtgraph, pyvista/VTK and the budget are imported by a background thread
+(:class:`_Prefetch`) and the heavy panels are put in place stage by stage on the GUI thread as
+their imports finish (:meth:`MainWindow._load_step`); :attr:`ready` tells when all is there.
+
 Data flow during a scan: the worker emits one ``StepResult`` per stored observation; the slot
-only records it and marks views dirty. A 10 Hz refresh timer updates the pyqtgraph views, the
-results table and the labels; the 3D view renders on its own 10 Hz timer when dirty.
+only records it and marks views dirty. A 5 Hz refresh timer (REFRESH_MS) updates the labels,
+the log, the pyqtgraph items that changed (``setData``), the results table cells whose text
+changed, and the 3D view (actors updated in place, one repaint), all in one pass so that the
+window is composed once per refresh.
 """
 from __future__ import annotations
+
+import importlib
+import threading
+import time
 
 from PySide6.QtCore import QByteArray, QSettings, Qt, QTimer, Signal
 from PySide6.QtGui import QAction, QKeySequence
@@ -20,9 +31,7 @@ from PySide6.QtWidgets import (
 )
 
 from .backend import Backend
-from .explorer import ExplorerPanel
 from .panels import DevicesPanel, LogPanel, SessionPanel, WizardPanel
-from .plots import ScanPlots
 from .results import ResultsPanel
 from .view3d import StandView
 from .worker import ScanWorker
@@ -31,7 +40,7 @@ from .worker import ScanWorker
 def run_in_background(fn, on_done=None, on_error=None):
     """Run ``fn()`` on a worker thread (superqt); callbacks come back on the GUI thread."""
     from superqt.utils import create_worker
-    w = create_worker(fn, _start_thread=False)
+    w = create_worker(fn, _start_thread=False, _ignore_errors=True)
     if on_done:
         w.returned.connect(on_done)
     if on_error:
@@ -40,42 +49,91 @@ def run_in_background(fn, on_done=None, on_error=None):
     return w
 
 
+#: one refresh of labels, log, plots, results and 3D view every REFRESH_MS: with OpenGL
+#: widgets in the window every repaint pass recomposes the whole window (~50 ms under
+#: software GL), so all views are repainted together, 5 times a second
+REFRESH_MS = 200
+
+
+class _Prefetch(threading.Thread):
+    """Imports the heavy modules (and prepares the backend) off the GUI thread, in the order
+    the window needs them; ``done[name]`` is set when a group is finished (or failed:
+    ``errors[name]``). Widgets are still created on the GUI thread."""
+
+    GROUPS = (("engine", None), ("plots", ("pyqtgraph",)),
+              ("view3d", ("pyvista", "pyvistaqt")),
+              ("explorer", ("staralign.core.budget", "staralign.core.frames",
+                            "staralign.core.solver", "staralign.core.planner")))
+
+    def __init__(self, backend: Backend):
+        super().__init__(name="staralign-prefetch", daemon=True)
+        self.backend = backend
+        self.done = {g: threading.Event() for g, _ in self.GROUPS}
+        self.errors: dict[str, BaseException] = {}
+
+    def run(self) -> None:
+        for group, mods in self.GROUPS:
+            try:
+                if mods is None:
+                    self.backend.prepare()
+                else:
+                    for m in mods:
+                        importlib.import_module(m)
+            except BaseException as exc:  # reported by the stage that needs it
+                self.errors[group] = exc
+            self.done[group].set()
+
+
 class MainWindow(QMainWindow):
     scan_finished = Signal(str)            # status
     devices_changed = Signal()
+    loaded = Signal(float)                 # everything in place (seconds after construction)
 
     def __init__(self, backend: Backend, settings: QSettings | None = None,
                  delay_s: float = 0.15, parent=None):
         super().__init__(parent)
+        self.t_created = time.perf_counter()
         self.backend = backend
         self.settings = settings or QSettings()
         self.delay_s = delay_s
         self.session = None
         self.worker: ScanWorker | None = None
         self.last = None
+        self.ready = False
+        self.plugin_failures: list = []
+        self._when_ready: list = []
         self._bg: list = []
+        self._busy: set[str] = set()          # devices with a connect/disconnect under way
         self._dirty = False
+        self._pending_log: list[tuple[str, str]] = []
+        self._readings: dict[str, str] = {}
+        self._last_loops: list = []
         self._step_times: list[float] = []
         self.results_history: list = []
         self.setWindowTitle(self.tr("StarAlign - simulated stand") if backend.demo
                             else "StarAlign")
-        # -- central: operator tab and explorer tab
+        # -- central: operator tab and explorer tab (heavy panels: placeholders for now)
         self.tabs = QTabWidget()
-        op = QSplitter(Qt.Horizontal)
+        self._op = op = QSplitter(Qt.Horizontal)
         self.wizard = WizardPanel()
-        self.view3d = StandView(backend.layout())
-        self.plots = ScanPlots()
+        self.view3d = StandView(None)
+        self.view3d.use_external_clock()       # repainted from _refresh, with the rest
+        self.plots = None
+        self._plots_placeholder = QLabel(self.tr("Loading the plots..."))
+        self._plots_placeholder.setAlignment(Qt.AlignCenter)
         op.addWidget(self.wizard)
         op.addWidget(self.view3d)
-        op.addWidget(self.plots)
+        op.addWidget(self._plots_placeholder)
         op.setStretchFactor(1, 3)
         op.setSizes([330, 760, 430])
         self.tabs.addTab(op, self.tr("Operator"))
-        self.explorer = ExplorerPanel(backend)
-        self.tabs.addTab(self.explorer, self.tr("Frame explorer"))
+        self.explorer = None
+        self._explorer_placeholder = QLabel(self.tr("Loading the frame explorer..."))
+        self._explorer_placeholder.setAlignment(Qt.AlignCenter)
+        self.tabs.addTab(self._explorer_placeholder, self.tr("Frame explorer"))
         self.setCentralWidget(self.tabs)
         # -- docks
-        self.devices = DevicesPanel(backend.devices())
+        self.devices = DevicesPanel()
         self.session_panel = SessionPanel()
         self.results = ResultsPanel()
         self.log = LogPanel()
@@ -99,18 +157,104 @@ class MainWindow(QMainWindow):
         self.results.export_requested.connect(self.export_dialog)
         self.results.report_requested.connect(self.report_dialog)
         self.refresh = QTimer(self)
-        self.refresh.setInterval(100)
+        self.refresh.setInterval(REFRESH_MS)
         self.refresh.timeout.connect(self._refresh)
         self.refresh.start()
-        wiring = backend.wiring()
+        self._restore()
+        self.wizard.set_mode("loading")
+        self.wizard.instruction.setText(self.tr("Loading the engine and the views..."))
+        self._prefetch: _Prefetch | None = None
+        self._stages = ["engine", "plots", "view3d", "explorer"]
+        self._loader = QTimer(self)
+        self._loader.setInterval(20)
+        self._loader.timeout.connect(self._load_step)
+
+    # -- staged loading (GUI thread; the imports run in _Prefetch)
+    def start_loading(self) -> None:
+        """Start the background imports and the staged construction (called on first show;
+        safe to call again)."""
+        if self._prefetch is None:
+            self._prefetch = _Prefetch(self.backend)
+            self._prefetch.start()
+            self._loader.start()
+
+    def when_ready(self, fn) -> None:
+        """Call ``fn()`` once everything is loaded (now, if it is)."""
+        if self.ready:
+            fn()
+        else:
+            self._when_ready.append(fn)
+
+    def _load_step(self) -> None:
+        """Put in place the next stage whose imports are done (one stage per timer tick, so
+        the window repaints and answers input between stages)."""
+        pf = self._prefetch
+        if not self._stages:
+            return
+        stage = self._stages[0]
+        if not pf.done[stage].is_set():
+            return
+        self._stages.pop(0)
+        err = pf.errors.get(stage)
+        try:
+            getattr(self, f"_load_{stage}")(err)
+        except Exception as exc:  # a panel that cannot be built: say so, keep the rest
+            import traceback
+            self.log.log(f"{stage}: {type(exc).__name__}: {exc}\n{traceback.format_exc()}",
+                         "error")
+        if not self._stages:
+            self._loader.stop()
+            self.ready = True
+            t = time.perf_counter() - self.t_created
+            self.wizard.set_mode("idle")
+            self.wizard.instruction.setText(self.tr("Connect the devices, then start the "
+                                                    "scan."))
+            self.log.log(self.tr("StarAlign ready on the simulated stand: connect the devices "
+                                 "(Devices panel) and press Start scan."))
+            self.loaded.emit(t)
+            for fn in self._when_ready:
+                fn()
+            self._when_ready.clear()
+
+    def _load_engine(self, err) -> None:
+        if err is not None:
+            raise err
+        self.devices.set_devices(self.backend.devices())
+        self.view3d.set_layout(self.backend.layout())
+        wiring = self.backend.wiring()
         self.session_panel.set(wiring="; ".join(f"{k}: {v.split(' ')[0]}"
                                                 for k, v in wiring.items()))
-        self._restore()
-        self.log.log(self.tr("StarAlign ready on the simulated stand: connect the devices "
-                             "(Devices panel) and press Start scan."))
         self._log_plugins()
-        self.explorer.set_transitions([])
-        self.explorer.budget.recompute()
+
+    def _load_plots(self, err) -> None:
+        if err is not None:
+            self._plots_placeholder.setText(self.tr("Plots unavailable: %1")
+                                            .replace("%1", str(err)))
+            raise err
+        from .plots import ScanPlots
+        self.plots = ScanPlots()
+        self._op.replaceWidget(2, self.plots)
+        self._plots_placeholder.deleteLater()
+        self._op.setSizes([330, 760, 430])
+
+    def _load_view3d(self, err) -> None:
+        self.view3d.ensure_ready()     # shows why when VTK cannot load
+
+    def _load_explorer(self, err) -> None:
+        if err is not None:
+            self._explorer_placeholder.setText(self.tr("Frame explorer unavailable: %1")
+                                               .replace("%1", str(err)))
+            raise err
+        from .explorer import ExplorerPanel
+        self.explorer = ExplorerPanel(self.backend)
+        i = self.tabs.indexOf(self._explorer_placeholder)
+        cur = self.tabs.currentIndex()
+        self.tabs.removeTab(i)
+        self.tabs.insertTab(i, self.explorer, self.tr("Frame explorer"))
+        self.tabs.setCurrentIndex(cur)
+        self._explorer_placeholder.deleteLater()
+        if self.last is not None:
+            self.explorer.set_transitions(self.last.transitions)
 
     def _log_plugins(self) -> None:
         """Plugin discovery (``PluginRegistry.discover``): failures go to the log with their
@@ -165,8 +309,8 @@ class MainWindow(QMainWindow):
 
     def showEvent(self, ev):  # noqa: N802
         super().showEvent(ev)
-        # VTK is loaded after the window is on screen (startup stays fast)
-        QTimer.singleShot(0, self.view3d.ensure_ready)
+        # the engine, pyqtgraph and VTK load after the window is on screen
+        QTimer.singleShot(0, self.start_loading)
 
     # -- settings
     def _restore(self) -> None:
@@ -195,32 +339,51 @@ class MainWindow(QMainWindow):
         if self.worker is not None:
             self.worker.shutdown()
         self.refresh.stop()
+        self._loader.stop()
         self.view3d.close_view()
-        self.explorer.close_view()
+        if self.explorer is not None:
+            self.explorer.close_view()
+        if self._prefetch is not None and self._prefetch.done["engine"].is_set():
+            try:
+                self.backend.close()      # devices closed, simulated instruments stopped
+            except Exception as exc:
+                self.log.log(f"closing the devices: {exc}", "error")
         super().closeEvent(ev)
 
     # -- devices (I/O off the GUI thread)
     def set_device(self, dev_id: str, on: bool) -> None:
-        self.devices.set_state(dev_id, self.backend.is_connected(dev_id),
-                               self.tr("connecting...") if on else self.tr("disconnecting..."))
+        """Connect or disconnect one device through its driver on a worker thread; the
+        Devices panel shows "connecting..." meanwhile, then the state the backend reports,
+        or the error (state, warning column and log)."""
+        if not self.ready or dev_id in self._busy:
+            return
+        self._busy.add(dev_id)
+        self.devices.show_state(dev_id, "connecting" if on else "disconnecting")
         fn = (lambda: self.backend.connect(dev_id)) if on else \
             (lambda: self.backend.disconnect(dev_id))
 
         def done(_=None):
-            self.devices.set_state(dev_id, self.backend.is_connected(dev_id))
+            self._busy.discard(dev_id)
+            st, warn = self.backend.device_state(dev_id)
+            self.devices.show_state(dev_id, st, warn)
             self.log.log((self.tr("%1 connected") if on else self.tr("%1 disconnected"))
                          .replace("%1", dev_id))
             self.devices_changed.emit()
 
         def err(exc):
-            self.devices.set_state(dev_id, False)
-            self.devices.set_warning(dev_id, str(exc))
-            self.log.log(f"{dev_id}: {exc}", "error")
+            self._busy.discard(dev_id)
+            self.devices.show_state(dev_id, "disconnected", f"{type(exc).__name__}: {exc}")
+            self.log.log(self.tr("%1: connection failed: %2").replace("%1", dev_id)
+                         .replace("%2", f"{type(exc).__name__}: {exc}"), "error")
+            self.devices_changed.emit()
         self._bg = self._bg[-31:] + [run_in_background(fn, done, err)]
 
     def connect_all(self) -> None:
-        for d in self.backend.devices():
-            self.set_device(d.id, True)
+        if not self.ready:
+            self.when_ready(self.connect_all)
+            return
+        for d in self.devices.ids:
+            self.set_device(d, True)
 
     def inject_fault(self, dev_id: str) -> None:
         self.backend.inject_fault(dev_id, self.tr("simulated fault: no reply from %1 (cable "
@@ -240,8 +403,10 @@ class MainWindow(QMainWindow):
         self.worker.resumed.connect(self._on_resumed)
         self.worker.finished.connect(self._on_finished)
         self.worker.opened.connect(self._on_opened)
-        self.plots.reset(self.session.planned_fov())
+        if self.plots is not None:
+            self.plots.reset(self.session.planned_fov())
         self.results_history = []
+        self.results.final = False
         self._step_times = []
         self.last = None
         self.view3d.set_state({}, [])
@@ -252,16 +417,30 @@ class MainWindow(QMainWindow):
         self._progress()
 
     def start_scan(self, n_points: int | None = None) -> None:
+        if not self.ready:
+            self.when_ready(lambda: self.start_scan(n_points))
+            return
         if self.worker is not None and self.worker.running:
             return
         n = int(n_points or self.wizard.points.value())
-        self._new_worker(n)
+        try:
+            self._new_worker(n)
+        except Exception as exc:     # the planner refusing the scan: say why, no traceback
+            self.log.log(self.tr("cannot start the scan: %1").replace("%1", str(exc)), "error")
+            self.wizard.message.setText(str(exc))
+            return
+        off = [d for d in self.devices.ids if not self.backend.is_connected(d)]
+        if off:
+            self.log.log(self.tr("not connected yet: %1; the scan connects them first")
+                         .replace("%1", ", ".join(off)))
         self.log.log(self.tr("scan started: %1 points").replace("%1", str(n)))
         self.wizard.set_mode("running")
         self.worker.start(step_mode=False)
 
     def take_reading(self) -> None:
         """Manual mode: take the current step only, then wait for Next."""
+        if not self.ready:
+            return
         if self.worker is None or not self.worker.running:
             self._new_worker(self.wizard.points.value())
             self.wizard.set_mode("taking")
@@ -288,10 +467,16 @@ class MainWindow(QMainWindow):
             self.log.log(self.tr("scan paused"))
 
     def resume_scan(self) -> None:
+        """Resume after a pause or a device fault (the worker reconnects the failed device
+        first; if it still fails, the scan pauses again with the new message)."""
         if self.worker is not None and self.worker.running and self.worker.is_paused:
             self.worker.set_step_mode(False)
+            if self.wizard.mode == "fault":
+                self.wizard.message.setText(self.tr("Reconnecting and resuming..."))
+                self.wizard.message.setStyleSheet("")
+            else:
+                self.wizard.message.setText("")
             self.wizard.set_mode("running")
-            self.wizard.message.setText("")
             self.worker.resume()
 
     def abort_scan(self) -> None:
@@ -304,30 +489,32 @@ class MainWindow(QMainWindow):
         self.session_panel.set(store=db, session=sid, status=self.tr("running"))
 
     def _on_result(self, res) -> None:
-        """Cheap: record and mark dirty. Drawing happens on the timers."""
+        """Cheap: record and mark dirty. Labels, log, plots and tables are updated by the
+        10 Hz refresh timer, the 3D view by its own timer."""
         self.last = res
         self._step_times.append(res.duration_s)
         st, o = res.step, res.observation
-        self.devices.set_reading(st.device, f"Hz {o['hz_deg']:.5f}  V {o['v_deg']:.5f}")
+        self._readings[st.device] = f"Hz {o['hz_deg']:.5f}  V {o['v_deg']:.5f}"
         if "vector" in o:
             v = o["vector"]
-            self.devices.set_reading("st1", f"({v[0]:+.5f}, {v[1]:+.5f}, {v[2]:+.5f})")
-        self.log.log(self.tr("step %1 stored (%2): %3").replace("%1", str(st.index + 1))
-                     .replace("%2", st.kind).replace("%3", res.reading_text))
+            self._readings[o.get("instrument", "st1")] = \
+                f"({v[0]:+.5f}, {v[1]:+.5f}, {v[2]:+.5f})"
+        self._pending_log.append((self.tr("step %1 stored (%2): %3")
+                                  .replace("%1", str(st.index + 1)).replace("%2", st.kind)
+                                  .replace("%3", res.reading_text), "info"))
         main = next((t for t in res.transitions if t.main), None)
-        if main is not None and st.kind == "star":
+        if main is not None and st.kind == "star" and self.plots is not None:
             d, r = main.direction_roll_arcsec()
-            self.plots.add_history(sum(1 for s in res.stars), d, r, res.chi2, res.dof)
+            self.plots.add_history(len(res.stars), d, r, res.chi2, res.dof)
         self.view3d.set_state(res.attitudes, res.stars)
-        if self.session is not None and self.wizard.mode == "running":
-            i = self.session.first_pending()
-            if i < len(self.session.steps):
-                self.wizard.describe(self.session.steps[i], len(self.session.steps))
         self._dirty = True
 
     def _on_resumed(self) -> None:
         self.status_label.setText("")
         self.wizard.message.setStyleSheet("")
+        if self.wizard.mode == "fault":
+            self.wizard.set_mode("running")
+            self.wizard.message.setText("")
         self.log.log(self.tr("scan resumed"))
 
     def _on_step_paused(self, next_index: int) -> None:
@@ -338,16 +525,15 @@ class MainWindow(QMainWindow):
                                         .replace("%1", res.reading_text if res else ""))
 
     def _on_fault(self, i: int, msg: str) -> None:
-        st = self.session.steps[i] if self.session and i < len(self.session.steps) else None
-        devs = [st.device] + (["st1"] if st is not None and st.kind == "star" else []) \
-            if st else []
-        for d in devs:
-            if d in msg or len(devs) == 1:
-                self.devices.set_warning(d, msg)
+        """The scan paused on a device fault: the failed device shows FAULT with the
+        message (``Backend.device_state``), the wizard says what to do; only Resume and
+        Abort are enabled."""
+        self._poll_devices()
         text = self.tr("Device fault at step %1: %2. The scan is paused; fix the device "
                        "(reconnect it if needed) and press Resume: it continues from step %1.")
         text = text.replace("%1", str(i + 1)).replace("%2", msg)
-        self.wizard.set_mode("paused")
+        self._flush_log()
+        self.wizard.set_mode("fault")
         self.wizard.message.setText(text)
         self.wizard.message.setStyleSheet("color: #b00; font-weight: bold;")
         self.status_label.setText(text)
@@ -358,8 +544,6 @@ class MainWindow(QMainWindow):
             self.last = self.session.last     # after completion: solve() of the stored session
         self.wizard.message.setStyleSheet("")
         self.status_label.setText("")
-        for d in self.devices.ids:
-            self.devices.set_warning(d, "")
         if status == "complete":
             self.wizard.set_mode("done")
             self.wizard.finished_text(self.tr("Scan complete. Results are in the Results "
@@ -376,6 +560,7 @@ class MainWindow(QMainWindow):
                                                 "in the store.").replace("%1", msg))
             self.log.log(self.tr("scan interrupted: %1").replace("%1", msg), "warning")
         self.session_panel.set(status=status)
+        self.results.final = self.session is not None and self.session.session_id is not None
         self._refresh(force=True)
         self.view3d.render_now()
         self.scan_finished.emit(status)
@@ -393,15 +578,42 @@ class MainWindow(QMainWindow):
             left = remaining * sum(recent) / len(recent)
         self.wizard.set_progress(done, total, left)
 
+    def _flush_log(self) -> None:
+        if self._pending_log:
+            lines, self._pending_log = self._pending_log, []
+            for text, level in lines:
+                self.log.log(text, level)
+
+    def _poll_devices(self) -> None:
+        """The Devices panel shows what the backend knows (a fault seen by the scan, a
+        reconnection on resume); only changed cells are touched."""
+        if not self.ready:
+            return
+        for d in self.devices.ids:
+            if d not in self._busy:
+                st, warn = self.backend.device_state(d)
+                self.devices.show_state(d, st, warn)
+
     def _refresh(self, force: bool = False) -> None:
+        self._poll_devices()
+        self.view3d.tick()
         if not (self._dirty or force):
             return
         self._dirty = False
+        self._flush_log()
+        for dev, text in self._readings.items():
+            self.devices.set_reading(dev, text)
+        self._readings.clear()
         res = self.last
         self._progress()
         if res is None:
             return
-        self.plots.refresh(res.stars)
+        if self.session is not None and self.wizard.mode == "running":
+            i = self.session.first_pending()
+            if i < len(self.session.steps):
+                self.wizard.describe(self.session.steps[i], len(self.session.steps))
+        if self.plots is not None:
+            self.plots.refresh(res.stars)
         self.results.set_results(res.transitions, res.chi2, res.dof, missing=res.missing,
                                  loops=self._loops(res, force))
         pred = getattr(self.session, "prediction", None)
@@ -409,12 +621,12 @@ class MainWindow(QMainWindow):
         if force and pred is not None and main is not None:
             self.results.set_prediction(pred, main)
         self.session_panel.set(observations=len(self.session.done))
-        if force:
+        if force and self.explorer is not None:
             self.explorer.set_transitions(res.transitions)
 
     def _loops(self, res, force: bool):
         if not force:
-            return getattr(self, "_last_loops", [])
+            return self._last_loops
         try:
             self._last_loops = self.backend.graph(res.transitions).loops()
         except Exception as exc:

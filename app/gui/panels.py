@@ -4,7 +4,7 @@ from __future__ import annotations
 import time
 
 from PySide6.QtCore import Qt, Signal
-from PySide6.QtGui import QKeySequence, QShortcut
+from PySide6.QtGui import QKeySequence, QPainter, QShortcut
 from PySide6.QtWidgets import (
     QAbstractItemView,
     QFormLayout,
@@ -14,15 +14,54 @@ from PySide6.QtWidgets import (
     QHeaderView,
     QLabel,
     QPlainTextEdit,
-    QProgressBar,
     QPushButton,
     QSpinBox,
+    QStyle,
+    QStyleOptionProgressBar,
     QTableWidget,
     QTableWidgetItem,
     QVBoxLayout,
     QWidget,
 )
-from staralign.core.rotations import format_dms
+
+
+class ProgressBar(QWidget):
+    """A progress bar drawn by the style like ``QProgressBar``, but repainted asynchronously.
+
+    ``QProgressBar.setValue`` repaints synchronously; in a window that holds OpenGL widgets
+    (the VTK views) every synchronous repaint recomposes the whole window, which cost ~50 ms
+    of the GUI thread per scan point. Here ``setValue`` only schedules a paint (``update``),
+    coalesced with everything else Qt paints in the same pass."""
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self._value, self._max = 0, 100
+        self.setMinimumHeight(18)
+
+    def value(self) -> int:
+        return self._value
+
+    def maximum(self) -> int:
+        return self._max
+
+    def setValue(self, v: int) -> None:  # noqa: N802 (Qt naming)
+        if int(v) != self._value:
+            self._value = int(v)
+            self.update()
+
+    def setMaximum(self, m: int) -> None:  # noqa: N802
+        if int(m) != self._max:
+            self._max = int(m)
+            self.update()
+
+    def paintEvent(self, ev):  # noqa: N802
+        opt = QStyleOptionProgressBar()
+        opt.initFrom(self)
+        opt.minimum, opt.maximum, opt.progress = 0, max(self._max, 1), self._value
+        opt.textVisible = False
+        p = QPainter(self)
+        self.style().drawControl(QStyle.CE_ProgressBar, opt, p, self)
+        p.end()
 
 
 class DevicesPanel(QWidget):
@@ -31,12 +70,12 @@ class DevicesPanel(QWidget):
     connect_requested = Signal(str, bool)       # device id, connect?
     fault_requested = Signal(str)
 
-    def __init__(self, devices, parent=None):
+    def __init__(self, devices=(), parent=None):
         super().__init__(parent)
-        self.ids = [d.id for d in devices]
+        self.ids: list[str] = []
         lay = QVBoxLayout(self)
         lay.setContentsMargins(2, 2, 2, 2)
-        self.table = QTableWidget(len(devices), 4)
+        self.table = QTableWidget(0, 4)
         self.table.setHorizontalHeaderLabels([self.tr("device"), self.tr("state"),
                                               self.tr("last reading"), self.tr("warning")])
         self.table.verticalHeader().setVisible(False)
@@ -44,13 +83,6 @@ class DevicesPanel(QWidget):
         self.table.setSelectionBehavior(QAbstractItemView.SelectRows)
         self.table.horizontalHeader().setSectionResizeMode(QHeaderView.ResizeToContents)
         self.table.horizontalHeader().setStretchLastSection(True)
-        for r, d in enumerate(devices):
-            it = QTableWidgetItem(d.id)
-            it.setToolTip(f"{d.display} ({d.role})")
-            self.table.setItem(r, 0, it)
-            for c in (1, 2, 3):
-                self.table.setItem(r, c, QTableWidgetItem(""))
-            self.set_state(d.id, d.connected)
         lay.addWidget(self.table)
         row = QHBoxLayout()
         self.connect_all = QPushButton(self.tr("Connect all"))
@@ -67,6 +99,23 @@ class DevicesPanel(QWidget):
         self.connect_btn.clicked.connect(lambda: self._selected(True))
         self.disconnect_btn.clicked.connect(lambda: self._selected(False))
         self.fault_btn.clicked.connect(self._fault)
+        self.set_devices(devices)
+
+    def set_devices(self, devices) -> None:
+        """Fill the table (``backend.DeviceInfo`` list)."""
+        devices = list(devices)
+        self.ids = [d.id for d in devices]
+        self._shown: dict[str, tuple[str, str]] = {}
+        self.table.setRowCount(len(devices))
+        for r, d in enumerate(devices):
+            it = QTableWidgetItem(d.id)
+            it.setToolTip(f"{d.display} ({d.role})")
+            self.table.setItem(r, 0, it)
+            for c in (1, 2, 3):
+                self.table.setItem(r, c, QTableWidgetItem(""))
+            self.set_state(d.id, d.connected)
+        for b in (self.connect_all, self.connect_btn, self.disconnect_btn, self.fault_btn):
+            b.setEnabled(bool(devices))
 
     def _sel_id(self) -> str | None:
         rows = self.table.selectionModel().selectedRows()
@@ -88,8 +137,24 @@ class DevicesPanel(QWidget):
         it.setText(text or (self.tr("connected") if connected else self.tr("disconnected")))
         it.setForeground(Qt.darkGreen if connected else Qt.darkRed)
 
+    def show_state(self, dev_id: str, state: str, warning: str = "") -> None:
+        """``state`` from ``Backend.device_state``: connected | disconnected | fault.
+        Only touches the table when something changed."""
+        if getattr(self, "_shown", {}).get(dev_id) == (state, warning) or dev_id not in self.ids:
+            return
+        self._shown[dev_id] = (state, warning)
+        text = {"connected": self.tr("connected"), "disconnected": self.tr("disconnected"),
+                "fault": self.tr("FAULT (not responding)"),
+                "connecting": self.tr("connecting..."),
+                "disconnecting": self.tr("disconnecting...")}.get(state, state)
+        self.set_state(dev_id, state == "connected", text)
+        if state == "fault":
+            self.table.item(self.ids.index(dev_id), 1).setForeground(Qt.red)
+        self.set_warning(dev_id, warning)
+
     def set_reading(self, dev_id: str, text: str) -> None:
-        self.table.item(self.ids.index(dev_id), 2).setText(text)
+        if dev_id in self.ids:
+            self.table.item(self.ids.index(dev_id), 2).setText(text)
 
     def set_warning(self, dev_id: str, text: str) -> None:
         it = self.table.item(self.ids.index(dev_id), 3)
@@ -140,7 +205,7 @@ class WizardPanel(QGroupBox):
         lay.addLayout(manual)
         grid = QGridLayout()
         self.points = QSpinBox()
-        self.points.setRange(3, 26)
+        self.points.setRange(5, 26)
         self.points.setValue(14)
         self.points.setSuffix(self.tr(" points"))
         self.start_btn = QPushButton(self.tr("Start scan"))
@@ -153,10 +218,7 @@ class WizardPanel(QGroupBox):
         grid.addWidget(self.resume_btn, 1, 1)
         grid.addWidget(self.abort_btn, 2, 0, 1, 2)
         lay.addLayout(grid)
-        self.progress = QProgressBar()
-        self.progress.setFormat(self.tr("%v / %m points"))
-        # with its text shown QProgressBar.setValue repaints synchronously; the label says it
-        self.progress.setTextVisible(False)
+        self.progress = ProgressBar()
         self.time_left = QLabel("")
         self.message = QLabel("")
         self.message.setWordWrap(True)
@@ -178,6 +240,7 @@ class WizardPanel(QGroupBox):
 
     def describe(self, step, total: int) -> None:
         """Show ``step`` (a backend Step) in words."""
+        from staralign.core.rotations import format_dms
         self.step_label.setText(self.tr("Step %1 of %2").replace("%1", str(step.index + 1))
                                 .replace("%2", str(total)))
         if step.kind == "sighting":
@@ -228,13 +291,17 @@ class WizardPanel(QGroupBox):
                                    .replace("%3", f"{seconds_left:.0f}"))
 
     def set_mode(self, mode: str) -> None:
-        """idle | running | paused | stepping | taking | review | done"""
+        """loading | idle | running | paused | fault | stepping | taking | review | done
+
+        ``fault``: paused by a device fault; only Resume (which reconnects the failed device)
+        and Abort make sense, so "Take reading" is off until the scan runs again."""
         self.mode = mode
         self.start_btn.setEnabled(mode in ("idle", "done"))
         self.points.setEnabled(mode in ("idle", "done"))
         self.pause_btn.setEnabled(mode == "running")
-        self.resume_btn.setEnabled(mode == "paused")
-        self.abort_btn.setEnabled(mode in ("running", "paused", "stepping", "taking", "review"))
+        self.resume_btn.setEnabled(mode in ("paused", "fault"))
+        self.abort_btn.setEnabled(mode in ("running", "paused", "fault", "stepping", "taking",
+                                           "review"))
         self.take_btn.setEnabled(mode in ("idle", "stepping", "paused"))
         self.next_btn.setEnabled(mode == "review")
 

@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pyqtgraph as pg
 from PySide6.QtWidgets import QLabel, QVBoxLayout, QWidget
-from staralign.core.rotations import ARCSEC
+
+from .backend import ARCSEC
 
 #: residual arrows in the field-of-view plot: 1 arcsec is drawn as this many degrees
 ARROW_DEG_PER_ARCSEC = 0.1
@@ -69,6 +70,8 @@ class ScanPlots(QWidget):
         else:
             self.planned.setData([], [])
         self.taken.setData([], [])
+        self._n_taken = 0
+        self._hist_drawn = None
         self.arrows.setData([], [])
         self.hist: list[tuple[int, float, float, float, int]] = []
         self.c_dir.setData([], [])
@@ -83,10 +86,15 @@ class ScanPlots(QWidget):
             self.hist.append((n, sig_dir, sig_roll, chi2, dof))
 
     def refresh(self, stars) -> None:
+        """Only the items whose data changed get ``setData``: the taken points when a point
+        was added, the residual arrows (they move with the estimate), the curves when the
+        history grew."""
         pts = [fov_coords(s.measured) for s in stars]
         if pts:
             a = np.asarray(pts)
-            self.taken.setData(a[:, 0], a[:, 1])
+            if len(pts) != self._n_taken:
+                self.taken.setData(a[:, 0], a[:, 1])
+                self._n_taken = len(pts)
             seg = []
             for s, (x, y) in zip(stars, pts, strict=True):
                 if s.predicted is None:
@@ -98,7 +106,8 @@ class ScanPlots(QWidget):
             if seg:
                 b = np.asarray(seg)
                 self.arrows.setData(b[:, 0], b[:, 1])
-        if self.hist:
+        if self.hist and self.hist[-1] != self._hist_drawn:
+            self._hist_drawn = self.hist[-1]
             h = np.asarray(self.hist, float)
             self.c_dir.setData(h[:, 0], h[:, 1])
             self.c_roll.setData(h[:, 0], h[:, 2])

@@ -83,6 +83,7 @@ class ResultsPanel(QWidget):
         self.prediction_label.setWordWrap(True)
         lay.addWidget(self.prediction_label)
         self.prediction = None
+        self.final = False      # the report needs the stored final results
         self.export_btn.setEnabled(False)
         self.report_btn.setEnabled(False)
 
@@ -108,24 +109,24 @@ class ResultsPanel(QWidget):
         order = sorted(trans, key=lambda t: (not t.main, t.key))
         self.trans = order
         self.loops = loops or []
-        self.table.setRowCount(len(order))
+        if self.table.rowCount() != len(order):
+            self.table.setRowCount(len(order))
         for r, t in enumerate(order):
             self._fill_row(r, t)
         if chi2 is not None and dof:
-            self.title.setText(self.tr("%1 transitions; chi2 = %2 with %3 dof")
+            self._set_text(self.title, self.tr("%1 transitions; chi2 = %2 with %3 dof")
                                .replace("%1", str(len(order))).replace("%2", f"{chi2:.2f}")
                                .replace("%3", str(dof)))
         elif missing:
-            self.title.setText(self.tr("Not determined yet: %1").replace("%1",
-                                                                          "; ".join(missing)))
+            self._set_text(self.title, self.tr("Not determined yet: %1")
+                           .replace("%1", "; ".join(missing)))
         self._fill_loops()
         keys = [t.key for t in order]
-        if sel in keys and self.user_selected:
-            self.table.selectRow(keys.index(sel))
-        elif order:
-            self.table.selectRow(0)
+        want = keys.index(sel) if sel in keys and self.user_selected else (0 if order else -1)
+        if want >= 0 and self.selected_row() != want:
+            self.table.selectRow(want)
         self.export_btn.setEnabled(bool(order))
-        self.report_btn.setEnabled(bool(order))
+        self.report_btn.setEnabled(bool(order) and self.final)
         self._show_detail()          # the selection may be unchanged while its data changed
 
     def _fill_row(self, r: int, t) -> None:
@@ -138,7 +139,8 @@ class ResultsPanel(QWidget):
             if it is None:
                 it = QTableWidgetItem()
                 self.table.setItem(r, c, it)
-            it.setText(txt)
+            if it.text() != txt:          # only changed cells (no relayout otherwise)
+                it.setText(txt)
             if c == 0 and t.main:
                 f = it.font()
                 f.setBold(True)
@@ -146,8 +148,9 @@ class ResultsPanel(QWidget):
 
     def _fill_loops(self) -> None:
         if not self.loops:
-            self.loop_label.setText(self.tr("Loop checks: no independent loop among the "
-                                            "measured transitions (nothing to close)."))
+            self._set_text(self.loop_label, self.tr("Loop checks: no independent loop among "
+                                                    "the measured transitions (nothing to "
+                                                    "close)."))
             return
         parts = []
         for lp in self.loops:
@@ -158,7 +161,16 @@ class ResultsPanel(QWidget):
             if lp.get("p_value") is not None:
                 txt += f", p = {lp['p_value']:.3f}"
             parts.append(txt)
-        self.loop_label.setText(self.tr("Loop checks: ") + "; ".join(parts))
+        self._set_text(self.loop_label, self.tr("Loop checks: ") + "; ".join(parts))
+
+    @staticmethod
+    def _set_text(label, text: str) -> None:
+        if label.text() != text:
+            label.setText(text)
+
+    def selected_row(self) -> int:
+        rows = self.table.selectionModel().selectedRows() if self.table.selectionModel() else []
+        return rows[0].row() if rows else -1
 
     def selected_key(self) -> str | None:
         rows = self.table.selectionModel().selectedRows() if self.table.selectionModel() else []
@@ -177,7 +189,8 @@ class ResultsPanel(QWidget):
         key = self.selected_key()
         t = next((t for t in self.trans if t.key == key), None)
         if t is None:
-            self.detail.setPlainText("")
+            if self.detail.toPlainText():
+                self.detail.setPlainText("")
             return
         sig = t.sigma_arcsec(t.src)
         d, rl = t.direction_roll_arcsec()
@@ -190,7 +203,9 @@ class ResultsPanel(QWidget):
                self.tr("direction / roll: ") + f"{d:.3f}\" / {rl:.3f}\"", "",
                self.tr("covariance (rad^2, %1 axes):").replace("%1", t.src),
                matrix_text(cov, "{:+.4e}"), "", self.tr("provenance: ") + t.provenance]
-        self.detail.setPlainText("\n".join(txt))
+        text = "\n".join(txt)
+        if self.detail.toPlainText() != text:
+            self.detail.setPlainText(text)
 
     def cell(self, key: str, column: int) -> str:
         """The text shown for transition ``key`` in ``column`` (for tests and docs)."""

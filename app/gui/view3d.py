@@ -1,8 +1,10 @@
 """Live 3D view of the stand (pyvista through pyvistaqt's QtInteractor).
 
-Data arrive with each scan point (``set_state``) but nothing is drawn then: a 10 Hz QTimer
-re-renders only when the scene is dirty. pyvistaqt is imported when the view is first shown
-(``ensure_ready``), so the main window appears before VTK is loaded.
+Data arrive with each scan point (``set_state``) but nothing is drawn then: a QTimer (5 Hz)
+updates the persistent actors' data in place and asks Qt for one repaint when the scene is
+dirty (the VTK render happens once, in the widget's ``paintGL``; no actor is re-created).
+pyvistaqt is imported when the view is first made ready (``ensure_ready``, after the main
+window is shown).
 
 Arcsecond misalignments are invisible at true scale, so the misalignment of the cube frame
 with respect to the internal frame is drawn multiplied by ``exaggeration`` and the residuals
@@ -15,7 +17,6 @@ import time
 import numpy as np
 from PySide6.QtCore import Qt, QTimer, Signal
 from PySide6.QtWidgets import QHBoxLayout, QLabel, QSlider, QVBoxLayout, QWidget
-from staralign.core.rotations import matrix_to_rotvec, rotvec_to_matrix
 
 RESIDUAL_GAIN = 10.0
 AXIS_COLORS = ("#d62728", "#2ca02c", "#1f77b4")
@@ -23,6 +24,7 @@ AXIS_COLORS = ("#d62728", "#2ca02c", "#1f77b4")
 
 def exaggerate(m_rel: np.ndarray, k: float) -> np.ndarray:
     """``exp(k log m_rel)``: the same rotation axis, ``k`` times the angle."""
+    from staralign.core.rotations import matrix_to_rotvec, rotvec_to_matrix
     return rotvec_to_matrix(k * matrix_to_rotvec(m_rel))
 
 
@@ -33,7 +35,7 @@ class StandView(QWidget):
 
     rendered = Signal(float)   # seconds the last render took
 
-    def __init__(self, layout: dict, parent=None, fps: float = 10.0):
+    def __init__(self, layout: dict | None = None, parent=None, fps: float = 5.0):
         super().__init__(parent)
         self.stand = layout
         self.plotter = None
@@ -68,10 +70,16 @@ class StandView(QWidget):
         self.timer.timeout.connect(self._tick)
 
     # -- public
+    def set_layout(self, layout: dict) -> None:
+        """The stand picture (``Backend.layout()``); needed before :meth:`ensure_ready`."""
+        self.stand = layout
+
     def ensure_ready(self) -> bool:
         """Create the VTK widget (imports pyvista/pyvistaqt); safe to call many times."""
         if self.plotter is not None:
             return True
+        if self.stand is None:
+            return False
         try:
             import pyvista as pv
             pv.OFF_SCREEN = False
@@ -88,7 +96,8 @@ class StandView(QWidget):
         self._build_static()
         self._camera_done = False
         self.dirty = True
-        self.timer.start()
+        if not getattr(self, "_external", False):
+            self.timer.start()
         return True
 
     def set_exaggeration(self, k: float) -> None:
@@ -100,9 +109,23 @@ class StandView(QWidget):
         self.attitudes, self.stars = dict(attitudes or {}), stars
         self.dirty = True
 
+    def tick(self) -> None:
+        """Update the actors and schedule one repaint if the scene is dirty (the main window
+        calls this from its refresh timer, so that the 3D repaint and every other widget's
+        repaint reach the screen in ONE window composition)."""
+        self._tick()
+
+    def use_external_clock(self) -> None:
+        """Stop the view's own timer: someone calls :meth:`tick`."""
+        self._external = True
+        self.timer.stop()
+
     def render_now(self) -> None:
+        """Update and render synchronously (before a screenshot)."""
         self.dirty = True
         self._tick()
+        if self.plotter is not None:
+            self.plotter.render()
 
     def close_view(self) -> None:
         self.timer.stop()
@@ -129,7 +152,7 @@ class StandView(QWidget):
             self.plotter.reset_camera()
             self.plotter.camera.zoom(1.25)
             self._camera_done = True
-        self.plotter.render()
+        self.plotter.update()          # one VTK render, in paintGL, with the next Qt paint
         self.dirty = False
         self.n_renders += 1
         self.last_render_s = time.perf_counter() - t0
@@ -176,7 +199,10 @@ class StandView(QWidget):
             np.zeros((2, 3))), **kw)
         if segs:
             pts = np.array([q for sg in segs for q in sg], float)
-            mesh.copy_from(pv.line_segments_from_points(pts))
+            last = self._last_pts.get(name)
+            if last is None or last.shape != pts.shape or not np.array_equal(last, pts):
+                mesh.copy_from(pv.line_segments_from_points(pts))   # same actor, new points
+                self._last_pts[name] = pts
             actor.SetVisibility(True)
         else:
             actor.SetVisibility(False)
@@ -191,6 +217,7 @@ class StandView(QWidget):
         st, k = self.stand, self.exaggeration
         if not hasattr(self, "_actors"):
             self._actors = {}
+            self._last_pts: dict[str, np.ndarray] = {}
         trk = np.asarray(st["tracker"], float)
         m_int = self.attitudes.get(st.get("internal", "st1.internal"))
         m_int = st["nominal_int_from_stand"] if m_int is None else m_int

@@ -1,212 +1,273 @@
-<?xml version='1.0' encoding='utf-8'?>
+<?xml version="1.0" encoding="utf-8"?>
 <!DOCTYPE TS>
 <TS version="2.1" language="ru_RU">
 <context>
     <name>BudgetPanel</name>
     <message>
-        <location filename="../../app/gui/explorer.py" line="223" />
         <source>Components</source>
-        <translation>Составляющие</translation>
+        <translation type="vanished">Составляющие</translation>
     </message>
     <message>
-        <location filename="../../app/gui/explorer.py" line="227" />
         <source>star direction sigma, arcsec</source>
-        <translation>СКО направления на звезду, угл. с</translation>
+        <translation type="vanished">СКО направления на звезду, угл. с</translation>
+    </message>
+    <message>
+        <source>theodolite pointing sigma, arcsec</source>
+        <translation type="vanished">СКО наведения теодолита, угл. с</translation>
     </message>
     <message>
         <location filename="../../app/gui/explorer.py" line="228" />
-        <source>theodolite pointing sigma, arcsec</source>
-        <translation>СКО наведения теодолита, угл. с</translation>
-    </message>
-    <message>
-        <location filename="../../app/gui/explorer.py" line="230" />
         <source>scan points</source>
         <translation>точек скана</translation>
     </message>
     <message>
-        <location filename="../../app/gui/explorer.py" line="231" />
         <source>field of view, deg</source>
-        <translation>поле зрения, град</translation>
+        <translation type="vanished">поле зрения, град</translation>
     </message>
     <message>
-        <location filename="../../app/gui/explorer.py" line="232" />
         <source>theodolite measurements in the transfer</source>
-        <translation>измерений теодолитами в переходе</translation>
+        <translation type="vanished">измерений теодолитами в переходе</translation>
     </message>
     <message>
-        <location filename="../../app/gui/explorer.py" line="234" />
+        <location filename="../../app/gui/explorer.py" line="223" />
+        <source>What-if (paper budget)</source>
+        <translation>Что если (бюджет ошибок статьи)</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/explorer.py" line="229" />
         <source>repeats of each reading</source>
         <translation>повторов каждого отсчёта</translation>
     </message>
     <message>
-        <location filename="../../app/gui/explorer.py" line="246" />
+        <location filename="../../app/gui/explorer.py" line="230" />
+        <source>single theodolite measurement, arcsec</source>
+        <translation>одно измерение теодолитом, угл. с</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/explorer.py" line="232" />
+        <source>field of view (low-res tracker), deg</source>
+        <translation>поле зрения (прибор низкого разрешения), град</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/explorer.py" line="234" />
+        <source>field of view (high-res tracker), deg</source>
+        <translation>поле зрения (прибор высокого разрешения), град</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/explorer.py" line="236" />
+        <source>resolution (low), arcsec</source>
+        <translation>разрешение (низкое), угл. с</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/explorer.py" line="238" />
+        <source>resolution (high), arcsec</source>
+        <translation>разрешение (высокое), угл. с</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/explorer.py" line="252" />
         <source>result</source>
         <translation>результат</translation>
     </message>
     <message>
-        <location filename="../../app/gui/explorer.py" line="246" />
+        <location filename="../../app/gui/explorer.py" line="252" />
         <source>sigma xy</source>
         <translation>СКО xy</translation>
     </message>
     <message>
-        <location filename="../../app/gui/explorer.py" line="247" />
+        <location filename="../../app/gui/explorer.py" line="252" />
+        <source>table</source>
+        <translation>таблица</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/explorer.py" line="252" />
+        <source>variant</source>
+        <translation>вариант</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/explorer.py" line="253" />
         <source>sigma z</source>
         <translation>СКО z</translation>
     </message>
     <message>
-        <location filename="../../app/gui/explorer.py" line="247" />
+        <location filename="../../app/gui/explorer.py" line="253" />
+        <source>paper model xy / z</source>
+        <translation>модель статьи xy / z</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/explorer.py" line="253" />
+        <source>printed</source>
+        <translation>в статье</translation>
+    </message>
+    <message>
         <source>rule</source>
-        <translation>правило</translation>
+        <translation type="vanished">правило</translation>
     </message>
 </context>
 <context>
     <name>DevicesPanel</name>
     <message>
-        <location filename="../../app/gui/panels.py" line="40" />
+        <location filename="../../app/gui/panels.py" line="79" />
         <source>device</source>
         <translation>прибор</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="40" />
+        <location filename="../../app/gui/panels.py" line="79" />
         <source>state</source>
         <translation>состояние</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="41" />
+        <location filename="../../app/gui/panels.py" line="80" />
         <source>last reading</source>
         <translation>последний отсчёт</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="41" />
+        <location filename="../../app/gui/panels.py" line="80" />
         <source>warning</source>
         <translation>предупреждение</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="56" />
+        <location filename="../../app/gui/panels.py" line="88" />
         <source>Connect all</source>
         <translation>Подключить все</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="57" />
+        <location filename="../../app/gui/panels.py" line="89" />
         <source>Connect</source>
         <translation>Подключить</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="58" />
+        <location filename="../../app/gui/panels.py" line="90" />
         <source>Disconnect</source>
         <translation>Отключить</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="59" />
+        <location filename="../../app/gui/panels.py" line="91" />
         <source>Inject fault</source>
         <translation>Внести сбой</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="60" />
+        <location filename="../../app/gui/panels.py" line="92" />
         <source>Simulated stand only: the selected device fails its next reading</source>
         <translation>Только для имитатора стенда: следующий отсчёт выбранного прибора завершится сбоем</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="88" />
+        <location filename="../../app/gui/panels.py" line="137" />
+        <location filename="../../app/gui/panels.py" line="146" />
         <source>connected</source>
         <translation>подключён</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="88" />
+        <location filename="../../app/gui/panels.py" line="137" />
+        <location filename="../../app/gui/panels.py" line="146" />
         <source>disconnected</source>
         <translation>отключён</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="147" />
+        <source>FAULT (not responding)</source>
+        <translation>СБОЙ (не отвечает)</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="148" />
+        <source>connecting...</source>
+        <translation>подключение...</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="149" />
+        <source>disconnecting...</source>
+        <translation>отключение...</translation>
     </message>
 </context>
 <context>
     <name>ExplorerPanel</name>
     <message>
-        <location filename="../../app/gui/explorer.py" line="290" />
+        <location filename="../../app/gui/explorer.py" line="303" />
         <source>Path and estimate</source>
         <translation>Путь и оценка</translation>
     </message>
     <message>
-        <location filename="../../app/gui/explorer.py" line="292" />
+        <location filename="../../app/gui/explorer.py" line="305" />
         <source>from</source>
         <translation>от</translation>
     </message>
     <message>
-        <location filename="../../app/gui/explorer.py" line="294" />
+        <location filename="../../app/gui/explorer.py" line="307" />
         <source>to</source>
         <translation>до</translation>
     </message>
     <message>
-        <location filename="../../app/gui/explorer.py" line="307" />
+        <location filename="../../app/gui/explorer.py" line="320" />
         <source>Frame graph</source>
         <translation>Граф систем координат</translation>
     </message>
     <message>
-        <location filename="../../app/gui/explorer.py" line="309" />
+        <location filename="../../app/gui/explorer.py" line="322" />
         <source>3D frames</source>
         <translation>Системы координат в 3D</translation>
     </message>
     <message>
-        <location filename="../../app/gui/explorer.py" line="311" />
+        <location filename="../../app/gui/explorer.py" line="324" />
         <source>Budget what-if</source>
         <translation>Бюджет ошибок: что если</translation>
     </message>
     <message>
-        <location filename="../../app/gui/explorer.py" line="323" />
+        <location filename="../../app/gui/explorer.py" line="336" />
         <source>Frame graph engine: %1</source>
         <translation>Расчёт графа: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/explorer.py" line="349" />
+        <location filename="../../app/gui/explorer.py" line="362" />
         <source>Edge %1</source>
         <translation>Ребро %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/explorer.py" line="350" />
-        <location filename="../../app/gui/explorer.py" line="376" />
+        <location filename="../../app/gui/explorer.py" line="363" />
+        <location filename="../../app/gui/explorer.py" line="389" />
         <source>sigma (arcsec, %1 axes): </source>
         <translation>СКО (угл. с, в осях %1): </translation>
     </message>
     <message>
-        <location filename="../../app/gui/explorer.py" line="353" />
+        <location filename="../../app/gui/explorer.py" line="366" />
         <source>covariance (rad^2, %1 axes):</source>
         <translation>ковариация (рад^2, в осях %1):</translation>
     </message>
     <message>
-        <location filename="../../app/gui/explorer.py" line="355" />
+        <location filename="../../app/gui/explorer.py" line="368" />
         <source>provenance: </source>
         <translation>происхождение: </translation>
     </message>
     <message>
-        <location filename="../../app/gui/explorer.py" line="362" />
+        <location filename="../../app/gui/explorer.py" line="375" />
         <source>Pick two different frames.</source>
         <translation>Выберите две разные системы координат.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/explorer.py" line="366" />
+        <location filename="../../app/gui/explorer.py" line="379" />
         <source>%1 and %2 are not connected.</source>
         <translation>%1 и %2 не связаны.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/explorer.py" line="369" />
+        <location filename="../../app/gui/explorer.py" line="382" />
         <source>Path: </source>
         <translation>Путь: </translation>
     </message>
     <message>
-        <location filename="../../app/gui/explorer.py" line="370" />
+        <location filename="../../app/gui/explorer.py" line="383" />
         <source>Along the path</source>
         <translation>Вдоль пути</translation>
     </message>
     <message>
-        <location filename="../../app/gui/explorer.py" line="371" />
+        <location filename="../../app/gui/explorer.py" line="384" />
         <source>Fused estimate</source>
         <translation>Совместная оценка</translation>
     </message>
     <message>
-        <location filename="../../app/gui/explorer.py" line="382" />
+        <location filename="../../app/gui/explorer.py" line="395" />
         <source>Loops: none (the measured transitions form a tree).</source>
         <translation>Контуров нет (измеренные переходы образуют дерево).</translation>
     </message>
     <message>
-        <location filename="../../app/gui/explorer.py" line="385" />
+        <location filename="../../app/gui/explorer.py" line="398" />
         <source>Loop </source>
         <translation>Контур </translation>
     </message>
@@ -227,217 +288,267 @@
 <context>
     <name>MainWindow</name>
     <message>
-        <location filename="../../app/gui/main_window.py" line="60" />
+        <location filename="../../app/gui/main_window.py" line="113" />
         <source>StarAlign - simulated stand</source>
+        <extracomment>one refresh of labels, log, plots, results and 3D view every REFRESH_MS: with OpenGL widgets in the window every repaint pass recomposes the whole window (~50 ms under software GL), so all views are repainted together, 5 times a second</extracomment>
         <translation>StarAlign - имитатор стенда</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="73" />
+        <location filename="../../app/gui/main_window.py" line="122" />
+        <source>Loading the plots...</source>
+        <translation>Загрузка графиков...</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/main_window.py" line="129" />
         <source>Operator</source>
         <translation>Оператор</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="75" />
+        <location filename="../../app/gui/main_window.py" line="131" />
+        <source>Loading the frame explorer...</source>
+        <translation>Загрузка обозревателя систем координат...</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/main_window.py" line="133" />
+        <location filename="../../app/gui/main_window.py" line="253" />
         <source>Frame explorer</source>
         <translation>Обзор систем координат</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="82" />
+        <location filename="../../app/gui/main_window.py" line="140" />
         <source>Devices</source>
         <translation>Приборы</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="83" />
+        <location filename="../../app/gui/main_window.py" line="141" />
         <source>Session</source>
         <translation>Сеанс</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="84" />
+        <location filename="../../app/gui/main_window.py" line="142" />
         <source>Results</source>
         <translation>Результаты</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="85" />
+        <location filename="../../app/gui/main_window.py" line="143" />
         <source>Log</source>
         <translation>Журнал</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="109" />
+        <location filename="../../app/gui/main_window.py" line="165" />
+        <source>Loading the engine and the views...</source>
+        <translation>Загрузка расчётного ядра и видов...</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/main_window.py" line="210" />
+        <source>Connect the devices, then start the scan.</source>
+        <translation>Подключите приборы, затем начните скан.</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/main_window.py" line="212" />
         <source>StarAlign ready on the simulated stand: connect the devices (Devices panel) and press Start scan.</source>
         <translation>StarAlign готов к работе на имитаторе стенда: подключите приборы (панель «Приборы») и нажмите «Начать скан».</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="123" />
+        <location filename="../../app/gui/main_window.py" line="231" />
+        <source>Plots unavailable: %1</source>
+        <translation>Графики недоступны: %1</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/main_window.py" line="245" />
+        <source>Frame explorer unavailable: %1</source>
+        <translation>Обозреватель систем координат недоступен: %1</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/main_window.py" line="269" />
+        <source>plugins: %1</source>
+        <translation>модули: %1</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/main_window.py" line="284" />
         <source>&amp;Session</source>
         <translation>&amp;Сеанс</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="124" />
+        <location filename="../../app/gui/main_window.py" line="285" />
         <source>Start scan</source>
         <translation>Начать скан</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="126" />
+        <location filename="../../app/gui/main_window.py" line="287" />
         <source>Pause</source>
         <translation>Пауза</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="127" />
+        <location filename="../../app/gui/main_window.py" line="288" />
         <source>Resume</source>
         <translation>Продолжить</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="128" />
+        <location filename="../../app/gui/main_window.py" line="289" />
         <source>Abort</source>
         <translation>Прервать</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="129" />
+        <location filename="../../app/gui/main_window.py" line="290" />
         <source>Export observation file...</source>
         <translation>Экспорт файла наблюдений...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="136" />
+        <location filename="../../app/gui/main_window.py" line="297" />
         <source>Quit</source>
         <translation>Выход</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="140" />
+        <location filename="../../app/gui/main_window.py" line="301" />
         <source>&amp;Help</source>
         <translation>&amp;Справка</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="141" />
+        <location filename="../../app/gui/main_window.py" line="302" />
         <source>What is wired to the core</source>
         <translation>Что подключено к ядру</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="147" />
+        <location filename="../../app/gui/main_window.py" line="308" />
         <source>Engine wiring</source>
         <translation>Подключение к ядру</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="188" />
         <source>connecting...</source>
-        <translation>подключение...</translation>
+        <translation type="vanished">подключение...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="188" />
         <source>disconnecting...</source>
-        <translation>отключение...</translation>
+        <translation type="vanished">отключение...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="194" />
+        <location filename="../../app/gui/main_window.py" line="369" />
         <source>%1 connected</source>
         <translation>%1 подключён</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="194" />
+        <location filename="../../app/gui/main_window.py" line="369" />
         <source>%1 disconnected</source>
         <translation>%1 отключён</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="209" />
+        <location filename="../../app/gui/main_window.py" line="389" />
         <source>simulated fault: no reply from %1 (cable pulled)</source>
         <translation>имитация сбоя: %1 не отвечает (отсоединён кабель)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="211" />
+        <location filename="../../app/gui/main_window.py" line="391" />
         <source>fault armed on %1: its next reading fails</source>
         <translation>сбой задан для %1: его следующий отсчёт не удастся</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="314" />
+        <location filename="../../app/gui/main_window.py" line="513" />
         <source>scan resumed</source>
         <translation>скан продолжен</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="232" />
+        <location filename="../../app/gui/main_window.py" line="414" />
         <source>starting</source>
         <translation>запуск</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="242" />
+        <location filename="../../app/gui/main_window.py" line="376" />
+        <source>%1: connection failed: %2</source>
+        <translation>%1: не удалось подключиться: %2</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/main_window.py" line="428" />
+        <source>not connected yet: %1; the scan connects them first</source>
+        <translation>ещё не подключены: %1; скан сначала подключит их</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/main_window.py" line="431" />
         <source>scan started: %1 points</source>
         <translation>скан начат: %1 точек</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="270" />
+        <location filename="../../app/gui/main_window.py" line="461" />
         <source>Paused. Press Resume to continue.</source>
         <translation>Пауза. Нажмите «Продолжить».</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="271" />
+        <location filename="../../app/gui/main_window.py" line="462" />
         <source>scan paused</source>
         <translation>скан приостановлен</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="283" />
+        <location filename="../../app/gui/main_window.py" line="470" />
+        <source>Reconnecting and resuming...</source>
+        <translation>Переподключение и продолжение...</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/main_window.py" line="480" />
         <source>abort requested</source>
         <translation>запрошено прерывание</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="287" />
+        <location filename="../../app/gui/main_window.py" line="484" />
         <source>running</source>
         <translation>выполняется</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="298" />
+        <location filename="../../app/gui/main_window.py" line="497" />
         <source>step %1 stored (%2): %3</source>
         <translation>шаг %1 сохранён (%2): %3</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="320" />
+        <location filename="../../app/gui/main_window.py" line="519" />
         <source>Reading stored: %1. Press Next (F6).</source>
         <translation>Отсчёт сохранён: %1. Нажмите «Далее» (F6).</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="330" />
+        <location filename="../../app/gui/main_window.py" line="527" />
         <source>Device fault at step %1: %2. The scan is paused; fix the device (reconnect it if needed) and press Resume: it continues from step %1.</source>
         <translation>Сбой прибора на шаге %1: %2. Скан приостановлен; устраните неисправность (при необходимости переподключите прибор) и нажмите «Продолжить»: скан продолжится с шага %1.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="346" />
+        <location filename="../../app/gui/main_window.py" line="544" />
         <source>Scan complete. Results are in the Results panel; export or report them.</source>
         <translation>Скан завершён. Результаты на панели «Результаты»; их можно экспортировать или оформить отчёт.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="349" />
+        <location filename="../../app/gui/main_window.py" line="547" />
         <source>scan complete</source>
         <translation>скан завершён</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="356" />
+        <location filename="../../app/gui/main_window.py" line="554" />
         <source>Scan interrupted: %1. The session is kept in the store.</source>
         <translation>Скан прерван: %1. Сеанс сохранён в хранилище.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="358" />
+        <location filename="../../app/gui/main_window.py" line="556" />
         <source>scan interrupted: %1</source>
         <translation>скан прерван: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="408" />
+        <location filename="../../app/gui/main_window.py" line="638" />
         <source>Export observation file</source>
         <translation>Экспорт файла наблюдений</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="418" />
+        <location filename="../../app/gui/main_window.py" line="648" />
         <source>exported %1</source>
         <translation>экспортировано: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="425" />
+        <location filename="../../app/gui/main_window.py" line="655" />
         <source>Calibration report</source>
         <translation>Протокол калибровки</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="431" />
+        <location filename="../../app/gui/main_window.py" line="661" />
         <source>report: staralign.app.report is not available yet</source>
         <translation>протокол: модуль staralign.app.report ещё не готов</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="434" />
+        <location filename="../../app/gui/main_window.py" line="664" />
         <source>report written: %1</source>
         <translation>протокол записан: %1</translation>
     </message>
@@ -451,7 +562,7 @@
     </message>
     <message>
         <location filename="../../app/gui/results.py" line="45" />
-        <location filename="../../app/gui/results.py" line="152" />
+        <location filename="../../app/gui/results.py" line="183" />
         <source>Angles in arcsec</source>
         <translation>Углы в угл. с</translation>
     </message>
@@ -501,52 +612,57 @@
         <translation>от</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="96" />
+        <location filename="../../app/gui/results.py" line="98" />
+        <source>%1: planned (core.planner.predict, %2 points) sigma direction %3" roll %4" (paper rule %5" / %6"); achieved %7" / %8"</source>
+        <translation>%1: по плану (core.planner.predict, %2 точек) СКО направления %3" разворота %4" (правило статьи %5" / %6"); достигнуто %7" / %8"</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/results.py" line="117" />
         <source>%1 transitions; chi2 = %2 with %3 dof</source>
         <translation>переходов: %1; хи-квадрат = %2 при %3 ст. св.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="100" />
+        <location filename="../../app/gui/results.py" line="121" />
         <source>Not determined yet: %1</source>
         <translation>Пока не определено: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="130" />
+        <location filename="../../app/gui/results.py" line="151" />
         <source>Loop checks: no independent loop among the measured transitions (nothing to close).</source>
         <translation>Проверка контуров: среди измеренных переходов нет независимых контуров (замыкать нечего).</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="142" />
+        <location filename="../../app/gui/results.py" line="164" />
         <source>Loop checks: </source>
         <translation>Проверка контуров: </translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="152" />
+        <location filename="../../app/gui/results.py" line="183" />
         <source>Angles in DMS</source>
         <translation>Углы в ° ' "</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="167" />
+        <location filename="../../app/gui/results.py" line="199" />
         <source>rotation vector: </source>
         <translation>вектор поворота: </translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="169" />
+        <location filename="../../app/gui/results.py" line="201" />
         <source>sigma in %1 axes: </source>
         <translation>СКО в осях %1: </translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="171" />
+        <location filename="../../app/gui/results.py" line="203" />
         <source>direction / roll: </source>
         <translation>направление / разворот: </translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="172" />
+        <location filename="../../app/gui/results.py" line="204" />
         <source>covariance (rad^2, %1 axes):</source>
         <translation>ковариация (рад^2, в осях %1):</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="173" />
+        <location filename="../../app/gui/results.py" line="205" />
         <source>provenance: </source>
         <translation>происхождение: </translation>
     </message>
@@ -554,59 +670,59 @@
 <context>
     <name>ScanPlots</name>
     <message>
-        <location filename="../../app/gui/plots.py" line="28" />
+        <location filename="../../app/gui/plots.py" line="29" />
         <source>Cross in the field of view (arrows: 1" = %1)</source>
         <extracomment>residual arrows in the field-of-view plot: 1 arcsec is drawn as this many degrees</extracomment>
         <translation>Крест в поле зрения (стрелки: 1" = %1)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="31" />
+        <location filename="../../app/gui/plots.py" line="32" />
         <source>x, deg</source>
         <translation>x, град</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="32" />
+        <location filename="../../app/gui/plots.py" line="33" />
         <source>y, deg</source>
         <translation>y, град</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="40" />
+        <location filename="../../app/gui/plots.py" line="41" />
         <source>sigma of M[cube &lt;- internal] vs points</source>
         <translation>СКО M[куб &lt;- ВСК] от числа точек</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="42" />
-        <location filename="../../app/gui/plots.py" line="51" />
+        <location filename="../../app/gui/plots.py" line="43" />
+        <location filename="../../app/gui/plots.py" line="52" />
         <source>points taken</source>
         <translation>снято точек</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="43" />
+        <location filename="../../app/gui/plots.py" line="44" />
         <source>sigma, arcsec</source>
         <translation>СКО, угл. с</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="47" />
+        <location filename="../../app/gui/plots.py" line="48" />
         <source>direction</source>
         <translation>направление</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="49" />
+        <location filename="../../app/gui/plots.py" line="50" />
         <source>roll</source>
         <translation>разворот</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="50" />
+        <location filename="../../app/gui/plots.py" line="51" />
         <source>chi-square</source>
         <translation>хи-квадрат</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="57" />
+        <location filename="../../app/gui/plots.py" line="58" />
         <source>dof (expected)</source>
         <translation>ст. св. (ожидаемое)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="108" />
+        <location filename="../../app/gui/plots.py" line="117" />
         <source>%1 points: sigma %2"/%3", chi2 %4 / dof %5</source>
         <translation>%1 точек: СКО %2"/%3", хи-квадрат %4 / ст. св. %5</translation>
     </message>
@@ -614,37 +730,37 @@
 <context>
     <name>SessionPanel</name>
     <message>
-        <location filename="../../app/gui/panels.py" line="259" />
+        <location filename="../../app/gui/panels.py" line="326" />
         <source>Store</source>
         <translation>Хранилище</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="259" />
+        <location filename="../../app/gui/panels.py" line="326" />
         <source>Session</source>
         <translation>Сеанс</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="260" />
+        <location filename="../../app/gui/panels.py" line="327" />
         <source>Operation</source>
         <translation>Операция</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="260" />
+        <location filename="../../app/gui/panels.py" line="327" />
         <source>Status</source>
         <translation>Состояние</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="261" />
+        <location filename="../../app/gui/panels.py" line="328" />
         <source>Observations</source>
         <translation>Наблюдения</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="262" />
+        <location filename="../../app/gui/panels.py" line="329" />
         <source>Started</source>
         <translation>Начат</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="262" />
+        <location filename="../../app/gui/panels.py" line="329" />
         <source>Engine</source>
         <translation>Расчёт</translation>
     </message>
@@ -652,22 +768,22 @@
 <context>
     <name>StandView</name>
     <message>
-        <location filename="../../app/gui/view3d.py" line="55" />
+        <location filename="../../app/gui/view3d.py" line="51" />
         <source>Loading the 3D view...</source>
         <translation>Загрузка 3D-вида...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="61" />
+        <location filename="../../app/gui/view3d.py" line="57" />
         <source>Exaggeration</source>
         <translation>Увеличение</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="66" />
+        <location filename="../../app/gui/view3d.py" line="62" />
         <source>Misalignments are drawn this many times larger; residual vectors another 10 times</source>
         <translation>Рассогласования показаны во столько раз крупнее; векторы невязок ещё в 10 раз</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="86" />
+        <location filename="../../app/gui/view3d.py" line="88" />
         <source>3D view unavailable: %1</source>
         <translation>3D-вид недоступен: %1</translation>
     </message>
@@ -675,107 +791,106 @@
 <context>
     <name>WizardPanel</name>
     <message>
-        <location filename="../../app/gui/panels.py" line="115" />
+        <location filename="../../app/gui/panels.py" line="180" />
         <source>Stage I, operation 2a: M[cube &lt;- internal]</source>
         <translation>Этап I, операция 2а: M[куб &lt;- ВСК]</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="118" />
+        <location filename="../../app/gui/panels.py" line="183" />
         <source>Connect the devices, then start the scan.</source>
         <translation>Подключите приборы, затем начните скан.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="129" />
+        <location filename="../../app/gui/panels.py" line="194" />
         <source>Point at:</source>
         <translation>Наведение на:</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="130" />
+        <location filename="../../app/gui/panels.py" line="195" />
         <source>Face / circle:</source>
         <translation>Грань / круг:</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="131" />
+        <location filename="../../app/gui/panels.py" line="196" />
         <source>Repeats:</source>
         <translation>Повторы:</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="136" />
+        <location filename="../../app/gui/panels.py" line="201" />
         <source>Take reading (F5)</source>
         <translation>Снять отсчёт (F5)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="137" />
+        <location filename="../../app/gui/panels.py" line="202" />
         <source>Next (F6)</source>
         <translation>Далее (F6)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="145" />
+        <location filename="../../app/gui/panels.py" line="210" />
         <source> points</source>
         <translation> точек</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="146" />
+        <location filename="../../app/gui/panels.py" line="211" />
         <source>Start scan</source>
         <translation>Начать скан</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="147" />
+        <location filename="../../app/gui/panels.py" line="212" />
         <source>Pause</source>
         <translation>Пауза</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="148" />
+        <location filename="../../app/gui/panels.py" line="213" />
         <source>Resume</source>
         <translation>Продолжить</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="149" />
+        <location filename="../../app/gui/panels.py" line="214" />
         <source>Abort</source>
         <translation>Прервать</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="157" />
         <source>%v / %m points</source>
-        <translation>%v / %m точек</translation>
+        <translation type="vanished">%v / %m точек</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="181" />
+        <location filename="../../app/gui/panels.py" line="244" />
         <source>Step %1 of %2</source>
         <translation>Шаг %1 из %2</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="184" />
+        <location filename="../../app/gui/panels.py" line="247" />
         <source>Mutual sighting: point theodolite %1 at the telescope of %2 and read both circles.</source>
         <translation>Взаимное визирование: наведите теодолит %1 на трубу теодолита %2 и снимите отсчёты по обоим кругам.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="187" />
+        <location filename="../../app/gui/panels.py" line="250" />
         <source>theodolite %1</source>
         <translation>теодолит %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="190" />
+        <location filename="../../app/gui/panels.py" line="253" />
         <source>Autocollimation: with theodolite %1, bring the reflected reticle of face %2 of %3 onto the crosshair and read both circles.</source>
         <translation>Автоколлимация: теодолитом %1 совместите отражённое изображение сетки от грани %2 куба %3 с перекрестием и снимите отсчёты по обоим кругам.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="197" />
+        <location filename="../../app/gui/panels.py" line="260" />
         <source>Scan point %1: turn the projection theodolite %2 to the node (%3, %4) deg of the cross; read its circles and the star tracker.</source>
         <translation>Точка скана %1: поверните проекционный теодолит %2 на узел (%3, %4) град креста; снимите отсчёты по кругам и показания звёздного датчика.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="201" />
+        <location filename="../../app/gui/panels.py" line="264" />
         <source>star tracker %1, node (%2, %3)</source>
         <translation>звёздный датчик %1, узел (%2, %3)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="223" />
+        <location filename="../../app/gui/panels.py" line="286" />
         <source>%1 of %2 points done</source>
         <translation>снято %1 из %2 точек</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="226" />
+        <location filename="../../app/gui/panels.py" line="289" />
         <source>%1 of %2 points done, about %3 s left</source>
         <translation>снято %1 из %2 точек, осталось около %3 с</translation>
     </message>

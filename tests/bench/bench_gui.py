@@ -32,7 +32,8 @@ def _reexec_under_xvfb() -> int:
                             os.path.abspath(__file__)])
 
 
-def bench_startup(runs: int = 3) -> list[float]:
+def bench_startup(runs: int = 3) -> list[tuple[float, float]]:
+    """(window shown, everything loaded) seconds after process creation, per fresh run."""
     out = []
     for _ in range(runs):
         with tempfile.TemporaryDirectory() as d:
@@ -41,8 +42,9 @@ def bench_startup(runs: int = 3) -> list[float]:
                  "--settings", f"{d}/s.ini", "--db", f"{d}/d.sqlite"],
                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
             try:
-                line = p.stdout.readline()
-                out.append(float(line.split("after")[1].split()[0]))
+                shown = float(p.stdout.readline().split("after")[1].split()[0])
+                ready = float(p.stdout.readline().split("after")[1].split()[0])
+                out.append((shown, ready))
             finally:
                 p.terminate()
                 p.wait(10)
@@ -59,7 +61,8 @@ def bench_scan(points: int = 26, delay: float = 0.1) -> dict:
     w = build_window(argparse.Namespace(seed=3, db=f"{d}/d.sqlite", settings=f"{d}/s.ini",
                                         lang=None, delay=delay))
     stats: dict[str, list[float]] = {"signal_ms": [], "slot_ms": [], "refresh_ms": [],
-                                     "render_ms": [], "solve_ms": [], "late_ms": []}
+                                     "render_ms": [], "paint_ms": [], "solve_ms": [],
+                                     "late_ms": []}
     orig_slot, orig_refresh = w._on_result, w._refresh
 
     def slot(res):
@@ -93,10 +96,16 @@ def bench_scan(points: int = 26, delay: float = 0.1) -> dict:
     done = {}
 
     def start():
-        if w.view3d.plotter is None or not all(w.backend.is_connected(x.id)
-                                               for x in w.backend.devices()):
+        if not w.ready or not all(w.backend.is_connected(x) for x in w.devices.ids):
             QTimer.singleShot(50, start)
             return
+        # time every VTK render of the 3D view
+        rw = w.view3d.plotter.render_window if w.view3d.plotter else None
+        t_r = [0.0]
+        if rw is not None:
+            rw.AddObserver("StartEvent", lambda *a: t_r.__setitem__(0, time.perf_counter()))
+            rw.AddObserver("EndEvent", lambda *a: stats["paint_ms"].append(
+                (time.perf_counter() - t_r[0]) * 1e3))
         w.start_scan(points)
         w.worker.result.disconnect(w._on_result)
         w.worker.result.connect(slot)
@@ -112,7 +121,7 @@ def bench_scan(points: int = 26, delay: float = 0.1) -> dict:
 
     w.scan_finished.connect(finished)
     w.show()
-    w.connect_all()
+    w.connect_all()          # deferred by the window until it has loaded
     QTimer.singleShot(300, start)
     app.exec()
     w.close()
@@ -138,9 +147,13 @@ def main() -> int:
     be.ScanSession.accept = accept
 
     st = bench_startup()
+    shown = [a for a, _ in st]
+    ready = [b for _, b in st]
     print(f"startup to window shown (fresh process, {len(st)} runs): "
-          + ", ".join(f"{x:.2f}" for x in st) + f" s; median {np.median(st):.2f} s "
-          f"(target 2 s: {'met' if np.median(st) < 2 else 'NOT met'})")
+          + ", ".join(f"{x:.2f}" for x in shown) + f" s; median {np.median(shown):.2f} s "
+          f"(target 2 s: {'met' if np.median(shown) < 2 else 'NOT met'})")
+    print("startup to fully loaded (engine, plugins, plots, 3D view, explorer): "
+          + ", ".join(f"{x:.2f}" for x in ready) + f" s; median {np.median(ready):.2f} s")
     r = bench_scan()
     print(f"scan: {r['steps']} steps (26 points), {r['status']}, {r['scan_s']:.2f} s with "
           "0.1 s between readings")
@@ -149,7 +162,8 @@ def main() -> int:
                      ("signal_ms", "stored -> GUI slot (queued signal)"),
                      ("slot_ms", "GUI slot per point"),
                      ("refresh_ms", "plots+results refresh (10 Hz timer)"),
-                     ("render_ms", "3D build+render (10 Hz, if dirty)"),
+                     ("render_ms", "3D actor update (5 Hz, if dirty)"),
+                     ("paint_ms", "3D VTK render in paintGL"),
                      ("late_ms", "event-loop lateness (10 ms probe)")):
         a = r[k]
         if a.size:

@@ -24,6 +24,7 @@ if not os.environ.get("DISPLAY"):
                 allow_module_level=True)
 
 from PySide6.QtCore import QCoreApplication, QElapsedTimer, Qt, QTimer  # noqa: E402
+from PySide6.QtWidgets import QDockWidget  # noqa: E402
 from staralign.core.rotations import ARCSEC, format_dms, matrix_to_rotvec  # noqa: E402
 
 MAIN = "M[st1.cube <- st1.internal]"
@@ -46,7 +47,8 @@ def window(qtbot, tmp_path):
         qtbot.addWidget(w)
         w.show()
         qtbot.waitExposed(w)
-        qtbot.waitUntil(lambda: w.view3d.plotter is not None, timeout=10000)
+        qtbot.waitUntil(lambda: w.ready, timeout=20000)
+        assert w.view3d.plotter is not None and w.plots is not None and w.explorer is not None
         qtbot.wait(50)
         w.raise_()
         w.activateWindow()           # keyboard shortcuts need the active window
@@ -137,10 +139,13 @@ def test_full_scan_pause_resume_fault(qtbot, window, artifacts_dir):
     fault_step, msg = blocker.args
     assert "st1" in msg and "fault" in msg
     assert "disconnected" in msg             # the simulated STL/1 server hung up on the driver
-    assert w.wizard.mode == "paused"
+    assert w.wizard.mode == "fault"
     assert "Device fault at step" in w.wizard.message.text()
     assert "Resume" in w.wizard.message.text()
     assert w.devices.table.item(w.devices.ids.index("st1"), 3).text() == msg
+    assert w.devices.state_text("st1") == "FAULT (not responding)"     # not "connected"
+    assert not w.wizard.take_btn.isEnabled() and not w.wizard.pause_btn.isEnabled()
+    assert w.wizard.resume_btn.isEnabled() and w.wizard.abort_btn.isEnabled()
     assert fault_step not in w.session.done
     done_at_fault = set(w.session.done)
     qtbot.wait(300)
@@ -151,6 +156,7 @@ def test_full_scan_pause_resume_fault(qtbot, window, artifacts_dir):
         w.wizard.resume_btn.click()
     assert fin.args == ["complete"]
     late = probe.stop()
+    qtbot.waitUntil(lambda: w.devices.state_text("st1") == "connected", timeout=2000)
     assert w.wizard.progress.value() == 14 == w.wizard.progress.maximum()
 
     # the store holds every step exactly once, in order; the faulted step was taken on resume
@@ -373,3 +379,66 @@ def test_plugin_failure_logged_shell_goes_on(qtbot, window):
     assert "broken-plugin" in text and "Traceback" in text
     assert [f.plugin for f in w.plugin_failures] == ["broken-plugin"]
     assert len(w.backend.devices()) == 4          # the stand devices are still listed
+
+
+def test_connect_disconnect_are_real(qtbot, window):
+    """Connect/disconnect go through the drivers on a worker thread: a device disconnected
+    before the scan makes its first reading fail (fault pause, state shown), connecting it
+    again and Resume finishes the scan; a failing connect is reported."""
+    from staralign.core.devices import DeviceTimeout
+    w = window(delay=0.0)
+    _connect_all(qtbot, w)
+    sim = w.backend.device_session()
+    assert sim.theodolites["T2"]._open                  # the virtual theodolite is open
+    w.devices.table.selectRow(w.devices.ids.index("T2"))
+    w.devices.disconnect_btn.click()
+    qtbot.waitUntil(lambda: w.devices.state_text("T2") == "disconnected", timeout=3000)
+    assert not sim.theodolites["T2"]._open               # really closed, not just recorded
+    assert sim is w.backend.device_session()
+    w.backend.connect_all_now = lambda: None            # the scan must not reconnect it
+    w.start_scan(5)
+    with qtbot.waitSignal(w.worker.fault, timeout=5000) as blocker:
+        pass
+    step, msg = blocker.args
+    assert "T2" in msg and "not connected" in msg
+    assert w.session.steps[step].device == "T2"
+    assert w.wizard.mode == "fault" and not w.wizard.take_btn.isEnabled()
+    qtbot.waitUntil(lambda: "T2: not connected" in w.devices.table.item(
+        w.devices.ids.index("T2"), 3).text(), timeout=2000)
+    w.devices.connect_btn.click()                       # T2 still selected
+    qtbot.waitUntil(lambda: w.devices.state_text("T2") == "connected", timeout=3000)
+    with qtbot.waitSignal(w.scan_finished, timeout=15000) as fin:
+        w.wizard.resume_btn.click()
+    assert fin.args == ["complete"]
+    assert len(w.session.done) == len(w.session.steps)
+
+    def refuse(dev_id):
+        raise DeviceTimeout(f"{dev_id}: no answer within 5 s")
+    w.backend.connect = refuse
+    w.set_device("T1", True)
+    qtbot.waitUntil(lambda: "no answer" in w.devices.table.item(
+        w.devices.ids.index("T1"), 3).text(), timeout=3000)
+    assert w.devices.state_text("T1") == "disconnected"
+    assert "T1: connection failed: DeviceTimeout: T1: no answer" in w.log.toPlainText()
+
+
+def test_russian_main_window(qtbot, qapp, tmp_path):
+    """The shipped .qm translates the main window (title, tabs, docks, wizard, results)."""
+    from staralign.app.gui.app import build_window, install_translator
+    tr = install_translator(qapp, "ru")
+    assert tr is not None
+    try:
+        w = build_window(_args(tmp_path))
+        qtbot.addWidget(w)
+        assert w.windowTitle() == "StarAlign - имитатор стенда"
+        tabs = [w.tabs.tabText(i) for i in range(w.tabs.count())]
+        assert tabs == ["Оператор", "Обзор систем координат"]
+        docks = {d.windowTitle() for d in w.findChildren(QDockWidget)}
+        assert docks == {"Приборы", "Сеанс", "Результаты", "Журнал"}
+        assert w.wizard.start_btn.text() == "Начать скан"
+        assert w.wizard.instruction.text() == "Загрузка расчётного ядра и видов..."
+        assert w.results.export_btn.text() == "Экспорт..."
+        assert all(any("\u0400" <= ch <= "\u04ff" for ch in t) for t in tabs + sorted(docks))
+        w.close()
+    finally:
+        qapp.removeTranslator(tr)
