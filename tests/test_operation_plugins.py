@@ -591,9 +591,12 @@ def test_cli_simulate_devices_serves_the_coupled_instruments():
     helptext = subprocess.run([sys.executable, "-m", "staralign", "simulate", "--help"],
                               capture_output=True, text=True, timeout=60).stdout
     assert "devices" in helptext
+    # SIGINT default in the child even when this runs as a background job (which ignores it)
+    restore = None if sys.platform == "win32" else (
+        lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     p = subprocess.Popen([sys.executable, "-m", "staralign", "simulate", "devices", "--json",
                           "--seconds", "60"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                         text=True)
+                         text=True, preexec_fn=restore)
     try:
         urls = json.loads(p.stdout.readline())
         th = LeicaGeoCOMTheodolite(urls["theodolite"]["url"], timeout_s=5.0)

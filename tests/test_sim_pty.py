@@ -248,9 +248,11 @@ def test_cli_device_read_over_pty(sims):
 def test_cli_simulate_devices_pty_serves_real_serial_ports():
     import signal
 
+    # SIGINT default in the child even when this runs as a background job (which ignores it)
     p = subprocess.Popen([sys.executable, "-m", "staralign", "simulate", "devices", "--pty",
                           "--json", "--seconds", "60"], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True)
+                         stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         doc = json.loads(p.stdout.readline())
         assert doc["transport"] == "pty"
