@@ -306,8 +306,8 @@ class PtyServer(_LineProtocol):
         """Unplug: close the master (with the lock held, so :attr:`path` never shows the dead
         terminal to someone who has just seen the disconnect), then maybe open a new pair."""
         with self._lock:
+            self.disconnects += 1  # counted before the close, so whoever sees it sees the count
             self._close_pair()
-            self.disconnects += 1
             if self.reopen and not self._stop.is_set():
                 self._open_pair()
 
