@@ -568,6 +568,7 @@ class Backend:
         self._sim = None                    # device session (SimulatedSession, serial=True)
         self._connected: set[str] = set()
         self._failed: dict[str, str] = {}   # device -> why (fault seen by the scan)
+        self._conn_errors: dict[str, str] = {}   # device -> why its last connect failed
         self._armed: dict[str, str] = {}
         self._registry = None
         self._lock = threading.RLock()
@@ -721,10 +722,16 @@ class Backend:
                     pass
             with self._lock:
                 self._connected.discard(dev_id)
-            a.connect(5.0)
+            try:
+                a.connect(5.0)
+            except Exception as exc:
+                with self._lock:
+                    self._conn_errors[dev_id] = f"{type(exc).__name__}: {exc}"
+                raise
             with self._lock:
                 self._connected.add(dev_id)
                 self._failed.pop(dev_id, None)
+                self._conn_errors.pop(dev_id, None)
 
     def disconnect(self, dev_id: str) -> None:
         """Close the device's connection (background thread). During a scan its next reading
@@ -744,7 +751,9 @@ class Backend:
         with self._lock:
             if dev_id in self._failed:
                 return "fault", self._failed[dev_id]
-            return ("connected" if dev_id in self._connected else "disconnected"), ""
+            if dev_id in self._connected:
+                return "connected", ""
+            return "disconnected", self._conn_errors.get(dev_id, "")
 
     def connect_all_now(self) -> None:
         """Connect every device not connected yet (worker thread), as the CLI does at the

@@ -139,8 +139,9 @@ class MainWindow(QMainWindow):
         self.log = LogPanel()
         self._dock(self.devices, self.tr("Devices"), Qt.LeftDockWidgetArea, "devices")
         self._dock(self.session_panel, self.tr("Session"), Qt.LeftDockWidgetArea, "session")
-        self._dock(self.results, self.tr("Results"), Qt.BottomDockWidgetArea, "results")
-        self._dock(self.log, self.tr("Log"), Qt.BottomDockWidgetArea, "log")
+        rd = self._dock(self.results, self.tr("Results"), Qt.BottomDockWidgetArea, "results")
+        ld = self._dock(self.log, self.tr("Log"), Qt.BottomDockWidgetArea, "log")
+        self.resizeDocks([rd, ld], [1150, 450], Qt.Horizontal)   # default; saved state wins
         self.status_label = QLabel("")
         self.statusBar().addWidget(self.status_label, 1)
         self._menus()
@@ -562,6 +563,7 @@ class MainWindow(QMainWindow):
         self.session_panel.set(status=status)
         self.results.final = self.session is not None and self.session.session_id is not None
         self._refresh(force=True)
+        self.fit_screen()
         self.view3d.render_now()
         self.scan_finished.emit(status)
 
@@ -669,7 +671,16 @@ class MainWindow(QMainWindow):
             self.log.log(self.tr("report written: %1").replace("%1", out))
         return out
 
+    def fit_screen(self) -> None:
+        """Keep the window inside the screen (a long label must not widen it past it)."""
+        from PySide6.QtGui import QGuiApplication  # (not QWidget.screen(): see pyvistaqt)
+        ps = QGuiApplication.primaryScreen()
+        scr = ps.availableGeometry() if ps is not None else None
+        if scr is not None and (self.width() > scr.width() or self.height() > scr.height()):
+            self.resize(min(self.width(), scr.width()), min(self.height(), scr.height()))
+
     def grab_png(self, path: str) -> bool:
+        self.fit_screen()
         self.view3d.render_now()
         return self.grab().save(str(path), "PNG")
 

@@ -412,9 +412,12 @@ def test_connect_disconnect_are_real(qtbot, window):
     assert fin.args == ["complete"]
     assert len(w.session.done) == len(w.session.steps)
 
-    def refuse(dev_id):
-        raise DeviceTimeout(f"{dev_id}: no answer within 5 s")
-    w.backend.connect = refuse
+    def refuse(timeout):
+        raise DeviceTimeout(f"T1: no answer within {timeout:g} s")
+    w.set_device("T1", False)
+    qtbot.waitUntil(lambda: w.devices.state_text("T1") == "disconnected", timeout=3000)
+    sim = w.backend.device_session(w.session.params)   # the devices of the 5-point scan
+    sim.theodolites["T1"].connect = refuse           # the instrument stops answering
     w.set_device("T1", True)
     qtbot.waitUntil(lambda: "no answer" in w.devices.table.item(
         w.devices.ids.index("T1"), 3).text(), timeout=3000)
