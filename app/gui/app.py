@@ -99,6 +99,14 @@ def run(args) -> int:
     if report:
         print(f"startup: window shown after {t_shown:.3f} s", flush=True)
 
+    def usable(_t):
+        t = seconds_since_process_start()
+        win.log.log(f"engine and plugins loaded (Start scan enabled) {t:.2f} s after start")
+        if report:
+            print(f"startup: scan ready (engine, plugins; Start scan enabled) after {t:.3f} s",
+                  flush=True)
+    win.scan_usable.connect(usable)
+
     def loaded(_t):
         t = seconds_since_process_start()
         win.log.log(f"engine, plots and 3D view loaded {t:.2f} s after start")
@@ -125,10 +133,13 @@ def run(args) -> int:
         def connect_and_go():
             win.connect_all()
             QTimer.singleShot(50, go)
-        win.when_ready(connect_and_go)
+        win.when_scan_ready(connect_and_go)
     if shot:
         def finished(status):
             def save():
+                if not win.ready:          # a short scan can end before VTK has loaded
+                    win.when_ready(lambda: QTimer.singleShot(400, save))
+                    return
                 win.view3d.render_now()
                 ok = win.grab_png(shot)
                 print(f"screenshot {'saved to' if ok else 'FAILED:'} {shot} (scan {status})",

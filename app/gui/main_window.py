@@ -4,7 +4,11 @@ engineer's frame explorer. Computes nothing: the backend and the scan worker do.
 Startup: the window is built from light widgets and shown at once; the engine (core.scan,
 scipy), the plugins, pyqtgraph, pyvista/VTK and the budget are imported by a background thread
 (:class:`_Prefetch`) and the heavy panels are put in place stage by stage on the GUI thread as
-their imports finish (:meth:`MainWindow._load_step`); :attr:`ready` tells when all is there.
+their imports finish (:meth:`MainWindow._load_step`). The engine and the plugins load first:
+as soon as they are in place the scan can start (:attr:`scan_ready`, the ``scan_usable``
+signal; Start scan, Take reading and the Devices panel are enabled), while pyqtgraph and
+pyvista/VTK go on loading and their views appear when ready (a scan already running is shown in
+them from its current state). :attr:`ready` tells when all is there.
 
 Data flow during a scan: the worker emits one ``StepResult`` per stored observation; the slot
 only records it and marks views dirty. A 5 Hz refresh timer (REFRESH_MS) updates the labels,
@@ -58,10 +62,16 @@ REFRESH_MS = 200
 class _Prefetch(threading.Thread):
     """Imports the heavy modules (and prepares the backend) off the GUI thread, in the order
     the window needs them; ``done[name]`` is set when a group is finished (or failed:
-    ``errors[name]``). Widgets are still created on the GUI thread."""
+    ``errors[name]``). Widgets are still created on the GUI thread.
 
-    GROUPS = (("engine", None), ("plots", ("pyqtgraph",)),
-              ("view3d", ("pyvista", "pyvistaqt")),
+    Only Qt-free modules are imported here: PySide6's lazy type initialisation is not
+    thread-safe, and importing a Qt-using package (pyqtgraph, pyvistaqt, superqt) here while
+    the GUI thread uses Qt crashed the process (SIGSEGV in pyqtgraph.Qt._copy_attrs against
+    qtpy's enums). pyqtgraph (~0.07 s) and pyvistaqt (~0.02 s once pyvista.plotting is
+    loaded) are imported on the GUI thread by their stages."""
+
+    GROUPS = (("engine", None), ("plots", ()),
+              ("view3d", ("pyvista", "pyvista.plotting", "vtkmodules.vtkRenderingOpenGL2")),
               ("explorer", ("staralign.core.budget", "staralign.core.frames",
                             "staralign.core.solver", "staralign.core.planner")))
 
@@ -88,6 +98,7 @@ class MainWindow(QMainWindow):
     scan_finished = Signal(str)            # status
     devices_changed = Signal()
     loaded = Signal(float)                 # everything in place (seconds after construction)
+    scan_usable = Signal(float)            # engine + plugins in place: the scan can start
 
     def __init__(self, backend: Backend, settings: QSettings | None = None,
                  delay_s: float = 0.15, parent=None):
@@ -99,7 +110,10 @@ class MainWindow(QMainWindow):
         self.session = None
         self.worker: ScanWorker | None = None
         self.last = None
-        self.ready = False
+        self.ready = False                 # everything loaded (plots, 3D view, explorer)
+        self.scan_ready = False            # the engine and the plugins: the scan can start
+        self._when_scan_ready: list = []
+        self._history: list[tuple] = []    # add_history() arguments of the current scan
         self.plugin_failures: list = []
         self._when_ready: list = []
         self._bg: list = []
@@ -175,6 +189,7 @@ class MainWindow(QMainWindow):
         """Start the background imports and the staged construction (called on first show;
         safe to call again)."""
         if self._prefetch is None:
+            import superqt.utils  # noqa: F401  (Qt-using: GUI thread, before the prefetch)
             self._prefetch = _Prefetch(self.backend)
             self._prefetch.start()
             self._loader.start()
@@ -185,6 +200,27 @@ class MainWindow(QMainWindow):
             fn()
         else:
             self._when_ready.append(fn)
+
+    def when_scan_ready(self, fn) -> None:
+        """Call ``fn()`` once the engine and the plugins are loaded (now, if they are)."""
+        if self.scan_ready:
+            fn()
+        else:
+            self._when_scan_ready.append(fn)
+
+    def _engine_in_place(self) -> None:
+        self.scan_ready = True
+        t = time.perf_counter() - self.t_created
+        if self.wizard.mode == "loading":
+            self.wizard.set_mode("idle")
+            self.wizard.instruction.setText(self.tr("Connect the devices, then start the "
+                                                    "scan."))
+        self.log.log(self.tr("StarAlign ready on the simulated stand: connect the devices "
+                             "(Devices panel) and press Start scan."))
+        self.scan_usable.emit(t)
+        fns, self._when_scan_ready = self._when_scan_ready, []
+        for fn in fns:
+            fn()
 
     def _load_step(self) -> None:
         """Put in place the next stage whose imports are done (one stage per timer tick, so
@@ -203,15 +239,12 @@ class MainWindow(QMainWindow):
             import traceback
             self.log.log(f"{stage}: {type(exc).__name__}: {exc}\n{traceback.format_exc()}",
                          "error")
+        if stage == "engine":
+            self._engine_in_place()
         if not self._stages:
             self._loader.stop()
             self.ready = True
             t = time.perf_counter() - self.t_created
-            self.wizard.set_mode("idle")
-            self.wizard.instruction.setText(self.tr("Connect the devices, then start the "
-                                                    "scan."))
-            self.log.log(self.tr("StarAlign ready on the simulated stand: connect the devices "
-                                 "(Devices panel) and press Start scan."))
             self.loaded.emit(t)
             for fn in self._when_ready:
                 fn()
@@ -237,6 +270,11 @@ class MainWindow(QMainWindow):
         self._op.replaceWidget(2, self.plots)
         self._plots_placeholder.deleteLater()
         self._op.setSizes([330, 760, 430])
+        if self.session is not None:          # a scan started before the plots loaded
+            self.plots.reset(self.session.planned_fov())
+            for h in self._history:
+                self.plots.add_history(*h)
+            self._dirty = True
 
     def _load_view3d(self, err) -> None:
         self.view3d.ensure_ready()     # shows why when VTK cannot load
@@ -356,7 +394,7 @@ class MainWindow(QMainWindow):
         """Connect or disconnect one device through its driver on a worker thread; the
         Devices panel shows "connecting..." meanwhile, then the state the backend reports,
         or the error (state, warning column and log)."""
-        if not self.ready or dev_id in self._busy:
+        if not self.scan_ready or dev_id in self._busy:
             return
         self._busy.add(dev_id)
         self.devices.show_state(dev_id, "connecting" if on else "disconnecting")
@@ -380,8 +418,8 @@ class MainWindow(QMainWindow):
         self._bg = self._bg[-31:] + [run_in_background(fn, done, err)]
 
     def connect_all(self) -> None:
-        if not self.ready:
-            self.when_ready(self.connect_all)
+        if not self.scan_ready:
+            self.when_scan_ready(self.connect_all)
             return
         for d in self.devices.ids:
             self.set_device(d, True)
@@ -407,6 +445,7 @@ class MainWindow(QMainWindow):
         if self.plots is not None:
             self.plots.reset(self.session.planned_fov())
         self.results_history = []
+        self._history = []
         self.results.final = False
         self._step_times = []
         self.last = None
@@ -418,8 +457,8 @@ class MainWindow(QMainWindow):
         self._progress()
 
     def start_scan(self, n_points: int | None = None) -> None:
-        if not self.ready:
-            self.when_ready(lambda: self.start_scan(n_points))
+        if not self.scan_ready:
+            self.when_scan_ready(lambda: self.start_scan(n_points))
             return
         if self.worker is not None and self.worker.running:
             return
@@ -440,7 +479,7 @@ class MainWindow(QMainWindow):
 
     def take_reading(self) -> None:
         """Manual mode: take the current step only, then wait for Next."""
-        if not self.ready:
+        if not self.scan_ready:
             return
         if self.worker is None or not self.worker.running:
             self._new_worker(self.wizard.points.value())
@@ -504,9 +543,11 @@ class MainWindow(QMainWindow):
                                   .replace("%1", str(st.index + 1)).replace("%2", st.kind)
                                   .replace("%3", res.reading_text), "info"))
         main = next((t for t in res.transitions if t.main), None)
-        if main is not None and st.kind == "star" and self.plots is not None:
+        if main is not None and st.kind == "star":
             d, r = main.direction_roll_arcsec()
-            self.plots.add_history(len(res.stars), d, r, res.chi2, res.dof)
+            self._history.append((len(res.stars), d, r, res.chi2, res.dof))
+            if self.plots is not None:
+                self.plots.add_history(*self._history[-1])
         self.view3d.set_state(res.attitudes, res.stars)
         self._dirty = True
 
@@ -589,7 +630,7 @@ class MainWindow(QMainWindow):
     def _poll_devices(self) -> None:
         """The Devices panel shows what the backend knows (a fault seen by the scan, a
         reconnection on resume); only changed cells are touched."""
-        if not self.ready:
+        if not self.scan_ready:
             return
         for d in self.devices.ids:
             if d not in self._busy:

@@ -4,8 +4,8 @@ Run: ``.venv/bin/python tests/bench/bench_gui.py`` (needs an X server; without D
 re-runs itself under ``xvfb-run`` when that is installed).
 
 1. Startup: ``staralign gui --demo --startup-report`` in a fresh process, N times; the time from
-   process creation to the main window shown (target 2 s), and the time until the 3D view is
-   live.
+   process creation to the main window shown, to "Start scan" enabled (the engine and the
+   plugins loaded; target 2 s), and until everything (plots, 3D view, explorer) is live.
 2. A 26-point simulated scan in one window: per point, the time from the observation being
    stored (worker) to the GUI slot (signal latency), the slot's own cost, the refresh and 3D
    render costs (timer-driven), and a 10 ms QTimer probe's lateness (event-loop latency).
@@ -32,8 +32,9 @@ def _reexec_under_xvfb() -> int:
                             os.path.abspath(__file__)])
 
 
-def bench_startup(runs: int = 3) -> list[tuple[float, float]]:
-    """(window shown, everything loaded) seconds after process creation, per fresh run."""
+def bench_startup(runs: int = 3) -> list[tuple[float, float, float]]:
+    """(window shown, Start scan enabled, everything loaded) seconds after process creation,
+    per fresh run."""
     out = []
     for _ in range(runs):
         with tempfile.TemporaryDirectory() as d:
@@ -42,9 +43,15 @@ def bench_startup(runs: int = 3) -> list[tuple[float, float]]:
                  "--settings", f"{d}/s.ini", "--db", f"{d}/d.sqlite"],
                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
             try:
-                shown = float(p.stdout.readline().split("after")[1].split()[0])
-                ready = float(p.stdout.readline().split("after")[1].split()[0])
-                out.append((shown, ready))
+                got = {}
+                while len(got) < 3:
+                    line = p.stdout.readline()
+                    if not line:
+                        raise RuntimeError("staralign gui ended early: " + p.stderr.read())
+                    if line.startswith("startup:"):
+                        key = line.split()[1]          # window | scan | ready
+                        got[key] = float(line.split("after")[1].split()[0])
+                out.append((got["window"], got["scan"], got["ready"]))
             finally:
                 p.terminate()
                 p.wait(10)
@@ -147,11 +154,14 @@ def main() -> int:
     be.ScanSession.accept = accept
 
     st = bench_startup()
-    shown = [a for a, _ in st]
-    ready = [b for _, b in st]
+    shown = [a for a, _, _ in st]
+    usable = [b for _, b, _ in st]
+    ready = [c for _, _, c in st]
     print(f"startup to window shown (fresh process, {len(st)} runs): "
-          + ", ".join(f"{x:.2f}" for x in shown) + f" s; median {np.median(shown):.2f} s "
-          f"(target 2 s: {'met' if np.median(shown) < 2 else 'NOT met'})")
+          + ", ".join(f"{x:.2f}" for x in shown) + f" s; median {np.median(shown):.2f} s")
+    print("startup to Start scan enabled (engine + plugins): "
+          + ", ".join(f"{x:.2f}" for x in usable) + f" s; median {np.median(usable):.2f} s "
+          f"(target 2 s: {'met' if max(usable) < 2 else 'NOT met'})")
     print("startup to fully loaded (engine, plugins, plots, 3D view, explorer): "
           + ", ".join(f"{x:.2f}" for x in ready) + f" s; median {np.median(ready):.2f} s")
     r = bench_scan()

@@ -445,3 +445,45 @@ def test_russian_main_window(qtbot, qapp, tmp_path):
         w.close()
     finally:
         qapp.removeTranslator(tr)
+
+
+def test_scan_starts_before_the_views_load(qtbot, tmp_path, monkeypatch):
+    """Start scan is enabled once the engine and the plugins are in; the plots and the 3D
+    view load later and show the scan already under way (the prefetch is held after the
+    engine until the scan has stored points)."""
+    import threading
+
+    from staralign.app.gui import main_window as mw
+    from staralign.app.gui.app import build_window
+    gate = threading.Event()
+    orig_run = mw._Prefetch.run
+
+    def held_run(self):
+        self.backend.prepare()
+        self.done["engine"].set()
+        gate.wait(30)
+        self.GROUPS = self.GROUPS[1:]
+        orig_run(self)
+    monkeypatch.setattr(mw._Prefetch, "run", held_run)
+    w = build_window(_args(tmp_path, delay=0.0))
+    qtbot.addWidget(w)
+    w.show()
+    qtbot.waitUntil(lambda: w.scan_ready, timeout=20000)
+    assert not w.ready and w.plots is None and w.view3d.plotter is None
+    assert w.wizard.start_btn.isEnabled() and w.wizard.take_btn.isEnabled()
+    assert w.devices.ids                                   # the Devices panel is filled
+    try:
+        w.wizard.points.setValue(8)
+        w.wizard.start_btn.click()
+        qtbot.waitUntil(lambda: _points_done(w) >= 3, timeout=15000)
+    finally:
+        gate.set()
+    qtbot.waitUntil(lambda: w.ready, timeout=20000)
+    assert w.plots is not None and w.view3d.plotter is not None
+    qtbot.waitUntil(lambda: not w.worker.running, timeout=20000)
+    assert len(w.session.done) == len(w.session.steps)
+    # the history recorded before the plots existed was replayed into them
+    assert [h[0] for h in w.plots.hist] == list(range(1, 9))[-len(w.plots.hist):]
+    assert len(w.plots.hist) >= 6 and w.plots.hist[-1][0] == 8
+    assert w.view3d.n_renders >= 1
+    w.close()
