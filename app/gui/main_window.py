@@ -53,9 +53,9 @@ def run_in_background(fn, on_done=None, on_error=None):
     return w
 
 
-#: one refresh of labels, log, plots, results and 3D view every REFRESH_MS: with OpenGL
-#: widgets in the window every repaint pass recomposes the whole window (~50 ms under
-#: software GL), so all views are repainted together, 5 times a second
+#: one refresh of labels, log, plots, results and 3D view every REFRESH_MS (5 Hz): all
+#: views are repainted together, the 3D view (a native child window, so its GL composition
+#: stays inside it) at most once per refresh
 REFRESH_MS = 200
 
 

@@ -1,5 +1,8 @@
 """Live 3D view of the stand (pyvista through pyvistaqt's QtInteractor).
 
+The view is a native child window (``Qt.WA_NativeWindow``, see :meth:`StandView.ensure_ready`)
+so that its OpenGL composition does not extend to the rest of the main window.
+
 Data arrive with each scan point (``set_state``) but nothing is drawn then: a QTimer (5 Hz)
 updates the persistent actors' data in place and asks Qt for one repaint when the scene is
 dirty (the VTK render happens once, in the widget's ``paintGL``; no actor is re-created).
@@ -88,6 +91,13 @@ class StandView(QWidget):
             self._placeholder.setText(self.tr("3D view unavailable: %1").replace(
                 "%1", str(exc)))
             return False
+        # The QtInteractor is a QOpenGLWidget (pyvistaqt 0.13's own FBO-based rwi; vtk's
+        # QVTKRWIBase setting does not apply to it). A QOpenGLWidget makes its native window
+        # composite every flush with GL; hosted in the main window that meant every repaint
+        # anywhere (a label, the progress bar) recomposed the whole 1600x1000 window in
+        # software GL under Xvfb. This view gets its own native child window, so only its own
+        # area is GL-composed (bench: event-loop lateness p95 ~140-220 ms -> ~30-75 ms).
+        self.setAttribute(Qt.WA_NativeWindow)
         self.plotter = QtInteractor(self, auto_update=False, multi_samples=1)
         self.plotter.set_background("white")
         self._holder.removeWidget(self._placeholder)
