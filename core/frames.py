@@ -185,9 +185,9 @@ def _chi2_sf(x: float, dof: int) -> float:
         return float("nan")
     if not math.isfinite(x):
         return 0.0
-    from scipy.stats import chi2  # lazy: scipy.stats is slow to import
+    from .stats import chi2_sf
 
-    return float(chi2.sf(x, dof))
+    return chi2_sf(x, dof)
 
 
 def _jsonable(x):

@@ -61,12 +61,12 @@ from typing import Any
 
 import numpy as np
 from scipy.spatial.transform import Rotation
-from scipy.stats import chi2 as _chi2
 
 from . import cubes
 from .readings import accept_reading, line_of_sight, mutual_sighting, reading_from_los
 from .rotations import ARCSEC
 from .scanplan import ScanPlan, crosshair_plan
+from .stats import chi2_sf
 
 OBS_TYPES = ("sighting", "autocollimation", "star")
 
@@ -807,7 +807,7 @@ def mount_from_two_paths(r1: OpResult, r2a: OpResult, r2b: OpResult,
     mount, internal = cfg1.mount, cfg2b.internal
     out = TwoPathCheck(Result("op3", mount, internal, m3, 0.5 * (c3 + c3.T)),
                        Result("op4", mount, internal, m4, 0.5 * (c4 + c4.T)),
-                       d, 0.5 * (cd + cd.T), chi2, 3, float(_chi2.sf(chi2, 3)))
+                       d, 0.5 * (cd + cd.T), chi2, 3, float(chi2_sf(chi2, 3)))
     if graph is not None:
         idx1 = list(r1.observation_indices)
         for name, r, obs in (("3", out.op3, idx1 + list(r2b.observation_indices)),
@@ -861,7 +861,7 @@ def two_paths_from_solutions(sol1, sol2a, sol2b, *, internal: str = "st1.interna
         raise ProcedureError("the covariance of the op 3 / op 4 difference is singular") from exc
     return TwoPathCheck(Result("op3", mount, internal, m3, 0.5 * (c3 + c3.T)),
                         Result("op4", mount, internal, m4, 0.5 * (c4 + c4.T)),
-                        d, 0.5 * (cd + cd.T), chi2, 3, float(_chi2.sf(chi2, 3)))
+                        d, 0.5 * (cd + cd.T), chi2, 3, float(chi2_sf(chi2, 3)))
 
 
 def find_op_sets(items) -> list[dict]:

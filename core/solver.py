@@ -220,8 +220,9 @@ class Solution:
     @property
     def p_value(self) -> float:
         """Probability of a chi-square at least this large if the sigmas are right."""
-        from scipy.special import chdtrc
-        return float(chdtrc(self.dof, self.chi2)) if self.dof > 0 else float("nan")
+        from .stats import chi2_sf
+
+        return chi2_sf(self.chi2, self.dof)
 
     def frames(self) -> list[str]:
         return list(self._state.frames)

@@ -44,11 +44,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial.transform import Rotation
-from scipy.stats import chi2 as _chi2
 
 from . import obsfile
 from . import simulator as sim
 from .rotations import ARCMIN, ARCSEC, DEG, DirectionRoll, axis_rotation, direction_roll
+from .stats import chi2_sf
 
 BODY = "body"
 SC_CUBE = "sc.cube"
@@ -837,7 +837,7 @@ def chains(net: Network, body: str = BODY) -> ChainReport:
                 x2 = math.inf if np.any(np.abs(d) > 1e-12) else 0.0
                 notes.append(f"{inst}: the covariance of the difference is singular")
             ch.difference_rad, ch.cov_difference, ch.chi2 = d, cd, x2
-            ch.p_value = float(_chi2.sf(x2, 3))
+            ch.p_value = float(chi2_sf(x2, 3))
         out.append(ch)
     links = []
     for inst, _, cube, mount in insts:

@@ -200,3 +200,20 @@ def test_direction_roll():
     dr = rot.direction_roll(np.array([3.0, 4.0, 10.0]) * rot.ARCSEC)
     assert dr.direction / rot.ARCSEC == pytest.approx(math.sqrt(12.5))
     assert dr.roll / rot.ARCSEC == pytest.approx(10.0)
+
+
+def test_chi2_sf_matches_scipy_stats():
+    from scipy.stats import chi2
+    from staralign.core.stats import chi2_sf
+
+    for x, k in [(0.1, 1), (3.0, 3), (10.0, 3), (50.0, 28), (1e3, 5)]:
+        assert chi2_sf(x, k) == pytest.approx(chi2.sf(x, k), rel=1e-12, abs=1e-300)
+    assert chi2_sf(float("inf"), 3) == 0.0
+    assert math.isnan(chi2_sf(1.0, 0))
+
+
+def test_engine_import_leaves_scipy_stats_alone():
+    code = ("import sys, staralign.core.procedures, staralign.core.stage2, "
+            "staralign.core.solver, staralign.core.frames\n"
+            "assert 'scipy.stats' not in sys.modules, 'scipy.stats imported at start-up'")
+    subprocess.run([sys.executable, "-c", code], check=True)
