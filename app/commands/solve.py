@@ -121,20 +121,7 @@ def _json_obj(path: str, session, sol, ops=()) -> dict:
     return obj
 
 
-def _json_line(path: str, sol, session=None, ops=()) -> str:
-    if session is None:  # backwards compatible: the session is only needed for the checks
-        return json.dumps({
-            "file": path, "chi2": sol.chi2, "dof": sol.dof,
-            "transitions": [t.to_dict() for t in sol.transitions],
-            "residuals": [r.to_dict() for r in sol.residuals],
-            "azimuth_deg": sol.azimuth_deg,
-            "vertical_checks_arcsec": [
-                {"a": v.a, "b": v.b, "misclosure": float(v.misclosure_arcsec)}
-                for v in sol.vertical_checks],
-            "instrument_errors": sol.instrument_errors,
-            "outliers": [r.observation for r in sol.outliers],
-            "warnings": sol.warnings,
-        }, allow_nan=False)
+def _json_line(path: str, sol, session, ops=()) -> str:
     return json.dumps(_json_obj(path, session, sol, ops), allow_nan=False)
 
 
