@@ -84,6 +84,23 @@ class SteppedOperation(Protocol):
 
 # --------------------------------------------------------------------------- manifests
 
+class NoReadings:
+    """For operations that take no stand readings of their own (ops 3/4, Stage II, Stage III):
+    an empty plan, and ``begin`` refuses with :attr:`no_readings` saying what to call instead."""
+
+    total = 0
+    no_readings = "this operation takes no readings: call run(inputs)"
+
+    def plan(self) -> tuple:
+        return ()
+
+    def steps(self, taken: Sequence = ()):
+        return iter(())
+
+    def begin(self, setup: Any = None, taken: Sequence = (), graph=None):
+        raise OperationError(self.no_readings)
+
+
 def load_manifest(package: str) -> Manifest:
     """The manifest of ``package``, read as discovery reads it."""
     return Manifest.from_dict(json.loads(read_manifest_text(package)))

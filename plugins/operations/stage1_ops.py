@@ -38,6 +38,7 @@ from staralign.core.rotations import ARCSEC
 
 from .base import (
     GeneratorRun,
+    NoReadings,
     OperationError,
     init_settings,
     load_manifest,
@@ -372,20 +373,11 @@ class Stage1Operation(_Stage1Base):
                             {"unused_observations": unused})
 
 
-class MountTwoPaths(_Stage1Base):
+class MountTwoPaths(NoReadings, _Stage1Base):
     """Ops 3 and 4: ``M[mount <- int]`` by two paths from the results of ops 1, 2a, 2b."""
 
-    def plan(self) -> tuple:
-        return ()
-
-    total = 0
-
-    def steps(self, taken: Sequence = ()):
-        return iter(())
-
-    def begin(self, setup: Any = None, taken: Sequence = (), graph=None):
-        raise OperationError("ops 3 and 4 take no readings: call run({'op1': ..., "
-                             "'op2a': ..., 'op2b': ...}) with the results of those operations")
+    no_readings = ("ops 3 and 4 take no readings: call run({'op1': ..., 'op2a': ..., "
+                   "'op2b': ...}) with the results of those operations")
 
     def run(self, inputs: Mapping[str, Any]) -> OperationResult:
         inputs = dict(inputs)

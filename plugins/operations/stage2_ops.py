@@ -38,7 +38,14 @@ from staralign.core import obsfile
 from staralign.core.frames import FrameGraph
 from staralign.core.pluginapi import OperationResult
 
-from .base import OperationError, OperationUnavailable, init_settings, load_manifest, matrix_key
+from .base import (
+    NoReadings,
+    OperationError,
+    OperationUnavailable,
+    init_settings,
+    load_manifest,
+    matrix_key,
+)
 
 try:
     from staralign.core import stage2 as s2
@@ -64,24 +71,14 @@ def _session(x: Any, where: str) -> obsfile.Session:
                          f"path, got {type(x).__name__}")
 
 
-class JointCalibration:
+class JointCalibration(NoReadings):
     stage = "II"
-    total = 0
+    no_readings = ("Stage II takes no readings of its own: its sessions are stand sessions "
+                   "(variant 1 / 2); call run({'stage1': [...], 'stage2': [...]})")
 
     def __init__(self, settings: Mapping[str, Any]):
         self.manifest = load_manifest(PACKAGE)
         self.settings = init_settings(self.manifest, settings)
-
-    def plan(self) -> tuple:
-        return ()
-
-    def steps(self, taken=()):
-        return iter(())
-
-    def begin(self, setup: Any = None, taken=(), graph=None):
-        raise OperationError("Stage II takes no readings of its own: its sessions are stand "
-                             "sessions (variant 1 / 2); call run({'stage1': [...], "
-                             "'stage2': [...]})")
 
     def network(self, inputs: Mapping[str, Any]) -> tuple[s2.Network, list[str]]:
         iface = (float(self.settings.get("interface_direction_arcsec", 0.0)),

@@ -27,28 +27,19 @@ from staralign.core.frames import FrameGraph
 from staralign.core.pluginapi import OperationResult
 from staralign.core.rotations import ARCSEC
 
-from .base import OperationError, init_settings, load_manifest, matrix_key
+from .base import NoReadings, OperationError, init_settings, load_manifest, matrix_key
 
 PACKAGE = "staralign.plugins.operations.stage3"
 
 
-class FlightCalibration:
+class FlightCalibration(NoReadings):
     stage = "III"
-    total = 0
+    no_readings = ("flight calibration takes no stand readings: call run({'csv': path}) "
+                   "(or 'text' / 'data') with the flight record")
 
     def __init__(self, settings: Mapping[str, Any]):
         self.manifest = load_manifest(PACKAGE)
         self.settings = init_settings(self.manifest, settings)
-
-    def plan(self) -> tuple:
-        return ()
-
-    def steps(self, taken=()):
-        return iter(())
-
-    def begin(self, setup: Any = None, taken=(), graph=None):
-        raise OperationError("flight calibration takes no stand readings: call run({'csv': "
-                             "path}) (or 'text' / 'data') with the flight record")
 
     def _data(self, inputs: Mapping[str, Any]) -> fl.FlightData:
         given = [k for k in ("csv", "text", "data") if inputs.get(k) is not None]
