@@ -35,6 +35,9 @@ from PySide6.QtWidgets import (
 from .results import matrix_text
 from .view3d import AXIS_COLORS, exaggerate
 
+#: the what-if form's width (px): the budget table gets the rest
+BUDGET_FORM_WIDTH = 300
+
 
 def sigma_color(s: float) -> QColor:
     """Green below 5", yellow to 20", red above (the edge's largest per-axis sigma)."""
@@ -244,16 +247,24 @@ class BudgetPanel(QWidget):
                 w.setDecimals(2)
             w.setValue(p[key])
             w.valueChanged.connect(self.recompute)
-            form.addRow(label, w)
+            lab = QLabel(label)
+            lab.setWordWrap(True)              # a narrow form leaves the table its columns
+            form.addRow(lab, w)
             self.inputs[key] = w
+        box.setMaximumWidth(BUDGET_FORM_WIDTH)
         lay.addWidget(box)
         self.table = QTableWidget(0, 7)
         self.table.setHorizontalHeaderLabels([
             self.tr("table"), self.tr("result"), self.tr("variant"), self.tr("sigma xy"),
             self.tr("sigma z"), self.tr("paper model xy / z"), self.tr("printed")])
-        self.table.horizontalHeader().setSectionResizeMode(QHeaderView.ResizeToContents)
-        self.table.horizontalHeader().setStretchLastSection(True)
+        hh = self.table.horizontalHeader()
+        hh.setSectionResizeMode(QHeaderView.ResizeToContents)     # the numbers: all shown
+        hh.setSectionResizeMode(1, QHeaderView.Stretch)          # the result: what is left
+        hh.setStretchLastSection(False)
+        self.table.setTextElideMode(Qt.ElideRight)
+        self.table.setWordWrap(False)
         self.table.verticalHeader().setVisible(False)
+        self.table.verticalHeader().setDefaultSectionSize(self.fontMetrics().height() + 8)
         lay.addWidget(self.table, 1)
         self.recompute()
 
@@ -274,7 +285,10 @@ class BudgetPanel(QWidget):
             for c, txt in enumerate([str(row["table"]), row["item"], row["variant"],
                                      f"{row['xy']:.2f}\"", f"{row['z']:.2f}\"", base,
                                      row["printed"]]):
-                self.table.setItem(r, c, QTableWidgetItem(txt))
+                it = QTableWidgetItem(txt)
+                if c == 1:
+                    it.setToolTip(txt)             # the full text of an elided result
+                self.table.setItem(r, c, it)
 
 
 class ExplorerPanel(QWidget):

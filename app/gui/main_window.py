@@ -57,6 +57,12 @@ def run_in_background(fn, on_done=None, on_error=None):
 #: views are repainted together, the 3D view (a native child window, so its GL composition
 #: stays inside it) at most once per refresh
 REFRESH_MS = 200
+#: default dock sizes (a fresh settings file): the Results dock shows this many table rows,
+#: the Log dock takes this share of the bottom area's width (and never less than
+#: LOG_MIN_WIDTH px)
+RESULTS_ROWS = 6
+LOG_SHARE = 1 / 3
+LOG_MIN_WIDTH = 260
 
 
 class _Prefetch(threading.Thread):
@@ -153,9 +159,12 @@ class MainWindow(QMainWindow):
         self.log = LogPanel()
         self._dock(self.devices, self.tr("Devices"), Qt.LeftDockWidgetArea, "devices")
         self._dock(self.session_panel, self.tr("Session"), Qt.LeftDockWidgetArea, "session")
-        rd = self._dock(self.results, self.tr("Results"), Qt.BottomDockWidgetArea, "results")
-        ld = self._dock(self.log, self.tr("Log"), Qt.BottomDockWidgetArea, "log")
-        self.resizeDocks([rd, ld], [1150, 450], Qt.Horizontal)   # default; saved state wins
+        self._results_dock = self._dock(self.results, self.tr("Results"),
+                                        Qt.BottomDockWidgetArea, "results")
+        self._log_dock = self._dock(self.log, self.tr("Log"), Qt.BottomDockWidgetArea, "log")
+        self.log.setMinimumWidth(LOG_MIN_WIDTH)    # never a one-word-per-line column
+        self._state_restored = False               # a saved dock state wins over the default
+        self._docks_sized = False
         self.status_label = QLabel("")
         self.statusBar().addWidget(self.status_label, 1)
         self._menus()
@@ -254,7 +263,9 @@ class MainWindow(QMainWindow):
         if err is not None:
             raise err
         self.devices.set_devices(self.backend.devices())
-        self.view3d.set_layout(self.backend.layout())
+        layout = self.backend.layout()
+        self.view3d.set_layout(layout)
+        self.results.theodolites = set(layout["theodolites"])
         wiring = self.backend.wiring()
         self.session_panel.set(wiring="; ".join(f"{k}: {v.split(' ')[0]}"
                                                 for k, v in wiring.items()))
@@ -350,6 +361,22 @@ class MainWindow(QMainWindow):
         super().showEvent(ev)
         # the engine, pyqtgraph and VTK load after the window is on screen
         QTimer.singleShot(0, self.start_loading)
+        if not self._docks_sized:
+            self._docks_sized = True
+            if not self._state_restored:
+                QTimer.singleShot(0, self.default_dock_sizes)
+
+    def default_dock_sizes(self) -> None:
+        """Results: tall enough for RESULTS_ROWS rows (the rest stays with the wizard and the
+        views); Log: LOG_SHARE of the bottom width. Applied once on a fresh settings file."""
+        rd, ld = self._results_dock, self._log_dock
+        extra = rd.height() - self.results.table.height()      # title bar, buttons, labels
+        want = self.results.rows_height(RESULTS_ROWS) + max(extra, 0)
+        want = min(want, int(0.45 * self.height()))
+        self.resizeDocks([rd], [want], Qt.Vertical)
+        total = rd.width() + ld.width()
+        log_w = max(LOG_MIN_WIDTH, int(LOG_SHARE * total))
+        self.resizeDocks([rd, ld], [total - log_w, log_w], Qt.Horizontal)
 
     # -- settings
     def _restore(self) -> None:
@@ -361,7 +388,7 @@ class MainWindow(QMainWindow):
             self.resize(1600, 1000)
         st = s.value("window/state")
         if isinstance(st, QByteArray) and not st.isEmpty():
-            self.restoreState(st)
+            self._state_restored = bool(self.restoreState(st))
         self.wizard.points.setValue(int(s.value("scan/points", 14)))
         self.view3d.set_exaggeration(float(s.value("view/exaggeration", 300.0)))
 

@@ -191,6 +191,8 @@ class WizardPanel(QGroupBox):
         self.target = QLabel("-")
         self.face_circle = QLabel("-")
         self.repeats = QLabel("-")
+        for lab in (self.target, self.face_circle, self.repeats, self.step_label):
+            lab.setWordWrap(True)      # a long target must not widen the panel mid-scan
         form.addRow(self.tr("Point at:"), self.target)
         form.addRow(self.tr("Face / circle:"), self.face_circle)
         form.addRow(self.tr("Repeats:"), self.repeats)

@@ -2,9 +2,11 @@
 selected transition's matrix and covariance, loop checks, export and report buttons."""
 from __future__ import annotations
 
+import re
+
 import numpy as np
 from PySide6.QtCore import Signal
-from PySide6.QtGui import QFont
+from PySide6.QtGui import QBrush, QColor, QFont
 from PySide6.QtWidgets import (
     QAbstractItemView,
     QHBoxLayout,
@@ -22,6 +24,13 @@ from PySide6.QtWidgets import (
 from .backend import angle_text
 
 COLUMNS = 7   # transition, ax, ay, az, sigma dir, sigma roll, provenance
+#: in arcsec mode a transition with a rotation-vector component above this is shown in DMS
+#: (a theodolite frame is turned by tens of degrees: 324393.70" says nothing)
+ARCSEC_MAX_RAD = np.radians(1.0)
+#: rows about the stand's theodolite frames: after the instrument ones, in grey
+SECONDARY_COLOR = "#808080"
+#: the table shows at least this many rows (the dock's minimum height follows)
+MIN_ROWS = 3
 
 
 def matrix_text(m: np.ndarray, fmt: str = "{:+.9f}") -> str:
@@ -63,6 +72,10 @@ class ResultsPanel(QWidget):
         self.table.horizontalHeader().setSectionResizeMode(QHeaderView.ResizeToContents)
         self.table.horizontalHeader().setStretchLastSection(True)
         self.table.verticalHeader().setVisible(False)
+        self.row_height = self.fontMetrics().height() + 8
+        self.table.verticalHeader().setDefaultSectionSize(self.row_height)
+        self.table.setMinimumHeight(self.rows_height(MIN_ROWS))
+        self.theodolites: set[str] = set()   # frames drawn as secondary (MainWindow sets)
         self.table.itemSelectionChanged.connect(self._show_detail)
         self.user_selected = False
         self.table.itemClicked.connect(lambda *_: setattr(self, "user_selected", True))
@@ -74,7 +87,8 @@ class ResultsPanel(QWidget):
         self.detail.setFont(mono)
         split.addWidget(self.table)
         split.addWidget(self.detail)
-        split.setSizes([640, 360])
+        split.setSizes([700, 300])
+        split.setStretchFactor(0, 3)
         lay.addWidget(split, 1)
         self.loop_label = QLabel("")
         self.loop_label.setWordWrap(True)
@@ -86,6 +100,30 @@ class ResultsPanel(QWidget):
         self.final = False      # the report needs the stored final results
         self.export_btn.setEnabled(False)
         self.report_btn.setEnabled(False)
+
+    def rows_height(self, n: int) -> int:
+        """Height of the table showing ``n`` rows (header, frame and scroll bar included)."""
+        t = self.table
+        return (n * self.row_height + t.horizontalHeader().sizeHint().height()
+                + t.horizontalScrollBar().sizeHint().height() + 2 * t.frameWidth() + 2)
+
+    def visible_rows(self) -> float:
+        """How many rows of the table fit in its viewport now."""
+        return self.table.viewport().height() / self.row_height
+
+    def is_secondary(self, t) -> bool:
+        """A transition to or from a theodolite frame (stand metrology, not the result)."""
+        theo = self.theodolites or None
+        for f in (t.src, t.dst):
+            if (f in theo) if theo is not None else re.fullmatch(r"T\d+", f):
+                return True
+        return False
+
+    def row_mode(self, t) -> str:
+        """The angle format of ``t``'s row: DMS when arcsec would mean a large rotation."""
+        if self.mode == "arcsec" and np.max(np.abs(t.angles_rad)) > ARCSEC_MAX_RAD:
+            return "dms"
+        return self.mode
 
     # -- data
     def set_prediction(self, pred, main) -> None:
@@ -106,7 +144,7 @@ class ResultsPanel(QWidget):
     def set_results(self, trans: list, chi2: float | None = None, dof: int | None = None,
                     loops: list[dict] | None = None, missing: list[str] | None = None) -> None:
         sel = self.selected_key()
-        order = sorted(trans, key=lambda t: (not t.main, t.key))
+        order = sorted(trans, key=lambda t: (not t.main, self.is_secondary(t), t.key))
         self.trans = order
         self.loops = loops or []
         if self.table.rowCount() != len(order):
@@ -132,8 +170,14 @@ class ResultsPanel(QWidget):
     def _fill_row(self, r: int, t) -> None:
         a = t.angles_rad
         d, rl = t.direction_roll_arcsec()
-        cells = [t.key, *(angle_text(x, self.mode) for x in a), f"{d:.2f}\"", f"{rl:.2f}\"",
+        mode = self.row_mode(t)
+        cells = [t.key, *(angle_text(x, mode) for x in a), f"{d:.2f}\"", f"{rl:.2f}\"",
                  t.provenance]
+        grey = self.is_secondary(t)
+        tip = (self.tr("a theodolite frame of the stand (turned by tens of degrees); the "
+                       "goal is the first row") if grey else "")
+        if mode != self.mode:
+            tip = (tip + "\n" if tip else "") + self.tr("a rotation above 1 deg: shown in DMS")
         for c, txt in enumerate(cells):
             it = self.table.item(r, c)
             if it is None:
@@ -141,6 +185,11 @@ class ResultsPanel(QWidget):
                 self.table.setItem(r, c, it)
             if it.text() != txt:          # only changed cells (no relayout otherwise)
                 it.setText(txt)
+            if it.toolTip() != tip:
+                it.setToolTip(tip)
+            fg = QBrush(QColor(SECONDARY_COLOR)) if grey else QBrush()
+            if it.foreground() != fg:
+                it.setForeground(fg)
             if c == 0 and t.main:
                 f = it.font()
                 f.setBold(True)
@@ -196,7 +245,7 @@ class ResultsPanel(QWidget):
         d, rl = t.direction_roll_arcsec()
         cov = t.cov_in(t.src)
         txt = [f"{t.key}  (v_{t.dst} = M v_{t.src})", matrix_text(t.matrix), "",
-               self.tr("rotation vector: ") + ", ".join(angle_text(x, self.mode)
+               self.tr("rotation vector: ") + ", ".join(angle_text(x, self.row_mode(t))
                                                          for x in t.angles_rad),
                self.tr("sigma in %1 axes: ").replace("%1", t.src)
                + ", ".join(f"{s:.3f}\"" for s in sig),

@@ -23,6 +23,10 @@ from PySide6.QtWidgets import QHBoxLayout, QLabel, QSlider, QVBoxLayout, QWidget
 
 RESIDUAL_GAIN = 10.0
 AXIS_COLORS = ("#d62728", "#2ca02c", "#1f77b4")
+#: direction from the stand toward the camera (an oblique view from above, T1 nearest)
+VIEW_VECTOR = (-0.35, -1.0, 0.9)
+#: the framed points fill at most 1/FRAME_MARGIN of the view's width and height
+FRAME_MARGIN = 1.12
 
 
 def exaggerate(m_rel: np.ndarray, k: float) -> np.ndarray:
@@ -104,7 +108,7 @@ class StandView(QWidget):
         self._placeholder.deleteLater()
         self._holder.addWidget(self.plotter.interactor)
         self._build_static()
-        self._camera_done = False
+        self._framed_size = None
         self.dirty = True
         if not getattr(self, "_external", False):
             self.timer.start()
@@ -137,6 +141,89 @@ class StandView(QWidget):
         if self.plotter is not None:
             self.plotter.render()
 
+    def stand_points(self) -> dict[str, np.ndarray]:
+        """World positions (stand axes, m) of what the camera must keep in view: the
+        theodolites (head, foot of the base, label), both cubes, the star tracker and the tips
+        of its axes and star rays at the nominal attitude."""
+        st = self.stand
+        pts: dict[str, np.ndarray] = {}
+        for tid, th in st["theodolites"].items():
+            pos = np.asarray(th["position"], float)
+            pts[tid] = pos
+            pts[f"{tid}-foot"] = pos - (0, 0, 0.35)
+            pts[f"{tid}-label"] = pos + (0, 0, 0.2)
+        trk = np.asarray(st["tracker"], float)
+        m_int = np.asarray(st["nominal_int_from_stand"], float)
+        pts["tracker"] = trk
+        pts["cube"] = np.asarray(st["cube"], float)
+        pts["bracket"] = np.asarray(st["bracket"], float)
+        for i in range(3):
+            pts[f"tracker-axis-{i}"] = trk + 0.45 * m_int[i]
+        pts["tracker-boresight"] = trk + 0.7 * m_int[2]
+        return pts
+
+    def project(self, world: np.ndarray, size: tuple[int, int] | None = None) -> np.ndarray:
+        """Display coordinates (pixels, origin bottom left) of world points ``(n, 3)`` through
+        the current camera, for a view of ``size`` (default: the widget's size now; the
+        renderer's own size may lag behind a resize until the next render)."""
+        vw, vh = size or self.viewport_size()
+        vm = self.plotter.camera.GetCompositeProjectionTransformMatrix(vw / vh, -1.0, 1.0)
+        m = np.array([[vm.GetElement(i, j) for j in range(4)] for i in range(4)], float)
+        pts = np.atleast_2d(np.asarray(world, float))
+        h = np.c_[pts, np.ones(len(pts))] @ m.T
+        return (h[:, :2] / h[:, 3:4] + 1.0) / 2.0 * (vw, vh)
+
+    def stand_fits(self, margin_px: float = 4.0, min_span: float = 0.6) -> bool:
+        """All :meth:`stand_points` project inside the view (``margin_px`` from its edges)
+        and span at least ``min_span`` of its width or height."""
+        vw, vh = self.viewport_size()
+        if min(vw, vh) < 20:
+            return False
+        xy = self.project(np.array(list(self.stand_points().values()), float))
+        lo, hi = xy.min(axis=0), xy.max(axis=0)
+        inside = bool(np.all(lo >= margin_px) and hi[0] <= vw - margin_px
+                      and hi[1] <= vh - margin_px)
+        return inside and max((hi[0] - lo[0]) / vw, (hi[1] - lo[1]) / vh) >= min_span
+
+    def viewport_size(self) -> tuple[int, int]:
+        """The 3D widget's size (px)."""
+        return self.plotter.interactor.width(), self.plotter.interactor.height()
+
+    def _frame_camera(self) -> None:
+        """Oblique view from above framing :meth:`stand_points` with a 10 % margin for the
+        current aspect ratio. Done once, and again only when the view's size changes, so
+        the framing stays put while a scan runs (the user may orbit freely meanwhile)."""
+        size = (self.plotter.interactor.width(), self.plotter.interactor.height())
+        if size == getattr(self, "_framed_size", None) or min(size) < 20:
+            return
+        old, self._framed_size = getattr(self, "_framed_size", None), size
+        if old is not None and self.stand_fits():
+            return                      # a small resize that keeps all in view: no jump
+        pts = np.array(list(self.stand_points().values()), float)
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        centre = (lo + hi) / 2
+        fwd = -np.array(VIEW_VECTOR, float)
+        fwd /= np.linalg.norm(fwd)                 # camera -> focal point
+        right = np.cross(fwd, (0.0, 0.0, 1.0))
+        right /= np.linalg.norm(right)
+        up = np.cross(right, fwd)
+        cam = self.plotter.camera
+        cam.view_angle = 30.0
+        tv = np.tan(np.radians(cam.view_angle) / 2) / FRAME_MARGIN
+        th = tv * size[0] / size[1]
+        q = pts - centre
+        # shift the focal point to the middle of the points' extent across the view
+        qr, qu = q @ right, q @ up
+        centre = centre + right * (qr.max() + qr.min()) / 2 + up * (qu.max() + qu.min()) / 2
+        q = pts - centre
+        qr, qu, qf = q @ right, q @ up, q @ fwd
+        # a point at depth (d + qf) from the camera is inside when |qr| <= (d + qf) tan(h/2)
+        d = float(max(np.max(np.abs(qr) / th - qf), np.max(np.abs(qu) / tv - qf), 0.5))
+        cam.focal_point = tuple(centre)
+        cam.position = tuple(centre - d * fwd)
+        cam.up = tuple(up)
+        self.plotter.renderer.ResetCameraClippingRange()
+
     def close_view(self) -> None:
         self.timer.stop()
         if self.plotter is not None:
@@ -153,15 +240,14 @@ class StandView(QWidget):
         self.ex_label.setText(f"x{self.exaggeration:,.0f}")
 
     def _tick(self) -> None:
+        if self.plotter is not None and getattr(self, "_framed_size", None) != (
+                self.plotter.interactor.width(), self.plotter.interactor.height()):
+            self.dirty = True              # resized: frame the stand again
         if not self.dirty or self.plotter is None:
             return
         t0 = time.perf_counter()
         self._build_dynamic()
-        if not self._camera_done:
-            self.plotter.view_vector((0.45, -1.0, 0.75), viewup=(0, 0, 1))
-            self.plotter.reset_camera()
-            self.plotter.camera.zoom(1.25)
-            self._camera_done = True
+        self._frame_camera()
         self.plotter.update()          # one VTK render, in paintGL, with the next Qt paint
         self.dirty = False
         self.n_renders += 1
@@ -171,8 +257,12 @@ class StandView(QWidget):
     def _build_static(self) -> None:
         import pyvista as pv
         p, st = self.plotter, self.stand
-        p.add_mesh(pv.Plane(center=(0.2, 0.0, -0.35), i_size=4.8, j_size=3.8),
-                   color="#e8e4da", name="table")
+        pos = np.array([th["position"] for th in st["theodolites"].values()]
+                       + [st["tracker"], st["bracket"]], float)
+        lo, hi = pos.min(axis=0) - 0.35, pos.max(axis=0) + 0.35     # the stand's footprint
+        c = (lo + hi) / 2
+        p.add_mesh(pv.Plane(center=(c[0], c[1], pos[:, 2].min() - 0.35), i_size=hi[0] - lo[0],
+                            j_size=hi[1] - lo[1]), color="#e8e4da", name="table")
         for tid, th in st["theodolites"].items():
             pos = np.asarray(th["position"], float)
             base = pv.Cylinder(center=pos - (0, 0, 0.2), direction=(0, 0, 1), radius=0.05,

@@ -113,6 +113,49 @@ def _independent_solution(db_path, session_id):
     return obs, sol.transition("st1.internal", "st1.cube"), sol.chi2, sol.dof
 
 
+def _camera(view):
+    c = view.plotter.camera
+    return tuple(c.position) + tuple(c.focal_point) + tuple(c.up)
+
+
+def _assert_stand_in_view(view, margin_px=4):
+    """Every stand point (theodolites with base and label, cubes, tracker, its axes and
+    boresight) projects inside the 3D viewport, and they spread over a good part of it
+    (projected by the VTK renderer itself, after a render, not by the view's own helper)."""
+    view.render_now()
+    pts = view.stand_points()
+    ren = view.plotter.renderer
+    xy = []
+    for p in pts.values():
+        ren.SetWorldPoint(*map(float, p), 1.0)
+        ren.WorldToDisplay()
+        xy.append(ren.GetDisplayPoint()[:2])
+    xy = np.asarray(xy)
+    vw, vh = ren.GetSize()
+    assert abs(vw - view.viewport_size()[0]) <= 2 and abs(vh - view.viewport_size()[1]) <= 2
+    assert np.allclose(view.project(np.array(list(pts.values()))), xy, atol=1.0)
+    inside = ((xy[:, 0] >= margin_px) & (xy[:, 0] <= vw - margin_px)
+              & (xy[:, 1] >= margin_px) & (xy[:, 1] <= vh - margin_px))
+    assert inside.all(), {k: tuple(p) for k, p, ok in zip(pts, xy, inside, strict=True)
+                          if not ok}
+    span = (xy.max(axis=0) - xy.min(axis=0)) / (vw, vh)
+    assert span.max() > 0.6, span          # framed, not a speck in the middle
+
+
+def test_default_layout_fresh_settings(qtbot, window):
+    """On a fresh settings file at 1600x1000: the Results dock shows >= 5 table rows, the
+    Log dock is >= 250 px wide (about a third of the bottom), the wizard keeps its height,
+    and the 3D camera frames the whole stand."""
+    w = window(delay=0.0)
+    assert (w.width(), w.height()) == (1600, 1000)
+    qtbot.waitUntil(lambda: w.results.visible_rows() >= 5, timeout=3000)
+    assert w._log_dock.width() >= 250
+    assert w._log_dock.width() >= 0.25 * (w._log_dock.width() + w._results_dock.width())
+    assert w._results_dock.height() < 0.45 * w.height()
+    assert w.wizard.height() >= w.wizard.minimumSizeHint().height()
+    _assert_stand_in_view(w.view3d)
+
+
 def test_full_scan_pause_resume_fault(qtbot, window, artifacts_dir):
     w = window(delay=0.03)
     qtbot.waitUntil(lambda: w.view3d.plotter is not None, timeout=10000)
@@ -121,6 +164,8 @@ def test_full_scan_pause_resume_fault(qtbot, window, artifacts_dir):
     w.start_scan(14)
     assert w.wizard.mode == "running"
     qtbot.waitUntil(lambda: _points_done(w) >= 3, timeout=15000)
+    cam_running = _camera(w.view3d)
+    _assert_stand_in_view(w.view3d)
 
     # pause: nothing is taken while paused
     w.wizard.pause_btn.click()
@@ -178,6 +223,24 @@ def test_full_scan_pause_resume_fault(qtbot, window, artifacts_dir):
     assert f"direction / roll: {d:.3f}\" / {sig[2]:.3f}\"" in detail   # detail is current
     w.results.unit_btn.click()
     assert w.results.cell(MAIN, 1) == f"{rv[0] / ARCSEC:+.2f}\""
+    # theodolite-frame rows: after the goal and the instrument rows, grey, and (rotations of
+    # tens of degrees) in DMS even in arcsec mode
+    keys = [t.key for t in w.results.trans]
+    assert keys[0] == MAIN
+    theo = [w.results.is_secondary(t) for t in w.results.trans]
+    assert any(theo) and theo == sorted(theo)
+    for r, t in enumerate(w.results.trans):
+        big = np.max(np.abs(t.angles_rad)) > math.radians(1)
+        for col, a in zip((1, 2, 3), t.angles_rad, strict=True):
+            want = (format_dms(math.degrees(a), 2, signed=True) if big
+                    else f"{a / ARCSEC:+.2f}\"")
+            assert w.results.cell(t.key, col) == want
+        grey = w.results.table.item(r, 0).foreground().color().name()
+        assert (grey == "#808080") == theo[r]
+    assert any(np.max(np.abs(t.angles_rad)) > math.radians(1) for t in w.results.trans)
+    # the camera did not move during the scan and still frames the stand
+    assert _camera(w.view3d) == pytest.approx(cam_running)
+    _assert_stand_in_view(w.view3d)
     # and the estimate is where the simulator's truth says, within 4 sigma per axis
     true = w.session.plan_sim.truth.transition("st1.internal", "st1.cube")
     err = matrix_to_rotvec(ref.matrix.T @ true) / ARCSEC
@@ -286,6 +349,14 @@ def test_explorer_and_budget(qtbot, window, artifacts_dir):
     ev = bu.evaluate(bu.apply_overrides(bu.paper_budget(), ["points=26"]), "low", "model")
     assert after < before and after == pytest.approx(ev["cube_from_int"].xy, abs=0.006)
     assert cell("internal_frame", "low", 4) == f"{ev['internal_frame'].z:.2f}\""
+    # every column fits at 1600 px: no horizontal scrolling, numbers not cut
+    qtbot.waitUntil(lambda: b.table.isVisible(), timeout=2000)
+    hh = b.table.horizontalHeader()
+    assert sum(hh.sectionSize(c) for c in range(b.table.columnCount())) \
+        <= b.table.viewport().width()
+    assert not b.table.horizontalScrollBar().isVisible()
+    for c in (0, 2, 3, 4, 5, 6):
+        assert hh.sectionSize(c) >= b.table.sizeHintForColumn(c)
     w.grab().save(str(artifacts_dir / "gui_explorer_budget.png"))
     ex.tabs.setCurrentWidget(ex.frames3d)
     qtbot.waitUntil(lambda: ex.frames3d.plotter is not None and not ex.frames3d.dirty,
