@@ -30,6 +30,7 @@ from PySide6.QtWidgets import (
     QLabel,
     QMainWindow,
     QMessageBox,
+    QSizePolicy,
     QSplitter,
     QTabWidget,
 )
@@ -166,6 +167,9 @@ class MainWindow(QMainWindow):
         self._state_restored = False               # a saved dock state wins over the default
         self._docks_sized = False
         self.status_label = QLabel("")
+        # a long fault message must not set the window's minimum width (that squeezed the
+        # docks to their minimum); it is also in the wizard and the log
+        self.status_label.setSizePolicy(QSizePolicy.Ignored, QSizePolicy.Preferred)
         self.statusBar().addWidget(self.status_label, 1)
         self._menus()
         # -- wiring
@@ -606,6 +610,7 @@ class MainWindow(QMainWindow):
         self.wizard.message.setText(text)
         self.wizard.message.setStyleSheet("color: #b00; font-weight: bold;")
         self.status_label.setText(text)
+        self.status_label.setToolTip(text)
         self.log.log(text, "warning")
 
     def _on_finished(self, status: str, msg: str) -> None:

@@ -50,6 +50,8 @@ class ResultsPanel(QWidget):
         lay.setContentsMargins(2, 2, 2, 2)
         bar = QHBoxLayout()
         self.title = QLabel(self.tr("No results yet"))
+        self.title.setWordWrap(True)    # a long "Not determined yet" list must not widen the
+        self.title.setMinimumWidth(120)  # dock (it once pushed the window to 1812 px)
         bar.addWidget(self.title, 1)
         self.unit_btn = QPushButton(self.tr("Angles in arcsec"))
         self.unit_btn.setCheckable(True)

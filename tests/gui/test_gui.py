@@ -142,6 +142,13 @@ def _assert_stand_in_view(view, margin_px=4):
     assert span.max() > 0.6, span          # framed, not a speck in the middle
 
 
+def _assert_docks_sized(w):
+    assert w.width() <= 1600 and w.minimumSizeHint().width() <= w.width()
+    assert w.results.visible_rows() >= 5
+    lw, rw = w._log_dock.width(), w._results_dock.width()
+    assert lw >= 250 and lw >= 0.25 * (lw + rw), (lw, rw)
+
+
 def test_default_layout_fresh_settings(qtbot, window):
     """On a fresh settings file at 1600x1000: the Results dock shows >= 5 table rows, the
     Log dock is >= 250 px wide (about a third of the bottom), the wizard keeps its height,
@@ -149,8 +156,7 @@ def test_default_layout_fresh_settings(qtbot, window):
     w = window(delay=0.0)
     assert (w.width(), w.height()) == (1600, 1000)
     qtbot.waitUntil(lambda: w.results.visible_rows() >= 5, timeout=3000)
-    assert w._log_dock.width() >= 250
-    assert w._log_dock.width() >= 0.25 * (w._log_dock.width() + w._results_dock.width())
+    _assert_docks_sized(w)
     assert w._results_dock.height() < 0.45 * w.height()
     assert w.wizard.height() >= w.wizard.minimumSizeHint().height()
     _assert_stand_in_view(w.view3d)
@@ -165,6 +171,7 @@ def test_full_scan_pause_resume_fault(qtbot, window, artifacts_dir):
     assert w.wizard.mode == "running"
     qtbot.waitUntil(lambda: _points_done(w) >= 3, timeout=15000)
     cam_running = _camera(w.view3d)
+    assert w.width() == 1600        # "Not determined yet: ..." once widened it to 1812 px
     _assert_stand_in_view(w.view3d)
 
     # pause: nothing is taken while paused
@@ -196,6 +203,7 @@ def test_full_scan_pause_resume_fault(qtbot, window, artifacts_dir):
     qtbot.wait(300)
     assert set(w.session.done) == done_at_fault
     w.grab().save(str(artifacts_dir / "gui_fault_paused.png"))
+    _assert_docks_sized(w)                  # the long fault message squeezes nothing
 
     with qtbot.waitSignal(w.scan_finished, timeout=30000) as fin:
         w.wizard.resume_btn.click()
@@ -265,6 +273,7 @@ def test_full_scan_pause_resume_fault(qtbot, window, artifacts_dir):
     assert f"direction {pred.direction_arcsec:.2f}\" roll {pred.roll_arcsec:.2f}\"" in txt
     assert f"achieved {d:.2f}\" / {sig[2]:.2f}\"" in txt
     assert w.grab_png(artifacts_dir / "gui_scan_complete.png")
+    _assert_docks_sized(w)
 
 
 def test_manual_take_next_and_abort(qtbot, window, artifacts_dir):
