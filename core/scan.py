@@ -503,6 +503,30 @@ class SimulatedSession:
             self._servers.stop()
             self._servers = None
 
+    def device(self, dev_id: str):
+        """The device object the scan reads for ``dev_id``: the real GeoCOM / STL-1 driver of
+        a serial simulated instrument, else the virtual theodolite or star tracker."""
+        if self._servers is not None and dev_id == self._proj:
+            return self._serial_theodolite
+        if dev_id == self.tracker.iid:
+            return self._serial_tracker if self._servers is not None else self.tracker
+        try:
+            return self.theodolites[dev_id]
+        except KeyError:
+            raise KeyError(f"no simulated device {dev_id!r}") from None
+
+    def faults(self, dev_id: str):
+        """Fault injection of the simulated server behind ``dev_id`` (``Faults`` of
+        plugins/sim_devices: drop, delay, garbage, disconnect...), or ``None`` for a virtual
+        device with no server."""
+        if self._servers is None:
+            return None
+        if dev_id == self._proj:
+            return self._servers.theodolite.faults
+        if dev_id == self.tracker.iid:
+            return self._servers.star_tracker.faults
+        return None
+
     def equipment(self) -> list[tuple[str, str, str, str]]:
         """``(role, kind, model, serial)`` of every simulated device."""
         out = []

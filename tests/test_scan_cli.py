@@ -204,3 +204,23 @@ def test_export_to_a_missing_directory_is_a_clear_error(tmp_path, capsys):
     assert not (tmp_path / "typo").exists()
     assert cli.main(["export", "7", "--db", str(db), "--out", str(tmp_path / "x.json")]) == 2
     assert "no session '7'" in capsys.readouterr().err
+
+
+def test_simulated_session_exposes_its_devices_and_fault_controls():
+    params = sc.simulated_params(seed=1, points=6, delay=0)
+    a = sc.SimulatedSession.build(params, serial=True)
+    try:
+        from staralign.plugins.leica_geocom.driver import LeicaGeoCOMTheodolite
+        from staralign.plugins.serial_star_tracker.driver import SerialStarTracker
+
+        assert isinstance(a.device("T3"), LeicaGeoCOMTheodolite)
+        assert isinstance(a.device("st1"), SerialStarTracker)
+        assert a.device("T1") is a.theodolites["T1"]
+        assert a.faults("T3") is not None and a.faults("st1") is not None
+        assert a.faults("T1") is None
+        with pytest.raises(KeyError, match="T9"):
+            a.device("T9")
+    finally:
+        a.close()
+    b = sc.SimulatedSession.build(params, serial=False)
+    assert b.device("st1") is b.tracker and b.faults("T3") is None

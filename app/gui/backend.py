@@ -665,13 +665,7 @@ class Backend:
         return out
 
     def _adapter(self, sim, dev_id: str):
-        # NOTE: core.scan.SimulatedSession has no public accessor for its serial drivers
-        # (``_serial_theodolite``, ``_serial_tracker``); read them here until it has one.
-        if dev_id == self._proj:
-            return getattr(sim, "_serial_theodolite", None) or sim.theodolites[dev_id]
-        if dev_id == self._instrument:
-            return getattr(sim, "_serial_tracker", None) or sim.tracker
-        return sim.theodolites[dev_id]
+        return sim.device(dev_id)
 
     def device_session(self, params: dict | None = None):
         """The simulated stand's live devices (``core.scan.SimulatedSession`` with serial
@@ -793,15 +787,10 @@ class Backend:
             self._armed[dev_id] = message
             if sim is None or dev_id not in self._connected:
                 return                  # armed: applied when the device is connected
-        # NOTE: reaches into core.scan.SimulatedSession._servers (private): there is no public
-        # accessor for the simulated instruments' fault controls yet.
-        servers = getattr(sim, "_servers", None)
-        if servers is not None and dev_id == self._proj:
+        faults = sim.faults(dev_id)
+        if faults is not None:
             for _ in range(count):
-                servers.theodolite.faults.disconnect()
-        elif servers is not None and dev_id == self._instrument:
-            for _ in range(count):
-                servers.star_tracker.faults.disconnect()
+                faults.disconnect()
         else:
             from staralign.core.devices import DeviceDisconnected
             a = self._adapter(sim, dev_id)
