@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 from scipy.stats import chi2
+from stand_helpers import taker
 from staralign.core import pluginapi as pa
 from staralign.core import procedures as pr
 from staralign.core import simulator as sim
@@ -63,26 +64,6 @@ def make_stand(seed=0, points=14, with_mount=False):
     hz, v = stand.boresight_reading("T3", "st1")
     return stand, truth, setup, {"boresight_hz_deg": hz % 360.0, "boresight_v_deg": v,
                                  "points": points}
-
-
-def taker(stand, rng):
-    """Answers a plan step with what the virtual stand's devices would report."""
-    def take(step):
-        c = step.circle
-        if step.kind == "sighting":
-            hz, v = stand.read_sighting(step.theodolite, step.target, c, rng)
-        elif step.kind == "autocollimation":
-            hz, v = stand.read_autocollimation(step.theodolite, step.frame, step.face, c, rng)
-        else:
-            s = stand.projected_direction(step.theodolite, *step.setting, c)
-            hz, v = stand.theodolite_reading(step.theodolite,
-                                             stand.to_theodolite(step.theodolite, s), c, rng)
-            u = stand.tracker_report(step.instrument, s, rng)
-        d = dict(step.spec(), hz_deg=float(hz), v_deg=float(v))
-        if step.kind == "star":
-            d["vector"] = [float(x) for x in u]
-        return d
-    return take
 
 
 @pytest.fixture(scope="module")

@@ -3,6 +3,7 @@ accuracy against the simulator's truth, covariance honesty, the op 3 / op 4 chec
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
+from stand_helpers import taker
 from staralign.core import procedures as pr
 from staralign.core import simulator as sim
 from staralign.core.frames import FrameGraph
@@ -22,25 +23,6 @@ def make_stand(seed=0, points=14, nonperp=20.0):
     cfg = pr.StandConfig(normals={f: dict(d) for f, d in truth.faces.items()},
                          boresight=stand.boresight_reading("T3", "st1"), scan_points=points)
     return stand, truth, cfg
-
-
-def taker(stand, rng):
-    def take(step):
-        c = step.circle
-        if step.kind == "sighting":
-            hz, v = stand.read_sighting(step.theodolite, step.target, c, rng)
-        elif step.kind == "autocollimation":
-            hz, v = stand.read_autocollimation(step.theodolite, step.frame, step.face, c, rng)
-        else:
-            s = stand.projected_direction(step.theodolite, *step.setting, c)
-            hz, v = stand.theodolite_reading(step.theodolite,
-                                             stand.to_theodolite(step.theodolite, s), c, rng)
-            u = stand.tracker_report(step.instrument, s, rng)
-        d = dict(step.spec(), hz_deg=float(hz), v_deg=float(v))
-        if step.kind == "star":
-            d["vector"] = [float(x) for x in u]
-        return d
-    return take
 
 
 def err_arcsec(truth, r):
