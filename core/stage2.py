@@ -662,6 +662,8 @@ def groups_from_file(path, interface_arcsec=(0.0, 0.0)) -> tuple[str, list[LinkG
         doc = json.loads(p.read_text(encoding="utf-8"))
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise Stage2Error(f"{p}: not a JSON document ({exc})") from None
+    except OSError as exc:
+        raise Stage2Error(f"{p}: cannot read: {exc.strerror or exc}") from None
     fmt = doc.get("format") if isinstance(doc, dict) else None
     if fmt == obsfile.FORMAT:
         s = obsfile.from_dict(doc, str(p))
@@ -669,7 +671,12 @@ def groups_from_file(path, interface_arcsec=(0.0, 0.0)) -> tuple[str, list[LinkG
             return "1", stage1_groups(s, name=f"stage I {p.name}")
         return "2", stage2_groups(s, name=p.name, interface_arcsec=interface_arcsec)
     if fmt in (RESULTS_FORMAT, "staralign.link-network"):
-        gs = [LinkGroup.from_dict(g) for g in doc["groups"]]
+        try:
+            gs = [LinkGroup.from_dict(g) for g in doc["groups"]]
+        except KeyError as exc:
+            raise Stage2Error(f"{p}: malformed {fmt} document: missing key {exc}") from None
+        except (TypeError, ValueError, AttributeError) as exc:
+            raise Stage2Error(f"{p}: malformed {fmt} document: {exc}") from None
         return ("1" if all(g.kind == "stage1" for g in gs) else "2"), gs
     if fmt == "staralign.framegraph":
         from .frames import FrameGraph

@@ -4,6 +4,8 @@ from __future__ import annotations
 import json
 import sys
 
+from staralign.app.commands import _argtypes
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -41,7 +43,7 @@ def register(sub) -> None:
                         "realisation, the Table 4 links and the Table 3 cube and mount chains "
                         "next to the model, and where the roll rule sigma_z ~ sigma_xy*2/phi "
                         "holds (about 0.1 s per run and variant)")
-    p.add_argument("--seed", type=int, default=0, help="Monte Carlo seed (default 0)")
+    p.add_argument("--seed", type=_argtypes.seed, default=0, help="Monte Carlo seed (default 0)")
     p.set_defaults(func=run)
 
 

@@ -88,9 +88,20 @@ def run(args) -> int:
         print(f"staralign chain: {exc}", file=sys.stderr)
         return 2
     if args.save_stage1:
+        import os
+
         doc = S2.stage1_results_doc([g for g in net.groups if g.kind == "stage1"])
-        with open(args.save_stage1, "w", encoding="utf-8") as f:
-            json.dump(doc, f, indent=1)
+        tmp = f"{args.save_stage1}.tmp"
+        try:  # whole file or none: write aside, then rename over
+            with open(tmp, "w", encoding="utf-8") as f:
+                json.dump(doc, f, indent=1)
+            os.replace(tmp, args.save_stage1)
+        except OSError as exc:
+            if os.path.isfile(tmp):
+                os.remove(tmp)
+            print(f"staralign chain: --save-stage1: cannot write {args.save_stage1}: "
+                  f"{exc.strerror or exc}", file=sys.stderr)
+            return 2
     truth = _truth(args.files)
     errors = {}
     if truth is not None:

@@ -1,6 +1,8 @@
 """``staralign gui [--demo] [--run-scan] [--screenshot PATH]``: the Qt shell."""
 from __future__ import annotations
 
+from staralign.app.commands import _argtypes
+
 
 def add_gui_options(p) -> None:
     p.add_argument("--demo", action="store_true",
@@ -12,8 +14,8 @@ def add_gui_options(p) -> None:
                         "(implies --run-scan)")
     p.add_argument("--points", type=int, default=None,
                    help="scan points (5..26; the paper's cross has 14 to 26)")
-    p.add_argument("--seed", type=int, default=1, help="seed of the simulated stand")
-    p.add_argument("--delay", type=float, default=0.15,
+    p.add_argument("--seed", type=_argtypes.seed, default=1, help="seed of the simulated stand")
+    p.add_argument("--delay", type=_argtypes.nonneg_float, default=0.15,
                    help="seconds between simulated readings (default 0.15)")
     p.add_argument("--db", metavar="FILE", help="session store (default: a fresh demo file)")
     p.add_argument("--lang", metavar="CODE", help="UI language, e.g. en or ru "

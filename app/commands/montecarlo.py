@@ -4,6 +4,8 @@ from __future__ import annotations
 import json
 import sys
 
+from staralign.app.commands import _argtypes
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -18,10 +20,11 @@ def register(sub) -> None:
                     "'staralign budget --monte-carlo N' runs the same virtual stand with the "
                     "budget's own parameters (and what-ifs) next to every simulated row.")
     p.add_argument("--runs", type=int, default=100, metavar="N")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_argtypes.seed, default=0)
     p.add_argument("--study", choices=("internal", "chains", "all"), default="all")
-    p.add_argument("--star-sigma", type=float, default=1.0, metavar="ARCSEC")
-    p.add_argument("--theodolite-sigma", type=float, default=3.0, metavar="ARCSEC")
+    p.add_argument("--star-sigma", type=_argtypes.finite_float, default=1.0, metavar="ARCSEC")
+    p.add_argument("--theodolite-sigma", type=_argtypes.finite_float, default=3.0,
+                   metavar="ARCSEC")
     p.add_argument("--interface", default="9.9/39.6", metavar="D/R",
                    help="chain study: error of one seat (Stage I bracket, spacecraft seat) "
                         "against the instrument's own mount, direction/roll arcsec; default "

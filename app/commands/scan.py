@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import sys
 
+from staralign.app.commands import _argtypes
 from staralign.app.commands.sessions import add_db_argument, error, open_db_or_report
 
 
@@ -146,9 +147,9 @@ def register(sub) -> None:
     add_db_argument(p)
     p.add_argument("--points", type=int, default=14, metavar="N",
                    help="crosshair scan nodes, 1 degree apart, 5 to 30 (default 14)")
-    p.add_argument("--seed", type=int, default=0, metavar="S",
+    p.add_argument("--seed", type=_argtypes.seed, default=0, metavar="S",
                    help="seed of the simulated stand and its noise (default 0)")
-    p.add_argument("--delay", type=float, default=0.0, metavar="SECONDS",
+    p.add_argument("--delay", type=_argtypes.nonneg_float, default=0.0, metavar="SECONDS",
                    help="pause before each observation (default 0)")
     p.add_argument("--operator", default=None, help="operator name (default: login name)")
     p.add_argument("--json-lines", action="store_true",

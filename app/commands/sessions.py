@@ -9,6 +9,8 @@ from __future__ import annotations
 import json
 import sys
 
+from staralign.app.commands import _argtypes
+
 DB_HELP = ("SQLite session database (default: staralign.sqlite in the user data directory, "
            "platformdirs user_data_dir('staralign'))")
 
@@ -88,7 +90,7 @@ def register(sub) -> None:
                        "rebuilt from the seed stored with the session.")
     r.add_argument("session", metavar="SESSION", help="session id (or uuid prefix)")
     add_db_argument(r)
-    r.add_argument("--delay", type=float, default=None, metavar="SECONDS",
+    r.add_argument("--delay", type=_argtypes.nonneg_float, default=None, metavar="SECONDS",
                    help="pause between steps (default: the one the session was started with)")
     r.add_argument("--json-lines", action="store_true",
                    help="print one JSON line per observation, after it is durably stored")

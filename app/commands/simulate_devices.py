@@ -17,6 +17,8 @@ import json
 import sys
 import time
 
+from staralign.app.commands import _argtypes
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -35,12 +37,13 @@ def register(sub) -> None:
                         "loopback TCP; the --*-port options are then unused")
     p.add_argument("--misaligned", action="store_true",
                    help="rotate the star tracker by (30, -20, 45) arcsec from nominal")
-    p.add_argument("--theodolite-sigma-arcsec", type=float, default=0.0, metavar="S",
+    p.add_argument("--theodolite-sigma-arcsec", type=_argtypes.nonneg_float, default=0.0,
+                   metavar="S",
                    help="noise of each theodolite reading (default 0: noise-free)")
-    p.add_argument("--star-sigma-arcsec", type=float, default=0.0, metavar="S",
+    p.add_argument("--star-sigma-arcsec", type=_argtypes.nonneg_float, default=0.0, metavar="S",
                    help="noise of each reported star direction (default 0)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the noise")
-    p.add_argument("--seconds", type=float, default=0.0, metavar="S",
+    p.add_argument("--seed", type=_argtypes.seed, default=0, help="seed of the noise")
+    p.add_argument("--seconds", type=_argtypes.nonneg_float, default=0.0, metavar="S",
                    help="stop after this many seconds (default 0: run until Ctrl-C)")
     p.add_argument("--json", action="store_true",
                    help="print the URLs as one JSON line on stdout")

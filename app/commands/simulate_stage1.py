@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import sys
 
+from staralign.app.commands import _argtypes
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -13,11 +15,11 @@ def register(sub) -> None:
                     "ground truth is written in the file's 'truth' block.")
     p.add_argument("--points", type=int, default=26, metavar="N",
                    help="scan nodes (14 to 26 as in the paper; default 26)")
-    p.add_argument("--seed", type=int, default=0, metavar="S")
+    p.add_argument("--seed", type=_argtypes.seed, default=0, metavar="S")
     p.add_argument("--out", default="-", metavar="FILE", help="output file (default: stdout)")
-    p.add_argument("--star-sigma", type=float, default=3.0, metavar="ARCSEC",
+    p.add_argument("--star-sigma", type=_argtypes.finite_float, default=3.0, metavar="ARCSEC",
                    help="1-sigma of one star direction per axis (paper: 1 to 10)")
-    p.add_argument("--theodolite-sigma", type=float, default=3.0, metavar="ARCSEC",
+    p.add_argument("--theodolite-sigma", type=_argtypes.finite_float, default=3.0, metavar="ARCSEC",
                    help="1-sigma of one theodolite pointing per axis (paper: 3)")
     p.add_argument("--face-two", action="store_true", help="also read every pointing on face II")
     p.add_argument("--repeats", type=int, default=1, metavar="N",
@@ -28,7 +30,7 @@ def register(sub) -> None:
     p.add_argument("--index", default=None, metavar="ARCSEC",
                    help="theodolite vertical index error i, same forms (V_I = V + i, "
                         "V_II = 360 - V + i); use --face-two to see both recovered")
-    p.add_argument("--tilt", type=float, default=None, metavar="ARCSEC",
+    p.add_argument("--tilt", type=_argtypes.finite_float, default=None, metavar="ARCSEC",
                    help="write each reading's compensator tilt (level residual within "
                         "+-ARCSEC per theodolite); the loader refuses readings beyond the "
                         "compensator's range (240\")")

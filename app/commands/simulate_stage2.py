@@ -4,6 +4,8 @@ from __future__ import annotations
 import pathlib
 import sys
 
+from staralign.app.commands import _argtypes
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -19,14 +21,14 @@ def register(sub) -> None:
                     "The same --seed gives the same spacecraft in both variants, so the files "
                     "feed 'staralign chain'. Every file carries the truth.")
     p.add_argument("--variant", type=int, choices=(1, 2), required=True)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_argtypes.seed, default=0)
     p.add_argument("--out", default="stage2.json", metavar="FILE",
                    help="observation file to write ('-': stdout, variant 1 without --stage1)")
     p.add_argument("--stage1", action="store_true",
                    help="also write the instruments' Stage I sessions")
     p.add_argument("--points", type=int, default=14, help="Stage I scan points (default 14)")
-    p.add_argument("--theodolite-sigma", type=float, default=3.0, metavar="ARCSEC")
-    p.add_argument("--star-sigma", type=float, default=3.0, metavar="ARCSEC")
+    p.add_argument("--theodolite-sigma", type=_argtypes.finite_float, default=3.0, metavar="ARCSEC")
+    p.add_argument("--star-sigma", type=_argtypes.finite_float, default=3.0, metavar="ARCSEC")
     p.add_argument("--interface", default="0/0", metavar="D/R",
                    help="mounting-frame realisation error (direction/roll arcsec, e.g. 7/28) "
                         "drawn for the Stage I bracket seat and the spacecraft seat")
@@ -79,9 +81,15 @@ def run(args) -> int:
             files.append((_sibling(args.out, s.meta["calibration_of"]), s))
     if args.stage1:
         for i in sc.instruments:
-            files.append((_sibling(args.out, f"stage1-{i}"), S2.simulate_stage1(
-                sc, i, args.seed, points=args.points, star_sigma_arcsec=args.star_sigma,
-                theodolite_sigma_arcsec=args.theodolite_sigma, **kw)))
+            try:
+                s1 = S2.simulate_stage1(
+                    sc, i, args.seed, points=args.points, star_sigma_arcsec=args.star_sigma,
+                    theodolite_sigma_arcsec=args.theodolite_sigma, **kw)
+            except ValueError as exc:  # e.g. a cross too long for the stand
+                print(f"staralign simulate stage2: --points {args.points}: {exc}",
+                      file=sys.stderr)
+                return 2
+            files.append((_sibling(args.out, f"stage1-{i}"), s1))
     for path, s in files:
         if path == "-":
             sys.stdout.write(obsfile.dumps(s))

@@ -3,6 +3,11 @@ from __future__ import annotations
 
 import sys
 
+from staralign.app.commands import _argtypes
+
+#: most samples per tracker `simulate stage3` writes (memory stays well under 1 GB)
+_MAX_SAMPLES = 2_000_000
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -13,14 +18,14 @@ def register(sub) -> None:
                     "and with a drop-out, a gyro with noise and bias; the truth in a "
                     "'# truth:' comment.")
     p.add_argument("--out", default="-", metavar="FILE", help="output CSV (default: stdout)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--duration", type=float, default=1800.0, metavar="S")
-    p.add_argument("--rate", type=float, default=2.0, metavar="HZ")
-    p.add_argument("--resolution-arcsec", type=float, default=10.0, metavar="D")
-    p.add_argument("--fov-deg", type=float, default=20.0, metavar="F")
-    p.add_argument("--corr-time", type=float, default=30.0, metavar="S",
+    p.add_argument("--seed", type=_argtypes.seed, default=0)
+    p.add_argument("--duration", type=_argtypes.finite_float, default=1800.0, metavar="S")
+    p.add_argument("--rate", type=_argtypes.finite_float, default=2.0, metavar="HZ")
+    p.add_argument("--resolution-arcsec", type=_argtypes.finite_float, default=10.0, metavar="D")
+    p.add_argument("--fov-deg", type=_argtypes.finite_float, default=20.0, metavar="F")
+    p.add_argument("--corr-time", type=_argtypes.finite_float, default=30.0, metavar="S",
                    help="Gauss-Markov correlation time of the tracker errors")
-    p.add_argument("--slew-deg-s", type=float, default=0.05,
+    p.add_argument("--slew-deg-s", type=_argtypes.nonneg_float, default=0.05,
                    help="amplitude of the body-rate variation per axis")
     p.add_argument("--no-gyro", action="store_true")
     p.add_argument("--no-gap", action="store_true", help="no st2 drop-out")
@@ -35,6 +40,10 @@ def run(args) -> int:
             print(f"staralign simulate stage3: --{name.replace('_', '-')} must be positive",
                   file=sys.stderr)
             return 2
+    if args.duration * args.rate > _MAX_SAMPLES:
+        print(f"staralign simulate stage3: --duration x --rate = {args.duration * args.rate:.3g} "
+              f"samples; at most {_MAX_SAMPLES:,} (a day at 10 Hz is 864,000)", file=sys.stderr)
+        return 2
     cfg = F.Stage3Config(duration=args.duration, rate=args.rate,
                          resolution_arcsec=args.resolution_arcsec, fov_deg=args.fov_deg,
                          corr_time=args.corr_time, slew_deg_s=args.slew_deg_s,
