@@ -162,6 +162,17 @@ class ChangeFace:
 
 
 @dataclass(frozen=True)
+class FineAdjust:
+    """Fine-point a motorised telescope onto the target near its current pointing
+    (GeoCOM AUT_FineAdjust: a reflector, a cube face by autocollimation, or the crosshair of a
+    theodolite opposite), searching at most the given half-window (radians) around it."""
+
+    search_hz: float = 0.0087  # 0.5 deg
+    search_v: float = 0.0087
+    timeout_s: float = 30.0
+
+
+@dataclass(frozen=True)
 class GetIdentity:
     timeout_s: float = DEFAULT_TIMEOUT_S
 
@@ -235,6 +246,15 @@ class MotorisedTheodolite(Theodolite, Protocol):
     def position(self, cmd: PositionTo) -> None: ...
 
     def change_face(self, cmd: ChangeFace) -> None: ...
+
+
+@runtime_checkable
+class AutoPointingTheodolite(MotorisedTheodolite, Protocol):
+    """A motorised theodolite that can fine-point on its own (manifest capability
+    ``fine_adjust``): the stand positions it on the nominal setting of a target, then asks it
+    to lock on; a failed search raises :class:`DeviceError` and the operator is asked."""
+
+    def fine_adjust(self, cmd: FineAdjust) -> None: ...
 
 
 # --------------------------------------------------------------------------- star tracker
