@@ -4,15 +4,25 @@
 ``serial.serial_for_url``, so ``/dev/ttyUSB0``, ``COM3``, ``socket://127.0.0.1:4001``,
 ``rfc2217://host:port`` and ``loop://`` all work. pyserial errors become the typed
 :mod:`staralign.core.devices` errors.
+
+:class:`ReplyReader` is the request/reply loop every line protocol shares (the GeoCOM client
+and the STL/1 driver use it): write one request, read lines until the driver's reply matcher
+accepts one or the deadline passes, skip late replies and garbage, and flush the input before
+the next request after a timeout.
 """
 from __future__ import annotations
 
+import threading
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
 
 from staralign.core.devices import (
     DeviceDisconnected,
     DeviceProtocolError,
     DeviceTimeout,
+    Transport,
     TransportSettings,
 )
 
@@ -177,3 +187,93 @@ def open_transport(port: str, baud: int = 9600, timeout_s: float = 3.0,
                    line_gap_s: float | None = None) -> SerialTransport:
     return SerialTransport(TransportSettings(port=port, baud=baud, timeout_s=timeout_s),
                            line_gap_s).open()
+
+
+# --------------------------------------------------------------------------- request / reply
+
+
+class _Stale:
+    def __repr__(self) -> str:
+        return "STALE"
+
+
+#: what a reply matcher returns for a valid reply to an earlier request (a late answer)
+STALE: Any = _Stale()
+
+
+@dataclass(frozen=True)
+class Garbled:
+    """What a reply matcher returns for a line that is not a valid reply; ``what`` describes
+    it for the error message."""
+
+    what: str
+
+
+#: ``match(line) -> reply | STALE | Garbled(...)``; it may raise (e.g. an instrument error in
+#: the reply it accepts), which ends the exchange with that exception
+ReplyMatcher = Callable[[bytes], Any]
+
+
+class ReplyReader:
+    """One request at a time over a line :class:`~staralign.core.devices.Transport`.
+
+    :meth:`exchange` writes the request and reads lines until ``match`` accepts one (returned)
+    or the deadline passes. Blank lines are skipped; :data:`STALE` lines (a late reply to a
+    request that timed out) are dropped and counted in :attr:`stale_replies`; :class:`Garbled`
+    lines are skipped and counted in :attr:`garbage_lines`. Once garbage has arrived the
+    instrument has answered, if unreadably, so the exchange waits at most ``grace_s`` more for
+    a valid reply, then raises :class:`DeviceProtocolError` ("garbled reply to NAME: ...").
+    Bytes without a line end when the time runs out count as garbage too. Silence for the whole
+    timeout raises :class:`DeviceTimeout` ("no reply to NAME within T s"). After a timeout or a
+    disconnect the input is flushed before the next request, so a late reply cannot be read as
+    the answer to it. Thread-safe (:attr:`lock` serialises exchanges; a caller numbering its
+    requests holds it around the numbering too).
+    """
+
+    def __init__(self) -> None:
+        self.lock = threading.RLock()
+        self.dirty = False
+        self.stale_replies = 0
+        self.garbage_lines = 0
+
+    def exchange(self, transport: Transport, request: bytes, match: ReplyMatcher, *,
+                 name: str, timeout: float, grace_s: float | None = None) -> Any:
+        with self.lock:
+            if self.dirty:
+                transport.reset_input()
+                self.dirty = False
+            deadline = time.monotonic() + timeout
+            transport.write(request, timeout)
+            garbage: str | None = None
+            while True:
+                remaining = deadline - time.monotonic()
+                try:
+                    if remaining <= 0:
+                        raise DeviceTimeout("deadline passed")
+                    line = transport.read_line(remaining, b"\n")
+                except DeviceTimeout as exc:
+                    self.dirty = True
+                    partial = getattr(exc, "partial", b"")
+                    if garbage is None and partial:
+                        self.garbage_lines += 1
+                        garbage = f"no line end after {partial[:40]!r}"
+                    if garbage is not None:
+                        raise DeviceProtocolError(f"garbled reply to {name}: {garbage}"
+                                                  ) from None
+                    raise DeviceTimeout(f"no reply to {name} within {timeout:g} s") from None
+                except DeviceDisconnected:
+                    self.dirty = True
+                    raise
+                if not line.strip():
+                    continue
+                reply = match(line)
+                if reply is STALE:
+                    self.stale_replies += 1
+                    continue
+                if isinstance(reply, Garbled):
+                    self.garbage_lines += 1
+                    if garbage is None and grace_s is not None:
+                        deadline = min(deadline, time.monotonic() + grace_s)
+                    garbage = reply.what
+                    continue
+                return reply

@@ -22,17 +22,11 @@ cross-checked against geocompy's ``tps1200p/grc.py``): the TMC codes 1283
 from __future__ import annotations
 
 import re
-import threading
-import time
 from dataclasses import dataclass
 
-from staralign.core.devices import (
-    DeviceDisconnected,
-    DeviceProtocolError,
-    DeviceTimeout,
-    InstrumentError,
-    Transport,
-)
+from staralign.core.devices import DeviceProtocolError, InstrumentError, Transport
+
+from ..transport import STALE, Garbled, ReplyReader
 
 MAX_TR = 0x7FFF
 
@@ -196,11 +190,17 @@ class GeoComClient:
         #: request timeout)
         self.garbage_grace_s = garbage_grace_s
         self._tr = first_tr
-        self._dirty = False
-        self._lock = threading.Lock()
-        #: counters for diagnostics and tests
-        self.stale_replies = 0
-        self.garbage_lines = 0
+        self._reader = ReplyReader()
+
+    @property
+    def stale_replies(self) -> int:
+        """Late replies to earlier requests, dropped (diagnostics and tests)."""
+        return self._reader.stale_replies
+
+    @property
+    def garbage_lines(self) -> int:
+        """Lines that were not GeoCOM replies (diagnostics and tests)."""
+        return self._reader.garbage_lines
 
     def _next_tr(self) -> int:
         tr = self._tr
@@ -214,48 +214,22 @@ class GeoComClient:
         codes are warnings.
         """
         name = RPC_NAMES.get(rpc, str(rpc))
-        with self._lock:
-            if self._dirty:
-                self.transport.reset_input()
-                self._dirty = False
+        with self._reader.lock:
             tr = self._next_tr()
             req = f"%R1Q,{rpc},{tr}:{','.join(format_param(p) for p in params)}"
-            deadline = time.monotonic() + timeout
-            self.transport.write((req + "\r\n").encode("ascii"), timeout)
-            garbage = None
-            while True:
-                remaining = deadline - time.monotonic()
-                try:
-                    if remaining <= 0:
-                        raise DeviceTimeout("deadline passed")
-                    raw = self.transport.read_line(remaining, b"\n")
-                except DeviceTimeout as exc:
-                    self._dirty = True
-                    partial = getattr(exc, "partial", b"")
-                    if garbage is None and partial:
-                        self.garbage_lines += 1
-                        garbage = partial.decode("ascii", errors="replace") + " (no line end)"
-                    if garbage is not None:
-                        raise DeviceProtocolError(
-                            f"garbled reply to {name}: {garbage[:60]!r}") from None
-                    raise DeviceTimeout(f"no reply to {name} within {timeout:g} s") from None
-                except DeviceDisconnected:
-                    self._dirty = True
-                    raise
+
+            def match(raw: bytes):
                 text = raw.decode("ascii", errors="replace").strip()
-                if not text:
-                    continue
                 m = _REPLY.match(text)
                 if not m:
-                    self.garbage_lines += 1
-                    if garbage is None and self.garbage_grace_s is not None:
-                        deadline = min(deadline, time.monotonic() + self.garbage_grace_s)
-                    garbage = text
-                    continue
+                    return Garbled(repr(text[:60]))
                 com_rc, rtr, rc, vals = int(m[1]), int(m[2]), int(m[3]), m[4]
                 if rtr != tr:
-                    self.stale_replies += 1  # a late reply to an earlier request: drop it
-                    continue
+                    return STALE  # a late reply to an earlier request: drop it
                 if com_rc != 0:
                     raise InstrumentError(com_rc, code_name(com_rc), code_message(com_rc), req)
                 return GeoComReply(rpc, tr, com_rc, rc, _split_values(vals), text)
+
+            return self._reader.exchange(self.transport, (req + "\r\n").encode("ascii"), match,
+                                         name=name, timeout=timeout,
+                                         grace_s=self.garbage_grace_s)

@@ -2,15 +2,11 @@
 from __future__ import annotations
 
 import math
-import threading
-import time
 
 from staralign.core.devices import (
     Attitude,
     CameraParams,
-    DeviceDisconnected,
     DeviceProtocolError,
-    DeviceTimeout,
     GetIdentity,
     Identity,
     InstrumentError,
@@ -22,6 +18,7 @@ from staralign.core.devices import (
     TransportSettings,
 )
 
+from ..transport import STALE, Garbled, ReplyReader
 from .protocol import ERROR_NAMES, Message, frame, unframe
 
 
@@ -49,10 +46,7 @@ class SerialStarTracker:
         self._transport = transport
         self._owns = transport is None
         self._seq = 1
-        self._dirty = False
-        self._lock = threading.Lock()
-        self.stale_replies = 0
-        self.bad_lines = 0
+        self._reader = ReplyReader()
 
     # ---- lifecycle
     def connect(self, timeout: float | None = None) -> None:
@@ -72,49 +66,30 @@ class SerialStarTracker:
         return self._camera
 
     # ---- exchange
+    @property
+    def stale_replies(self) -> int:
+        """Late replies to earlier requests, dropped (diagnostics and tests)."""
+        return self._reader.stale_replies
+
+    @property
+    def bad_lines(self) -> int:
+        """Lines that failed the framing or the checksum (diagnostics and tests)."""
+        return self._reader.garbage_lines
+
     def request(self, command: str, timeout: float) -> Message:
         if self._transport is None:
             raise RuntimeError("not connected: call connect() first")
-        with self._lock:
-            if self._dirty:
-                self._transport.reset_input()
-                self._dirty = False
+        with self._reader.lock:
             seq = self._seq
             self._seq = 0 if seq >= 65535 else seq + 1
-            deadline = time.monotonic() + timeout
-            self._transport.write(frame(f"{command},{seq}"), timeout)
-            bad: str | None = None
-            while True:
-                remaining = deadline - time.monotonic()
-                try:
-                    if remaining <= 0:
-                        raise DeviceTimeout("deadline passed")
-                    line = self._transport.read_line(remaining, b"\n")
-                except DeviceTimeout as exc:
-                    self._dirty = True
-                    partial = getattr(exc, "partial", b"")
-                    if bad is None and partial:
-                        self.bad_lines += 1
-                        bad = f"no line end after {partial[:40]!r}"
-                    if bad is not None:
-                        raise DeviceProtocolError(f"garbled reply to {command}: {bad}") from None
-                    raise DeviceTimeout(f"no reply to {command} within {timeout:g} s") from None
-                except DeviceDisconnected:
-                    self._dirty = True
-                    raise
-                if not line.strip():
-                    continue
+
+            def match(line: bytes):
                 try:
                     msg = Message.parse(unframe(line))
                 except DeviceProtocolError as exc:
-                    self.bad_lines += 1
-                    if bad is None:  # answered, if unreadably: wait at most the link timeout
-                        deadline = min(deadline, time.monotonic() + self.settings.timeout_s)
-                    bad = str(exc)
-                    continue
+                    return Garbled(str(exc))
                 if msg.seq != seq:
-                    self.stale_replies += 1
-                    continue
+                    return STALE
                 if msg.type == "ERR":
                     code = int(msg.fields[0]) if msg.fields and msg.fields[0].isdigit() else -1
                     raise InstrumentError(code, ERROR_NAMES.get(code, f"ERR_{code}"),
@@ -122,6 +97,11 @@ class SerialStarTracker:
                 if msg.type != command:
                     raise DeviceProtocolError(f"asked {command}, got {msg.type}")
                 return msg
+
+            # garbage ends the exchange within the link timeout, whatever the command's own
+            return self._reader.exchange(self._transport, frame(f"{command},{seq}"), match,
+                                         name=command, timeout=timeout,
+                                         grace_s=self.settings.timeout_s)
 
     # ---- star tracker protocol
     def identity(self, cmd: GetIdentity | None = None) -> Identity:
