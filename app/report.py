@@ -141,15 +141,15 @@ def _stepwise(sess, observations, notes: list[str]) -> tuple[list[dict], dict]:
     operation-by-operation processing, Jacobian covariances) from the stored observations, and
     that procedure's own checks. Only for sessions whose plan can be rebuilt (the simulated
     stand records its plan in the session parameters)."""
-    from staralign.core import scan as sc
+    from staralign.sim import virtual as vs
 
     params = sess.params or {}
-    if params.get("kind") != sc.SIM_PARAMS_KIND or params.get("procedure") != "procedures.Op2a":
+    if params.get("kind") != vs.SIM_PARAMS_KIND or params.get("procedure") != "procedures.Op2a":
         notes.append("operation-by-operation processing not shown: the session's plan is not "
                      "a procedures.Op2a plan that can be rebuilt from its parameters")
         return [], {}
     try:
-        proc = sc.SimulatedSession.build(params, serial=False).procedure
+        proc = vs.SimulatedSession.build(params, serial=False).procedure
         if len(observations) != proc.total:
             notes.append(f"operation-by-operation processing not shown: it needs all "
                          f"{proc.total} planned steps, {len(observations)} are stored")

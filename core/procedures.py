@@ -16,7 +16,7 @@ instruction for the operator). It is driven Bluesky-style::
             break
 
 or with :func:`drive`. ``proc.steps(taken)`` yields the remaining steps as
-:class:`staralign.core.scan.PlannedStep` for the scan runner. *Resuming*: given the
+:class:`staralign.core.runner.PlannedStep` for the scan runner. *Resuming*: given the
 observations already taken (a list of observation dicts in plan order, or stored observations
 carrying their ``step`` index), only the steps not yet done are yielded, in order; every taken
 observation is checked against its step (type, theodolite, target, face, circle, repeat), so a
@@ -110,6 +110,16 @@ class Step:
             d["repeat"] = self.repeat
         return d
 
+    def planned(self, tolerance_deg: float | None = None):
+        """This step as the scan runner's :class:`staralign.core.runner.PlannedStep` (payload:
+        this step); ``tolerance_deg`` goes with a ``setting``."""
+        from .runner import PlannedStep
+
+        dev = self.theodolite if self.kind != "star" else f"{self.theodolite}+{self.instrument}"
+        return PlannedStep(self.index, self.kind, self.spec(), dev, self, circle=self.circle,
+                           repeat=self.repeat, repeats=self.repeats, setting=self.setting,
+                           tolerance_deg=None if self.setting is None else tolerance_deg)
+
     def mismatch(self, obs: dict) -> str | None:
         """Why ``obs`` is not this step's observation, or ``None`` when it is."""
         if not isinstance(obs, dict):
@@ -201,6 +211,9 @@ class StandConfig:
     scan_step_deg: float = 1.0
     boresight: tuple[float, float] | None = None  #: projection theodolite's boresight (Hz, V)
     compensator_limit_arcsec: float = 240.0
+    #: how close a scan node's setting must be dialled (the reading taken is what is processed;
+    #: this keeps the nodes where the plan put them)
+    setting_tolerance_deg: float = 0.01
     #: camera model of the instrument (a ``camera`` entry of an observation file, or a
     #: :class:`staralign.core.camera.CameraModel`), used when a star observation gives only a
     #: ``pixel`` centroid
@@ -518,11 +531,8 @@ class Procedure:
 
     def steps(self, taken: Sequence = ()) -> Iterable:
         """The remaining steps as scan-runner ``PlannedStep`` objects."""
-        from .scan import PlannedStep
-
         for s in self.remaining(taken):
-            dev = s.theodolite if s.kind != "star" else f"{s.theodolite}+{s.instrument}"
-            yield PlannedStep(s.index, s.kind, s.spec(), dev, s)
+            yield s.planned(self.config.setting_tolerance_deg)
 
     def accept(self, step: Step, obs: dict) -> dict:
         """Check one observation against its step (kind, target, compensator) and return it."""

@@ -210,7 +210,7 @@ def test_op2a_matches_observations_of_a_simulated_session_document(registry):
 
 
 def test_scan_runner_drives_an_operation_plugin(registry, stand0, tmp_path):
-    from staralign.core.scan import ScanRunner
+    from staralign.core.runner import ScanRunner
     from staralign.core.store import open_store
 
     stand, truth, setup, settings = stand0
@@ -272,8 +272,8 @@ def test_op2a_plugin_through_the_serial_drivers_and_simulators(registry):
     serial-star-tracker plugins over pseudo-terminals from the simulated instruments of the
     virtual stand (one GeoCOM server per theodolite, the STL/1 tracker coupled to the
     projection theodolite); a dropped reply mid-scan is retried and the stream stays in step."""
-    from staralign.core.scan import CoupledStandTruth
     from staralign.plugins.sim_devices.servers import GeoComSim, PtyServer, StarTrackerSim
+    from staralign.sim.virtual import CoupledStandTruth
 
     stand, truth, setup, settings = make_stand(3)
     op = registry.create("stage1-op2a", settings)

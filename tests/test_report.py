@@ -107,7 +107,7 @@ def test_loop_checks_catch_a_bad_autocollimation(scanned, tmp_path):
     """Shift the T1 autocollimation on the instrument cube by 30": the face-angle misclosure
     moves by about 30" and fails, the joint and op-by-op results part; untouched, all pass."""
     from staralign.app import report
-    from staralign.core import scan as sc
+    from staralign.core import session_solve as sc
 
     def checks(db):
         s = st.open_store(db)

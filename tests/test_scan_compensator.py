@@ -2,14 +2,15 @@
 a reading taken with the compensator off (or tilted past its range) is refused, not stored,
 and the session resumes from that step."""
 import pytest
-from staralign.core import scan as sc
 from staralign.core import store as st
 from staralign.core.procedures import ProcedureError
+from staralign.core.runner import ScanRunner
+from staralign.sim import virtual as vs
 
 
 def _simulated(tmp_path):
-    params = sc.simulated_params(seed=2, points=6, delay=0)
-    sim = sc.SimulatedSession.build(params, serial=False)
+    params = vs.simulated_params(seed=2, points=6, delay=0)
+    sim = vs.SimulatedSession.build(params, serial=False)
     s = st.open_store(tmp_path / "c.sqlite")
     sid = s.create_session(operator="test", stand="virtual", operation="stage1.op2a",
                            setup={}, params=params, planned_steps=sim.procedure.total)
@@ -29,11 +30,11 @@ def test_reading_with_compensator_off_is_refused_and_scan_resumes(tmp_path):
 
     try:
         with pytest.raises(ProcedureError, match="compensator off"):
-            sc.ScanRunner(s, sid, sim.procedure, bad_at_3).run()
+            ScanRunner(s, sid, sim.procedure, bad_at_3).run()
         sess = s.get_session(sid)
         assert sess.status == "interrupted" and sess.n_observations == 3
         assert sorted(o.step for o in s.observations(sid)) == [0, 1, 2]
-        out = sc.ScanRunner(s, sid, sim.procedure, sim.measure).run()
+        out = ScanRunner(s, sid, sim.procedure, sim.measure).run()
         assert out.status == "complete"
         assert sorted(o.step for o in s.observations(sid)) == list(range(sim.procedure.total))
     finally:
@@ -52,7 +53,7 @@ def test_reading_tilted_past_the_compensator_range_is_refused(tmp_path):
 
     try:
         with pytest.raises(ProcedureError, match="compensator out of range"):
-            sc.ScanRunner(s, sid, sim.procedure, tilted).run()
+            ScanRunner(s, sid, sim.procedure, tilted).run()
         assert s.get_session(sid).n_observations == 0
     finally:
         sim.close()

@@ -6,7 +6,7 @@ import threading
 import time
 
 import pytest
-from staralign.core import scan
+from staralign.core import runner as scan
 from staralign.core import store as st
 
 
@@ -152,3 +152,44 @@ def test_delay_is_interruptible_by_abort(tmp_path):
     t0 = time.monotonic()
     out = scan.ScanRunner(s, sid, CountingProcedure(3), measure, control=ctl, delay=30).run()
     assert time.monotonic() - t0 < 5 and out.status == "interrupted" and out.done == 0
+
+
+def test_planned_step_defaults_come_from_the_spec():
+    ps = scan.PlannedStep(4, "sighting", {"type": "sighting", "theodolite": "T2",
+                                          "target": "T1", "circle": "II", "repeat": 1}, "T2")
+    assert (ps.circle, ps.repeat, ps.repeats, ps.setting, ps.tolerance_deg) == \
+        ("II", 1, 1, None, None)
+    assert ps.target == {"type": "sighting", "theodolite": "T1"}
+    bare = scan.PlannedStep(0, "sighting", {"type": "sighting"}, "T1")
+    assert (bare.circle, bare.repeat) == ("I", 0)
+
+
+def test_planned_steps_of_a_procedure_carry_what_to_do():
+    """Every planned step of a two-face, repeated op 2a says machine-readably what its
+    procedures.Step says: circle, repeat of repeats, target, and the setting of star nodes."""
+    from staralign.core import procedures as pr
+
+    cfg = pr.StandConfig(two_face=True, repeats=2, scan_points=6, boresight=(10.0, 95.0))
+    proc = pr.Op2a(cfg)
+    planned = list(proc.steps([]))
+    assert [p.index for p in planned] == [s.index for s in proc.plan]
+    kinds = set()
+    for ps, s in zip(planned, proc.plan, strict=True):
+        kinds.add(s.kind)
+        assert ps.payload is s and ps.type == s.kind
+        assert (ps.circle, ps.repeat, ps.repeats) == (s.circle, s.repeat, s.repeats)
+        if s.kind == "star":
+            hz, v = s.setting
+            assert ps.setting == (hz, v) and ps.tolerance_deg == cfg.setting_tolerance_deg
+            assert ps.target == {"type": "star", "point": s.point,
+                                 "setting": {"hz_deg": hz, "v_deg": v}}
+            assert ps.device == f"{s.theodolite}+{s.instrument}"
+        else:
+            assert ps.setting is None and ps.tolerance_deg is None and ps.device == s.theodolite
+            want = ({"type": "autocollimation", "frame": s.frame, "face": s.face}
+                    if s.kind == "autocollimation"
+                    else {"type": "sighting", "theodolite": s.target})
+            assert ps.target == want
+    assert kinds == {"sighting", "autocollimation", "star"}
+    assert {ps.circle for ps in planned} == {"I", "II"}
+    assert {ps.repeat for ps in planned} == {0, 1}

@@ -14,7 +14,7 @@ def _cli_demo(args) -> int:
     import numpy as np
     from staralign.app.gui.backend import Backend
     from staralign.core.rotations import ARCSEC, format_dms, matrix_to_rotvec
-    from staralign.core.scan import ScanControl
+    from staralign.core.runner import ScanControl
 
     n = args.points or 14
     if not 5 <= n <= 26:

@@ -30,12 +30,13 @@ def _printer(json_lines: bool):
 
 
 def _run_session(store, sid: int, sim, *, delay: float, json_lines: bool) -> int:
-    from staralign.core import scan as sc
     from staralign.core.devices import DeviceError
+    from staralign.core.runner import ScanRunner
+    from staralign.core.session_solve import solve_and_store
 
-    runner = sc.ScanRunner(store, sid, sim.procedure, sim.measure,
-                           on_observation=_printer(json_lines), delay=delay,
-                           on_finished=sc.solve_and_store)
+    runner = ScanRunner(store, sid, sim.procedure, sim.measure,
+                        on_observation=_printer(json_lines), delay=delay,
+                        on_finished=solve_and_store)
     sim.connect()
     try:
         out = runner.run()
@@ -59,7 +60,7 @@ def _run_session(store, sid: int, sim, *, delay: float, json_lines: bool) -> int
 def _scan(args) -> int:
     import getpass
 
-    from staralign.core import scan as sc
+    from staralign.sim import virtual as vs
 
     if not args.simulated:
         return error("only --simulated scans are available from the command line so far "
@@ -73,14 +74,14 @@ def _scan(args) -> int:
     if store is None:
         return 2
     try:
-        params = sc.simulated_params(seed=args.seed, points=args.points, delay=args.delay)
-        sim = sc.SimulatedSession.build(params)
+        params = vs.simulated_params(seed=args.seed, points=args.points, delay=args.delay)
+        sim = vs.SimulatedSession.build(params)
         inst = [(role, store.upsert_instrument(kind, model, serial,
                                                verification_due="2027-06-30"))
                 for role, kind, model, serial in sim.equipment()]
         sid = store.create_session(
             operator=args.operator or _user(getpass), stand=sim.layout.meta["stand"],
-            operation=sc.SIM_OPERATION, setup=sim.setup, params=params,
+            operation=vs.SIM_OPERATION, setup=sim.setup, params=params,
             planned_steps=sim.procedure.total, instruments=inst)
         if args.json_lines:
             print(json.dumps({"session": sid, "planned": sim.procedure.total,
@@ -95,8 +96,8 @@ def _scan(args) -> int:
 
 def resume(args) -> int:
     """``staralign resume SESSION``: continue from the first step not yet stored."""
-    from staralign.core import scan as sc
     from staralign.core import store as st
+    from staralign.sim import virtual as vs
 
     store = open_db_or_report(args, create=False)
     if store is None:
@@ -107,7 +108,7 @@ def resume(args) -> int:
         except st.StoreError as exc:
             return error(str(exc))
         params = sess.params or {}
-        if params.get("kind") != sc.SIM_PARAMS_KIND:
+        if params.get("kind") != vs.SIM_PARAMS_KIND:
             return error(f"session {sess.id} was not recorded by `staralign scan --simulated`; "
                          "resume it from the GUI with its devices connected")
         if sess.effective_status == "complete":
@@ -116,7 +117,7 @@ def resume(args) -> int:
             store.claim_session(sess.id)
         except st.StoreError as exc:
             return error(str(exc))
-        sim = sc.SimulatedSession.build(params)
+        sim = vs.SimulatedSession.build(params)
         delay = params.get("delay", 0.0) if args.delay is None else args.delay
         if args.json_lines:
             print(json.dumps({"session": sess.id, "planned": sim.procedure.total,

@@ -2,7 +2,8 @@
 
 Widgets import nothing from ``staralign.core`` directly; they talk to :class:`Backend` and the
 plain data classes below. There are no private copies of engine logic here: the scan is
-``staralign.core.scan`` (``SimulatedSession`` + ``ScanRunner`` + ``solve_and_store``, exactly
+``staralign.sim.virtual.SimulatedSession`` + ``staralign.core.runner.ScanRunner`` +
+``staralign.core.session_solve.solve_and_store``, exactly
 as ``staralign scan --simulated``), the live estimate ``staralign.core.solver`` (full
 ``solve`` until the session is determined, then ``IncrementalSolver.add_point`` per scan
 point), the graph ``staralign.core.frames``, the budget ``staralign.core.budget``, the planner
@@ -206,7 +207,7 @@ class _FrameGraphImpl:
 
 
 def _gui_step(ps, nodes: list[tuple[float, float]]) -> Step:
-    """A ``core.scan.PlannedStep`` (payload: ``core.procedures.Step``) as the GUI shows it."""
+    """A ``core.runner.PlannedStep`` (payload: ``core.procedures.Step``) as the GUI shows it."""
     sp, pl = ps.spec, ps.payload
     repeats = int(getattr(pl, "repeats", 1) or 1)
     if ps.type == "sighting":
@@ -225,22 +226,22 @@ def _gui_step(ps, nodes: list[tuple[float, float]]) -> Step:
 class ScanSession:
     """One Stage I op 2a session run exactly as ``staralign scan --simulated`` runs it.
 
-    The plan (B's ``procedures.Op2a`` through F's ``core.scan``) is built at once from a
+    The plan (B's ``procedures.Op2a`` through ``core.runner``) is built at once from a
     device-less ``SimulatedSession`` (pure computation); :meth:`open` (worker thread) builds
     the same session with its simulated GeoCOM / STL-1 devices on loopback, creates the store
-    record and connects the devices; :meth:`run` drives ``core.scan.ScanRunner``.
+    record and connects the devices; :meth:`run` drives ``core.runner.ScanRunner``.
     """
 
     def __init__(self, backend: Backend, n_points: int, step_deg: float = 1.0,
                  delay_s: float = 0.0):
-        from staralign.core import scan as sc
         from staralign.core import simulator
+        from staralign.sim import virtual as vs
         self.backend = backend
         self.n_points = int(n_points)
         self.delay_s = float(delay_s)
-        self.params = sc.simulated_params(seed=backend.seed, points=self.n_points,
+        self.params = vs.simulated_params(seed=backend.seed, points=self.n_points,
                                           delay=self.delay_s)
-        self.plan_sim = sc.SimulatedSession.build(self.params, serial=False)
+        self.plan_sim = vs.SimulatedSession.build(self.params, serial=False)
         lay = self.plan_sim.layout
         self.scan_task = next(t for t in lay.tasks if isinstance(t, simulator.Scan))
         nodes = (list(self.scan_task.offsets_deg) if self.scan_task.offsets_deg
@@ -261,7 +262,7 @@ class ScanSession:
         self.last: StepResult | None = None
         self.final = None          # core.solver.Solution of the stored observations
         self.prediction = None     # core.planner.Prediction of this plan (after the scan)
-        self.results: list = []    # store result ids written by core.scan.solve_and_store
+        self.results: list = []    # store result ids written by core.session_solve.solve_and_store
         self.store = None
         self.session_id: int | None = None
         self.db_path: str | None = None
@@ -304,8 +305,8 @@ class ScanSession:
         devices on loopback; built now if the operator connected nothing yet or planned
         another scan), open the store, create the session record and connect every device
         not connected yet, as ``staralign scan --simulated`` does (worker thread)."""
-        from staralign.core import scan as sc
         from staralign.core.store import open_store
+        from staralign.sim import virtual as vs
         self.sim = self.backend.device_session(self.params)
         self.db_path = self.backend.db_path()
         self.store = open_store(self.db_path)
@@ -314,15 +315,16 @@ class ScanSession:
                 for role, kind, model, serial in self.sim.equipment()]
         self.session_id = self.store.create_session(
             operator="demo operator", stand=self.sim.layout.meta["stand"],
-            operation=sc.SIM_OPERATION, setup=self.sim.setup, params=self.params,
+            operation=vs.SIM_OPERATION, setup=self.sim.setup, params=self.params,
             planned_steps=self.sim.procedure.total, instruments=inst)
         self.backend.connect_all_now()
 
     def run(self, control, on_result) -> Any:
-        """Run (or resume) with ``core.scan.ScanRunner`` until done or paused for good; device
+        """Run (or resume) with ``core.runner.ScanRunner`` until done or paused for good; device
         errors propagate (the worker pauses, and on resume calls this again: the runner
         continues from the first step not stored)."""
-        from staralign.core import scan as sc
+        from staralign.core.runner import ScanRunner
+        from staralign.core.session_solve import solve_and_store
         if self.store is None:
             self.open()
         else:
@@ -334,13 +336,13 @@ class ScanSession:
             on_result(self.accept(ev.step, ev.observation))
 
         def finished(store, sid):
-            ids = sc.solve_and_store(store, sid)
+            ids = solve_and_store(store, sid)
             self._final_from_store(store, sid)
             return ids
 
-        runner = sc.ScanRunner(self.store, self.session_id, self.sim.procedure,
-                               self.backend._measure(self.sim), control=control,
-                               on_observation=on_obs, delay=self.delay_s, on_finished=finished)
+        runner = ScanRunner(self.store, self.session_id, self.sim.procedure,
+                            self.backend._measure(self.sim), control=control,
+                            on_observation=on_obs, delay=self.delay_s, on_finished=finished)
         self._t_step = time.perf_counter()
         out = runner.run()
         self.results = list(out.results)
@@ -518,13 +520,14 @@ CORE_PARTS = {
     "devices": "staralign.core.devices",
     "plugins": "staralign.core.pluginapi",
     "store": "staralign.core.store",
-    "scan runner": "staralign.core.scan",
+    "scan runner": "staralign.core.runner",
     "export": "staralign.core.export",
     "report": "staralign.app.report",
 }
 
 WIRING = {
-    "simulator": "C's virtual stand: layout, truth, readings (through core.scan.SimulatedSession)",
+    "simulator": "C's virtual stand: layout, truth, readings "
+                 "(through sim.virtual.SimulatedSession)",
     "solver": "solve() until determined, then IncrementalSolver.add_point per scan point "
               "(worker thread); final = solve() of the stored observations",
     "scanplan": "cross nodes via core.simulator / core.procedures (planned FOV from the truth)",
@@ -585,9 +588,9 @@ class Backend:
     def _stand(self):
         with self._lock:
             if self._stand_obj is None:
-                from staralign.core import scan as sc
-                st = sc.SimulatedSession.build(
-                    sc.simulated_params(seed=self.seed, points=self.planned_points, delay=0.0),
+                from staralign.sim import virtual as vs
+                st = vs.SimulatedSession.build(
+                    vs.simulated_params(seed=self.seed, points=self.planned_points, delay=0.0),
                     serial=False)
                 lay = st.layout
                 self._proj_id = next(t.id for t in lay.theodolites if t.role == "projection")
@@ -652,7 +655,7 @@ class Backend:
                 disp = (f"{t.id}: simulated GeoCOM theodolite {name(srv)} on loopback, driven "
                         f"by {name(drv)}")
             else:
-                disp = (f"{t.id}: virtual theodolite (core.scan.StandTheodolite on "
+                disp = (f"{t.id}: virtual theodolite (sim.virtual.StandTheodolite on "
                         "core.simulator)")
             out.append(DeviceInfo(t.id, "theodolite", disp, t.role, self.is_connected(t.id),
                                   warning=self._failed.get(t.id, "")))
@@ -668,15 +671,15 @@ class Backend:
         return sim.device(dev_id)
 
     def device_session(self, params: dict | None = None):
-        """The simulated stand's live devices (``core.scan.SimulatedSession`` with serial
+        """The simulated stand's live devices (``sim.virtual.SimulatedSession`` with serial
         devices), for ``params`` (``simulated_params`` of the scan; default: the planned
         scan). Built on first use; rebuilt when a scan with another seed or number of points
         is planned, reconnecting the devices that were connected. Blocking: not on the GUI
         thread."""
-        from staralign.core import scan as sc
+        from staralign.sim import virtual as vs
         with self._dev_lock:
             if params is None:
-                params = sc.simulated_params(seed=self.seed, points=self.planned_points,
+                params = vs.simulated_params(seed=self.seed, points=self.planned_points,
                                              delay=0.0)
             key = (int(params["seed"]), int(params["points"]), params.get("procedure"))
             with self._lock:
@@ -689,7 +692,7 @@ class Backend:
                     self._sim = None
                     self._connected.clear()
                 sim.close()
-            sim = sc.SimulatedSession.build(params, serial=True)
+            sim = vs.SimulatedSession.build(params, serial=True)
             with self._lock:
                 self._sim, self._sim_key = sim, key
                 self.planned_points = int(params["points"])

@@ -1,7 +1,7 @@
 """The main window: operator workflow (devices, wizard, scan, live views, results, log) and the
 engineer's frame explorer. Computes nothing: the backend and the scan worker do.
 
-Startup: the window is built from light widgets and shown at once; the engine (core.scan,
+Startup: the window is built from light widgets and shown at once; the engine (core.runner,
 scipy), the plugins, pyqtgraph, pyvista/VTK and the budget are imported by a background thread
 (:class:`_Prefetch`) and the heavy panels are put in place stage by stage on the GUI thread as
 their imports finish (:meth:`MainWindow._load_step`). The engine and the plugins load first:

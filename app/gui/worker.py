@@ -38,7 +38,7 @@ class _ScanJob(QObject):
 
     @Slot()
     def run(self) -> None:
-        from staralign.core.scan import ScanAborted
+        from staralign.core.runner import ScanAborted
         errors = _device_errors()
         s = self.session
         try:
@@ -88,7 +88,7 @@ class ScanWorker(QObject):
 
     def __init__(self, session: ScanSession, parent=None):
         super().__init__(parent)
-        from staralign.core.scan import ScanControl
+        from staralign.core.runner import ScanControl
         self.session = session
         self.control = ScanControl()
         self.thread = QThread()

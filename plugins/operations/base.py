@@ -10,7 +10,7 @@ stepwise interface :class:`SteppedOperation`:
   back), ``instruction`` and ``spec()`` (observation-file keys without the readings); the
   built-in Stage I operations give :class:`staralign.core.procedures.Step` objects;
 * ``total`` and ``steps(taken)``: the remaining steps as scan-runner ``PlannedStep`` objects
-  (:class:`staralign.core.scan.ScanRunner` drives them and stores each observation);
+  (:class:`staralign.core.runner.ScanRunner` drives them and stores each observation);
 * ``begin(setup=None, taken=(), graph=None) -> OperationRun``: a run in progress. ``run.step``
   is the step waiting for an observation (``None`` when all are taken), ``run.accept(obs)``
   takes one observation-file dict and returns the next step, ``run.result()`` the

@@ -300,12 +300,9 @@ class Stage1Operation(_Stage1Base):
         return out
 
     def steps(self, taken: Sequence = ()):
-        """The remaining steps as :class:`staralign.core.scan.PlannedStep` (scan runner)."""
-        from staralign.core.scan import PlannedStep
-
+        """The remaining steps as :class:`staralign.core.runner.PlannedStep` (scan runner)."""
         for s in self.remaining(taken):
-            dev = s.theodolite if s.kind != "star" else f"{s.theodolite}+{s.instrument}"
-            yield PlannedStep(s.index, s.kind, s.spec(), dev, s)
+            yield s.planned(self.plan_config.setting_tolerance_deg)
 
     # -- stepwise
     def begin(self, setup: Any = None, taken: Sequence = (), graph=None) -> GeneratorRun:

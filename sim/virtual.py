@@ -1,234 +1,24 @@
-"""Scan runner: drives a procedure through devices and stores each observation as it is taken.
+"""The virtual stand in process: a complete Stage I op 2a session on the simulator.
 
-Qt-free; usable from the CLI and from a GUI worker thread. The contract that makes a scan
-crash-safe:
-
-1. the procedure is *resumable*: given the observations already stored for the session it
-   yields the remaining steps, each with its index in the plan;
-2. each observation is written in its own durable transaction
-   (:meth:`staralign.core.store.SessionStore.add_observation`) and only then acknowledged
-   (``on_observation`` callback, e.g. a JSON line on stdout);
-3. ``(session, step)`` is unique in the store, so a step can never be stored twice.
-
-Killed at any moment, a session therefore holds a prefix of its plan, every acknowledged
-observation is in it, and :meth:`ScanRunner.run` on a fresh process continues with the first
-step not yet stored.
-
-Hooks: :class:`ScanControl` (thread-safe pause / resume / abort, checked between steps and
-during the inter-step delay), ``progress(done, total, step)`` and ``on_observation(event)``.
+Mutual sightings, autocollimations on the instrument and bracket cubes, the crosshair scan.
+The readings go through objects implementing the device Protocols of
+:mod:`staralign.core.devices` (Theodolite, StarTracker) backed directly by the simulator
+(:mod:`staralign.core.simulator`); the projection theodolite and the star tracker can instead
+sit behind the simulated GeoCOM and STL/1 servers, read by the real drivers. The noise of
+step k is drawn from ``default_rng([seed, 1, k])``, so a resumed session reproduces exactly
+the observations an uninterrupted run would have taken, and the stand itself is rebuilt from
+the stored seed.
 """
 from __future__ import annotations
 
 import math
-import threading
-from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, field
-from typing import Any, Protocol
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
-from staralign.core.store import SessionStore, StoredObservation, StoreError
-
-
-@dataclass(frozen=True)
-class PlannedStep:
-    """One step of a plan: what to measure (observation-file keys without the readings).
-
-    ``spec`` holds e.g. ``{"type": "autocollimation", "theodolite": "T1", "frame": "st1.cube",
-    "face": "+X", "circle": "I", "repeat": 0}``; ``device`` names the device that takes it.
-    ``payload`` is the procedure's own step object (opaque to the runner).
-    """
-
-    index: int
-    type: str
-    spec: dict
-    device: str
-    payload: Any = None
-
-
-class Procedure(Protocol):
-    """A resumable step generator."""
-
-    #: total number of steps of the plan
-    total: int
-
-    def steps(self, taken: Sequence[StoredObservation]) -> Iterable[PlannedStep]:
-        """The steps still to take, in order, given the observations already stored."""
-
-
-#: takes one step on the devices and returns the observation (observation-file dict)
-Measure = Callable[[PlannedStep], dict]
-
-
-@dataclass(frozen=True)
-class ScanEvent:
-    """An acknowledged observation: it is durably stored when this is delivered."""
-
-    session_id: int
-    step: int
-    type: str
-    observation_id: int
-    observation: dict
-    device: str
-    taken: str
-    done: int
-    total: int
-
-    def as_json(self) -> dict:
-        return {"session": self.session_id, "step": self.step, "type": self.type,
-                "id": self.observation_id, "device": self.device, "taken": self.taken,
-                "done": self.done, "total": self.total, "observation": self.observation}
-
-
-@dataclass
-class ScanOutcome:
-    session_id: int
-    status: str  # "complete" or "interrupted"
-    taken_now: int  # observations stored by this run
-    done: int  # observations stored in total
-    total: int
-    error: str | None = None
-    results: list = field(default_factory=list)
-
-
-class ScanAborted(Exception):
-    pass
-
-
-class ScanControl:
-    """Thread-safe pause / resume / abort for a running scan."""
-
-    def __init__(self) -> None:
-        self._run = threading.Event()
-        self._run.set()
-        self._abort = threading.Event()
-
-    def pause(self) -> None:
-        self._run.clear()
-
-    def resume(self) -> None:
-        self._run.set()
-
-    def abort(self) -> None:
-        self._abort.set()
-        self._run.set()
-
-    @property
-    def paused(self) -> bool:
-        return not self._run.is_set()
-
-    @property
-    def aborted(self) -> bool:
-        return self._abort.is_set()
-
-    def checkpoint(self) -> None:
-        """Block while paused; raise :class:`ScanAborted` once aborted."""
-        while not self._run.wait(0.1):
-            pass
-        if self._abort.is_set():
-            raise ScanAborted("scan aborted by the operator")
-
-    def sleep(self, seconds: float) -> None:
-        """Sleep ``seconds`` unless aborted meanwhile (pauses are honoured afterwards)."""
-        if seconds > 0 and self._abort.wait(seconds):
-            raise ScanAborted("scan aborted by the operator")
-        self.checkpoint()
-
-
-class ScanRunner:
-    """Run (or resume) one session of ``procedure`` on the devices behind ``measure``."""
-
-    def __init__(self, store: SessionStore, session_id: int, procedure: Procedure,
-                 measure: Measure, *, control: ScanControl | None = None,
-                 on_observation: Callable[[ScanEvent], None] | None = None,
-                 progress: Callable[[int, int, PlannedStep | None], None] | None = None,
-                 delay: float = 0.0,
-                 on_finished: Callable[[SessionStore, int], list] | None = None) -> None:
-        self.store = store
-        self.session_id = session_id
-        self.procedure = procedure
-        self.measure = measure
-        self.control = control or ScanControl()
-        self.on_observation = on_observation
-        self.progress = progress
-        self.delay = float(delay)
-        self.on_finished = on_finished
-
-    def run(self) -> ScanOutcome:
-        total = int(self.procedure.total)
-        taken = self.store.observations(self.session_id)
-        stored_steps = {o.step for o in taken}
-        done = len(taken)
-        taken_now = 0
-        if self.progress:
-            self.progress(done, total, None)
-        try:
-            for step in self.procedure.steps(taken):
-                if step.index in stored_steps:
-                    raise StoreError(f"procedure asked again for step {step.index}, "
-                                     "which is already stored")
-                self.control.sleep(self.delay)
-                obs = dict(self.measure(step))
-                obs.setdefault("type", step.type)
-                accept = getattr(self.procedure, "accept", None)
-                if accept is not None and step.payload is not None:
-                    obs = dict(accept(step.payload, obs))  # the procedure's own checks
-                if obs["type"] != step.type:
-                    raise StoreError(f"step {step.index}: measured a {obs['type']!r}, "
-                                     f"plan says {step.type!r}")
-                when = _now()
-                oid = self.store.add_observation(self.session_id, step.index, obs,
-                                                 device=step.device, taken=when)
-                # durable from here on: acknowledge
-                stored_steps.add(step.index)
-                done += 1
-                taken_now += 1
-                stored = StoredObservation(oid, self.session_id, step.index, step.type,
-                                           step.device, obs.get("circle"),
-                                           int(obs.get("repeat", 0)), when, obs, False)
-                taken.append(stored)
-                if self.on_observation:
-                    self.on_observation(ScanEvent(self.session_id, step.index, step.type, oid,
-                                                  obs, step.device, when, done, total))
-                if self.progress:
-                    self.progress(done, total, step)
-        except ScanAborted as exc:
-            self.store.set_status(self.session_id, "interrupted", why=str(exc))
-            return ScanOutcome(self.session_id, "interrupted", taken_now, done, total,
-                               error=str(exc))
-        except BaseException as exc:
-            # device failure, KeyboardInterrupt...: leave a resumable session behind
-            try:
-                self.store.set_status(self.session_id, "interrupted",
-                                      why=f"{type(exc).__name__}: {exc}")
-            except Exception:
-                pass
-            raise
-        missing = total - len(stored_steps)
-        if missing:
-            why = f"procedure ended with {missing} of {total} steps not taken"
-            self.store.set_status(self.session_id, "interrupted", why=why)
-            return ScanOutcome(self.session_id, "interrupted", taken_now, done, total, why)
-        results = self.on_finished(self.store, self.session_id) if self.on_finished else []
-        self.store.set_status(self.session_id, "complete")
-        return ScanOutcome(self.session_id, "complete", taken_now, done, total,
-                           results=list(results or []))
-
-
-def _now() -> str:
-    from staralign.core.store import utc_now
-
-    return utc_now()
-
-
-
-# =========================================================================== simulated stand
-#
-# A complete Stage I op 2a session on the virtual stand (staralign.core.simulator): mutual
-# sightings, autocollimations on the instrument and bracket cubes, the crosshair scan. The
-# readings go through objects implementing the device Protocols of staralign.core.devices
-# (Theodolite, StarTracker) backed directly by the simulator. The noise of step k is drawn from
-# ``default_rng([seed, k])``, so a resumed session reproduces exactly the observations an
-# uninterrupted run would have taken, and the stand itself is rebuilt from the stored seed.
+from staralign.core.runner import PlannedStep
+from staralign.core.store import StoredObservation, StoreError
 
 SIM_OPERATION = "stage1.op2a"
 SIM_PARAMS_KIND = "simulated-stage1-op2a"
@@ -400,9 +190,10 @@ class TaskProcedure:
                 for p, (hz, v) in enumerate(task.settings(hz0, v0)):
                     spec = {"type": "star", "theodolite": task.theodolite,
                             "instrument": task.instrument, "point": p, "circle": "I"}
+                    setting = (float(hz) % 360.0, float(v))
                     steps.append(PlannedStep(len(steps), "star", spec,
                                              f"{task.theodolite}+{task.instrument}",
-                                             payload=(float(hz) % 360.0, float(v))))
+                                             payload=setting, setting=setting))
             else:
                 raise TypeError(f"unknown task {task!r}")
         self.plan = steps
@@ -464,12 +255,10 @@ class SimulatedSession:
     def _attach_serial_devices(self) -> None:
         """Put the projection theodolite and the star tracker behind the simulated GeoCOM and
         STL/1 servers (loopback TCP, pyserial ``socket://``) driven by the real drivers."""
-        try:
-            from staralign.plugins.leica_geocom.driver import LeicaGeoCOMTheodolite
-            from staralign.plugins.serial_star_tracker.driver import SerialStarTracker
-            from staralign.plugins.sim_devices.servers import start_sim_devices
-        except ImportError:
-            return
+        from staralign.plugins.leica_geocom.driver import LeicaGeoCOMTheodolite
+        from staralign.plugins.serial_star_tracker.driver import SerialStarTracker
+        from staralign.plugins.sim_devices.servers import start_sim_devices
+
         proj = next(t.id for t in self.layout.theodolites if t.role == "projection")
         coupled = CoupledStandTruth(self.stand, proj, self.tracker.iid)
         self._coupled = coupled
@@ -562,8 +351,9 @@ class SimulatedSession:
         elif step.type == "autocollimation":
             s_theo = -st.to_theodolite(tid, st.face_normal_stand(spec["frame"], spec["face"]))
         elif step.type == "star":
-            setting = getattr(step.payload, "setting", step.payload)  # procedures.Step or tuple
-            hz_set, v_set = setting
+            if step.setting is None:
+                raise ValueError(f"step {step.index}: a star step without a setting to dial")
+            hz_set, v_set = step.setting
             s_true = st.projected_direction(tid, hz_set, v_set, circle)
             s_theo = st.to_theodolite(tid, s_true)
         else:
@@ -610,15 +400,11 @@ def simulated_params(*, seed: int, points: int, delay: float,
     """Parameters stored with a simulated session; enough to rebuild it exactly on resume.
 
     ``procedure``: ``"procedures.Op2a"`` (Table 2 op 2a of :mod:`staralign.core.procedures`,
-    the default when that module is present) or ``"simulator.tasks"`` (the simulator's own
+    the default) or ``"simulator.tasks"`` (the simulator's own
     Stage I task list: also the bracket cube and all three mutual sightings).
     """
     if procedure is None:
-        try:
-            from staralign.core import procedures  # noqa: F401
-            procedure = "procedures.Op2a"
-        except ImportError:
-            procedure = "simulator.tasks"
+        procedure = "procedures.Op2a"
     if procedure not in ("procedures.Op2a", "simulator.tasks"):
         raise ValueError(f"unknown procedure {procedure!r}")
     return {"kind": SIM_PARAMS_KIND, "simulated": True, "seed": int(seed),
@@ -644,84 +430,3 @@ def _procedure(params: dict, layout, truth, stand):
         scan_step_deg=float(scan.step_deg),
         boresight=stand.boresight_reading(scan.theodolite, inst.id))
     return pr.Op2a(cfg)
-
-
-# =========================================================================== results
-
-def operation_label(kinds: dict[str, str], instruments: dict[str, str], src: str,
-                    dst: str) -> str:
-    """Table 2 operation a transition belongs to (``kinds``: frame id -> kind; ``instruments``:
-    internal frame id -> instrument id)."""
-    ks, kd = kinds.get(src), kinds.get(dst)
-    if ks == "internal" and kd == "cube":
-        inst = instruments.get(src, "")
-        return "stage1.op2a" if dst.startswith(inst + ".") else "stage1.op2b"
-    if ks == "cube" and kd == "cube":
-        return "stage1.op2b"
-    if "mount" in (ks, kd):
-        return "stage1.op1" if "internal" not in (ks, kd) else "stage1.op3"
-    return "transition"
-
-
-def solve_and_store(store: SessionStore, session_id: int, *, reuse: bool = True) -> list[int]:
-    """Solve the session's (non-excluded) observations and store the solution (chi-square,
-    residuals per stored step), every transition with its covariance and provenance, and the
-    frame-graph snapshot, in one transaction. Returns the new result ids.
-
-    ``reuse`` (default): when the latest stored solution was made by this solver from exactly
-    the observations (ids) in use now, nothing is added and its result ids are returned, so a
-    scan killed between storing its solution and being marked complete, then resumed, does not
-    get a second, identical solution. ``reuse=False`` always adds a new solution.
-    """
-    from staralign.core import export, obsfile, solver
-
-    doc = export.observation_document(store, session_id)
-    steps = [o["step"] for o in doc["observations"]]
-    ids = {o.step: o.id for o in store.observations(session_id)}
-    used = [ids[k] for k in steps]
-    if reuse:
-        sols = store.solutions(session_id)
-        if (sols and sols[-1].solver == SOLVER_NAME
-                and sols[-1].summary.get("observations") == used):
-            return [r.id for r in store.results(session_id, sols[-1].id)]
-    session = obsfile.from_dict(doc)
-    sol = solver.solve(session)
-    kinds = {f.id: f.kind for f in session.frames}
-    insts = {i.frame: i.id for i in session.instruments}
-    residuals = []
-    for r in sol.residuals:
-        step = steps[r.observation]
-        residuals.append({"step": step, "observation_id": ids[step], "part": r.part,
-                          "type": r.type, "arcsec": list(r.arcsec),
-                          "normalised": list(r.normalised), "outlier": r.outlier})
-    summary = {"dof": sol.dof, "iterations": sol.iterations, "p_value": sol.p_value,
-               "azimuth_deg": sol.azimuth_deg, "azimuth_sigma_arcsec": sol.azimuth_sigma_arcsec,
-               "vertical_checks": [dict(vc.__dict__) for vc in sol.vertical_checks],
-               "warnings": list(sol.warnings), "n_outliers": len(sol.outliers),
-               "observations": used}
-    results = []
-    for t in sol.transitions:
-        op = operation_label(kinds, insts, t.frm, t.to)
-        results.append({"operation": op, "src": t.frm, "dst": t.to, "matrix": t.matrix,
-                        "covariance": t.cov, "covariance_axes": "src",
-                        "provenance": {"observations": used, "operation": op,
-                                       "solver": SOLVER_NAME,
-                                       "chi2": sol.chi2, "dof": sol.dof}})
-    graph = None
-    try:
-        from staralign.core.frames import FrameGraph
-    except ImportError:
-        FrameGraph = None  # noqa: N806
-    if FrameGraph is not None:
-        # the solution id is not known before the insert: the graph's provenance names the
-        # session and the observations; the snapshot's label names the solution
-        g = FrameGraph()
-        sol.to_frame_graph(g, provenance={"session": session_id, "observations": len(used)})
-        graph = g.to_dict()
-    _, rids = store.add_solution(session_id, solver=SOLVER_NAME, chi2=sol.chi2, dof=sol.dof,
-                                 residuals=residuals, summary=summary, results=results,
-                                 frame_graph=graph)
-    return rids
-
-
-SOLVER_NAME = "staralign.core.solver.solve"
