@@ -96,6 +96,21 @@ def test_errors_are_typed(reply, exc, text):
         assert isinstance(ei.value.code, int) and ei.value.name.startswith("GRC_")
 
 
+def test_fine_adjust_transcript_and_no_target():
+    """AUT_FineAdjust 9037 carries dSrchHz, dSrchV (radians) and bDummy = 0; 8710 (nothing in
+    the search window) is an error naming GRC_AUT_NO_TARGET."""
+    script = [
+        (q(9037, 1, f"{0.0087!r},{0.005!r},0"), b"%R1P,0,1:0\r\n"),
+        (q(9037, 2, f"{0.001!r},{0.002!r},0"), b"%R1P,0,2:8710\r\n"),
+    ]
+    with expected_protocol(LeicaGeoCOMTheodolite, script) as th:
+        assert isinstance(th, dv.AutoPointingTheodolite)
+        th.fine_adjust(dv.FineAdjust(0.0087, 0.005))
+        with pytest.raises(dv.InstrumentError, match="8710 GRC_AUT_NO_TARGET") as ei:
+            th.fine_adjust(dv.FineAdjust(0.001, 0.002))
+    assert ei.value.code == 8710 and "AUT_FineAdjust" in str(ei.value)
+
+
 def test_late_reply_is_never_taken_for_the_next_one():
     """Request k times out; its reply arrives just before the reply to k+1 (scripted)."""
     script = [
@@ -208,6 +223,8 @@ def test_return_code_table_matches_the_geocom_reference():
     ref = {1283: "TMC_NO_FULL_CORRECTION", 1284: "TMC_ACCURACY_GUARANTEE",
            1285: "TMC_ANGLE_OK", 1288: "TMC_ANGLE_NOT_FULL_CORR",
            1289: "TMC_ANGLE_NO_ACC_GUARANTY", 1290: "TMC_ANGLE_ERROR", 1293: "TMC_BUSY"}
+    ref.update({8704: "AUT_TIMEOUT", 8708: "AUT_INCACC", 8709: "AUT_DEV_ERROR",
+                8710: "AUT_NO_TARGET", 8711: "AUT_MULTIPLE_TARGETS", 8716: "AUT_ACCURACY"})
     for code, name in ref.items():
         assert geocom.code_name(code) == "GRC_" + name
     assert geocom.ANGLE_WARNINGS == {1283, 1284, 1285, 1288, 1289}

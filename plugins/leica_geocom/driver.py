@@ -3,8 +3,9 @@
 RPCs used: COM_NullProc (0) on connect, TMC_GetAngle1 (2003: Hz, V, angle accuracy, time, cross
 and length inclination, inclination accuracy, time, face), TMC_GetInclineSwitch (2007),
 TMC_GetFace (2026), CSV_GetInstrumentName (5004), CSV_GetInstrumentNo (5003), CSV_GetSWVersion
-(5034), AUT_MakePositioning (9027), AUT_ChangeFace (9028). Angles travel in radians; Hz
-increases clockwise, V is the zenith angle; face 0 is circle I.
+(5034), AUT_MakePositioning (9027), AUT_ChangeFace (9028), AUT_FineAdjust (9037: dSrchHz,
+dSrchV, bDummy). Angles travel in radians; Hz increases clockwise, V is the zenith angle; face 0
+is circle I.
 """
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ from staralign.core.devices import (
     ChangeFace,
     DeviceProtocolError,
     DeviceWarning,
+    FineAdjust,
     GetIdentity,
     Identity,
     InstrumentError,
@@ -41,7 +43,8 @@ def _check_rc(reply: GeoComReply, request: str, warn_ok: frozenset[int] = frozen
 
 
 class LeicaGeoCOMTheodolite:
-    """A Leica instrument speaking GeoCOM. ``transport`` may be injected (tests, bridges)."""
+    """A Leica instrument speaking GeoCOM (:class:`~staralign.core.devices.AutoPointingTheodolite`:
+    motorised, with fine pointing). ``transport`` may be injected (tests, bridges)."""
 
     device_type = "theodolite"
 
@@ -150,3 +153,15 @@ class LeicaGeoCOMTheodolite:
         cmd = cmd if cmd is not None else ChangeFace()
         r = self._rpc(9028, (0, 0, 0), cmd.timeout_s)
         _check_rc(r, "AUT_ChangeFace")
+
+    def fine_adjust(self, cmd: FineAdjust | None = None) -> None:
+        """Lock the telescope onto the target near its current pointing (AUT_FineAdjust).
+
+        The search ranges ``cmd.search_hz`` / ``cmd.search_v`` (radians) are GeoCOM's
+        ``dSrchHz`` / ``dSrchV``: the instrument searches at most that far from the current
+        pointing on each axis. Nothing found: :class:`InstrumentError` 8710
+        ``GRC_AUT_NO_TARGET`` (the instrument turns back to where it started).
+        """
+        cmd = cmd if cmd is not None else FineAdjust()
+        r = self._rpc(9037, (float(cmd.search_hz), float(cmd.search_v), False), cmd.timeout_s)
+        _check_rc(r, "AUT_FineAdjust")

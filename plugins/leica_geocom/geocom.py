@@ -17,7 +17,8 @@ Return-code names and meanings follow the Leica GeoCOM reference manuals (TPS110
 cross-checked against geocompy's ``tps1200p/grc.py``): the TMC codes 1283
 ``TMC_NO_FULL_CORRECTION``, 1284 ``TMC_ACCURACY_GUARANTEE``, 1285 ``TMC_ANGLE_OK``, 1288
 ``TMC_ANGLE_NOT_FULL_CORR`` and 1289 ``TMC_ANGLE_NO_ACC_GUARANTY`` come with valid angles;
-1290 ``TMC_ANGLE_ERROR`` does not.
+1290 ``TMC_ANGLE_ERROR`` does not. The AUT codes 8704..8716 (8710 ``AUT_NO_TARGET``: a fine
+adjustment found nothing in its search window) are errors.
 """
 from __future__ import annotations
 
@@ -41,6 +42,7 @@ RPC_NAMES = {
     5034: "CSV_GetSWVersion",
     9027: "AUT_MakePositioning",
     9028: "AUT_ChangeFace",
+    9037: "AUT_FineAdjust",
 }
 
 #: return codes: code -> (name, meaning)
@@ -91,9 +93,16 @@ RETURN_CODES: dict[int, tuple[str, str]] = {
     3108: ("GRC_COM_SRVR_IS_SLEEPING", "instrument is asleep"),
     3109: ("GRC_COM_SRVR_IS_OFF", "instrument has shut down"),
     8704: ("GRC_AUT_TIMEOUT", "position not reached"),
+    8705: ("GRC_AUT_DETENT_ERROR", "positioning not possible due to mounted EDM"),
     8706: ("GRC_AUT_ANGLE_ERROR", "angle measurement error"),
     8707: ("GRC_AUT_MOTOR_ERROR", "motorisation error (no motor?)"),
     8708: ("GRC_AUT_INCACC", "position not exactly reached"),
+    8709: ("GRC_AUT_DEV_ERROR", "deviation measurement error"),
+    8710: ("GRC_AUT_NO_TARGET", "no target found in the search window"),
+    8711: ("GRC_AUT_MULTIPLE_TARGETS", "multiple targets found"),
+    8712: ("GRC_AUT_BAD_ENVIRONMENT", "bad environment conditions"),
+    8713: ("GRC_AUT_DETECTOR_ERROR", "error in target acquisition"),
+    8714: ("GRC_AUT_NOT_ENABLED", "target acquisition not enabled"),
     8716: ("GRC_AUT_ACCURACY", "target position not exactly reached"),
 }
 

@@ -343,10 +343,17 @@ class PtyServer(_LineProtocol):
 # --------------------------------------------------------------------------- GeoCOM
 
 _REQ = re.compile(r"^%R1Q,(\d+)(?:,(\d+))?(?:,\d+)?:(.*)$")
+#: GeoCOM GRC_AUT_NO_TARGET: AUT_FineAdjust found no target in its search window
+AUT_NO_TARGET = 8710
 
 
 class GeoComSim:
-    """GeoCOM instrument behaviour on a :class:`SimStand` (the TMC/AUT/CSV subset we use)."""
+    """GeoCOM instrument behaviour on a :class:`SimStand` (the TMC/AUT/CSV subset we use).
+
+    AUT_FineAdjust (9037) calls the stand's ``fine_adjust(search_hz, search_v) -> bool``
+    (radians; the stand locks the telescope on the nearest target within the window and says
+    whether it found one); a stand without that method has no targets: 8710 AUT_NO_TARGET.
+    """
 
     def __init__(self, stand: SimStand, name: str = "TS30 SIM"):
         self.stand = stand
@@ -403,6 +410,17 @@ class GeoComSim:
             return 0, []
         if rpc == 9028:
             st.change_face()
+            return 0, []
+        if rpc == 9037:  # AUT_FineAdjust(dSrchHz, dSrchV, bDummy)
+            try:
+                search_hz, search_v = float(params[0]), float(params[1])
+            except (IndexError, ValueError):
+                return 2, []  # GRC_IVPARAM
+            if not (search_hz >= 0.0 and search_v >= 0.0):
+                return 2, []
+            fine_adjust = getattr(st, "fine_adjust", None)  # a stand without targets finds none
+            if fine_adjust is None or not fine_adjust(search_hz, search_v):
+                return AUT_NO_TARGET, []
             return 0, []
         return None, []
 
