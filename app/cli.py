@@ -15,7 +15,7 @@ from staralign import __version__
 #: sub-command modules in help order; each is staralign.app.commands.<name>
 COMMAND_MODULES = [
     "demo", "simulate", "solve", "plan", "budget", "chain", "montecarlo", "flight", "plugins",
-    "device", "scan", "sessions", "export", "report", "gui",
+    "device", "stand", "scan", "sessions", "export", "report", "gui",
 ]
 
 
