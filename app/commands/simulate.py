@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import importlib
 
-STAGES = ["stage1", "stage2", "stage3", "devices"]
+STAGES = ["stage1", "stage2", "stage3", "devices", "stand"]
 
 
 def register(sub) -> None:

@@ -1,0 +1,132 @@
+"""``staralign simulate stand``: the whole virtual stand of one seed on serial ports.
+
+Serves every theodolite of the virtual stand (GeoCOM, motorised: positioning, change of face,
+fine pointing) and its star tracker (STL/1), all coupled through one truth
+(:mod:`staralign.sim.stand_server`), each on its own pseudo-terminal (``--pty``, POSIX) or
+loopback TCP port; writes the matching stand profile (``--stand-out``) and, for tests, the
+truth (``--truth-out``); prints the ports and serves until Ctrl-C / SIGTERM (or ``--seconds``).
+If a simulated unplug gives a pty a new name, the new name is printed and the stand profile
+rewritten.
+"""
+from __future__ import annotations
+
+import json
+import signal
+import sys
+import threading
+import time
+
+from staralign.app.commands import _argtypes
+
+PROTOCOLS = {"theodolite": ("GeoCOM", "leica-geocom"),
+             "star_tracker": ("STL/1", "serial-star-tracker")}
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "stand", help="serve the whole virtual stand (GeoCOM theodolites, STL/1 star tracker) "
+                      "on serial ports and write its stand profile",
+        description="Serve every theodolite (GeoCOM, motorised, with positioning and fine "
+                    "pointing) and the star tracker (STL/1) of the virtual stand of one seed, "
+                    "coupled through one truth, each on its own pseudo-terminal (--pty) or "
+                    "loopback TCP port; write the matching stand profile (--stand-out) and the "
+                    "truth (--truth-out, for tests: no estimator reads it); serve until Ctrl-C "
+                    "or SIGTERM.")
+    p.add_argument("--pty", action="store_true",
+                   help="serve on pseudo-terminal serial ports (/dev/pts/N, POSIX) instead of "
+                        "loopback TCP (socket://127.0.0.1:PORT)")
+    p.add_argument("--stand-out", metavar="FILE",
+                   help="write the stand profile of the served stand here (atomically)")
+    p.add_argument("--truth-out", metavar="FILE",
+                   help="write the truth ({\"transitions\": [...]}) here, for tests")
+    p.add_argument("--seed", type=_argtypes.seed, default=0,
+                   help="seed of the stand's truth and noise (default 0)")
+    p.add_argument("--seconds", type=_argtypes.nonneg_float, default=0.0, metavar="S",
+                   help="stop after this many seconds (default 0: run until interrupted)")
+    p.add_argument("--json", action="store_true",
+                   help="print the ports as one JSON line on stdout")
+    p.set_defaults(func=run)
+
+
+def _error(msg: str) -> int:
+    print(f"staralign simulate stand: {msg}", file=sys.stderr)
+    return 2
+
+
+def _devices(served) -> dict[str, dict]:
+    layout = served.shared.layout
+    kinds = {t.id: "theodolite" for t in layout.theodolites}
+    kinds.update({i.id: "star_tracker" for i in layout.instruments})
+    out = {}
+    for dev_id, url in served.ports().items():
+        protocol, plugin = PROTOCOLS[kinds[dev_id]]
+        out[dev_id] = {"url": url, "kind": kinds[dev_id], "protocol": protocol,
+                       "plugin": plugin}
+    return out
+
+
+def run(args) -> int:
+    if not args.seconds >= 0:  # also refuses NaN
+        return _error(f"--seconds must be zero or positive, got {args.seconds}")
+    from staralign.sim import stand_server
+
+    transport = "pty" if args.pty else "socket"
+    try:
+        served = stand_server.serve_stand(args.seed, transport)
+    except OSError as exc:
+        return _error(f"cannot start the simulated stand: {exc}")
+    stop = threading.Event()
+    restore = None
+    if threading.current_thread() is threading.main_thread():
+        restore = signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    try:
+        try:
+            if args.truth_out:
+                stand_server.write_json_atomic(args.truth_out,
+                                               stand_server.truth_document(served.shared))
+            if args.stand_out:
+                stand_server.write_json_atomic(args.stand_out, stand_server.stand_profile(served))
+        except OSError as exc:
+            return _error(f"cannot write {exc.filename or 'the output'}: {exc.strerror or exc}")
+        devices = _devices(served)
+        if args.json:
+            print(json.dumps({"transport": transport, "seed": args.seed, "devices": devices,
+                              "stand": args.stand_out, "truth": args.truth_out}), flush=True)
+        else:
+            for dev_id, d in devices.items():
+                print(f"{dev_id:<4} ({d['protocol']}, {d['plugin']}): {d['url']}", flush=True)
+            if args.stand_out:
+                print(f"stand profile: {args.stand_out}", flush=True)
+                print(f"try: staralign scan --stand {args.stand_out} --op stage1-op2a "
+                      "--db session.sqlite", flush=True)
+            if args.truth_out:
+                print(f"truth (for tests): {args.truth_out}", flush=True)
+            until = "Ctrl-C" if not args.seconds else f"{args.seconds:g} s or Ctrl-C"
+            print(f"serving until {until}", file=sys.stderr, flush=True)
+        shown = served.ports()
+        t0 = time.monotonic()
+        while not stop.is_set() and (not args.seconds or time.monotonic() - t0 < args.seconds):
+            stop.wait(min(0.2, args.seconds or 0.2))
+            now = served.ports()  # a pty re-plugged after a disconnect may get a new name
+            for dev_id, url in now.items():
+                if url != shown[dev_id]:
+                    if args.json:
+                        print(json.dumps({"changed": {dev_id: {"url": url}}}), flush=True)
+                    else:
+                        print(f"{dev_id} port is now {url} (re-plugged after a disconnect)",
+                              flush=True)
+            if now != shown and args.stand_out:
+                try:
+                    stand_server.write_json_atomic(args.stand_out,
+                                                   stand_server.stand_profile(served))
+                except OSError as exc:
+                    print(f"staralign simulate stand: cannot rewrite {args.stand_out}: {exc}",
+                          file=sys.stderr, flush=True)
+            shown = now
+    except KeyboardInterrupt:
+        pass
+    finally:
+        served.stop()
+        if restore is not None:
+            signal.signal(signal.SIGTERM, restore)
+    return 0
