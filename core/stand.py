@@ -404,6 +404,8 @@ def _normal(c: _Collector, where: str, v: Any) -> Vec3 | None:
     if abs(n - 1.0) > NORMAL_TOL:
         c.add(where, f"must be a unit vector (within {NORMAL_TOL:g}), its norm is {n:.6g}")
         return None
+    if abs(n - 1.0) < 1e-14:  # already unit: kept bit for bit (lossless round trip)
+        return (xs[0], xs[1], xs[2])
     return (xs[0] / n, xs[1] / n, xs[2] / n)
 
 
@@ -471,6 +473,8 @@ def from_dict(doc: Any, where: str | None = None) -> StandProfile:
 
     # frames first: theodolite nominal keys and instruments refer to them
     frames: list[FrameEntry] = []
+    #: every frame id given, with its kind (also for entries with problems: no cascades)
+    frame_kind: dict[str, str | None] = {}
     for k, f in enumerate(_entries(c, doc, "frames", False)):
         w = f"frames[{k}]"
         if _obj(c, w, f, required=True) is None:
@@ -482,6 +486,8 @@ def from_dict(doc: Any, where: str | None = None) -> StandProfile:
         kind = _str(c, f"{w}.kind", f.get("kind", _MISSING))
         if kind is not None and kind not in FRAME_KINDS:
             c.add(f"{w}.kind", f"unknown kind {kind!r} (one of {', '.join(FRAME_KINDS)})")
+        if fid is not None:
+            frame_kind[fid] = kind
         serial = _str(c, f"{w}.serial", f.get("serial"), required=False, empty_ok=True)
         desc = _str(c, f"{w}.description", f.get("description"), required=False,
                     empty_ok=True)
@@ -498,10 +504,10 @@ def from_dict(doc: Any, where: str | None = None) -> StandProfile:
         if len(c.problems) == n0:
             frames.append(FrameEntry(fid, kind, serial or "", faces, desc or "",
                                      _extra(f, _FRAME_KEYS)))
-    frame_by_id = {f.id: f for f in frames}
 
     # instruments
     instruments: list[InstrumentEntry] = []
+    instr_given: set[str] = set()
     for k, d in enumerate(_entries(c, doc, "instruments", False)):
         w = f"instruments[{k}]"
         if _obj(c, w, d, required=True) is None:
@@ -509,13 +515,15 @@ def from_dict(doc: Any, where: str | None = None) -> StandProfile:
         n0 = len(c.problems)
         iid = new_id(w, d.get("id", _MISSING))
         if iid is not None:
+            instr_given.add(iid)
             w = f"instruments[{k}] ({iid})"
         kind = _str(c, f"{w}.kind", d.get("kind", _MISSING))
         fr = _str(c, f"{w}.frame", d.get("frame", _MISSING))
-        if fr is not None and fr in frame_by_id and frame_by_id[fr].kind != "internal":
-            c.add(f"{w}.frame", f"frame {fr!r} is a {frame_by_id[fr].kind}, not the "
-                  "instrument's internal frame")
-        elif fr is not None and fr not in frame_by_id:
+        if fr is not None and fr in frame_kind:
+            if frame_kind[fr] not in ("internal", None):
+                c.add(f"{w}.frame", f"frame {fr!r} is a {frame_kind[fr]}, not the "
+                      "instrument's internal frame")
+        elif fr is not None:
             if fr in ids:
                 c.add(f"{w}.frame", f"{fr!r} is already the id of {ids[fr]}")
             else:
@@ -542,12 +550,13 @@ def from_dict(doc: Any, where: str | None = None) -> StandProfile:
             instruments.append(InstrumentEntry(iid, kind, fr, plugin, sig, settings, fov, cam,
                                                verification_due=due, **strs,
                                                extra=_extra(d, _INSTR_KEYS)))
-    instr_ids = {i.id for i in instruments}
 
     # theodolites (nominal keys checked once every id is known)
     raw_theos = _entries(c, doc, "theodolites", True)
     theo_ids = {t.get("id") for t in raw_theos if isinstance(t, dict)
                 and isinstance(t.get("id"), str)}
+    kinds: dict[str, str | None] = {**dict(frame_kind), **{
+        i: "instrument" for i in instr_given}, **{t: "theodolite" for t in theo_ids}}
     theodolites: list[TheodoliteEntry] = []
     n_ref = 0
     for k, t in enumerate(raw_theos):
@@ -582,10 +591,10 @@ def from_dict(doc: Any, where: str | None = None) -> StandProfile:
                     c.add(wn, "a theodolite cannot sight itself")
                     continue
             elif face == BORESIGHT:
-                if target not in instr_ids:
+                if kinds.get(target) != "instrument":
                     c.add(wn, f"unknown instrument {target!r}")
                     continue
-            elif target not in frame_by_id:
+            elif target not in frame_kind:
                 c.add(wn, f"unknown frame {target!r}")
                 continue
             elif face not in FACE_KEYS:
@@ -615,9 +624,6 @@ def from_dict(doc: Any, where: str | None = None) -> StandProfile:
 
     # roles
     roles: dict[str, str] = {}
-    kinds = {**{t: "theodolite" for t in theo_ids if isinstance(t, str)},
-             **{i.id: "instrument" for i in instruments},
-             **{f.id: f.kind for f in frames}}
     for role, rid in (_obj(c, "roles", doc.get("roles")) or {}).items():
         wr = f"roles.{role}"
         rid = _str(c, wr, rid)
