@@ -436,3 +436,15 @@ def test_stand_check_connect_failure(tmp_path, capsys, fake_plugins):
     err = capsys.readouterr().err
     assert "device T1 (plugin fake-fine): connect failed" in err and "port busy" in err
     assert "Traceback" in err
+
+
+def test_the_documented_example_loads():
+    import textwrap
+
+    text = (pathlib.Path(__file__).parents[1] / "docs" / "stand-format.md").read_text()
+    block = text.split("## Example")[1].split("\nThe shipped")[0]
+    example = textwrap.dedent("\n".join(ln for ln in block.split("\n") if ln.startswith("    ")))
+    p = stand.loads(example)
+    assert (p.reference, p.projection, p.nominal("T3", "st1:boresight")) == (
+        "T1", "T3", (211.7, 90.0))
+    obsfile.from_dict(p.setup_document())
