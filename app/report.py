@@ -149,7 +149,7 @@ def _stepwise(sess, observations, notes: list[str]) -> tuple[list[dict], dict]:
                      "a procedures.Op2a plan that can be rebuilt from its parameters")
         return [], {}
     try:
-        proc = vs.SimulatedSession.build(params, serial=False).procedure
+        proc = vs.VirtualStandSession.build(params, serial=False).procedure
         if len(observations) != proc.total:
             notes.append(f"operation-by-operation processing not shown: it needs all "
                          f"{proc.total} planned steps, {len(observations)} are stored")

@@ -11,6 +11,7 @@ the stored seed.
 """
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -18,10 +19,13 @@ from typing import Any
 
 import numpy as np
 from staralign.core.runner import PlannedStep
+from staralign.core.session import Equipment
 from staralign.core.store import StoredObservation, StoreError
 
 SIM_OPERATION = "stage1.op2a"
 SIM_PARAMS_KIND = "simulated-stage1-op2a"
+#: verification due date of the virtual devices whose profile entry names none
+VIRTUAL_VERIFICATION_DUE = "2027-06-30"
 
 
 class StandTheodolite:
@@ -208,9 +212,44 @@ class TaskProcedure:
         return [s for s in self.plan if s.index not in done]
 
 
+@functools.lru_cache(maxsize=1)
+def virtual_profile():
+    """The shipped profile of the virtual stand (:func:`staralign.core.stand.virtual_stand_path`),
+    loaded once."""
+    from staralign.core import stand
+
+    return stand.load(stand.virtual_stand_path())
+
+
+def _check_profile(profile, layout) -> None:
+    """Refuse a profile that does not describe the simulator's stand (ids and projection)."""
+    problems = []
+    want = sorted(t.id for t in layout.theodolites)
+    got = sorted(t.id for t in profile.theodolites)
+    if got != want:
+        problems.append(f"theodolites {got}, the virtual stand has {want}")
+    want = sorted(i.id for i in layout.instruments)
+    got = sorted(i.id for i in profile.instruments)
+    if got != want:
+        problems.append(f"instruments {got}, the virtual stand has {want}")
+    proj = next(t.id for t in layout.theodolites if t.role == "projection")
+    if profile.projection != proj:
+        problems.append(f"projection theodolite {profile.projection!r}, the virtual stand's is "
+                        f"{proj!r}")
+    if problems:
+        raise ValueError(f"stand profile {profile.name!r} is not the virtual stand: "
+                         + "; ".join(problems))
+
+
 @dataclass
-class SimulatedSession:
-    """Everything needed to run (or resume) a simulated Stage I op 2a session."""
+class VirtualStandSession:
+    """The virtual stand in process (a :class:`staralign.core.session.StandSession`):
+    everything needed to run (or resume) a simulated Stage I op 2a session.
+
+    ``profile`` is the shipped virtual stand profile (ids, roles, plugins, serials of the
+    devices); the stand itself (layout, truth) is the simulator's, rebuilt from the seed of
+    ``params`` (:func:`simulated_params`).
+    """
 
     params: dict
     layout: Any
@@ -221,6 +260,7 @@ class SimulatedSession:
     tracker: StandStarTracker
     setup: dict
     device_note: str
+    profile: Any = None
     _servers: Any = None
     _coupled: Any = None
     _serial_theodolite: Any = None
@@ -228,18 +268,24 @@ class SimulatedSession:
     _proj: str | None = None
 
     @classmethod
-    def build(cls, params: dict, *, serial: bool = True) -> SimulatedSession:
+    def build(cls, params: dict, *, serial: bool = True,
+              profile: Any = None) -> VirtualStandSession:
+        """The session of ``params``; ``serial``: the projection theodolite and the star
+        tracker behind the simulated GeoCOM and STL/1 servers, read by the real drivers.
+        ``profile`` (default: :func:`virtual_profile`) must describe the virtual stand."""
         from staralign.core import simulator as sim
 
+        profile = virtual_profile() if profile is None else profile
         seed = int(params["seed"])
         layout = sim.stage1_layout(int(params["points"]))
+        _check_profile(profile, layout)
         truth = sim.make_truth(layout, np.random.default_rng(np.random.SeedSequence(seed)
                                                               .spawn(2)[0]))
         stand = sim.VirtualStand(layout, truth)
-        theos = {t.id: StandTheodolite(stand, t.id, f"VT-{k + 1:04d}")
-                 for k, t in enumerate(layout.theodolites)}
+        theos = {t.id: StandTheodolite(stand, t.id, profile.theodolite(t.id).serial)
+                 for t in layout.theodolites}
         (ins,) = layout.instruments
-        tracker = StandStarTracker(stand, ins.id, "VST-0001")
+        tracker = StandStarTracker(stand, ins.id, profile.instrument(ins.id).serial)
         skeleton = sim._session_skeleton(layout, truth)
         setup = skeleton.to_dict()
         setup.pop("observations", None)
@@ -247,7 +293,7 @@ class SimulatedSession:
         note = ("devices: virtual theodolites and star tracker implementing the "
                 "staralign.core.devices Protocols, driving staralign.core.simulator directly")
         self = cls(params, layout, truth, stand, _procedure(params, layout, truth, stand),
-                   theos, tracker, setup, note)
+                   theos, tracker, setup, note, profile)
         if serial:
             self._attach_serial_devices()
         return self
@@ -292,9 +338,11 @@ class SimulatedSession:
             self._servers.stop()
             self._servers = None
 
-    def device(self, dev_id: str):
-        """The device object the scan reads for ``dev_id``: the real GeoCOM / STL-1 driver of
-        a serial simulated instrument, else the virtual theodolite or star tracker."""
+    def device(self, key: str):
+        """The device object the scan reads for a stand id or a role name (``projection``,
+        ``reference``, ...): the real GeoCOM / STL-1 driver of a serial simulated instrument,
+        else the virtual theodolite or star tracker."""
+        dev_id = self.profile.device(key).id
         if self._servers is not None and dev_id == self._proj:
             return self._serial_theodolite
         if dev_id == self.tracker.iid:
@@ -316,19 +364,30 @@ class SimulatedSession:
             return self._servers.star_tracker.faults
         return None
 
-    def equipment(self) -> list[tuple[str, str, str, str]]:
-        """``(role, kind, model, serial)`` of every simulated device."""
+    def equipment(self) -> list[Equipment]:
+        """Every device of the virtual stand, for the store and the report (the served
+        instruments under the model and serial they report)."""
+        def entry(dev_id: str, kind: str, model: str, serial: str, identity=None) -> Equipment:
+            e = self.profile.device(dev_id)
+            return Equipment(dev_id, kind, e.plugin, model, serial, e.certificate,
+                             e.verification_due or VIRTUAL_VERIFICATION_DUE,
+                             self.profile.role_of(dev_id),
+                             {} if identity is None else identity.as_dict())
+
         out = []
         for tid, t in self.theodolites.items():
             if tid == self._proj:
-                out.append((tid, "theodolite", "sim-theodolite (GeoCOM)", self._coupled.serial))
+                out.append(entry(tid, "theodolite", "sim-theodolite (GeoCOM)",
+                                 self._coupled.serial))
             else:
-                out.append((tid, "theodolite", t.identity().model, t.serial))
+                ident = t.identity()
+                out.append(entry(tid, "theodolite", ident.model, t.serial, ident))
         if self._servers is not None:
-            out.append((self.tracker.iid, "star_tracker", "SIM-ST (STL/1)", "ST-0001"))
+            out.append(entry(self.tracker.iid, "star_tracker", "SIM-ST (STL/1)", "ST-0001"))
         else:
-            out.append((self.tracker.iid, "star_tracker", self.tracker.identity().model,
-                        self.tracker.serial))
+            ident = self.tracker.identity()
+            out.append(entry(self.tracker.iid, "star_tracker", ident.model, self.tracker.serial,
+                             ident))
         return out
 
     def measure(self, step: PlannedStep) -> dict:

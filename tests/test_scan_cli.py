@@ -109,8 +109,8 @@ def test_sessions_lists_status_and_counts_and_resume_completes(tmp_path):
 
 def test_serial_devices_give_the_same_observations_as_the_direct_path():
     params = vs.simulated_params(seed=4, points=6, delay=0)
-    a = vs.SimulatedSession.build(params, serial=True)
-    b = vs.SimulatedSession.build(params, serial=False)
+    a = vs.VirtualStandSession.build(params, serial=True)
+    b = vs.VirtualStandSession.build(params, serial=False)
     assert a._servers is not None and "GeoCOM" in a.device_note
     a.connect()
     b.connect()
@@ -132,7 +132,7 @@ def test_serial_devices_give_the_same_observations_as_the_direct_path():
 
 def test_simulated_readings_are_noisy_versions_of_the_truth():
     params = vs.simulated_params(seed=9, points=14, delay=0)
-    sim = vs.SimulatedSession.build(params, serial=False)
+    sim = vs.VirtualStandSession.build(params, serial=False)
     sim.connect()
     stand = sim.stand
     errs = []
@@ -208,7 +208,7 @@ def test_export_to_a_missing_directory_is_a_clear_error(tmp_path, capsys):
 
 def test_simulated_session_exposes_its_devices_and_fault_controls():
     params = vs.simulated_params(seed=1, points=6, delay=0)
-    a = vs.SimulatedSession.build(params, serial=True)
+    a = vs.VirtualStandSession.build(params, serial=True)
     try:
         from staralign.plugins.leica_geocom.driver import LeicaGeoCOMTheodolite
         from staralign.plugins.serial_star_tracker.driver import SerialStarTracker
@@ -222,5 +222,5 @@ def test_simulated_session_exposes_its_devices_and_fault_controls():
             a.device("T9")
     finally:
         a.close()
-    b = vs.SimulatedSession.build(params, serial=False)
+    b = vs.VirtualStandSession.build(params, serial=False)
     assert b.device("st1") is b.tracker and b.faults("T3") is None

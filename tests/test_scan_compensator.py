@@ -10,7 +10,7 @@ from staralign.sim import virtual as vs
 
 def _simulated(tmp_path):
     params = vs.simulated_params(seed=2, points=6, delay=0)
-    sim = vs.SimulatedSession.build(params, serial=False)
+    sim = vs.VirtualStandSession.build(params, serial=False)
     s = st.open_store(tmp_path / "c.sqlite")
     sid = s.create_session(operator="test", stand="virtual", operation="stage1.op2a",
                            setup={}, params=params, planned_steps=sim.procedure.total)

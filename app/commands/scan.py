@@ -75,10 +75,10 @@ def _scan(args) -> int:
         return 2
     try:
         params = vs.simulated_params(seed=args.seed, points=args.points, delay=args.delay)
-        sim = vs.SimulatedSession.build(params)
-        inst = [(role, store.upsert_instrument(kind, model, serial,
-                                               verification_due="2027-06-30"))
-                for role, kind, model, serial in sim.equipment()]
+        sim = vs.VirtualStandSession.build(params)
+        inst = [(e.id, store.upsert_instrument(e.kind, e.model, e.serial,
+                                               verification_due=e.verification_due or None))
+                for e in sim.equipment()]
         sid = store.create_session(
             operator=args.operator or _user(getpass), stand=sim.layout.meta["stand"],
             operation=vs.SIM_OPERATION, setup=sim.setup, params=params,
@@ -117,7 +117,7 @@ def resume(args) -> int:
             store.claim_session(sess.id)
         except st.StoreError as exc:
             return error(str(exc))
-        sim = vs.SimulatedSession.build(params)
+        sim = vs.VirtualStandSession.build(params)
         delay = params.get("delay", 0.0) if args.delay is None else args.delay
         if args.json_lines:
             print(json.dumps({"session": sess.id, "planned": sim.procedure.total,

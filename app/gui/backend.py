@@ -2,7 +2,7 @@
 
 Widgets import nothing from ``staralign.core`` directly; they talk to :class:`Backend` and the
 plain data classes below. There are no private copies of engine logic here: the scan is
-``staralign.sim.virtual.SimulatedSession`` + ``staralign.core.runner.ScanRunner`` +
+``staralign.sim.virtual.VirtualStandSession`` + ``staralign.core.runner.ScanRunner`` +
 ``staralign.core.session_solve.solve_and_store``, exactly
 as ``staralign scan --simulated``), the live estimate ``staralign.core.solver`` (full
 ``solve`` until the session is determined, then ``IncrementalSolver.add_point`` per scan
@@ -227,7 +227,7 @@ class ScanSession:
     """One Stage I op 2a session run exactly as ``staralign scan --simulated`` runs it.
 
     The plan (B's ``procedures.Op2a`` through ``core.runner``) is built at once from a
-    device-less ``SimulatedSession`` (pure computation); :meth:`open` (worker thread) builds
+    device-less ``VirtualStandSession`` (pure computation); :meth:`open` (worker thread) builds
     the same session with its simulated GeoCOM / STL-1 devices on loopback, creates the store
     record and connects the devices; :meth:`run` drives ``core.runner.ScanRunner``.
     """
@@ -241,7 +241,7 @@ class ScanSession:
         self.delay_s = float(delay_s)
         self.params = vs.simulated_params(seed=backend.seed, points=self.n_points,
                                           delay=self.delay_s)
-        self.plan_sim = vs.SimulatedSession.build(self.params, serial=False)
+        self.plan_sim = vs.VirtualStandSession.build(self.params, serial=False)
         lay = self.plan_sim.layout
         self.scan_task = next(t for t in lay.tasks if isinstance(t, simulator.Scan))
         nodes = (list(self.scan_task.offsets_deg) if self.scan_task.offsets_deg
@@ -310,9 +310,9 @@ class ScanSession:
         self.sim = self.backend.device_session(self.params)
         self.db_path = self.backend.db_path()
         self.store = open_store(self.db_path)
-        inst = [(role, self.store.upsert_instrument(kind, model, serial,
-                                                    verification_due="2027-06-30"))
-                for role, kind, model, serial in self.sim.equipment()]
+        inst = [(e.id, self.store.upsert_instrument(e.kind, e.model, e.serial,
+                                                    verification_due=e.verification_due or None))
+                for e in self.sim.equipment()]
         self.session_id = self.store.create_session(
             operator="demo operator", stand=self.sim.layout.meta["stand"],
             operation=vs.SIM_OPERATION, setup=self.sim.setup, params=self.params,
@@ -527,7 +527,7 @@ CORE_PARTS = {
 
 WIRING = {
     "simulator": "C's virtual stand: layout, truth, readings "
-                 "(through sim.virtual.SimulatedSession)",
+                 "(through sim.virtual.VirtualStandSession)",
     "solver": "solve() until determined, then IncrementalSolver.add_point per scan point "
               "(worker thread); final = solve() of the stored observations",
     "scanplan": "cross nodes via core.simulator / core.procedures (planned FOV from the truth)",
@@ -568,7 +568,7 @@ class Backend:
         self._stand_obj = None
         self._proj_id: str | None = None
         self._instrument_id: str | None = None
-        self._sim = None                    # device session (SimulatedSession, serial=True)
+        self._sim = None                    # device session (VirtualStandSession, serial=True)
         self._connected: set[str] = set()
         self._failed: dict[str, str] = {}   # device -> why (fault seen by the scan)
         self._conn_errors: dict[str, str] = {}   # device -> why its last connect failed
@@ -589,7 +589,7 @@ class Backend:
         with self._lock:
             if self._stand_obj is None:
                 from staralign.sim import virtual as vs
-                st = vs.SimulatedSession.build(
+                st = vs.VirtualStandSession.build(
                     vs.simulated_params(seed=self.seed, points=self.planned_points, delay=0.0),
                     serial=False)
                 lay = st.layout
@@ -671,7 +671,7 @@ class Backend:
         return sim.device(dev_id)
 
     def device_session(self, params: dict | None = None):
-        """The simulated stand's live devices (``sim.virtual.SimulatedSession`` with serial
+        """The simulated stand's live devices (``sim.virtual.VirtualStandSession`` with serial
         devices), for ``params`` (``simulated_params`` of the scan; default: the planned
         scan). Built on first use; rebuilt when a scan with another seed or number of points
         is planned, reconnecting the devices that were connected. Blocking: not on the GUI
@@ -692,7 +692,7 @@ class Backend:
                     self._sim = None
                     self._connected.clear()
                 sim.close()
-            sim = vs.SimulatedSession.build(params, serial=True)
+            sim = vs.VirtualStandSession.build(params, serial=True)
             with self._lock:
                 self._sim, self._sim_key = sim, key
                 self.planned_points = int(params["points"])
