@@ -3,7 +3,7 @@
 Every theodolite of the simulator's Stage I layout (T1, T2, T3) is served as a motorised GeoCOM
 instrument (positioning, change of face, fine pointing) and the star tracker as an STL/1
 instrument, each on its own pseudo-terminal (or loopback TCP port), all coupled through one
-truth: the :class:`~staralign.core.simulator.VirtualStand` drawn from the seed exactly as the
+truth: the :class:`~staralign.sim.simulator.VirtualStand` drawn from the seed exactly as the
 in-process virtual stand draws it (``stage1_layout`` + ``make_truth`` on the first child of
 ``SeedSequence(seed)``).
 
@@ -16,7 +16,8 @@ in-process virtual stand draws it (``stage1_layout`` + ``make_truth`` on the fir
   whose frame lies in front of the telescope, or the direction to another theodolite (mutual
   sighting). Nothing there: 8710 ``AUT_NO_TARGET`` and the telescope stays where it was.
 * The star tracker reports the star projected along the projection theodolite's current line
-  of sight (``VirtualStand.tracker_report``), nothing when it falls outside the field of view.
+  of sight (``VirtualStand.tracker_report``), nothing when it falls outside the field of view
+  (``fov_deg``, as in process; centroids only for stars that fall on the detector).
 
 One lock guards the shared truth, so the servers' threads may ask at once.
 
@@ -43,7 +44,7 @@ import numpy as np
 from staralign.core.devices import CameraParams
 from staralign.core.readings import line_of_sight, reading_from_los, wrap180
 from staralign.core.rotations import ARCSEC
-from staralign.core.simulator import (
+from staralign.sim.simulator import (
     Autocollimation,
     Scan,
     Sighting,
@@ -185,9 +186,7 @@ class CoupledStand:
             s_stand = self.stand.from_theodolite(self.projection,
                                                  self._telescopes[self.projection].los)
             u = self.stand.tracker_report(self.instrument, s_stand, self._rng)
-            if u is None or self.camera.vector_to_pixel(u) is None:
-                return []
-            return [u]
+            return [] if u is None else [u]
 
     # ---- the views the GeoCOM / STL/1 simulators drive
     def theodolite_view(self, tid: str, serial: str) -> TheodoliteView:

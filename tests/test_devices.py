@@ -15,8 +15,8 @@ from staralign.plugins.manual_theodolite.driver import ManualEntryError, ManualT
 from staralign.plugins.serial_star_tracker import protocol as stl
 from staralign.plugins.serial_star_tracker.driver import SerialStarTracker
 from staralign.plugins.sim_devices.servers import start_sim_devices
-from staralign.plugins.sim_devices.stand import SimStand, expected_star_vector
 from staralign.plugins.testing import expected_protocol
+from staralign.sim.stand import SimStand, expected_star_vector
 
 
 def test_checksum_is_xor_of_body():

@@ -10,8 +10,8 @@ from staralign.core import devices as dv
 from staralign.plugins.leica_geocom import geocom
 from staralign.plugins.leica_geocom.driver import LeicaGeoCOMTheodolite
 from staralign.plugins.sim_devices.servers import start_sim_devices
-from staralign.plugins.sim_devices.stand import SimStand
 from staralign.plugins.testing import expected_protocol
+from staralign.sim.stand import SimStand
 
 HZ, V = 1.2345678901234, 1.5700000000001  # radians
 

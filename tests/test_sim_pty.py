@@ -20,7 +20,7 @@ from staralign.plugins.leica_geocom.driver import LeicaGeoCOMTheodolite
 from staralign.plugins.serial_star_tracker import protocol as stl
 from staralign.plugins.serial_star_tracker.driver import SerialStarTracker
 from staralign.plugins.sim_devices.servers import PtyServer, start_sim_devices
-from staralign.plugins.sim_devices.stand import SimStand, expected_star_vector
+from staralign.sim.stand import SimStand, expected_star_vector
 
 pytestmark = pytest.mark.skipif(not hasattr(os, "openpty") or sys.platform == "win32",
                                 reason="pseudo-terminals need POSIX")

@@ -2,7 +2,7 @@
 
 Starts the simulated projection theodolite (Leica GeoCOM) and star tracker (STL/1) of
 ``staralign.plugins.sim_devices`` (the same code as ``python -m staralign.plugins.sim_devices``:
-:class:`~staralign.plugins.sim_devices.stand.SimStand` and
+:class:`~staralign.sim.stand.SimStand` and
 :func:`~staralign.plugins.sim_devices.servers.start_sim_devices`), prints the pyserial URLs to
 connect to, and serves until Ctrl-C or ``--seconds``. The star tracker sees the star that the
 theodolite projects, wherever the theodolite is turned.
@@ -65,7 +65,7 @@ def run(args) -> int:
         if not v >= 0:  # also refuses NaN
             return _error(f"--{name.replace('_', '-')} must be zero or positive, got {v}")
     from staralign.plugins.sim_devices.servers import start_sim_devices
-    from staralign.plugins.sim_devices.stand import SimStand
+    from staralign.sim.stand import SimStand
 
     kw = {"theodolite_sigma_arcsec": args.theodolite_sigma_arcsec,
           "star_sigma_arcsec": args.star_sigma_arcsec, "seed": args.seed}

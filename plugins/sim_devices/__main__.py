@@ -23,8 +23,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="rotate the star tracker by (30, -20, 45) arcsec from nominal")
     p.add_argument("--seconds", type=float, default=0.0, help="stop after this long (0: never)")
     a = p.parse_args(argv)
+    from staralign.sim.stand import SimStand
+
     from .servers import start_sim_devices
-    from .stand import SimStand
 
     stand = SimStand.misaligned() if a.misaligned else SimStand()
     sims = start_sim_devices(stand, a.theodolite_port, a.star_tracker_port,

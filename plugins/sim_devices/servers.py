@@ -30,9 +30,9 @@ from dataclasses import dataclass
 from typing import Any
 
 from staralign.core.devices import DeviceProtocolError
+from staralign.sim.stand import SimStand
 
 from ..serial_star_tracker.protocol import Message, fmt, unframe
-from .stand import SimStand
 
 
 @dataclass(frozen=True)
@@ -448,14 +448,15 @@ class StarTrackerSim:
             return Message("ID", msg.seq, ("StarAlign", "SIM-ST", self.serial, "1.0")).encode()
         if msg.type in ("CEN", "VEC"):
             vecs = st.star_vectors()
-            fields = [t, str(len(vecs))]
+            values: list[str] = []
             for u in vecs:
                 if msg.type == "VEC":
-                    fields += [fmt(c) for c in u]
-                else:
-                    px = st.camera.vector_to_pixel(u)
-                    assert px is not None
-                    fields += [f"{px[0]:.6f}", f"{px[1]:.6f}", "1000"]
+                    values += [fmt(c) for c in u]
+                    continue
+                px = st.camera.vector_to_pixel(u)
+                if px is not None:  # a star off the detector has no centroid
+                    values += [f"{px[0]:.6f}", f"{px[1]:.6f}", "1000"]
+            fields = [t, str(len(values) // 3)] + values
             return Message(msg.type, msg.seq, tuple(fields)).encode()
         if msg.type == "ATT":
             q = getattr(st, "attitude_wxyz", None)
