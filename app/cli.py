@@ -9,8 +9,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
-
-from staralign import __version__
+from importlib.metadata import version
 
 #: sub-command modules in help order; each is staralign.app.commands.<name>
 COMMAND_MODULES = [
@@ -24,7 +23,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="staralign",
         description="StarAlign: intercalibration of spacecraft attitude-instrument frames.",
     )
-    p.add_argument("--version", action="version", version=f"staralign {__version__}")
+    p.add_argument("--version", action="version", version=f"staralign {version('staralign')}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES:
         try:

@@ -1,20 +1,32 @@
 """Plugin discovery, static manifests, lazy loading and failure records (Qt-free).
 
-Lifecycle (after napari's npe2): **entry point -> static manifest -> lazy import**.
+Lifecycle (after napari's npe2): **entry point -> one static manifest per distribution ->
+lazy import of each contribution**.
 
-1. Every plugin, built-in or a vendor's, is an entry point in the group ``staralign.plugins``.
-   The entry point's *name* is the plugin id and its *value* is the dotted name of the package
-   that holds ``plugin.json``, e.g. ``leica-geocom = "staralign.plugins.leica_geocom"``.
-2. :func:`discover` reads each ``plugin.json`` **without importing the package**: the package is
-   located with :func:`importlib.util.find_spec` (which imports only its parents) and the file is
-   read from disk. The manifest is validated and the plugin API version checked.
-3. The code named by the manifest's ``factory`` (``"module:attribute"``) is imported only when
-   the plugin is first used (:meth:`PluginRegistry.load`).
+1. Every distribution that extends StarAlign (StarAlign itself included) declares **one** entry
+   point in the group ``staralign.plugins``. Its *name* is the plugin name (by convention the
+   distribution name) and its *value* the dotted name of the package that holds the
+   distribution's manifest ``plugin.json``, e.g. ``staralign = "staralign.plugins"``.
+2. The manifest names the plugin and lists its **contributions** (devices and operations)::
 
-Nothing is dropped silently: every entry point yields a :class:`PluginRecord`; a plugin whose
-manifest is missing or invalid, whose API version is wrong, whose import fails, or that raises
-while connecting or reading (reported by the caller through :meth:`PluginRegistry.record_failure`)
-carries a :class:`PluginError` with the stage, a one-line reason and the full traceback.
+       {"name": "staralign-acme", "display_name": "ACME instruments",
+        "contributions": [{"id": "acme-dt5", "kind": "device", ...},
+                          {"id": "acme-mean", "kind": "operation", ...}]}
+
+   Each contribution has the keys described by :class:`Manifest` (``id``, ``kind``,
+   ``factory`` ...). :meth:`PluginRegistry.discover` reads every manifest **without importing
+   the package**: the package is located with :func:`importlib.util.find_spec` (which imports
+   only its parents) and the file is read from disk. Each contribution is validated and its
+   plugin API version checked on its own.
+3. The code named by a contribution's ``factory`` (``"module:attribute"``) is imported only when
+   that contribution is first used (:meth:`PluginRegistry.load`).
+
+The registry is the only way to a contribution. Nothing is dropped silently: every contribution
+yields a :class:`PluginRecord`, and so does a manifest that cannot be read at all; a record
+whose manifest or contribution is invalid, whose API version is wrong, whose id is already
+taken, whose import fails, or that raised while connecting or reading (reported by the caller
+through :meth:`PluginRegistry.record_failure`) carries a :class:`PluginError` with the stage,
+a one-line reason and the full traceback.
 """
 from __future__ import annotations
 
@@ -35,7 +47,10 @@ ENTRY_POINT_GROUP = "staralign.plugins"
 #: plugin API implemented by this host: a plugin declaring ``MAJOR.MINOR`` loads when its major
 #: equals ours and its minor is not newer
 PLUGIN_API_VERSION = "1.0"
+#: the manifest file, one per distribution, in the package the entry point names
 MANIFEST_FILE = "plugin.json"
+#: the package holding StarAlign's own manifest (its built-in devices and operations)
+BUILTIN_PACKAGE = "staralign.plugins"
 
 PluginKind = Literal["device", "operation"]
 DEVICE_TYPES = ("theodolite", "star_tracker")
@@ -158,7 +173,7 @@ class SettingSpec:
 
 @dataclass(frozen=True)
 class Manifest:
-    """The static description of a plugin, read from ``plugin.json``.
+    """One contribution (a device or an operation) of a plugin manifest.
 
     Required keys: ``id``, ``kind`` (``device``/``operation``), ``display_name``, ``version``,
     ``api_version``, ``factory`` (``"module:attribute"``). Devices also give ``device_type``
@@ -255,7 +270,8 @@ def check_api_version(plugin_api: str, host_api: str = PLUGIN_API_VERSION) -> No
 
 
 def read_manifest_text(package: str) -> str:
-    """Text of ``plugin.json`` in ``package``, found without importing ``package`` itself."""
+    """Text of the manifest (``plugin.json``) in ``package``, found without importing
+    ``package`` itself."""
     spec = importlib.util.find_spec(package)
     if spec is None:
         raise ModuleNotFoundError(f"no module named {package!r}", name=package)
@@ -276,23 +292,107 @@ def read_manifest_text(package: str) -> str:
     raise FileNotFoundError(f"{package!r} has no {MANIFEST_FILE}")
 
 
+_PLUGIN_KEYS = {"name", "display_name", "description", "contributions"}
+
+
+def _plugin_header(doc: Any) -> tuple[str, str, str, list[Any]]:
+    """The plugin-level part of a manifest: ``(name, display_name, description,
+    contributions)``, the contributions not yet validated. Raises ``ValueError``."""
+    if not isinstance(doc, Mapping):
+        raise ValueError("the manifest must be a JSON object")
+    if "contributions" not in doc and "id" in doc and "kind" in doc:
+        raise ValueError("this is a single-contribution manifest; a plugin manifest is "
+                         '{"name": ..., "contributions": [{"id": ..., "kind": ...}, ...]} '
+                         "(one per distribution, see docs/plugins.md)")
+    problems = []
+    unknown = sorted(set(doc) - _PLUGIN_KEYS)
+    if unknown:
+        problems.append(f"unknown keys {unknown} (allowed: {sorted(_PLUGIN_KEYS)})")
+    name = doc.get("name")
+    if not isinstance(name, str) or not name:
+        problems.append("'name' must be a non-empty string (the plugin's name)")
+    contributions = doc.get("contributions")
+    if not isinstance(contributions, list) or not contributions:
+        problems.append("'contributions' must be a non-empty list of devices and operations")
+    for key in ("display_name", "description"):
+        if not isinstance(doc.get(key, ""), str):
+            problems.append(f"{key!r} must be a string")
+    if problems:
+        raise ValueError("; ".join(problems))
+    return name, doc.get("display_name") or name, doc.get("description", ""), contributions
+
+
+def _contribution_label(raw: Any, index: int, plugin: str) -> str:
+    """The id a contribution is reported under, even when it is invalid."""
+    if isinstance(raw, Mapping) and isinstance(raw.get("id"), str) and raw["id"]:
+        return raw["id"]
+    return f"{plugin}[{index}]"
+
+
+@dataclass(frozen=True)
+class PluginManifest:
+    """A distribution's manifest: the plugin's name and all its contributions."""
+
+    name: str
+    display_name: str
+    contributions: tuple[Manifest, ...]
+    description: str = ""
+
+    @classmethod
+    def from_dict(cls, doc: Any) -> PluginManifest:
+        """Validate the whole manifest; ``ValueError`` lists every problem at once."""
+        name, display, description, raw = _plugin_header(doc)
+        problems: list[str] = []
+        contributions: list[Manifest] = []
+        for i, c in enumerate(raw):
+            label = _contribution_label(c, i, name)
+            try:
+                man = Manifest.from_dict(c)
+            except ValueError as exc:
+                problems.append(f"contribution {label}: {exc}")
+                continue
+            if any(m.id == man.id for m in contributions):
+                problems.append(f"contribution {label}: id listed twice")
+            contributions.append(man)
+        if problems:
+            raise ValueError(f"plugin {name}: " + "; ".join(problems))
+        return cls(name, display, tuple(contributions), description)
+
+    def contribution(self, contribution_id: str) -> Manifest:
+        for m in self.contributions:
+            if m.id == contribution_id:
+                return m
+        known = ", ".join(m.id for m in self.contributions)
+        raise KeyError(f"plugin {self.name} has no contribution {contribution_id!r} "
+                       f"(it has: {known})")
+
+
+def read_plugin_manifest(package: str = BUILTIN_PACKAGE) -> PluginManifest:
+    """The validated manifest in ``package``, read as discovery reads it (no import)."""
+    return PluginManifest.from_dict(json.loads(read_manifest_text(package)))
+
+
 # --------------------------------------------------------------------------- records & registry
 
 @dataclass
 class PluginRecord:
-    name: str  #: entry-point name (= plugin id when the manifest agrees)
-    value: str  #: entry-point value (the manifest package)
+    """One contribution of one plugin (or, when the manifest cannot be read, the plugin)."""
+
+    name: str  #: entry-point name: the plugin's name
+    value: str  #: entry-point value: the package holding the manifest
     distribution: str = ""
     dist_version: str = ""
-    manifest: Manifest | None = None
+    manifest: Manifest | None = None  #: this contribution (None if it is unreadable)
     status: Status = "discovered"
     error: PluginError | None = None
     errors: list[PluginError] = field(default_factory=list)  #: all failures, oldest first
     factory: Callable[..., Any] | None = field(default=None, repr=False)
+    #: the contribution's id as written (also when invalid); "" for an unreadable manifest
+    contribution: str = ""
 
     @property
     def id(self) -> str:
-        return self.manifest.id if self.manifest else self.name
+        return self.manifest.id if self.manifest else (self.contribution or self.name)
 
     @property
     def kind(self) -> str:
@@ -312,7 +412,8 @@ class PluginRecord:
         return {"id": self.id, "kind": self.kind, "version": self.version,
                 "device_type": self.manifest.device_type if self.manifest else None,
                 "display_name": self.manifest.display_name if self.manifest else None,
-                "status": self.status, "entry_point": f"{self.name} = {self.value}",
+                "status": self.status, "plugin": self.name,
+                "entry_point": f"{self.name} = {self.value}",
                 "distribution": self.distribution,
                 "reason": self.error.message if self.error else None,
                 "error": self.error.as_dict() if self.error else None,
@@ -334,8 +435,13 @@ def _dist_of(ep: md.EntryPoint) -> tuple[str, str]:
         return "", ""
 
 
+def _source(rec: PluginRecord) -> str:
+    src = f"plugin {rec.name}"
+    return f"{src} (distribution {rec.distribution})" if rec.distribution else src
+
+
 class PluginRegistry:
-    """All discovered plugins. Thread-safe; ``load`` imports a plugin's code once."""
+    """All discovered contributions, by id. Thread-safe; ``load`` imports a plugin's code once."""
 
     def __init__(self, host_api: str = PLUGIN_API_VERSION):
         self.host_api = host_api
@@ -344,47 +450,57 @@ class PluginRegistry:
 
     # ---- discovery
     def discover(self, entry_points: Iterable[md.EntryPoint] | None = None) -> list[PluginRecord]:
+        """Read the manifest of every entry point: one record per contribution."""
         eps = list(_entry_points() if entry_points is None else entry_points)
         with self._lock:
             for ep in eps:
-                rec = self._read_entry_point(ep)
-                key = rec.id
-                if key in self._records:
-                    other = self._records[key]
-                    first = other.distribution or other.value
-                    this = rec.distribution or rec.value
-                    rec.fail(PluginError(key, "entry_point", (
-                        f"duplicate plugin id {key!r}: already provided by {first}; "
-                        f"this one ({this}) is not used"), distribution=rec.distribution))
-                    key = f"{key}#{len(self._records)}"
-                self._records[key] = rec
+                for rec in self._read_entry_point(ep):
+                    self._add(rec)
             return self.records()
 
-    def _read_entry_point(self, ep: md.EntryPoint) -> PluginRecord:
+    def _add(self, rec: PluginRecord) -> None:
+        key = rec.id
+        if key in self._records:
+            other = self._records[key]
+            rec.fail(PluginError(key, "entry_point", (
+                f"duplicate plugin id {key!r}: already provided by {_source(other)}; "
+                f"this one ({_source(rec)}) is not used"), distribution=rec.distribution))
+            key = f"{key}#{len(self._records)}"
+        self._records[key] = rec
+
+    def _read_entry_point(self, ep: md.EntryPoint) -> list[PluginRecord]:
         dist, dver = _dist_of(ep)
-        rec = PluginRecord(ep.name, ep.value, dist, dver)
+
+        def record(**kw: Any) -> PluginRecord:
+            return PluginRecord(ep.name, ep.value, dist, dver, **kw)
+
         try:
             if ep.attr:
                 raise ValueError(f"entry point value must be a package name holding "
                                  f"{MANIFEST_FILE}, not {ep.value!r}")
-            text = read_manifest_text(ep.module)
-        except Exception as exc:
-            rec.fail(_error(ep.name, "manifest", exc, dist))
-            return rec
-        try:
-            man = Manifest.from_dict(json.loads(text))
-            if man.id != ep.name:
-                raise ValueError(f"manifest id {man.id!r} differs from entry-point name "
+            name, _, _, raw = _plugin_header(json.loads(read_manifest_text(ep.module)))
+            if name != ep.name:
+                raise ValueError(f"manifest name {name!r} differs from entry-point name "
                                  f"{ep.name!r}")
         except Exception as exc:
+            rec = record()
             rec.fail(_error(ep.name, "manifest", exc, dist))
-            return rec
-        rec.manifest = man
-        try:
-            check_api_version(man.api_version, self.host_api)
-        except ValueError as exc:
-            rec.fail(_error(man.id, "api_version", exc, dist))
-        return rec
+            return [rec]
+        out = []
+        for i, c in enumerate(raw):
+            label = _contribution_label(c, i, ep.name)
+            rec = record(contribution=label)
+            out.append(rec)
+            try:
+                rec.manifest = Manifest.from_dict(c)
+            except Exception as exc:
+                rec.fail(_error(label, "manifest", exc, dist))
+                continue
+            try:
+                check_api_version(rec.manifest.api_version, self.host_api)
+            except ValueError as exc:
+                rec.fail(_error(label, "api_version", exc, dist))
+        return out
 
     # ---- queries
     def records(self) -> list[PluginRecord]:

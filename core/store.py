@@ -81,11 +81,12 @@ def default_db_path() -> Path:
 
 
 def software_version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
     try:
-        from staralign import __version__
-    except Exception:  # pragma: no cover - package always importable in practice
+        return f"staralign {version('staralign')}"
+    except PackageNotFoundError:  # running from a source tree that was never installed
         return "unknown"
-    return f"staralign {__version__}"
 
 
 # --------------------------------------------------------------------------- records

@@ -9,17 +9,16 @@
   a line end times out like a cut line: the ``DeviceTimeout`` carries the bytes as
   ``exc.partial``, as :class:`~staralign.plugins.transport.SerialTransport` does.
 * :func:`check_plugin` / :func:`assert_plugin_conforms`: the conformance kit. It reads a
-  plugin's manifest the way discovery does, validates it, imports the factory, and (given a
-  transcript or a live device) checks the device against the protocols of
-  :mod:`staralign.core.devices`, or (given inputs) runs an operation and checks its result
-  (:func:`check_operation`).
+  plugin's manifest (one per distribution) the way discovery does, validates every
+  contribution, imports their factories, and (given a transcript or a live device) checks a
+  device contribution against the protocols of :mod:`staralign.core.devices`, or (given
+  inputs) runs an operation contribution and checks its result (:func:`check_operation`).
 * :func:`pip_install`: the install test's ``pip install --target`` with a bounded run time and
   a clear :class:`PackageIndexUnavailable` when the build backend cannot be fetched.
 """
 from __future__ import annotations
 
 import contextlib
-import json
 import math
 import os
 import subprocess
@@ -108,21 +107,30 @@ def expected_protocol(factory: Callable[..., Any], pairs: Sequence[Pair], connec
 
 # --------------------------------------------------------------------------- conformance
 
-def check_manifest(package: str, expected_id: str | None = None) -> tuple[pa.Manifest, list[str]]:
-    """Read and validate ``package``'s manifest as discovery does; return it and problems."""
+def check_manifest(package: str, contribution: str | None = None
+                   ) -> tuple[pa.PluginManifest, list[str]]:
+    """Read and validate ``package``'s plugin manifest as discovery does; return it and the
+    problems of every contribution (or of ``contribution`` only). A manifest that cannot be
+    read or parsed raises (``ValueError``, ``OSError``...), with every problem it has."""
     problems: list[str] = []
-    man = pa.Manifest.from_dict(json.loads(pa.read_manifest_text(package)))
-    if expected_id is not None and man.id != expected_id:
-        problems.append(f"manifest id {man.id!r} != entry-point name {expected_id!r}")
-    try:
-        pa.check_api_version(man.api_version)
-    except ValueError as exc:
-        problems.append(str(exc))
-    if man.kind == "device" and man.setting("port") is None and "no_port" not in \
-            man.capabilities:
-        problems.append("device manifest has no 'port' setting (add one, or the capability "
-                        "'no_port' for devices that need none)")
-    return man, problems
+    plugin = pa.read_plugin_manifest(package)
+    mans = list(plugin.contributions)
+    if contribution is not None:
+        mans = [m for m in mans if m.id == contribution]
+        if not mans:
+            have = ", ".join(m.id for m in plugin.contributions)
+            problems.append(f"plugin {plugin.name} has no contribution {contribution!r} "
+                            f"(it has: {have})")
+    for man in mans:
+        try:
+            pa.check_api_version(man.api_version)
+        except ValueError as exc:
+            problems.append(f"{man.id}: {exc}")
+        if man.kind == "device" and man.setting("port") is None and "no_port" not in \
+                man.capabilities:
+            problems.append(f"{man.id}: device manifest has no 'port' setting (add one, or the "
+                            f"capability 'no_port' for devices that need none)")
+    return plugin, problems
 
 
 def check_device(dev: Any, device_type: str) -> list[str]:
@@ -196,37 +204,67 @@ def check_operation(op: Any, inputs: Any) -> list[str]:
     return problems
 
 
-def check_plugin(package: str, expected_id: str | None = None,
+def _target(plugin: pa.PluginManifest, contribution: str | None, kind: str
+            ) -> pa.Manifest | None:
+    """The contribution a device or operation check applies to: the one named, or the only
+    one of that kind."""
+    if contribution is not None:
+        return next((m for m in plugin.contributions if m.id == contribution), None)
+    of_kind = [m for m in plugin.contributions if m.kind == kind]
+    return of_kind[0] if len(of_kind) == 1 else None
+
+
+def check_plugin(package: str, contribution: str | None = None,
                  device: Any | None = None, operation_inputs: Any | None = None) -> list[str]:
-    """The conformance kit: manifest, factory import, and (if given) a device check, or for an
-    operation plugin a run on ``operation_inputs`` (:func:`check_operation`), the operation
-    created with the manifest's default settings as the host creates it."""
-    man, problems = check_manifest(package, expected_id)
-    reg = pa.PluginRegistry()
+    """The conformance kit for the plugin whose manifest is in ``package``.
+
+    Checks the manifest, imports the factory of every contribution (or of ``contribution``
+    only) through a registry as the host does, and (if given) checks ``device`` against the
+    protocol of the device contribution, or runs the operation contribution on
+    ``operation_inputs`` (:func:`check_operation`), created with its default settings as the
+    host creates it. With several contributions of that kind, name the one meant.
+    """
     import importlib.metadata as md
 
-    reg.discover([md.EntryPoint(man.id, package, pa.ENTRY_POINT_GROUP)])
     try:
-        factory = reg.load(man.id)
-    except pa.PluginLoadError as exc:
-        return problems + [str(exc)]
-    if man.kind == "operation" and not callable(factory):
-        problems.append("operation factory is not callable")
-    if device is not None and man.kind == "device":
-        problems += check_device(device, man.device_type or "")
-    if operation_inputs is not None and man.kind == "operation":
+        plugin, problems = check_manifest(package, contribution)
+    except Exception as exc:
+        return [f"manifest of {package}: {type(exc).__name__}: {exc}"]
+    reg = pa.PluginRegistry()
+    reg.discover([md.EntryPoint(plugin.name, package, pa.ENTRY_POINT_GROUP)])
+    for rec in reg.records():
+        if contribution is not None and rec.id != contribution:
+            continue
+        try:
+            reg.load(rec.id)
+        except pa.PluginLoadError as exc:
+            problems.append(str(exc))
+    for given, kind in ((device, "device"), (operation_inputs, "operation")):
+        if given is None:
+            continue
+        man = _target(plugin, contribution, kind)
+        if man is None or man.kind != kind:
+            problems.append(f"plugin {plugin.name}: name the {kind} contribution to check "
+                            f"(contribution={contribution!r} is not one, or there are several)")
+            continue
+        if reg.get(man.id).status == "failed":
+            continue
+        if kind == "device":
+            problems += check_device(device, man.device_type or "")
+            continue
         try:
             op = reg.create(man.id)
         except (pa.PluginLoadError, pa.SettingsError) as exc:
-            return problems + [f"creating the operation with default settings failed: {exc}"]
+            problems.append(f"creating the operation with default settings failed: {exc}")
+            continue
         problems += check_operation(op, operation_inputs)
     return problems
 
 
-def assert_plugin_conforms(package: str, expected_id: str | None = None,
+def assert_plugin_conforms(package: str, contribution: str | None = None,
                            device: Any | None = None, operation_inputs: Any | None = None
                            ) -> None:
-    problems = check_plugin(package, expected_id, device, operation_inputs)
+    problems = check_plugin(package, contribution, device, operation_inputs)
     assert not problems, "plugin does not conform:\n  " + "\n  ".join(problems)
 
 

@@ -20,9 +20,7 @@ from staralign.core.rotations import ARCSEC, DEG, axis_rotation
 from staralign.plugins import testing as kit
 from staralign.plugins.operations import base
 
-OPS = {"stage1": "stage1", "stage1-op1": "stage1_op1", "stage1-op2a": "stage1_op2a",
-       "stage1-op2b": "stage1_op2b", "stage1-op34": "stage1_op34", "stage2": "stage2",
-       "stage3": "stage3"}
+OPS = ("stage1", "stage1-op1", "stage1-op2a", "stage1-op2b", "stage1-op34", "stage2", "stage3")
 NEES_LIMIT = chi2.ppf(0.999, 3)  # 16.3
 
 
@@ -74,19 +72,20 @@ def stand0():
 # --------------------------------------------------------------------------- discovery
 
 def test_installed_entry_points_give_every_operation_plugin(registry):
-    eps = {ep.name: ep.value for ep in md.entry_points(group=pa.ENTRY_POINT_GROUP)}
-    for pid, pkg in OPS.items():
-        assert eps[pid] == f"staralign.plugins.operations.{pkg}"
+    own = [ep for ep in md.entry_points(group=pa.ENTRY_POINT_GROUP)
+           if ep.dist and ep.dist.name == "staralign"]
+    assert [(ep.name, ep.value) for ep in own] == [("staralign", pa.BUILTIN_PACKAGE)]
+    assert set(OPS) <= {m.id for m in pa.read_plugin_manifest().contributions}
     ops = {r.id: r for r in registry.of_kind("operation")}
     assert set(OPS) <= set(ops)
-    for pid, pkg in OPS.items():
+    for pid in OPS:
         rec = ops[pid]
         man = rec.manifest
         assert man.kind == "operation" and man.api_version == pa.PLUGIN_API_VERSION
         assert man.display_name and man.stage in ("I", "II", "III")
         registry.load(pid)
         assert rec.status == "loaded", rec.error
-        kit.assert_plugin_conforms(f"staralign.plugins.operations.{pkg}", pid)
+        kit.assert_plugin_conforms(pa.BUILTIN_PACKAGE, pid)
         op = registry.create(pid)
         assert op.manifest.id == pid and callable(op.run)
         assert isinstance(op.plan(), tuple)
@@ -521,13 +520,14 @@ def vendor(tmp_path, monkeypatch):
     pkg = tmp_path / "acme_ops"
     pkg.mkdir()
     (pkg / "__init__.py").write_text('"""ACME operation plugins (manifest package)."""\n')
-    (pkg / "plugin.json").write_text(json.dumps(VENDOR_MANIFEST))
+    (pkg / "plugin.json").write_text(json.dumps({"name": "acme-ops",
+                                                 "contributions": [VENDOR_MANIFEST]}))
     (pkg / "impl.py").write_text(textwrap.dedent(VENDOR_IMPL))
     monkeypatch.syspath_prepend(str(tmp_path))
     for m in [m for m in sys.modules if m.startswith("acme_ops")]:
         monkeypatch.delitem(sys.modules, m)
     real = list(md.entry_points(group=pa.ENTRY_POINT_GROUP))
-    fake = md.EntryPoint("acme-cube-attitude", "acme_ops", pa.ENTRY_POINT_GROUP)
+    fake = md.EntryPoint("acme-ops", "acme_ops", pa.ENTRY_POINT_GROUP)
     monkeypatch.setattr(pa, "_entry_points", lambda: real + [fake])
 
 

@@ -33,7 +33,7 @@ def generated(tmp_path_factory):
 @pytest.fixture
 def on_path(monkeypatch, generated):
     for d in ("acme-dt5", "acme-mean"):
-        monkeypatch.syspath_prepend(str(generated / d))
+        monkeypatch.syspath_prepend(str(generated / d / "src"))
     yield generated
     for m in [m for m in sys.modules if m.split(".")[0] in ("acme_dt5", "acme_mean")]:
         del sys.modules[m]
@@ -63,18 +63,25 @@ def test_refuses_shadowing_names_and_non_empty_targets(tmp_path, generated):
 def test_generated_files_are_renamed_throughout(generated):
     root = generated / "acme-dt5"
     files = sorted(p.relative_to(root).as_posix() for p in root.rglob("*") if p.is_file())
-    assert files == ["README.md", "acme_dt5/__init__.py", "acme_dt5/driver.py",
-                     "acme_dt5/plugin.json", "pyproject.toml", "tests/test_acme_dt5.py"]
+    assert files == ["README.md", "pyproject.toml", "src/acme_dt5/__init__.py",
+                     "src/acme_dt5/driver.py", "src/acme_dt5/plugin.json",
+                     "tests/test_acme_dt5.py"]
     for p in list(root.rglob("*")) + list((generated / "acme-mean").rglob("*")):
         if p.is_file():
             text = p.read_text()
             assert "example_" not in text and "example-" not in text, p
             assert "ExampleTheodolite" not in text and "ExampleOperation" not in text, p
-    man = json.loads((root / "acme_dt5" / "plugin.json").read_text())
+    doc = json.loads((root / "src" / "acme_dt5" / "plugin.json").read_text())
+    assert doc["name"] == "staralign-acme-dt5"  # one manifest for the distribution
+    (man,) = doc["contributions"]
     assert man["id"] == "acme-dt5" and man["factory"] == "acme_dt5.driver:AcmeDt5"
     assert man["display_name"] == "Acme DT5"
     pyproject = (root / "pyproject.toml").read_text()
-    assert '"acme-dt5" = "acme_dt5"' in pyproject and 'name = "staralign-acme-dt5"' in pyproject
+    entry_points = pyproject.split('[project.entry-points."staralign.plugins"]')[1]
+    entry_points = [ln for ln in entry_points.split("[")[0].splitlines()
+                    if ln.strip() and not ln.startswith("#")]
+    assert entry_points == ['"staralign-acme-dt5" = "acme_dt5"']  # one entry point, by name
+    assert 'name = "staralign-acme-dt5"' in pyproject
 
 
 def test_generated_device_conforms_from_its_folder(on_path):
@@ -89,12 +96,41 @@ def test_generated_device_conforms_from_its_folder(on_path):
     assert (r.hz_deg, r.v_deg, r.circle, r.compensator_on) == (10.0, 80.0, "I", False)
 
 
+def test_a_second_contribution_goes_into_the_same_manifest(generated, tmp_path, monkeypatch):
+    """A vendor adds a device to the generated package by listing it in the one manifest."""
+    import shutil
+
+    root = tmp_path / "acme-dt5"
+    shutil.copytree(generated / "acme-dt5", root)
+    path = root / "src" / "acme_dt5" / "plugin.json"
+    doc = json.loads(path.read_text())
+    (first,) = doc["contributions"]
+    second = dict(first, id="acme-dt5-bt", display_name="Acme DT5 over Bluetooth",
+                  settings=dict(first["settings"], baud={"type": "integer", "default": 115200}))
+    doc["contributions"].append(second)
+    path.write_text(json.dumps(doc))
+    monkeypatch.syspath_prepend(str(root / "src"))
+    for m in [m for m in sys.modules if m.split(".")[0] == "acme_dt5"]:
+        monkeypatch.delitem(sys.modules, m)
+    assert kit.check_plugin("acme_dt5") == []
+    reg = pa.PluginRegistry()
+    reg.discover([md.EntryPoint("staralign-acme-dt5", "acme_dt5", pa.ENTRY_POINT_GROUP)])
+    assert [r.id for r in reg.records()] == ["acme-dt5", "acme-dt5-bt"]
+    assert reg.get("acme-dt5-bt").manifest.validate_settings({"port": "x"})["baud"] == 115200
+    assert reg.get("acme-dt5").manifest.validate_settings({"port": "x"})["baud"] == 9600
+    doc["contributions"].append(dict(first))  # the same id twice: the kit says so
+    path.write_text(json.dumps(doc))
+    (problem,) = kit.check_plugin("acme_dt5")
+    assert "acme-dt5: id listed twice" in problem
+
+
 def test_generated_operation_conforms_from_its_folder(on_path):
     m = rotvec_to_matrix([0.1, 0.2, -0.3])
     ests = [m @ rotvec_to_matrix(np.array(d) * ARCSEC) for d in ((3, 0, 0), (-3, 0, 0))]
     kit.assert_plugin_conforms("acme_mean", "acme-mean", operation_inputs={"estimates": ests})
     reg = pa.PluginRegistry()
-    reg.discover([md.EntryPoint("acme-mean", "acme_mean", pa.ENTRY_POINT_GROUP)])
+    reg.discover([md.EntryPoint("staralign-acme-mean", "acme_mean", pa.ENTRY_POINT_GROUP)])
+    assert [r.id for r in reg.records()] == ["acme-mean"]
     res = reg.create("acme-mean", {"key": "cube<-int"}).run({"estimates": ests})
     assert np.allclose(res.matrices["cube<-int"], m, atol=1e-14)
 
@@ -151,6 +187,8 @@ def test_pip_installed_packages_are_discovered_and_usable(generated, tmp_path):
     doc = {p["id"]: p for p in json.loads(out.stdout)["plugins"]}
     dev, op = doc["acme-dt5"], doc["acme-mean"]
     assert dev["status"] == "loaded" and dev["distribution"] == "staralign-acme-dt5"
+    assert dev["entry_point"] == "staralign-acme-dt5 = acme_dt5"
+    assert op["distribution"] == "staralign-acme-mean"
     assert dev["kind"] == "device" and dev["device_type"] == "theodolite"
     assert op["status"] == "loaded" and op["kind"] == "operation"
     assert doc["leica-geocom"]["status"] == "loaded"  # the built-ins are unaffected

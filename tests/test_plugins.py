@@ -13,12 +13,35 @@ from staralign.plugins import testing as kit
 
 FIXTURES = pathlib.Path(__file__).parent / "fixtures"
 GROUP = pa.ENTRY_POINT_GROUP
-BUILTIN = {"leica-geocom", "manual-theodolite", "serial-star-tracker", "sim-theodolite",
-           "sim-star-tracker", "stage1", "stage2", "stage3"}
+BUILTIN_DEVICES = {"leica-geocom", "manual-theodolite", "serial-star-tracker", "sim-theodolite",
+                   "sim-star-tracker"}
+BUILTIN_OPERATIONS = {"stage1", "stage1-op1", "stage1-op2a", "stage1-op2b", "stage1-op34",
+                      "stage2", "stage3"}
+BUILTIN = BUILTIN_DEVICES | BUILTIN_OPERATIONS
 
 
 def ep(name, value):
     return md.EntryPoint(name, value, GROUP)
+
+
+FAKE_EPS = [("fv-good", "fv_good"), ("fv-badimport", "fv_badimport"),
+            ("fv-wrongapi", "fv_wrongapi"), ("fv-badjson", "fv_badjson"),
+            ("fv-missing", "no_such_vendor_pkg"), ("fv-attr", "fv_good:thing"),
+            ("fv-misnamed", "fv_good"), ("fv-multi", "fv_multi"),
+            ("fv-oldformat", "fv_oldformat")]
+
+
+def expected_records(name, value):
+    """How many records an entry point must give, from its fixture file read here directly:
+    one per listed contribution, or one for a manifest that is unusable as a whole."""
+    path = FIXTURES / "fakevendor" / value / "plugin.json"
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return 1
+    ok = ":" not in value and doc.get("name") == name and isinstance(doc.get("contributions"),
+                                                                    list)
+    return len(doc["contributions"]) if ok else 1
 
 
 @pytest.fixture
@@ -26,10 +49,7 @@ def fakevendor(monkeypatch):
     monkeypatch.syspath_prepend(str(FIXTURES / "fakevendor"))
     for m in [m for m in sys.modules if m.startswith("fv_")]:
         monkeypatch.delitem(sys.modules, m)
-    eps = [ep("fv-good", "fv_good"), ep("fv-badimport", "fv_badimport"),
-           ep("fv-wrongapi", "fv_wrongapi"), ep("fv-badjson", "fv_badjson"),
-           ep("fv-missing", "no_such_vendor_pkg"), ep("fv-attr", "fv_good:thing"),
-           ep("fv-misnamed", "fv_good")]
+    eps = [ep(n, v) for n, v in FAKE_EPS]
     monkeypatch.setattr(pa, "_entry_points", lambda: eps)
     return eps
 
@@ -37,20 +57,22 @@ def fakevendor(monkeypatch):
 def test_manifests_are_read_without_importing_plugin_code(fakevendor):
     reg = pa.PluginRegistry()
     reg.discover()
-    assert "fv_good" not in sys.modules and "fv_good.driver" not in sys.modules
+    assert not [m for m in sys.modules if m.startswith("fv_")]  # no package, no code
     good = reg.get("fv-good")
     assert good.status == "discovered" and good.manifest.version == "0.3.1"
     factory = reg.load("fv-good")
     assert "fv_good.driver" in sys.modules and good.status == "loaded"
     assert reg.load("fv-good") is factory  # imported once
+    reg.load("fv-multi-theo")  # one contribution loaded: its siblings' code is not imported
+    assert "fv_multi.devices" in sys.modules and "fv_multi.ops" not in sys.modules
 
 
 def test_every_failure_is_reported_with_stage_and_traceback(fakevendor):
     reg = pa.PluginRegistry()
     recs = reg.discover()
     reg.load_all()
-    assert len(recs) == len(fakevendor)  # nothing dropped
-    by = {r.name: r for r in reg.records()}
+    assert len(recs) == sum(expected_records(n, v) for n, v in FAKE_EPS)  # nothing dropped
+    by = {r.id: r for r in reversed(reg.records())}  # a duplicate id: the first one
     assert by["fv-good"].status == "loaded"
     bad = by["fv-badimport"]
     assert bad.status == "failed" and bad.error.stage == "import"
@@ -64,8 +86,45 @@ def test_every_failure_is_reported_with_stage_and_traceback(fakevendor):
     assert "no_such_vendor_pkg" in by["fv-missing"].error.message
     assert "package name" in by["fv-attr"].error.message
     assert "differs from entry-point name" in by["fv-misnamed"].error.message
+    assert "single-contribution manifest" in by["fv-oldformat"].error.message
+    for whole in ("fv-badjson", "fv-missing", "fv-attr", "fv-misnamed", "fv-oldformat"):
+        assert by[whole].manifest is None and by[whole].kind == "unknown"
+        assert "Traceback" in by[whole].error.traceback
     with pytest.raises(pa.PluginLoadError, match="api_version"):
         reg.load("fv-wrongapi")
+
+
+def test_one_manifest_lists_several_contributions_each_reported_alone(fakevendor):
+    reg = pa.PluginRegistry()
+    reg.discover()
+    reg.load_all()
+    multi = [r for r in reg.records() if r.name == "fv-multi"]
+    doc = json.loads((FIXTURES / "fakevendor" / "fv_multi" / "plugin.json").read_text())
+    assert len(multi) == len(doc["contributions"])
+    assert all(r.value == "fv_multi" for r in multi)
+    by = {r.id: r for r in reversed(multi)}  # a duplicate id: the first one
+    assert by["fv-multi-theo"].status == "loaded"
+    assert by["fv-multi-theo"].manifest.device_type == "theodolite"
+    assert by["fv-multi-op"].status == "loaded" and by["fv-multi-op"].kind == "operation"
+    broken = by["fv-multi-broken"]
+    assert broken.error.stage == "import" and "libmulti.so.1" in broken.error.message
+    assert "fv_multi/broken.py" in broken.error.traceback.replace(os.sep, "/")
+    future = by["fv-multi-future"]
+    assert future.error.stage == "api_version" and "1.9" in future.error.message
+    nofactory = by["fv-multi-nofactory"]
+    assert nofactory.error.stage == "manifest" and "factory" in nofactory.error.message
+    assert nofactory.manifest is None and "Traceback" in nofactory.error.traceback
+    assert by["fv-multi[5]"].error.stage == "manifest"  # a non-object entry, by its position
+    assert "JSON object" in by["fv-multi[5]"].error.message
+    dups = [r for r in multi if r.id in ("fv-multi-theo", "fv-good") and r.error
+            and r.error.stage == "entry_point"]
+    assert len(dups) == 2 and all("duplicate plugin id" in r.error.message for r in dups)
+    assert any("plugin fv-good" in r.error.message for r in dups)  # names the first provider
+    assert reg.get("fv-good").manifest.display_name == "Fake good"  # the first one is kept
+    dev = reg.create("fv-multi-theo", {"port": "x"})
+    assert math.isclose(dev.read_angles().hz_deg, 20.0)
+    res = reg.create("fv-multi-op", {"key": "c<-d"}).run({})
+    assert list(res.matrices) == ["c<-d"]
 
 
 def test_raising_in_connect_or_read_is_recorded(fakevendor):
@@ -89,6 +148,27 @@ def test_duplicate_ids_are_reported_not_merged(fakevendor, monkeypatch):
     assert len(recs) == 2
     assert [r.status for r in recs] == ["discovered", "failed"]
     assert "duplicate plugin id" in recs[1].error.message
+
+
+def test_plugin_manifest_validation_lists_every_problem():
+    doc = json.loads((FIXTURES / "fakevendor" / "fv_multi" / "plugin.json").read_text())
+    with pytest.raises(ValueError) as ei:
+        pa.PluginManifest.from_dict(doc)
+    text = str(ei.value)
+    for part in ("fv-multi-nofactory", "fv-multi[5]", "fv-multi-theo: id listed twice"):
+        assert part in text
+    good = dict(doc, contributions=[c for c in doc["contributions"]
+                                    if isinstance(c, dict) and "factory" in c][:2])
+    man = pa.PluginManifest.from_dict(good)
+    assert [m.id for m in man.contributions] == ["fv-multi-theo", "fv-multi-op"]
+    assert man.contribution("fv-multi-op").kind == "operation"
+    with pytest.raises(KeyError, match="no contribution 'nope'"):
+        man.contribution("nope")
+    for bad, text in (([], "JSON object"), ({"name": "x"}, "contributions"),
+                      ({"name": "", "contributions": [{}]}, "'name'"),
+                      ({"name": "x", "contributions": [], "extra": 1}, "unknown keys")):
+        with pytest.raises(ValueError, match=text):
+            pa.PluginManifest.from_dict(bad)
 
 
 def test_settings_schema_validation(fakevendor):
@@ -115,43 +195,74 @@ def test_api_version_rule(plugin, host, ok):
             pa.check_api_version(plugin, host)
 
 
+def test_builtin_contributions_come_from_one_manifest_of_the_distribution():
+    own = [e for e in md.entry_points(group=GROUP) if e.dist and e.dist.name == "staralign"]
+    assert [(e.name, e.value) for e in own] == [("staralign", pa.BUILTIN_PACKAGE)]
+    man = pa.read_plugin_manifest()
+    assert man.name == "staralign"
+    assert {m.id for m in man.contributions if m.kind == "device"} == BUILTIN_DEVICES
+    assert {m.id for m in man.contributions if m.kind == "operation"} == BUILTIN_OPERATIONS
+    from importlib import resources
+
+    root = resources.files(pa.BUILTIN_PACKAGE)  # no per-contribution manifests are left
+    found = []
+
+    def walk(node, rel):
+        for child in node.iterdir():
+            if child.is_dir():
+                walk(child, f"{rel}{child.name}/")
+            elif child.name == pa.MANIFEST_FILE:
+                found.append(rel + child.name)
+
+    walk(root, "")
+    assert found == [pa.MANIFEST_FILE]
+
+
 def test_builtin_plugins_found_through_installed_entry_points():
-    names = {e.name for e in md.entry_points(group=GROUP)}
-    assert BUILTIN <= names
     reg = pa.PluginRegistry()
     reg.discover()
     reg.load_all()
     recs = {r.id: r for r in reg.records()}
     for pid in BUILTIN:
         assert recs[pid].status == "loaded", recs[pid].error
+        assert recs[pid].distribution == "staralign" and recs[pid].name == "staralign"
     assert recs["stage2"].manifest.stage == "II"
     assert {r.id for r in reg.of_kind("device", "theodolite")} >= {
         "leica-geocom", "manual-theodolite", "sim-theodolite"}
+    for pid in ("leica-geocom", "sim-theodolite"):
+        assert "fine_adjust" in recs[pid].manifest.capabilities
 
 
-@pytest.mark.parametrize("package,pid", [
-    ("staralign.plugins.leica_geocom", "leica-geocom"),
-    ("staralign.plugins.serial_star_tracker", "serial-star-tracker"),
-    ("staralign.plugins.manual_theodolite", "manual-theodolite"),
-    ("staralign.plugins.sim_devices.theodolite", "sim-theodolite"),
-    ("staralign.plugins.operations.stage3", "stage3"),
-])
-def test_builtin_plugins_pass_conformance_kit(package, pid):
-    kit.assert_plugin_conforms(package, pid)
+def test_builtin_plugins_pass_conformance_kit():
+    assert kit.check_plugin(pa.BUILTIN_PACKAGE) == []
+    for pid in sorted(BUILTIN):
+        kit.assert_plugin_conforms(pa.BUILTIN_PACKAGE, pid)
 
 
-def test_conformance_kit_checks_devices():
+def test_conformance_kit_checks_devices(fakevendor):
     from staralign.plugins.manual_theodolite.driver import ManualTheodolite
 
     dev = ManualTheodolite()
     dev.submit("10 00 00", "80 00 00")
-    assert kit.check_plugin("staralign.plugins.manual_theodolite", "manual-theodolite",
-                            dev) == []
+    assert kit.check_plugin(pa.BUILTIN_PACKAGE, "manual-theodolite", dev) == []
+    # several device contributions: the kit must be told which one the device is
+    problems = kit.check_plugin(pa.BUILTIN_PACKAGE, device=ManualTheodolite())
+    assert any("name the device contribution" in p for p in problems)
+    assert any("no contribution 'nope'" in p
+               for p in kit.check_plugin(pa.BUILTIN_PACKAGE, "nope"))
 
     class Broken:
         def connect(self, t): ...
 
     assert kit.check_device(Broken(), "theodolite")  # lacks read_angles etc.
+    # a manifest with bad contributions: every one named at once
+    (problem,) = kit.check_plugin("fv_multi")
+    assert "fv-multi-nofactory" in problem and "fv-multi[5]" in problem
+    old = kit.check_plugin("fv_oldformat")
+    assert len(old) == 1 and "single-contribution manifest" in old[0]
+    bad = kit.check_plugin("fv_badimport")
+    assert any("no 'port' setting" in p for p in bad)
+    assert any("failed at import" in p and "libvendor.so.3" in p for p in bad)
 
 
 def test_operation_plugin_wraps_procedures_lazily():
@@ -174,6 +285,8 @@ def test_cli_plugins_json_and_stderr(fakevendor, tmp_path):
     assert got["leica-geocom"]["kind"] == "device"
     assert got["leica-geocom"]["device_type"] == "theodolite"
     assert got["stage1"]["kind"] == "operation"
+    assert {got[p]["entry_point"] for p in BUILTIN} == {"staralign = staralign.plugins"}
+    assert {got[p]["distribution"] for p in BUILTIN} == {"staralign"}
 
 
 def test_external_vendor_package_installed_with_pip(tmp_path):
@@ -192,9 +305,18 @@ def test_external_vendor_package_installed_with_pip(tmp_path):
     out = subprocess.run([sys.executable, "-m", "staralign", "plugins", "--json"],
                          capture_output=True, text=True, env=env, timeout=60)
     doc = {p["id"]: p for p in json.loads(out.stdout)["plugins"]}
-    acme = doc["acme-theodolite"]
-    assert acme["status"] == "loaded" and acme["distribution"] == "staralign-acme-theodolite"
-    assert acme["version"] == "0.2.0"
+    manifest = json.loads((FIXTURES / "vendor_pkg" / "acme_theodolite" / "plugin.json")
+                          .read_text())
+    listed = {c["id"]: c for c in manifest["contributions"]}
+    assert len(listed) == 2  # one distribution, two devices, one entry point
+    for pid, c in listed.items():
+        acme = doc[pid]
+        assert acme["status"] == "loaded", acme["error"]
+        assert acme["distribution"] == "staralign-acme-theodolite"
+        assert acme["entry_point"] == "staralign-acme-theodolite = acme_theodolite"
+        assert acme["version"] == c["version"]
+    assert doc["acme-theodolite"]["version"] != doc["acme-theodolite-bt"]["version"]
+    assert all(doc[p]["status"] == "loaded" for p in BUILTIN)
     # and its driver works against an expected-protocol transcript
     sys.path.insert(0, str(target))
     try:
@@ -219,7 +341,7 @@ def fake_dist_env(tmp_path):
                                    "Version: 0.1\n")
     (info / "entry_points.txt").write_text(
         f"[{GROUP}]\nfv-good = fv_good\nfv-badimport = fv_badimport\n"
-        "fv-wrongapi = fv_wrongapi\nfv-badjson = fv_badjson\n")
+        "fv-wrongapi = fv_wrongapi\nfv-badjson = fv_badjson\nfv-multi = fv_multi\n")
     path = os.pathsep.join([str(site), str(FIXTURES / "fakevendor")])
     return dict(os.environ, PYTHONPATH=path)
 
@@ -232,18 +354,31 @@ def cli(*args, env):
 def test_cli_plugins_reports_failures_with_name_and_traceback(fake_dist_env):
     out = cli("plugins", env=fake_dist_env)
     assert out.returncode == 0, out.stderr
-    rows = {line.split()[0]: line for line in out.stdout.splitlines()}
+    rows = {}
+    for line in out.stdout.splitlines():
+        rows.setdefault(line.split()[0], line)  # a duplicate id: the first one
+    dup = [ln for ln in out.stdout.splitlines() if ln.split()[0] == "fv-good"][1:]
+    assert len(dup) == 1 and "failed (entry_point: duplicate plugin id" in dup[0]
     assert "loaded" in rows["fv-good"] and "Fake good" in rows["fv-good"]
     assert "failed (import: ImportError: libvendor.so.3" in rows["fv-badimport"]
     assert "failed (api_version:" in rows["fv-wrongapi"] and "2.0" in rows["fv-wrongapi"]
     assert "failed (manifest: JSONDecodeError" in rows["fv-badjson"]
+    assert "loaded" in rows["fv-multi-theo"] and "loaded" in rows["fv-multi-op"]
+    assert "failed (import: ImportError: libmulti.so.1" in rows["fv-multi-broken"]
+    assert "failed (manifest:" in rows["fv-multi-nofactory"]
     assert all("loaded" in rows[p] for p in BUILTIN)  # everything else keeps working
+    for pid in ("fv-good", "fv-badimport", "fv-multi-theo", "fv-multi-broken"):
+        assert rows[pid].split()[3] == "staralign-fakevendor"  # the distribution column
+    for pid in BUILTIN:
+        assert rows[pid].split()[3] == "staralign"
     err = out.stderr.replace(os.sep, "/")
     assert "plugin fv-badimport [staralign-fakevendor]: import failed" in err
     assert "Traceback (most recent call last)" in err and "fv_badimport/driver.py" in err
     assert "plugin fv-wrongapi [staralign-fakevendor]: api_version failed" in err
-    doc = {p["id"]: p for p in json.loads(cli("plugins", "--json", env=fake_dist_env).stdout)
-           ["plugins"]}
+    assert "plugin fv-multi-broken [staralign-fakevendor]: import failed" in err
+    assert "fv_multi/broken.py" in err
+    doc = {p["id"]: p for p in reversed(json.loads(cli("plugins", "--json",
+                                                       env=fake_dist_env).stdout)["plugins"])}
     bad = doc["fv-badimport"]
     assert bad["status"] == "failed" and bad["distribution"] == "staralign-fakevendor"
     assert "libvendor.so.3" in bad["reason"] and "Traceback" in bad["error"]["traceback"]

@@ -1,9 +1,12 @@
-"""``staralign plugins [--json] [--no-load]``: every discovered plugin and its status;
+"""``staralign plugins [--json] [--no-load]``: every discovered contribution (device or
+operation) with its kind, version, distribution and status;
 ``staralign plugins new NAME --kind device|operation --out DIR``: start a plugin package.
 
-Discovery reads each plugin's static manifest; unless ``--no-load`` the plugin code is then
-imported so import failures show up here. Failures go to stderr with their traceback (plain
-mode) or into the JSON (``reason`` and ``error.traceback``); nothing is left out.
+Discovery reads each distribution's static manifest (one per distribution, listing its
+contributions); unless ``--no-load`` each contribution's code is then imported so import
+failures show up here. Failures go to stderr with their traceback (plain mode) or into the
+JSON (``reason`` and ``error.traceback``); nothing is left out. A distribution's name is shown
+as ``(plugin-name)`` when the entry point has no installed distribution behind it.
 
 ``new`` copies the template ``staralign/resources/plugin_template/<kind>/`` to ``DIR/<id>``
 and renames it (:func:`new_plugin_package`): a complete vendor package whose own tests pass.
@@ -29,8 +32,9 @@ _SKIP = {"__pycache__", ".pytest_cache"}
 
 
 def register(sub) -> None:
-    p = sub.add_parser("plugins", help="list discovered plugins (device and operation) and "
-                                        "their status; `plugins new` starts a plugin package")
+    p = sub.add_parser("plugins", help="list the discovered devices and operations of every "
+                                        "plugin with their status; `plugins new` starts a "
+                                        "plugin package")
     p.add_argument("--json", action="store_true", help="machine-readable output on stdout")
     p.add_argument("--no-load", action="store_true",
                    help="read the manifests only; do not import plugin code")
@@ -39,8 +43,10 @@ def register(sub) -> None:
     n = acts.add_parser("new", help="create a new plugin package from the template",
                         description="Copy the plugin template to DIR/<id> and rename it: "
                                     "pyproject.toml with the entry point, the package with "
-                                    "plugin.json and the code, tests using the conformance "
-                                    "kit. Then: cd DIR/<id>; python -m pytest; pip install .")
+                                    "its manifest plugin.json (add more devices or operations "
+                                    "to its contributions) and the code, tests using the "
+                                    "conformance kit. Then: cd DIR/<id>; python -m pytest; "
+                                    "pip install .")
     n.add_argument("name", help="plugin name, e.g. acme-dt5 (id acme-dt5, package acme_dt5)")
     n.add_argument("--kind", choices=KINDS, default="device",
                    help="device (a theodolite driver) or operation (a calibration procedure)")
@@ -157,11 +163,14 @@ def run(args) -> int:
     if not recs:
         print(f"no plugins found in entry-point group {ENTRY_POINT_GROUP!r}")
         return 0
-    w = max(len(r.id) for r in recs)
+    rows = []
     for r in recs:
         sub = (r.manifest.device_type or r.manifest.stage or "") if r.manifest else ""
-        kind = f"{r.kind}/{sub}" if sub else r.kind
-        line = f"{r.id:<{w}}  {kind:<22} {r.version or '?':<8} {r.status}"
+        rows.append((r, f"{r.kind}/{sub}" if sub else r.kind, r.distribution or f"({r.name})"))
+    w = max(len(r.id) for r in recs)
+    dw = max(len(d) for _, _, d in rows)
+    for r, kind, dist in rows:
+        line = f"{r.id:<{w}}  {kind:<22} {r.version or '?':<8} {dist:<{dw}}  {r.status}"
         if r.error:
             line += f" ({r.error.stage}: {r.error.message})"
         elif r.manifest:

@@ -27,11 +27,16 @@ from ``matrices`` / ``covariances`` when the plugin did not.
 """
 from __future__ import annotations
 
-import json
+import functools
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any, Protocol, runtime_checkable
 
-from staralign.core.pluginapi import Manifest, OperationResult, read_manifest_text
+from staralign.core.pluginapi import (
+    BUILTIN_PACKAGE,
+    Manifest,
+    OperationResult,
+    read_plugin_manifest,
+)
 
 __all__ = [
     "OperationError", "OperationUnavailable", "OperationStep", "OperationRun",
@@ -101,9 +106,11 @@ class NoReadings:
         raise OperationError(self.no_readings)
 
 
-def load_manifest(package: str) -> Manifest:
-    """The manifest of ``package``, read as discovery reads it."""
-    return Manifest.from_dict(json.loads(read_manifest_text(package)))
+@functools.lru_cache(maxsize=32)
+def load_manifest(plugin_id: str, package: str = BUILTIN_PACKAGE) -> Manifest:
+    """The contribution ``plugin_id`` of the plugin manifest in ``package`` (StarAlign's own
+    by default), read as discovery reads it (once per process)."""
+    return read_plugin_manifest(package).contribution(plugin_id)
 
 
 def init_settings(manifest: Manifest, settings: Mapping[str, Any]) -> dict:

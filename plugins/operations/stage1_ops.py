@@ -49,9 +49,9 @@ from .base import (
     setup_document,
 )
 
-_PKG = "staralign.plugins.operations."
-PACKAGES = {"1": _PKG + "stage1_op1", "2a": _PKG + "stage1_op2a", "2b": _PKG + "stage1_op2b",
-            "34": _PKG + "stage1_op34", "I": _PKG + "stage1"}
+#: op key -> contribution id in StarAlign's plugin manifest
+PLUGIN_IDS = {"1": "stage1-op1", "2a": "stage1-op2a", "2b": "stage1-op2b", "34": "stage1-op34",
+              "I": "stage1"}
 OPS_OF = {"1": ("1",), "2a": ("2a",), "2b": ("2b",), "I": ("1", "2a", "2b")}
 
 #: setting name -> StandConfig field (settings handled specially are listed in SPECIAL)
@@ -199,7 +199,7 @@ class _Stage1Base:
     stage = "I"
 
     def __init__(self, key: str, settings: Mapping[str, Any]):
-        self.manifest = load_manifest(PACKAGES[key])
+        self.manifest = load_manifest(PLUGIN_IDS[key])
         self.settings = init_settings(self.manifest, settings)
         self.key = key
         self.plan_config = stand_config(self.settings)
@@ -389,7 +389,7 @@ class MountTwoPaths(NoReadings, _Stage1Base):
                                      "the observations of those ops")
             for op in ("1", "2a", "2b"):
                 sub = Stage1Operation(op, {k: v for k, v in self.settings.items()
-                                           if load_manifest(PACKAGES[op]).setting(k)})
+                                           if load_manifest(PLUGIN_IDS[op]).setting(k)})
                 res = sub.run({"observations": per_op[op], "setup": inputs.get("setup")})
                 results[op] = res.report["op_results"][op]
         else:

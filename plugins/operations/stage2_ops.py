@@ -57,7 +57,7 @@ except ModuleNotFoundError as exc:
         "Stage II procedure not available: staralign.core.stage2 is not installed in this "
         "StarAlign, so the stage2 operation cannot run") from exc
 
-PACKAGE = "staralign.plugins.operations.stage2"
+PLUGIN_ID = "stage2"
 
 
 def _session(x: Any, where: str) -> obsfile.Session:
@@ -77,7 +77,7 @@ class JointCalibration(NoReadings):
                    "(variant 1 / 2); call run({'stage1': [...], 'stage2': [...]})")
 
     def __init__(self, settings: Mapping[str, Any]):
-        self.manifest = load_manifest(PACKAGE)
+        self.manifest = load_manifest(PLUGIN_ID)
         self.settings = init_settings(self.manifest, settings)
 
     def network(self, inputs: Mapping[str, Any]) -> tuple[s2.Network, list[str]]:

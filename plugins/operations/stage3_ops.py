@@ -29,7 +29,7 @@ from staralign.core.rotations import ARCSEC
 
 from .base import NoReadings, OperationError, init_settings, load_manifest, matrix_key
 
-PACKAGE = "staralign.plugins.operations.stage3"
+PLUGIN_ID = "stage3"
 
 
 class FlightCalibration(NoReadings):
@@ -38,7 +38,7 @@ class FlightCalibration(NoReadings):
                    "(or 'text' / 'data') with the flight record")
 
     def __init__(self, settings: Mapping[str, Any]):
-        self.manifest = load_manifest(PACKAGE)
+        self.manifest = load_manifest(PLUGIN_ID)
         self.settings = init_settings(self.manifest, settings)
 
     def _data(self, inputs: Mapping[str, Any]) -> fl.FlightData:

@@ -1,8 +1,9 @@
 """Tests of the Example theodolite plugin: no hardware, no installation needed.
 
 * ``expected_protocol``: the driver against command/reply transcripts (exact bytes).
-* ``assert_plugin_conforms``: the manifest read as StarAlign's discovery reads it, the factory
-  imported, and a (scripted) device checked against the Theodolite protocol.
+* ``assert_plugin_conforms``: the package's manifest read as StarAlign's discovery reads it
+  (every contribution validated), the factory imported, and a (scripted) device checked
+  against the Theodolite protocol.
 """
 import math
 

@@ -1,5 +1,0 @@
-import sys
-
-from staralign.app.cli import main
-
-sys.exit(main())

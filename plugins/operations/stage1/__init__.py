@@ -1,1 +1,0 @@
-"""Manifest package of the Stage I operation plugin."""

@@ -1,1 +1,0 @@
-"""Manifest package of the stage1-op1 operation plugin (import-free)."""

@@ -1,1 +1,0 @@
-"""Manifest package of the stage1-op2a operation plugin (import-free)."""

@@ -1,1 +1,0 @@
-"""Manifest package of the Stage III operation plugin."""

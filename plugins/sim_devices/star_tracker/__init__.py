@@ -1,1 +1,0 @@
-"""Manifest package of ``sim-star-tracker`` (code: :mod:`staralign.plugins.sim_devices.factory`)."""

@@ -1,1 +1,0 @@
-"""Manifest package of ``sim-theodolite`` (code in :mod:`staralign.plugins.sim_devices.factory`)."""
