@@ -1,7 +1,7 @@
 """Operation plugins: the calibration procedures of Stages I, II and III.
 
-Each plugin is a manifest package holding ``plugin.json`` (kept import-free, read by discovery
-without running code); its code is imported when the plugin is first used:
+Each is a contribution of StarAlign's one plugin manifest, ``staralign/plugins/plugin.json``
+(read by discovery without running code); its code is imported when it is first used:
 
 ==============  =====  ===================================  ==================================
 plugin id       stage  factory                              procedure

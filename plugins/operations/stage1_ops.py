@@ -1,6 +1,6 @@
 """Stage I operation plugins (paper Table 2) over :mod:`staralign.core.procedures`.
 
-Plugins (each a manifest package next to this module):
+Plugins (contributions of StarAlign's manifest, ``staralign/plugins/plugin.json``):
 
 * ``stage1-op1``  ``M[cubeK <- mount]``   :class:`staralign.core.procedures.Op1`
 * ``stage1-op2a`` ``M[cube <- int]``      :class:`~staralign.core.procedures.Op2a`
