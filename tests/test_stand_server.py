@@ -263,3 +263,51 @@ def test_cli_writes_profile_and_truth_and_stops_on_sigint(tmp_path):
         p.send_signal(signal.SIGINT)
         rc = p.wait(timeout=20)
     assert rc == 0, p.stderr.read()
+
+
+def test_real_stand_session_on_the_served_stand_is_consistent():
+    """A Stage I op 2a plan taken through RealStandSession (registry, real drivers, nominal
+    settings, fine pointing) and solved: NEES of the estimated transitions near 3 over seeds,
+    as on the in-process virtual stand."""
+    from scipy.spatial.transform import Rotation
+    from staralign.core import obsfile, solver
+    from staralign.core.realstand import RealStandSession
+    from staralign.core.runner import PlannedStep
+    from staralign.sim import simulator as sim
+
+    pairs = [("st1.internal", "st1.cube"), ("st1.internal", "bracket.cube")]
+    nees = []
+    for seed in range(12):
+        with stand_server.serve_stand(seed, "pty") as srv:
+            profile = stand_format.from_dict(stand_server.stand_profile(srv))
+            steps = []
+            for task in srv.shared.layout.tasks:
+                if isinstance(task, sim.Sighting):
+                    steps += [("sighting", {"theodolite": a, "target": b}, None)
+                              for a, b in ((task.a, task.b), (task.b, task.a))]
+                elif isinstance(task, sim.Autocollimation):
+                    steps.append(("autocollimation", {"theodolite": task.theodolite,
+                                                      "frame": task.frame, "face": task.face},
+                                  None))
+                else:
+                    b = profile.nominal(task.theodolite, "st1:boresight")
+                    steps += [("star", {"theodolite": task.theodolite, "instrument": "st1",
+                                        "point": p}, s)
+                              for p, s in enumerate(task.settings(*b))]
+            session = RealStandSession(profile)
+            session.connect()
+            try:
+                obs = [session.measure(PlannedStep(k, kind, {"type": kind, "circle": "I", **sp},
+                                                   sp["theodolite"], setting=setting))
+                       for k, (kind, sp, setting) in enumerate(steps)]
+            finally:
+                session.close()
+            assert all(srv.shared.locked_on(t) is not None for t in ("T1", "T2"))
+            doc = profile.setup_document()
+            doc["observations"] = obs
+            sol = solver.solve(obsfile.from_dict(doc))
+            for a, b in pairs:
+                t = sol.transition(a, b)
+                e = Rotation.from_matrix(t.matrix.T @ srv.shared.truth.transition(a, b)).as_rotvec()
+                nees.append(float(e @ np.linalg.solve(t.cov, e)))
+    assert 1.8 < np.mean(nees) < 4.4, np.round(nees, 2)
