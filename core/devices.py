@@ -390,7 +390,8 @@ class StarTracker(Protocol):
 
 # --------------------------------------------------------------------------- helpers
 
-DeviceCommand = ReadAngles | PositionTo | ChangeFace | GetIdentity | ReadStars | ReadAttitude
+DeviceCommand = (ReadAngles | PositionTo | ChangeFace | FineAdjust | GetIdentity | ReadStars
+                 | ReadAttitude)
 
 
 def execute(device: Any, cmd: DeviceCommand) -> Any:
@@ -400,7 +401,7 @@ def execute(device: Any, cmd: DeviceCommand) -> Any:
     support raises :class:`TypeError` naming both.
     """
     table = {ReadAngles: "read_angles", PositionTo: "position", ChangeFace: "change_face",
-             GetIdentity: "identity", ReadStars: "read_stars", ReadAttitude: "read_attitude"}
+             FineAdjust: "fine_adjust", GetIdentity: "identity", ReadStars: "read_stars", ReadAttitude: "read_attitude"}
     meth = table.get(type(cmd))
     fn = getattr(device, meth, None) if meth else None
     if fn is None:

@@ -195,6 +195,14 @@ def test_execute_dispatches_typed_commands():
     assert isinstance(dv.execute(dev, dv.ReadAngles(timeout_s=0.1)), dv.TheodoliteReading)
     with pytest.raises(TypeError, match="ReadStars"):
         dv.execute(dev, dv.ReadStars())
+    with pytest.raises(TypeError, match="FineAdjust"):
+        dv.execute(dev, dv.FineAdjust())
+
+    class Pointing:
+        def fine_adjust(self, cmd):
+            return ("locked", cmd.search_hz)
+
+    assert dv.execute(Pointing(), dv.FineAdjust(search_hz=0.01)) == ("locked", 0.01)
 
 
 # --------------------------------------------------------------------------- CLI
