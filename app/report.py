@@ -613,10 +613,11 @@ def render_pdf(data: ReportData, out: str | Path) -> int:
 def _render(data: ReportData, out: Path) -> int:
     _app()
     s = data.session
-    from staralign import __version__
+    from importlib.metadata import version
 
+    release = version("staralign")
     title = f"StarAlign calibration report - session {s['id']}"
-    doc = _Doc(str(out), title, f"StarAlign {__version__} - session {s['id']} ({s['uuid']})")
+    doc = _Doc(str(out), title, f"StarAlign {release} - session {s['id']} ({s['uuid']})")
     doc.text("Calibration report", 17, bold=True)
     doc.text(f"Stage I, {s['operation']}: transition from the internal frame to the "
              "instrument cube frame, M[cube <- int]", 9.5)
@@ -627,7 +628,7 @@ def _render(data: ReportData, out: Path) -> int:
             ["Status", f"{s['status']}, {s['observations']} of {s['planned']} planned "
                        f"observations stored, {s['excluded']} excluded"],
             ["Recorded with", s["recorded_with"]],
-            ["Report made", f"{_utc_now()} with StarAlign {__version__}"]]
+            ["Report made", f"{_utc_now()} with StarAlign {release}"]]
     if s["params"].get("simulated"):
         info.append(["Source", f"virtual stand (simulation), seed {s['params'].get('seed')}"])
     doc.table(None, info, [34, 144], size=8.5)
