@@ -427,3 +427,35 @@ def test_pip_install_helper_says_clearly_when_the_index_is_unreachable(tmp_path)
         kit.pip_install([src], tmp_path / "site2", timeout_s=0.01)
     with pytest.raises(RuntimeError, match="pip install failed"):
         kit.pip_install([tmp_path / "no-such-folder"], tmp_path / "site3", timeout_s=60)
+
+
+def test_every_source_folder_is_a_declared_package():
+    """A folder that Python can import but ``[tool.setuptools] packages`` does not list draws a
+    setuptools warning and its files may be left out of the wheel; ``staralign`` itself stays a
+    namespace package holding only ``__main__.py``; the version comes from the metadata."""
+    tomllib = pytest.importorskip("tomllib")
+    root = pathlib.Path(__file__).resolve().parents[1]
+    conf = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]
+    declared = set(conf["packages"])
+    found = {"staralign"}
+    for pkg, d in conf["package-dir"].items():
+        base = root / d
+        for folder in [base, *(p for p in base.rglob("*") if p.is_dir())]:
+            parts = folder.relative_to(base).parts
+            if "__pycache__" in parts or not all(p.isidentifier() for p in parts):
+                continue
+            if any(f.is_file() for f in folder.iterdir()):
+                found.add(".".join([pkg, *parts]))
+    assert found <= declared, sorted(found - declared)
+    for pkg in declared - {"staralign"}:
+        top, _, rest = pkg.partition(".")[2].partition(".")
+        folder = root / conf["package-dir"][f"staralign.{top}"] / rest.replace(".", "/")
+        assert folder.is_dir(), pkg
+    ns = root / "staralign"
+    assert sorted(p.name for p in ns.iterdir() if p.name != "__pycache__") == ["__main__.py"]
+    import staralign
+
+    assert getattr(staralign, "__file__", None) is None  # a namespace package
+    out = subprocess.run([sys.executable, "-m", "staralign", "--version"], capture_output=True,
+                         text=True, timeout=60)
+    assert out.stdout.strip() == f"staralign {md.version('staralign')}"
