@@ -16,6 +16,9 @@ Killed at any moment, a session therefore holds a prefix of its plan, every ackn
 observation is in it, and :meth:`ScanRunner.run` on a fresh process continues with the first
 step not yet stored.
 
+A :class:`~staralign.core.session.Retake` raised by ``measure`` (the operator asked for it)
+takes the same step again; nothing of the abandoned attempt is stored.
+
 Hooks: :class:`ScanControl` (thread-safe pause / resume / abort, checked between steps and
 during the inter-step delay), ``progress(done, total, step)`` and ``on_observation(event)``.
 """
@@ -26,6 +29,7 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
+from staralign.core.session import Retake
 from staralign.core.store import SessionStore, StoredObservation, StoreError
 
 
@@ -203,7 +207,7 @@ class ScanRunner:
                     raise StoreError(f"procedure asked again for step {step.index}, "
                                      "which is already stored")
                 self.control.sleep(self.delay)
-                obs = dict(self.measure(step))
+                obs = dict(self._measure(step))
                 obs.setdefault("type", step.type)
                 accept = getattr(self.procedure, "accept", None)
                 if accept is not None and step.payload is not None:
@@ -248,6 +252,15 @@ class ScanRunner:
         self.store.set_status(self.session_id, "complete")
         return ScanOutcome(self.session_id, "complete", taken_now, done, total,
                            results=list(results or []))
+
+    def _measure(self, step: PlannedStep) -> dict:
+        """``measure(step)``, taken again from the start for as long as it raises
+        :class:`~staralign.core.session.Retake` (nothing of a retaken attempt is stored)."""
+        while True:
+            try:
+                return self.measure(step)
+            except Retake:
+                self.control.checkpoint()
 
 
 def _now() -> str:

@@ -1,16 +1,40 @@
-"""``staralign scan --simulated``: a crash-safe Stage I op 2a session on the virtual stand.
+"""``staralign scan``: a crash-safe session of one operation, on a stand or on the virtual stand.
+
+* ``scan --stand FILE --op OP``: the stand profile's devices are created through the plugin
+  registry (built-in and vendor plugins alike) and opened (:class:`RealStandSession`); the
+  operation plugin ``OP`` comes from the registry with the settings the profile gives it, and
+  the scan runner takes its steps. Motorised steps are done; steps that need the operator are
+  asked (``--json-lines``: the JSON-lines prompt protocol of :mod:`staralign.app.operator`;
+  a terminal: questions; neither: the session stops there, interrupted and resumable).
+* ``scan --simulated``: Stage I op 2a on the in-process virtual stand (seeded).
 
 Every observation is stored in its own durable transaction before it is acknowledged (with
 ``--json-lines``: one JSON line per observation, flushed, printed only after the commit). A
-scan killed at any moment is continued with ``staralign resume SESSION``.
+scan killed at any moment is continued with ``staralign resume SESSION`` (``--stand FILE``
+when the ports of the stand changed).
+
+When the session is complete it is solved: the joint adjustment of every observation
+(:func:`staralign.core.session_solve.solve_and_store`); if the solver cannot take the
+operation's observations, the operation plugin's own result is stored instead.
 """
 from __future__ import annotations
 
+import copy
 import json
 import sys
 
 from staralign.app.commands import _argtypes
 from staralign.app.commands.sessions import add_db_argument, error, open_db_or_report
+
+#: ``params["kind"]`` of a session recorded on a stand (``scan --stand``)
+STAND_PARAMS_KIND = "stand"
+#: points of the cross on the simulated stand (a cross of 1 degree nodes inside the field of
+#: view; the paper uses 14 to 26)
+SIM_POINTS = (5, 30)
+
+
+class Refused(Exception):
+    """The command cannot go on; the message says why (printed as one error line)."""
 
 
 def _printer(json_lines: bool):
@@ -29,22 +53,46 @@ def _printer(json_lines: bool):
     return on_obs
 
 
-def _run_session(store, sid: int, sim, *, delay: float, json_lines: bool) -> int:
-    from staralign.core.devices import DeviceError
-    from staralign.core.runner import ScanRunner
-    from staralign.core.session_solve import solve_and_store
+def _report_failures(registry, plugins, verbose: bool) -> None:
+    """With ``verbose``, the traceback of every failure the registry recorded for
+    ``plugins`` (as ``staralign plugins`` prints them)."""
+    if not verbose or registry is None:
+        return
+    for e in registry.failures():
+        if e.plugin in plugins and e.traceback:
+            print(f"\n{e.one_line()}\n{e.traceback.rstrip()}", file=sys.stderr)
 
-    runner = ScanRunner(store, sid, sim.procedure, sim.measure,
+
+def _resume_hint(sid: int, args) -> str:
+    db = f" --db {args.db}" if getattr(args, "db", None) else ""
+    return f"continue with `staralign resume {sid}{db}`"
+
+
+def _run_session(store, sid: int, session, procedure, *, delay: float, json_lines: bool,
+                 on_finished, args=None, connect: bool = True, registry=None) -> int:
+    from staralign.core.devices import DeviceError
+    from staralign.core.realstand import OperatorRequired
+    from staralign.core.runner import ScanRunner
+
+    runner = ScanRunner(store, sid, procedure, session.measure,
                         on_observation=_printer(json_lines), delay=delay,
-                        on_finished=solve_and_store)
-    sim.connect()
+                        on_finished=on_finished)
     try:
+        if connect:
+            session.connect()
         out = runner.run()
+    except OperatorRequired as exc:
+        return error(f"{exc}: run the scan from a terminal, or with --json-lines to answer "
+                     f"the prompts from a script. Session {sid} left interrupted "
+                     f"({_resume_hint(sid, args)})")
     except DeviceError as exc:
+        _report_failures(registry, {e.plugin for e in session.profile.devices()}
+                         if registry is not None else set(),
+                         bool(getattr(args, "verbose", False)))
         return error(f"device failure, session {sid} left interrupted "
-                     f"(continue with `staralign resume {sid}`): {exc}")
+                     f"({_resume_hint(sid, args)}): {exc}")
     finally:
-        sim.close()
+        session.close()
     summary = {"session": sid, "status": out.status, "taken_now": out.taken_now,
                "stored": out.done, "planned": out.total, "results": len(out.results)}
     if out.error:
@@ -54,27 +102,372 @@ def _run_session(store, sid: int, sim, *, delay: float, json_lines: bool) -> int
     else:
         print(f"session {sid}: {out.status}, {out.done}/{out.total} observations stored "
               f"({out.taken_now} now), {len(out.results)} results", flush=True)
+        if out.error:
+            print(f"  {out.error}; {_resume_hint(sid, args)}", flush=True)
     return 0 if out.status == "complete" else 1
 
 
-def _scan(args) -> int:
+# --------------------------------------------------------------------------- stand sessions
+
+def load_profile(path: str):
+    """The stand profile at ``path``; every problem printed and ``None`` when it cannot be
+    used."""
+    from staralign.core import stand
+
+    try:
+        return stand.load(path)
+    except stand.StandFormatError as exc:
+        n = len(exc.problems)
+        print(f"staralign: error: {exc.source or path}: {n} problem{'s' if n != 1 else ''}:",
+              file=sys.stderr)
+        for p in exc.problems:
+            print(f"  {p}", file=sys.stderr)
+        return None
+
+
+def registry():
+    """A plugin registry discovered from the installed distributions."""
+    from staralign.core.pluginapi import PluginRegistry
+
+    reg = PluginRegistry()
+    reg.discover()
+    return reg
+
+
+def _operation_ids(reg) -> str:
+    ids = sorted(r.id for r in reg.of_kind("operation"))
+    return ", ".join(ids) or "none"
+
+
+def stand_operation(reg, op_id: str, profile, *, settings: dict | None = None,
+                    points: int | None = None, verbose: bool = False):
+    """``(operation, settings)``: the operation plugin ``op_id`` created through ``reg`` with
+    ``settings`` (default: what the stand profile gives it), refused (:class:`Refused`) when
+    it is not installed, fails, or takes no readings on the stand."""
+    from staralign.core.pluginapi import PluginLoadError, SettingsError
+    from staralign.core.stand import StandFormatError
+
+    try:
+        rec = reg.get(op_id)
+    except KeyError:
+        raise Refused(f"no operation plugin {op_id!r} is installed (operations: "
+                      f"{_operation_ids(reg)})") from None
+    man = rec.manifest
+    if man is None or (rec.status == "failed" and rec.error is not None):
+        _report_failures(reg, {op_id}, verbose)
+        raise Refused(rec.error.one_line() if rec.error else f"plugin {op_id!r} has no "
+                      "manifest")
+    if man.kind != "operation":
+        raise Refused(f"plugin {op_id!r} is a {man.kind} plugin, not an operation "
+                      f"(operations: {_operation_ids(reg)})")
+    if "no_readings" in man.capabilities:
+        raise Refused(_no_readings(op_id, None))
+    if settings is None:
+        try:
+            settings = profile.operation_settings(op_id, man)
+        except StandFormatError as exc:
+            raise Refused("; ".join(exc.problems)) from None
+    settings = dict(settings)
+    if points is not None:
+        if man.setting("points") is None:
+            raise Refused(f"operation {op_id!r} has no scan points (--points)")
+        settings["points"] = points
+    try:
+        op = reg.create(op_id, settings)
+    except SettingsError as exc:
+        raise Refused(f"operation {op_id!r}: {exc}") from None
+    except PluginLoadError as exc:
+        _report_failures(reg, {op_id}, verbose)
+        raise Refused(exc.error.one_line()) from None
+    if not callable(getattr(op, "steps", None)) or int(getattr(op, "total", 0) or 0) <= 0:
+        raise Refused(_no_readings(op_id, op))
+    return op, settings
+
+
+def _no_readings(op_id: str, op) -> str:
+    why = getattr(op, "no_readings", None) if op is not None else None
+    msg = f"operation {op_id!r} takes no readings on the stand, so there is nothing to scan"
+    return f"{msg} ({why})" if why else msg
+
+
+def _choose_operator(args):
+    """The operator for the prompts: JSON lines, a terminal, or none (a step that needs one
+    then stops the session, interrupted)."""
+    from staralign.app.operator import JsonLinesOperator, TerminalOperator
+
+    if args.json_lines:
+        return JsonLinesOperator(sys.stdin, sys.stdout), "json-lines"
+    try:
+        tty = sys.stdin.isatty() and sys.stdout.isatty()
+    except (AttributeError, ValueError, OSError):
+        tty = False
+    if tty:
+        return TerminalOperator(), "terminal"
+    return None, "none"
+
+
+def _connect(session, reg, verbose: bool) -> bool:
+    """Open every device of ``session``; on failure print one line per device (tracebacks
+    with ``verbose``) and return False."""
+    from staralign.core.realstand import StandDeviceError
+
+    try:
+        session.connect()
+    except StandDeviceError as exc:
+        for dev, plugin, stage, msg in exc.failures:
+            print(f"staralign: error: device {dev} (plugin {plugin}): {stage} failed: {msg}",
+                  file=sys.stderr)
+        _report_failures(reg, {p for _, p, _, _ in exc.failures}, verbose)
+        n = len(exc.failures)
+        print(f"staralign: error: {n} device{'s' if n != 1 else ''} of stand "
+              f"{session.profile.name!r} could not be opened; nothing was stored",
+              file=sys.stderr)
+        return False
+    return True
+
+
+def stand_finisher(op, op_id: str, setup: dict):
+    """The runner's ``on_finished`` for a stand session: the joint adjustment when the solver
+    takes the operation's observations, else the operation plugin's own result."""
+    def finish(store, sid: int) -> list:
+        from staralign.core.session_solve import solve_and_store
+
+        try:
+            return solve_and_store(store, sid)
+        except (ValueError, ArithmeticError, KeyError, TypeError) as exc:
+            reason = f"{type(exc).__name__}: {exc}"
+        print(f"staralign: note: the joint adjustment cannot take this session ({reason}); "
+              f"storing the result of operation {op_id}", file=sys.stderr)
+        return store_operation_result(store, sid, op, op_id, setup, reason)
+    return finish
+
+
+def plugin_solver_name(op_id: str) -> str:
+    return f"operation plugin {op_id}"
+
+
+def store_operation_result(store, sid: int, op, op_id: str, setup: dict,
+                           reason: str = "") -> list[int]:
+    """Run the operation plugin on the session's observations and store its transitions with
+    their covariances (src axes) as one solution; the existing result ids when the latest
+    solution is already this one."""
+    taken = store.observations(sid, include_excluded=False)
+    used = [o.id for o in taken]
+    name = plugin_solver_name(op_id)
+    sols = store.solutions(sid)
+    if sols and sols[-1].solver == name and sols[-1].summary.get("observations") == used:
+        return [r.id for r in store.results(sid, sols[-1].id)]
+    res = op.run({"observations": [dict(o.data, step=o.step) for o in taken], "setup": setup})
+    version = getattr(getattr(op, "manifest", None), "version", "")
+    results = []
+    for key, m in res.matrices.items():
+        body, _, tag = key.partition("#")
+        dst, sep, src = body.partition("<-")
+        if not sep:
+            raise ValueError(f"operation {op_id}: result key {key!r} is not 'dst<-src'")
+        cov = res.covariances.get(key)
+        if cov is None:
+            continue  # a transition without a covariance is not a measurement result
+        prov = {"plugin": op_id, "plugin_version": version, "transition": key,
+                "observations": used}
+        if tag:
+            prov["path"] = tag
+        results.append({"operation": op_id, "src": src.strip(), "dst": dst.strip(),
+                        "matrix": [[float(x) for x in row] for row in m],
+                        "covariance": [[float(x) for x in row] for row in cov],
+                        "covariance_axes": "src", "provenance": prov})
+    summary = {"observations": used, "warnings": list(res.warnings), "plugin": op_id}
+    if reason:
+        summary["joint_adjustment"] = reason
+    _, rids = store.add_solution(sid, solver=name, chi2=None, dof=None, residuals=[],
+                                 summary=summary, results=results)
+    return rids
+
+
+def _scan_stand(args) -> int:
     import getpass
 
-    from staralign.sim import virtual as vs
+    from staralign.core import stand
+    from staralign.core.realstand import RealStandSession
 
-    if not args.simulated:
-        return error("only --simulated scans are available from the command line so far "
-                     "(real devices: use the GUI or `staralign device`)")
-    if not 5 <= args.points <= 30:
-        return error(f"--points must be between 5 and 30 (a cross of 1 degree nodes inside "
-                     f"the field of view; the paper uses 14 to 26), got {args.points}")
-    if args.delay < 0:
-        return error("--delay must not be negative")
+    if not args.op:
+        reg = registry()
+        return error(f"--op is needed with --stand: which operation to run (operations: "
+                     f"{_operation_ids(reg)})")
+    if args.seed is not None:
+        return error("--seed is for --simulated; a stand's readings are its own")
+    profile = load_profile(args.stand)
+    if profile is None:
+        return 2
+    reg = registry()
+    try:
+        op, settings = stand_operation(reg, args.op, profile, points=args.points,
+                                       verbose=args.verbose)
+    except Refused as exc:
+        return error(str(exc))
     store = open_db_or_report(args, create=True)
     if store is None:
         return 2
     try:
-        params = vs.simulated_params(seed=args.seed, points=args.points, delay=args.delay)
+        operator, mode = _choose_operator(args)
+        session = RealStandSession(profile, registry=reg, operator=operator,
+                                   timeout_s=args.timeout)
+        if not _connect(session, reg, args.verbose):
+            return 2
+        try:
+            setup = profile.setup_document()
+            inst = [(e.id, store.upsert_instrument(e.kind, e.model, e.serial,
+                                                   verification_due=e.verification_due or None))
+                    for e in session.equipment()]
+            params = {"kind": STAND_PARAMS_KIND, "op": args.op, "settings": settings,
+                      "operation_version": op.manifest.version if getattr(op, "manifest", None)
+                      else "", "profile": stand.to_dict(profile),
+                      "profile_file": str(args.stand), "timeout_s": args.timeout,
+                      "delay": args.delay}
+            sid = store.create_session(
+                operator=args.operator or _user(getpass), stand=profile.name,
+                operation=args.op, setup=setup, params=params, planned_steps=op.total,
+                instruments=inst)
+        except BaseException:
+            session.close()
+            raise
+        if args.json_lines:
+            print(json.dumps({"session": sid, "planned": op.total, "operation": args.op,
+                              "stand": profile.name, "prompts": mode}), flush=True)
+        else:
+            print(f"session {sid}: {args.op} on stand {profile.name!r}, {op.total} steps "
+                  f"planned; operator prompts: {mode}", flush=True)
+        return _run_session(store, sid, session, op, delay=args.delay,
+                            json_lines=args.json_lines,
+                            on_finished=stand_finisher(op, args.op, setup), args=args,
+                            connect=False, registry=reg)
+    finally:
+        store.close()
+
+
+def _strip_free(doc: dict) -> dict:
+    """A stand profile dict without what may change between two runs of one session: each
+    device's plugin settings (ports...) and nominal pre-positioning settings."""
+    d = copy.deepcopy(doc)
+    for key in ("theodolites", "instruments"):
+        for e in d.get(key, []):
+            e.pop("settings", None)
+            e.pop("nominal", None)
+    return d
+
+
+def _by_id(items: list) -> dict:
+    return {str(x.get("id")): x for x in items if isinstance(x, dict)}
+
+
+def _diff(path: str, a, b, out: list[str]) -> None:
+    if isinstance(a, dict) and isinstance(b, dict):
+        for k in sorted(set(a) | set(b)):
+            where = f"{path}.{k}" if path else k
+            if k not in b:
+                out.append(f"{where}: only in the stored profile")
+            elif k not in a:
+                out.append(f"{where}: not in the stored profile")
+            else:
+                _diff(where, a[k], b[k], out)
+    elif (isinstance(a, list) and isinstance(b, list) and a and b
+          and all(isinstance(x, dict) and "id" in x for x in a + b)):
+        _diff(path, _by_id(a), _by_id(b), out)
+    elif a != b:
+        out.append(f"{path}: {json.dumps(a)[:60]} in the stored profile, "
+                   f"{json.dumps(b)[:60]} now")
+
+
+def profile_differences(stored, new) -> list[str]:
+    """What differs between two stand profiles other than the devices' plugin settings and
+    nominal settings (which may change between the runs of one session)."""
+    from staralign.core import stand
+
+    out: list[str] = []
+    _diff("", _strip_free(stand.to_dict(stored)), _strip_free(stand.to_dict(new)), out)
+    return out
+
+
+def _resume_stand(args, store, sess) -> int:
+    from staralign.core import stand
+    from staralign.core import store as st
+    from staralign.core.realstand import RealStandSession
+
+    params = sess.params
+    try:
+        profile = stand.from_dict(params.get("profile"), f"session {sess.id}'s stand profile")
+    except stand.StandFormatError as exc:
+        return error(f"{exc}")
+    if args.stand:
+        new = load_profile(args.stand)
+        if new is None:
+            return 2
+        diffs = profile_differences(profile, new)
+        if diffs:
+            return error(f"{args.stand} is not the stand session {sess.id} was started on "
+                         f"(only the devices' settings, such as ports, and nominal settings "
+                         f"may change): " + "; ".join(diffs))
+        profile = new
+    if sess.effective_status == "running":
+        return error(f"session {sess.id} is being run by process {sess.pid} on "
+                     f"{sess.host or 'an unknown host'}")
+    reg = registry()
+    op_id = str(params.get("op", ""))
+    try:
+        op, settings = stand_operation(reg, op_id, profile, settings=params.get("settings", {}),
+                                       verbose=args.verbose)
+    except Refused as exc:
+        return error(f"session {sess.id}: {exc}")
+    if sess.planned_steps is not None and op.total != sess.planned_steps:
+        return error(f"session {sess.id} planned {sess.planned_steps} steps, operation "
+                     f"{op_id} now plans {op.total} (another version of the plugin?); "
+                     "cannot resume")
+    operator, mode = _choose_operator(args)
+    timeout = args.timeout if args.timeout is not None else float(params.get("timeout_s", 5.0))
+    session = RealStandSession(profile, registry=reg, operator=operator, timeout_s=timeout)
+    if not _connect(session, reg, args.verbose):
+        return 2
+    try:
+        store.claim_session(sess.id)
+    except st.StoreError as exc:
+        session.close()
+        return error(str(exc))
+    total = op.total
+    if args.json_lines:
+        print(json.dumps({"session": sess.id, "planned": total, "stored": sess.n_observations,
+                          "resume": True, "operation": op_id, "prompts": mode}), flush=True)
+    else:
+        print(f"session {sess.id}: resuming {op_id} on stand {profile.name!r}, "
+              f"{sess.n_observations}/{total} already stored; operator prompts: {mode}",
+              flush=True)
+    delay = float(params.get("delay", 0.0)) if args.delay is None else args.delay
+    return _run_session(store, sess.id, session, op, delay=delay, json_lines=args.json_lines,
+                        on_finished=stand_finisher(op, op_id, sess.setup), args=args,
+                        connect=False, registry=reg)
+
+
+# --------------------------------------------------------------------------- simulated
+
+def _scan_simulated(args) -> int:
+    import getpass
+
+    from staralign.core.session_solve import solve_and_store
+    from staralign.sim import virtual as vs
+
+    if args.op not in (None, "stage1-op2a"):
+        return error(f"--simulated runs stage1-op2a on the in-process virtual stand; for "
+                     f"{args.op} use --stand FILE (e.g. the profile `staralign simulate stand "
+                     f"--pty --stand-out FILE` writes)")
+    points = 14 if args.points is None else args.points
+    if not SIM_POINTS[0] <= points <= SIM_POINTS[1]:
+        return error(f"--points must be between {SIM_POINTS[0]} and {SIM_POINTS[1]} (a cross "
+                     f"of 1 degree nodes inside the field of view; the paper uses 14 to 26), "
+                     f"got {points}")
+    store = open_db_or_report(args, create=True)
+    if store is None:
+        return 2
+    try:
+        params = vs.simulated_params(seed=args.seed or 0, points=points, delay=args.delay)
         sim = vs.VirtualStandSession.build(params)
         inst = [(e.id, store.upsert_instrument(e.kind, e.model, e.serial,
                                                verification_due=e.verification_due or None))
@@ -89,14 +482,28 @@ def _scan(args) -> int:
         else:
             print(f"session {sid}: {sim.procedure.total} steps planned; {sim.device_note}",
                   flush=True)
-        return _run_session(store, sid, sim, delay=args.delay, json_lines=args.json_lines)
+        return _run_session(store, sid, sim, sim.procedure, delay=args.delay,
+                            json_lines=args.json_lines, on_finished=solve_and_store, args=args)
     finally:
         store.close()
+
+
+def _scan(args) -> int:
+    if args.stand and args.simulated:
+        return error("--stand and --simulated exclude each other")
+    if args.stand:
+        return _scan_stand(args)
+    if not args.simulated:
+        return error("give --stand FILE (a stand profile: `staralign stand new` writes one, "
+                     "`staralign simulate stand --pty --stand-out FILE` serves a virtual one) "
+                     "with --op OP, or --simulated")
+    return _scan_simulated(args)
 
 
 def resume(args) -> int:
     """``staralign resume SESSION``: continue from the first step not yet stored."""
     from staralign.core import store as st
+    from staralign.core.session_solve import solve_and_store
     from staralign.sim import virtual as vs
 
     store = open_db_or_report(args, create=False)
@@ -108,11 +515,16 @@ def resume(args) -> int:
         except st.StoreError as exc:
             return error(str(exc))
         params = sess.params or {}
-        if params.get("kind") != vs.SIM_PARAMS_KIND:
-            return error(f"session {sess.id} was not recorded by `staralign scan --simulated`; "
-                         "resume it from the GUI with its devices connected")
         if sess.effective_status == "complete":
             return error(f"session {sess.id} is already complete")
+        if params.get("kind") == STAND_PARAMS_KIND:
+            return _resume_stand(args, store, sess)
+        if params.get("kind") != vs.SIM_PARAMS_KIND:
+            return error(f"session {sess.id} was not recorded by `staralign scan` (--stand or "
+                         "--simulated); resume it from the GUI with its devices connected")
+        if getattr(args, "stand", None):
+            return error(f"session {sess.id} ran on the in-process virtual stand; --stand does "
+                         "not apply")
         try:
             store.claim_session(sess.id)
         except st.StoreError as exc:
@@ -125,7 +537,8 @@ def resume(args) -> int:
         else:
             print(f"session {sess.id}: resuming, {sess.n_observations}/{sim.procedure.total} "
                   "already stored", flush=True)
-        return _run_session(store, sess.id, sim, delay=delay, json_lines=args.json_lines)
+        return _run_session(store, sess.id, sim, sim.procedure, delay=delay,
+                            json_lines=args.json_lines, on_finished=solve_and_store, args=args)
     finally:
         store.close()
 
@@ -137,23 +550,58 @@ def _user(getpass) -> str:
         return "operator"
 
 
+def add_stand_arguments(p, *, resume: bool = False) -> None:
+    """``--stand``, ``--timeout``, ``--verbose`` (shared by ``scan`` and ``resume``)."""
+    if resume:
+        p.add_argument("--stand", metavar="FILE", default=None,
+                       help="the stand profile to open the devices from when its ports "
+                       "changed (same devices, frames and faces as the stored one)")
+    else:
+        p.add_argument("--stand", metavar="FILE", default=None,
+                       help="stand profile (staralign.stand) of the stand to run on: its "
+                       "devices are opened through their plugins")
+    p.add_argument("--timeout", type=_positive, default=None if resume else 5.0,
+                   metavar="SECONDS", help="device reply timeout (default 5, or the one the "
+                   "session was started with)")
+    p.add_argument("--verbose", action="store_true",
+                   help="print the traceback of every plugin failure")
+
+
+def _positive(text: str) -> float:
+    import argparse
+
+    v = _argtypes.finite_float(text)
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {text!r}")
+    return v
+
+
 def register(sub) -> None:
-    p = sub.add_parser("scan", help="run a crash-safe scan session (simulated stand)",
-                       description="Run a complete Stage I op 2a session (mutual sightings, "
-                       "autocollimations on the instrument and bracket cubes, the crosshair "
-                       "scan), storing each observation durably before acknowledging it. "
-                       "Continue an interrupted session with `staralign resume SESSION`.")
+    p = sub.add_parser("scan", help="run a crash-safe session of one operation on a stand "
+                       "(--stand FILE --op OP) or on the virtual stand (--simulated)",
+                       description="Run the steps of one operation plugin on the stand of "
+                       "a stand profile (motorised steps done, the operator asked for the "
+                       "rest), or Stage I op 2a on the in-process virtual stand, storing each "
+                       "observation durably before acknowledging it. Continue an interrupted "
+                       "session with `staralign resume SESSION`.")
+    add_stand_arguments(p)
+    p.add_argument("--op", metavar="OP", default=None,
+                   help="operation plugin id (stage1-op1, stage1-op2a, stage1-op2b, a "
+                   "vendor's; see `staralign plugins`)")
     p.add_argument("--simulated", action="store_true",
-                   help="use the virtual stand and simulated devices")
+                   help="use the in-process virtual stand and simulated devices (op 2a)")
     add_db_argument(p)
-    p.add_argument("--points", type=int, default=14, metavar="N",
-                   help="crosshair scan nodes, 1 degree apart, 5 to 30 (default 14)")
-    p.add_argument("--seed", type=_argtypes.seed, default=0, metavar="S",
+    p.add_argument("--points", type=int, default=None, metavar="N",
+                   help="crosshair scan nodes, 1 degree apart (simulated: 5 to 30, default "
+                   "14; on a stand: the operation's setting)")
+    p.add_argument("--seed", type=_argtypes.seed, default=None, metavar="S",
                    help="seed of the simulated stand and its noise (default 0)")
     p.add_argument("--delay", type=_argtypes.nonneg_float, default=0.0, metavar="SECONDS",
                    help="pause before each observation (default 0)")
     p.add_argument("--operator", default=None, help="operator name (default: login name)")
     p.add_argument("--json-lines", action="store_true",
                    help="print one JSON line per observation (with its step and type), "
-                   "flushed, only after it is durably stored")
+                   "flushed, only after it is durably stored; before a step that needs the "
+                   "operator print {\"prompt\": {...}} and read the answer as one JSON line "
+                   "from stdin")
     p.set_defaults(func=_scan)

@@ -84,14 +84,21 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print a JSON list")
     p.set_defaults(func=_list)
 
+    from staralign.app.commands.scan import add_stand_arguments
+
     r = sub.add_parser("resume", help="continue an interrupted scan session",
                        description="Continue an interrupted session from the first step not "
-                       "yet stored: no step is repeated, none skipped. Simulated sessions are "
+                       "yet stored: no step is repeated, none skipped. A stand session "
+                       "re-opens its devices from the stand profile stored with it (or from "
+                       "--stand FILE when the ports changed); simulated sessions are "
                        "rebuilt from the seed stored with the session.")
     r.add_argument("session", metavar="SESSION", help="session id (or uuid prefix)")
     add_db_argument(r)
+    add_stand_arguments(r, resume=True)
     r.add_argument("--delay", type=_argtypes.nonneg_float, default=None, metavar="SECONDS",
                    help="pause between steps (default: the one the session was started with)")
     r.add_argument("--json-lines", action="store_true",
-                   help="print one JSON line per observation, after it is durably stored")
+                   help="print one JSON line per observation, after it is durably stored; "
+                   "prompts for the operator as {\"prompt\": {...}} lines, answers read as "
+                   "JSON lines from stdin")
     r.set_defaults(func=_resume)
