@@ -247,7 +247,7 @@ def _excluded(store, sid, obs) -> list[dict]:
 def _budget(store, sess, results: list[dict], solution: dict | None,
             notes: list[str]) -> dict | None:
     """For M[cube <- int]: the accuracy planner's prediction (Cramer-Rao bound of the planned
-    scan, :func:`staralign.core.planner.predict`) and the paper's rule, next to the achieved
+    scan, :func:`staralign.sim.planner.predict`) and the paper's rule, next to the achieved
     sigma (a priori, and scaled by the adjustment's sqrt(chi2/dof)) and, for a simulated
     session, the actual error against the simulator's truth."""
     op2a = next((r for r in results if r["operation"] == "stage1.op2a"), None)
@@ -283,7 +283,7 @@ def _budget(store, sess, results: list[dict], solution: dict | None,
            "pairs": [f"{a}-{b}" for a, b in pairs], "n_theodolites": len(theos)}
     step = float((sess.params or {}).get("step_deg", 1.0))
     try:
-        from staralign.core import planner
+        from staralign.sim import planner
 
         repeats = max(1, round(n / max(points, 1) / len(faces)))
         k = len(theos)
@@ -700,7 +700,7 @@ def _render(data: ReportData, out: Path) -> int:
         doc.para(f"{b['name']}: internal frame realised by n = {b['n']} star readings at "
                  f"{b['points']} nodes (sigma_star = {b['sigma_star']:g}\", sigma_theod = "
                  f"{b['sigma_theod']:g}\", field of view phi = {b['fov_deg']:g} deg). "
-                 "Prediction: the accuracy planner (staralign.core.planner.predict), the "
+                 "Prediction: the accuracy planner (staralign.sim.planner.predict), the "
                  "Cramer-Rao bound of the planned scan on the stand's geometry, next to the "
                  "paper's rule (Table 5 ** and six theodolite measurements, Table 4).", 8.0)
         ix, iz = b["internal"]

@@ -27,10 +27,10 @@ Values here are in **arcseconds** (the budget is an edge artefact, like the pape
 :func:`roll_check` works in radians inside and reports arcsec.
 
 A second part checks the paper's roll rule against the exact least-squares information matrix
-of vector observations (:func:`vector_lsq_sigmas`, :func:`roll_check`), and
-:func:`monte_carlo_internal_frame` is the hook for Monte Carlo runs with a simulator; the
-virtual-stand Monte Carlo of a budget's own parameters is
-:func:`staralign.core.montecarlo.budget_study` (``staralign budget --monte-carlo N``).
+of vector observations (:func:`vector_lsq_sigmas`, :func:`roll_check`). Monte Carlo runs are
+simulations (:mod:`staralign.sim.budget_mc`); the virtual-stand Monte Carlo of a budget's own
+parameters is :func:`staralign.sim.montecarlo.budget_study` (``staralign budget --monte-carlo
+N``).
 """
 from __future__ import annotations
 
@@ -38,7 +38,7 @@ import copy
 import json
 import math
 import pathlib
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from decimal import Decimal
 
@@ -741,50 +741,4 @@ def standard_roll_checks(sigma_point: float = math.sqrt(3.0 ** 2 + 1.0 ** 2)) ->
     for fov in (20.0, 10.0):
         for layout, n in (("cross", 14), ("cross", 26), ("edge", 14), ("disk", 14)):
             out.append(roll_check(layout, n, fov, sigma_point))
-    return out
-
-
-# --------------------------------------------------------------------------- Monte Carlo hook
-
-def simulate_vector_lsq(directions, sigma_point: float):
-    """A ``simulate_fn`` for :func:`monte_carlo_internal_frame` that is *not* the virtual stand:
-    perturb each unit direction by ``sigma_point`` (rad, per axis across it), fit the rotation
-    with ``scipy.spatial.transform.Rotation.align_vectors`` and return its error rotation vector
-    (rad, internal axes). Validates the information-matrix analysis only."""
-    from scipy.spatial.transform import Rotation
-
-    dirs = np.asarray(directions, dtype=float)
-
-    def run(rng: np.random.Generator) -> np.ndarray:
-        noise = rng.normal(0.0, sigma_point, dirs.shape)
-        noise -= np.sum(noise * dirs, axis=1, keepdims=True) * dirs  # across the vector
-        obs = dirs + noise
-        obs /= np.linalg.norm(obs, axis=1, keepdims=True)
-        rot, _ = Rotation.align_vectors(obs, dirs)
-        return rot.as_rotvec()
-
-    return run
-
-
-def monte_carlo_internal_frame(simulate_fn: Callable[[np.random.Generator], np.ndarray],
-                               n_runs: int, seed: int = 0,
-                               predicted: Sigma | None = None) -> dict:
-    """Run ``simulate_fn(rng) -> error rotation vector (rad, 3)`` ``n_runs`` times and return the
-    empirical per-axis sigmas in arcsec (and the ratio to ``predicted`` when given).
-
-    The hook for the virtual stand: a stand simulator wraps "simulate a scan session with known
-    truth, solve it, return ``rotvec(M_hat.T @ M_true)`` of ``M[cube <- internal]`` in internal
-    axes" into ``simulate_fn``; :func:`simulate_vector_lsq` is a stand-in without theodolites.
-    """
-    if n_runs < 2:
-        raise BudgetError("Monte Carlo needs at least 2 runs")
-    rng = np.random.default_rng(seed)
-    errs = np.array([np.asarray(simulate_fn(rng), dtype=float).reshape(3)
-                     for _ in range(n_runs)])
-    sig = np.sqrt(np.mean(errs ** 2, axis=0)) / ARCSEC
-    out = {"n_runs": n_runs, "sigma_x": float(sig[0]), "sigma_y": float(sig[1]),
-           "sigma_z": float(sig[2]), "sigma_xy": float(math.sqrt((sig[0] ** 2 + sig[1] ** 2) / 2))}
-    if predicted is not None:
-        out["ratio_xy"] = out["sigma_xy"] / predicted.xy if predicted.xy else math.nan
-        out["ratio_z"] = out["sigma_z"] / predicted.z if predicted.z else math.nan
     return out

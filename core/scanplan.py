@@ -172,7 +172,7 @@ def crosshair_plan(n_nodes: int = 14, step_deg: float = 1.0, *, boresight=None,
 def cross_offsets(n: int, step_deg: float = 1.0) -> list[tuple[float, float]]:
     """``(dHz, dV)`` offsets (deg) of the ``"lines"`` cross for a level boresight.
 
-    A low-level helper for simulators (used by :mod:`staralign.core.simulator` when present):
+    A low-level helper for simulators (used by :mod:`staralign.sim.simulator` when present):
     it does not enforce the paper's 14..26 range. For ``n`` >= 5 it is the cross of
     :func:`crosshair_plan`; for 2 <= n < 5 (degenerate test sessions) it returns ``n`` nodes on
     the horizontal line, centred on the boresight.

@@ -3,7 +3,7 @@
 Mutual sightings, autocollimations on the instrument and bracket cubes, the crosshair scan.
 The readings go through objects implementing the device Protocols of
 :mod:`staralign.core.devices` (Theodolite, StarTracker) backed directly by the simulator
-(:mod:`staralign.core.simulator`); the projection theodolite and the star tracker can instead
+(:mod:`staralign.sim.simulator`); the projection theodolite and the star tracker can instead
 sit behind the simulated GeoCOM and STL/1 servers, read by the real drivers. The noise of
 step k is drawn from ``default_rng([seed, 1, k])``, so a resumed session reproduces exactly
 the observations an uninterrupted run would have taken, and the stand itself is rebuilt from
@@ -122,7 +122,7 @@ class StandStarTracker:
 class CoupledStandTruth:
     """The projection theodolite and the star tracker of the virtual stand, in the shape the
     simulated GeoCOM / STL/1 servers of ``staralign.plugins.sim_devices`` expect (their
-    ``StandTruth`` protocol), backed by :class:`staralign.core.simulator.VirtualStand` so
+    ``StandTruth`` protocol), backed by :class:`staralign.sim.simulator.VirtualStand` so
     what the served instruments report is the stand that the rest of the session measures.
     """
 
@@ -175,7 +175,7 @@ class TaskProcedure:
     """The steps of a simulator layout's task list, in order (resumable)."""
 
     def __init__(self, layout, stand):
-        from staralign.core import simulator as sim
+        from staralign.sim import simulator as sim
 
         steps: list[PlannedStep] = []
         for task in layout.tasks:
@@ -273,7 +273,7 @@ class VirtualStandSession:
         """The session of ``params``; ``serial``: the projection theodolite and the star
         tracker behind the simulated GeoCOM and STL/1 servers, read by the real drivers.
         ``profile`` (default: :func:`virtual_profile`) must describe the virtual stand."""
-        from staralign.core import simulator as sim
+        from staralign.sim import simulator as sim
 
         profile = virtual_profile() if profile is None else profile
         seed = int(params["seed"])
@@ -291,7 +291,7 @@ class VirtualStandSession:
         setup.pop("observations", None)
         setup["truth"] = {**truth.to_dict(), "seed": seed}
         note = ("devices: virtual theodolites and star tracker implementing the "
-                "staralign.core.devices Protocols, driving staralign.core.simulator directly")
+                "staralign.core.devices Protocols, driving staralign.sim.simulator directly")
         self = cls(params, layout, truth, stand, _procedure(params, layout, truth, stand),
                    theos, tracker, setup, note, profile)
         if serial:
@@ -318,7 +318,7 @@ class VirtualStandSession:
             "instruments of staralign.plugins.sim_devices (real drivers, loopback serial "
             "transport); the autocollimating theodolites "
             + ", ".join(t for t in self.theodolites if t != proj)
-            + " are virtual devices driving staralign.core.simulator directly")
+            + " are virtual devices driving staralign.sim.simulator directly")
 
     def connect(self) -> None:
         for t in self.theodolites.values():

@@ -7,6 +7,7 @@ import sys
 
 import pytest
 from staralign.core import budget as B
+from staralign.sim import budget_mc
 
 sq = math.sqrt
 DEG = math.pi / 180
@@ -253,7 +254,7 @@ def test_monte_carlo_hook_matches_information_matrix():
     sp = 3 * B.ARCSEC
     exact = B.vector_lsq_sigmas(dirs, sp) / B.ARCSEC
     pred = B.Sigma(exact[0], exact[2])
-    mc = B.monte_carlo_internal_frame(B.simulate_vector_lsq(dirs, sp), 600, seed=3,
+    mc = budget_mc.monte_carlo_internal_frame(budget_mc.simulate_vector_lsq(dirs, sp), 600, seed=3,
                                       predicted=pred)
     assert mc["ratio_xy"] == pytest.approx(1.0, abs=0.12)
     assert mc["ratio_z"] == pytest.approx(1.0, abs=0.12)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 from staralign.core import flight as F
+from staralign.sim import flight as simflight
 
 AS = F.ARCSEC
 
@@ -170,7 +171,8 @@ def test_no_overlap_is_an_error():
 def test_n_eff_of_ar1(rho):
     rng = np.random.default_rng(11)
     n = 40000
-    x = F.gauss_markov(rng, n, 1.0, -1.0 / math.log(rho) if rho else 1e-9, np.array([1.0]))[:, 0]
+    x = simflight.gauss_markov(rng, n, 1.0, -1.0 / math.log(rho) if rho else 1e-9,
+                               np.array([1.0]))[:, 0]
     n_eff, tau = F.effective_sample_size(x)
     want = n * (1 - rho) / (1 + rho)
     assert n_eff == pytest.approx(want, rel=0.12)
@@ -179,7 +181,7 @@ def test_n_eff_of_ar1(rho):
 
 def test_n_eff_segments_do_not_mix():
     rng = np.random.default_rng(2)
-    x = F.gauss_markov(rng, 20000, 1.0, -1 / math.log(0.7), np.array([1.0]))[:, 0]
+    x = simflight.gauss_markov(rng, 20000, 1.0, -1 / math.log(0.7), np.array([1.0]))[:, 0]
     segs = [(0, 10000), (10000, 20000)]
     a = F.effective_sample_size(x, segs)[0]
     b = F.effective_sample_size(x)[0]
@@ -194,7 +196,7 @@ def test_small_sample_factor_makes_short_data_sigmas_honest():
     rng = np.random.default_rng(21)
     raw, corr, dofs = [], [], []
     for _ in range(300):
-        x = F.gauss_markov(rng, 1200, 0.5, 30.0, np.array([0.98]))[:, 0] + \
+        x = simflight.gauss_markov(rng, 1200, 0.5, 30.0, np.array([0.98]))[:, 0] + \
             rng.normal(0, 0.2, 1200)
         st = F.sample_size(x)
         v = x.var(ddof=1) / st.n_eff
@@ -206,7 +208,7 @@ def test_small_sample_factor_makes_short_data_sigmas_honest():
     assert 0.8 < np.mean(corr) < 1.15
     assert 4 < np.mean(dofs) < 9
     # long data: the factor goes to 1
-    x = F.gauss_markov(rng, 40000, 0.5, 30.0, np.array([1.0]))[:, 0]
+    x = simflight.gauss_markov(rng, 40000, 0.5, 30.0, np.array([1.0]))[:, 0]
     assert F.sample_size(x).small_sample_factor < 1.02
 
 
@@ -216,9 +218,9 @@ def test_small_sample_factor_makes_short_data_sigmas_honest():
 def sims():
     out = []
     for seed in range(10):
-        cfg = F.Stage3Config(seed=seed, duration=1800.0)
-        d = F.parse_flight_csv(F.simulate_stage3(cfg))
-        out.append((d, F.analyse(d)))
+        cfg = simflight.Stage3Config(seed=seed, duration=1800.0)
+        d = F.parse_flight_csv(simflight.simulate_stage3(cfg))
+        out.append((d, simflight.score(F.analyse(d), d.truth)))
     return out
 
 

@@ -1,4 +1,4 @@
-"""core.montecarlo: the virtual stand against the budget rules (small runs; the big table is
+"""sim.montecarlo: the virtual stand against the budget rules (small runs; the big table is
 tests/bench/bench_montecarlo.py)."""
 import json
 import subprocess
@@ -6,8 +6,8 @@ import sys
 
 import pytest
 from staralign.core import budget as B
-from staralign.core import montecarlo as MC
 from staralign.core.rotations import DEG
+from staralign.sim import montecarlo as MC
 
 
 @pytest.fixture(scope="module")

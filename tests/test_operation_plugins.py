@@ -15,10 +15,10 @@ from scipy.stats import chi2
 from stand_helpers import taker
 from staralign.core import pluginapi as pa
 from staralign.core import procedures as pr
-from staralign.core import simulator as sim
 from staralign.core.rotations import ARCSEC, DEG, axis_rotation
 from staralign.plugins import testing as kit
 from staralign.plugins.operations import base
+from staralign.sim import simulator as sim
 
 OPS = ("stage1", "stage1-op1", "stage1-op2a", "stage1-op2b", "stage1-op34", "stage2", "stage3")
 NEES_LIMIT = chi2.ppf(0.999, 3)  # 16.3
@@ -364,10 +364,11 @@ def test_full_stage1_and_ops_3_4_plugins(registry):
 
 def test_stage3_plugin_on_a_simulated_flight_csv(registry, tmp_path):
     from staralign.core import flight as F
+    from staralign.sim import flight as simflight
 
     path = tmp_path / "flight.csv"
-    path.write_text(F.simulate_stage3(F.Stage3Config(duration=900.0, seed=3,
-                                                     gap=(300.0, 20.0))), encoding="utf-8")
+    path.write_text(simflight.simulate_stage3(simflight.Stage3Config(
+        duration=900.0, seed=3, gap=(300.0, 20.0))), encoding="utf-8")
     op = registry.create("stage3")
     res = op.run({"csv": str(path)})
     truth = F.read_flight_csv(path).truth
@@ -392,7 +393,8 @@ def test_stage3_plugin_on_a_simulated_flight_csv(registry, tmp_path):
 
 
 def test_stage2_plugin_on_simulated_spacecraft_sessions(registry):
-    s2 = pytest.importorskip("staralign.core.stage2")
+    from staralign.sim import stage2 as s2
+
     sc = s2.make_spacecraft(0)
     st1 = [s2.simulate_stage1(sc, i, seed=0) for i in sc.instruments]
     v1 = s2.simulate_variant1(sc, 0)

@@ -6,8 +6,9 @@ import sys
 
 import numpy as np
 import pytest
-from staralign.core import planner, simulator, solver
+from staralign.core import solver
 from staralign.core.rotations import ARCSEC, matrix_to_rotvec
+from staralign.sim import planner, simulator
 
 
 def test_prediction_matches_monte_carlo_of_real_sessions():

@@ -1,13 +1,13 @@
-"""Tests of core.procedures on the virtual stand (core.simulator): plans, resume, end-to-end
+"""Tests of core.procedures on the virtual stand (sim.simulator): plans, resume, end-to-end
 accuracy against the simulator's truth, covariance honesty, the op 3 / op 4 check."""
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 from stand_helpers import taker
 from staralign.core import procedures as pr
-from staralign.core import simulator as sim
 from staralign.core.frames import FrameGraph
 from staralign.core.rotations import ARCSEC, DEG, axis_rotation
+from staralign.sim import simulator as sim
 
 
 def make_stand(seed=0, points=14, nonperp=20.0):

@@ -67,7 +67,7 @@ def test_report_pdf_renders_and_contains_the_matrix_angles(scanned, tmp_path, ar
         assert needle in text, needle
     assert "DRAFT" not in text
     # the prediction is the accuracy planner's CRB for this scan, next to the paper's rule
-    from staralign.core import planner
+    from staralign.sim import planner
 
     pred = planner.predict(planner.ScanPlan(points=14, theodolite_sigma_arcsec=3.0,
                                             star_sigma_arcsec=3.0, resolution_arcsec=30.0,

@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 from staralign.core import obsfile
-from staralign.core import simulator as sim
 from staralign.core.rotations import ARCSEC, DEG
+from staralign.sim import simulator as sim
 
 
 def los(hz, v, circle="I"):

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 from staralign.core import obsfile, solver
-from staralign.core import simulator as sim
 from staralign.core.rotations import ARCSEC
 from staralign.core.solver import SolverError
+from staralign.sim import simulator as sim
 
 
 def rot_err(M_hat, M_true):

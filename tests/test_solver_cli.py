@@ -6,7 +6,7 @@ import sys
 import numpy as np
 import pytest
 from staralign.core import obsfile
-from staralign.core import simulator as sim
+from staralign.sim import simulator as sim
 
 
 def run(*args, **kw):

@@ -10,8 +10,8 @@ import math
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
-from staralign.core import simulator as sim
 from staralign.core import solver
+from staralign.sim import simulator as sim
 
 SIG_T = 3.0  # arcsec, theodolite
 SIG_S = 5.0  # arcsec, star tracker

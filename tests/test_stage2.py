@@ -10,6 +10,7 @@ from scipy.spatial.transform import Rotation
 from staralign.core import stage2 as S2
 from staralign.core.rotations import ARCSEC
 from staralign.core.solver import solve
+from staralign.sim import stage2 as S2sim
 
 
 def err(est, truth):
@@ -17,11 +18,11 @@ def err(est, truth):
 
 
 def campaign(seed, sc=None, noise_free=False, interface=(0.0, 0.0), sc_stage1=None):
-    sc = sc if sc is not None else S2.make_spacecraft(seed, interface_arcsec=interface)
+    sc = sc if sc is not None else S2sim.make_spacecraft(seed, interface_arcsec=interface)
     s1sc = sc_stage1 if sc_stage1 is not None else sc
-    s1 = [S2.simulate_stage1(s1sc, i, seed, noise_free=noise_free) for i in sc.instruments]
-    v1 = S2.simulate_variant1(sc, seed, noise_free=noise_free)
-    v2, cals = S2.simulate_variant2(sc, seed, noise_free=noise_free)
+    s1 = [S2sim.simulate_stage1(s1sc, i, seed, noise_free=noise_free) for i in sc.instruments]
+    v1 = S2sim.simulate_variant1(sc, seed, noise_free=noise_free)
+    v2, cals = S2sim.simulate_variant2(sc, seed, noise_free=noise_free)
     return sc, s1, v1, v2, cals
 
 
@@ -70,7 +71,7 @@ def test_noise_free_variants_and_chains_are_exact(exact):
     assert np.abs(err(t.matrix, sc.transition("sim2.mount", "sim2.cube"))).max() < 1e-6
     rep = S2.chains(S2.network_from_sessions(s1, [v1, v2, *cals]))
     for ch in rep.chains:
-        tr = S2.truth_chain(sc, ch.instrument)
+        tr = S2sim.truth_chain(sc, ch.instrument)
         assert np.abs(err(ch.cube.matrix, tr)).max() < 1e-6
         assert np.abs(err(ch.mount.matrix, tr)).max() < 1e-6
         assert ch.chi2 < 1e-6
@@ -90,7 +91,7 @@ def test_noisy_results_within_a_few_sigma(noisy):
     rep = S2.chains(S2.network_from_sessions(s1, [v1, v2, *cals]))
     assert [c.instrument for c in rep.chains] == ["st1", "st2"]
     for ch in rep.chains:
-        tr = S2.truth_chain(sc, ch.instrument)
+        tr = S2sim.truth_chain(sc, ch.instrument)
         for p in (ch.cube, ch.mount):
             z = err(p.matrix, tr) / p.sigma_arcsec
             assert np.abs(z).max() < 4.0, (ch.instrument, p.path, z)
@@ -107,10 +108,10 @@ def test_noisy_results_within_a_few_sigma(noisy):
 
 
 def test_nees_of_stage2_links_over_noise_draws():
-    sc = S2.make_spacecraft(2)
+    sc = S2sim.make_spacecraft(2)
     nees = []
     for k in range(40):
-        sol = solve(S2.simulate_variant1(sc, 2, noise_seed=1000 + k))
+        sol = solve(S2sim.simulate_variant1(sc, 2, noise_seed=1000 + k))
         t = sol.transition("st1.cube", "sc.cube")
         e = err(t.matrix, sc.transition("st1.cube", "sc.cube")) * ARCSEC
         nees.append(e @ np.linalg.solve(t.cov, e))
@@ -118,7 +119,7 @@ def test_nees_of_stage2_links_over_noise_draws():
 
 
 def test_60_arcsec_bias_in_one_link_is_detected():
-    sc = S2.make_spacecraft(8)
+    sc = S2sim.make_spacecraft(8)
     biased = sc.copy()
     # the Stage I bracket seat of st1 is 60" off about its X axis: M[mount <- int] is biased
     rot60 = Rotation.from_rotvec([60 * ARCSEC, 0, 0]).as_matrix()
@@ -195,11 +196,11 @@ def test_cli_simulate_and_chain(tmp_path):
     r = run_cli("chain", *names, "--json", "--save-stage1", "s1.json", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
-    sc = S2.SpacecraftTruth.from_dict(doc["truth"]["spacecraft"])
+    sc = S2sim.SpacecraftTruth.from_dict(doc["truth"]["spacecraft"])
     for ch in out["chains"]:
         assert ch["consistent"] is True
         for k in ("cube_path", "mount_path"):
-            e = err(np.array(ch[k]["matrix"]), S2.truth_chain(sc, ch["instrument"]))
+            e = err(np.array(ch[k]["matrix"]), S2sim.truth_chain(sc, ch["instrument"]))
             assert np.all(np.abs(e) < 4 * np.array(ch[k]["sigma_arcsec"]))
             assert np.allclose(ch[k]["truth_error_arcsec"], e, atol=1e-6)
     r = run_cli("chain", "s1.json", "a.json", cwd=tmp_path)

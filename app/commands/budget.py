@@ -90,7 +90,7 @@ def run(args) -> int:
         if args.monte_carlo < 2:
             print("staralign budget: --monte-carlo needs at least 2 runs", file=sys.stderr)
             return 2
-        from staralign.core import montecarlo as MC
+        from staralign.sim import montecarlo as MC
 
         print(f"staralign budget: virtual-stand Monte Carlo, {args.monte_carlo} runs x "
               f"{len(b.variants)} variant(s)...", file=sys.stderr)

@@ -39,7 +39,7 @@ def _truth(paths):
     """The simulated spacecraft when every input that carries one carries the same."""
     import pathlib
 
-    from staralign.core import stage2 as S2
+    from staralign.sim import stage2 as S2sim
 
     found = []
     for p in paths:
@@ -54,7 +54,7 @@ def _truth(paths):
     if not found or any(f != found[0] for f in found[1:]):
         return None
     try:
-        return S2.SpacecraftTruth.from_dict(found[0])
+        return S2sim.SpacecraftTruth.from_dict(found[0])
     except (KeyError, TypeError, ValueError):
         return None
 
@@ -78,6 +78,7 @@ def run(args) -> int:
     from staralign.core.obsfile import ObservationFileError
     from staralign.core.rotations import ARCSEC
     from staralign.core.solver import SolverError
+    from staralign.sim import stage2 as S2sim
 
     try:
         interface = parse_pair(args.interface)
@@ -109,7 +110,7 @@ def run(args) -> int:
             for kind, pr in (("cube", ch.cube), ("mount", ch.mount)):
                 if pr is not None and ch.instrument in truth.instruments:
                     errors[(ch.instrument, kind)] = S2.error_arcsec(
-                        pr.matrix, S2.truth_chain(truth, ch.instrument))
+                        pr.matrix, S2sim.truth_chain(truth, ch.instrument))
     if args.json:
         out = rep.to_dict()
         out["inputs"] = load_notes

@@ -60,6 +60,10 @@ def run(args) -> int:
                                  frame=args.frame, **names)
         res = F.analyse(data, max_gap=args.max_gap, reference=args.reference,
                         small_sample=not args.no_small_sample)
+        if data.truth:  # a simulated file: its estimates against the truth it was made from
+            from staralign.sim.flight import score
+
+            res = score(res, data.truth)
     except (F.FlightFormatError, F.FlightDataError, OSError) as exc:
         print(f"staralign flight: {exc}", file=sys.stderr)
         return 2

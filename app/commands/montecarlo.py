@@ -35,7 +35,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from staralign.app.commands.simulate_stage2 import parse_pair
-    from staralign.core import montecarlo as MC
+    from staralign.sim import montecarlo as MC
 
     if args.runs < 2 or args.star_sigma <= 0 or args.theodolite_sigma <= 0:
         print("staralign montecarlo: --runs must be at least 2 and sigmas positive",

@@ -29,7 +29,8 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from staralign.core import planner, solver
+    from staralign.core import solver
+    from staralign.sim import planner
 
     plan = planner.ScanPlan(points=args.points, step_deg=args.step, repeats=args.repeats,
                             face_two=args.face_two, theodolite_sigma_arcsec=args.theodolite,

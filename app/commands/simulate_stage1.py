@@ -94,7 +94,7 @@ def run(args) -> int:
         print(f"{prog}: --tilt must be between 0 and 3600 arcsec", file=sys.stderr)
         return 2
     from staralign.core import obsfile
-    from staralign.core.simulator import simulate_stage1, simulate_stage1_ops
+    from staralign.sim.simulator import simulate_stage1, simulate_stage1_ops
 
     kw = dict(points=args.points, seed=args.seed, star_sigma_arcsec=args.star_sigma,
               theodolite_sigma_arcsec=args.theodolite_sigma, face_two=args.face_two,

@@ -52,7 +52,7 @@ def parse_pair(text: str) -> tuple[float, float]:
 
 def run(args) -> int:
     from staralign.core import obsfile
-    from staralign.core import stage2 as S2
+    from staralign.sim import stage2 as S2sim
 
     try:
         interface = parse_pair(args.interface)
@@ -67,14 +67,14 @@ def run(args) -> int:
         print("staralign simulate stage2: variant 2 and --stage1 write several files; give "
               "--out FILE", file=sys.stderr)
         return 2
-    sc = S2.make_spacecraft(args.seed, interface_arcsec=interface)
+    sc = S2sim.make_spacecraft(args.seed, interface_arcsec=interface)
     kw = {"noise_free": args.noise_free}
     files = []
     if args.variant == 1:
-        files.append((args.out, S2.simulate_variant1(sc, args.seed,
+        files.append((args.out, S2sim.simulate_variant1(sc, args.seed,
                                                      sigma_arcsec=args.theodolite_sigma, **kw)))
     else:
-        main, cals = S2.simulate_variant2(sc, args.seed, sigma_arcsec=args.theodolite_sigma,
+        main, cals = S2sim.simulate_variant2(sc, args.seed, sigma_arcsec=args.theodolite_sigma,
                                           **kw)
         files.append((args.out, main))
         for s in cals:
@@ -82,7 +82,7 @@ def run(args) -> int:
     if args.stage1:
         for i in sc.instruments:
             try:
-                s1 = S2.simulate_stage1(
+                s1 = S2sim.simulate_stage1(
                     sc, i, args.seed, points=args.points, star_sigma_arcsec=args.star_sigma,
                     theodolite_sigma_arcsec=args.theodolite_sigma, **kw)
             except ValueError as exc:  # e.g. a cross too long for the stand

@@ -33,7 +33,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from staralign.core import flight as F
+    from staralign.sim import flight as F
 
     for name in ("duration", "rate", "resolution_arcsec", "fov_deg", "corr_time"):
         if getattr(args, name) <= 0:

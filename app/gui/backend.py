@@ -7,7 +7,7 @@ plain data classes below. There are no private copies of engine logic here: the 
 as ``staralign scan --simulated``), the live estimate ``staralign.core.solver`` (full
 ``solve`` until the session is determined, then ``IncrementalSolver.add_point`` per scan
 point), the graph ``staralign.core.frames``, the budget ``staralign.core.budget``, the planner
-``staralign.core.planner``, devices ``staralign.core.pluginapi`` + ``plugins/sim_devices``.
+``staralign.sim.planner``, devices ``staralign.core.pluginapi`` + ``plugins/sim_devices``.
 :meth:`Backend.wiring` reports this (``staralign gui --wiring``).
 
 Threading: :meth:`ScanSession.open`, :meth:`ScanSession.run` and everything they call (device
@@ -234,7 +234,7 @@ class ScanSession:
 
     def __init__(self, backend: Backend, n_points: int, step_deg: float = 1.0,
                  delay_s: float = 0.0):
-        from staralign.core import simulator
+        from staralign.sim import simulator
         from staralign.sim import virtual as vs
         self.backend = backend
         self.n_points = int(n_points)
@@ -261,7 +261,7 @@ class ScanSession:
         self.done: set[int] = set()
         self.last: StepResult | None = None
         self.final = None          # core.solver.Solution of the stored observations
-        self.prediction = None     # core.planner.Prediction of this plan (after the scan)
+        self.prediction = None     # sim.planner.Prediction of this plan (after the scan)
         self.results: list = []    # store result ids written by core.session_solve.solve_and_store
         self.store = None
         self.session_id: int | None = None
@@ -510,13 +510,13 @@ def _reading_text(o: dict) -> str:
 
 
 CORE_PARTS = {
-    "simulator": "staralign.core.simulator",
+    "simulator": "staralign.sim.simulator",
     "solver": "staralign.core.solver",
     "scanplan": "staralign.core.scanplan",
     "procedures": "staralign.core.procedures",
     "frames": "staralign.core.frames",
     "budget": "staralign.core.budget",
-    "planner": "staralign.core.planner",
+    "planner": "staralign.sim.planner",
     "devices": "staralign.core.devices",
     "plugins": "staralign.core.pluginapi",
     "store": "staralign.core.store",
@@ -530,7 +530,7 @@ WIRING = {
                  "(through sim.virtual.VirtualStandSession)",
     "solver": "solve() until determined, then IncrementalSolver.add_point per scan point "
               "(worker thread); final = solve() of the stored observations",
-    "scanplan": "cross nodes via core.simulator / core.procedures (planned FOV from the truth)",
+    "scanplan": "cross nodes via sim.simulator / core.procedures (planned FOV from the truth)",
     "procedures": "B's Op2a plan, step by step (simulated_params procedure 'procedures.Op2a')",
     "frames": "FrameGraph of the solution's spanning tree: paths, fusion, loop checks",
     "budget": "paper_budget + apply_overrides + budget_rows (what-if table)",
@@ -656,7 +656,7 @@ class Backend:
                         f"by {name(drv)}")
             else:
                 disp = (f"{t.id}: virtual theodolite (sim.virtual.StandTheodolite on "
-                        "core.simulator)")
+                        "sim.simulator)")
             out.append(DeviceInfo(t.id, "theodolite", disp, t.role, self.is_connected(t.id),
                                   warning=self._failed.get(t.id, "")))
         srv, drv = _DEVICE_PLUGINS["stl1"]
@@ -903,7 +903,7 @@ class Backend:
         edges = [GraphEdge(t.src, t.dst, float(np.max(t.sigma_arcsec())), t) for t in trans]
         return GraphView(nodes, edges, "core.frames", impl)
 
-    # -- budget (core.budget) and planner (core.planner)
+    # -- budget (core.budget) and planner (sim.planner)
     def budget_defaults(self) -> dict:
         """Editable what-if inputs, at the paper's values (``paper_budget().params``)."""
         from staralign.core import budget as bu
@@ -938,8 +938,8 @@ class Backend:
 
     def prediction(self, n_points: int, sigma_theod: float = 3.0,
                    sigma_star: float | None = None):
-        """``core.planner.predict`` of the planned scan (runs the solver: worker thread)."""
-        from staralign.core import planner
+        """``sim.planner.predict`` of the planned scan (runs the solver: worker thread)."""
+        from staralign.sim import planner
         if sigma_star is None:
             sigma_star = float(self._stand.layout.instruments[0].sigma_arcsec)
         fov = float(self._stand.layout.instruments[0].fov_deg)

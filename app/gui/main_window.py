@@ -80,7 +80,7 @@ class _Prefetch(threading.Thread):
     GROUPS = (("engine", None), ("plots", ()),
               ("view3d", ("pyvista", "pyvista.plotting", "vtkmodules.vtkRenderingOpenGL2")),
               ("explorer", ("staralign.core.budget", "staralign.core.frames",
-                            "staralign.core.solver", "staralign.core.planner")))
+                            "staralign.core.solver", "staralign.sim.planner")))
 
     def __init__(self, backend: Backend):
         super().__init__(name="staralign-prefetch", daemon=True)

@@ -129,7 +129,7 @@ class ResultsPanel(QWidget):
 
     # -- data
     def set_prediction(self, pred, main) -> None:
-        """The planner's prediction (``core.planner.Prediction``) next to the achieved sigma
+        """The planner's prediction (``sim.planner.Prediction``) next to the achieved sigma
         of ``main`` (``M[cube <- internal]``)."""
         self.prediction = pred
         d, r = main.direction_roll_arcsec()

@@ -13,6 +13,8 @@ import time
 import numpy as np
 from staralign.core import budget as B
 from staralign.core import flight as F
+from staralign.sim import budget_mc
+from staralign.sim import flight as simflight
 
 
 def roll_rule_mc(runs=3000):
@@ -29,8 +31,8 @@ def roll_rule_mc(runs=3000):
             dirs = B.edge_directions(n, fov)
         else:
             dirs = B.disk_directions(n, fov)
-        mc = B.monte_carlo_internal_frame(B.simulate_vector_lsq(dirs, sp * B.ARCSEC), runs,
-                                          seed=n + fov)
+        mc = budget_mc.monte_carlo_internal_frame(
+            budget_mc.simulate_vector_lsq(dirs, sp * B.ARCSEC), runs, seed=n + fov)
         print(f"{layout:8s} {n:3d} {fov:5.1f} {mc['sigma_xy']:8.3f} {c.exact_xy:8.3f} "
               f"{mc['sigma_z']:8.3f} {c.exact_z:8.3f} {c.rule_z:8.3f}")
 
@@ -42,12 +44,13 @@ def flight_nees(seeds=100):
     for dur in (300.0, 600.0, 1800.0, 3600.0, 7200.0):
         pn, pn0, nu, gn, z, ratio = [], [], [], [], [], []
         for s in range(seeds):
-            data = F.parse_flight_csv(F.simulate_stage3(
-                F.Stage3Config(seed=1000 + s, duration=dur)))
-            res = F.analyse(data)
+            data = F.parse_flight_csv(simflight.simulate_stage3(
+                simflight.Stage3Config(seed=1000 + s, duration=dur)))
+            res = simflight.score(F.analyse(data), data.truth)
             p, g = res["pairs"][0], res["gyros"][0]
             pn.append(p["nees"])
-            pn0.append(F.analyse(data, small_sample=False)["pairs"][0]["nees"])
+            pn0.append(simflight.score(F.analyse(data, small_sample=False),
+                                       data.truth)["pairs"][0]["nees"])
             nu.append(np.mean(p["dof"]))
             gn.append(g["nees"])
             z.append(np.array(p["truth_error_arcsec"]) / np.array(p["sigma_arcsec"]))

@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from staralign.core import montecarlo as MC
+from staralign.sim import montecarlo as MC
 
 
 def main(argv=None) -> int:

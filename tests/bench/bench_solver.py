@@ -14,9 +14,9 @@ import time
 import numpy as np
 from scipy.spatial.transform import Rotation
 from staralign.core import obsfile, solver
-from staralign.core import simulator as sim
 from staralign.core.readings import reading_from_los
 from staralign.core.rotations import ARCSEC
+from staralign.sim import simulator as sim
 
 RNG = np.random.default_rng(2026)
 SIG_T, SIG_S = 3.0, 5.0

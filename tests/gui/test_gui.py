@@ -268,7 +268,7 @@ def test_full_scan_pause_resume_fault(qtbot, window, artifacts_dir):
     assert np.median(late) < 50
     assert w.session_panel.get("status") == "complete"
     # the planner's prediction next to the achieved sigma
-    from staralign.core import planner
+    from staralign.sim import planner
     pred = planner.predict(planner.ScanPlan(points=14, theodolite_sigma_arcsec=3.0,
                                             star_sigma_arcsec=3.0, fov_deg=20.0))
     txt = w.results.prediction_label.text()

@@ -35,10 +35,10 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from . import obsfile
-from .readings import line_of_sight, reading_from_los
-from .rotations import ARCMIN, ARCSEC, DEG, axis_rotation, rotvec_to_matrix
+from staralign.core import obsfile
+from staralign.core.readings import line_of_sight, reading_from_los
+from staralign.core.rotations import ARCMIN, ARCSEC, DEG, axis_rotation, rotvec_to_matrix
+from staralign.core.scanplan import crosshair_plan
 
 CUBE_FACES = tuple(obsfile.IDEAL_CUBE_FACES)
 
@@ -99,7 +99,7 @@ class Scan:
     """A crosshair scan. With ``offsets_deg`` the nodes are the settings ``(Hz0 + dHz, V0 + dV)``
     around the boresight setting ``(Hz0, V0)``; without, the cross of ``n_nodes`` nodes
     ``step_deg`` apart is laid out exactly around the boresight by
-    :func:`staralign.core.scanplan.crosshair_plan` (or :func:`cross_offsets` if absent)."""
+    :func:`staralign.core.scanplan.crosshair_plan`."""
 
     theodolite: str
     instrument: str
@@ -110,17 +110,10 @@ class Scan:
     def settings(self, hz0: float, v0: float) -> list[tuple[float, float]]:
         """Face-I (hz, v) of every node for the boresight setting (hz0, v0)."""
         if self.offsets_deg is None:
-            try:
-                from .scanplan import crosshair_plan
-            except ImportError:
-                offs = cross_offsets(self.n_nodes, self.step_deg)
-            else:
-                plan = crosshair_plan(self.n_nodes, self.step_deg, boresight=(hz0, v0),
-                                      allow_any=True)
-                return [(nd.hz_deg, nd.v_deg) for nd in plan.nodes]
-        else:
-            offs = self.offsets_deg
-        return [((hz0 + dh) % 360.0, v0 + dv) for dh, dv in offs]
+            plan = crosshair_plan(self.n_nodes, self.step_deg, boresight=(hz0, v0),
+                                  allow_any=True)
+            return [(nd.hz_deg, nd.v_deg) for nd in plan.nodes]
+        return [((hz0 + dh) % 360.0, v0 + dv) for dh, dv in self.offsets_deg]
 
 
 @dataclass
@@ -141,9 +134,8 @@ class StandLayout:
 def cross_offsets(n: int, step_deg: float = 1.0) -> list[tuple[float, float]]:
     """Crosshair scan nodes (dHz, dV) in degrees: a horizontal and a vertical line of nodes
     ``step_deg`` apart centred on the boresight (``ceil(n/2)`` and ``floor(n/2)`` nodes), the
-    horizontal line first then the vertical, each swept in one direction.
-
-    The simulator's fallback when :mod:`staralign.core.scanplan` is absent.
+    horizontal line first then the vertical, each swept in one direction (the offsets of
+    :func:`staralign.core.scanplan.crosshair_plan` before they are laid around the boresight).
     """
     if n < 2:
         raise ValueError("a crosshair scan needs at least 2 nodes")
@@ -197,7 +189,7 @@ def stage1_layout(points: int = 26, step_deg: float = 1.0, star_sigma_arcsec: fl
     return StandLayout(theos, frames, instruments, tasks, reference="T1",
                        positions_m={"st1.cube": (1.5, 0.1, 0.0), "bracket.cube": (1.5, 0.1, -0.15)},
                        meta={"stand": "virtual stand, Stage I", "generator":
-                             "staralign.core.simulator"})
+                             "staralign.sim.simulator"})
 
 
 # --------------------------------------------------------------------------- truth

@@ -1,7 +1,7 @@
 """Monte Carlo on the virtual stand, side by side with the analytic error budget.
 
 Two studies, both on the *real* geometry of the stand (theodolites, sightings, cube faces, the
-crosshair scan of :mod:`staralign.core.scanplan` laid out by :mod:`staralign.core.simulator`),
+crosshair scan of :mod:`staralign.core.scanplan` laid out by :mod:`staralign.sim.simulator`),
 solved by the session solver (:func:`staralign.core.solver.solve`), compared with the truth:
 
 * :func:`internal_frame_study`: the internal-frame realisation of Stage I, i.e. the error of
@@ -13,12 +13,14 @@ solved by the session solver (:func:`staralign.core.solver.solve`), compared wit
   covers and with ``phi`` = twice the RMS off-axis angle of the points, and the solver's own
   predicted sigmas. The rule assumes every star at the edge of the field; a 1-degree cross of
   14 points reaches only 4 deg off axis, so with ``phi`` = FOV it is optimistic for the roll.
-  Runs go through the budget module's hook :func:`staralign.core.budget.monte_carlo_internal_frame`.
+  Runs go through the budget's Monte Carlo hook
+  :func:`staralign.sim.budget_mc.monte_carlo_internal_frame`.
 * :func:`chain_study`: the whole campaign (Stage I of two instruments, Stage II variants 1 and
-  2 with the seat-simulator calibrations, :mod:`staralign.core.stage2`), each run a freshly
-  drawn spacecraft and fresh noise: the errors of ``M[body <- int]`` by the cube and the mount
-  path against Table 3 of the budget model and against the propagated covariance (NEES), and
-  the rate at which the consistency test of the two paths rejects unbiased data.
+  2 with the seat-simulator calibrations, simulated by :mod:`staralign.sim.stage2`, chained by
+  :mod:`staralign.core.stage2`), each run a freshly drawn spacecraft and fresh noise: the
+  errors of ``M[body <- int]`` by the cube and the mount path against Table 3 of the budget
+  model and against the propagated covariance (NEES), and the rate at which the consistency
+  test of the two paths rejects unbiased data.
 """
 from __future__ import annotations
 
@@ -27,12 +29,14 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 from scipy.spatial.transform import Rotation
+from staralign.core import budget as B
+from staralign.core import stage2 as S2
+from staralign.core.rotations import ARCSEC, DEG
+from staralign.core.scanplan import arm_lengths
 
-from . import budget as B
+from . import budget_mc
 from . import simulator as sim
-from . import stage2 as S2
-from .rotations import ARCSEC, DEG
-from .scanplan import arm_lengths
+from . import stage2 as S2sim
 
 
 def _err(est: np.ndarray, truth: np.ndarray) -> np.ndarray:
@@ -113,7 +117,7 @@ def internal_frame_case(points: int = 14, step_deg: float = 1.0, fov_deg: float 
     ``M[cube <- int]`` in internal axes. The scan is the crosshair of ``points`` nodes
     ``step_deg`` apart, or with ``ring_deg`` ``points`` nodes on a circle of that radius
     (:func:`ring_offsets`); every pointing read ``repeats`` times."""
-    from .solver import solve
+    from staralign.core.solver import solve
 
     offsets = None if ring_deg is None else ring_offsets(points, ring_deg)
     lay = sim.stage1_layout(points, step_deg, star_sigma, theodolite_sigma, offsets_deg=offsets)
@@ -144,7 +148,7 @@ def internal_frame_case(points: int = 14, step_deg: float = 1.0, fov_deg: float 
         cube_err.append(_err(tc.matrix, t_cube))
         return _err(tr.matrix, t_int)
 
-    mc = B.monte_carlo_internal_frame(run, n_runs, seed=seed)
+    mc = budget_mc.monte_carlo_internal_frame(run, n_runs, seed=seed)
     ce = np.sqrt(np.mean(np.array(cube_err) ** 2, axis=0)) / ARCSEC
     ps = np.mean(pred, axis=0) / ARCSEC
     pc = np.mean(pred_cube, axis=0) / ARCSEC
@@ -273,13 +277,13 @@ def chain_study(n_runs: int = 50, seed: int = 0, *, star_sigma: float = 1.0,
     inter = np.array([interface_arcsec[0], interface_arcsec[0], interface_arcsec[1]]) * ARCSEC
     for r in range(n_runs):
         sd = seed * 100003 + r
-        sc = S2.make_spacecraft(sd, interface_arcsec=interface_arcsec)
+        sc = S2sim.make_spacecraft(sd, interface_arcsec=interface_arcsec)
         kw = {"points": points, "step_deg": step_deg, "star_sigma_arcsec": star_sigma,
               "theodolite_sigma_arcsec": theodolite_sigma, "fov_deg": fov_deg,
               "repeats": repeats}
-        s1 = [S2.simulate_stage1(sc, i, sd, **kw) for i in sc.instruments]
-        v1 = S2.simulate_variant1(sc, sd, sigma_arcsec=theodolite_sigma)
-        v2, cals = S2.simulate_variant2(sc, sd, sigma_arcsec=theodolite_sigma)
+        s1 = [S2sim.simulate_stage1(sc, i, sd, **kw) for i in sc.instruments]
+        v1 = S2sim.simulate_variant1(sc, sd, sigma_arcsec=theodolite_sigma)
+        v2, cals = S2sim.simulate_variant2(sc, sd, sigma_arcsec=theodolite_sigma)
         net = S2.network_from_sessions(s1, [v1, v2, *cals], interface_arcsec=interface_arcsec)
         rep = S2.chains(net)
         for inst in sc.instruments:
@@ -302,7 +306,7 @@ def chain_study(n_runs: int = 50, seed: int = 0, *, star_sigma: float = 1.0,
                 lerrs.setdefault((inst, name), []).append(
                     (e, np.sqrt(np.diag(c)), float(e @ np.linalg.solve(c, e))))
         for ch in rep.chains:
-            t = S2.truth_chain(sc, ch.instrument)
+            t = S2sim.truth_chain(sc, ch.instrument)
             for kind, p in (("cube", ch.cube), ("mount", ch.mount)):
                 e = _err(p.matrix, t)
                 key = (ch.instrument, kind)
@@ -430,7 +434,7 @@ def budget_study(budget: B.Budget, n_runs: int, seed: int = 0,
     :func:`chain_study` (Table 4 links and Table 3 chains)."""
     if n_runs < 2:
         raise B.BudgetError("the Monte Carlo needs at least 2 runs")
-    from .solver import SolverError
+    from staralign.core.solver import SolverError
 
     variants = list(variants or budget.variants)
     params = {v: budget_parameters(budget, v) for v in variants}

@@ -15,9 +15,10 @@ import math
 from dataclasses import asdict, dataclass, replace
 
 import numpy as np
+from staralign.core import budget, solver
+from staralign.core.rotations import ARCSEC, DEG, direction_roll
 
-from . import budget, simulator, solver
-from .rotations import ARCSEC, DEG, direction_roll
+from . import simulator
 
 _NOISE_FREE = 1e-9  # arcsec: the readings the plan is laid on are exact
 
