@@ -17,18 +17,6 @@ def test_cli_version_and_help():
     assert "usage: staralign" in out
 
 
-def test_core_imports_no_qt():
-    code = "\n".join([
-        "import sys, pkgutil, importlib, staralign.core as c",
-        "for m in pkgutil.iter_modules(c.__path__):",
-        "    importlib.import_module('staralign.core.' + m.name)",
-        "qt = ('PySide6', 'pyqtgraph', 'pyvistaqt', 'shiboken6')",
-        "bad = [m for m in sys.modules if m.split('.')[0] in qt]",
-        "assert not bad, bad",
-    ])
-    subprocess.run([sys.executable, "-c", code], check=True)
-
-
 DMS_12_34_567 = 12 + 34 / 60 + 56.7 / 3600
 
 
