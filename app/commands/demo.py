@@ -20,7 +20,7 @@ def _cli_demo(args) -> int:
     if not 5 <= n <= 26:
         print(f"staralign demo: --points must be between 5 and 26 (got {n})", file=sys.stderr)
         return 2
-    b = Backend(seed=args.seed, db=args.db, default_points=n)
+    b = Backend(demo=True, seed=args.seed, db=args.db, default_points=n)
     for d in b.devices():
         b.connect(d.id)
         print(f"  connected {d.display}")
@@ -49,7 +49,6 @@ def _cli_demo(args) -> int:
     print(f"chi2 {r.chi2:.2f} with {r.dof} dof; error against the simulator's truth "
           f"{', '.join(f'{e:+.2f}' for e in err)} arcsec (sigma "
           f"{', '.join(f'{x:.2f}' for x in main.sigma_arcsec())})")
-    print("wiring: " + "; ".join(f"{k}: {v.split(' ')[0]}" for k, v in b.wiring().items()))
     return 0 if out.status == "complete" else 1
 
 

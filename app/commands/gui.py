@@ -1,12 +1,18 @@
-"""``staralign gui [--demo] [--run-scan] [--screenshot PATH]``: the Qt shell."""
+"""``staralign gui [--stand FILE | --demo] [--run-scan] [--screenshot PATH]``: the Qt shell.
+
+Without ``--stand`` or ``--demo`` it opens on the last stand profile opened, or asks for one.
+"""
 from __future__ import annotations
 
 from staralign.app.commands import _argtypes
 
 
 def add_gui_options(p) -> None:
+    p.add_argument("--stand", metavar="FILE",
+                   help="the stand profile to work on (default: the last one opened, else "
+                        "a chooser); see `staralign stand new`")
     p.add_argument("--demo", action="store_true",
-                   help="use the built-in simulated stand (the only stand so far)")
+                   help="use the virtual stand (simulated devices) instead of a stand profile")
     p.add_argument("--run-scan", action="store_true",
                    help="connect the devices and start the Stage I scan at once")
     p.add_argument("--screenshot", metavar="PATH",
@@ -15,8 +21,9 @@ def add_gui_options(p) -> None:
     p.add_argument("--points", type=int, default=None,
                    help="scan points (5..26; the paper's cross has 14 to 26)")
     p.add_argument("--seed", type=_argtypes.seed, default=1, help="seed of the simulated stand")
-    p.add_argument("--delay", type=_argtypes.nonneg_float, default=0.15,
-                   help="seconds between simulated readings (default 0.15)")
+    p.add_argument("--delay", type=_argtypes.nonneg_float, default=None,
+                   help="seconds between readings (default 0.15 on the virtual stand, 0 on "
+                        "a real one)")
     p.add_argument("--db", metavar="FILE", help="session store (default: a fresh demo file)")
     p.add_argument("--lang", metavar="CODE", help="UI language, e.g. en or ru "
                    "(default: the saved setting, else the system locale)")
@@ -24,16 +31,9 @@ def add_gui_options(p) -> None:
                    "user's QSettings")
     p.add_argument("--startup-report", action="store_true",
                    help="print the time from start to the window on screen")
-    p.add_argument("--wiring", action="store_true",
-                   help="print which engine module each part of the GUI is bound to")
 
 
 def run(args) -> int:
-    if getattr(args, "wiring", False):
-        from staralign.app.gui.backend import Backend
-        for k, v in Backend().wiring().items():
-            print(f"{k:12s} {v}")
-        return 0
     from staralign.app.gui.app import run as run_gui
     return run_gui(args)
 

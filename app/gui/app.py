@@ -57,16 +57,135 @@ def make_settings(path: str | None = None):
     return QSettings(ORG, APP)
 
 
-def build_window(args, app=None):
-    """Create the main window for ``args`` (also used by the tests and the bench)."""
+#: the settings key of the last stand profile opened
+LAST_STAND_KEY = "stand/last_profile"
+
+
+def stand_choice(args, settings) -> tuple[str | None, bool]:
+    """``(profile path, demo)`` for ``args``: ``--demo``, ``--stand FILE``, else the last
+    stand profile opened (``(None, False)`` when there is none: ask)."""
+    if getattr(args, "demo", False):
+        return None, True
+    path = getattr(args, "stand", None)
+    if path:
+        return str(path), False
+    last = str(settings.value(LAST_STAND_KEY, "") or "")
+    if last and Path(last).is_file():
+        return last, False
+    return None, False
+
+
+def check_profile(path: str) -> str | None:
+    """Why ``path`` cannot be opened as a stand profile (every problem), or ``None``."""
+    from staralign.core import stand
+    try:
+        stand.load(path)
+    except stand.StandFormatError as exc:
+        return str(exc)
+    except OSError as exc:
+        return f"{path}: {exc.strerror or exc}"
+    return None
+
+
+def build_window(args, app=None, settings=None):
+    """The main window for ``args`` (also used by the tests and the bench), or, when no stand
+    is given nor remembered, the :class:`StandChooser` (its ``window`` attribute is the main
+    window once a stand is chosen)."""
     from .backend import Backend
     from .main_window import MainWindow
-    settings = make_settings(getattr(args, "settings", None))
+    settings = settings or make_settings(getattr(args, "settings", None))
     if getattr(args, "lang", None):
         settings.setValue("ui/language", args.lang)
-    backend = Backend(seed=getattr(args, "seed", 1), db=getattr(args, "db", None), demo=True)
-    win = MainWindow(backend, settings, delay_s=getattr(args, "delay", 0.15))
-    return win
+    path, demo = stand_choice(args, settings)
+    if path is None and not demo:
+        return make_chooser(args, settings)
+    if path is not None:
+        settings.setValue(LAST_STAND_KEY, str(Path(path).resolve()))
+    backend = Backend(profile_path=path, demo=demo, seed=getattr(args, "seed", 1),
+                      db=getattr(args, "db", None))
+    return MainWindow(backend, settings, delay_s=_delay(args, demo))
+
+
+def _delay(args, demo: bool) -> float:
+    d = getattr(args, "delay", None)
+    if d is None:
+        return 0.15 if demo else 0.0
+    return float(d)
+
+
+def make_chooser(args, settings):
+    """The first-run panel: open a stand profile, write one from the template, or the
+    virtual stand; the chosen stand's main window replaces it."""
+    import argparse
+
+    from PySide6.QtWidgets import QFileDialog
+    from staralign.core import stand
+
+    from .panels import StandChooser
+    ch = StandChooser()
+    ch.window = None
+    start = str(settings.value("stand/dir", "") or "")
+
+    def open_window(path: str | None, demo: bool):
+        ns = argparse.Namespace(**{**vars(args), "stand": path, "demo": demo})
+        w = build_window(ns, settings=settings)
+        ch.window = w
+        w.show()
+        ch.close()
+
+    def open_profile(path: str | None = None):
+        if not path:
+            path, _ = QFileDialog.getOpenFileName(
+                ch, ch.tr("Open stand profile"), start,
+                ch.tr("Stand profiles (*.json);;All files (*)"))
+        if not path:
+            return
+        why = check_profile(path)
+        if why is not None:
+            ch.message.setText(why)
+            return
+        settings.setValue("stand/dir", str(Path(path).parent))
+        open_window(path, False)
+
+    def new_profile(path: str | None = None):
+        if not path:
+            path, _ = QFileDialog.getSaveFileName(ch, ch.tr("New stand profile"), start,
+                                                  ch.tr("Stand profiles (*.json)"))
+        if not path:
+            return
+        try:
+            _write_atomic(path, stand.template_text())
+        except OSError as exc:
+            ch.message.setText(f"{path}: {exc.strerror or exc}")
+            return
+        ch.message.setStyleSheet("")
+        ch.message.setText(ch.tr("Wrote %1. Fill in your devices and ports (the file says "
+                                 "how), check it with `staralign stand check`, then open "
+                                 "it.").replace("%1", str(path)))
+        ch.written = str(path)
+
+    ch.open_requested.connect(lambda: open_profile())
+    ch.template_requested.connect(lambda: new_profile())
+    ch.demo_requested.connect(lambda: open_window(None, True))
+    ch.open_profile, ch.new_profile = open_profile, new_profile
+    return ch
+
+
+def _write_atomic(path: str, text: str) -> None:
+    import os
+    import tempfile
+    p = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=str(p.parent))
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, p)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
 
 
 def run(args) -> int:
@@ -83,6 +202,11 @@ def run(args) -> int:
     if getattr(args, "delay", 0.0) is not None and getattr(args, "delay", 0.0) < 0:
         print("staralign gui: --delay must not be negative", file=sys.stderr)
         return 2
+    if getattr(args, "stand", None) and not getattr(args, "demo", False):
+        why = check_profile(args.stand)
+        if why is not None:
+            print(f"staralign gui: {why}", file=sys.stderr)
+            return 2
     from PySide6.QtCore import QCoreApplication, QTimer
     from PySide6.QtWidgets import QApplication
     QCoreApplication.setOrganizationName(ORG)
@@ -91,7 +215,14 @@ def run(args) -> int:
     settings = make_settings(getattr(args, "settings", None))
     lang = pick_language(settings, getattr(args, "lang", None))
     install_translator(app, lang)
-    win = build_window(args, app)
+    win = build_window(args, app, settings)
+    if not hasattr(win, "backend"):            # no stand yet: the chooser
+        if getattr(args, "run_scan", False) or getattr(args, "screenshot", None):
+            print("staralign gui: --run-scan/--screenshot need a stand (--stand FILE or "
+                  "--demo)", file=sys.stderr)
+            return 2
+        win.show()
+        return int(app.exec())
     win.show()
     t_shown = seconds_since_process_start()
     win.log.log(f"window shown {t_shown:.2f} s after start")

@@ -1,22 +1,30 @@
 """The GUI's only door to the engine: a thin, Qt-free adapter over core, plugins and store.
 
 Widgets import nothing from ``staralign.core`` directly; they talk to :class:`Backend` and the
-plain data classes below. There are no private copies of engine logic here: the scan is
-``staralign.sim.virtual.VirtualStandSession`` + ``staralign.core.runner.ScanRunner`` +
-``staralign.core.session_solve.solve_and_store``, exactly
-as ``staralign scan --simulated``), the live estimate ``staralign.core.solver`` (full
-``solve`` until the session is determined, then ``IncrementalSolver.add_point`` per scan
-point), the graph ``staralign.core.frames``, the budget ``staralign.core.budget``, the planner
-``staralign.sim.planner``, devices ``staralign.core.pluginapi`` + ``plugins/sim_devices``.
-:meth:`Backend.wiring` reports this (``staralign gui --wiring``).
+plain data classes below. The backend works on one stand session
+(:class:`staralign.core.session.StandSession`):
+
+* a real stand (``Backend(profile_path=FILE)``): a :class:`staralign.core.realstand.
+  RealStandSession` of the stand profile, every device created through the plugin registry
+  (built-in and vendor plugins alike) and operation ``stage1-op2a`` obtained from the
+  registry with the profile's settings, as ``staralign scan --stand`` runs it;
+* the virtual stand (``Backend(demo=True)``): :class:`staralign.sim.virtual.
+  VirtualStandSession` of the shipped virtual profile, as ``staralign scan --simulated``. It is
+  the only path by which the GUI reaches a simulation (:meth:`Backend._demo_session`).
+
+The scan is ``core.runner.ScanRunner`` (store first, acknowledge after) +
+``core.session_solve.solve_and_store``; the live estimate ``core.solver`` (full ``solve``
+until the session is determined, then ``IncrementalSolver.add_point`` per scan point); the
+graph ``core.frames``; the budget ``core.budget``. The 3D picture of the stand
+(:meth:`Backend.layout`) comes from the stand profile, the attitudes drawn on it from the
+estimates.
 
 Threading: :meth:`ScanSession.open`, :meth:`ScanSession.run` and everything they call (device
-I/O, store, solver) run only on the scan worker thread (:mod:`staralign.app.gui.worker`).
+I/O, store, solver) run only on the scan worker thread (:mod:`staralign.app.gui.worker`);
+connect/disconnect run on background threads.
 """
 from __future__ import annotations
 
-import importlib
-import importlib.util
 import math
 import threading
 import time
@@ -29,12 +37,16 @@ import numpy as np
 #: must import without scipy so that the window shows before the engine is loaded)
 ARCSEC = math.pi / 180.0 / 3600.0
 
-
-def _try_import(name: str):
-    try:
-        return importlib.import_module(name)
-    except ImportError:
-        return None
+#: the operation the operator workflow runs (a registry id)
+OPERATION = "stage1-op2a"
+#: the operation label stored with the session (as ``core.session_solve.operation_label``)
+OPERATION_LABEL = "stage1.op2a"
+#: ``params.kind`` of a session recorded on a stand profile
+STAND_PARAMS_KIND = "stand-profile"
+#: seconds a device has to answer a connect or a command
+DEVICE_TIMEOUT_S = 5.0
+#: distance (m) at which theodolites without ``position_m`` are drawn
+LAYOUT_RADIUS_M = 2.0
 
 
 # --------------------------------------------------------------------------- data classes
@@ -101,7 +113,8 @@ class StarPoint:
     measured: np.ndarray          # unit vector, internal frame (tracker report)
     predicted: np.ndarray | None  # -M[int <- T_proj] s_T: the theodolite reading through the
     #                               current solution (None before the session is determined)
-    beam_stand: np.ndarray        # projection theodolite line of sight, stand frame
+    beam_stand: np.ndarray | None  # projection theodolite line of sight, stand frame
+    #                               (through the current solution; None before)
 
 
 @dataclass
@@ -118,6 +131,9 @@ class StepResult:
     solve_s: float
     attitudes: dict = field(default_factory=dict)   # frame -> M[frame <- stand] (solution)
     solver: str = ""                                # "solve" | "incremental" | "" (not yet)
+    #: field-of-view angles (deg) where the planned nodes fall through the current solution
+    #: (empty before the session is determined)
+    planned_fov: list = field(default_factory=list)
 
 
 @dataclass
@@ -129,6 +145,8 @@ class DeviceInfo:
     connected: bool = False
     last_reading: str = ""
     warning: str = ""
+    plugin: str = ""           # plugin id of the stand profile's entry
+    plugin_name: str = ""      # its display name, version and status (registry)
 
 
 @dataclass
@@ -223,48 +241,60 @@ def _gui_step(ps, nodes: list[tuple[float, float]]) -> Step:
                 node=tuple(float(x) for x in nodes[k]) if k < len(nodes) else (0.0, 0.0))
 
 
-class ScanSession:
-    """One Stage I op 2a session run exactly as ``staralign scan --simulated`` runs it.
+@dataclass
+class Plan:
+    """What a session runs: the procedure, the parameters stored with it (enough to rebuild
+    it on resume), the setup document, and the frames it is about."""
 
-    The plan (B's ``procedures.Op2a`` through ``core.runner``) is built at once from a
-    device-less ``VirtualStandSession`` (pure computation); :meth:`open` (worker thread) builds
-    the same session with its simulated GeoCOM / STL-1 devices on loopback, creates the store
-    record and connects the devices; :meth:`run` drives ``core.runner.ScanRunner``.
+    procedure: Any
+    params: dict
+    setup: dict
+    stand: str
+    operation: str
+    step_deg: float
+    frames: dict            # reference, projection, instrument, internal, cube
+    plan_sim: Any = None    # the virtual stand of the plan (demo only)
+
+
+class ScanSession:
+    """One Stage I op 2a session (new, or resumed: ``resume`` = a stored session id) on the
+    backend's stand session, run exactly as ``staralign scan`` runs it.
+
+    The plan is built at once (pure computation); :meth:`open` (worker thread) takes the
+    backend's device session, opens the store, creates (or claims) the session record and
+    connects the devices; :meth:`run` drives ``core.runner.ScanRunner``.
     """
 
-    def __init__(self, backend: Backend, n_points: int, step_deg: float = 1.0,
-                 delay_s: float = 0.0):
-        from staralign.sim import simulator
-        from staralign.sim import virtual as vs
+    def __init__(self, backend: Backend, n_points: int, delay_s: float = 0.0,
+                 resume: int | None = None):
+        from staralign.core import scanplan
         self.backend = backend
-        self.n_points = int(n_points)
         self.delay_s = float(delay_s)
-        self.params = vs.simulated_params(seed=backend.seed, points=self.n_points,
-                                          delay=self.delay_s)
-        self.plan_sim = vs.VirtualStandSession.build(self.params, serial=False)
-        lay = self.plan_sim.layout
-        self.scan_task = next(t for t in lay.tasks if isinstance(t, simulator.Scan))
-        nodes = (list(self.scan_task.offsets_deg) if self.scan_task.offsets_deg
-                 else simulator.cross_offsets(self.scan_task.n_nodes, self.scan_task.step_deg))
-        self.planned = list(self.plan_sim.procedure.steps([]))
+        if resume is not None:
+            self.plan = backend.plan_of_stored(resume)
+        else:
+            self.plan = backend.plan(int(n_points), self.delay_s)
+        self.params = self.plan.params
+        self.n_points = int(self.params.get("points", n_points))
+        self.plan_sim = self.plan.plan_sim
+        nodes = scanplan.cross_offsets(self.n_points, self.plan.step_deg)
+        self.planned = list(self.plan.procedure.steps([]))
         self.steps = [_gui_step(ps, nodes) for ps in self.planned]
-        self.projection = self.scan_task.theodolite
-        self.instrument = self.scan_task.instrument
-        ins = next(i for i in lay.instruments if i.id == self.instrument)
-        self.internal = ins.frame
-        self.cube = next(f.id for f in lay.frames if f.kind == "cube"
-                         and f.parent == self.internal)
-        self.reference = lay.reference_id
+        fr = self.plan.frames
+        self.reference, self.projection = fr["reference"], fr["projection"]
+        self.instrument, self.internal, self.cube = fr["instrument"], fr["internal"], fr["cube"]
+        self.theodolites = list(fr["theodolites"])
         self.sim = None
         self.observations: list[dict] = []
         self.started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
         self.done: set[int] = set()
         self.last: StepResult | None = None
         self.final = None          # core.solver.Solution of the stored observations
-        self.prediction = None     # sim.planner.Prediction of this plan (after the scan)
+        self.prediction = None     # planner prediction of this plan (after the scan)
         self.results: list = []    # store result ids written by core.session_solve.solve_and_store
         self.store = None
-        self.session_id: int | None = None
+        self.session_id: int | None = resume
+        self.resumed = resume is not None
         self.db_path: str | None = None
         self._inc = None
         self._setup_session = None
@@ -278,17 +308,22 @@ class ScanSession:
     def star_steps(self) -> list[Step]:
         return [s for s in self.steps if s.kind == "star"]
 
-    def planned_fov(self) -> list[tuple[float, float]]:
-        """Field-of-view angles (deg) where each planned node falls, from the simulator's truth
-        (``VirtualStand.projected_direction`` of each node's setting)."""
-        st, truth = self.plan_sim.stand, self.plan_sim.truth
-        m = truth.attitude[self.internal]
+    def planned_fov(self, est=None) -> list[tuple[float, float]]:
+        """Field-of-view angles (deg) where the planned nodes fall through the estimate
+        ``est`` (the projection theodolite's setting of each node, ``-M[int <- T] s_T``);
+        empty without an estimate (nothing is known yet of how the instrument sits)."""
+        if est is None:
+            return []
+        try:
+            m = np.asarray(est.transition(self.projection, self.internal).matrix)
+        except Exception:
+            return []
+        from staralign.core.readings import line_of_sight
         out = []
         for ps in self.planned:
-            if ps.type != "star":
+            if ps.type != "star" or ps.setting is None:
                 continue
-            hz, v = getattr(ps.payload, "setting", ps.payload)
-            u = -(m @ st.projected_direction(self.projection, hz, v, ps.spec.get("circle", "I")))
+            u = -(m @ np.asarray(line_of_sight(ps.setting[0], ps.setting[1], "I")))
             out.append((math.degrees(math.atan2(u[0], u[2])),
                         math.degrees(math.atan2(u[1], u[2]))))
         return out
@@ -301,28 +336,30 @@ class ScanSession:
 
     # -- worker thread
     def open(self) -> None:
-        """Take the backend's device session for this plan (its simulated GeoCOM / STL-1
-        devices on loopback; built now if the operator connected nothing yet or planned
-        another scan), open the store, create the session record and connect every device
-        not connected yet, as ``staralign scan --simulated`` does (worker thread)."""
+        """Take the backend's device session, open the store, create the session record (or
+        claim the stored one being resumed) and connect every device not connected yet, as
+        ``staralign scan`` does (worker thread)."""
         from staralign.core.store import open_store
-        from staralign.sim import virtual as vs
         self.sim = self.backend.device_session(self.params)
         self.db_path = self.backend.db_path()
         self.store = open_store(self.db_path)
-        inst = [(e.id, self.store.upsert_instrument(e.kind, e.model, e.serial,
-                                                    verification_due=e.verification_due or None))
-                for e in self.sim.equipment()]
-        self.session_id = self.store.create_session(
-            operator="demo operator", stand=self.sim.layout.meta["stand"],
-            operation=vs.SIM_OPERATION, setup=self.sim.setup, params=self.params,
-            planned_steps=self.sim.procedure.total, instruments=inst)
+        if self.session_id is None:
+            inst = [(e.id, self.store.upsert_instrument(
+                        e.kind, e.model, e.serial, verification_due=e.verification_due or None))
+                    for e in self.sim.equipment()]
+            self.session_id = self.store.create_session(
+                operator=self.backend.operator_name, stand=self.plan.stand,
+                operation=self.plan.operation, setup=self.plan.setup, params=self.params,
+                planned_steps=self.plan.procedure.total, instruments=inst)
+        else:
+            self.store.claim_session(self.session_id)
         self.backend.connect_all_now()
 
     def run(self, control, on_result) -> Any:
         """Run (or resume) with ``core.runner.ScanRunner`` until done or paused for good; device
         errors propagate (the worker pauses, and on resume calls this again: the runner
-        continues from the first step not stored)."""
+        continues from the first step not stored). Observations stored before (a resumed
+        session) are shown first."""
         from staralign.core.runner import ScanRunner
         from staralign.core.session_solve import solve_and_store
         if self.store is None:
@@ -331,6 +368,9 @@ class ScanSession:
             self.store.claim_session(self.session_id)
             self.backend.reconnect_failed()
             self.backend.connect_all_now()
+        for o in self.store.observations(self.session_id):
+            if o.step not in self.done:
+                on_result(self.accept(o.step, o.observation))
 
         def on_obs(ev):
             on_result(self.accept(ev.step, ev.observation))
@@ -340,7 +380,7 @@ class ScanSession:
             self._final_from_store(store, sid)
             return ids
 
-        runner = ScanRunner(self.store, self.session_id, self.sim.procedure,
+        runner = ScanRunner(self.store, self.session_id, self.plan.procedure,
                             self.backend._measure(self.sim), control=control,
                             on_observation=on_obs, delay=self.delay_s, on_finished=finished)
         self._t_step = time.perf_counter()
@@ -364,7 +404,8 @@ class ScanSession:
             self.last = StepResult(self.last.step, self.last.observation, trans,
                                    self._star_points(sol), sol.chi2, sol.dof, [],
                                    self.last.reading_text, self.last.duration_s,
-                                   time.perf_counter() - t0, att, "solve (final, stored)")
+                                   time.perf_counter() - t0, att, "solve (final, stored)",
+                                   self.planned_fov(sol))
 
     def close(self) -> None:
         """Close the store; the devices stay with the backend (still connected, as on a real
@@ -375,7 +416,7 @@ class ScanSession:
         self.sim = None
 
     def _document(self) -> dict:
-        doc = dict(self.plan_sim.setup)
+        doc = dict(self.plan.setup)
         doc["observations"] = [dict(o) for o in self.observations]
         return doc
 
@@ -383,7 +424,7 @@ class ScanSession:
         """Validate and parse ONE observation (``core.obsfile``, with the session's setup):
         constant cost per point, the earlier observations are never parsed again."""
         from staralign.core import obsfile
-        sess = obsfile.from_dict({**self.plan_sim.setup, "observations": [dict(obs)]})
+        sess = obsfile.from_dict({**self.plan.setup, "observations": [dict(obs)]})
         if self._setup_session is None:
             self._setup_session = sess
         return sess.observations[0]
@@ -428,7 +469,7 @@ class ScanSession:
             self.done.add(i)
         now = time.perf_counter()
         res = StepResult(st, obs, trans, stars, chi2, dof, missing, _reading_text(obs),
-                         now - self._t_step, solve_s, att, how)
+                         now - self._t_step, solve_s, att, how, self.planned_fov(self._inc))
         self._t_step = now
         self.last = res
         return res
@@ -436,8 +477,9 @@ class ScanSession:
     def _views(self, est) -> tuple[list[TransitionView], dict]:
         """Transitions of ``est`` (Solution or IncrementalSolver): the goal
         ``M[cube <- internal]`` and a spanning tree rooted at the internal frame (what
-        ``Solution.to_frame_graph`` adds); attitudes ``M[F <- stand]`` for the 3D view."""
-        names = [self.cube] + [t.id for t in self.plan_sim.layout.theodolites]
+        ``Solution.to_frame_graph`` adds); attitudes ``M[F <- stand]`` (the reference
+        theodolite's frame is the stand frame) for the 3D view."""
+        names = [self.cube] + self.theodolites
         trans = []
         for f in names:
             try:
@@ -448,7 +490,7 @@ class ScanSession:
                                         t.cov_axes, "staralign.core.solver",
                                         main=(f == self.cube)))
         att = {}
-        for f in (self.internal, self.cube):
+        for f in (self.internal, self.cube, *self.theodolites):
             try:
                 att[f] = np.asarray(est.transition(self.reference, f).matrix)
             except Exception:
@@ -465,27 +507,27 @@ class ScanSession:
 
     def _star_points(self, est) -> list[StarPoint]:
         """Every star point with its prediction through the CURRENT estimate (the estimate
-        moves with each point, so the predictions are recomputed: two 3x3 products each)."""
+        moves with each point, so the predictions are recomputed: two 3x3 products each).
+        Before the session is determined there is neither a prediction nor a beam to draw."""
+        if not self._stars:
+            return []
         m_int_t = m_stand_t = None
         if est is not None:
             try:
                 m_int_t = np.asarray(est.transition(self.projection, self.internal).matrix)
                 m_stand_t = np.asarray(est.transition(self.projection, self.reference).matrix)
             except Exception:
-                m_int_t = None
-        if m_stand_t is None:
-            m_stand_t = self.plan_sim.truth.theodolite_matrix(self.projection)
-        if not self._stars:
-            return []
+                m_int_t = m_stand_t = None
         s_t = np.array([g[3] for g in self._stars])
-        beams = s_t @ m_stand_t.T
+        beams = None if m_stand_t is None else s_t @ m_stand_t.T
         preds = None if m_int_t is None else -(s_t @ m_int_t.T)
-        return [StarPoint(k, node, meas, None if preds is None else preds[j], beams[j])
+        return [StarPoint(k, node, meas, None if preds is None else preds[j],
+                          None if beams is None else beams[j])
                 for j, (k, node, meas, _) in enumerate(self._stars)]
 
     def document(self) -> dict:
-        """The session as an observation file (F's ``core.export`` of the store when the
-        session is stored, else setup + observations so far)."""
+        """The session as an observation file (``core.export`` of the store when the session
+        is stored, else setup + observations so far)."""
         if self.db_path is not None and self.session_id is not None:
             from staralign.core import export
             from staralign.core.store import open_store
@@ -509,126 +551,151 @@ def _reading_text(o: dict) -> str:
 # --------------------------------------------------------------------------- the backend
 
 
-CORE_PARTS = {
-    "simulator": "staralign.sim.simulator",
-    "solver": "staralign.core.solver",
-    "scanplan": "staralign.core.scanplan",
-    "procedures": "staralign.core.procedures",
-    "frames": "staralign.core.frames",
-    "budget": "staralign.core.budget",
-    "planner": "staralign.sim.planner",
-    "devices": "staralign.core.devices",
-    "plugins": "staralign.core.pluginapi",
-    "store": "staralign.core.store",
-    "scan runner": "staralign.core.runner",
-    "export": "staralign.core.export",
-    "report": "staralign.app.report",
-}
+def _los(hz_deg: float, v_deg: float) -> np.ndarray:
+    """Face-I line of sight of a (Hz, V) setting (``core.readings.line_of_sight``)."""
+    from staralign.core.readings import line_of_sight
+    return np.asarray(line_of_sight(hz_deg, v_deg, "I"), float)
 
-WIRING = {
-    "simulator": "C's virtual stand: layout, truth, readings "
-                 "(through sim.virtual.VirtualStandSession)",
-    "solver": "solve() until determined, then IncrementalSolver.add_point per scan point "
-              "(worker thread); final = solve() of the stored observations",
-    "scanplan": "cross nodes via sim.simulator / core.procedures (planned FOV from the truth)",
-    "procedures": "B's Op2a plan, step by step (simulated_params procedure 'procedures.Op2a')",
-    "frames": "FrameGraph of the solution's spanning tree: paths, fusion, loop checks",
-    "budget": "paper_budget + apply_overrides + budget_rows (what-if table)",
-    "planner": "predict(ScanPlan(points=...)) next to the achieved sigma",
-    "devices": "DeviceError family from the real drivers pauses the scan",
-    "plugins": "PluginRegistry.discover(): devices panel, failures logged with traceback",
-    "store": "SQLite session store, one durable transaction per observation",
-    "scan runner": "F's ScanRunner + solve_and_store, as `staralign scan --simulated`",
-    "export": "observation_document(store, session) for export and for re-solving",
-    "report": "write_report(store, session, path)",
-}
 
-#: which plugin serves / drives each simulated stand device (plugin ids of the registry)
-_DEVICE_PLUGINS = {"geocom": ("sim-theodolite", "leica-geocom"),
-                   "stl1": ("sim-star-tracker", "serial-star-tracker")}
+def _frame_towards(z: np.ndarray) -> np.ndarray:
+    """Rows: x, y, z axes of a frame whose z axis is ``z`` (x horizontal)."""
+    z = z / np.linalg.norm(z)
+    x = np.cross((0.0, 0.0, 1.0), z)
+    if np.linalg.norm(x) < 1e-9:
+        x = np.array([1.0, 0.0, 0.0])
+    x /= np.linalg.norm(x)
+    return np.array([x, np.cross(z, x), z])
+
+
+def stand_layout(profile) -> dict:
+    """The picture of a stand from its profile alone (stand axes = the reference theodolite's
+    frame, metres): theodolites at their ``position_m``, else the reference at the origin and
+    each other theodolite along the reference's nominal sighting of it (else on a circle);
+    cubes and mount at their ``position_m``, else amid the theodolites; the instrument's
+    nominal attitude looking at the projection theodolite (its boresight receives the star)."""
+    ref = profile.reference
+    theos = list(profile.theodolites)
+    pos: dict[str, np.ndarray] = {}
+    for t in theos:
+        p = t.extra.get("position_m")
+        if p is not None:
+            pos[t.id] = np.asarray(p, float)
+    if ref not in pos:
+        pos[ref] = np.zeros(3)
+    for k, t in enumerate(theos):
+        if t.id in pos:
+            continue
+        s = profile.nominal(ref, t.id)
+        if s is not None:
+            pos[t.id] = pos[ref] + LAYOUT_RADIUS_M * _los(*s)
+        else:
+            a = 2 * math.pi * k / max(len(theos), 1)
+            pos[t.id] = pos[ref] + LAYOUT_RADIUS_M * np.array([math.cos(a), math.sin(a), 0.0])
+    centre = np.mean(list(pos.values()), axis=0)
+    settings = profile.derived_settings()
+    cube_id = settings.get("cube_frame")
+    bracket_id = settings.get("bracket_cube_frame")
+    iid = settings.get("instrument")
+
+    def frame_pos(fid, default):
+        try:
+            p = profile.frame(fid).extra.get("position_m") if fid else None
+        except KeyError:
+            p = None
+        return np.asarray(p, float) if p is not None else np.asarray(default, float)
+
+    cube = frame_pos(cube_id, centre)
+    bracket = frame_pos(bracket_id, cube - (0.0, 0.0, 0.15))
+    tracker = cube + np.array([0.0, 0.12, 0.0])
+    proj = profile.projection or ref
+    m_int = _frame_towards(pos[proj] - tracker)
+    fov = 20.0
+    if iid is not None:
+        fov = profile.instrument(iid).fov_deg or fov
+    return {
+        "theodolites": {t.id: {"position": pos[t.id],
+                               "role": "projection" if t.id == proj else
+                               ("reference" if t.id == ref else "autocollimating")}
+                        for t in theos},
+        "tracker": tracker, "cube": cube, "bracket": bracket,
+        "nominal_int_from_stand": m_int, "bracket_from_stand": np.eye(3),
+        "projection": proj, "internal": settings.get("internal_frame"), "cube_frame": cube_id,
+        "bracket_frame": bracket_id, "reference": ref, "fov_deg": float(fov),
+    }
+
+
+def _first_line(text: str) -> str:
+    return (text or "").strip().splitlines()[0] if (text or "").strip() else ""
 
 
 class Backend:
-    """Simulated-stand backend (``demo=True``); see :meth:`wiring`.
+    """The GUI's stand: a real stand profile (``profile_path``) or the virtual stand
+    (``demo=True``); see the module docstring.
 
     Construction is cheap (nothing of the engine is imported); :meth:`prepare` (any thread)
-    builds the simulated stand and discovers the plugins, and everything that needs them calls
+    loads the stand profile and discovers the plugins, and everything that needs them calls
     it. Devices: :meth:`connect` / :meth:`disconnect` (background threads) act on the device
-    session of the planned scan (:meth:`device_session`): the real GeoCOM / STL-1 drivers
-    talking to the simulated instruments on loopback, and the virtual theodolites.
+    session (:meth:`device_session`).
     """
 
-    def __init__(self, seed: int = 1, device_delay_s: float = 0.0, demo: bool = True,
-                 db: str | None = None, default_points: int = 14):
-        self.seed = seed
-        self.demo = demo
-        self.device_delay_s = device_delay_s
+    def __init__(self, profile_path: str | None = None, demo: bool = False, *, seed: int = 1,
+                 db: str | None = None, default_points: int = 14,
+                 registry: Any = None, operator_name: str = "operator",
+                 timeout_s: float = DEVICE_TIMEOUT_S):
+        if not demo and profile_path is None:
+            raise ValueError("a stand profile (profile_path) or demo=True is needed")
+        self.profile_path = None if profile_path is None else str(profile_path)
+        self.demo = bool(demo)
+        self.seed = int(seed)
         self._db = db
         self.planned_points = int(default_points)
-        self._stand_obj = None
-        self._proj_id: str | None = None
-        self._instrument_id: str | None = None
-        self._sim = None                    # device session (VirtualStandSession, serial=True)
+        self.operator_name = "demo operator" if demo else operator_name
+        self.timeout_s = float(timeout_s)
+        self.operator = None                # core.session.Operator (the GUI's prompt)
+        self._profile = None
+        self._registry = registry
+        self._sim = None                    # the device session (StandSession)
+        self._sim_key: tuple | None = None
         self._connected: set[str] = set()
         self._failed: dict[str, str] = {}   # device -> why (fault seen by the scan)
         self._conn_errors: dict[str, str] = {}   # device -> why its last connect failed
+        self._tracebacks: dict[str, str] = {}    # device -> traceback of its plugin's failure
+        self._identity: dict[str, str] = {}      # device -> identity it reported
         self._armed: dict[str, str] = {}
-        self._registry = None
         self._lock = threading.RLock()
         self._dev_lock = threading.Lock()    # one connect/disconnect/build at a time
 
     # -- lazy engine
     def prepare(self) -> Backend:
-        """Build the simulated stand and discover the plugins (thread-safe, once)."""
-        _ = self._stand
+        """Load the stand profile and discover the plugins (thread-safe, once)."""
+        _ = self.profile
         self.registry()
         return self
 
     @property
-    def _stand(self):
+    def profile(self):
+        """The :class:`staralign.core.stand.StandProfile` (``StandFormatError`` naming every
+        problem when the file is not a valid profile)."""
         with self._lock:
-            if self._stand_obj is None:
-                from staralign.sim import virtual as vs
-                st = vs.VirtualStandSession.build(
-                    vs.simulated_params(seed=self.seed, points=self.planned_points, delay=0.0),
-                    serial=False)
-                lay = st.layout
-                self._proj_id = next(t.id for t in lay.theodolites if t.role == "projection")
-                self._instrument_id = lay.instruments[0].id
-                self._stand_obj = st
-            return self._stand_obj
+            if self._profile is None:
+                from staralign.core import stand
+                self._profile = (stand.load_virtual() if self.demo
+                                 else stand.load(self.profile_path))
+            return self._profile
 
     @property
-    def _proj(self) -> str:
-        _ = self._stand
-        return self._proj_id
-
-    @property
-    def _instrument(self) -> str:
-        _ = self._stand
-        return self._instrument_id
+    def stand_name(self) -> str:
+        return self.profile.name
 
     def _device_ids(self) -> list[str]:
-        return [t.id for t in self._stand.layout.theodolites] + [self._instrument]
+        return [d.id for d in self.profile.devices()]
 
-    # -- what is wired to what
-    def wiring(self) -> dict[str, str]:
-        out = {}
-        for part, mod in CORE_PARTS.items():
-            ok = _spec_ok(mod) and importlib.util.find_spec(mod) is not None
-            out[part] = f"core ({mod}): {WIRING[part]}" if ok else f"MISSING ({mod})"
-        out["fallbacks"] = "none (app/gui/fallback.py deleted)"
-        return out
-
-    # -- plugins and devices
     def registry(self):
-        """``PluginRegistry`` after ``discover()`` (entry points read once, lazily)."""
+        """The plugin registry (``default_registry()``: entry points read once, lazily)."""
         with self._lock:
             if self._registry is None:
-                from staralign.core.pluginapi import PluginRegistry
-                reg = PluginRegistry()
-                reg.discover()
-                self._registry = reg
+                from staralign.core.pluginapi import default_registry
+                self._registry = default_registry()
             return self._registry
 
     def plugin_failures(self) -> list:
@@ -638,49 +705,88 @@ class Backend:
     def plugins(self) -> list[dict]:
         return [r.as_dict() for r in self.registry().records()]
 
+    def plugin_name(self, plugin_id: str) -> str:
+        """``display name [id version, status]`` of a device's plugin, as the registry has it."""
+        try:
+            r = self.registry().get(plugin_id)
+        except KeyError:
+            return f"{plugin_id} (plugin not installed)"
+        disp = r.manifest.display_name if r.manifest else plugin_id
+        return f"{disp} [{plugin_id} {r.version}, {r.status}]"
+
     def devices(self) -> list[DeviceInfo]:
-        recs = {r.id: r for r in self.registry().records()}
-
-        def name(pid):
-            r = recs.get(pid)
-            if r is None:
-                return f"{pid} (plugin not found)"
-            disp = r.manifest.display_name if r.manifest else pid
-            return f"{disp} [{pid} {r.version}, {r.status}]"
-
+        """Every device of the stand profile with its plugin (display name, version, status)."""
         out = []
-        for t in self._stand.layout.theodolites:
-            if t.id == self._proj:
-                srv, drv = _DEVICE_PLUGINS["geocom"]
-                disp = (f"{t.id}: simulated GeoCOM theodolite {name(srv)} on loopback, driven "
-                        f"by {name(drv)}")
-            else:
-                disp = (f"{t.id}: virtual theodolite (sim.virtual.StandTheodolite on "
-                        "sim.simulator)")
-            out.append(DeviceInfo(t.id, "theodolite", disp, t.role, self.is_connected(t.id),
-                                  warning=self._failed.get(t.id, "")))
-        srv, drv = _DEVICE_PLUGINS["stl1"]
-        out.append(DeviceInfo(self._instrument, "star_tracker",
-                              f"{self._instrument}: simulated STL/1 star tracker {name(srv)} "
-                              f"on loopback, driven by {name(drv)}", "instrument",
-                              self.is_connected(self._instrument),
-                              warning=self._failed.get(self._instrument, "")))
+        prof = self.profile
+        for e in prof.devices():
+            kind = "theodolite" if e.kind == "theodolite" else e.kind
+            disp = f"{e.id}: {self.plugin_name(e.plugin)}"
+            if e.model or e.serial:
+                disp += f"; {' '.join(x for x in (e.model, e.serial) if x)}"
+            out.append(DeviceInfo(e.id, kind, disp, prof.role_of(e.id),
+                                  self.is_connected(e.id),
+                                  warning=self.device_state(e.id)[1],
+                                  plugin=e.plugin, plugin_name=self.plugin_name(e.plugin)))
         return out
 
-    def _adapter(self, sim, dev_id: str):
-        return sim.device(dev_id)
+    def identity(self, dev_id: str) -> str:
+        """The identity the device reported when it was connected (``""`` before)."""
+        with self._lock:
+            return self._identity.get(dev_id, "") if dev_id in self._connected else ""
+
+    def _read_identity(self, sim, dev_id: str) -> None:
+        """Remember the device's identity (background thread, after a connect)."""
+        ident = None
+        try:
+            if hasattr(sim, "identity"):
+                ident = sim.identity(dev_id)
+            else:
+                from staralign.core.devices import GetIdentity
+                dev = sim.device(dev_id)
+                if callable(getattr(dev, "identity", None)):
+                    ident = dev.identity(GetIdentity(timeout_s=self.timeout_s))
+        except Exception:  # noqa: S110 - an identity is informative only
+            ident = None
+        text = ""
+        if ident is not None:
+            text = " ".join(str(p) for p in (ident.vendor, ident.model, ident.serial) if p)
+            if ident.firmware:
+                text += f" (firmware {ident.firmware})"
+        with self._lock:
+            self._identity[dev_id] = text
+
+    def device_traceback(self, dev_id: str) -> str:
+        """The traceback of the last failure of the device's plugin (``""`` if none)."""
+        return self._tracebacks.get(dev_id, "")
+
+    # -- the device session
+    def _demo_session(self, params: dict, serial: bool):
+        """The virtual stand: the only place the GUI constructs a simulation."""
+        from staralign.sim import virtual as vs
+        return vs.VirtualStandSession.build(params, serial=serial)
+
+    def _demo_params(self, points: int, delay: float = 0.0) -> dict:
+        from staralign.sim import virtual as vs
+        return vs.simulated_params(seed=self.seed, points=int(points), delay=float(delay))
 
     def device_session(self, params: dict | None = None):
-        """The simulated stand's live devices (``sim.virtual.VirtualStandSession`` with serial
-        devices), for ``params`` (``simulated_params`` of the scan; default: the planned
-        scan). Built on first use; rebuilt when a scan with another seed or number of points
-        is planned, reconnecting the devices that were connected. Blocking: not on the GUI
-        thread."""
-        from staralign.sim import virtual as vs
+        """The stand session whose devices the scan reads (blocking: not on the GUI thread).
+
+        Real stand: one :class:`RealStandSession` of the profile for the backend's lifetime.
+        Virtual stand: the :class:`VirtualStandSession` of ``params`` (default: the planned
+        scan), with its GeoCOM / STL-1 devices on loopback; rebuilt when a scan with another
+        seed or number of points is planned, reconnecting the devices that were connected."""
         with self._dev_lock:
+            if not self.demo:
+                with self._lock:
+                    if self._sim is None:
+                        from staralign.core.realstand import RealStandSession
+                        self._sim = RealStandSession(self.profile, registry=self.registry(),
+                                                     operator=self.operator,
+                                                     timeout_s=self.timeout_s)
+                    return self._sim
             if params is None:
-                params = vs.simulated_params(seed=self.seed, points=self.planned_points,
-                                             delay=0.0)
+                params = self._demo_params(self.planned_points)
             key = (int(params["seed"]), int(params["points"]), params.get("procedure"))
             with self._lock:
                 sim = self._sim
@@ -692,43 +798,93 @@ class Backend:
                     self._sim = None
                     self._connected.clear()
                 sim.close()
-            sim = vs.VirtualStandSession.build(params, serial=True)
+            sim = self._demo_session(params, serial=True)
             with self._lock:
                 self._sim, self._sim_key = sim, key
                 self.planned_points = int(params["points"])
             for d in was:
-                self._adapter(sim, d).connect(5.0)
+                sim.device(d).connect(self.timeout_s)
                 with self._lock:
                     self._connected.add(d)
             return sim
 
-    _sim_key: tuple | None = None
+    def set_operator(self, operator) -> None:
+        """The :class:`staralign.core.session.Operator` asked when a step needs a person."""
+        self.operator = operator
+        with self._lock:
+            if self._sim is not None and hasattr(self._sim, "operator"):
+                self._sim.operator = operator
+
+    def _record_failure(self, exc: BaseException) -> None:
+        """A failed connect: per device, the message and its plugin's traceback."""
+        failures = getattr(exc, "failures", None)
+        if not failures:
+            return
+        reg = self.registry()
+        for dev, plugin, stage, msg in failures:
+            tb = ""
+            try:
+                err = reg.get(plugin).error
+                tb = err.traceback if err is not None else ""
+            except KeyError:
+                pass
+            with self._lock:
+                self._conn_errors[dev] = f"{stage} failed: {_first_line(msg)}"
+                self._tracebacks[dev] = tb or msg
 
     def connect(self, dev_id: str) -> None:
-        """Connect one device through its driver (background thread; raises the driver's
-        error, e.g. ``DeviceError``, when it does not answer)."""
+        """Connect one device through its plugin (background thread; raises the driver's
+        error, e.g. ``DeviceError``, when it does not answer). On a real stand the first
+        connect opens the whole stand session (every device, as a scan needs them; one
+        ``StandDeviceError`` names every device that failed)."""
         if dev_id not in self._device_ids():
             raise ValueError(f"unknown device {dev_id!r}")
         sim = self.device_session()
         with self._dev_lock:
-            a = self._adapter(sim, dev_id)
+            if self.is_connected(dev_id):
+                return                      # already open: nothing to do
+            if not self.demo and not sim.connected:
+                with self._lock:
+                    self._connected.clear()
+                try:
+                    sim.connect()
+                except Exception as exc:
+                    self._record_failure(exc)
+                    with self._lock:
+                        self._conn_errors.setdefault(dev_id, f"{type(exc).__name__}: {exc}")
+                    raise
+                with self._lock:
+                    for d in self._device_ids():
+                        self._connected.add(d)
+                        self._failed.pop(d, None)
+                        self._conn_errors.pop(d, None)
+                        self._tracebacks.pop(d, None)
+                for d in self._device_ids():
+                    self._read_identity(sim, d)
+                return
+            dev = sim.device(dev_id)
             if dev_id in self._failed or dev_id in self._connected:
                 try:
-                    a.close()
-                except Exception:
+                    dev.close()
+                except Exception:  # noqa: S110 - a dead link may refuse to close
                     pass
             with self._lock:
                 self._connected.discard(dev_id)
             try:
-                a.connect(5.0)
+                dev.connect(self.timeout_s)
             except Exception as exc:
+                import traceback
                 with self._lock:
                     self._conn_errors[dev_id] = f"{type(exc).__name__}: {exc}"
+                    self._tracebacks[dev_id] = traceback.format_exc()
                 raise
             with self._lock:
                 self._connected.add(dev_id)
                 self._failed.pop(dev_id, None)
                 self._conn_errors.pop(dev_id, None)
+                self._tracebacks.pop(dev_id, None)
+            if dev_id not in self._identity:
+                self._read_identity(sim, dev_id)
 
     def disconnect(self, dev_id: str) -> None:
         """Close the device's connection (background thread). During a scan its next reading
@@ -736,9 +892,10 @@ class Backend:
         with self._dev_lock:
             with self._lock:
                 sim = self._sim
+                was = dev_id in self._connected
                 self._connected.discard(dev_id)
-            if sim is not None:
-                self._adapter(sim, dev_id).close()
+            if sim is not None and was:
+                sim.device(dev_id).close()
 
     def is_connected(self, dev_id: str) -> bool:
         return dev_id in self._connected and dev_id not in self._failed
@@ -772,7 +929,7 @@ class Backend:
             self.connect(d)
 
     def close(self) -> None:
-        """Close the devices and stop the simulated instruments (window closed)."""
+        """Close the devices (window closed)."""
         with self._dev_lock:
             with self._lock:
                 sim, self._sim = self._sim, None
@@ -780,11 +937,18 @@ class Backend:
             if sim is not None:
                 sim.close()
 
+    @property
+    def can_inject_faults(self) -> bool:
+        """Fault injection exists on the virtual stand only."""
+        return self.demo
+
     def inject_fault(self, dev_id: str, message: str = "simulated cable pulled",
                      count: int = 1) -> None:
-        """Arm a fault on the real device path: for the GeoCOM / STL-1 devices the simulated
-        server hangs up (``Faults.disconnect()`` of plugins/sim_devices); for the virtual
-        theodolites the adapter's next ``read_angles`` raises ``DeviceDisconnected``."""
+        """Virtual stand: arm a fault on the real device path: for the GeoCOM / STL-1 devices
+        the simulated server hangs up (``VirtualStandSession.faults``); for the virtual
+        theodolites the device's next ``read_angles`` raises ``DeviceDisconnected``."""
+        if not self.demo:
+            raise RuntimeError("fault injection is for the virtual stand only")
         with self._lock:
             sim = self._sim
             self._armed[dev_id] = message
@@ -796,7 +960,7 @@ class Backend:
                 faults.disconnect()
         else:
             from staralign.core.devices import DeviceDisconnected
-            a = self._adapter(sim, dev_id)
+            a = sim.device(dev_id)
             orig = type(a).read_angles
             left = [count]
 
@@ -836,17 +1000,94 @@ class Backend:
                 raise DeviceError(msg) from exc
         return measure
 
-    # -- sessions and store
-    def new_session(self, n_points: int = 14, step_deg: float = 1.0,
-                    delay_s: float = 0.0) -> ScanSession:
-        return ScanSession(self, n_points, step_deg, delay_s)
+    # -- plans and sessions
+    def _frames(self) -> dict:
+        s = self.profile.derived_settings()
+        return {"reference": s["reference"], "projection": s["projection"],
+                "instrument": s["instrument"], "internal": s["internal_frame"],
+                "cube": s["cube_frame"],
+                "theodolites": [t.id for t in self.profile.theodolites]}
+
+    def plan(self, n_points: int, delay_s: float = 0.0) -> Plan:
+        """The op 2a plan of ``n_points`` scan points on this stand."""
+        if self.demo:
+            return self._demo_plan(self._demo_params(n_points, delay_s))
+        settings = self._operation_settings({"points": int(n_points)})
+        params = {"kind": STAND_PARAMS_KIND, "stand": self.stand_name,
+                  "stand_file": self.profile_path, "operation": OPERATION,
+                  "settings": settings, "points": int(n_points), "delay": float(delay_s)}
+        return self._stand_plan(params)
+
+    def _operation_settings(self, override: dict) -> dict:
+        reg = self.registry()
+        man = reg.get(OPERATION).manifest
+        settings = self.profile.operation_settings(OPERATION, man)
+        settings.update(override)
+        return settings
+
+    def _stand_plan(self, params: dict) -> Plan:
+        op = self.registry().create(params["operation"], params["settings"])
+        return Plan(op, params, self.profile.setup_document(), self.stand_name,
+                    OPERATION_LABEL, float(params["settings"].get("step_deg", 1.0)),
+                    self._frames())
+
+    def _demo_plan(self, params: dict) -> Plan:
+        from staralign.sim import virtual as vs
+        ps = self._demo_session(params, serial=False)
+        return Plan(ps.procedure, params, ps.setup, ps.layout.meta["stand"], vs.SIM_OPERATION,
+                    1.0, self._frames(), plan_sim=ps)
+
+    def plan_of_stored(self, session_id: int) -> Plan:
+        """The plan of a stored session, rebuilt from its parameters (resume)."""
+        from staralign.core.store import open_store
+        st = open_store(self.db_path(), create=False)
+        try:
+            sess = st.get_session(session_id)
+        finally:
+            st.close()
+        params = dict(sess.params or {})
+        if self.demo:
+            if not params.get("simulated"):
+                raise ValueError(f"session {session_id} was not taken on the virtual stand")
+            return self._demo_plan(params)
+        if params.get("kind") != STAND_PARAMS_KIND or params.get("stand") != self.stand_name:
+            raise ValueError(f"session {session_id} was not taken on stand "
+                             f"{self.stand_name!r}")
+        return self._stand_plan(params)
+
+    def resumable_sessions(self) -> list[tuple[int, str]]:
+        """``(id, description)`` of the stored sessions of this stand that are not complete
+        (reads the store: not on the GUI thread)."""
+        import os
+
+        from staralign.core.store import open_store
+        path = self.db_path()
+        if not os.path.exists(path):
+            return []
+        st = open_store(path, create=False)
+        try:
+            out = []
+            for s in st.list_sessions():
+                p = s.params or {}
+                mine = (p.get("simulated") if self.demo else
+                        p.get("kind") == STAND_PARAMS_KIND and p.get("stand") == self.stand_name)
+                if mine and s.effective_status != "complete":
+                    out.append((s.id, f"{s.id}: {s.n_observations}/{s.planned_steps} steps, "
+                                      f"{s.effective_status}"))
+            return out
+        finally:
+            st.close()
+
+    def new_session(self, n_points: int = 14, delay_s: float = 0.0,
+                    resume: int | None = None) -> ScanSession:
+        return ScanSession(self, n_points, delay_s, resume)
 
     def db_path(self) -> str:
-        """The store file: ``db`` given to the constructor, else a fresh demo file."""
+        """The store file: ``db`` given to the constructor, else a fresh file."""
         if self._db is None:
             import tempfile
             d = tempfile.mkdtemp(prefix="staralign-gui-")
-            self._db = f"{d}/demo.sqlite"
+            self._db = f"{d}/{'demo' if self.demo else 'sessions'}.sqlite"
         return str(self._db)
 
     def export(self, session: ScanSession, path: str) -> str:
@@ -858,43 +1099,22 @@ class Backend:
 
     def report(self, session: ScanSession, path: str) -> str | None:
         """PDF calibration report by ``staralign.app.report.write_report`` (GUI thread: it
-        uses Qt's PDF writer); None when that module is missing."""
-        rep = _try_import(CORE_PARTS["report"])
-        fn = getattr(rep, "write_report", None) if rep else None
-        if fn is None or session.db_path is None or session.session_id is None:
+        uses Qt's PDF writer); None before the session is stored."""
+        if session.db_path is None or session.session_id is None:
             return None
+        from staralign.app.report import write_report
         from staralign.core.store import open_store
         st = open_store(session.db_path, create=False)
         try:
-            fn(st, session.session_id, path)
+            write_report(st, session.session_id, path)
         finally:
             st.close()
         return path
 
-    # -- stand picture (simulator layout and truth)
+    # -- stand picture (stand profile; the attitudes drawn on it come from the estimates)
     def layout(self) -> dict:
-        lay, truth = self._stand.layout, self._stand.truth
-        pos = {k: np.asarray(v, float) for k, v in lay.positions_m.items()}
-        internal = lay.instruments[0].frame
-        cube = next(f.id for f in lay.frames if f.kind == "cube" and f.parent == internal)
-        bracket = next((f.id for f in lay.frames if f.kind == "cube" and f.parent == "stand"),
-                       None)
-        nominal = next(np.asarray(f.nominal, float) for f in lay.frames if f.id == internal)
-        cube_pos = pos.get(cube, np.zeros(3))
-        return {
-            "theodolites": {t.id: {"position": np.asarray(truth.position[t.id], float),
-                                   "role": t.role,
-                                   "m_stand_from_t": truth.theodolite_matrix(t.id)}
-                            for t in lay.theodolites},
-            # the layout places the cube; the instrument body is drawn just behind it
-            "tracker": cube_pos + np.array([0.0, 0.12, 0.0]), "cube": cube_pos,
-            "bracket": pos.get(bracket, cube_pos - (0, 0, 0.15)),
-            "nominal_int_from_stand": nominal,
-            "bracket_from_stand": (truth.attitude[bracket] if bracket else np.eye(3)),
-            "truth_from_stand": {f: np.asarray(m) for f, m in truth.attitude.items()},
-            "projection": self._proj, "internal": internal, "cube_frame": cube,
-            "fov_deg": lay.instruments[0].fov_deg,
-        }
+        return stand_layout(self.profile)
+
 
     # -- explorer
     def graph(self, trans: list[TransitionView]) -> GraphView:
@@ -903,7 +1123,7 @@ class Backend:
         edges = [GraphEdge(t.src, t.dst, float(np.max(t.sigma_arcsec())), t) for t in trans]
         return GraphView(nodes, edges, "core.frames", impl)
 
-    # -- budget (core.budget) and planner (sim.planner)
+    # -- budget (core.budget) and planner (core.planner)
     def budget_defaults(self) -> dict:
         """Editable what-if inputs, at the paper's values (``paper_budget().params``)."""
         from staralign.core import budget as bu
@@ -936,24 +1156,22 @@ class Backend:
                         "settings": settings})
         return out
 
-    def prediction(self, n_points: int, sigma_theod: float = 3.0,
+    def prediction(self, n_points: int, sigma_theod: float | None = None,
                    sigma_star: float | None = None):
-        """``sim.planner.predict`` of the planned scan (runs the solver: worker thread)."""
+        """The planner's prediction (``predict``) of the planned scan from the stand's
+        sigmas and field of view (runs the solver: worker thread)."""
         from staralign.sim import planner
+        fr = self._frames()
+        ins = self.profile.instrument(fr["instrument"])
+        if sigma_theod is None:
+            sigma_theod = float(np.mean([t.sigma_arcsec for t in self.profile.theodolites]))
         if sigma_star is None:
-            sigma_star = float(self._stand.layout.instruments[0].sigma_arcsec)
-        fov = float(self._stand.layout.instruments[0].fov_deg)
+            sigma_star = float(ins.sigma_arcsec)
+        fov = float(ins.fov_deg or 20.0)
         return planner.predict(planner.ScanPlan(points=int(n_points),
                                                 theodolite_sigma_arcsec=sigma_theod,
                                                 star_sigma_arcsec=sigma_star, fov_deg=fov),
-                               instrument=self._instrument)
-
-
-def _spec_ok(mod: str) -> bool:
-    try:
-        return importlib.util.find_spec(mod.rsplit(".", 1)[0]) is not None
-    except (ImportError, ValueError):
-        return False
+                               instrument=fr["instrument"])
 
 
 def angle_text(rad: float, mode: str) -> str:

@@ -39,7 +39,7 @@ from .backend import Backend
 from .panels import DevicesPanel, LogPanel, SessionPanel, WizardPanel
 from .results import ResultsPanel
 from .view3d import StandView
-from .worker import ScanWorker
+from .worker import GuiOperator, ScanWorker
 
 
 def run_in_background(fn, on_done=None, on_error=None):
@@ -125,6 +125,7 @@ class MainWindow(QMainWindow):
         self._when_ready: list = []
         self._bg: list = []
         self._busy: set[str] = set()          # devices with a connect/disconnect under way
+        self._logged_tb: dict[str, str] = {}  # device -> the plugin traceback logged
         self._dirty = False
         self._pending_log: list[tuple[str, str]] = []
         self._readings: dict[str, str] = {}
@@ -132,7 +133,11 @@ class MainWindow(QMainWindow):
         self._step_times: list[float] = []
         self.results_history: list = []
         self.setWindowTitle(self.tr("StarAlign - simulated stand") if backend.demo
-                            else "StarAlign")
+                            else self.tr("StarAlign - %1").replace(
+                                "%1", str(backend.profile_path)))
+        # the operator at the stand: prompts of the scan worker, answered in the wizard
+        self.operator = GuiOperator(self)
+        self.backend.set_operator(self.operator)
         # -- central: operator tab and explorer tab (heavy panels: placeholders for now)
         self.tabs = QTabWidget()
         self._op = op = QSplitter(Qt.Horizontal)
@@ -182,6 +187,12 @@ class MainWindow(QMainWindow):
         w.next_requested.connect(self.next_step)
         self.devices.connect_requested.connect(self.set_device)
         self.devices.fault_requested.connect(self.inject_fault)
+        self.devices.set_fault_injection(backend.demo)
+        self.operator.asked.connect(self._on_prompt)
+        self.operator.answered.connect(self._on_prompt_done)
+        self.wizard.prompt.answered.connect(self.operator.answer)
+        self.session_panel.resume_requested.connect(self.resume_session)
+        self.session_panel.refresh_requested.connect(self.refresh_resumable)
         self.results.export_requested.connect(self.export_dialog)
         self.results.report_requested.connect(self.report_dialog)
         self.refresh = QTimer(self)
@@ -228,8 +239,13 @@ class MainWindow(QMainWindow):
             self.wizard.set_mode("idle")
             self.wizard.instruction.setText(self.tr("Connect the devices, then start the "
                                                     "scan."))
-        self.log.log(self.tr("StarAlign ready on the simulated stand: connect the devices "
-                             "(Devices panel) and press Start scan."))
+        if self.backend.demo:
+            self.log.log(self.tr("StarAlign ready on the simulated stand: connect the devices "
+                                 "(Devices panel) and press Start scan."))
+        else:
+            self.log.log(self.tr("StarAlign ready on stand %1: connect the devices (Devices "
+                                 "panel) and press Start scan.")
+                         .replace("%1", self.backend.stand_name))
         self.scan_usable.emit(t)
         fns, self._when_scan_ready = self._when_scan_ready, []
         for fn in fns:
@@ -270,10 +286,13 @@ class MainWindow(QMainWindow):
         layout = self.backend.layout()
         self.view3d.set_layout(layout)
         self.results.theodolites = set(layout["theodolites"])
-        wiring = self.backend.wiring()
-        self.session_panel.set(wiring="; ".join(f"{k}: {v.split(' ')[0]}"
-                                                for k, v in wiring.items()))
+        name = self.backend.stand_name
+        where = "" if self.backend.demo else f" ({self.backend.profile_path})"
+        self.session_panel.set(stand=name + where)
+        if not self.backend.demo:
+            self.setWindowTitle(self.tr("StarAlign - %1").replace("%1", name))
         self._log_plugins()
+        self.refresh_resumable()
 
     def _load_plots(self, err) -> None:
         if err is not None:
@@ -353,13 +372,18 @@ class MainWindow(QMainWindow):
         q.triggered.connect(self.close)
         m.addAction(q)
         h = self.menuBar().addMenu(self.tr("&Help"))
-        a = QAction(self.tr("What is wired to the core"), self)
+        a = QAction(self.tr("About this stand"), self)
         a.triggered.connect(self._about)
         h.addAction(a)
 
     def _about(self) -> None:
-        txt = "\n".join(f"{k}: {v}" for k, v in self.backend.wiring().items())
-        QMessageBox.information(self, self.tr("Engine wiring"), txt)
+        if not self.scan_ready:
+            return
+        lines = [self.backend.stand_name]
+        if self.backend.profile_path:
+            lines.append(self.backend.profile_path)
+        lines += [d.display for d in self.backend.devices()]
+        QMessageBox.information(self, self.tr("About this stand"), "\n".join(lines))
 
     def showEvent(self, ev):  # noqa: N802
         super().showEvent(ev)
@@ -436,15 +460,24 @@ class MainWindow(QMainWindow):
             self._busy.discard(dev_id)
             st, warn = self.backend.device_state(dev_id)
             self.devices.show_state(dev_id, st, warn)
+            self._poll_devices()
             self.log.log((self.tr("%1 connected") if on else self.tr("%1 disconnected"))
                          .replace("%1", dev_id))
             self.devices_changed.emit()
 
         def err(exc):
             self._busy.discard(dev_id)
-            self.devices.show_state(dev_id, "disconnected", f"{type(exc).__name__}: {exc}")
+            msg = f"{type(exc).__name__}: {exc}"
+            self.devices.show_state(dev_id, "disconnected", msg,
+                                    self.backend.device_traceback(dev_id))
             self.log.log(self.tr("%1: connection failed: %2").replace("%1", dev_id)
-                         .replace("%2", f"{type(exc).__name__}: {exc}"), "error")
+                         .replace("%2", msg), "error")
+            for d in self.devices.ids:        # a plugin's failure: its traceback, once
+                tb = self.backend.device_traceback(d)
+                if tb and self._logged_tb.get(d) != tb:
+                    self._logged_tb[d] = tb
+                    self.log.log(f"{d}: {tb}", "error")
+            self._poll_devices()
             self.devices_changed.emit()
         self._bg = self._bg[-31:] + [run_in_background(fn, done, err)]
 
@@ -456,17 +489,20 @@ class MainWindow(QMainWindow):
             self.set_device(d, True)
 
     def inject_fault(self, dev_id: str) -> None:
+        if not self.backend.can_inject_faults:
+            return
         self.backend.inject_fault(dev_id, self.tr("simulated fault: no reply from %1 (cable "
                                                   "pulled)").replace("%1", dev_id))
         self.log.log(self.tr("fault armed on %1: its next reading fails").replace("%1", dev_id),
                      "warning")
 
     # -- scan control (all non-blocking)
-    def _new_worker(self, n_points: int) -> None:
+    def _new_worker(self, n_points: int, resume: int | None = None) -> None:
         if self.worker is not None:
             self.worker.shutdown()
-        self.session = self.backend.new_session(n_points, delay_s=self.delay_s)
+        self.session = self.backend.new_session(n_points, delay_s=self.delay_s, resume=resume)
         self.worker = ScanWorker(self.session, self)
+        self.operator.control = self.worker.control
         self.worker.result.connect(self._on_result)
         self.worker.fault.connect(self._on_fault)
         self.worker.paused.connect(self._on_step_paused)
@@ -483,7 +519,8 @@ class MainWindow(QMainWindow):
         self.view3d.set_state({}, [])
         self.session_panel.set(operation="Stage I op 2a (M[cube <- internal])",
                                status=self.tr("starting"), observations=0,
-                               started=self.session.started)
+                               started=self.session.started,
+                               session=resume if resume is not None else "-")
         self.wizard.describe(self.session.steps[0], len(self.session.steps))
         self._progress()
 
@@ -507,6 +544,40 @@ class MainWindow(QMainWindow):
         self.log.log(self.tr("scan started: %1 points").replace("%1", str(n)))
         self.wizard.set_mode("running")
         self.worker.start(step_mode=False)
+
+    def resume_session(self, session_id: int) -> None:
+        """Continue a stored session from its first step not taken (the session panel)."""
+        if not self.scan_ready or (self.worker is not None and self.worker.running):
+            return
+        try:
+            self._new_worker(0, resume=int(session_id))
+        except Exception as exc:      # not a session of this stand, a damaged store...
+            self.log.log(self.tr("cannot resume session %1: %2").replace("%1", str(session_id))
+                         .replace("%2", str(exc)), "error")
+            self.wizard.message.setText(str(exc))
+            return
+        self.log.log(self.tr("resuming session %1").replace("%1", str(session_id)))
+        self.wizard.set_mode("running")
+        self.worker.start(step_mode=False)
+
+    def refresh_resumable(self) -> None:
+        """Look up the stand's interrupted sessions in the store (background thread)."""
+        def failed(exc):
+            self.log.log(self.tr("cannot list the stored sessions: %1").replace("%1", str(exc)),
+                         "error")
+        self._bg = self._bg[-31:] + [run_in_background(self.backend.resumable_sessions,
+                                                       self.session_panel.set_resumable,
+                                                       failed)]
+
+    def _on_prompt(self, prompt) -> None:
+        """The scan needs the operator (worker waiting): show what to do in the wizard."""
+        self.wizard.prompt.ask(prompt)
+        self.log.log(self.tr("operator: %1").replace("%1", prompt.instruction), "warning")
+
+    def _on_prompt_done(self) -> None:
+        if self.operator.pending is None and self.wizard.prompt.prompt is not None:
+            self.wizard.prompt.prompt = None     # answered elsewhere (scan aborted)
+            self.wizard.prompt.hide()
 
     def take_reading(self) -> None:
         """Manual mode: take the current step only, then wait for Next."""
@@ -634,6 +705,8 @@ class MainWindow(QMainWindow):
                                                 "in the store.").replace("%1", msg))
             self.log.log(self.tr("scan interrupted: %1").replace("%1", msg), "warning")
         self.session_panel.set(status=status)
+        self.wizard.prompt.hide()
+        self.refresh_resumable()
         self.results.final = self.session is not None and self.session.session_id is not None
         self._refresh(force=True)
         self.fit_screen()
@@ -667,7 +740,8 @@ class MainWindow(QMainWindow):
         for d in self.devices.ids:
             if d not in self._busy:
                 st, warn = self.backend.device_state(d)
-                self.devices.show_state(d, st, warn)
+                self.devices.show_state(d, st, warn, self.backend.device_traceback(d))
+            self.devices.set_identity(d, self.backend.identity(d))
 
     def _refresh(self, force: bool = False) -> None:
         self._poll_devices()
@@ -688,6 +762,8 @@ class MainWindow(QMainWindow):
             if i < len(self.session.steps):
                 self.wizard.describe(self.session.steps[i], len(self.session.steps))
         if self.plots is not None:
+            if res.planned_fov:
+                self.plots.set_planned(res.planned_fov)
             self.plots.refresh(res.stars)
         self.results.set_results(res.transitions, res.chi2, res.dof, missing=res.missing,
                                  loops=self._loops(res, force))
@@ -736,10 +812,13 @@ class MainWindow(QMainWindow):
                                                   "PDF (*.pdf)")
         if not path:
             return None
-        out = self.backend.report(self.session, path)
+        try:
+            out = self.backend.report(self.session, path)
+        except Exception as exc:
+            self.log.log(f"report failed: {exc}", "error")
+            return None
         if out is None:
-            self.log.log(self.tr("report: staralign.app.report is not available yet"),
-                         "warning")
+            self.log.log(self.tr("report: the session is not stored yet"), "warning")
         else:
             self.log.log(self.tr("report written: %1").replace("%1", out))
         return out

@@ -1,4 +1,5 @@
-"""Operator panels: devices, the operation wizard with the scan controls, log, session info."""
+"""Operator panels: devices, the operation wizard with the scan controls and the operator's
+prompt, log, session info with resume, and the stand chooser shown when no stand is known."""
 from __future__ import annotations
 
 import time
@@ -7,12 +8,14 @@ from PySide6.QtCore import Qt, Signal
 from PySide6.QtGui import QKeySequence, QPainter, QShortcut
 from PySide6.QtWidgets import (
     QAbstractItemView,
+    QComboBox,
     QFormLayout,
     QGridLayout,
     QGroupBox,
     QHBoxLayout,
     QHeaderView,
     QLabel,
+    QLineEdit,
     QPlainTextEdit,
     QPushButton,
     QSpinBox,
@@ -64,8 +67,14 @@ class ProgressBar(QWidget):
         p.end()
 
 
+#: columns of the devices table
+COL_ID, COL_PLUGIN, COL_STATE, COL_IDENTITY, COL_READING, COL_WARNING = range(6)
+
+
 class DevicesPanel(QWidget):
-    """One row per device: state, last reading, warning; connect/disconnect; fault injection."""
+    """One row per device of the stand profile: its plugin, state, identity, last reading,
+    warning (a failure's traceback in the tooltip); connect/disconnect; fault injection (the
+    virtual stand only)."""
 
     connect_requested = Signal(str, bool)       # device id, connect?
     fault_requested = Signal(str)
@@ -75,8 +84,9 @@ class DevicesPanel(QWidget):
         self.ids: list[str] = []
         lay = QVBoxLayout(self)
         lay.setContentsMargins(2, 2, 2, 2)
-        self.table = QTableWidget(0, 4)
-        self.table.setHorizontalHeaderLabels([self.tr("device"), self.tr("state"),
+        self.table = QTableWidget(0, 6)
+        self.table.setHorizontalHeaderLabels([self.tr("device"), self.tr("plugin"),
+                                              self.tr("state"), self.tr("identity"),
                                               self.tr("last reading"), self.tr("warning")])
         self.table.verticalHeader().setVisible(False)
         self.table.setEditTriggers(QAbstractItemView.NoEditTriggers)
@@ -99,7 +109,13 @@ class DevicesPanel(QWidget):
         self.connect_btn.clicked.connect(lambda: self._selected(True))
         self.disconnect_btn.clicked.connect(lambda: self._selected(False))
         self.fault_btn.clicked.connect(self._fault)
+        self.faults_enabled = True
         self.set_devices(devices)
+
+    def set_fault_injection(self, on: bool) -> None:
+        """Show the fault-injection button (the virtual stand) or not (a real stand)."""
+        self.faults_enabled = bool(on)
+        self.fault_btn.setVisible(self.faults_enabled)
 
     def set_devices(self, devices) -> None:
         """Fill the table (``backend.DeviceInfo`` list)."""
@@ -108,12 +124,17 @@ class DevicesPanel(QWidget):
         self._shown: dict[str, tuple[str, str]] = {}
         self.table.setRowCount(len(devices))
         for r, d in enumerate(devices):
-            it = QTableWidgetItem(d.id)
-            it.setToolTip(f"{d.display} ({d.role})")
-            self.table.setItem(r, 0, it)
-            for c in (1, 2, 3):
+            it = QTableWidgetItem(d.id + (f" ({d.role})" if d.role else ""))
+            it.setToolTip(d.display)
+            self.table.setItem(r, COL_ID, it)
+            for c in range(1, 6):
                 self.table.setItem(r, c, QTableWidgetItem(""))
+            plugin = self.table.item(r, COL_PLUGIN)
+            plugin.setText(d.plugin_name or d.plugin)
+            plugin.setToolTip(d.display)
             self.set_state(d.id, d.connected)
+            if d.warning:
+                self.set_warning(d.id, d.warning)
         for b in (self.connect_all, self.connect_btn, self.disconnect_btn, self.fault_btn):
             b.setEnabled(bool(devices))
 
@@ -133,36 +154,58 @@ class DevicesPanel(QWidget):
 
     def set_state(self, dev_id: str, connected: bool, text: str | None = None) -> None:
         r = self.ids.index(dev_id)
-        it = self.table.item(r, 1)
+        it = self.table.item(r, COL_STATE)
         it.setText(text or (self.tr("connected") if connected else self.tr("disconnected")))
         it.setForeground(Qt.darkGreen if connected else Qt.darkRed)
 
-    def show_state(self, dev_id: str, state: str, warning: str = "") -> None:
-        """``state`` from ``Backend.device_state``: connected | disconnected | fault.
-        Only touches the table when something changed."""
-        if getattr(self, "_shown", {}).get(dev_id) == (state, warning) or dev_id not in self.ids:
+    def show_state(self, dev_id: str, state: str, warning: str = "", details: str = "") -> None:
+        """``state`` from ``Backend.device_state``: connected | disconnected | fault;
+        ``details`` (a plugin's traceback) goes to the warning's tooltip. Only touches the
+        table when something changed."""
+        key = (state, warning, details)
+        if getattr(self, "_shown", {}).get(dev_id) == key or dev_id not in self.ids:
             return
-        self._shown[dev_id] = (state, warning)
+        self._shown[dev_id] = key
         text = {"connected": self.tr("connected"), "disconnected": self.tr("disconnected"),
                 "fault": self.tr("FAULT (not responding)"),
                 "connecting": self.tr("connecting..."),
                 "disconnecting": self.tr("disconnecting...")}.get(state, state)
         self.set_state(dev_id, state == "connected", text)
         if state == "fault":
-            self.table.item(self.ids.index(dev_id), 1).setForeground(Qt.red)
-        self.set_warning(dev_id, warning)
+            self.table.item(self.ids.index(dev_id), COL_STATE).setForeground(Qt.red)
+        self.set_warning(dev_id, warning, details)
 
     def set_reading(self, dev_id: str, text: str) -> None:
         if dev_id in self.ids:
-            self.table.item(self.ids.index(dev_id), 2).setText(text)
+            self.table.item(self.ids.index(dev_id), COL_READING).setText(text)
 
-    def set_warning(self, dev_id: str, text: str) -> None:
-        it = self.table.item(self.ids.index(dev_id), 3)
-        it.setText(text)
+    def set_identity(self, dev_id: str, text: str) -> None:
+        if dev_id in self.ids:
+            it = self.table.item(self.ids.index(dev_id), COL_IDENTITY)
+            if it.text() != text:
+                it.setText(text)
+
+    def set_warning(self, dev_id: str, text: str, details: str = "") -> None:
+        """The warning's first line in the cell, all of it (a traceback) in the tooltip."""
+        it = self.table.item(self.ids.index(dev_id), COL_WARNING)
+        it.setText(text.splitlines()[0] if text else "")
+        it.setToolTip(details or text)
         it.setForeground(Qt.red)
 
     def state_text(self, dev_id: str) -> str:
-        return self.table.item(self.ids.index(dev_id), 1).text()
+        return self.table.item(self.ids.index(dev_id), COL_STATE).text()
+
+    def warning_text(self, dev_id: str) -> str:
+        return self.table.item(self.ids.index(dev_id), COL_WARNING).text()
+
+    def warning_details(self, dev_id: str) -> str:
+        return self.table.item(self.ids.index(dev_id), COL_WARNING).toolTip()
+
+    def identity_text(self, dev_id: str) -> str:
+        return self.table.item(self.ids.index(dev_id), COL_IDENTITY).text()
+
+    def plugin_text(self, dev_id: str) -> str:
+        return self.table.item(self.ids.index(dev_id), COL_PLUGIN).text()
 
 
 class WizardPanel(QGroupBox):
@@ -199,6 +242,8 @@ class WizardPanel(QGroupBox):
         lay.addWidget(self.step_label)
         lay.addWidget(self.instruction)
         lay.addLayout(form)
+        self.prompt = PromptPanel()
+        lay.addWidget(self.prompt)
         manual = QHBoxLayout()
         self.take_btn = QPushButton(self.tr("Take reading (F5)"))
         self.next_btn = QPushButton(self.tr("Next (F6)"))
@@ -321,19 +366,38 @@ class LogPanel(QPlainTextEdit):
 
 
 class SessionPanel(QWidget):
+    """The session in the store, and the stand's sessions that can be resumed."""
+
+    resume_requested = Signal(int)     # stored session id
+    refresh_requested = Signal()
+
     def __init__(self, parent=None):
         super().__init__(parent)
         self.form = QFormLayout(self)
         self.fields: dict[str, QLabel] = {}
-        for key, label in (("store", self.tr("Store")), ("session", self.tr("Session")),
+        for key, label in (("stand", self.tr("Stand")), ("store", self.tr("Store")),
+                           ("session", self.tr("Session")),
                            ("operation", self.tr("Operation")), ("status", self.tr("Status")),
                            ("observations", self.tr("Observations")),
-                           ("started", self.tr("Started")), ("wiring", self.tr("Engine"))):
+                           ("started", self.tr("Started"))):
             lab = QLabel("-")
             lab.setWordWrap(True)
             lab.setTextInteractionFlags(Qt.TextSelectableByMouse)
             self.fields[key] = lab
             self.form.addRow(label + ":", lab)
+        row = QHBoxLayout()
+        self.resumable = QComboBox()
+        self.resumable.setSizeAdjustPolicy(QComboBox.AdjustToMinimumContentsLengthWithIcon)
+        self.resumable.setMinimumContentsLength(12)
+        self.resume_btn = QPushButton(self.tr("Resume session"))
+        self.refresh_btn = QPushButton(self.tr("Refresh"))
+        row.addWidget(self.resumable, 1)
+        row.addWidget(self.resume_btn)
+        row.addWidget(self.refresh_btn)
+        self.form.addRow(self.tr("Interrupted:"), row)
+        self.resume_btn.clicked.connect(self._resume)
+        self.refresh_btn.clicked.connect(self.refresh_requested)
+        self.set_resumable([])
 
     def set(self, **kw) -> None:
         for k, v in kw.items():
@@ -341,3 +405,176 @@ class SessionPanel(QWidget):
 
     def get(self, key: str) -> str:
         return self.fields[key].text()
+
+    def set_resumable(self, sessions) -> None:
+        """``(id, description)`` of the stored sessions that can be resumed."""
+        self.resumable.clear()
+        for sid, text in sessions:
+            self.resumable.addItem(text, int(sid))
+        if not sessions:
+            self.resumable.addItem(self.tr("none"), None)
+        self.resume_btn.setEnabled(bool(sessions))
+
+    def _resume(self) -> None:
+        sid = self.resumable.currentData()
+        if sid is not None:
+            self.resume_requested.emit(int(sid))
+
+
+class PromptPanel(QGroupBox):
+    """What the operator must do now for a step the stand cannot do alone (a
+    ``core.session.Prompt``): point (Confirm / Retake / Abort), or read the circles and type
+    the reading (Hz, V in DMS or decimal degrees, and the circle)."""
+
+    answered = Signal(str, object)      # "ok" | "retake" | "abort", reading dict or None
+
+    def __init__(self, parent=None):
+        super().__init__(self.tr("Operator action"), parent)
+        self.prompt = None
+        lay = QVBoxLayout(self)
+        self.text = QLabel("")
+        self.text.setWordWrap(True)
+        f = self.text.font()
+        f.setBold(True)
+        self.text.setFont(f)
+        self.setting = QLabel("")
+        self.setting.setWordWrap(True)
+        lay.addWidget(self.text)
+        lay.addWidget(self.setting)
+        self.form_box = QWidget()
+        form = QFormLayout(self.form_box)
+        form.setContentsMargins(0, 0, 0, 0)
+        self.hz = QLineEdit()
+        self.v = QLineEdit()
+        for e in (self.hz, self.v):
+            e.setPlaceholderText(self.tr("e.g. 123 45 06.7 or 123.75186"))
+        self.circle = QComboBox()
+        self.circle.addItems(["I", "II"])
+        form.addRow(self.tr("Hz:"), self.hz)
+        form.addRow(self.tr("V:"), self.v)
+        form.addRow(self.tr("Circle:"), self.circle)
+        lay.addWidget(self.form_box)
+        self.error = QLabel("")
+        self.error.setWordWrap(True)
+        self.error.setStyleSheet("color: #b00;")
+        lay.addWidget(self.error)
+        row = QHBoxLayout()
+        self.confirm_btn = QPushButton(self.tr("Confirm"))
+        self.retake_btn = QPushButton(self.tr("Retake"))
+        self.abort_btn = QPushButton(self.tr("Abort"))
+        for b in (self.confirm_btn, self.retake_btn, self.abort_btn):
+            row.addWidget(b)
+        lay.addLayout(row)
+        self.confirm_btn.clicked.connect(self._confirm)
+        self.hz.returnPressed.connect(self._confirm)
+        self.v.returnPressed.connect(self._confirm)
+        self.retake_btn.clicked.connect(lambda: self._answer("retake", None))
+        self.abort_btn.clicked.connect(lambda: self._answer("abort", None))
+        self.hide()
+
+    def ask(self, prompt) -> None:
+        """Show ``prompt`` (a ``core.session.Prompt``) and wait for the operator's answer."""
+        from staralign.core.rotations import format_dms
+        self.prompt = prompt
+        what = (self.tr("Point %1 and read it: type the reading.") if prompt.action == "read"
+                else self.tr("Point %1, then press Confirm."))
+        self.text.setText(what.replace("%1", prompt.device) + "\n" + prompt.instruction)
+        lines = [self.tr("step %1, circle %2, reading %3 of %4")
+                 .replace("%1", str(prompt.step + 1)).replace("%2", prompt.circle)
+                 .replace("%3", str(prompt.repeat + 1)).replace("%4", str(prompt.repeats))]
+        if prompt.setting is not None:
+            hz, v = prompt.setting
+            text = self.tr("Set Hz %1, V %2 (face I)").replace("%1", format_dms(hz, 1)) \
+                .replace("%2", format_dms(v, 1))
+            if prompt.tolerance_deg is not None:
+                text += self.tr(", within %1").replace(
+                    "%1", format_dms(prompt.tolerance_deg, 1))
+            lines.append(text)
+        self.setting.setText("\n".join(lines))
+        self.form_box.setVisible(prompt.action == "read")
+        self.hz.clear()
+        self.v.clear()
+        self.circle.setCurrentText(prompt.circle if prompt.circle in ("I", "II") else "I")
+        self.error.setText("")
+        self.show()
+        (self.hz if prompt.action == "read" else self.confirm_btn).setFocus()
+
+    def reading(self) -> dict:
+        """The typed reading (``ValueError`` naming the field when it is not an angle)."""
+        from staralign.core.rotations import parse_dms
+        out = {}
+        for key, edit, lo, hi in (("hz_deg", self.hz, 0.0, 360.0),
+                                  ("v_deg", self.v, 0.0, 360.0)):
+            name = "Hz" if key == "hz_deg" else "V"
+            try:
+                val = parse_dms(edit.text())
+            except ValueError as exc:
+                raise ValueError(f"{name}: {exc}") from None
+            if not lo <= val < hi:
+                raise ValueError(f"{name}: {edit.text()!r} is not between 0 and 360 degrees")
+            out[key] = val
+        out["circle"] = self.circle.currentText()
+        return out
+
+    def _confirm(self) -> None:
+        if self.prompt is None:
+            return
+        if self.prompt.action == "read":
+            try:
+                value = self.reading()
+            except ValueError as exc:
+                self.error.setText(str(exc))
+                return
+            self._answer("ok", value)
+        else:
+            self._answer("ok", None)
+
+    def _answer(self, kind: str, value) -> None:
+        if self.prompt is None:
+            return
+        self.prompt = None
+        self.hide()
+        self.answered.emit(kind, value)
+
+
+class StandChooser(QWidget):
+    """First run (no stand profile remembered): open a profile, write one from the
+    template, or use the virtual stand."""
+
+    open_requested = Signal()
+    template_requested = Signal()
+    demo_requested = Signal()
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self.setWindowTitle(self.tr("StarAlign - choose a stand"))
+        lay = QVBoxLayout(self)
+        lay.setContentsMargins(30, 24, 30, 24)
+        title = QLabel(self.tr("Which stand?"))
+        f = title.font()
+        f.setPointSize(f.pointSize() + 6)
+        f.setBold(True)
+        title.setFont(f)
+        lay.addWidget(title)
+        intro = QLabel(self.tr("StarAlign works on the stand described by a stand profile "
+                               "(its theodolites, instruments, cubes and the plugins that "
+                               "drive them). Open yours, start one from the template, or try "
+                               "the virtual stand."))
+        intro.setWordWrap(True)
+        lay.addWidget(intro)
+        self.open_btn = QPushButton(self.tr("Open stand profile..."))
+        self.template_btn = QPushButton(self.tr("New from template..."))
+        self.demo_btn = QPushButton(self.tr("Virtual stand (demo)"))
+        for b, sig in ((self.open_btn, self.open_requested),
+                       (self.template_btn, self.template_requested),
+                       (self.demo_btn, self.demo_requested)):
+            b.setMinimumHeight(40)
+            b.clicked.connect(sig)
+            lay.addWidget(b)
+        self.message = QLabel("")
+        self.message.setWordWrap(True)
+        self.message.setTextInteractionFlags(Qt.TextSelectableByMouse)
+        self.message.setStyleSheet("color: #b00;")
+        lay.addWidget(self.message)
+        lay.addStretch(1)
+        self.resize(520, 360)

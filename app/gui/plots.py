@@ -69,6 +69,7 @@ class ScanPlots(QWidget):
             self.planned.setData(a[:, 0], a[:, 1])
         else:
             self.planned.setData([], [])
+        self._planned_drawn = None
         self.taken.setData([], [])
         self._n_taken = 0
         self._hist_drawn = None
@@ -78,6 +79,15 @@ class ScanPlots(QWidget):
         self.c_roll.setData([], [])
         self.c_chi.setData([], [])
         self.c_dof.setData([], [])
+
+    def set_planned(self, nodes) -> None:
+        """The planned nodes where the current solution puts them (deg); only when moved."""
+        a = np.asarray(nodes, float).reshape(-1, 2)
+        last = getattr(self, "_planned_drawn", None)
+        if last is not None and last.shape == a.shape and np.allclose(last, a, atol=1e-6):
+            return
+        self._planned_drawn = a
+        self.planned.setData(a[:, 0], a[:, 1])
 
     def add_history(self, n: int, sig_dir: float, sig_roll: float, chi2: float, dof: int):
         if self.hist and self.hist[-1][0] == n:

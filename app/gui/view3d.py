@@ -78,7 +78,9 @@ class StandView(QWidget):
 
     # -- public
     def set_layout(self, layout: dict) -> None:
-        """The stand picture (``Backend.layout()``); needed before :meth:`ensure_ready`."""
+        """The stand picture from the stand profile (``Backend.layout()``); needed before
+        :meth:`ensure_ready`. The attitudes drawn on it come from the estimates
+        (:meth:`set_state`)."""
         self.stand = layout
 
     def ensure_ready(self) -> bool:
@@ -336,7 +338,8 @@ class StandView(QWidget):
         self._pose("cube", lambda: pv.Cube(x_length=0.05, y_length=0.05, z_length=0.05),
                    cpos, m_cube_disp, color="#aec7e8", opacity=0.9)
         self._axes("cube-axes", cpos, m_cube_disp, 0.3, 3)
-        mb = np.asarray(st["bracket_from_stand"], float)
+        mb = self.attitudes.get(st.get("bracket_frame"))
+        mb = np.asarray(st["bracket_from_stand"] if mb is None else mb, float)
         bpos = np.asarray(st["bracket"], float)
         self._pose("bracket-cube", lambda: pv.Cube(x_length=0.05, y_length=0.05,
                                                    z_length=0.05),
@@ -347,6 +350,8 @@ class StandView(QWidget):
         rays, meas, pred, resid = [], [], [], []
         L = 0.7
         for sp in self.stars:
+            if sp.beam_stand is None:        # no solution yet: nothing known to draw
+                continue
             beam = np.asarray(sp.beam_stand)
             rays.append((t3, t3 + beam * float(np.linalg.norm(trk - t3))))
             if sp.predicted is None:

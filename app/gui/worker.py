@@ -4,9 +4,14 @@ The GUI thread never does device I/O, never calls the solver and never waits: it
 requests (queued signals / thread-safe :class:`ScanControl` calls) and receives results as
 queued signals. Pausing blocks the *worker* in ``ScanControl.checkpoint`` (an Event wait), and a
 device fault pauses the scan; resuming continues from the first step not yet stored.
+
+When a step needs a person at the stand, :class:`GuiOperator` (the session's
+:class:`staralign.core.session.Operator`) posts the prompt to the GUI thread by a queued signal
+and blocks the *worker* until the answer arrives (a queue); the GUI thread never waits.
 """
 from __future__ import annotations
 
+import queue
 import time
 import traceback
 
@@ -18,6 +23,62 @@ from .backend import ScanSession
 def _device_errors() -> tuple[type[BaseException], ...]:
     from staralign.core.devices import DeviceError
     return (DeviceError,)
+
+
+class GuiOperator(QObject):
+    """The operator at the stand, asked through the window (a ``core.session.Operator``).
+
+    ``point`` / ``read`` run on the scan worker: they emit :attr:`asked` (queued to the GUI
+    thread) and wait for :meth:`answer` (called on the GUI thread, never blocks): ``"ok"``
+    (with the reading for ``read``: ``{"hz_deg", "v_deg", "circle"}``), ``"retake"``
+    (raises ``core.session.Retake``) or ``"abort"`` (raises ``ScanAborted``). An abort of the
+    scan meanwhile ends the wait too."""
+
+    asked = Signal(object)           # core.session.Prompt
+    answered = Signal()
+
+    #: how often the waiting worker looks whether the scan was aborted meanwhile (s)
+    POLL_S = 0.1
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self.control = None          # the running scan's ScanControl
+        self._answers: queue.Queue = queue.Queue()
+        self.pending = None          # the Prompt waiting for an answer
+
+    def point(self, prompt):
+        self._ask(prompt)
+
+    def read(self, prompt):
+        return self._ask(prompt)
+
+    def _ask(self, prompt):
+        from staralign.core.runner import ScanAborted
+        from staralign.core.session import Retake
+        while not self._answers.empty():       # a stale answer to an earlier prompt
+            self._answers.get_nowait()
+        self.pending = prompt
+        self.asked.emit(prompt)
+        try:
+            while True:
+                try:
+                    kind, value = self._answers.get(timeout=self.POLL_S)
+                    break
+                except queue.Empty:
+                    if self.control is not None and self.control.aborted:
+                        raise ScanAborted("scan aborted by the operator") from None
+        finally:
+            self.pending = None
+            self.answered.emit()
+        if kind == "retake":
+            raise Retake(f"step {prompt.step}: retake asked by the operator")
+        if kind == "abort":
+            raise ScanAborted(f"aborted by the operator at step {prompt.step + 1}")
+        return value
+
+    def answer(self, kind: str, value=None) -> None:
+        """The operator's answer (GUI thread; returns at once)."""
+        self._answers.put((kind, value))
 
 
 class _ScanJob(QObject):
@@ -39,6 +100,7 @@ class _ScanJob(QObject):
     @Slot()
     def run(self) -> None:
         from staralign.core.runner import ScanAborted
+        from staralign.core.session import Retake
         errors = _device_errors()
         s = self.session
         try:
@@ -48,6 +110,8 @@ class _ScanJob(QObject):
             while True:
                 try:
                     out = s.run(self.control, self._on_result)
+                except Retake:
+                    continue          # nothing of the step was stored: take it again
                 except errors as exc:
                     self.control.pause()
                     self.fault.emit(s.first_pending(), str(exc) or type(exc).__name__)

@@ -33,7 +33,8 @@ MAIN = "M[st1.cube <- st1.internal]"
 def _args(tmp_path, **kw):
     ns = argparse.Namespace(seed=kw.get("seed", 7), db=str(tmp_path / "s.sqlite"),
                             settings=str(tmp_path / "settings.ini"), lang=None,
-                            delay=kw.get("delay", 0.02))
+                            delay=kw.get("delay", 0.02), demo=kw.get("demo", True),
+                            stand=kw.get("stand"))
     return ns
 
 
@@ -194,7 +195,7 @@ def test_full_scan_pause_resume_fault(qtbot, window, artifacts_dir):
     assert w.wizard.mode == "fault"
     assert "Device fault at step" in w.wizard.message.text()
     assert "Resume" in w.wizard.message.text()
-    assert w.devices.table.item(w.devices.ids.index("st1"), 3).text() == msg
+    assert w.devices.warning_text("st1") == msg
     assert w.devices.state_text("st1") == "FAULT (not responding)"     # not "connected"
     assert not w.wizard.take_btn.isEnabled() and not w.wizard.pause_btn.isEnabled()
     assert w.wizard.resume_btn.isEnabled() and w.wizard.abort_btn.isEnabled()
@@ -485,8 +486,8 @@ def test_connect_disconnect_are_real(qtbot, window):
     assert "T2" in msg and "not connected" in msg
     assert w.session.steps[step].device == "T2"
     assert w.wizard.mode == "fault" and not w.wizard.take_btn.isEnabled()
-    qtbot.waitUntil(lambda: "T2: not connected" in w.devices.table.item(
-        w.devices.ids.index("T2"), 3).text(), timeout=2000)
+    qtbot.waitUntil(lambda: "T2: not connected" in w.devices.warning_text("T2"),
+                    timeout=2000)
     w.devices.connect_btn.click()                       # T2 still selected
     qtbot.waitUntil(lambda: w.devices.state_text("T2") == "connected", timeout=3000)
     with qtbot.waitSignal(w.scan_finished, timeout=15000) as fin:
@@ -501,8 +502,7 @@ def test_connect_disconnect_are_real(qtbot, window):
     sim = w.backend.device_session(w.session.params)   # the devices of the 5-point scan
     sim.theodolites["T1"].connect = refuse           # the instrument stops answering
     w.set_device("T1", True)
-    qtbot.waitUntil(lambda: "no answer" in w.devices.table.item(
-        w.devices.ids.index("T1"), 3).text(), timeout=3000)
+    qtbot.waitUntil(lambda: "no answer" in w.devices.warning_text("T1"), timeout=3000)
     assert w.devices.state_text("T1") == "disconnected"
     assert "T1: connection failed: DeviceTimeout: T1: no answer" in w.log.toPlainText()
 
