@@ -10,7 +10,7 @@ Plugins (contributions of StarAlign's manifest, ``staralign/plugins/plugin.json`
 * ``stage1``      ops 1, 2a, 2b in sequence (one plan, global step indices) and then 3/4
 
 Settings (all optional; the defaults are the virtual Stage I stand of
-:mod:`staralign.core.simulator`) map onto :class:`staralign.core.procedures.StandConfig`;
+:mod:`staralign.sim.simulator`) map onto :class:`staralign.core.procedures.StandConfig`;
 ``cube_faces`` / ``bracket_faces`` are ``"THEODOLITE:FACE,..."`` lists. Non-scalar set-up data
 (calibrated face normals, per-theodolite sigmas, the instrument's sigma) come from the *setup*:
 an observation document (``shared/docs/observation-format.md``) or
