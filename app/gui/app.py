@@ -195,9 +195,13 @@ def run(args) -> int:
               "a virtual X server: xvfb-run -a -s '-screen 0 1600x1000x24' staralign gui "
               "--demo --run-scan --screenshot out.png", file=sys.stderr)
         return 2
+    from staralign.core.scanplan import check_points
     n = getattr(args, "points", None)
-    if n is not None and not 5 <= n <= 26:
-        print(f"staralign gui: --points must be between 5 and 26 (got {n})", file=sys.stderr)
+    try:
+        if n is not None:
+            check_points(n)
+    except ValueError as exc:
+        print(f"staralign gui: argument --points: {exc}", file=sys.stderr)
         return 2
     if getattr(args, "delay", 0.0) is not None and getattr(args, "delay", 0.0) < 0:
         print("staralign gui: --delay must not be negative", file=sys.stderr)

@@ -370,7 +370,7 @@ class ScanSession:
             self.backend.connect_all_now()
         for o in self.store.observations(self.session_id):
             if o.step not in self.done:
-                on_result(self.accept(o.step, o.observation))
+                on_result(self.accept(o.step, o.data))
 
         def on_obs(ev):
             on_result(self.accept(ev.step, ev.observation))
@@ -850,8 +850,15 @@ class Backend:
                     sim.connect()
                 except Exception as exc:
                     self._record_failure(exc)
+                    bad = [f[0] for f in getattr(exc, "failures", ())]
                     with self._lock:
-                        self._conn_errors.setdefault(dev_id, f"{type(exc).__name__}: {exc}")
+                        for d in self._device_ids():
+                            if d in bad:
+                                continue
+                            self._conn_errors[d] = (
+                                f"not opened: {', '.join(bad)} failed" if bad
+                                else f"{type(exc).__name__}: {exc}")
+                            self._tracebacks.pop(d, None)
                     raise
                 with self._lock:
                     for d in self._device_ids():

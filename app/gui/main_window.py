@@ -80,7 +80,7 @@ class _Prefetch(threading.Thread):
     GROUPS = (("engine", None), ("plots", ()),
               ("view3d", ("pyvista", "pyvista.plotting", "vtkmodules.vtkRenderingOpenGL2")),
               ("explorer", ("staralign.core.budget", "staralign.core.frames",
-                            "staralign.core.solver", "staralign.sim.planner")))
+                            "staralign.core.solver")))
 
     def __init__(self, backend: Backend):
         super().__init__(name="staralign-prefetch", daemon=True)
@@ -467,7 +467,7 @@ class MainWindow(QMainWindow):
 
         def err(exc):
             self._busy.discard(dev_id)
-            msg = f"{type(exc).__name__}: {exc}"
+            msg = self.backend.device_state(dev_id)[1] or f"{type(exc).__name__}: {exc}"
             self.devices.show_state(dev_id, "disconnected", msg,
                                     self.backend.device_traceback(dev_id))
             self.log.log(self.tr("%1: connection failed: %2").replace("%1", dev_id)

@@ -26,6 +26,7 @@ from PySide6.QtWidgets import (
     QVBoxLayout,
     QWidget,
 )
+from staralign.core.scanplan import SCAN_POINTS
 
 
 class ProgressBar(QWidget):
@@ -68,7 +69,9 @@ class ProgressBar(QWidget):
 
 
 #: columns of the devices table
-COL_ID, COL_PLUGIN, COL_STATE, COL_IDENTITY, COL_READING, COL_WARNING = range(6)
+COL_ID, COL_STATE, COL_WARNING, COL_IDENTITY, COL_PLUGIN, COL_READING = range(6)
+#: starting width (px) of the columns holding long texts (full text in the tooltips)
+LONG_COLUMN_PX = 170
 
 
 class DevicesPanel(QWidget):
@@ -85,14 +88,21 @@ class DevicesPanel(QWidget):
         lay = QVBoxLayout(self)
         lay.setContentsMargins(2, 2, 2, 2)
         self.table = QTableWidget(0, 6)
-        self.table.setHorizontalHeaderLabels([self.tr("device"), self.tr("plugin"),
-                                              self.tr("state"), self.tr("identity"),
-                                              self.tr("last reading"), self.tr("warning")])
+        heads = {COL_ID: self.tr("device"), COL_STATE: self.tr("state"),
+                 COL_WARNING: self.tr("warning"), COL_IDENTITY: self.tr("identity"),
+                 COL_PLUGIN: self.tr("plugin"), COL_READING: self.tr("last reading")}
+        self.table.setHorizontalHeaderLabels([heads[c] for c in range(6)])
         self.table.verticalHeader().setVisible(False)
         self.table.setEditTriggers(QAbstractItemView.NoEditTriggers)
         self.table.setSelectionBehavior(QAbstractItemView.SelectRows)
-        self.table.horizontalHeader().setSectionResizeMode(QHeaderView.ResizeToContents)
-        self.table.horizontalHeader().setStretchLastSection(True)
+        hh = self.table.horizontalHeader()
+        hh.setSectionResizeMode(QHeaderView.Interactive)
+        for c in (COL_ID, COL_STATE):
+            hh.setSectionResizeMode(c, QHeaderView.ResizeToContents)
+        for c in (COL_WARNING, COL_IDENTITY, COL_PLUGIN):
+            hh.resizeSection(c, LONG_COLUMN_PX)
+        hh.setStretchLastSection(True)
+        self.table.setTextElideMode(Qt.ElideRight)
         lay.addWidget(self.table)
         row = QHBoxLayout()
         self.connect_all = QPushButton(self.tr("Connect all"))
@@ -132,6 +142,7 @@ class DevicesPanel(QWidget):
             plugin = self.table.item(r, COL_PLUGIN)
             plugin.setText(d.plugin_name or d.plugin)
             plugin.setToolTip(d.display)
+            self.table.item(r, COL_STATE).setToolTip(d.display)
             self.set_state(d.id, d.connected)
             if d.warning:
                 self.set_warning(d.id, d.warning)
@@ -184,6 +195,7 @@ class DevicesPanel(QWidget):
             it = self.table.item(self.ids.index(dev_id), COL_IDENTITY)
             if it.text() != text:
                 it.setText(text)
+                it.setToolTip(text)
 
     def set_warning(self, dev_id: str, text: str, details: str = "") -> None:
         """The warning's first line in the cell, all of it (a traceback) in the tooltip."""
@@ -252,7 +264,7 @@ class WizardPanel(QGroupBox):
         lay.addLayout(manual)
         grid = QGridLayout()
         self.points = QSpinBox()
-        self.points.setRange(5, 26)
+        self.points.setRange(SCAN_POINTS[0], SCAN_POINTS[-1])
         self.points.setValue(14)
         self.points.setSuffix(self.tr(" points"))
         self.start_btn = QPushButton(self.tr("Start scan"))
@@ -430,6 +442,10 @@ class PromptPanel(QGroupBox):
 
     def __init__(self, parent=None):
         super().__init__(self.tr("Operator action"), parent)
+        self.setObjectName("prompt")
+        self.setStyleSheet("QGroupBox#prompt { border: 2px solid #e69500; border-radius: 4px;"
+                           " margin-top: 1.2em; padding: 4px; }"
+                           " QGroupBox#prompt::title { subcontrol-origin: margin; left: 6px; }")
         self.prompt = None
         lay = QVBoxLayout(self)
         self.text = QLabel("")
