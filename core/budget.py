@@ -43,9 +43,7 @@ from dataclasses import dataclass, field
 from decimal import Decimal
 
 import numpy as np
-
-DEG = math.pi / 180.0
-ARCSEC = DEG / 3600.0
+from staralign.core.rotations import ARCSEC, DEG
 
 RESULT_RULES = ("sum", "internal_frame", "star_tracker")
 LEAF_RULES = ("fraction", "tolerance")

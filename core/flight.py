@@ -42,9 +42,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
+from staralign.core.rotations import ARCSEC, DEG
 
-ARCSEC = math.pi / (180.0 * 3600.0)
-DEG = math.pi / 180.0
 MAGIC = "staralign-flight"
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "min": 60.0}
 RATE_UNITS = {"rad/s": 1.0, "deg/s": DEG, "arcsec/s": ARCSEC}

@@ -73,6 +73,8 @@ def _repeats(session) -> list[dict]:
 
 
 def _two_path_dict(d: dict) -> dict:
+    from staralign.core.rotations import ARCSEC
+
     out = {"files": {"1": d["1"], "2a": d["2a"], "2b": d["2b"]}, "from": d["internal"],
            "to": d["mount"], "via": {"cube": d["cube"], "bracket_cube": d["bracket_cube"]}}
     if "error" in d:
@@ -86,13 +88,12 @@ def _two_path_dict(d: dict) -> dict:
                 "cov_axes": d["internal"], "sigma_arcsec": c.op4.sigma_arcsec.tolist()},
         "difference_arcsec": c.difference_arcsec.tolist(), "difference_axes": d["mount"],
         "difference_sigma_arcsec": [float(x) for x in
-                                    (c.cov_difference.diagonal().clip(0) ** 0.5) / _ARCSEC],
+                                    (c.cov_difference.diagonal().clip(0) ** 0.5) / ARCSEC],
         "angle_arcsec": c.angle_arcsec, "chi2": c.chi2, "dof": c.dof, "p_value": c.p_value,
         "consistent": c.consistent})
     return out
 
 
-_ARCSEC = math.pi / 648000.0
 
 
 def _json_obj(path: str, session, sol, ops=()) -> dict:
@@ -206,16 +207,18 @@ def _report(path: str, session, sol) -> str:
 
 
 def _sigma_text(cov, boresight_roll: bool = True) -> str:
-    from staralign.core.rotations import direction_roll
+    from staralign.core.rotations import ARCSEC, direction_roll
 
     sig = cov.diagonal().clip(0) ** 0.5
-    txt = ", ".join(f"{s / _ARCSEC:.2f}\"" for s in sig)
+    txt = ", ".join(f"{s / ARCSEC:.2f}\"" for s in sig)
     if boresight_roll:
         txt += f" ; direction/roll (boresight Z) {direction_roll(sig, 2).as_arcsec_text(1)}"
     return txt
 
 
 def _two_path_report(d: dict) -> str:
+    from staralign.core.rotations import ARCSEC
+
     out = [f"== ops 3 and 4: M[{d['mount']} <- {d['internal']}] from op 1 {d['1']}, "
            f"op 2a {d['2a']}, op 2b {d['2b']}"]
     if "error" in d:
@@ -232,7 +235,7 @@ def _two_path_report(d: dict) -> str:
         for row in r.matrix:
             out.append("  " + "  ".join(f"{x:+.9f}" for x in row))
         out.append(f"  sigma about {d['internal']} x, y, z: {_sigma_text(r.cov_src)}")
-    dsig = c.cov_difference.diagonal().clip(0) ** 0.5 / _ARCSEC
+    dsig = c.cov_difference.diagonal().clip(0) ** 0.5 / ARCSEC
     out.append(f"difference Log(M3 M4^T) about {d['mount']} x, y, z: "
                + ", ".join(f"{x:+.2f}\" +/- {s:.2f}\""
                            for x, s in zip(c.difference_arcsec, dsig, strict=True))
