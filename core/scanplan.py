@@ -19,8 +19,10 @@ boresight), where ``dhz = h`` and ``dv = v`` exactly.
 
 Layout. ``n_nodes`` distinct nodes: the centre plus ``n_nodes - 1`` arm nodes shared out over
 the four arms ``+H, -H, +V, -V`` as evenly as possible, the extra ones (when ``n_nodes - 1`` is
-not a multiple of 4) going to ``+H``, then ``-H``, then ``+V``. Counts outside 14..26 are
-refused unless ``allow_any=True`` (at least 5 nodes: one per arm plus the centre).
+not a multiple of 4) going to ``+H``, then ``-H``, then ``+V``. Counts outside the paper's
+14..26 (:data:`PAPER_POINTS`) are refused unless ``allow_any=True`` (at least 5 nodes: one per
+arm plus the centre). :data:`SCAN_POINTS` (5..30) is the range every command and the GUI
+accept for a scan (:func:`check_points`).
 
 Order (``order=``):
 
@@ -44,7 +46,12 @@ import numpy as np
 
 from .readings import line_of_sight, reading_from_los, wrap180
 
-MIN_NODES, MAX_NODES = 14, 26
+#: the scan points (distinct nodes of the cross) every command and the GUI accept: at least the
+#: centre and one node per arm, at most 30 (arms of up to 8 nodes 1 deg apart stay well inside
+#: the virtual star tracker's 20 deg field of view)
+SCAN_POINTS = range(5, 31)
+#: the paper's cross: 14 to 26 nodes
+PAPER_POINTS = range(14, 27)
 ORDERS = ("lines", "centre_out")
 
 
@@ -94,6 +101,15 @@ class ScanPlan:
         return np.array([-(m @ n.line_of_sight()) for n in self.nodes])
 
 
+def check_points(n: int) -> int:
+    """``n`` if it is a number of scan points in :data:`SCAN_POINTS`, else :class:`ValueError`
+    with the one message every command and the GUI give."""
+    if isinstance(n, bool) or not isinstance(n, int) or n not in SCAN_POINTS:
+        raise ValueError(f"scan points must be between {SCAN_POINTS[0]} and {SCAN_POINTS[-1]} "
+                         f"(the paper uses {PAPER_POINTS[0]} to {PAPER_POINTS[-1]}), got {n!r}")
+    return n
+
+
 def arm_lengths(n_nodes: int) -> dict[str, int]:
     """Number of nodes on each arm for ``n_nodes`` distinct nodes (centre included)."""
     base, extra = divmod(n_nodes - 1, 4)
@@ -106,10 +122,10 @@ def crosshair_plan(n_nodes: int = 14, step_deg: float = 1.0, *, boresight=None,
     """Build the cross (see the module docstring for layout, geometry and order)."""
     if isinstance(n_nodes, bool) or not isinstance(n_nodes, int):
         raise ValueError(f"n_nodes must be an integer, got {n_nodes!r}")
-    if not allow_any and not MIN_NODES <= n_nodes <= MAX_NODES:
-        raise ValueError(f"the paper's cross has {MIN_NODES} to {MAX_NODES} nodes, got "
-                         f"{n_nodes}; pass allow_any=True to use another count")
-    if n_nodes < 5:
+    if not allow_any and n_nodes not in PAPER_POINTS:
+        raise ValueError(f"the paper's cross has {PAPER_POINTS[0]} to {PAPER_POINTS[-1]} nodes, "
+                         f"got {n_nodes}; pass allow_any=True to use another count")
+    if n_nodes < SCAN_POINTS[0]:
         raise ValueError(f"a cross needs at least 5 nodes (centre + one per arm), got {n_nodes}")
     if not (math.isfinite(step_deg) and 0.0 < step_deg < 45.0):
         raise ValueError(f"step_deg must be in (0, 45) deg, got {step_deg!r}")
@@ -172,8 +188,8 @@ def crosshair_plan(n_nodes: int = 14, step_deg: float = 1.0, *, boresight=None,
 def cross_offsets(n: int, step_deg: float = 1.0) -> list[tuple[float, float]]:
     """``(dHz, dV)`` offsets (deg) of the ``"lines"`` cross for a level boresight.
 
-    A low-level helper for simulators (used by :mod:`staralign.sim.simulator` when present):
-    it does not enforce the paper's 14..26 range. For ``n`` >= 5 it is the cross of
+    A low-level helper (the GUI's scan session lays its steps out with it): it does not enforce the
+    paper's 14..26 range. For ``n`` >= 5 it is the cross of
     :func:`crosshair_plan`; for 2 <= n < 5 (degenerate test sessions) it returns ``n`` nodes on
     the horizontal line, centred on the boresight.
     """

@@ -15,7 +15,7 @@ import math
 from dataclasses import asdict, dataclass, replace
 
 import numpy as np
-from staralign.core import budget, solver
+from staralign.core import budget, scanplan, solver
 from staralign.core.rotations import ARCSEC, DEG, direction_roll
 
 from . import simulator
@@ -63,8 +63,7 @@ class ScanPlan:
         return self.resolution_arcsec / 10.0  # Table 6: 1/10 of the resolution element
 
     def validate(self) -> None:
-        if not 3 <= self.points <= 200:
-            raise ValueError(f"points must be between 3 and 200, got {self.points}")
+        scanplan.check_points(self.points)
         if self.repeats < 1:
             raise ValueError(f"repeats must be at least 1, got {self.repeats}")
         for name in ("step_deg", "theodolite_sigma_arcsec", "resolution_arcsec", "fov_deg"):

@@ -67,8 +67,8 @@ def test_stage2_too_many_stage1_points_is_a_message(capsys, tmp_path):
     rc, _, err = _run(["simulate", "stage2", "--variant", "1", "--stage1", "--points", "1000",
                        "--out", str(out)], capsys)
     assert rc == 2
-    assert err.startswith("staralign simulate stage2: --points 1000:")
-    assert "zenith" in err
+    assert err.strip().endswith("argument --points: scan points must be between 5 and 30 (the "
+                                "paper uses 14 to 26), got 1000")
     assert list(tmp_path.iterdir()) == []
 
 

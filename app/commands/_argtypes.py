@@ -35,3 +35,17 @@ def nonneg_float(text: str) -> float:
     if v < 0:
         raise argparse.ArgumentTypeError(f"must not be negative, got {text!r}")
     return v
+
+
+def scan_points(text: str) -> int:
+    """A number of crosshair scan points in :data:`staralign.core.scanplan.SCAN_POINTS`."""
+    from staralign.core import scanplan
+
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    try:
+        return scanplan.check_points(v)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None

@@ -17,9 +17,6 @@ def _cli_demo(args) -> int:
     from staralign.core.runner import ScanControl
 
     n = args.points or 14
-    if not 5 <= n <= 26:
-        print(f"staralign demo: --points must be between 5 and 26 (got {n})", file=sys.stderr)
-        return 2
     b = Backend(demo=True, seed=args.seed, db=args.db, default_points=n)
     for d in b.devices():
         b.connect(d.id)

@@ -18,8 +18,8 @@ def add_gui_options(p) -> None:
     p.add_argument("--screenshot", metavar="PATH",
                    help="save a PNG of the main window when the scan has finished, then quit "
                         "(implies --run-scan)")
-    p.add_argument("--points", type=int, default=None,
-                   help="scan points (5..26; the paper's cross has 14 to 26)")
+    p.add_argument("--points", type=_argtypes.scan_points, default=None,
+                   help="scan points (5 to 30; the paper's cross has 14 to 26)")
     p.add_argument("--seed", type=_argtypes.seed, default=1, help="seed of the simulated stand")
     p.add_argument("--delay", type=_argtypes.nonneg_float, default=None,
                    help="seconds between readings (default 0.15 on the virtual stand, 0 on "

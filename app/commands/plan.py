@@ -4,13 +4,16 @@ from __future__ import annotations
 import json
 import sys
 
+from staralign.app.commands import _argtypes
+
 
 def register(sub) -> None:
     p = sub.add_parser("plan", help="accuracy planner: predicted sigma of a planned scan",
                        description="Predict the 1-sigma of M[cube <- internal] for a planned "
                        "Stage I scan before measuring (Cramer-Rao bound of the planned "
                        "geometry on the virtual stand), next to the paper's analytic rule.")
-    p.add_argument("--points", type=int, default=14, help="nodes of the cross (default 14)")
+    p.add_argument("--points", type=_argtypes.scan_points, default=14,
+                   help="nodes of the cross, 5 to 30 (default 14)")
     p.add_argument("--step", type=float, default=1.0, help="node spacing, deg (default 1)")
     p.add_argument("--repeats", type=int, default=1, help="readings per pointing (default 1)")
     p.add_argument("--face-two", action="store_true", help="read every pointing on both faces")

@@ -28,9 +28,6 @@ from staralign.app.commands.sessions import add_db_argument, error, open_db_or_r
 
 #: ``params["kind"]`` of a session recorded on a stand (``scan --stand``)
 STAND_PARAMS_KIND = "stand"
-#: points of the cross on the simulated stand (a cross of 1 degree nodes inside the field of
-#: view; the paper uses 14 to 26)
-SIM_POINTS = (5, 30)
 
 
 class Refused(Exception):
@@ -459,10 +456,6 @@ def _scan_simulated(args) -> int:
                      f"{args.op} use --stand FILE (e.g. the profile `staralign simulate stand "
                      f"--pty --stand-out FILE` writes)")
     points = 14 if args.points is None else args.points
-    if not SIM_POINTS[0] <= points <= SIM_POINTS[1]:
-        return error(f"--points must be between {SIM_POINTS[0]} and {SIM_POINTS[1]} (a cross "
-                     f"of 1 degree nodes inside the field of view; the paper uses 14 to 26), "
-                     f"got {points}")
     store = open_db_or_report(args, create=True)
     if store is None:
         return 2
@@ -591,8 +584,8 @@ def register(sub) -> None:
     p.add_argument("--simulated", action="store_true",
                    help="use the in-process virtual stand and simulated devices (op 2a)")
     add_db_argument(p)
-    p.add_argument("--points", type=int, default=None, metavar="N",
-                   help="crosshair scan nodes, 1 degree apart (simulated: 5 to 30, default "
+    p.add_argument("--points", type=_argtypes.scan_points, default=None, metavar="N",
+                   help="crosshair scan nodes, 1 degree apart, 5 to 30 (simulated: default "
                    "14; on a stand: the operation's setting)")
     p.add_argument("--seed", type=_argtypes.seed, default=None, metavar="S",
                    help="seed of the simulated stand and its noise (default 0)")

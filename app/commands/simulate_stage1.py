@@ -13,8 +13,8 @@ def register(sub) -> None:
                     "cube and the bracket cube, T3 projecting the star), mutual sightings, a "
                     "crosshair scan 1 deg apart; noise per the paper's Tables 5 and 6. The "
                     "ground truth is written in the file's 'truth' block.")
-    p.add_argument("--points", type=int, default=26, metavar="N",
-                   help="scan nodes (14 to 26 as in the paper; default 26)")
+    p.add_argument("--points", type=_argtypes.scan_points, default=26, metavar="N",
+                   help="scan nodes, 5 to 30 (the paper uses 14 to 26; default 26)")
     p.add_argument("--seed", type=_argtypes.seed, default=0, metavar="S")
     p.add_argument("--out", default="-", metavar="FILE", help="output file (default: stdout)")
     p.add_argument("--star-sigma", type=_argtypes.finite_float, default=3.0, metavar="ARCSEC",
@@ -65,10 +65,6 @@ def _errors(text, name: str):
 
 def run(args) -> int:
     prog = "staralign simulate stage1"
-    if not 2 <= args.points <= 60:
-        print(f"{prog}: --points must be between 2 and 60 (the paper uses 14 to 26)",
-              file=sys.stderr)
-        return 2
     if args.repeats < 1:
         print(f"{prog}: --repeats must be at least 1", file=sys.stderr)
         return 2

@@ -26,7 +26,8 @@ def register(sub) -> None:
                    help="observation file to write ('-': stdout, variant 1 without --stage1)")
     p.add_argument("--stage1", action="store_true",
                    help="also write the instruments' Stage I sessions")
-    p.add_argument("--points", type=int, default=14, help="Stage I scan points (default 14)")
+    p.add_argument("--points", type=_argtypes.scan_points, default=14,
+                   help="Stage I scan points, 5 to 30 (default 14)")
     p.add_argument("--theodolite-sigma", type=_argtypes.finite_float, default=3.0, metavar="ARCSEC")
     p.add_argument("--star-sigma", type=_argtypes.finite_float, default=3.0, metavar="ARCSEC")
     p.add_argument("--interface", default="0/0", metavar="D/R",
@@ -59,8 +60,8 @@ def run(args) -> int:
     except ValueError as exc:
         print(f"staralign simulate stage2: --interface: {exc}", file=sys.stderr)
         return 2
-    if args.theodolite_sigma <= 0 or args.star_sigma <= 0 or args.points < 5:
-        print("staralign simulate stage2: sigmas must be positive and --points at least 5",
+    if args.theodolite_sigma <= 0 or args.star_sigma <= 0:
+        print("staralign simulate stage2: sigmas must be positive",
               file=sys.stderr)
         return 2
     if args.out == "-" and (args.variant == 2 or args.stage1):
