@@ -20,6 +20,8 @@ import pathlib
 from dataclasses import dataclass, field
 from typing import Any
 
+from . import camera
+
 FORMAT = "staralign.observations"
 VERSION = 1
 
@@ -293,14 +295,6 @@ def _compensator(c: _Collector, where: str, o: dict, limit: float) -> None:
               "the theodolite was not level: re-level it and take the reading again")
 
 
-def _camera_module():
-    try:
-        from staralign.core import camera  # written by another engineer; optional
-    except ImportError:
-        return None
-    return camera
-
-
 def from_dict(doc: Any, source: str | None = None) -> Session:
     """Validate a parsed JSON document and build a :class:`Session` (or raise)."""
     c = _Collector()
@@ -401,9 +395,9 @@ def from_dict(doc: Any, source: str | None = None) -> Session:
         if cam is not None and not isinstance(cam, dict):
             c.add(f"{w}.camera", "must be an object (camera model)")
             cam = None
-        elif cam is not None and (cm := _camera_module()) is not None:
+        elif cam is not None:
             try:
-                cm.from_dict(cam, where=f"{w}.camera")
+                camera.from_dict(cam, where=f"{w}.camera")
             except ValueError as exc:
                 c.problems.append(str(exc))
                 cam = None

@@ -45,6 +45,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import obsfile
+from .camera import from_dict as camera_from_dict
 from .readings import line_of_sight, pointing_key, to_face_one
 from .rotations import ARCSEC, DirectionRoll, direction_roll, rotvec_to_matrix
 
@@ -447,11 +448,10 @@ class _Problem:
                 ins = instr[o.instrument]
                 try:
                     if ins.id not in cams:
-                        from .camera import from_dict as camera_from_dict
                         cams[ins.id] = camera_from_dict(ins.camera or {},
                                                         where=f"instrument {ins.id!r} camera")
                     self.vectors[k] = cams[ins.id].pixel_to_vector(np.array(o.pixel, float))
-                except (ImportError, ValueError) as exc:
+                except ValueError as exc:
                     problems.append(f"observations[{k}].pixel: cannot turn the centroid into a "
                                     f"direction ({exc})")
             elif o.type == "star":
@@ -989,10 +989,9 @@ class IncrementalSolver:
         else:
             if ins.id not in self._cams:
                 try:
-                    from .camera import from_dict as camera_from_dict
                     self._cams[ins.id] = camera_from_dict(ins.camera or {},
                                                           where=f"instrument {ins.id!r} camera")
-                except (ImportError, ValueError) as exc:
+                except ValueError as exc:
                     raise SolverError([f"cannot turn pixels of {ins.id!r} into directions "
                                        f"({exc})"]) from None
             u = self._cams[ins.id].pixel_to_vector(np.array(o.pixel, float))
