@@ -26,13 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"staralign {version('staralign')}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES:
-        try:
-            mod = importlib.import_module(f"staralign.app.commands.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name == f"staralign.app.commands.{name}":
-                continue  # command not built yet
-            raise
-        mod.register(sub)
+        importlib.import_module(f"staralign.app.commands.{name}").register(sub)
     return p
 
 

@@ -380,16 +380,10 @@ def load_budget(path: str | pathlib.Path) -> Budget:
 
 
 def paper_tables_path() -> pathlib.Path:
-    """Location of the shipped ``paper_tables.json`` (``resources/`` of the source tree)."""
-    try:
-        from importlib.resources import files
+    """Location of the shipped ``paper_tables.json`` (package ``staralign.resources``)."""
+    from importlib.resources import files
 
-        cand = files("staralign.resources") / "paper_tables.json"
-        if cand.is_file():
-            return pathlib.Path(str(cand))
-    except (ModuleNotFoundError, TypeError):
-        pass
-    return pathlib.Path(__file__).resolve().parents[1] / "resources" / "paper_tables.json"
+    return pathlib.Path(str(files("staralign.resources") / "paper_tables.json"))
 
 
 def paper_budget() -> Budget:
