@@ -43,6 +43,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 from staralign.core.rotations import ARCSEC, DEG
+from staralign.core.transition import rotation_error
 
 MAGIC = "staralign-flight"
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "min": 60.0}
@@ -513,7 +514,7 @@ class Estimate:
 
     def error_vs(self, truth: np.ndarray) -> np.ndarray:
         """Rotation vector d (rad, dst axes) with truth = exp([d]x) @ matrix."""
-        return Rotation.from_matrix(np.asarray(truth) @ self.matrix.T).as_rotvec()
+        return rotation_error(self.matrix, truth, "dst")
 
     def nees(self, truth: np.ndarray) -> float:
         d = self.error_vs(truth)

@@ -1,4 +1,4 @@
-"""Operation procedures of Table 2 (seed brief section 4): ops 1, 2a, 2b, 3 and 4. Qt-free.
+"""Operation procedures of Table 2 of the paper: ops 1, 2a, 2b, 3 and 4. Qt-free.
 
 Each measuring operation (1, 2a, 2b) is a :class:`Procedure`: a deterministic ordered plan of
 typed :class:`Step` objects, one per reading (which theodolite, what to point at, which face,
@@ -67,6 +67,7 @@ from .readings import accept_reading, line_of_sight, mutual_sighting, reading_fr
 from .rotations import ARCSEC
 from .scanplan import ScanPlan, crosshair_plan
 from .stats import chi2_sf
+from .transition import rotation_error
 
 OBS_TYPES = ("sighting", "autocollimation", "star")
 
@@ -808,7 +809,7 @@ def mount_from_two_paths(r1: OpResult, r2a: OpResult, r2b: OpResult,
     # M[cubeK <- mount] columns cancel exactly (-M3 M3^T + M4 M4^T = 0)
     jd = m3 @ j3 - m4 @ j4
     cd = jd @ w @ jd.T
-    d = Rotation.from_matrix(m3 @ m4.T).as_rotvec()
+    d = rotation_error(m4, m3, "dst")  # Log(M3 M4^T)
     try:
         chi2 = float(d @ np.linalg.solve(cd, d))
     except np.linalg.LinAlgError as exc:
@@ -864,7 +865,7 @@ def two_paths_from_solutions(sol1, sol2a, sol2b, *, internal: str = "st1.interna
     # d = M3 e3 - M4 e4 = M3 b - M4 e - M4 ci^T c   (a cancels)
     x = m3 @ cbc @ cim @ m4.T
     cd = m3 @ b_ @ m3.T + m4 @ e_ @ m4.T + m4 @ cim.T @ c_ @ cim @ m4.T - x - x.T
-    d = Rotation.from_matrix(m3 @ m4.T).as_rotvec()
+    d = rotation_error(m4, m3, "dst")  # Log(M3 M4^T)
     try:
         chi2 = float(d @ np.linalg.solve(cd, d))
     except np.linalg.LinAlgError as exc:

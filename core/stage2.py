@@ -49,6 +49,7 @@ from scipy.spatial.transform import Rotation
 from . import obsfile
 from .rotations import ARCSEC, DirectionRoll, direction_roll
 from .stats import chi2_sf
+from .transition import rotation_error
 
 BODY = "body"
 SC_CUBE = "sc.cube"
@@ -472,7 +473,7 @@ def chains(net: Network, body: str = BODY) -> ChainReport:
             res[kind] = _path_result(net, C, [internal] + tail)
         ch = Chain(inst, internal, res["cube"], res["mount"])
         if ch.cube and ch.mount:
-            d = _log(ch.cube.matrix.T @ ch.mount.matrix)
+            d = rotation_error(ch.cube.matrix, ch.mount.matrix)
             jd = ch.mount.jac - ch.cube.jac
             cd = jd @ C @ jd.T
             cd = 0.5 * (cd + cd.T)
@@ -545,9 +546,3 @@ def network_from_sessions(stage1: list[obsfile.Session], stage2: list[obsfile.Se
         for g in stage2_groups(s, interface_arcsec=interface_arcsec):
             net.add(g)
     return net
-
-
-def error_arcsec(estimate: np.ndarray, truth: np.ndarray) -> np.ndarray:
-    """Rotation vector (arcsec, source axes) of ``truth`` relative to ``estimate``:
-    ``truth = estimate @ exp([e]x)``."""
-    return _log(estimate.T @ truth) / ARCSEC

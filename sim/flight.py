@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 from staralign.core.flight import ARCSEC, DEG, MAGIC
+from staralign.core.transition import rotation_error
 
 
 def tracker_sigmas(resolution_arcsec: float, fov_deg: float) -> np.ndarray:
@@ -166,8 +167,7 @@ def score(result: dict, truth: Mapping) -> dict:
                 continue
             m_true = truth.get(e["name"])
             if m_true is not None:
-                d = Rotation.from_matrix(np.asarray(m_true, float)
-                                         @ np.asarray(e["matrix"], float).T).as_rotvec()
+                d = rotation_error(e["matrix"], m_true, "dst")
                 e["truth_error_arcsec"] = (d / ARCSEC).tolist()
                 e["nees"] = float(d @ np.linalg.solve(np.asarray(e["cov_rad2"], float), d))
             m = _NAME.fullmatch(e["name"])

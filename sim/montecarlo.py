@@ -28,21 +28,15 @@ import math
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 from staralign.core import budget as B
 from staralign.core import stage2 as S2
 from staralign.core.rotations import ARCSEC, DEG
 from staralign.core.scanplan import arm_lengths
+from staralign.core.transition import rotation_error
 
 from . import budget_mc
 from . import simulator as sim
 from . import stage2 as S2sim
-
-
-def _err(est: np.ndarray, truth: np.ndarray) -> np.ndarray:
-    """Rotation vector (rad, source axes): ``truth = est @ exp([e]x)``."""
-    return Rotation.from_matrix(est.T @ truth).as_rotvec()
-
 
 SQRT2 = math.sqrt(2.0)
 #: one seat against the instrument's own mount: the paper's 7"/28" for each of two surfaces
@@ -145,8 +139,8 @@ def internal_frame_case(points: int = 14, step_deg: float = 1.0, fov_deg: float 
         tc = sol.transition("st1.internal", "st1.cube")
         pred.append(np.sqrt(np.diag(tr.cov)))
         pred_cube.append(np.sqrt(np.diag(tc.cov)))
-        cube_err.append(_err(tc.matrix, t_cube))
-        return _err(tr.matrix, t_int)
+        cube_err.append(rotation_error(tc.matrix, t_cube))
+        return rotation_error(tr.matrix, t_int)
 
     mc = budget_mc.monte_carlo_internal_frame(run, n_runs, seed=seed)
     ce = np.sqrt(np.mean(np.array(cube_err) ** 2, axis=0)) / ARCSEC
@@ -302,13 +296,13 @@ def chain_study(n_runs: int = 50, seed: int = 0, *, star_sigma: float = 1.0,
                 # one seat (the spacecraft's) lies between the instrument mount and the body
                 rows.append((name, m, _link_cov(net, path, 0.5), sc.transition(frm, S2.BODY)))
             for name, m, c, t in rows:
-                e = _err(m, t)
+                e = rotation_error(m, t)
                 lerrs.setdefault((inst, name), []).append(
                     (e, np.sqrt(np.diag(c)), float(e @ np.linalg.solve(c, e))))
         for ch in rep.chains:
             t = S2sim.truth_chain(sc, ch.instrument)
             for kind, p in (("cube", ch.cube), ("mount", ch.mount)):
-                e = _err(p.matrix, t)
+                e = rotation_error(p.matrix, t)
                 key = (ch.instrument, kind)
                 errs.setdefault(key, []).append(e)
                 preds.setdefault(key, []).append(np.sqrt(np.diag(p.cov)))

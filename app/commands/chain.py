@@ -60,12 +60,12 @@ def _truth(paths):
 
 
 def _link_error(truth, b):
-    from staralign.core import stage2 as S2
+    from staralign.core.transition import rotation_error_arcsec
 
     a, c = b.path[0], b.path[-1]
     if truth is None or a not in truth.attitude or c not in truth.attitude:
         return None
-    return S2.error_arcsec(b.matrix, truth.transition(a, c))
+    return rotation_error_arcsec(b.matrix, truth.transition(a, c))
 
 
 def _v(x, fmt="{:7.2f}") -> str:
@@ -78,6 +78,7 @@ def run(args) -> int:
     from staralign.core.obsfile import ObservationFileError
     from staralign.core.rotations import ARCSEC
     from staralign.core.solver import SolverError
+    from staralign.core.transition import rotation_error_arcsec
     from staralign.sim import stage2 as S2sim
 
     try:
@@ -109,7 +110,7 @@ def run(args) -> int:
         for ch in rep.chains:
             for kind, pr in (("cube", ch.cube), ("mount", ch.mount)):
                 if pr is not None and ch.instrument in truth.instruments:
-                    errors[(ch.instrument, kind)] = S2.error_arcsec(
+                    errors[(ch.instrument, kind)] = rotation_error_arcsec(
                         pr.matrix, S2sim.truth_chain(truth, ch.instrument))
     if args.json:
         out = rep.to_dict()

@@ -13,7 +13,7 @@ Settings (all optional; the defaults are the virtual Stage I stand of
 :mod:`staralign.sim.simulator`) map onto :class:`staralign.core.procedures.StandConfig`;
 ``cube_faces`` / ``bracket_faces`` are ``"THEODOLITE:FACE,..."`` lists. Non-scalar set-up data
 (calibrated face normals, per-theodolite sigmas, the instrument's sigma) come from the *setup*:
-an observation document (``shared/docs/observation-format.md``) or
+an observation document (``docs/observation-format.md``) or
 :class:`staralign.core.obsfile.Session`; explicit sigma settings override it.
 
 ``run(inputs)`` keys: ``observations`` (a list of observation dicts, each with its plan
@@ -30,7 +30,6 @@ from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from typing import Any
 
-import numpy as np
 from staralign.core import procedures as pr
 from staralign.core.frames import FrameGraph
 from staralign.core.pluginapi import OperationResult
@@ -446,9 +445,3 @@ def stage1(**settings) -> Stage1Operation:
     return Stage1Operation("I", settings)
 
 
-def truth_error_arcsec(result_matrix, truth_matrix) -> np.ndarray:
-    """Rotation vector (arcsec, src axes) of ``M_hat.T @ M_true`` (test and report helper)."""
-    from scipy.spatial.transform import Rotation
-
-    m = np.asarray(result_matrix, float).T @ np.asarray(truth_matrix, float)
-    return Rotation.from_matrix(m).as_rotvec() / ARCSEC
