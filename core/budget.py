@@ -1,4 +1,4 @@
-"""Declarative error budgets (``shared/docs/seed-brief.md`` section 6, Tables 3-6 of the paper).
+"""Declarative error budgets (Tables 3-6 of the paper).
 
 A :class:`Budget` is a linked tree of :class:`Result` s. Each result has :class:`Component` s,
 each with a printed sigma (a direction/roll pair, or one value for all axes; arcsec), a count

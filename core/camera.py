@@ -1,6 +1,6 @@
 """Star tracker camera model: detector centroids (pixels) <-> unit star vectors (internal frame).
 
-Internal frame (``shared/docs/seed-brief.md`` section 1): X, Y in the detector plane, Z through
+Internal frame (``docs/conventions.md`` section 1): X, Y in the detector plane, Z through
 the rear nodal point of the lens, right-handed. Pixel axes ``x`` (column) and ``y`` (row) are
 parallel to X and Y; the detector is read so that X x Y points toward the lens. The principal
 point ``(cx, cy)`` (pixels) is the foot of the perpendicular from the rear nodal point to the

@@ -1,6 +1,6 @@
 """Autocollimation on mirror cubes and mirrors: a frame's attitude from observed faces.
 
-Conventions (``shared/docs/observation-format.md``): autocollimation on a reflecting face puts
+Conventions (``docs/conventions.md`` section 7): autocollimation on a reflecting face puts
 the theodolite's line of sight ``s`` along the face normal, looking at the face, so the face's
 outward normal is ``n = -s``. A frame ``F`` (cube, mounting frame realised by mirrors) carries
 calibrated outward normals ``n_F`` written in its own axes (goniometer, known mirror wedge), not

@@ -12,7 +12,7 @@ dropped" (:class:`DeviceDisconnected`) and "it answered with an error code"
 
 Angles are radians inside. A theodolite reading is the circle reading as the instrument reports
 it (``hz`` increasing clockwise seen from above, ``v`` the zenith angle, on circle I or II);
-see ``shared/docs/observation-format.md``.
+see ``docs/conventions.md`` section 6.
 """
 from __future__ import annotations
 

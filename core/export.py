@@ -10,7 +10,7 @@ File naming (``staralign export SESSION --out BASE.json``):
 
 If ``--out`` does not end in ``.json`` the base is the whole name and ``.json`` is appended.
 
-Matrix convention (``shared/docs/seed-brief.md`` section 2): ``M[dst <- src]`` maps coordinates
+Matrix convention (``docs/conventions.md`` sections 2 and 9): ``M[dst <- src]`` maps coordinates
 in ``src`` to ``dst`` (``v_dst = M v_src``); its rows are the ``dst`` axes written in ``src``.
 Quaternion: ``(w, x, y, z)``, scalar first, Hamilton product, unit norm, ``w >= 0``, the one
 whose rotation matrix *is* ``M``: ``v_dst = q v_src q*`` (``scipy`` ``Rotation.from_matrix(M)``).

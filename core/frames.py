@@ -1,7 +1,7 @@
 """The frame graph: every coordinate frame of a spacecraft and every measured transition.
 
 Frames are nodes named by strings (``"st1.internal"``, ``"st1.cube"``, ``"body"``, ``"T1"``...);
-measured transitions are edges. Conventions (``shared/docs/seed-brief.md`` section 2 and
+measured transitions are edges. Conventions (``docs/conventions.md`` sections 2-4 and
 :mod:`staralign.core.rotations`):
 
 * an edge holds ``M = M[dst <- src]``: ``v_dst = M @ v_src``; chains compose right to left;

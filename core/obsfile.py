@@ -1,4 +1,4 @@
-"""Stand observation files, version 1 (``shared/docs/observation-format.md``).
+"""Stand observation files, version 1 (``docs/observation-format.md``).
 
 A typed in-memory model of one measurement session, read from and written to UTF-8 JSON.
 Nothing is half-loaded: :func:`loads` either returns a fully validated :class:`Session` or raises

@@ -1,4 +1,4 @@
-"""Theodolite readings to lines of sight (``shared/docs/observation-format.md``).
+"""Theodolite readings to lines of sight (``docs/conventions.md`` section 6).
 
 Theodolite frame: z up along the vertical axis, x toward the zero of the horizontal circle,
 y completing a right-handed frame. ``hz`` increases clockwise seen from above, ``v`` is the

@@ -1,6 +1,6 @@
 """Units, angle formatting and small rotation helpers used across StarAlign.
 
-Conventions (``shared/docs/seed-brief.md`` section 2): ``M[j <- i]`` maps coordinates in frame i
+Conventions (``docs/conventions.md`` sections 2-3): ``M[j <- i]`` maps coordinates in frame i
 to frame j, its rows are frame j's axes written in frame i. Radians inside; arcseconds and
 degrees-minutes-seconds only at the edges.
 

@@ -1,4 +1,4 @@
-"""The crosshair scan plan of the projection theodolite (seed brief section 4).
+"""The crosshair scan plan of the projection theodolite (``docs/conventions.md`` section 8).
 
 The projection theodolite projects one artificial star into the star tracker; turning it moves
 the star over the field of view. The paper uses 14 to 26 points laid out as a cross with 1 deg

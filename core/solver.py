@@ -1,6 +1,6 @@
 """Maximum-likelihood adjustment of a whole stand session.
 
-Unknowns (conventions: ``shared/docs/observation-format.md``, :mod:`staralign.core.rotations`):
+Unknowns (conventions: ``docs/conventions.md``, :mod:`staralign.core.rotations`):
 
 * the azimuth ``a_T`` of every non-reference theodolite: ``M[stand <- T] = Rz(a_T)`` (all
   theodolites share the true vertical; the stand frame is the reference theodolite's frame);

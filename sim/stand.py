@@ -3,7 +3,7 @@
 Frames: ``T`` the projection theodolite (z up, x to the zero of its horizontal circle), ``int``
 the star tracker's internal frame. The theodolite projects a collimated star along its line of
 sight ``s``; the star tracker sees it along ``M[int <- T] @ (-s)``
-(``shared/docs/observation-format.md``, "Star projection").
+(``docs/conventions.md`` section 7, "Star projection").
 """
 from __future__ import annotations
 

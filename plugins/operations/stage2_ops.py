@@ -1,7 +1,7 @@
 """The Stage II operation plugin (``stage2``) over :mod:`staralign.core.stage2`.
 
-Stage II links the installed instruments to each other and to the body (seed brief section
-5): variant 1 (after mounting) autocollimates the instruments' cubes and the spacecraft cube,
+Stage II links the installed instruments to each other and to the body (the paper's
+Stage II): variant 1 (after mounting) autocollimates the instruments' cubes and the spacecraft cube,
 variant 2 (before mounting) measures seat simulators' cubes; both are ordinary stand sessions
 solved by the session solver. This plugin takes those sessions (and the Stage I sessions or
 results of the instruments) and returns every instrument's ``M[body <- int]`` by the cube path
