@@ -8,13 +8,13 @@ from staralign.core import readings
 from staralign.core import rotations as rot
 
 
-def test_cli_version_and_help():
-    out = subprocess.run([sys.executable, "-m", "staralign", "--version"],
+def test_cli_version_and_help(run_cli):
+    # a real process: the `python -m staralign.app` entry itself
+    out = subprocess.run([sys.executable, "-m", "staralign.app", "--version"],
                          capture_output=True, text=True, check=True).stdout
     assert out.startswith("staralign ")
-    out = subprocess.run([sys.executable, "-m", "staralign", "--help"],
-                         capture_output=True, text=True, check=True).stdout
-    assert "usage: staralign" in out
+    r = run_cli("--help")
+    assert r.code == 0 and "usage: staralign" in r.out
 
 
 DMS_12_34_567 = 12 + 34 / 60 + 56.7 / 3600

@@ -2,8 +2,6 @@
 import copy
 import json
 import math
-import subprocess
-import sys
 
 import pytest
 from staralign.core import budget as B
@@ -263,13 +261,8 @@ def test_monte_carlo_hook_matches_information_matrix():
 SCHEMA = {"table", "item", "variant", "sigma_xy", "sigma_z", "printed_xy", "printed_z", "flag"}
 
 
-def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "staralign", "budget", *args],
-                          capture_output=True, text=True, timeout=120)
-
-
-def test_cli_budget_json_rows_follow_the_issue_schema(rows):
-    r = _cli("--json")
+def test_cli_budget_json_rows_follow_the_issue_schema(rows, run_cli):
+    r = run_cli("budget", "--json")
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert isinstance(out, list) and len(out) == len(rows)
@@ -302,27 +295,27 @@ def test_cli_budget_json_rows_follow_the_issue_schema(rows):
     assert rc["cross"]["exact_over_rule_z"] > 2
 
 
-def test_cli_budget_what_if_and_errors():
-    out2 = json.loads(_cli("--json", "--set", "points=26").stdout)
+def test_cli_budget_what_if_and_errors(run_cli):
+    out2 = json.loads(run_cli("budget", "--json", "--set", "points=26").stdout)
     a = {(r["id"], r["variant"]): r for r in out2}
     assert a[("via_cube", "low")]["model_z"] < a[("via_cube", "low")]["baseline_z"]
     # the comparison with the paper never moves
     assert a[("via_cube", "low")]["sigma_z"] == pytest.approx(sq(10**2 + 11**2), abs=1e-6)
     for args, words in ((("--set", "zz=1"), "zz"), (("--monte-carlo", "1"), "at least 2"),
                         (("--file", "/nonexistent.json"), "nonexistent")):
-        bad = _cli(*args)
+        bad = run_cli("budget", *args)
         assert bad.returncode == 2 and words in bad.stderr and "Traceback" not in bad.stderr
 
 
-def test_cli_budget_help_points_to_the_planner():
-    r = _cli("--help")
+def test_cli_budget_help_points_to_the_planner(run_cli):
+    r = run_cli("budget", "--help")
     assert "staralign plan" in r.stdout and "virtual stand" in r.stdout
-    text = _cli().stdout
+    text = run_cli("budget").stdout
     assert "staralign plan" in text and "10 of 22 printed figures flagged" in text
 
 
-def test_cli_budget_monte_carlo_is_the_virtual_stand():
-    r = _cli("--json", "--monte-carlo", "3", "--set", "points=18")
+def test_cli_budget_monte_carlo_is_the_virtual_stand(run_cli):
+    r = run_cli("budget", "--json", "--monte-carlo", "3", "--set", "points=18")
     assert r.returncode == 0, r.stderr
     out = {(x["id"], x["variant"]): x for x in json.loads(r.stdout)}
     sim = [k for k, x in out.items() if x["mc_xy"] is not None]
@@ -333,5 +326,5 @@ def test_cli_budget_monte_carlo_is_the_virtual_stand():
     assert inf["mc_predicted_z"] > 2 * inf["model_z"]  # solver: the roll rule is optimistic
     assert out[("via_mount", "low")]["mc_nees"] > 0
     assert SCHEMA <= set(inf) and inf["table"] == 5
-    txt = _cli("--monte-carlo", "2").stdout
+    txt = run_cli("budget", "--monte-carlo", "2").stdout
     assert "Monte Carlo on the virtual stand" in txt and "ring on the FOV edge" in txt

@@ -4,8 +4,6 @@ from __future__ import annotations
 import csv
 import importlib.util
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -111,13 +109,12 @@ def test_export_solve_round_trip(scanned, tmp_path, capsys):
     assert ob["q"][0] >= 0
 
 
-def test_staralign_solve_cli_on_the_export_agrees_with_the_store(scanned, tmp_path):
+def test_staralign_solve_cli_on_the_export_agrees_with_the_store(scanned, tmp_path, run_cli):
     if importlib.util.find_spec("staralign.app.commands.solve") is None:
         pytest.skip("`staralign solve` (app/commands/solve.py) not built yet")
     out = tmp_path / "x.json"
     assert cli.main(["export", "1", "--db", str(scanned), "--out", str(out)]) == 0
-    r = subprocess.run([sys.executable, "-m", "staralign", "solve", "--json", str(out)],
-                       capture_output=True, text=True, timeout=60)
+    r = run_cli("solve", "--json", out)
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout.splitlines()[0])
     s = st.open_store(scanned)

@@ -1,8 +1,6 @@
 """Stage III: CSV import, alignment, M[int2 <- int1] with N_eff, gyro link, simulator."""
 import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -293,19 +291,20 @@ def test_gyro_link_from_rate_columns_and_unobservable():
         F.link_gyro(d1, "g", "st1")
 
 
-def test_cli_simulate_and_flight(tmp_path):
+def test_cli_simulate_and_flight(tmp_path, run_cli):
     out = tmp_path / "f.csv"
-    py = [sys.executable, "-m", "staralign"]
-    subprocess.run(py + ["simulate", "stage3", "--out", str(out), "--seed", "7",
-                         "--duration", "900", "--resolution-arcsec", "20", "--fov-deg", "15"],
-                   check=True, capture_output=True)
+    r = run_cli("simulate", "stage3", "--out", out, "--seed", "7", "--duration", "900",
+                "--resolution-arcsec", "20", "--fov-deg", "15")
+    assert r.code == 0, r.err
     assert out.read_text().startswith("# staralign-flight v1")
-    res = json.loads(subprocess.run(py + ["flight", str(out), "--json"], check=True,
-                                    capture_output=True, text=True).stdout)
+    r = run_cli("flight", out, "--json")
+    assert r.code == 0, r.err
+    res = json.loads(r.out)
     p = res["pairs"][0]
     assert p["name"] == "M[st2 <- st1]" and len(p["n_eff"]) == 3 and "nees" in p
-    txt = subprocess.run(py + ["flight", str(out), "--max-gap", "100"], check=True,
-                         capture_output=True, text=True).stdout
+    r = run_cli("flight", out, "--max-gap", "100")
+    assert r.code == 0, r.err
+    txt = r.out
     assert "N_eff" in txt and "st2 0" in txt
     # the output says how the sigma is obtained
     assert "estimated from the autocorrelation" in txt and "small-sample factor" in txt
@@ -314,11 +313,11 @@ def test_cli_simulate_and_flight(tmp_path):
     one = tmp_path / "one.csv"
     one.write_text(_csv(["0,0,0,0,1", "1,0,0,0,1", "2,0,0,0,1"],
                         cols="time,st1.q0,st1.q1,st1.q2,st1.q3"))
-    r = subprocess.run(py + ["flight", str(one)], capture_output=True, text=True)
+    r = run_cli("flight", one)
     assert r.returncode == 2 and "nothing to link" in r.stderr and "Traceback" not in r.stderr
-    r = subprocess.run(py + ["flight", str(tmp_path / "nope.csv")], capture_output=True, text=True)
+    r = run_cli("flight", tmp_path / "nope.csv")
     assert r.returncode == 2 and "nope.csv" in r.stderr
     bad = tmp_path / "bad.csv"
     bad.write_text(_csv([*GOOD[:2], "2,0,0,0,2,0,0,0,1"]))
-    r = subprocess.run(py + ["flight", str(bad)], capture_output=True, text=True)
+    r = run_cli("flight", bad)
     assert r.returncode == 2 and "line 6" in r.stderr

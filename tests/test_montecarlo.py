@@ -1,8 +1,6 @@
 """sim.montecarlo: the virtual stand against the budget rules (small runs; the big table is
 tests/bench/bench_montecarlo.py)."""
 import json
-import subprocess
-import sys
 
 import pytest
 from staralign.core import budget as B
@@ -57,15 +55,12 @@ def test_chain_study_is_calibrated():
     assert 1.8 < st.difference_chi2_mean < 4.5
 
 
-def test_cli_montecarlo_smoke():
-    r = subprocess.run([sys.executable, "-m", "staralign.app.cli", "montecarlo", "--runs", "3",
-                        "--study", "chains", "--json"], capture_output=True, text=True,
-                       timeout=60)
+def test_cli_montecarlo_smoke(run_cli):
+    r = run_cli("montecarlo", "--runs", "3", "--study", "chains", "--json")
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
     assert doc["chains"]["n_runs"] == 3 and len(doc["chains"]["paths"]) == 4
-    r = subprocess.run([sys.executable, "-m", "staralign.app.cli", "montecarlo", "--runs", "1"],
-                       capture_output=True, text=True, timeout=60)
+    r = run_cli("montecarlo", "--runs", "1")
     assert r.returncode == 2
 
 

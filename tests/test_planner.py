@@ -1,8 +1,6 @@
 """Accuracy planner: prediction = Cramer-Rao bound of the planned session, checked against
 actual noisy sessions on the virtual stand solved by the session solver."""
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -57,25 +55,23 @@ def test_invalid_plans_are_refused_clearly():
         planner.predict(planner.ScanPlan(repeats=0))
 
 
-def test_cli_plan_json():
-    out = subprocess.run([sys.executable, "-m", "staralign", "plan", "--points", "18", "--json"],
-                         capture_output=True, text=True, check=True).stdout
-    d = json.loads(out)
+def test_cli_plan_json(run_cli):
+    r = run_cli("plan", "--points", "18", "--json")
+    assert r.code == 0, r.err
+    d = json.loads(r.out)
     assert d["plan"]["points"] == 18 and len(d["sigma_arcsec"]) == 3
-    r = subprocess.run([sys.executable, "-m", "staralign", "plan", "--fov", "2", "--points", "26"],
-                       capture_output=True, text=True)
+    r = run_cli("plan", "--fov", "2", "--points", "26")
     assert r.returncode == 2 and "field of view" in r.stderr and "Traceback" not in r.stderr
 
 
-def test_op2a_prediction_matches_the_scan_that_staralign_runs(tmp_path):
+def test_op2a_prediction_matches_the_scan_that_staralign_runs(tmp_path, run_cli):
     """The default plan is op 2a as `staralign scan --simulated` runs it: the planner's
     prediction must equal the covariance the solver gives for such a stored session."""
     db, out = tmp_path / "s.sqlite", tmp_path / "exp.json"
-    run = [sys.executable, "-m", "staralign"]
-    subprocess.run(run + ["scan", "--simulated", "--db", str(db), "--points", "14",
-                          "--seed", "4"], check=True, capture_output=True, timeout=120)
-    subprocess.run(run + ["export", "1", "--db", str(db), "--out", str(out)], check=True,
-                   capture_output=True, timeout=60)
+    r = run_cli("scan", "--simulated", "--db", db, "--points", "14", "--seed", "4")
+    assert r.code == 0, r.err
+    r = run_cli("export", "1", "--db", db, "--out", out)
+    assert r.code == 0, r.err
     from staralign.core import obsfile
 
     s = obsfile.load(out)

@@ -4,7 +4,6 @@ from __future__ import annotations
 import math
 import shutil
 import subprocess
-import sys
 import unicodedata
 
 import numpy as np
@@ -31,11 +30,11 @@ def _pdftotext(pdf):
     return unicodedata.normalize("NFKC", text)
 
 
-def test_report_pdf_renders_and_contains_the_matrix_angles(scanned, tmp_path, artifacts_dir):
+def test_report_pdf_renders_and_contains_the_matrix_angles(scanned, tmp_path, artifacts_dir,
+                                                           run_cli):
     pdf = tmp_path / "report.pdf"
-    r = subprocess.run([sys.executable, "-m", "staralign", "report", "1", "--db", str(scanned),
-                        "--pdf", str(pdf)], capture_output=True, text=True, timeout=120,
-                       env={**__import__("os").environ, "QT_QPA_PLATFORM": "offscreen"})
+    r = run_cli("report", "1", "--db", scanned, "--pdf", pdf,
+                env={"QT_QPA_PLATFORM": "offscreen"})
     assert r.returncode == 0, r.stderr
     data = pdf.read_bytes()
     assert data.startswith(b"%PDF") and len(data) > 5000

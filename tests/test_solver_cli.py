@@ -9,22 +9,17 @@ from staralign.core import obsfile
 from staralign.sim import simulator as sim
 
 
-def run(*args, **kw):
-    return subprocess.run([sys.executable, "-m", "staralign", *args], capture_output=True,
-                          text=True, **kw)
-
-
-def test_simulate_then_solve_json(tmp_path):
+def test_simulate_then_solve_json(tmp_path, run_cli):
     f = tmp_path / "s.json"
-    p = run("simulate", "stage1", "--points", "14", "--seed", "4", "--star-sigma", "5",
-            "--face-two", "--repeats", "2", "--out", str(f))
+    p = run_cli("simulate", "stage1", "--points", "14", "--seed", "4", "--star-sigma", "5",
+                "--face-two", "--repeats", "2", "--out", str(f))
     assert p.returncode == 0, p.stderr
     s = obsfile.load(f)
     assert sum(o.type == "star" for o in s.observations) == 14 * 2 * 2
     assert s.instruments[0].sigma_arcsec == 5.0 and "truth" in s.extra
     # stdout when no --out, deterministic in the seed
-    a = run("simulate", "stage1", "--points", "14", "--seed", "4", "--star-sigma", "5",
-            "--face-two", "--repeats", "2")
+    a = run_cli("simulate", "stage1", "--points", "14", "--seed", "4", "--star-sigma", "5",
+                "--face-two", "--repeats", "2")
     assert a.stdout == f.read_text()
 
     bad = tmp_path / "bad.json"
@@ -32,7 +27,7 @@ def test_simulate_then_solve_json(tmp_path):
                                "theodolites": [{"id": "T1"}], "observations": [
                                    {"type": "sighting", "theodolite": "T1", "target": "T5",
                                     "hz_deg": 1, "v_deg": 90}]}))
-    p = run("solve", str(bad), str(f), "--json")
+    p = run_cli("solve", str(bad), str(f), "--json")
     assert p.returncode == 2
     assert "observations[0].target: unknown theodolite 'T5'" in p.stderr and str(bad) in p.stderr
     lines = p.stdout.strip().splitlines()
@@ -51,14 +46,14 @@ def test_simulate_then_solve_json(tmp_path):
     assert len(d["residuals"]) == len(s.observations) + 14 * 2 * 2
 
 
-def test_solve_text_report_and_degenerate(tmp_path):
+def test_solve_text_report_and_degenerate(tmp_path, run_cli):
     f = tmp_path / "s.json"
-    assert run("simulate", "stage1", "--points", "14", "--out", str(f)).returncode == 0
+    assert run_cli("simulate", "stage1", "--points", "14", "--out", str(f)).returncode == 0
     s = obsfile.load(f)
     s.observations = [o for o in s.observations if o.type != "star"]
     g = tmp_path / "nostars.json"
     obsfile.dump(s, g)
-    p = run("solve", str(f), str(g))
+    p = run_cli("solve", str(f), str(g))
     assert p.returncode == 2
     assert "M[st1.cube <- st1.internal]" in p.stdout and "direction/roll (boresight Z)" in p.stdout
     assert "°" in p.stdout and "chi2 =" in p.stdout
@@ -66,7 +61,7 @@ def test_solve_text_report_and_degenerate(tmp_path):
     assert "Traceback" not in p.stderr
 
 
-def test_cli_imports_no_qt():
+def test_cli_imports_no_qt(run_cli):
     # my two command modules: no Qt and no scipy until they run
     code = ("import sys, argparse; import staralign.app.commands.solve as a, "
             "staralign.app.commands.simulate_stage1 as b; "
@@ -75,22 +70,22 @@ def test_cli_imports_no_qt():
             "bad = [m for m in sys.modules if m.split('.')[0] in ('PySide6', 'pyqtgraph', "
             "'pyvistaqt', 'scipy')]; assert not bad, bad")
     subprocess.run([sys.executable, "-c", code], check=True)
-    p = run("solve", "--help")
+    p = run_cli("solve", "--help")
     assert p.returncode == 0 and "--json" in p.stdout
-    p = run("simulate", "stage1", "--help")
+    p = run_cli("simulate", "stage1", "--help")
     assert p.returncode == 0 and "--face-two" in p.stdout and "--star-sigma" in p.stdout
 
 
-def test_ops_files_give_ops_3_and_4(tmp_path):
+def test_ops_files_give_ops_3_and_4(tmp_path, run_cli):
     d = tmp_path / "ops"
-    p = run("simulate", "stage1", "--ops", str(d), "--points", "10", "--seed", "5",
-            "--face-two", "--collimation", "T1=20,T2=-15", "--index", "12", "--tilt", "30")
+    p = run_cli("simulate", "stage1", "--ops", str(d), "--points", "10", "--seed", "5",
+                "--face-two", "--collimation", "T1=20,T2=-15", "--index", "12", "--tilt", "30")
     assert p.returncode == 0, p.stderr
     files = [str(d / f"op{k}.json") for k in ("1", "2a", "2b")]
     s1 = obsfile.load(files[0])
     assert s1.meta["op"] == "1" and {f.id for f in s1.frames} == {"bracket.cube", "st1.mount"}
     assert all("tilt_arcsec" in o.extra for o in s1.observations)
-    p = run("solve", *files)
+    p = run_cli("solve", *files)
     assert p.returncode == 0, p.stderr
     out = p.stdout
     assert "== ops 3 and 4: M[st1.mount <- st1.internal]" in out
@@ -98,7 +93,7 @@ def test_ops_files_give_ops_3_and_4(tmp_path):
     assert "difference Log(M3 M4^T) about st1.mount" in out and "consistent with" in out
     assert "two-face check T1" in out and "face angle st1.mount +Y/+Z" in out
     assert "direction/roll (boresight Z)" in out.split("== ops 3 and 4")[1]
-    p = run("solve", *files, "--json")
+    p = run_cli("solve", *files, "--json")
     lines = [json.loads(x) for x in p.stdout.strip().splitlines()]
     assert [x["file"] for x in lines] == files  # one object per file, in order
     assert "ops_3_4" not in lines[0] and "ops_3_4" not in lines[1]
@@ -120,31 +115,31 @@ def test_ops_files_give_ops_3_and_4(tmp_path):
     assert abs(tf["collimation_arcsec"] + 15.0) < 5.0 and tf["pointings"] == 1 + 2
 
 
-def test_simulate_bad_flags_are_clear(tmp_path):
+def test_simulate_bad_flags_are_clear(tmp_path, run_cli):
     for args, msg in ((("--collimation", "T9=3"), "unknown theodolite"),
                       (("--collimation", "oops"), "expected a number or THEODOLITE=ARCSEC"),
                       (("--index", "nan"), "--index must be finite"),
                       (("--tilt", "-1"), "--tilt must be between")):
-        p = run("simulate", "stage1", *args)
+        p = run_cli("simulate", "stage1", *args)
         assert p.returncode == 2 and msg in p.stderr and "Traceback" not in p.stderr, args
     bad = tmp_path / "tilt.json"
-    assert run("simulate", "stage1", "--points", "6", "--tilt", "20", "--out",
-               str(bad)).returncode == 0
+    assert run_cli("simulate", "stage1", "--points", "6", "--tilt", "20", "--out",
+                   str(bad)).returncode == 0
     doc = json.loads(bad.read_text())
     doc["observations"][2]["tilt_arcsec"] = [400.0, 0.0]
     bad.write_text(json.dumps(doc))
-    p = run("solve", str(bad))
+    p = run_cli("solve", str(bad))
     assert p.returncode == 2 and "observations[2].tilt_arcsec: compensator out of range" \
         in p.stderr and "Traceback" not in p.stderr
 
 
-def test_repeats_statistics_and_outlying_repeat(tmp_path):
+def test_repeats_statistics_and_outlying_repeat(tmp_path, run_cli):
     s = sim.simulate_stage1(points=6, seed=3, repeats=3)
     k = next(k for k, o in enumerate(s.observations) if o.type == "sighting" and o.repeat == 1)
     s.observations[k].hz_deg += 40.0 / 3600.0
     f = tmp_path / "rep.json"
     obsfile.dump(s, f)
-    p = run("solve", str(f), "--json")
+    p = run_cli("solve", str(f), "--json")
     d = json.loads(p.stdout)
     reps = d["repeats"]
     assert len(reps) == sum(1 for o in s.observations if o.repeat == 0)
@@ -154,5 +149,5 @@ def test_repeats_statistics_and_outlying_repeat(tmp_path):
     # the mean of the kept repeats is the mean of the other two readings
     others = [s.observations[j].hz_deg for j in bad[0]["observations"] if j != k]
     assert bad[0]["hz_deg"] == pytest.approx(np.mean(others), abs=1e-9)
-    p = run("solve", str(f))
+    p = run_cli("solve", str(f))
     assert f"outlying repeat: observations[{k}]" in p.stdout and "repeats: " in p.stdout

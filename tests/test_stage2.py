@@ -1,8 +1,6 @@
 """Stage II (core.stage2) on the virtual stand: variants 1 and 2 against truth, the cube and
 mount chains, their consistency test with and without a 60" bias, propagation, CLI."""
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -176,12 +174,7 @@ def test_stage1_results_document_round_trip(tmp_path, noisy):
     assert np.allclose(back[0].links[0].matrix, groups[0].links[0].matrix)
 
 
-def run_cli(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "staralign.app.cli", *args], cwd=cwd,
-                          capture_output=True, text=True, timeout=60)
-
-
-def test_cli_simulate_and_chain(tmp_path):
+def test_cli_simulate_and_chain(tmp_path, run_cli):
     r = run_cli("simulate", "stage2", "--variant", "1", "--seed", "3", "--out", "a.json",
                 "--stage1", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
