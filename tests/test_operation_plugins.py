@@ -421,7 +421,7 @@ def test_stage2_without_its_core_module_is_a_loud_failure(monkeypatch):
     reg.load_all()
     rec = reg.get("stage2")
     assert rec.status == "failed" and rec.error.stage == "import"
-    assert "Stage II procedure not available" in rec.error.message
+    assert "staralign.core.stage2" in rec.error.message
     assert "Traceback" in rec.error.traceback
     assert reg.get("stage3").status == "loaded" and reg.get("stage1").status == "loaded"
 

@@ -39,7 +39,7 @@ from staralign.core.pluginapi import (
 )
 
 __all__ = [
-    "OperationError", "OperationUnavailable", "OperationStep", "OperationRun",
+    "OperationError", "OperationStep", "OperationRun",
     "SteppedOperation", "GeneratorRun", "load_manifest", "init_settings", "matrix_key",
     "parse_matrix_key", "result_graph", "drive", "normalise_taken", "match_plan",
     "observation_list", "setup_document",
@@ -48,10 +48,6 @@ __all__ = [
 
 class OperationError(ValueError):
     """Inputs or observations that do not fit the operation (the message says which)."""
-
-
-class OperationUnavailable(RuntimeError):
-    """The procedure behind an operation plugin is not installed or not usable."""
 
 
 @runtime_checkable

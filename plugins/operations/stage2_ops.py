@@ -35,27 +35,17 @@ from collections.abc import Mapping
 from typing import Any
 
 from staralign.core import obsfile
+from staralign.core import stage2 as s2
 from staralign.core.frames import FrameGraph
 from staralign.core.pluginapi import OperationResult
 
 from .base import (
     NoReadings,
     OperationError,
-    OperationUnavailable,
     init_settings,
     load_manifest,
     matrix_key,
 )
-
-try:
-    from staralign.core import stage2 as s2
-except ModuleNotFoundError as exc:
-    if exc.name != "staralign.core.stage2":
-        raise
-    # loading the plugin fails with this reason and its traceback: listed as failed, loudly
-    raise OperationUnavailable(
-        "Stage II procedure not available: staralign.core.stage2 is not installed in this "
-        "StarAlign, so the stage2 operation cannot run") from exc
 
 PLUGIN_ID = "stage2"
 
