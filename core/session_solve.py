@@ -66,9 +66,9 @@ def solve_and_store(store: SessionStore, session_id: int, *, reuse: bool = True)
                "observations": used}
     results = []
     for t in sol.transitions:
-        op = operation_label(kinds, insts, t.frm, t.to)
-        results.append({"operation": op, "src": t.frm, "dst": t.to, "matrix": t.matrix,
-                        "covariance": t.cov, "covariance_axes": "src",
+        op = operation_label(kinds, insts, t.src, t.dst)
+        results.append({"operation": op, "src": t.src, "dst": t.dst, "matrix": t.matrix,
+                        "covariance": t.cov_src, "covariance_axes": "src",
                         "provenance": {"observations": used, "operation": op,
                                        "solver": SOLVER_NAME,
                                        "chi2": sol.chi2, "dof": sol.dof}})

@@ -47,7 +47,8 @@ import numpy as np
 from . import obsfile
 from .camera import from_dict as camera_from_dict
 from .readings import line_of_sight, pointing_key, to_face_one
-from .rotations import ARCSEC, DirectionRoll, direction_roll, rotvec_to_matrix
+from .rotations import ARCSEC, rotvec_to_matrix
+from .transition import Transition
 
 #: a residual is flagged as an outlier when its normalised value exceeds this (w-test)
 OUTLIER_W = 3.5
@@ -75,30 +76,6 @@ class SolverError(ValueError):
 
 
 # --------------------------------------------------------------------------- results
-
-@dataclass
-class Transition:
-    """``matrix = M[to <- frm]``; ``cov`` (rad^2) of the small rotation error in ``cov_axes``
-    (always the ``frm`` frame): ``M_true = matrix @ exp([d]x)``."""
-
-    frm: str
-    to: str
-    matrix: np.ndarray
-    cov: np.ndarray
-    cov_axes: str
-
-    @property
-    def sigma_arcsec(self) -> np.ndarray:
-        return np.sqrt(np.clip(np.diag(self.cov), 0, None)) / ARCSEC
-
-    def direction_roll(self, boresight: int = 2) -> DirectionRoll:
-        return direction_roll(np.sqrt(np.clip(np.diag(self.cov), 0, None)), boresight)
-
-    def to_dict(self) -> dict:
-        return {"from": self.frm, "to": self.to, "matrix": self.matrix.tolist(),
-                "cov_rad2": self.cov.tolist(), "cov_axes": self.cov_axes,
-                "sigma_arcsec": self.sigma_arcsec.tolist()}
-
 
 @dataclass
 class Residual:
@@ -180,7 +157,7 @@ class _State:
         M = Sb.T @ Sa
         J = Pa - M.T @ Pb
         C = J @ self.cov @ J.T
-        return Transition(frm, to, M, 0.5 * (C + C.T), frm)
+        return Transition(frm, to, M, C)  # covariance in frm (src) axes
 
     def apply(self, dg: np.ndarray):
         for t, c in self.th_col.items():
@@ -262,7 +239,7 @@ class Solution:
         for t in self.edges():
             prov = provenance if provenance is not None else {
                 "source": "staralign.core.solver", "chi2": self.chi2, "dof": self.dof}
-            added.append(graph.add_transition(t.frm, t.to, t.matrix, cov=t.cov, axes=t.frm,
+            added.append(graph.add_transition(t.src, t.dst, t.matrix, cov=t.cov, axes=t.axes,
                                               provenance=prov))
         return added
 

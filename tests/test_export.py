@@ -65,7 +65,7 @@ def test_export_solve_round_trip(scanned, tmp_path, capsys):
     assert sol.chi2 == pytest.approx(sol_rec.chi2, rel=1e-9)
     assert len(sol.transitions) == len(stored) >= 1
     for t in sol.transitions:
-        r = stored[(t.frm, t.to)]
+        r = stored[(t.src, t.dst)]
         assert np.allclose(t.matrix, r.matrix, atol=1e-13, rtol=0)
         assert np.allclose(t.cov, r.covariance, rtol=1e-8, atol=1e-24)
     # and the op 2a matrix is the true one within its own sigmas

@@ -75,7 +75,7 @@ def test_op2a_prediction_matches_the_scan_that_staralign_runs(tmp_path, run_cli)
     from staralign.core import obsfile
 
     s = obsfile.load(out)
-    got = solver.solve(s).transition("st1.internal", "st1.cube").sigma_arcsec
+    got = solver.solve(s).transition("st1.internal", "st1.cube").sigma_arcsec()
     pred = planner.predict(planner.ScanPlan(
         points=14, theodolite_sigma_arcsec=s.theodolites[0].sigma_arcsec,
         star_sigma_arcsec=s.instruments[0].sigma_arcsec))

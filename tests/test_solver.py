@@ -20,7 +20,7 @@ def rot_err(M_hat, M_true):
 
 
 def nees(t, truth):
-    e = rot_err(t.matrix, truth.transition(t.frm, t.to))
+    e = rot_err(t.matrix, truth.transition(t.src, t.dst))
     return float(e @ np.linalg.solve(t.cov, e))
 
 
@@ -40,17 +40,17 @@ def truth_of(s):
 
 def test_transitions_match_truth(session, solution):
     truth = truth_of(session)
-    pairs = {(t.frm, t.to) for t in solution.transitions}
+    pairs = {(t.src, t.dst) for t in solution.transitions}
     assert pairs == {("st1.internal", "st1.cube"), ("st1.internal", "bracket.cube"),
                      ("st1.cube", "bracket.cube")}
     for t in solution.transitions:
-        assert t.cov_axes == t.frm
+        assert t.axes == t.src
         assert np.allclose(t.matrix @ t.matrix.T, np.eye(3), atol=1e-12)
         assert nees(t, truth) < 16.3  # chi2(3) 99.9 %
-        err = np.abs(rot_err(t.matrix, truth.transition(t.frm, t.to))) / ARCSEC
-        assert np.all(err < 4 * t.sigma_arcsec + 1e-9), (t.frm, t.to, err, t.sigma_arcsec)
+        err = np.abs(rot_err(t.matrix, truth.transition(t.src, t.dst))) / ARCSEC
+        assert np.all(err < 4 * t.sigma_arcsec() + 1e-9), (t.src, t.dst, err, t.sigma_arcsec())
     # the paper's figures: internal frame by 26 points ~ 1"-3" direction, roll larger
-    dr = solution.transition("st1.internal", "st1.cube").direction_roll(2)
+    dr = solution.transition("st1.internal", "st1.cube").direction_roll("st1.internal")
     assert 1.0 < dr.direction / ARCSEC < 8.0 and dr.roll > 2 * dr.direction
     assert 0.4 < solution.chi2 / solution.dof < 1.8
     assert solution.dof == 2 * (6 + 4 + 2 * 26) - (2 + 9 + 2 * 26 + 2 * 3)
@@ -66,7 +66,7 @@ def test_noise_free_session_is_exact():
     sol = solver.solve(s)
     truth = truth_of(s)
     for t in sol.transitions:
-        assert np.abs(rot_err(t.matrix, truth.transition(t.frm, t.to))).max() < 1e-9
+        assert np.abs(rot_err(t.matrix, truth.transition(t.src, t.dst))).max() < 1e-9
     assert max(max(map(abs, r.arcsec)) for r in sol.residuals) < 1e-5
 
 
@@ -95,7 +95,7 @@ def test_face_two_and_repeats_agree_with_face_one():
     ta = sa.transition("st1.internal", "st1.cube")
     tb = sb.transition("st1.internal", "st1.cube")
     # four times the readings: half the sigma, same truth
-    assert np.allclose(tb.sigma_arcsec, ta.sigma_arcsec / 2, rtol=0.15)
+    assert np.allclose(tb.sigma_arcsec(), ta.sigma_arcsec() / 2, rtol=0.15)
     truth = truth_of(b)
     assert nees(tb, truth) < 16.3
     assert all(r.part in ("theodolite", "tracker") for r in sb.residuals)
@@ -236,11 +236,11 @@ def test_stage_two_layout_two_trackers_and_body_cube():
     s = L.simulate(layout, truth, np.random.default_rng(5))
     assert sum(o.type == "star" and o.instrument == "st2" for o in s.observations) == 14
     sol = solver.solve(obsfile.loads(obsfile.dumps(s)))
-    pairs = {(t.frm, t.to) for t in sol.transitions}
+    pairs = {(t.src, t.dst) for t in sol.transitions}
     assert {("st1.internal", "sc.cube"), ("st2.internal", "sc.cube"),
             ("st1.internal", "st2.internal")} <= pairs
     for t in sol.transitions:
-        assert nees(t, truth) < 16.3, (t.frm, t.to)
+        assert nees(t, truth) < 16.3, (t.src, t.dst)
 
 
 def test_pixel_only_stars_use_camera_model(small):
@@ -266,11 +266,11 @@ def test_frame_graph_export(solution):
     edges = solution.to_frame_graph(g)
     assert len(edges) == len(solution.frames()) - 1
     for t in solution.transitions:
-        gt = g.transition(t.frm, t.to)
+        gt = g.transition(t.src, t.dst)
         assert np.allclose(gt.matrix, t.matrix, atol=1e-12)
         # edges out of the internal frame carry the solver's covariance exactly
-        if t.frm == "st1.internal":
-            assert np.allclose(gt.cov(t.frm), t.cov, rtol=1e-9, atol=1e-20)
+        if t.src == "st1.internal":
+            assert np.allclose(gt.cov(t.src), t.cov, rtol=1e-9, atol=1e-20)
 
 
 def test_json_ready(solution):
@@ -297,7 +297,7 @@ def test_incremental_matches_full_solve():
         assert up.step_arcsec < 60
     ref = solver.solve(full)
     tr = ref.transition("st1.internal", "st1.cube")
-    assert np.abs(rot_err(t.matrix, tr.matrix)).max() / ARCSEC < 0.05 * tr.sigma_arcsec.min()
+    assert np.abs(rot_err(t.matrix, tr.matrix)).max() / ARCSEC < 0.05 * tr.sigma_arcsec().min()
     assert np.allclose(t.cov, tr.cov, rtol=1e-3)
     assert inc.dof == ref.dof and inc.chi2 == pytest.approx(ref.chi2, rel=1e-3)
     assert np.median(times) < 2e-3  # target well under 1 ms; slack for a loaded test machine
@@ -358,7 +358,7 @@ def test_edges_root_at_internal_frame(small):
     s = copy.deepcopy(small)
     s.frames = s.frames[::-1]  # internal frame listed last
     sol = solver.solve(s)
-    assert {(e.frm, e.to) for e in sol.edges()} == {("st1.internal", "st1.cube"),
+    assert {(e.src, e.dst) for e in sol.edges()} == {("st1.internal", "st1.cube"),
                                                     ("st1.internal", "bracket.cube")}
     # the joint covariance reproduces each transition's own
     C = sol.joint_covariance([("st1.internal", "st1.cube"), ("st1.cube", "bracket.cube")])
@@ -415,7 +415,7 @@ def test_collimation_and_index_estimated_exactly_without_noise():
         assert e["collimation_arcsec"] == pytest.approx(C_ERR[t], abs=1e-4)
         assert e["index_arcsec"] == pytest.approx(I_ERR[t], abs=1e-4)
     for t in sol.transitions:
-        assert np.abs(rot_err(t.matrix, truth.transition(t.frm, t.to))).max() / ARCSEC < 1e-3
+        assert np.abs(rot_err(t.matrix, truth.transition(t.src, t.dst))).max() / ARCSEC < 1e-3
     # without the c and i unknowns the same data do not fit: that is what they absorb
     pb = solver._Problem(s)
     assert set(pb.state.ci) == {"T1", "T2", "T3"} and sol.dof == pb.nr - pb.state.ng - 2 * pb.nl
@@ -455,7 +455,7 @@ def test_incremental_with_two_face_points():
     ref = solver.solve(full)
     a, b = inc.transition("st1.internal", "st1.cube"), ref.transition("st1.internal",
                                                                       "st1.cube")
-    assert np.abs(rot_err(a.matrix, b.matrix)).max() / ARCSEC < 0.05 * b.sigma_arcsec.min()
+    assert np.abs(rot_err(a.matrix, b.matrix)).max() / ARCSEC < 0.05 * b.sigma_arcsec().min()
     c = inc.state.ci_col["T3"]
     assert inc.state.c["T3"] / ARCSEC == pytest.approx(
         ref.instrument_errors["T3"]["collimation_arcsec"], abs=0.01)

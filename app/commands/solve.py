@@ -161,17 +161,17 @@ def _report(path: str, session, sol) -> str:
                    f"+/- {c.sigma_arcsec:.1f}\" ({'ok' if c.ok else 'CHECK: beyond 3 sigma'})")
     for t in sol.transitions:
         out.append("")
-        out.append(f"M[{t.to} <- {t.frm}]")
+        out.append(f"M[{t.dst} <- {t.src}]")
         for row in t.matrix:
             out.append("  " + "  ".join(f"{x:+.9f}" for x in row))
         rv = matrix_to_rotvec(t.matrix)
         ang = math.degrees(float((rv @ rv) ** 0.5))
-        out.append(f"  rotation {format_dms(ang)} ; rotation vector in {t.frm} x, y, z: "
+        out.append(f"  rotation {format_dms(ang)} ; rotation vector in {t.src} x, y, z: "
                    + ", ".join(format_dms(math.degrees(a), signed=True) for a in rv))
-        sig = t.sigma_arcsec
-        line = (f"  sigma about {t.frm} x, y, z: " + ", ".join(f"{s:.2f}\"" for s in sig))
-        if kinds.get(t.frm) == "internal":
-            line += f" ; direction/roll (boresight Z) {t.direction_roll(2).as_arcsec_text(1)}"
+        sig = t.sigma_arcsec(t.src)
+        line = (f"  sigma about {t.src} x, y, z: " + ", ".join(f"{s:.2f}\"" for s in sig))
+        if kinds.get(t.src) == "internal":
+            line += f" ; direction/roll (boresight Z) {t.direction_roll(t.src).as_arcsec_text(1)}"
         out.append(line)
     bad = sol.outliers
     out.append("")

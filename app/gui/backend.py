@@ -486,8 +486,8 @@ class ScanSession:
                 t = est.transition(self.internal, f)
             except Exception:
                 continue
-            trans.append(TransitionView(t.frm, t.to, np.asarray(t.matrix), np.asarray(t.cov),
-                                        t.cov_axes, "staralign.core.solver",
+            trans.append(TransitionView(t.src, t.dst, np.asarray(t.matrix), np.asarray(t.cov),
+                                        t.axes, "staralign.core.solver",
                                         main=(f == self.cube)))
         att = {}
         for f in (self.internal, self.cube, *self.theodolites):
