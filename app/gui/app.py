@@ -118,6 +118,7 @@ def make_chooser(args, settings):
     virtual stand; the chosen stand's main window replaces it."""
     import argparse
 
+    from PySide6.QtCore import QCoreApplication
     from PySide6.QtWidgets import QFileDialog
     from staralign.core import stand
 
@@ -136,8 +137,9 @@ def make_chooser(args, settings):
     def open_profile(path: str | None = None):
         if not path:
             path, _ = QFileDialog.getOpenFileName(
-                ch, ch.tr("Open stand profile"), start,
-                ch.tr("Stand profiles (*.json);;All files (*)"))
+                ch, QCoreApplication.translate("StandChooser", "Open stand profile"), start,
+                QCoreApplication.translate("StandChooser",
+                                           "Stand profiles (*.json);;All files (*)"))
         if not path:
             return
         why = check_profile(path)
@@ -149,8 +151,9 @@ def make_chooser(args, settings):
 
     def new_profile(path: str | None = None):
         if not path:
-            path, _ = QFileDialog.getSaveFileName(ch, ch.tr("New stand profile"), start,
-                                                  ch.tr("Stand profiles (*.json)"))
+            path, _ = QFileDialog.getSaveFileName(
+                ch, QCoreApplication.translate("StandChooser", "New stand profile"), start,
+                QCoreApplication.translate("StandChooser", "Stand profiles (*.json)"))
         if not path:
             return
         try:
@@ -159,9 +162,9 @@ def make_chooser(args, settings):
             ch.message.setText(f"{path}: {exc.strerror or exc}")
             return
         ch.message.setStyleSheet("")
-        ch.message.setText(ch.tr("Wrote %1. Fill in your devices and ports (the file says "
-                                 "how), check it with `staralign stand check`, then open "
-                                 "it.").replace("%1", str(path)))
+        ch.message.setText(QCoreApplication.translate(
+            "StandChooser", "Wrote %1. Fill in your devices and ports (the file says how), "
+            "check it with `staralign stand check`, then open it.").replace("%1", str(path)))
         ch.written = str(path)
 
     ch.open_requested.connect(lambda: open_profile())

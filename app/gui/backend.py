@@ -39,10 +39,6 @@ ARCSEC = math.pi / 180.0 / 3600.0
 
 #: the operation the operator workflow runs (a registry id)
 OPERATION = "stage1-op2a"
-#: the operation label stored with the session (as ``core.session_solve.operation_label``)
-OPERATION_LABEL = "stage1.op2a"
-#: ``params.kind`` of a session recorded on a stand profile
-STAND_PARAMS_KIND = "stand-profile"
 #: seconds a device has to answer a connect or a command
 DEVICE_TIMEOUT_S = 5.0
 #: distance (m) at which theodolites without ``position_m`` are drawn
@@ -254,6 +250,7 @@ class Plan:
     step_deg: float
     frames: dict            # reference, projection, instrument, internal, cube
     plan_sim: Any = None    # the virtual stand of the plan (demo only)
+    finisher: Any = None    # the runner's on_finished (default: solve_and_store)
 
 
 class ScanSession:
@@ -275,7 +272,8 @@ class ScanSession:
         else:
             self.plan = backend.plan(int(n_points), self.delay_s)
         self.params = self.plan.params
-        self.n_points = int(self.params.get("points", n_points))
+        self.n_points = int(self.params.get("points")
+                            or self.params.get("settings", {}).get("points") or n_points)
         self.plan_sim = self.plan.plan_sim
         nodes = scanplan.cross_offsets(self.n_points, self.plan.step_deg)
         self.planned = list(self.plan.procedure.steps([]))
@@ -375,8 +373,10 @@ class ScanSession:
         def on_obs(ev):
             on_result(self.accept(ev.step, ev.observation))
 
+        solve = self.plan.finisher or solve_and_store
+
         def finished(store, sid):
-            ids = solve_and_store(store, sid)
+            ids = solve(store, sid)
             self._final_from_store(store, sid)
             return ids
 
@@ -1016,33 +1016,51 @@ class Backend:
                 "theodolites": [t.id for t in self.profile.theodolites]}
 
     def plan(self, n_points: int, delay_s: float = 0.0) -> Plan:
-        """The op 2a plan of ``n_points`` scan points on this stand."""
+        """The op 2a plan of ``n_points`` scan points on this stand; on a real stand the
+        operation and its stored parameters are those of ``staralign scan --stand`` (so
+        ``staralign resume`` continues a session started here, and the other way round)."""
         if self.demo:
             return self._demo_plan(self._demo_params(n_points, delay_s))
-        settings = self._operation_settings({"points": int(n_points)})
-        params = {"kind": STAND_PARAMS_KIND, "stand": self.stand_name,
-                  "stand_file": self.profile_path, "operation": OPERATION,
-                  "settings": settings, "points": int(n_points), "delay": float(delay_s)}
-        return self._stand_plan(params)
+        from staralign.app.commands import scan
+        from staralign.core import stand
+        op, settings = self._stand_operation(points=int(n_points))
+        params = {"kind": scan.STAND_PARAMS_KIND, "op": OPERATION, "settings": settings,
+                  "operation_version": getattr(getattr(op, "manifest", None), "version", ""),
+                  "profile": stand.to_dict(self.profile), "profile_file": self.profile_path,
+                  "timeout_s": self.timeout_s, "delay": float(delay_s)}
+        return self._stand_plan(op, params)
 
-    def _operation_settings(self, override: dict) -> dict:
-        reg = self.registry()
-        man = reg.get(OPERATION).manifest
-        settings = self.profile.operation_settings(OPERATION, man)
-        settings.update(override)
-        return settings
+    def _stand_operation(self, **kw):
+        from staralign.app.commands import scan
+        try:
+            return scan.stand_operation(self.registry(), OPERATION, self.profile, **kw)
+        except scan.Refused as exc:
+            raise ValueError(str(exc)) from None
 
-    def _stand_plan(self, params: dict) -> Plan:
-        op = self.registry().create(params["operation"], params["settings"])
-        return Plan(op, params, self.profile.setup_document(), self.stand_name,
-                    OPERATION_LABEL, float(params["settings"].get("step_deg", 1.0)),
-                    self._frames())
+    def _stand_plan(self, op, params: dict) -> Plan:
+        from staralign.app.commands import scan
+        setup = self.profile.setup_document()
+        return Plan(op, params, setup, self.stand_name, OPERATION,
+                    float(params["settings"].get("step_deg", 1.0)), self._frames(),
+                    finisher=scan.stand_finisher(op, OPERATION, setup))
 
     def _demo_plan(self, params: dict) -> Plan:
         from staralign.sim import virtual as vs
         ps = self._demo_session(params, serial=False)
         return Plan(ps.procedure, params, ps.setup, ps.layout.meta["stand"], vs.SIM_OPERATION,
                     1.0, self._frames(), plan_sim=ps)
+
+    def _same_stand(self, params: dict) -> list[str]:
+        """Why a stored stand session is not this stand's (``[]`` when it is)."""
+        from staralign.app.commands import scan
+        from staralign.core import stand
+        if params.get("kind") != scan.STAND_PARAMS_KIND or params.get("op") != OPERATION:
+            return ["not a stand session of operation " + OPERATION]
+        try:
+            stored = stand.from_dict(params.get("profile"), "the stored stand profile")
+        except stand.StandFormatError as exc:
+            return list(exc.problems)
+        return scan.profile_differences(stored, self.profile)
 
     def plan_of_stored(self, session_id: int) -> Plan:
         """The plan of a stored session, rebuilt from its parameters (resume)."""
@@ -1057,10 +1075,15 @@ class Backend:
             if not params.get("simulated"):
                 raise ValueError(f"session {session_id} was not taken on the virtual stand")
             return self._demo_plan(params)
-        if params.get("kind") != STAND_PARAMS_KIND or params.get("stand") != self.stand_name:
+        diffs = self._same_stand(params)
+        if diffs:
             raise ValueError(f"session {session_id} was not taken on stand "
-                             f"{self.stand_name!r}")
-        return self._stand_plan(params)
+                             f"{self.stand_name!r}: " + "; ".join(diffs))
+        op, _ = self._stand_operation(settings=params.get("settings", {}))
+        if sess.planned_steps is not None and op.total != sess.planned_steps:
+            raise ValueError(f"session {session_id} planned {sess.planned_steps} steps, "
+                             f"{OPERATION} now plans {op.total}; cannot resume")
+        return self._stand_plan(op, params)
 
     def resumable_sessions(self) -> list[tuple[int, str]]:
         """``(id, description)`` of the stored sessions of this stand that are not complete
@@ -1076,8 +1099,7 @@ class Backend:
             out = []
             for s in st.list_sessions():
                 p = s.params or {}
-                mine = (p.get("simulated") if self.demo else
-                        p.get("kind") == STAND_PARAMS_KIND and p.get("stand") == self.stand_name)
+                mine = p.get("simulated") if self.demo else not self._same_stand(p)
                 if mine and s.effective_status != "complete":
                     out.append((s.id, f"{s.id}: {s.n_observations}/{s.planned_steps} steps, "
                                       f"{s.effective_status}"))

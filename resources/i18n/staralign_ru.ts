@@ -4,29 +4,9 @@
 <context>
     <name>BudgetPanel</name>
     <message>
-        <source>Components</source>
-        <translation type="vanished">Составляющие</translation>
-    </message>
-    <message>
-        <source>star direction sigma, arcsec</source>
-        <translation type="vanished">СКО направления на звезду, угл. с</translation>
-    </message>
-    <message>
-        <source>theodolite pointing sigma, arcsec</source>
-        <translation type="vanished">СКО наведения теодолита, угл. с</translation>
-    </message>
-    <message>
         <location filename="../../app/gui/explorer.py" line="231"/>
         <source>scan points</source>
         <translation>точек скана</translation>
-    </message>
-    <message>
-        <source>field of view, deg</source>
-        <translation type="vanished">поле зрения, град</translation>
-    </message>
-    <message>
-        <source>theodolite measurements in the transfer</source>
-        <translation type="vanished">измерений теодолитами в переходе</translation>
     </message>
     <message>
         <location filename="../../app/gui/explorer.py" line="226"/>
@@ -98,82 +78,89 @@
         <source>printed</source>
         <translation>в статье</translation>
     </message>
-    <message>
-        <source>rule</source>
-        <translation type="vanished">правило</translation>
-    </message>
 </context>
 <context>
     <name>DevicesPanel</name>
     <message>
-        <location filename="../../app/gui/panels.py" line="79"/>
+        <location filename="../../app/gui/panels.py" line="91"/>
         <source>device</source>
+        <extracomment>columns of the devices table starting width (px) of the columns holding long texts (full text in the tooltips)</extracomment>
         <translation>прибор</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="79"/>
+        <location filename="../../app/gui/panels.py" line="91"/>
         <source>state</source>
         <translation>состояние</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="80"/>
+        <location filename="../../app/gui/panels.py" line="93"/>
         <source>last reading</source>
         <translation>последний отсчёт</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="80"/>
+        <location filename="../../app/gui/panels.py" line="92"/>
         <source>warning</source>
         <translation>предупреждение</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="88"/>
+        <location filename="../../app/gui/panels.py" line="92"/>
+        <source>identity</source>
+        <translation>идентификация</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="93"/>
+        <source>plugin</source>
+        <translation>модуль</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="108"/>
         <source>Connect all</source>
         <translation>Подключить все</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="89"/>
+        <location filename="../../app/gui/panels.py" line="109"/>
         <source>Connect</source>
         <translation>Подключить</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="90"/>
+        <location filename="../../app/gui/panels.py" line="110"/>
         <source>Disconnect</source>
         <translation>Отключить</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="91"/>
+        <location filename="../../app/gui/panels.py" line="111"/>
         <source>Inject fault</source>
         <translation>Внести сбой</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="92"/>
+        <location filename="../../app/gui/panels.py" line="112"/>
         <source>Simulated stand only: the selected device fails its next reading</source>
         <translation>Только для имитатора стенда: следующий отсчёт выбранного прибора завершится сбоем</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="137"/>
-        <location filename="../../app/gui/panels.py" line="146"/>
+        <location filename="../../app/gui/panels.py" line="169"/>
+        <location filename="../../app/gui/panels.py" line="180"/>
         <source>connected</source>
         <translation>подключён</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="137"/>
-        <location filename="../../app/gui/panels.py" line="146"/>
+        <location filename="../../app/gui/panels.py" line="169"/>
+        <location filename="../../app/gui/panels.py" line="180"/>
         <source>disconnected</source>
         <translation>отключён</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="147"/>
+        <location filename="../../app/gui/panels.py" line="181"/>
         <source>FAULT (not responding)</source>
         <translation>СБОЙ (не отвечает)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="148"/>
+        <location filename="../../app/gui/panels.py" line="182"/>
         <source>connecting...</source>
         <translation>подключение...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="149"/>
+        <location filename="../../app/gui/panels.py" line="183"/>
         <source>disconnecting...</source>
         <translation>отключение...</translation>
     </message>
@@ -289,274 +276,361 @@
 <context>
     <name>MainWindow</name>
     <message>
-        <location filename="../../app/gui/main_window.py" line="134"/>
+        <location filename="../../app/gui/main_window.py" line="135"/>
         <source>StarAlign - simulated stand</source>
         <extracomment>one refresh of labels, log, plots, results and 3D view every REFRESH_MS (5 Hz): all views are repainted together, the 3D view (a native child window, so its GL composition stays inside it) at most once per refresh default dock sizes (a fresh settings file): the Results dock shows this many table rows, the Log dock takes this share of the bottom area&apos;s width (and never less than LOG_MIN_WIDTH px)</extracomment>
         <translation>StarAlign - имитатор стенда</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="143"/>
+        <location filename="../../app/gui/main_window.py" line="136"/>
+        <location filename="../../app/gui/main_window.py" line="293"/>
+        <source>StarAlign - %1</source>
+        <translation>StarAlign - %1</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/main_window.py" line="148"/>
         <source>Loading the plots...</source>
         <translation>Загрузка графиков...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="150"/>
+        <location filename="../../app/gui/main_window.py" line="155"/>
         <source>Operator</source>
         <translation>Оператор</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="152"/>
+        <location filename="../../app/gui/main_window.py" line="157"/>
         <source>Loading the frame explorer...</source>
         <translation>Загрузка обозревателя систем координат...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="154"/>
-        <location filename="../../app/gui/main_window.py" line="307"/>
+        <location filename="../../app/gui/main_window.py" line="159"/>
+        <location filename="../../app/gui/main_window.py" line="326"/>
         <source>Frame explorer</source>
         <translation>Обзор систем координат</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="161"/>
+        <location filename="../../app/gui/main_window.py" line="166"/>
         <source>Devices</source>
         <translation>Приборы</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="162"/>
+        <location filename="../../app/gui/main_window.py" line="167"/>
         <source>Session</source>
         <translation>Сеанс</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="163"/>
+        <location filename="../../app/gui/main_window.py" line="168"/>
         <source>Results</source>
         <translation>Результаты</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="165"/>
+        <location filename="../../app/gui/main_window.py" line="170"/>
         <source>Log</source>
         <translation>Журнал</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="193"/>
+        <location filename="../../app/gui/main_window.py" line="204"/>
         <source>Loading the engine and the views...</source>
         <translation>Загрузка расчётного ядра и видов...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="229"/>
+        <location filename="../../app/gui/main_window.py" line="240"/>
         <source>Connect the devices, then start the scan.</source>
         <translation>Подключите приборы, затем начните скан.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="231"/>
+        <location filename="../../app/gui/main_window.py" line="243"/>
         <source>StarAlign ready on the simulated stand: connect the devices (Devices panel) and press Start scan.</source>
         <translation>StarAlign готов к работе на имитаторе стенда: подключите приборы (панель «Приборы») и нажмите «Начать скан».</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="280"/>
+        <location filename="../../app/gui/main_window.py" line="246"/>
+        <source>StarAlign ready on stand %1: connect the devices (Devices panel) and press Start scan.</source>
+        <translation>StarAlign готов к работе на стенде %1: подключите приборы (панель «Приборы») и нажмите «Начать скан».</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/main_window.py" line="299"/>
         <source>Plots unavailable: %1</source>
         <translation>Графики недоступны: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="299"/>
+        <location filename="../../app/gui/main_window.py" line="318"/>
         <source>Frame explorer unavailable: %1</source>
         <translation>Обозреватель систем координат недоступен: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="323"/>
+        <location filename="../../app/gui/main_window.py" line="342"/>
         <source>plugins: %1</source>
         <translation>модули: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="338"/>
+        <location filename="../../app/gui/main_window.py" line="357"/>
         <source>&amp;Session</source>
         <translation>&amp;Сеанс</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="339"/>
+        <location filename="../../app/gui/main_window.py" line="358"/>
         <source>Start scan</source>
         <translation>Начать скан</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="341"/>
+        <location filename="../../app/gui/main_window.py" line="360"/>
         <source>Pause</source>
         <translation>Пауза</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="342"/>
+        <location filename="../../app/gui/main_window.py" line="361"/>
         <source>Resume</source>
         <translation>Продолжить</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="343"/>
+        <location filename="../../app/gui/main_window.py" line="362"/>
         <source>Abort</source>
         <translation>Прервать</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="344"/>
+        <location filename="../../app/gui/main_window.py" line="363"/>
         <source>Export observation file...</source>
         <translation>Экспорт файла наблюдений...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="351"/>
+        <location filename="../../app/gui/main_window.py" line="370"/>
         <source>Quit</source>
         <translation>Выход</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="355"/>
+        <location filename="../../app/gui/main_window.py" line="374"/>
         <source>&amp;Help</source>
         <translation>&amp;Справка</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="356"/>
-        <source>What is wired to the core</source>
-        <translation>Что подключено к ядру</translation>
+        <location filename="../../app/gui/main_window.py" line="821"/>
+        <source>report: the session is not stored yet</source>
+        <translation>отчёт: сеанс ещё не сохранён</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="362"/>
-        <source>Engine wiring</source>
-        <translation>Подключение к ядру</translation>
-    </message>
-    <message>
-        <source>connecting...</source>
-        <translation type="vanished">подключение...</translation>
-    </message>
-    <message>
-        <source>disconnecting...</source>
-        <translation type="vanished">отключение...</translation>
-    </message>
-    <message>
-        <location filename="../../app/gui/main_window.py" line="439"/>
+        <location filename="../../app/gui/main_window.py" line="464"/>
         <source>%1 connected</source>
         <translation>%1 подключён</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="439"/>
+        <location filename="../../app/gui/main_window.py" line="464"/>
         <source>%1 disconnected</source>
         <translation>%1 отключён</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="459"/>
+        <location filename="../../app/gui/main_window.py" line="494"/>
         <source>simulated fault: no reply from %1 (cable pulled)</source>
         <translation>имитация сбоя: %1 не отвечает (отсоединён кабель)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="461"/>
+        <location filename="../../app/gui/main_window.py" line="496"/>
         <source>fault armed on %1: its next reading fails</source>
         <translation>сбой задан для %1: его следующий отсчёт не удастся</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="591"/>
+        <location filename="../../app/gui/main_window.py" line="662"/>
         <source>scan resumed</source>
         <translation>скан продолжен</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="485"/>
+        <location filename="../../app/gui/main_window.py" line="521"/>
         <source>starting</source>
         <translation>запуск</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="446"/>
+        <location filename="../../app/gui/main_window.py" line="375"/>
+        <location filename="../../app/gui/main_window.py" line="386"/>
+        <source>About this stand</source>
+        <translation>Об этом стенде</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/main_window.py" line="473"/>
         <source>%1: connection failed: %2</source>
         <translation>%1: не удалось подключиться: %2</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="500"/>
+        <location filename="../../app/gui/main_window.py" line="537"/>
         <source>cannot start the scan: %1</source>
         <translation>не удаётся начать сканирование: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="505"/>
+        <location filename="../../app/gui/main_window.py" line="542"/>
         <source>not connected yet: %1; the scan connects them first</source>
         <translation>ещё не подключены: %1; скан сначала подключит их</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="507"/>
+        <location filename="../../app/gui/main_window.py" line="544"/>
         <source>scan started: %1 points</source>
         <translation>скан начат: %1 точек</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="537"/>
+        <location filename="../../app/gui/main_window.py" line="555"/>
+        <source>cannot resume session %1: %2</source>
+        <translation>нельзя продолжить сеанс %1: %2</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/main_window.py" line="559"/>
+        <source>resuming session %1</source>
+        <translation>продолжение сеанса %1</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/main_window.py" line="566"/>
+        <source>cannot list the stored sessions: %1</source>
+        <translation>не удалось получить список сохранённых сеансов: %1</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/main_window.py" line="575"/>
+        <source>operator: %1</source>
+        <translation>оператор: %1</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/main_window.py" line="608"/>
         <source>Paused. Press Resume to continue.</source>
         <translation>Пауза. Нажмите «Продолжить».</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="538"/>
+        <location filename="../../app/gui/main_window.py" line="609"/>
         <source>scan paused</source>
         <translation>скан приостановлен</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="546"/>
+        <location filename="../../app/gui/main_window.py" line="617"/>
         <source>Reconnecting and resuming...</source>
         <translation>Переподключение и продолжение...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="556"/>
+        <location filename="../../app/gui/main_window.py" line="627"/>
         <source>abort requested</source>
         <translation>запрошено прерывание</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="560"/>
+        <location filename="../../app/gui/main_window.py" line="631"/>
         <source>running</source>
         <translation>выполняется</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="573"/>
+        <location filename="../../app/gui/main_window.py" line="644"/>
         <source>step %1 stored (%2): %3</source>
         <translation>шаг %1 сохранён (%2): %3</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="597"/>
+        <location filename="../../app/gui/main_window.py" line="668"/>
         <source>Reading stored: %1. Press Next (F6).</source>
         <translation>Отсчёт сохранён: %1. Нажмите «Далее» (F6).</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="605"/>
+        <location filename="../../app/gui/main_window.py" line="676"/>
         <source>Device fault at step %1: %2. The scan is paused; fix the device (reconnect it if needed) and press Resume: it continues from step %1.</source>
         <translation>Сбой прибора на шаге %1: %2. Скан приостановлен; устраните неисправность (при необходимости переподключите прибор) и нажмите «Продолжить»: скан продолжится с шага %1.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="623"/>
+        <location filename="../../app/gui/main_window.py" line="694"/>
         <source>Scan complete. Results are in the Results panel; export or report them.</source>
         <translation>Скан завершён. Результаты на панели «Результаты»; их можно экспортировать или оформить отчёт.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="626"/>
+        <location filename="../../app/gui/main_window.py" line="697"/>
         <source>scan complete</source>
         <translation>скан завершён</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="633"/>
+        <location filename="../../app/gui/main_window.py" line="704"/>
         <source>Scan interrupted: %1. The session is kept in the store.</source>
         <translation>Скан прерван: %1. Сеанс сохранён в хранилище.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="635"/>
+        <location filename="../../app/gui/main_window.py" line="706"/>
         <source>scan interrupted: %1</source>
         <translation>скан прерван: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="718"/>
+        <location filename="../../app/gui/main_window.py" line="794"/>
         <source>Export observation file</source>
         <translation>Экспорт файла наблюдений</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="728"/>
+        <location filename="../../app/gui/main_window.py" line="804"/>
         <source>exported %1</source>
         <translation>экспортировано: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="735"/>
+        <location filename="../../app/gui/main_window.py" line="811"/>
         <source>Calibration report</source>
         <translation>Протокол калибровки</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="741"/>
-        <source>report: staralign.app.report is not available yet</source>
-        <translation>протокол: модуль staralign.app.report ещё не готов</translation>
-    </message>
-    <message>
-        <location filename="../../app/gui/main_window.py" line="744"/>
+        <location filename="../../app/gui/main_window.py" line="823"/>
         <source>report written: %1</source>
         <translation>протокол записан: %1</translation>
+    </message>
+</context>
+<context>
+    <name>PromptPanel</name>
+    <message>
+        <location filename="../../app/gui/panels.py" line="444"/>
+        <source>Operator action</source>
+        <translation>Действие оператора</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="466"/>
+        <source>e.g. 123 45 06.7 or 123.75186</source>
+        <translation>например, 123 45 06.7 или 123.75186</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="469"/>
+        <source>Hz:</source>
+        <translation>Hz:</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="470"/>
+        <source>V:</source>
+        <translation>V:</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="471"/>
+        <source>Circle:</source>
+        <translation>Круг:</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="478"/>
+        <source>Confirm</source>
+        <translation>Подтвердить</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="479"/>
+        <source>Retake</source>
+        <translation>Повторить</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="480"/>
+        <source>Abort</source>
+        <translation>Прервать</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="495"/>
+        <source>Point %1 and read it: type the reading.</source>
+        <translation>Наведите %1 и снимите отсчёт: введите его.</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="496"/>
+        <source>Point %1, then press Confirm.</source>
+        <translation>Наведите %1, затем нажмите «Подтвердить».</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="498"/>
+        <source>step %1, circle %2, reading %3 of %4</source>
+        <translation>шаг %1, круг %2, отсчёт %3 из %4</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="503"/>
+        <source>Set Hz %1, V %2 (face I)</source>
+        <translation>Установите Hz %1, V %2 (круг I)</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="506"/>
+        <source>, within %1</source>
+        <translation>, с допуском %1</translation>
     </message>
 </context>
 <context>
@@ -739,7 +813,7 @@
         <translation>ст. св. (ожидаемое)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="117"/>
+        <location filename="../../app/gui/plots.py" line="127"/>
         <source>%1 points: sigma %2&quot;/%3&quot;, chi2 %4 / dof %5</source>
         <translation>%1 точек: СКО %2&quot;/%3&quot;, хи-квадрат %4 / ст. св. %5</translation>
     </message>
@@ -747,39 +821,118 @@
 <context>
     <name>SessionPanel</name>
     <message>
-        <location filename="../../app/gui/panels.py" line="328"/>
+        <location filename="../../app/gui/panels.py" line="390"/>
         <source>Store</source>
         <translation>Хранилище</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="328"/>
+        <location filename="../../app/gui/panels.py" line="390"/>
+        <source>Stand</source>
+        <translation>Стенд</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="391"/>
         <source>Session</source>
         <translation>Сеанс</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="329"/>
+        <location filename="../../app/gui/panels.py" line="392"/>
         <source>Operation</source>
         <translation>Операция</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="329"/>
+        <location filename="../../app/gui/panels.py" line="392"/>
         <source>Status</source>
         <translation>Состояние</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="330"/>
+        <location filename="../../app/gui/panels.py" line="393"/>
         <source>Observations</source>
         <translation>Наблюдения</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="331"/>
+        <location filename="../../app/gui/panels.py" line="394"/>
         <source>Started</source>
         <translation>Начат</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="331"/>
-        <source>Engine</source>
-        <translation>Расчёт</translation>
+        <location filename="../../app/gui/panels.py" line="404"/>
+        <source>Resume session</source>
+        <translation>Продолжить сеанс</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="405"/>
+        <source>Refresh</source>
+        <translation>Обновить</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="409"/>
+        <source>Interrupted:</source>
+        <translation>Прерванные:</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="427"/>
+        <source>none</source>
+        <translation>нет</translation>
+    </message>
+</context>
+<context>
+    <name>StandChooser</name>
+    <message>
+        <location filename="../../app/gui/app.py" line="140"/>
+        <source>Open stand profile</source>
+        <extracomment>shipped translations (Qt Linguist .ts sources and compiled .qm) the settings key of the last stand profile opened</extracomment>
+        <translation>Открыть профиль стенда</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/app.py" line="141"/>
+        <source>Stand profiles (*.json);;All files (*)</source>
+        <translation>Профили стендов (*.json);;Все файлы (*)</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/app.py" line="155"/>
+        <source>New stand profile</source>
+        <translation>Новый профиль стенда</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/app.py" line="156"/>
+        <source>Stand profiles (*.json)</source>
+        <translation>Профили стендов (*.json)</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/app.py" line="165"/>
+        <source>Wrote %1. Fill in your devices and ports (the file says how), check it with `staralign stand check`, then open it.</source>
+        <translation>Записан %1. Впишите свои приборы и порты (в файле сказано, как), проверьте его командой `staralign stand check`, затем откройте.</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="566"/>
+        <source>StarAlign - choose a stand</source>
+        <translation>StarAlign - выбор стенда</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="569"/>
+        <source>Which stand?</source>
+        <translation>Какой стенд?</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="575"/>
+        <source>StarAlign works on the stand described by a stand profile (its theodolites, instruments, cubes and the plugins that drive them). Open yours, start one from the template, or try the virtual stand.</source>
+        <translation>StarAlign работает на стенде, описанном профилем стенда (его теодолиты, приборы, кубы и модули, которые ими управляют). Откройте свой профиль, создайте новый по шаблону или попробуйте виртуальный стенд.</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="581"/>
+        <source>Open stand profile...</source>
+        <translation>Открыть профиль стенда...</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="582"/>
+        <source>New from template...</source>
+        <translation>Новый по шаблону...</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="583"/>
+        <source>Virtual stand (demo)</source>
+        <translation>Виртуальный стенд (демо)</translation>
     </message>
 </context>
 <context>
@@ -801,7 +954,7 @@
         <translation>Рассогласования показаны во столько раз крупнее; векторы невязок ещё в 10 раз</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="95"/>
+        <location filename="../../app/gui/view3d.py" line="97"/>
         <source>3D view unavailable: %1</source>
         <translation>3D-вид недоступен: %1</translation>
     </message>
@@ -809,106 +962,102 @@
 <context>
     <name>WizardPanel</name>
     <message>
-        <location filename="../../app/gui/panels.py" line="180"/>
+        <location filename="../../app/gui/panels.py" line="235"/>
         <source>Stage I, operation 2a: M[cube &lt;- internal]</source>
         <translation>Этап I, операция 2а: M[куб &lt;- ВСК]</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="183"/>
+        <location filename="../../app/gui/panels.py" line="238"/>
         <source>Connect the devices, then start the scan.</source>
         <translation>Подключите приборы, затем начните скан.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="196"/>
+        <location filename="../../app/gui/panels.py" line="251"/>
         <source>Point at:</source>
         <translation>Наведение на:</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="197"/>
+        <location filename="../../app/gui/panels.py" line="252"/>
         <source>Face / circle:</source>
         <translation>Грань / круг:</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="198"/>
+        <location filename="../../app/gui/panels.py" line="253"/>
         <source>Repeats:</source>
         <translation>Повторы:</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="203"/>
+        <location filename="../../app/gui/panels.py" line="260"/>
         <source>Take reading (F5)</source>
         <translation>Снять отсчёт (F5)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="204"/>
+        <location filename="../../app/gui/panels.py" line="261"/>
         <source>Next (F6)</source>
         <translation>Далее (F6)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="212"/>
+        <location filename="../../app/gui/panels.py" line="269"/>
         <source> points</source>
         <translation> точек</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="213"/>
+        <location filename="../../app/gui/panels.py" line="270"/>
         <source>Start scan</source>
         <translation>Начать скан</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="214"/>
+        <location filename="../../app/gui/panels.py" line="271"/>
         <source>Pause</source>
         <translation>Пауза</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="215"/>
+        <location filename="../../app/gui/panels.py" line="272"/>
         <source>Resume</source>
         <translation>Продолжить</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="216"/>
+        <location filename="../../app/gui/panels.py" line="273"/>
         <source>Abort</source>
         <translation>Прервать</translation>
     </message>
     <message>
-        <source>%v / %m points</source>
-        <translation type="vanished">%v / %m точек</translation>
-    </message>
-    <message>
-        <location filename="../../app/gui/panels.py" line="246"/>
+        <location filename="../../app/gui/panels.py" line="303"/>
         <source>Step %1 of %2</source>
         <translation>Шаг %1 из %2</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="249"/>
+        <location filename="../../app/gui/panels.py" line="306"/>
         <source>Mutual sighting: point theodolite %1 at the telescope of %2 and read both circles.</source>
         <translation>Взаимное визирование: наведите теодолит %1 на трубу теодолита %2 и снимите отсчёты по обоим кругам.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="252"/>
+        <location filename="../../app/gui/panels.py" line="309"/>
         <source>theodolite %1</source>
         <translation>теодолит %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="255"/>
+        <location filename="../../app/gui/panels.py" line="312"/>
         <source>Autocollimation: with theodolite %1, bring the reflected reticle of face %2 of %3 onto the crosshair and read both circles.</source>
         <translation>Автоколлимация: теодолитом %1 совместите отражённое изображение сетки от грани %2 куба %3 с перекрестием и снимите отсчёты по обоим кругам.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="262"/>
+        <location filename="../../app/gui/panels.py" line="319"/>
         <source>Scan point %1: turn the projection theodolite %2 to the node (%3, %4) deg of the cross; read its circles and the star tracker.</source>
         <translation>Точка скана %1: поверните проекционный теодолит %2 на узел (%3, %4) град креста; снимите отсчёты по кругам и показания звёздного датчика.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="266"/>
+        <location filename="../../app/gui/panels.py" line="323"/>
         <source>star tracker %1, node (%2, %3)</source>
         <translation>звёздный датчик %1, узел (%2, %3)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="288"/>
+        <location filename="../../app/gui/panels.py" line="345"/>
         <source>%1 of %2 points done</source>
         <translation>снято %1 из %2 точек</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="291"/>
+        <location filename="../../app/gui/panels.py" line="348"/>
         <source>%1 of %2 points done, about %3 s left</source>
         <translation>снято %1 из %2 точек, осталось около %3 с</translation>
     </message>
