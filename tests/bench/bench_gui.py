@@ -66,7 +66,7 @@ def bench_scan(points: int = 26, delay: float = 0.1) -> dict:
     from staralign.app.gui.app import build_window
     d = tempfile.mkdtemp(prefix="bench-gui-")
     w = build_window(argparse.Namespace(seed=3, db=f"{d}/d.sqlite", settings=f"{d}/s.ini",
-                                        lang=None, delay=delay))
+                                        lang=None, delay=delay, demo=True))
     stats: dict[str, list[float]] = {"signal_ms": [], "slot_ms": [], "refresh_ms": [],
                                      "render_ms": [], "paint_ms": [], "solve_ms": [],
                                      "late_ms": []}
