@@ -263,11 +263,12 @@ _OBS_KEYS = ("type", "theodolite", "hz_deg", "v_deg", "circle", "frame", "face",
              "instrument", "point", "vector", "pixel", "repeat")
 
 
-def _compensator(c: _Collector, where: str, o: dict, limit: float) -> None:
+def _compensator(c: _Collector, where: str, o: dict, limit: float | None) -> None:
     """The compensator's limit, checked before a reading is accepted (see
     :func:`staralign.core.readings.accept_reading`): a reading taken with the compensator off,
     or with a reported tilt beyond the theodolite's ``compensator_range_arcsec`` (default
-    :data:`COMPENSATOR_LIMIT_ARCSEC`), is refused."""
+    :data:`COMPENSATOR_LIMIT_ARCSEC`), is refused. ``limit`` None: the theodolite's range is
+    itself invalid (reported there), so the tilt is not compared with anything."""
     from .readings import TILT_KEYS, compensator_off, reported_tilt
 
     if compensator_off(o):
@@ -288,7 +289,7 @@ def _compensator(c: _Collector, where: str, o: dict, limit: float) -> None:
     if tilt is None:
         return
     worst = max(abs(float(x)) for x in (tilt if isinstance(tilt, (list, tuple)) else [tilt]))
-    if worst > limit:
+    if limit is not None and worst > limit:
         key = "tilt_arcsec" if "tilt_arcsec" in o else next(
             k for k in TILT_KEYS[1:] if o.get(k) is not None and abs(float(o[k])) == worst)
         c.add(f"{where}.{key}", f"compensator out of range ({worst:.0f}\" > {limit:.0f}\"); "
@@ -316,8 +317,11 @@ def from_dict(doc: Any, source: str | None = None) -> Session:
         c.add("meta", "must be an object")
         meta = {}
 
-    # theodolites
+    # theodolites; an entry with a valid id keeps that id known even when another of its
+    # fields is wrong, so observations naming it do not also report "unknown theodolite"
     theos: list[Theodolite] = []
+    theo_ids: set[str] = set()
+    theo_limit: dict[str, float | None] = {}
     for i, t in enumerate(_list(c, "theodolites", doc.get("theodolites", _MISSING))):
         w = f"theodolites[{i}]"
         if _obj(c, w, t) is None:
@@ -325,22 +329,21 @@ def from_dict(doc: Any, source: str | None = None) -> Session:
         tid = _str(c, f"{w}.id", t.get("id", _MISSING))
         sig = _num(c, f"{w}.sigma_arcsec", t.get("sigma_arcsec", DEFAULT_THEODOLITE_SIGMA),
                    positive=True)
-        if tid is None or sig is None:
+        lim = t.get("compensator_range_arcsec")
+        if lim is not None:
+            lim = _num(c, f"{w}.compensator_range_arcsec", lim, positive=True)
+        if tid is None:
             continue
-        if any(x.id == tid for x in theos):
+        if tid in theo_ids:
             c.add(f"{w}.id", f"duplicate theodolite id {tid!r}")
             continue
-        theos.append(Theodolite(tid, sig, _extra(t, _THEO_KEYS)))
-    if not theos and not any("theodolites" in p for p in c.problems):
+        theo_ids.add(tid)
+        if t.get("compensator_range_arcsec") is not None:
+            theo_limit[tid] = lim
+        if sig is not None:
+            theos.append(Theodolite(tid, sig, _extra(t, _THEO_KEYS)))
+    if not theo_ids and not any("theodolites" in p for p in c.problems):
         c.add("theodolites", "at least one theodolite is needed")
-    theo_ids = {t.id for t in theos}
-    theo_limit: dict[str, float] = {}
-    for t in theos:
-        lim = t.extra.get("compensator_range_arcsec")
-        if lim is not None:
-            x = _num(c, f"theodolites[{t.id!r}].compensator_range_arcsec", lim, positive=True)
-            if x is not None:
-                theo_limit[t.id] = x
 
     reference = doc.get("reference", None)
     if reference is not None:
@@ -352,6 +355,8 @@ def from_dict(doc: Any, source: str | None = None) -> Session:
 
     # frames
     frames: list[Frame] = []
+    frame_ids: set[str] = set()  # every valid id, as for theodolites
+    bad_faces: dict[str, set[str]] = {}  # faces whose normal is reported invalid
     for i, f in enumerate(_list(c, "frames", doc.get("frames", []))):
         w = f"frames[{i}]"
         if _obj(c, w, f) is None:
@@ -368,16 +373,22 @@ def from_dict(doc: Any, source: str | None = None) -> Session:
                 v = _vec(c, f"{w}.faces[{name!r}]", nv, 3, unit=True)
                 if v is not None:
                     faces[name] = v
-        if fid is None or kind is None:
+                elif fid is not None:
+                    bad_faces.setdefault(fid, set()).add(name)
+        if fid is None:
             continue
-        if any(x.id == fid for x in frames):
+        if fid in frame_ids:
             c.add(f"{w}.id", f"duplicate frame id {fid!r}")
             continue
-        frames.append(Frame(fid, kind, faces, _extra(f, _FRAME_KEYS)))
+        frame_ids.add(fid)
+        if kind is not None:
+            frames.append(Frame(fid, kind, faces, _extra(f, _FRAME_KEYS)))
     frame_by_id = {f.id: f for f in frames}
 
     # instruments
     instruments: list[Instrument] = []
+    instr_ids: set[str] = set()  # every valid id, as for theodolites
+    bad_camera: set[str] = set()  # instruments whose camera model is reported invalid
     for i, d in enumerate(_list(c, "instruments", doc.get("instruments", []))):
         w = f"instruments[{i}]"
         if _obj(c, w, d) is None:
@@ -385,7 +396,7 @@ def from_dict(doc: Any, source: str | None = None) -> Session:
         iid = _str(c, f"{w}.id", d.get("id", _MISSING))
         kind = _str(c, f"{w}.kind", d.get("kind", _MISSING))
         fr = _str(c, f"{w}.frame", d.get("frame", _MISSING))
-        if fr is not None and fr not in frame_by_id:
+        if fr is not None and fr not in frame_ids:
             c.add(f"{w}.frame", f"unknown frame {fr!r}")
         sig = _num(c, f"{w}.sigma_arcsec", d.get("sigma_arcsec", 1.0), positive=True)
         fov = _num(c, f"{w}.fov_deg", d.get("fov_deg"), positive=True, required=False)
@@ -401,10 +412,14 @@ def from_dict(doc: Any, source: str | None = None) -> Session:
             except ValueError as exc:
                 c.problems.append(str(exc))
                 cam = None
-        if None in (iid, kind, fr, sig):
+                bad_camera.add(iid)
+        if iid is None:
             continue
-        if any(x.id == iid for x in instruments):
+        if iid in instr_ids:
             c.add(f"{w}.id", f"duplicate instrument id {iid!r}")
+            continue
+        instr_ids.add(iid)
+        if None in (kind, fr, sig):
             continue
         instruments.append(Instrument(iid, kind, fr, sig, fov, res, cam, _extra(d, _INSTR_KEYS)))
     instr_by_id = {x.id: x for x in instruments}
@@ -440,9 +455,11 @@ def from_dict(doc: Any, source: str | None = None) -> Session:
             fr = _str(c, f"{w}.frame", o.get("frame", _MISSING))
             face = _str(c, f"{w}.face", o.get("face", _MISSING))
             if fr is not None:
-                if fr not in frame_by_id:
+                if fr not in frame_ids:
                     c.add(f"{w}.frame", f"unknown frame {fr!r}")
-                elif face is not None and face not in frame_by_id[fr].face_normals():
+                elif (face is not None and fr in frame_by_id
+                      and face not in frame_by_id[fr].face_normals()
+                      and face not in bad_faces.get(fr, ())):
                     c.add(f"{w}.face", f"frame {fr!r} has no face {face!r}"
                           + ("" if frame_by_id[fr].kind == "cube" else
                              " (give its calibrated normal in frames[].faces)"))
@@ -457,7 +474,7 @@ def from_dict(doc: Any, source: str | None = None) -> Session:
             kw.update(target=tg)
         elif typ == "star":
             iid = _str(c, f"{w}.instrument", o.get("instrument", _MISSING))
-            if iid is not None and iid not in instr_by_id:
+            if iid is not None and iid not in instr_ids:
                 c.add(f"{w}.instrument", f"unknown instrument {iid!r}")
             point = o.get("point")
             if point is not None and (isinstance(point, bool) or not isinstance(point, int)):
@@ -471,7 +488,8 @@ def from_dict(doc: Any, source: str | None = None) -> Session:
                 pp = _vec(c, f"{w}.pixel", pix, 2, unit=False)
             if vec is None and pix is None:
                 c.add(w, "a star observation needs 'vector' or 'pixel'")
-            elif vec is None and iid in instr_by_id and instr_by_id[iid].camera is None:
+            elif (vec is None and iid in instr_by_id and iid not in bad_camera
+                  and instr_by_id[iid].camera is None):
                 c.add(f"{w}.pixel", f"instrument {iid!r} has no camera model to turn pixels "
                       "into a direction")
             kw.update(instrument=iid, point=point, vector=vv, pixel=pp)

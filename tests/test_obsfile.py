@@ -193,3 +193,66 @@ def test_compensator_state_checked_on_load():
     s = obsfile.from_dict(doc)
     assert s.observations[0].extra["tilt_arcsec"] == [10.0, 250.0]
     assert obsfile.loads(obsfile.dumps(s)) == s
+
+
+def _many_t2_observations(doc, n=9):
+    """``doc`` with ``n`` more sightings T2 -> T1 (each names T2)."""
+    for k in range(n):
+        doc["observations"].append({"type": "sighting", "theodolite": "T2", "target": "T1",
+                                    "hz_deg": 10.0 + k, "v_deg": 90.0})
+    return doc
+
+
+@pytest.mark.parametrize("field,value,expected", [
+    ("sigma_arcsec", -2.0, "theodolites[1].sigma_arcsec: must be positive, got -2"),
+    ("sigma_arcsec", "3", "theodolites[1].sigma_arcsec: must be a number"),
+    ("compensator_range_arcsec", 0, "theodolites[1].compensator_range_arcsec: must be positive"),
+])
+def test_one_bad_theodolite_field_is_one_problem(field, value, expected):
+    d = _many_t2_observations(copy.deepcopy(DOC))
+    d["theodolites"][1][field] = value
+    d["observations"][-1]["tilt_arcsec"] = 100.0  # within the default range: not reported
+    # T2 is named by its own sighting entries, by observation 1 and as the target of 2
+    assert sum("T2" in (o.get("theodolite"), o.get("target")) for o in d["observations"]) > 9
+    p = problems_of(d)
+    assert len(p) == 1 and p[0].startswith(expected), p
+
+
+def test_compensator_range_named_by_index_like_every_other_field():
+    d = copy.deepcopy(DOC)
+    d["theodolites"][2]["compensator_range_arcsec"] = "wide"
+    p = problems_of(d)
+    assert p == ["theodolites[2].compensator_range_arcsec: must be a number, got \"wide\""]
+
+
+def test_a_theodolite_without_id_still_leaves_its_observations_unknown():
+    # no id: nothing can be known about it, so observations naming T2 are reported
+    d = copy.deepcopy(DOC)
+    del d["theodolites"][1]["id"]
+    p = problems_of(d)
+    assert p[0] == "theodolites[1].id: missing"
+    assert "observations[1].theodolite: unknown theodolite 'T2'" in p
+    assert "observations[2].target: unknown theodolite 'T2'" in p
+
+
+@pytest.mark.parametrize("mutate,expected", [
+    (lambda d: d["frames"][1].update(kind="spaceship"), "frames[1].kind: unknown kind"),
+    (lambda d: d["frames"][1]["faces"].update({"+X": [1, 0.01, 0]}),
+     "frames[1].faces['+X']: must be a unit vector"),
+    (lambda d: d["instruments"][0].update(sigma_arcsec=0),
+     "instruments[0].sigma_arcsec: must be positive"),
+    (lambda d: d["instruments"][0].update(camera={"focal_length_mm": -5.0,
+                                                  "principal_point_px": [512, 512],
+                                                  "pixel_pitch_um": 5.5}),
+     "instruments[0].camera.focal_length_mm"),
+])
+def test_one_bad_frame_or_instrument_field_is_one_problem(mutate, expected):
+    d = copy.deepcopy(DOC)
+    d["observations"][3].pop("vector")  # the star observation is a centroid
+    d["observations"][3]["pixel"] = [512.5, 480.25]
+    d["instruments"][0]["camera"] = {"focal_length_mm": 50.0, "principal_point_px": [512, 512],
+                                     "pixel_pitch_um": 5.5}
+    obsfile.from_dict(d)  # valid as it stands
+    mutate(d)
+    p = problems_of(d)
+    assert len(p) == 1 and p[0].startswith(expected), p
