@@ -43,7 +43,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 from staralign.core.rotations import ARCSEC, DEG
-from staralign.core.transition import rotation_error
+from staralign.core.transition import Transition
 
 MAGIC = "staralign-flight"
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "min": 60.0}
@@ -482,7 +482,8 @@ def effective_sample_size(x: np.ndarray, segments: Sequence[tuple[int, int]] | N
 
 @dataclass
 class Estimate:
-    """A transition ``M[dst <- src]`` from flight data, with covariance in dst axes."""
+    """A transition ``M[dst <- src]`` from flight data, with covariance in dst axes, and the
+    statistics of the samples behind it. :attr:`transition` is the value type."""
 
     src: str
     dst: str
@@ -498,8 +499,16 @@ class Estimate:
     factor: np.ndarray | None = None  #: per axis small-sample factor already in ``cov``
 
     @property
+    def transition(self) -> Transition:
+        """The estimate as a :class:`~staralign.core.transition.Transition`, covariance in
+        ``dst`` axes (``axes == dst``)."""
+        return Transition(self.src, self.dst, self.matrix, self.cov, self.dst,
+                          {"n": self.n, "rejected": self.rejected})
+
+    @property
     def sigma(self) -> np.ndarray:
-        return np.sqrt(np.diag(self.cov))
+        """Per-axis sigma (rad) in dst axes."""
+        return self.transition.sigma(self.dst)
 
     @property
     def sigma_uncorrected(self) -> np.ndarray:
@@ -514,11 +523,10 @@ class Estimate:
 
     def error_vs(self, truth: np.ndarray) -> np.ndarray:
         """Rotation vector d (rad, dst axes) with truth = exp([d]x) @ matrix."""
-        return rotation_error(self.matrix, truth, "dst")
+        return self.transition.error_to(truth, self.dst)
 
     def nees(self, truth: np.ndarray) -> float:
-        d = self.error_vs(truth)
-        return float(d @ np.linalg.solve(self.cov, d))
+        return self.transition.nees(truth)
 
 
 def _factors(stats: Sequence[SampleSize], small_sample: bool) -> np.ndarray:

@@ -92,8 +92,7 @@ class FlightCalibration(NoReadings):
         for what, e in estimates:
             src, dst = e.src + suffix, e.dst + suffix
             key = matrix_key(dst, src)
-            c_src = e.matrix.T @ e.cov @ e.matrix
-            c_src = 0.5 * (c_src + c_src.T)
+            c_src = e.transition.cov_src
             matrices[key] = e.matrix.tolist()
             covs[key] = c_src.tolist()
             prov = {"plugin": self.manifest.id, "plugin_version": self.manifest.version,
