@@ -196,10 +196,6 @@ class CameraModel:
         px = xi * scale[:, None] / self.pitch_mm + np.asarray(self.principal_point_px)
         return px[0] if one else px
 
-    def pixel_angle_rad(self) -> float:
-        """Angle subtended by one pixel at the principal point (rad): ``pitch / f``."""
-        return self.pitch_mm / self.focal_length_mm
-
 
 def from_dict(d: dict, where: str = "camera") -> CameraModel:
     """Module-level alias of :meth:`CameraModel.from_dict`."""

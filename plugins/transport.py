@@ -183,12 +183,6 @@ def _describe(exc: BaseException) -> str:
     return str(exc)
 
 
-def open_transport(port: str, baud: int = 9600, timeout_s: float = 3.0,
-                   line_gap_s: float | None = None) -> SerialTransport:
-    return SerialTransport(TransportSettings(port=port, baud=baud, timeout_s=timeout_s),
-                           line_gap_s).open()
-
-
 # --------------------------------------------------------------------------- request / reply
 
 

@@ -8,8 +8,6 @@ import numpy as np
 import pyqtgraph as pg
 from PySide6.QtWidgets import QLabel, QVBoxLayout, QWidget
 
-from .backend import ARCSEC
-
 #: residual arrows in the field-of-view plot: 1 arcsec is drawn as this many degrees
 ARROW_DEG_PER_ARCSEC = 0.1
 
@@ -128,9 +126,3 @@ class ScanPlots(QWidget):
                                 .replace("%1", str(int(n))).replace("%2", f"{sd:.2f}")
                                 .replace("%3", f"{sr:.2f}").replace("%4", f"{chi2:.1f}")
                                 .replace("%5", str(int(dof))))
-
-
-def rms_residual_arcsec(stars) -> float:
-    r = [np.linalg.norm(s.measured - s.predicted) / ARCSEC for s in stars
-         if s.predicted is not None]
-    return float(np.sqrt(np.mean(np.square(r)))) if r else float("nan")
