@@ -67,7 +67,7 @@ from .readings import accept_reading, line_of_sight, mutual_sighting, reading_fr
 from .rotations import ARCSEC
 from .scanplan import ScanPlan, crosshair_plan
 from .stats import chi2_sf
-from .transition import rotation_error
+from .transition import Transition, rotation_error
 
 OBS_TYPES = ("sighting", "autocollimation", "star")
 
@@ -443,24 +443,9 @@ def _jacobian(fn: Callable[[list[_Meas]], dict[str, np.ndarray]], meas: list[_Me
 # --------------------------------------------------------------------------- results
 
 @dataclass
-class Result:
-    """One transition ``matrix = M[dst <- src]``; ``cov_src`` in src axes (rad^2)."""
-
-    name: str
-    dst: str
-    src: str
-    matrix: np.ndarray
-    cov_src: np.ndarray
-
-    @property
-    def sigma_arcsec(self) -> np.ndarray:
-        return np.sqrt(np.clip(np.diag(self.cov_src), 0.0, None)) / ARCSEC
-
-
-@dataclass
 class OpResult:
     op: str
-    results: dict[str, Result]
+    results: dict[str, Transition]  #: covariance in src axes, provenance name
     observation_indices: list[int]
     checks: dict = field(default_factory=dict)
     edges: list = field(default_factory=list)
@@ -470,7 +455,7 @@ class OpResult:
     jac: dict = field(default_factory=dict, repr=False)
     sig: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
 
-    def __getitem__(self, name: str) -> Result:
+    def __getitem__(self, name: str) -> Transition:
         return self.results[name]
 
 
@@ -587,7 +572,7 @@ class Procedure:
         for k, m in mats.items():
             cov = jac[k] @ np.diag(sig ** 2) @ jac[k].T
             dst, src = names[k]
-            res[k] = Result(k, dst, src, m, 0.5 * (cov + cov.T))
+            res[k] = Transition(src, dst, m, cov, provenance={"name": k})
         out = OpResult(self.op, res, [m.index for m in meas], self._checks(meas), [], meas, cfg,
                        jac, sig)
         if graph is not None:
@@ -740,7 +725,7 @@ def add_to_graph(res: OpResult, graph, kind: str = "measured") -> list:
     for r in res.results.values():
         edges.append(graph.add_transition(
             r.src, r.dst, r.matrix, cov=r.cov_src, axes=r.src,
-            provenance={"op": res.op, "kind": kind, "transition": r.name,
+            provenance={"op": res.op, "kind": kind, "transition": r.provenance["name"],
                         "observations": list(res.observation_indices)}))
     res.edges.extend(edges)
     return edges
@@ -752,8 +737,8 @@ def add_to_graph(res: OpResult, graph, kind: str = "measured") -> list:
 class TwoPathCheck:
     """``M[mount <- int]`` by ops 3 and 4 and the test of their difference."""
 
-    op3: Result
-    op4: Result
+    op3: Transition
+    op4: Transition
     difference_rad: np.ndarray   #: Log(M3 @ M4.T), mount axes
     cov_difference: np.ndarray   #: its covariance (mount axes), correlations included
     chi2: float
@@ -816,8 +801,8 @@ def mount_from_two_paths(r1: OpResult, r2a: OpResult, r2b: OpResult,
         raise ProcedureError("the covariance of the op 3 / op 4 difference is singular") from exc
     cfg1, cfg2b = r1.config, r2b.config
     mount, internal = cfg1.mount, cfg2b.internal
-    out = TwoPathCheck(Result("op3", mount, internal, m3, 0.5 * (c3 + c3.T)),
-                       Result("op4", mount, internal, m4, 0.5 * (c4 + c4.T)),
+    out = TwoPathCheck(Transition(internal, mount, m3, c3, provenance={"name": "op3"}),
+                       Transition(internal, mount, m4, c4, provenance={"name": "op4"}),
                        d, 0.5 * (cd + cd.T), chi2, 3, float(chi2_sf(chi2, 3)))
     if graph is not None:
         idx1 = list(r1.observation_indices)
@@ -870,8 +855,8 @@ def two_paths_from_solutions(sol1, sol2a, sol2b, *, internal: str = "st1.interna
         chi2 = float(d @ np.linalg.solve(cd, d))
     except np.linalg.LinAlgError as exc:
         raise ProcedureError("the covariance of the op 3 / op 4 difference is singular") from exc
-    return TwoPathCheck(Result("op3", mount, internal, m3, 0.5 * (c3 + c3.T)),
-                        Result("op4", mount, internal, m4, 0.5 * (c4 + c4.T)),
+    return TwoPathCheck(Transition(internal, mount, m3, c3, provenance={"name": "op3"}),
+                        Transition(internal, mount, m4, c4, provenance={"name": "op4"}),
                         d, 0.5 * (cd + cd.T), chi2, 3, float(chi2_sf(chi2, 3)))
 
 

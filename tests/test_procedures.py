@@ -68,7 +68,7 @@ def test_noise_free_session_recovers_truth_exactly(stand0):
     r = {op: pr.drive(pr.PROCEDURES[op](cfg), take, graph=g) for op in ("1", "2a", "2b")}
     for res in r.values():
         for x in res.results.values():
-            assert np.max(np.abs(err_arcsec(truth, x))) < 1e-6, x.name
+            assert np.max(np.abs(err_arcsec(truth, x))) < 1e-6, x.provenance["name"]
     chk = pr.mount_from_two_paths(r["1"], r["2a"], r["2b"])
     assert chk.angle_arcsec < 1e-6 and chk.consistent
     assert np.max(np.abs(err_arcsec(truth, chk.op3))) < 1e-6

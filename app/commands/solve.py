@@ -83,9 +83,9 @@ def _two_path_dict(d: dict) -> dict:
     c = d["check"]
     out.update({
         "op3": {"matrix": c.op3.matrix.tolist(), "cov_rad2": c.op3.cov_src.tolist(),
-                "cov_axes": d["internal"], "sigma_arcsec": c.op3.sigma_arcsec.tolist()},
+                "cov_axes": d["internal"], "sigma_arcsec": c.op3.sigma_arcsec().tolist()},
         "op4": {"matrix": c.op4.matrix.tolist(), "cov_rad2": c.op4.cov_src.tolist(),
-                "cov_axes": d["internal"], "sigma_arcsec": c.op4.sigma_arcsec.tolist()},
+                "cov_axes": d["internal"], "sigma_arcsec": c.op4.sigma_arcsec().tolist()},
         "difference_arcsec": c.difference_arcsec.tolist(), "difference_axes": d["mount"],
         "difference_sigma_arcsec": [float(x) for x in
                                     (c.cov_difference.diagonal().clip(0) ** 0.5) / ARCSEC],

@@ -190,8 +190,8 @@ def _two_path_json(chk: pr.TwoPathCheck) -> dict:
     return {"difference_arcsec": [float(x) for x in chk.difference_arcsec],
             "angle_arcsec": chk.angle_arcsec, "chi2": chk.chi2, "dof": chk.dof,
             "p_value": chk.p_value, "consistent": chk.consistent,
-            "sigma_op3_arcsec": [float(x) for x in chk.op3.sigma_arcsec],
-            "sigma_op4_arcsec": [float(x) for x in chk.op4.sigma_arcsec]}
+            "sigma_op3_arcsec": [float(x) for x in chk.op3.sigma_arcsec()],
+            "sigma_op4_arcsec": [float(x) for x in chk.op4.sigma_arcsec()]}
 
 
 class _Stage1Base:
@@ -242,16 +242,17 @@ class _Stage1Base:
         edges, transitions, warnings = [], [], []
         for op, res in results.items():
             for r in res.results.values():
+                name = r.provenance["name"]
                 key = matrix_key(r.dst, r.src)
                 matrices[key] = r.matrix.tolist()
                 covs[key] = r.cov_src.tolist()
                 e = g.add_transition(r.src, r.dst, r.matrix, cov=r.cov_src, axes=r.src,
-                                     provenance=self._provenance(op, "measured", r.name,
+                                     provenance=self._provenance(op, "measured", name,
                                                                  res.observation_indices))
                 edges.append(e.id)
-                transitions.append({"key": key, "op": op, "name": r.name, "src": r.src,
+                transitions.append({"key": key, "op": op, "name": name, "src": r.src,
                                     "dst": r.dst,
-                                    "sigma_arcsec": [float(x) for x in r.sigma_arcsec]})
+                                    "sigma_arcsec": [float(x) for x in r.sigma_arcsec()]})
             warnings += _warnings(op, res, cfg)
         report: dict[str, Any] = {
             "operation": self.manifest.id, "stage": "I", "ops": list(results),
