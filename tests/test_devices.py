@@ -1,7 +1,6 @@
 """Star tracker STL/1, manual theodolite, coupled simulators, device CLI."""
 import json
 import math
-import subprocess
 import sys
 import threading
 
@@ -207,12 +206,7 @@ def test_execute_dispatches_typed_commands():
 
 # --------------------------------------------------------------------------- CLI
 
-def run_cli(*args, stdin=None):
-    return subprocess.run([sys.executable, "-m", "staralign", *args], capture_output=True,
-                          text=True, timeout=60, input=stdin)
-
-
-def test_cli_star_tracker_and_manual():
+def test_cli_star_tracker_and_manual(run_cli):
     with start_sim_devices() as sims:
         out = run_cli("device", "read", "serial-star-tracker", "--port", sims.star_tracker.url,
                       "--json")

@@ -1,8 +1,6 @@
 """GeoCOM driver: command/reply transcripts, return codes, and faults over a loopback line."""
 import json
 import math
-import subprocess
-import sys
 import time
 
 import pytest
@@ -243,12 +241,7 @@ def test_loopback_disconnect_mid_read(sim):
 
 # --------------------------------------------------------------------------- CLI
 
-def run_cli(*args, stdin=None):
-    return subprocess.run([sys.executable, "-m", "staralign", *args], capture_output=True,
-                          text=True, timeout=60, input=stdin)
-
-
-def test_cli_device_read_json_over_loopback(sim):
+def test_cli_device_read_json_over_loopback(sim, run_cli):
     sim.stand.point(33.5, 85.25)
     sim.theodolite.faults.none().none().code(1284)  # connect, incline switch, angles
     out = run_cli("device", "read", "leica-geocom", "--port", sim.theodolite.url,
@@ -273,7 +266,7 @@ def test_cli_device_read_json_over_loopback(sim):
 @pytest.mark.parametrize("fault,code,text", [
     ("drop", 3, "no reply"), ("garbage", 3, "garbled"), ("code", 3, "1290"),
     ("disconnect", 3, "disconnected"), ("refused", 3, "cannot open")])
-def test_cli_device_errors_are_one_line(sim, fault, code, text):
+def test_cli_device_errors_are_one_line(sim, fault, code, text, run_cli):
     f = sim.theodolite.faults
     port = sim.theodolite.url
     if fault == "drop":

@@ -566,20 +566,19 @@ def test_a_vendor_operation_plugin_is_discovered_and_runnable(vendor):
 
 # --------------------------------------------------------------------------- simulate devices
 
-def test_cli_simulate_devices_serves_the_coupled_instruments():
+def test_cli_simulate_devices_serves_the_coupled_instruments(run_cli):
     from staralign.core.devices import ReadAngles, ReadStars
     from staralign.plugins.leica_geocom.driver import LeicaGeoCOMTheodolite
     from staralign.plugins.serial_star_tracker.driver import SerialStarTracker
 
-    helptext = subprocess.run([sys.executable, "-m", "staralign", "simulate", "--help"],
-                              capture_output=True, text=True, timeout=60).stdout
+    helptext = run_cli("simulate", "--help").out
     assert "devices" in helptext
     # SIGINT default in the child even when this runs as a background job (which ignores it)
     restore = None if sys.platform == "win32" else (
         lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    p = subprocess.Popen([sys.executable, "-m", "staralign", "simulate", "devices", "--json",
-                          "--seconds", "60"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                         text=True, preexec_fn=restore)
+    p = subprocess.Popen([sys.executable, "-m", "staralign.app", "simulate", "devices",
+                          "--json", "--seconds", "60"], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, preexec_fn=restore)
     try:
         urls = json.loads(p.stdout.readline())
         th = LeicaGeoCOMTheodolite(urls["theodolite"]["url"], timeout_s=5.0)
@@ -598,7 +597,5 @@ def test_cli_simulate_devices_serves_the_coupled_instruments():
         p.send_signal(signal.SIGINT)
         rc = p.wait(timeout=20)
     assert rc == 0, p.stderr.read()
-    bad = subprocess.run([sys.executable, "-m", "staralign", "simulate", "devices",
-                          "--theodolite-port", "70000"], capture_output=True, text=True,
-                         timeout=60)
+    bad = run_cli("simulate", "devices", "--theodolite-port", "70000")
     assert bad.returncode == 2 and "0..65535" in bad.stderr

@@ -7,6 +7,7 @@ import sys
 
 import numpy as np
 import pytest
+from cli_helpers import capture_cli
 from staralign.app.commands import plugins as cmd
 from staralign.core import devices as dv
 from staralign.core import pluginapi as pa
@@ -14,8 +15,9 @@ from staralign.core.rotations import ARCSEC, rotvec_to_matrix
 from staralign.plugins import testing as kit
 
 
-def run_cli(*args, env=None, cwd=None):
-    return subprocess.run([sys.executable, "-m", "staralign", *args], capture_output=True,
+def spawn_cli(*args, env=None, cwd=None):
+    """``staralign ARGS`` in a new process (for another set of installed distributions)."""
+    return subprocess.run([sys.executable, "-m", "staralign.app", *args], capture_output=True,
                           text=True, timeout=60, env=env, cwd=cwd)
 
 
@@ -24,7 +26,7 @@ def generated(tmp_path_factory):
     """Both kinds generated once through the CLI (shared by the tests of this module)."""
     out = tmp_path_factory.mktemp("gen")
     for name, kind in (("Acme DT5", "device"), ("acme-mean", "operation")):
-        r = run_cli("plugins", "new", name, "--kind", kind, "--out", str(out))
+        r = capture_cli("plugins", "new", name, "--kind", kind, "--out", str(out))
         assert r.returncode == 0, r.stderr
         assert "created" in r.stdout
     return out
@@ -51,7 +53,7 @@ def test_names_are_derived_and_checked():
         cmd.plugin_names("acme", 'say "hi"')
 
 
-def test_refuses_shadowing_names_and_non_empty_targets(tmp_path, generated):
+def test_refuses_shadowing_names_and_non_empty_targets(tmp_path, generated, run_cli):
     with pytest.raises(cmd.TemplateError, match="already importable"):
         cmd.new_plugin_package("json", "device", tmp_path)  # would shadow the stdlib
     r = run_cli("plugins", "new", "Acme DT5", "--out", str(generated))
@@ -182,7 +184,7 @@ def test_pip_installed_packages_are_discovered_and_usable(generated, tmp_path):
     except kit.PackageIndexUnavailable as exc:
         pytest.skip(f"package index unreachable, cannot build the generated packages: {exc}")
     env = dict(os.environ, PYTHONPATH=str(target))
-    out = run_cli("plugins", "--json", env=env, cwd=tmp_path)
+    out = spawn_cli("plugins", "--json", env=env, cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     doc = {p["id"]: p for p in json.loads(out.stdout)["plugins"]}
     dev, op = doc["acme-dt5"], doc["acme-mean"]
@@ -201,8 +203,8 @@ def test_pip_installed_packages_are_discovered_and_usable(generated, tmp_path):
                 b"ANG?": b"ANG,123.25,88.5,2,1\r\n"}.get(line, b"ERR,1,unknown\r\n")
 
     with PtyServer(instrument) as tty:
-        out = run_cli("device", "read", "acme-dt5", "--port", tty.url, "--json", env=env,
-                      cwd=tmp_path)
+        out = spawn_cli("device", "read", "acme-dt5", "--port", tty.url, "--json", env=env,
+                        cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     rd = json.loads(out.stdout)
     assert rd["hz_deg"] == pytest.approx(123.25, abs=1e-12)

@@ -19,11 +19,6 @@ from staralign.core.readings import line_of_sight
 from staralign.sim import virtual as vs
 
 
-def _run(*args, timeout=60):
-    return subprocess.run([sys.executable, "-m", "staralign", *args], capture_output=True,
-                          text=True, timeout=timeout)
-
-
 def _sha(p):
     return hashlib.sha256(open(p, "rb").read()).hexdigest()
 
@@ -46,24 +41,17 @@ def _bad_files(tmp_path):
     return [rnd, txt, foreign, trunc]
 
 
-def test_commands_refuse_foreign_and_damaged_files_without_traceback(tmp_path, capsys):
+def test_commands_refuse_foreign_and_damaged_files_without_traceback(tmp_path, run_cli):
     files = _bad_files(tmp_path)
     for f in files:
         before = _sha(f)
-        for k, args in enumerate((["scan", "--simulated", "--db", str(f), "--points", "5"],
-                                  ["sessions", "--db", str(f)],
-                                  ["resume", "1", "--db", str(f)],
-                                  ["export", "1", "--db", str(f), "--out",
-                                   str(tmp_path / "x.json")],
-                                  ["report", "1", "--db", str(f), "--pdf",
-                                   str(tmp_path / "x.pdf")])):
-            if k == 0:  # a real process: exit code and stderr as the operator sees them
-                r = _run(*args)
-                code, err = r.returncode, r.stderr
-            else:  # in-process (faster): an escaping exception would fail the test
-                capsys.readouterr()
-                code = cli.main(args)
-                err = capsys.readouterr().err
+        for args in (["scan", "--simulated", "--db", str(f), "--points", "5"],
+                     ["sessions", "--db", str(f)],
+                     ["resume", "1", "--db", str(f)],
+                     ["export", "1", "--db", str(f), "--out", str(tmp_path / "x.json")],
+                     ["report", "1", "--db", str(f), "--pdf", str(tmp_path / "x.pdf")]):
+            # in process: an escaping exception (a traceback in a real process) fails the test
+            code, _, err = run_cli(*args)
             assert code == 2, (f, args, err)
             assert "Traceback" not in err
             lines = err.strip().splitlines()
@@ -74,10 +62,10 @@ def test_commands_refuse_foreign_and_damaged_files_without_traceback(tmp_path, c
         assert not (tmp_path / "x.json").exists() and not (tmp_path / "x.pdf").exists()
 
 
-def test_sessions_lists_status_and_counts_and_resume_completes(tmp_path):
+def test_sessions_lists_status_and_counts_and_resume_completes(tmp_path, run_cli):
     db = tmp_path / "s.db"
-    proc = subprocess.Popen([sys.executable, "-m", "staralign", "scan", "--simulated", "--db",
-                             str(db), "--points", "6", "--delay", "0.2", "--json-lines"],
+    proc = subprocess.Popen([sys.executable, "-m", "staralign.app", "scan", "--simulated",
+                             "--db", str(db), "--points", "6", "--delay", "0.2", "--json-lines"],
                             stdout=subprocess.PIPE, text=True)
     lines = []
     for line in proc.stdout:
@@ -86,24 +74,24 @@ def test_sessions_lists_status_and_counts_and_resume_completes(tmp_path):
             break
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait(10)
-    r = _run("sessions", "--db", str(db), "--json")
+    r = run_cli("sessions", "--db", str(db), "--json")
     assert r.returncode == 0, r.stderr
     (s,) = json.loads(r.stdout)
     n = s["planned_steps"]
     assert s["status"] == "interrupted" and n == 6 + 6
     assert s["status_note"] == f"process {proc.pid} has ended"
     assert 3 <= s["observations"] < n and s["results"] == 0
-    r = _run("sessions", "--db", str(db))
+    r = run_cli("sessions", "--db", str(db))
     assert "interrupted" in r.stdout and f"{s['observations']}/{n}" in r.stdout
-    r = _run("resume", "1", "--db", str(db), "--delay", "0", "--json-lines")
+    r = run_cli("resume", "1", "--db", str(db), "--delay", "0", "--json-lines")
     assert r.returncode == 0, r.stderr
     out = [json.loads(x) for x in r.stdout.splitlines()]
     steps = [x["step"] for x in out if "step" in x]
     assert steps == list(range(s["observations"], n))
     assert out[-1]["summary"]["status"] == "complete"
-    (s2,) = json.loads(_run("sessions", "--db", str(db), "--json").stdout)
+    (s2,) = json.loads(run_cli("sessions", "--db", str(db), "--json").stdout)
     assert s2["status"] == "complete" and s2["observations"] == n and s2["results"] >= 1
-    r = _run("resume", "1", "--db", str(db))
+    r = run_cli("resume", "1", "--db", str(db))
     assert r.returncode == 2 and "already complete" in r.stderr
 
 

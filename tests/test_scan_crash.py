@@ -27,8 +27,8 @@ SEED = 11
 
 
 def _spawn(args):
-    return subprocess.Popen([sys.executable, "-m", "staralign", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, bufsize=1)
+    return subprocess.Popen([sys.executable, "-m", "staralign.app", *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, bufsize=1)
 
 
 class Reader(threading.Thread):
@@ -84,7 +84,7 @@ def _reference_observations(tmp_path):
 
 
 @pytest.mark.timeout(120)
-def test_sigkill_at_random_moments_loses_nothing_and_resume_completes(tmp_path):
+def test_sigkill_at_random_moments_loses_nothing_and_resume_completes(tmp_path, run_cli):
     t_start = time.monotonic()
     rng = random.Random(20261214)
     db = tmp_path / "crash.db"
@@ -143,9 +143,7 @@ def test_sigkill_at_random_moments_loses_nothing_and_resume_completes(tmp_path):
     # at least some kills happened in mid-scan, after some but not all observations
     assert sum(0 < k < planned for k in kill_steps) >= 4, kill_steps
     if session_id is not None:
-        r = subprocess.run([sys.executable, "-m", "staralign", "resume", str(session_id),
-                            "--db", str(db), "--json-lines"], capture_output=True, text=True,
-                           timeout=60)
+        r = run_cli("resume", session_id, "--db", db, "--json-lines")
         assert r.returncode == 0, r.stderr
         lines = [json.loads(x) for x in r.stdout.splitlines() if x.strip()]
         acked_all += [d for d in lines if "step" in d]
@@ -162,7 +160,8 @@ def test_sigkill_at_random_moments_loses_nothing_and_resume_completes(tmp_path):
     assert time.monotonic() - t_start < 70
 
 
-def test_kill_between_solution_and_complete_then_resume_adds_no_second_solution(tmp_path):
+def test_kill_between_solution_and_complete_then_resume_adds_no_second_solution(tmp_path,
+                                                                                 run_cli):
     """The one moment a random kill rarely hits: the solution is stored, the session is not
     yet marked complete. Resume must complete it without a second solution."""
     db = tmp_path / "s.db"
@@ -184,8 +183,7 @@ def test_kill_between_solution_and_complete_then_resume_adds_no_second_solution(
     (sol,) = s.solutions(sess.id)
     rids = [x.id for x in s.results(sess.id)]
     s.close()
-    r = subprocess.run([sys.executable, "-m", "staralign", "resume", "1", "--db", str(db),
-                        "--json-lines"], capture_output=True, text=True, timeout=60)
+    r = run_cli("resume", "1", "--db", db, "--json-lines")
     assert r.returncode == 0, r.stderr
     lines = [json.loads(x) for x in r.stdout.splitlines()]
     assert not [x for x in lines if "step" in x]  # nothing left to take

@@ -215,12 +215,7 @@ def test_close_from_another_thread_aborts_a_pending_read(transport):
 
 # --------------------------------------------------------------------------- CLI
 
-def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "staralign", *args], capture_output=True,
-                          text=True, timeout=60)
-
-
-def test_cli_device_read_over_pty(sims):
+def test_cli_device_read_over_pty(sims, run_cli):
     sims.stand.point(3.5, 88.25)
     out = run_cli("device", "read", "leica-geocom", "--port", sims.theodolite.url,
                   "--timeout", "1", "--json")
@@ -249,7 +244,7 @@ def test_cli_simulate_devices_pty_serves_real_serial_ports():
     import signal
 
     # SIGINT default in the child even when this runs as a background job (which ignores it)
-    p = subprocess.Popen([sys.executable, "-m", "staralign", "simulate", "devices", "--pty",
+    p = subprocess.Popen([sys.executable, "-m", "staralign.app", "simulate", "devices", "--pty",
                           "--json", "--seconds", "60"], stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True,
                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
