@@ -78,3 +78,18 @@ def test_both_ends_are_taken(n, capsys, tmp_path):
     assert len({o["point"] for o in doc["observations"] if o["type"] == "star"}) == n
     db = tmp_path / "s.sqlite"
     assert _run(["scan", "--simulated", "--db", str(db), "--points", str(n)], capsys)[0] == 0
+
+
+def test_operation_plugins_declare_the_same_range():
+    """Every built-in operation with a ``points`` setting bounds it by SCAN_POINTS, so a stand
+    profile's operation settings are refused where ``--points`` is."""
+    from staralign.core.pluginapi import default_registry
+
+    reg = default_registry()
+    with_points = [r for r in reg.of_kind("operation")
+                   if r.manifest is not None and r.manifest.setting("points") is not None]
+    assert {r.id for r in with_points} >= {"stage1-op2a", "stage1-op2b", "stage1-op34"}
+    for r in with_points:
+        spec = r.manifest.setting("points")
+        assert (spec.minimum, spec.maximum) == (scanplan.SCAN_POINTS[0],
+                                                scanplan.SCAN_POINTS[-1]), r.id
