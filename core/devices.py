@@ -401,7 +401,8 @@ def execute(device: Any, cmd: DeviceCommand) -> Any:
     support raises :class:`TypeError` naming both.
     """
     table = {ReadAngles: "read_angles", PositionTo: "position", ChangeFace: "change_face",
-             FineAdjust: "fine_adjust", GetIdentity: "identity", ReadStars: "read_stars", ReadAttitude: "read_attitude"}
+             FineAdjust: "fine_adjust", GetIdentity: "identity", ReadStars: "read_stars",
+             ReadAttitude: "read_attitude"}
     meth = table.get(type(cmd))
     fn = getattr(device, meth, None) if meth else None
     if fn is None:

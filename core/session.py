@@ -72,7 +72,8 @@ class Operator(Protocol):
         """Point the instrument as the prompt says and confirm (returns when done)."""
 
     def read(self, prompt: Prompt) -> Any:
-        """The reading typed for the prompt (a :class:`staralign.core.devices.TheodoliteReading`)."""
+        """The reading typed for the prompt (a
+        :class:`staralign.core.devices.TheodoliteReading`)."""
 
 
 @dataclass(frozen=True)
