@@ -274,9 +274,8 @@ def test_operation_plugin_wraps_procedures_lazily():
     assert callable(op.run)
 
 
-def test_cli_plugins_json_and_stderr(fakevendor, tmp_path):
-    out = subprocess.run([sys.executable, "-m", "staralign", "plugins", "--json"],
-                         capture_output=True, text=True, timeout=60)
+def test_cli_plugins_json_and_stderr(tmp_path, run_cli):
+    out = run_cli("plugins", "--json")
     assert out.returncode == 0, out.stderr
     doc = json.loads(out.stdout)
     got = {p["id"]: p for p in doc["plugins"]}
@@ -302,7 +301,7 @@ def test_external_vendor_package_installed_with_pip(tmp_path):
     except kit.PackageIndexUnavailable as exc:
         pytest.skip(f"package index unreachable, cannot build the vendor package: {exc}")
     env = dict(os.environ, PYTHONPATH=str(target))
-    out = subprocess.run([sys.executable, "-m", "staralign", "plugins", "--json"],
+    out = subprocess.run([sys.executable, "-m", "staralign.app", "plugins", "--json"],
                          capture_output=True, text=True, env=env, timeout=60)
     doc = {p["id"]: p for p in json.loads(out.stdout)["plugins"]}
     manifest = json.loads((FIXTURES / "vendor_pkg" / "acme_theodolite" / "plugin.json")
@@ -347,7 +346,7 @@ def fake_dist_env(tmp_path):
 
 
 def cli(*args, env):
-    return subprocess.run([sys.executable, "-m", "staralign", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "staralign.app", *args], capture_output=True,
                           text=True, timeout=60, env=env)
 
 
@@ -429,15 +428,16 @@ def test_pip_install_helper_says_clearly_when_the_index_is_unreachable(tmp_path)
         kit.pip_install([tmp_path / "no-such-folder"], tmp_path / "site3", timeout_s=60)
 
 
-def test_every_source_folder_is_a_declared_package():
+def test_every_source_folder_is_a_declared_package(run_cli):
     """A folder that Python can import but ``[tool.setuptools] packages`` does not list draws a
-    setuptools warning and its files may be left out of the wheel; ``staralign`` itself stays a
-    namespace package holding only ``__main__.py``; the version comes from the metadata."""
+    setuptools warning and its files may be left out of the wheel; ``staralign`` itself is a
+    namespace package with no folder of its own (a ``staralign/`` folder in the working directory
+    draws setuptools' editable-install notice); the version comes from the metadata."""
     tomllib = pytest.importorskip("tomllib")
     root = pathlib.Path(__file__).resolve().parents[1]
     conf = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]
     declared = set(conf["packages"])
-    found = {"staralign"}
+    found = set()
     for pkg, d in conf["package-dir"].items():
         base = root / d
         for folder in [base, *(p for p in base.rglob("*") if p.is_dir())]:
@@ -447,15 +447,13 @@ def test_every_source_folder_is_a_declared_package():
             if any(f.is_file() for f in folder.iterdir()):
                 found.add(".".join([pkg, *parts]))
     assert found <= declared, sorted(found - declared)
-    for pkg in declared - {"staralign"}:
+    for pkg in declared:
         top, _, rest = pkg.partition(".")[2].partition(".")
         folder = root / conf["package-dir"][f"staralign.{top}"] / rest.replace(".", "/")
         assert folder.is_dir(), pkg
-    ns = root / "staralign"
-    assert sorted(p.name for p in ns.iterdir() if p.name != "__pycache__") == ["__main__.py"]
+    assert "staralign" not in declared and not (root / "staralign").exists()
     import staralign
 
     assert getattr(staralign, "__file__", None) is None  # a namespace package
-    out = subprocess.run([sys.executable, "-m", "staralign", "--version"], capture_output=True,
-                         text=True, timeout=60)
+    out = run_cli("--version")
     assert out.stdout.strip() == f"staralign {md.version('staralign')}"

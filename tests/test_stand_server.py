@@ -233,7 +233,7 @@ def test_concurrent_clients_share_one_truth(docs):
 
 def test_cli_writes_profile_and_truth_and_stops_on_sigint(tmp_path):
     out, tru = tmp_path / "s.json", tmp_path / "t.json"
-    p = subprocess.Popen([sys.executable, "-m", "staralign", "simulate", "stand", "--pty",
+    p = subprocess.Popen([sys.executable, "-m", "staralign.app", "simulate", "stand", "--pty",
                           "--stand-out", str(out), "--truth-out", str(tru), "--seed", "3",
                           "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))

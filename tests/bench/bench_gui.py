@@ -39,7 +39,7 @@ def bench_startup(runs: int = 3) -> list[tuple[float, float, float]]:
     for _ in range(runs):
         with tempfile.TemporaryDirectory() as d:
             p = subprocess.Popen(
-                [sys.executable, "-m", "staralign", "gui", "--demo", "--startup-report",
+                [sys.executable, "-m", "staralign.app", "gui", "--demo", "--startup-report",
                  "--settings", f"{d}/s.ini", "--db", f"{d}/d.sqlite"],
                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
             try:

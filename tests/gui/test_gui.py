@@ -411,7 +411,7 @@ def test_gui_command_screenshot_and_startup(tmp_path, artifacts_dir):
         shot.unlink()
     t0 = time.perf_counter()
     out = subprocess.run(
-        [sys.executable, "-m", "staralign", "gui", "--demo", "--screenshot", str(shot),
+        [sys.executable, "-m", "staralign.app", "gui", "--demo", "--screenshot", str(shot),
          "--delay", "0.01", "--points", "14", "--startup-report",
          "--settings", str(tmp_path / "s.ini"), "--db", str(tmp_path / "d.sqlite")],
         capture_output=True, text=True, timeout=90, env={**os.environ})
@@ -425,7 +425,7 @@ def test_gui_command_screenshot_and_startup(tmp_path, artifacts_dir):
 
 def test_demo_without_display_runs_cli_scan(tmp_path):
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
-    out = subprocess.run([sys.executable, "-m", "staralign", "demo", "--db",
+    out = subprocess.run([sys.executable, "-m", "staralign.app", "demo", "--db",
                           str(tmp_path / "d.sqlite"), "--points", "10"],
                          capture_output=True, text=True, timeout=60, env=env)
     assert out.returncode == 0, out.stderr
