@@ -10,7 +10,7 @@ import os
 import pathlib
 
 import pytest
-from cli_helpers import CliResult, call_cli
+from cli_helpers import CliResult, call_cli, capture_cli
 
 ARTIFACTS = pathlib.Path(__file__).parent / "artifacts"
 
@@ -22,6 +22,18 @@ def artifacts_dir() -> pathlib.Path:
     """Folder for screenshots and other test artefacts (git-ignored)."""
     ARTIFACTS.mkdir(exist_ok=True)
     return ARTIFACTS
+
+
+@pytest.fixture(scope="session")
+def scanned(tmp_path_factory) -> pathlib.Path:
+    """A store holding one complete simulated op 2a session (``staralign scan --simulated
+    --points 14 --seed 3 --operator "A. Ivanova"``), made once per run and shared: read it, or
+    copy it before changing anything."""
+    db = tmp_path_factory.mktemp("scanned") / "s.db"
+    r = capture_cli("scan", "--simulated", "--db", db, "--points", "14", "--seed", "3",
+                    "--operator", "A. Ivanova")
+    assert r.code == 0, r.err
+    return db
 
 
 @pytest.fixture

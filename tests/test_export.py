@@ -13,14 +13,6 @@ from staralign.core import store as st
 from staralign.core.rotations import ARCSEC, matrix_to_rotvec
 
 
-@pytest.fixture(scope="module")
-def scanned(tmp_path_factory):
-    d = tmp_path_factory.mktemp("export")
-    db = d / "s.db"
-    assert cli.main(["scan", "--simulated", "--db", str(db), "--points", "14", "--seed", "5"]) == 0
-    return db
-
-
 def _quat_to_matrix(q):
     """Hamilton quaternion (w, x, y, z) -> rotation matrix, written out independently."""
     w, x, y, z = q

@@ -64,13 +64,11 @@ def test_cli_plan_json(run_cli):
     assert r.returncode == 2 and "field of view" in r.stderr and "Traceback" not in r.stderr
 
 
-def test_op2a_prediction_matches_the_scan_that_staralign_runs(tmp_path, run_cli):
+def test_op2a_prediction_matches_the_scan_that_staralign_runs(tmp_path, scanned, run_cli):
     """The default plan is op 2a as `staralign scan --simulated` runs it: the planner's
     prediction must equal the covariance the solver gives for such a stored session."""
-    db, out = tmp_path / "s.sqlite", tmp_path / "exp.json"
-    r = run_cli("scan", "--simulated", "--db", db, "--points", "14", "--seed", "4")
-    assert r.code == 0, r.err
-    r = run_cli("export", "1", "--db", db, "--out", out)
+    out = tmp_path / "exp.json"
+    r = run_cli("export", "1", "--db", scanned, "--out", out)
     assert r.code == 0, r.err
     from staralign.core import obsfile
 

@@ -137,6 +137,7 @@ def test_generated_operation_conforms_from_its_folder(on_path):
     assert np.allclose(res.matrices["cube<-int"], m, atol=1e-14)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("pkg,n_tests", [("acme-dt5", 10), ("acme-mean", 6)])
 def test_generated_package_own_tests_pass(generated, pkg, n_tests):
     r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
@@ -173,6 +174,7 @@ def test_conformance_kit_rejects_bad_operation_results():
             assert any(text in p for p in problems), (text, problems)
 
 
+@pytest.mark.slow
 def test_pip_installed_packages_are_discovered_and_usable(generated, tmp_path):
     """Both generated packages, pip-installed from their folders, are found via their entry
     points; the device plugin then reads a simulated instrument over a real serial port."""

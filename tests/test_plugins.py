@@ -288,6 +288,7 @@ def test_cli_plugins_json_and_stderr(tmp_path, run_cli):
     assert {got[p]["distribution"] for p in BUILTIN} == {"staralign"}
 
 
+@pytest.mark.slow
 def test_external_vendor_package_installed_with_pip(tmp_path):
     """The example vendor package, installed from its folder, is found via its entry point."""
     target = tmp_path / "site"
@@ -401,6 +402,7 @@ def test_cli_device_read_reports_plugin_failures_with_traceback(fake_dist_env):
     assert json.loads(ok.stdout)["hz_deg"] == pytest.approx(10.0)
 
 
+@pytest.mark.slow
 def test_pip_install_helper_says_clearly_when_the_index_is_unreachable(tmp_path):
     """With no index (a closed local port, no config, no find-links) the install test ends in
     seconds with a clear reason, or succeeds if this interpreter can build offline."""

@@ -173,6 +173,7 @@ def test_two_path_covariance_matches_bruteforce_stacked_jacobian(stand0):
     assert np.max(ratio) > 2.0 and np.min(ratio) > 0.9
 
 
+@pytest.mark.slow
 def test_monte_carlo_errors_and_two_path_chi2_follow_covariances():
     stand, truth, cfg = make_stand(1)
     rng = np.random.default_rng(11)

@@ -13,14 +13,6 @@ from staralign.core import store as st
 from staralign.core.rotations import format_dms, matrix_to_rotvec
 
 
-@pytest.fixture(scope="module")
-def scanned(tmp_path_factory):
-    db = tmp_path_factory.mktemp("report") / "s.db"
-    assert cli.main(["scan", "--simulated", "--db", str(db), "--points", "14", "--seed", "3",
-                     "--operator", "A. Ivanova"]) == 0
-    return db
-
-
 def _pdftotext(pdf):
     if shutil.which("pdftotext") is None:
         pytest.skip("pdftotext not installed")

@@ -62,6 +62,7 @@ def test_commands_refuse_foreign_and_damaged_files_without_traceback(tmp_path, r
         assert not (tmp_path / "x.json").exists() and not (tmp_path / "x.pdf").exists()
 
 
+@pytest.mark.slow
 def test_sessions_lists_status_and_counts_and_resume_completes(tmp_path, run_cli):
     db = tmp_path / "s.db"
     proc = subprocess.Popen([sys.executable, "-m", "staralign.app", "scan", "--simulated",

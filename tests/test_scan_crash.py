@@ -83,6 +83,7 @@ def _reference_observations(tmp_path):
     return obs
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(120)
 def test_sigkill_at_random_moments_loses_nothing_and_resume_completes(tmp_path, run_cli):
     t_start = time.monotonic()
@@ -160,6 +161,7 @@ def test_sigkill_at_random_moments_loses_nothing_and_resume_completes(tmp_path, 
     assert time.monotonic() - t_start < 70
 
 
+@pytest.mark.slow
 def test_kill_between_solution_and_complete_then_resume_adds_no_second_solution(tmp_path,
                                                                                  run_cli):
     """The one moment a random kill rarely hits: the solution is stored, the session is not

@@ -163,6 +163,7 @@ def test_default_layout_fresh_settings(qtbot, window):
     _assert_stand_in_view(w.view3d)
 
 
+@pytest.mark.slow
 def test_full_scan_pause_resume_fault(qtbot, window, artifacts_dir):
     w = window(delay=0.03)
     qtbot.waitUntil(lambda: w.view3d.plotter is not None, timeout=10000)
@@ -318,6 +319,7 @@ def test_manual_take_next_and_abort(qtbot, window, artifacts_dir):
     st.close()
 
 
+@pytest.mark.slow
 def test_explorer_and_budget(qtbot, window, artifacts_dir):
     w = window(delay=0.0)
     _connect_all(qtbot, w)
@@ -404,6 +406,7 @@ def test_russian_translation(qtbot, qapp):
     assert WizardPanel().start_btn.text() == "Start scan"
 
 
+@pytest.mark.slow
 def test_gui_command_screenshot_and_startup(tmp_path, artifacts_dir):
     """`staralign gui --demo --screenshot` runs a scan, saves a PNG and quits."""
     shot = artifacts_dir / "gui_command_screenshot.png"
