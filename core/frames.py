@@ -10,7 +10,8 @@ measured transitions are edges. Conventions (``docs/conventions.md`` sections 2-
   ``d_dst = M d_src``, so ``C_dst = M C_src M^T``. Internally every edge keeps ``C_src``.
   An edge without uncertainty is *exact*.
 
-Two ways to get a transition between two frames:
+Lookups return :class:`staralign.core.transition.Transition` (covariance in the axes of the
+first frame; ``provenance`` gives ``method``, ``path`` and ``notes``). Two ways to get one:
 
 * ``transition(a, b, path=[a, ..., b])``: composition along that path with first-order exact
   covariance propagation (each step's covariance rotated into the axes of ``a``);
@@ -46,18 +47,11 @@ from scipy.linalg.lapack import dpotrf as _potrf
 from scipy.linalg.lapack import dpotrs as _potrs
 from scipy.spatial.transform import Rotation
 
-from .rotations import (
-    ARCSEC,
-    ORTHO_ACCEPT_TOL,
-    DirectionRoll,
-    RotationMatrixError,
-    direction_roll,
-    orthonormal_check,
-)
+from .rotations import ARCSEC, ORTHO_ACCEPT_TOL, RotationMatrixError, orthonormal_check
+from .transition import Transition
 
 __all__ = [
     "FrameGraph",
-    "Transition",
     "Edge",
     "LoopCheck",
     "EdgeResidual",
@@ -326,7 +320,7 @@ class Edge:
             return self.src
         raise FrameGraphError(f"frame {frame!r} is not an end of {self.name}")
 
-    def cov(self, frame: str) -> np.ndarray:
+    def cov_in(self, frame: str) -> np.ndarray:
         """Covariance (rad^2) of the edge's error in the axes of ``frame`` (either end)."""
         c = _Z3 if self.cov_src is None else self.cov_src
         if frame == self.src:
@@ -336,7 +330,7 @@ class Edge:
         raise FrameGraphError(f"frame {frame!r} is not an end of {self.name}")
 
     def sigma_arcsec(self, frame: str) -> np.ndarray:
-        return np.sqrt(np.clip(np.diag(self.cov(frame)), 0.0, None)) / ARCSEC
+        return np.sqrt(np.clip(np.diag(self.cov_in(frame)), 0.0, None)) / ARCSEC
 
     def step(self, frm: str) -> tuple[np.ndarray, np.ndarray | None]:
         """``(M[other <- frm], cov in frm axes or None)`` when walking this edge from ``frm``."""
@@ -347,66 +341,17 @@ class Edge:
         return self.matrix.T, _rot_cov(self.matrix, self.cov_src)
 
     def as_transition(self) -> Transition:
-        return Transition(self.src, self.dst, self.matrix.copy(),
-                          _Z3.copy() if self.cov_src is None else self.cov_src.copy(),
-                          [self.src, self.dst], [self.note] if self.note else [], "edge")
+        """The edge as a :class:`~staralign.core.transition.Transition` (``cov=None`` if exact)."""
+        return _lookup(self.src, self.dst, self.matrix, self.cov_src, [self.src, self.dst],
+                       [self.note] if self.note else [], "edge")
 
 
-class Transition:
-    """A transition ``matrix = M[dst <- src]`` with the covariance of its small rotation error.
-
-    ``path`` lists the frames along the path used, or is ``None`` when the estimate was fused
-    over loops. ``method`` is ``"path"``, ``"tree"``, ``"fused"`` or ``"edge"``.
-    """
-
-    __slots__ = ("src", "dst", "matrix", "_cov_src", "path", "notes", "method")
-
-    def __init__(self, src, dst, matrix, cov_src, path, notes, method):
-        self.src = src
-        self.dst = dst
-        self.matrix = matrix
-        self._cov_src = cov_src
-        self.path = path
-        self.notes = notes
-        self.method = method
-
-    def cov(self, frame: str | None = None) -> np.ndarray:
-        """3x3 covariance (rad^2) of the error in the axes of ``frame`` (an end; default src)."""
-        if frame is None or frame == self.src:
-            return self._cov_src.copy()
-        if frame == self.dst:
-            return _rot_cov(self.matrix, self._cov_src)
-        raise FrameGraphError(f"frame {frame!r} is not an end of the transition "
-                              f"{self.src!r} -> {self.dst!r}")
-
-    def sigma_arcsec(self, frame: str | None = None) -> np.ndarray:
-        """Per-axis 1-sigma (arcsec) of the error in the axes of ``frame``, a length-3 array."""
-        return np.sqrt(np.clip(np.diag(self.cov(frame)), 0.0, None)) / ARCSEC
-
-    def direction_roll(self, frame: str | None = None, boresight: int = 2) -> DirectionRoll:
-        """The paper's ``direction / roll`` split of the sigmas in the axes of ``frame`` (rad)."""
-        return direction_roll(self.sigma_arcsec(frame) * ARCSEC, boresight)
-
-    @property
-    def rotvec(self) -> np.ndarray:
-        """Rotation vector (rad) of ``matrix``: for small misalignments, angles about x, y, z."""
-        return _log(self.matrix)
-
-    @property
-    def exact(self) -> bool:
-        return not np.any(self._cov_src)
-
-    def inverse(self) -> Transition:
-        """The reverse transition ``M[src <- dst]``, same uncertainty."""
-        return Transition(self.dst, self.src, self.matrix.T.copy(),
-                          _rot_cov(self.matrix, self._cov_src),
-                          None if self.path is None else self.path[::-1], list(self.notes),
-                          self.method)
-
-    def __repr__(self) -> str:
-        s = ", ".join(f"{x:.3g}" for x in self.sigma_arcsec())
-        return (f"Transition({self.src!r} -> {self.dst!r}, method={self.method!r}, "
-                f"sigma_arcsec[{self.src}]=({s}))")
+def _lookup(a: str, b: str, m: np.ndarray, c_a: np.ndarray | None, path: list[str] | None,
+            notes: list[str], method: str) -> Transition:
+    """A graph lookup ``M[b <- a]``, covariance in ``a`` axes. ``provenance``: ``method``
+    (``"path"``, ``"tree"``, ``"fused"`` or ``"edge"``), ``path`` (the frames along the path
+    used, ``None`` when fused over loops) and ``notes``."""
+    return Transition.computed(a, b, m, c_a, a, {"method": method, "path": path, "notes": notes})
 
 
 @dataclass
@@ -546,7 +491,7 @@ class _TreeSolution:
         c_root = pre[a] + pre[b] - 2.0 * pre[x]
         c_a = aa.T @ c_root @ aa
         m = self.att[b].T @ aa
-        return Transition(a, b, m, c_a, up, used, "tree")
+        return _lookup(a, b, m, c_a, up, used, "tree")
 
 
 class _FusedSolution:
@@ -793,7 +738,7 @@ class _FusedSolution:
     def transition(self, a: str, b: str) -> Transition:
         aa = self.att[a]
         p = self.att[b].T @ aa
-        return Transition(a, b, p, self.relative_cov(a, b, p), None, list(self.notes), "fused")
+        return _lookup(a, b, p, self.relative_cov(a, b, p), None, list(self.notes), "fused")
 
     def edge_jac_covs(self, edges: list[Edge]) -> list[np.ndarray]:
         """``J Sigma J^T`` per edge: covariance (src axes) of the fused prediction of the edge."""
@@ -1183,7 +1128,7 @@ class FrameGraph:
             self._pair_component(a, b)  # raises the right error
         k = ka
         if a == b:
-            return Transition(a, b, _I3.copy(), _Z3.copy(), [a], [], "tree")
+            return _lookup(a, b, _I3, None, [a], [], "tree")
         if solver == "auto":
             if self._is_tree(k):
                 return self._tree(k).transition(a, b)
@@ -1259,7 +1204,7 @@ class FrameGraph:
             if c is not _Z3:
                 c_tot = c_tot + m_tot.T @ c @ m_tot
             m_tot = m @ m_tot
-        return Transition(a, b, np.array(m_tot), 0.5 * (c_tot + c_tot.T), path, notes, "path")
+        return _lookup(a, b, m_tot, c_tot, path, notes, "path")
 
     def _compose_steps(self, start: str, steps: list[tuple[Edge, str]]):
         """Compose ``[(edge, from_frame)]`` from ``start``: (M[end <- start], cov in start axes)."""

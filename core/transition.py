@@ -15,6 +15,7 @@ the one rotation-error helper (estimate vs truth, in either end's axes).
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
@@ -33,12 +34,6 @@ _EXACT.setflags(write=False)
 
 class TransitionError(ValueError):
     """A transition is malformed or used with a frame that is not one of its ends."""
-
-
-def _frozen(a) -> np.ndarray:
-    out = np.array(a, dtype=float)  # always a copy
-    out.setflags(write=False)
-    return out
 
 
 def _matrix_of(x) -> np.ndarray:
@@ -92,13 +87,24 @@ class Transition:
         m = np.array(self.matrix, dtype=float)
         if m.shape != (3, 3):
             raise RotationMatrixError(f"{name}: expected a 3x3 matrix, got shape {m.shape}")
-        if not np.all(np.isfinite(m)):
-            raise RotationMatrixError(f"{name}: matrix contains NaN or infinite entries")
-        err = float(np.max(np.abs(m @ m.T - np.eye(3))))
-        if err > ORTHO_TOL or np.linalg.det(m) <= 0:
+        # scalar arithmetic: a frame-graph lookup builds one Transition per call, and numpy's
+        # per-call overhead on 3x3 arrays would dominate it
+        (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = m.tolist()
+        dev = (abs(a0 * a0 + a1 * a1 + a2 * a2 - 1.0), abs(b0 * b0 + b1 * b1 + b2 * b2 - 1.0),
+               abs(c0 * c0 + c1 * c1 + c2 * c2 - 1.0), abs(a0 * b0 + a1 * b1 + a2 * b2),
+               abs(a0 * c0 + a1 * c1 + a2 * c2), abs(b0 * c0 + b1 * c1 + b2 * c2))
+        det = a0 * (b1 * c2 - b2 * c1) - a1 * (b0 * c2 - b2 * c0) + a2 * (b0 * c1 - b1 * c0)
+        # written so that a NaN or infinite entry fails too (its row's norm term is not finite;
+        # max() would skip a NaN that is not first)
+        if not (dev[0] <= ORTHO_TOL and dev[1] <= ORTHO_TOL and dev[2] <= ORTHO_TOL
+                and dev[3] <= ORTHO_TOL and dev[4] <= ORTHO_TOL and dev[5] <= ORTHO_TOL
+                and det > 0):
+            if not np.isfinite(m).all():
+                raise RotationMatrixError(f"{name}: matrix contains NaN or infinite entries")
             raise RotationMatrixError(f"{name}: not a proper rotation (max |M M^T - I| = "
-                                      f"{err:.3g}, det = {np.linalg.det(m):.6g})")
-        object.__setattr__(self, "matrix", _frozen(m))
+                                      f"{max(dev):.3g}, det = {det:.6g})")
+        m.setflags(write=False)
+        object.__setattr__(self, "matrix", m)
         axes = self.src if self.axes is None else self.axes
         if axes not in (self.src, self.dst):
             raise TransitionError(f"{name}: covariance axes {axes!r} is not one of its ends "
@@ -108,10 +114,39 @@ class Transition:
             c = np.array(self.cov, dtype=float)
             if c.shape != (3, 3):
                 raise TransitionError(f"{name}: covariance must be 3x3, got shape {c.shape}")
-            if not np.all(np.isfinite(c)):
+            (c00, c01, c02), (c10, c11, c12), (c20, c21, c22) = rows = c.tolist()
+            if not all(map(math.isfinite, rows[0] + rows[1] + rows[2])):
                 raise TransitionError(f"{name}: covariance contains NaN or infinite entries")
-            object.__setattr__(self, "cov", _frozen(0.5 * (c + c.T)))
+            if not (c01 == c10 and c02 == c20 and c12 == c21):
+                c01, c02, c12 = 0.5 * (c01 + c10), 0.5 * (c02 + c20), 0.5 * (c12 + c21)
+                c = np.array([[c00, c01, c02], [c01, c11, c12], [c02, c12, c22]])
+            c.setflags(write=False)
+            object.__setattr__(self, "cov", c)
         object.__setattr__(self, "provenance", MappingProxyType(dict(self.provenance or {})))
+
+    @classmethod
+    def computed(cls, src: str, dst: str, matrix: np.ndarray, cov: np.ndarray | None,
+                 axes: str, provenance: Mapping[str, Any]) -> Transition:
+        """A transition whose values are valid by construction (a product of checked
+        rotations and a covariance propagated from checked ones, e.g. a frame-graph lookup):
+        the same object as the checked constructor builds, without the checks. ``axes`` must
+        be ``src`` or ``dst``; ``cov`` is symmetrised."""
+        t = object.__new__(cls)
+        put = object.__setattr__
+        m = np.array(matrix, dtype=float)
+        m.setflags(write=False)
+        if cov is not None:
+            (c00, c01, c02), (c10, c11, c12), (c20, c21, c22) = np.asarray(cov).tolist()
+            c01, c02, c12 = 0.5 * (c01 + c10), 0.5 * (c02 + c20), 0.5 * (c12 + c21)
+            cov = np.array([[c00, c01, c02], [c01, c11, c12], [c02, c12, c22]])
+            cov.setflags(write=False)
+        put(t, "src", src)
+        put(t, "dst", dst)
+        put(t, "matrix", m)
+        put(t, "cov", cov)
+        put(t, "axes", axes)
+        put(t, "provenance", MappingProxyType(dict(provenance)))
+        return t
 
     # ------------------------------------------------------------------ names and axes
 

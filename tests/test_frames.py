@@ -23,6 +23,7 @@ from staralign.core.frames import (
     UnknownFrameError,
 )
 from staralign.core.rotations import ARCSEC, RotationMatrixError
+from staralign.core.transition import Transition, TransitionError
 
 
 def rot(rv):
@@ -66,15 +67,16 @@ def test_chain_matches_explicit_algebra_with_mixed_axes():
     c3_c = c3                      # edge c->d walked from c: error in c axes
     m_ba, m_ca = m1, m2 @ m1
     expect = c1 + m_ba.T @ c2_b @ m_ba + m_ca.T @ c3_c @ m_ca
-    assert rel(t.cov("a"), expect) < 1e-12
-    assert rel(t.cov("d"), m @ expect @ m.T) < 1e-12
+    assert rel(t.cov_in("a"), expect) < 1e-12
+    assert rel(t.cov_in("d"), m @ expect @ m.T) < 1e-12
     assert np.allclose(t.sigma_arcsec("d"), np.sqrt(np.diag(m @ expect @ m.T)) / ARCSEC)
-    assert t.path == ["a", "b", "c", "d"] and t.method == "path"
+    assert isinstance(t, Transition) and t.axes == "a"
+    assert t.provenance["path"] == ["a", "b", "c", "d"] and t.provenance["method"] == "path"
     # adding per-axis variances would be wrong for these anisotropic edges
     naive = np.diag(np.diag(c1) + np.diag(c2_b) + np.diag(c3_c))
-    assert rel(np.diag(np.diag(t.cov("a"))), naive) > 0.05
-    with pytest.raises(FrameGraphError, match="'b'"):
-        t.cov("b")
+    assert rel(np.diag(np.diag(t.cov_in("a"))), naive) > 0.05
+    with pytest.raises(TransitionError, match="'b'"):
+        t.cov_in("b")
 
 
 def test_chain_covariance_monte_carlo():
@@ -94,10 +96,10 @@ def test_chain_covariance_monte_carlo():
     prod = true[2] * true[1] * true[0]                     # M_true[s <- p]
     d = (Rotation.from_matrix(t.matrix).inv() * prod).as_rotvec()   # error in p axes
     emp = np.cov(d.T)
-    sd = np.sqrt(np.diag(t.cov("p")))
+    sd = np.sqrt(np.diag(t.cov_in("p")))
     # variances to ~3 sigma of their sampling error (sqrt(2/n) = 2.2 %), correlations to 0.05
     assert np.all(np.abs(np.diag(emp) / sd**2 - 1.0) < 0.08)
-    assert np.abs(emp / np.outer(sd, sd) - t.cov("p") / np.outer(sd, sd)).max() < 0.05
+    assert np.abs(emp / np.outer(sd, sd) - t.cov_in("p") / np.outer(sd, sd)).max() < 0.05
 
 
 def test_tree_fused_equals_path_and_gauss_newton():
@@ -117,12 +119,12 @@ def test_tree_fused_equals_path_and_gauss_newton():
         path = g.shortest_path(a, b)
         tp = g.transition(a, b, path=path)
         tg = g.transition(a, b, solver="gauss-newton")
-        assert t.method == "tree" and t.path == path
-        assert tg.method == "fused" and tg.path is None
+        assert t.provenance["method"] == "tree" and t.provenance["path"] == path
+        assert tg.provenance["method"] == "fused" and tg.provenance["path"] is None
         assert np.allclose(t.matrix, tp.matrix, atol=1e-13)
         assert np.allclose(tg.matrix, tp.matrix, atol=1e-12)
-        assert rel(t.cov(a), tp.cov(a)) < 1e-10
-        assert rel(tg.cov(b), tp.cov(b)) < 1e-8
+        assert rel(t.cov_in(a), tp.cov_in(a)) < 1e-10
+        assert rel(tg.cov_in(b), tp.cov_in(b)) < 1e-8
     assert g.check_loops() == []
     res = g.edge_residuals()
     assert len(res) == 7 and all(r.dof == 0 and np.all(np.isnan(r.normalized)) for r in res)
@@ -141,7 +143,7 @@ def test_parallel_edges_information_fusion():
     e_expect = c_expect @ (wa @ ea + wb @ eb)                     # linear (small-angle) fusion
     for t in (g.transition("x", "y"), g.transition("x", "y", path=["x", "y"])):
         assert np.linalg.norm(log(m.T @ t.matrix) - e_expect) / ARCSEC < 1e-3
-        assert rel(t.cov("x"), c_expect) < 1e-4
+        assert rel(t.cov_in("x"), c_expect) < 1e-4
     loops = g.check_loops()
     assert len(loops) == 1 and loops[0].dof == 3
     # loop product exp(-eb) exp(ea) ~ exp(ea - eb) in x axes, m (ea - eb) in y axes
@@ -217,8 +219,8 @@ def test_fusion_matches_gtsam(n, pairs):
             joint = marg.jointMarginalCovariance(gtsam.KeyVector([a, b])).fullMatrix()
             u = np.hstack([np.eye(3), -p.T])                # d_a = delta_a - P^T delta_b
             c_gt = u @ joint @ u.T
-            assert rel(t.cov(f"f{a}"), c_gt) < 1e-6
-            assert t.path is None and t.method == "fused"
+            assert rel(t.cov_in(f"f{a}"), c_gt) < 1e-6
+            assert t.provenance["path"] is None and t.provenance["method"] == "fused"
 
 
 def test_fusion_matches_gtsam_with_large_errors():
@@ -236,7 +238,7 @@ def test_fusion_matches_gtsam_with_large_errors():
         assert np.linalg.norm(log(p.T @ t.matrix)) / ARCSEC < 1e-3
         u = np.hstack([np.eye(3), -p.T])
         c_gt = u @ marg.jointMarginalCovariance(gtsam.KeyVector([0, b])).fullMatrix() @ u.T
-        assert rel(t.cov("f0"), c_gt) < 1e-6
+        assert rel(t.cov_in("f0"), c_gt) < 1e-6
 
 
 def test_sparse_solver_matches_dense(monkeypatch):
@@ -251,7 +253,7 @@ def test_sparse_solver_matches_dense(monkeypatch):
         ts = g.transition("f0", f"f{k}")
         assert not g._fused_cache[0].dense
         assert np.allclose(ts.matrix, td.matrix, atol=1e-13)
-        assert rel(ts.cov("f0"), td.cov("f0")) < 1e-9
+        assert rel(ts.cov_in("f0"), td.cov_in("f0")) < 1e-9
     for rs, rd in zip(g.edge_residuals(), res_d, strict=True):
         assert rs.chi2 == pytest.approx(rd.chi2, rel=1e-7)
 
@@ -345,8 +347,8 @@ def test_exact_edges_are_hard_constraints():
     t = g.transition("f0", "cube")
     t1 = g.transition("f0", "f1")
     assert np.allclose(t.matrix, cube @ t1.matrix, atol=1e-13)
-    assert rel(t.cov("f0"), t1.cov("f0")) < 1e-10    # an exact edge adds nothing
-    assert np.allclose(g.transition("f1", "f1x").cov("f1"), 0.0)
+    assert rel(t.cov_in("f0"), t1.cov_in("f0")) < 1e-10    # an exact edge adds nothing
+    assert np.allclose(g.transition("f1", "f1x").cov_in("f1"), 0.0)
     # same answer as replacing the exact edges by tight ones (0.01"): the cube's covariance
     # grows by exactly the tight edge's isotropic variance
     h = FrameGraph.from_dict(g.to_dict())
@@ -357,7 +359,7 @@ def test_exact_edges_are_hard_constraints():
     t2 = h.transition("f0", "cube")
     assert np.linalg.norm(log(t.matrix.T @ t2.matrix)) / ARCSEC < 1e-6
     v = (1e-2 * ARCSEC) ** 2
-    assert np.allclose(t2.cov("f0") - t.cov("f0"), v * np.eye(3), rtol=0, atol=1e-2 * v)
+    assert np.allclose(t2.cov_in("f0") - t.cov_in("f0"), v * np.eye(3), rtol=0, atol=1e-2 * v)
 
 
 def test_exact_loop_that_does_not_close_is_reported():
@@ -373,7 +375,7 @@ def test_exact_loop_that_does_not_close_is_reported():
     assert bad[0].chi2 == math.inf and bad[0].p_value == 0.0
     assert np.linalg.norm(bad[0].misclosure_arcsec) == pytest.approx(1e-4 / ARCSEC, rel=1e-3)
     t = g.transition("a", "c")          # does not crash; says why
-    assert t.exact and any("does not close" in n for n in t.notes)
+    assert t.exact and any("does not close" in n for n in t.provenance["notes"])
     assert g.fusion_stats("a").notes
 
 
@@ -421,7 +423,7 @@ def test_typed_matrix_reorthonormalised_with_note():
     assert e.note and "re-orthonormalised" in e.note and e.note in g.notes
     assert np.abs(e.matrix @ e.matrix.T - np.eye(3)).max() < 1e-14
     assert np.abs(e.matrix - typed).max() < 1e-6
-    assert e.note in g.transition("a", "b").notes
+    assert e.note in g.transition("a", "b").provenance["notes"]
     e2 = g.add_transition("b", "c", m, sigma_arcsec=2)  # already orthonormal: kept bit-exact
     assert e2.note is None and np.array_equal(e2.matrix, m)
 
@@ -466,16 +468,16 @@ def test_snapshot_round_trip_and_remove():
         assert (e.cov_src is None and f.cov_src is None) or np.array_equal(e.cov_src, f.cov_src)
     assert h.edges()[-1].provenance == {"op": "2a", "n": 3}
     t1, t2 = g.transition("f0", "cube"), h.transition("f0", "cube")
-    assert np.array_equal(t1.matrix, t2.matrix) and np.allclose(t1.cov("f0"), t2.cov("f0"),
+    assert np.array_equal(t1.matrix, t2.matrix) and np.allclose(t1.cov_in("f0"), t2.cov_in("f0"),
                                                                  rtol=1e-12, atol=0)
     # removing the loop-closing edge turns the component into a tree: caches must follow
     before = g.transition("f0", "f2")
-    assert before.path is None
+    assert before.provenance["path"] is None
     loop_edge = g.check_loops()[0].edges[0]
     g.remove_edge(loop_edge)
     after = g.transition("f0", "f2")
-    assert after.path is not None and g.check_loops() == []
-    assert np.trace(after.cov("f0")) > np.trace(before.cov("f0"))
+    assert after.provenance["path"] is not None and g.check_loops() == []
+    assert np.trace(after.cov_in("f0")) > np.trace(before.cov_in("f0"))
     g.remove_frame("cube")
     assert "cube" not in g and all("cube" not in (e.src, e.dst) for e in g.edges())
     with pytest.raises(FrameGraphError):
@@ -488,15 +490,15 @@ def test_inverse_neighbors_components_and_direction_roll():
     g.add_transition("int", "cube", m, sigma_arcsec=(8, 8, 10), axes="int")
     t = g.transition("int", "cube")
     ti = g.transition("cube", "int")
-    assert np.allclose(t.inverse().matrix, ti.matrix) and np.allclose(t.inverse().cov("cube"),
-                                                                       ti.cov("cube"))
+    assert np.allclose(t.inverse().matrix, ti.matrix) and np.allclose(t.inverse().cov_in("cube"),
+                                                                       ti.cov_in("cube"))
     assert np.allclose(t.sigma_arcsec("int"), [8, 8, 10])
     dr = t.direction_roll("int")
     assert dr.direction / ARCSEC == pytest.approx(8.0) and dr.roll / ARCSEC == pytest.approx(10)
     assert g.neighbors("int") == ["cube"] and g.components() == [["int", "cube"]]
     assert g.connected("int", "cube") and len(g) == 2 and "int" in g
     assert [e.id for e in g.edges("cube")] == [0] and g.edges_between("cube", "int")[0].id == 0
-    assert np.allclose(g.edge(0).cov("cube"), m @ g.edge(0).cov("int") @ m.T)
+    assert np.allclose(g.edge(0).cov_in("cube"), m @ g.edge(0).cov_in("int") @ m.T)
 
 
 # --------------------------------------------------------------------------- validation paths
@@ -591,13 +593,17 @@ def test_reorthonormalisation_note_follows_the_edge():
     assert g.notes == [e.note]
     assert np.abs(e.matrix - typed).max() <= 1e-6
     assert np.abs(e.matrix @ e.matrix.T - np.eye(3)).max() < 1e-14 and np.linalg.det(e.matrix) > 0
-    assert g.transition("mount", "bracket").notes == [e.note]          # tree, through the edge
-    assert g.transition("mount", "cube").notes == []                   # tree, not through it
-    assert g.transition("int", "bracket", path=["int", "cube", "bracket"]).notes == [e.note]
-    assert g.transition("int", "cube", path=["int", "cube"]).notes == []
+
+    def notes(*args, **kw):
+        return g.transition(*args, **kw).provenance["notes"]
+
+    assert notes("mount", "bracket") == [e.note]          # tree, through the edge
+    assert notes("mount", "cube") == []                   # tree, not through it
+    assert notes("int", "bracket", path=["int", "cube", "bracket"]) == [e.note]
+    assert notes("int", "cube", path=["int", "cube"]) == []
     g.add_transition("bracket", "int", rand_rot(rng), sigma_arcsec=4)  # closes a loop
     t = g.transition("int", "cube")
-    assert t.method == "fused" and t.notes == [e.note]
+    assert t.provenance["method"] == "fused" and t.provenance["notes"] == [e.note]
     assert e.note in g.fusion_stats("int").notes
     h = FrameGraph.from_dict(json.loads(json.dumps(g.to_dict())))
     assert h.edge(1).note == e.note and h.notes == g.notes
@@ -627,11 +633,11 @@ def test_every_cached_solution_follows_graph_changes():
     g.add_transition("a", "b", m1, sigma_arcsec=10)
     g.add_transition("b", "c", m2, sigma_arcsec=10)
     t_gn = g.transition("a", "c", solver="gauss-newton")       # a tree solved by GN: cached
-    assert rel(t_gn.cov("a"), g.transition("a", "c", path=["a", "b", "c"]).cov("a")) < 1e-8
+    assert rel(t_gn.cov_in("a"), g.transition("a", "c", path=["a", "b", "c"]).cov_in("a")) < 1e-8
     m3 = m2 @ m1 @ rot(np.array([30.0, 0.0, 0.0]) * ARCSEC)
     e3 = g.add_transition("a", "c", m3, sigma_arcsec=1)        # a tight direct edge
     t2 = g.transition("a", "c", solver="gauss-newton")
-    assert np.trace(t2.cov("a")) < 0.1 * np.trace(t_gn.cov("a"))
+    assert np.trace(t2.cov_in("a")) < 0.1 * np.trace(t_gn.cov_in("a"))
     assert np.linalg.norm(log(m3.T @ t2.matrix)) / ARCSEC < 1.0
     assert g.fusion_stats("a").n_edges == 3 and len(g.edge_residuals()) == 3
     g.remove_edge(e3.id)

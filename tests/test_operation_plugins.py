@@ -385,7 +385,7 @@ def test_stage3_plugin_on_a_simulated_flight_csv(registry, tmp_path):
     ref = F.analyse(F.read_flight_csv(path))
     (pair,) = ref["pairs"]
     assert np.allclose(res.matrices[key], pair["matrix"], atol=1e-12)
-    assert np.allclose(edge.cov("st2.internal"), pair["cov_rad2"], rtol=1e-9, atol=1e-22)
+    assert np.allclose(edge.cov_in("st2.internal"), pair["cov_rad2"], rtol=1e-9, atol=1e-22)
     assert "gyro1.internal<-st1.internal" in res.matrices
     assert any("rejected" in w for w in res.warnings)  # the st2 drop-out
     with pytest.raises(base.OperationError, match="exactly one"):

@@ -270,7 +270,7 @@ def test_frame_graph_export(solution):
         assert np.allclose(gt.matrix, t.matrix, atol=1e-12)
         # edges out of the internal frame carry the solver's covariance exactly
         if t.src == "st1.internal":
-            assert np.allclose(gt.cov(t.src), t.cov, rtol=1e-9, atol=1e-20)
+            assert np.allclose(gt.cov_in(t.src), t.cov, rtol=1e-9, atol=1e-20)
 
 
 def test_json_ready(solution):

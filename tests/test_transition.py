@@ -183,6 +183,39 @@ def test_validation_and_immutability():
         t.provenance["op"] = "2"
 
 
+def test_non_finite_entries_refused_wherever_they_are():
+    for i in range(3):
+        for j in range(3):
+            for bad in (math.nan, math.inf):
+                m = np.eye(3)
+                m[i, j] = bad
+                with pytest.raises(RotationMatrixError, match="NaN or infinite"):
+                    Transition("a", "b", m)
+                c = np.eye(3) * AS**2
+                c[i, j] = bad
+                with pytest.raises(TransitionError, match="NaN or infinite"):
+                    Transition("a", "b", np.eye(3), c)
+
+
+def test_computed_equals_the_checked_constructor():
+    rng = np.random.default_rng(7)
+    m = rot(rng.normal(size=3))
+    c = random_cov(rng)
+    c[0, 1] += 1e-3 * c[0, 0]  # slightly asymmetric, as a propagated covariance can be
+    for axes in ("a", "b"):
+        t = Transition("a", "b", m, c, axes, {"method": "tree"})
+        u = Transition.computed("a", "b", m, c, axes, {"method": "tree"})
+        assert np.array_equal(t.matrix, u.matrix) and np.array_equal(t.cov, u.cov)
+        assert np.array_equal(u.cov, u.cov.T) and np.allclose(u.cov, 0.5 * (c + c.T))
+        assert (u.src, u.dst, u.axes, dict(u.provenance)) == ("a", "b", axes, {"method": "tree"})
+        assert not u.matrix.flags.writeable and not u.cov.flags.writeable
+    assert Transition.computed("a", "b", m, None, "a", {}).exact
+    m_in = m.copy()
+    u = Transition.computed("a", "b", m_in, None, "a", {})
+    m_in[0, 0] = 5.0
+    assert u.matrix[0, 0] != 5.0
+
+
 def test_json_round_trip_and_other_record_shapes():
     rng = np.random.default_rng(9)
     t = Transition("st1.internal", "st1.cube", rot([0.01, 0.02, 0.03]), random_cov(rng))

@@ -198,7 +198,7 @@ class _FrameGraphImpl:
         if p is None:
             return None
         t = self.g.transition(a, b, path=p)
-        return TransitionView(a, b, np.asarray(t.matrix), np.asarray(t.cov(a)), a,
+        return TransitionView(a, b, np.asarray(t.matrix), t.cov_in(a), a,
                               "path " + " -> ".join(p) + " (core.frames)")
 
     def fused(self, a, b):
@@ -206,9 +206,9 @@ class _FrameGraphImpl:
             t = self.g.transition(a, b)
         except Exception:
             return None
-        p = getattr(t, "path", None)
-        how = (f"{t.method}: " + " -> ".join(p)) if p else "fused over all loops"
-        return TransitionView(a, b, np.asarray(t.matrix), np.asarray(t.cov(a)), a,
+        p = t.provenance["path"]
+        how = (f"{t.provenance['method']}: " + " -> ".join(p)) if p else "fused over all loops"
+        return TransitionView(a, b, np.asarray(t.matrix), t.cov_in(a), a,
                               how + " (core.frames)")
 
     def loops(self):

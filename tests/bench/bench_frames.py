@@ -141,12 +141,12 @@ def bench_build_lookup(rows, sizes, n_lookup, rng):
             for a, b in qn[:20]:
                 t = g.transition(a, b)
                 assert np.allclose(t.matrix, tmf.get_transform(a, b)[:3, :3], atol=1e-9)
-                assert t.cov(a).shape == (3, 3)
+                assert t.cov_in(a).shape == (3, 3)
 
             def look_ours(g=g, qn=qn):
                 g._changed()  # drop caches: the one-off tree preparation is included
                 for a, b in qn:
-                    g.transition(a, b).cov(a)
+                    g.transition(a, b).cov_in(a)
 
             def look_p3d(tm, qn=qn):
                 tm._cached_shortest_paths.clear()
@@ -241,12 +241,12 @@ def bench_fusion(rows, checks, rng):
         u = np.hstack([np.eye(3), -p.T])
         c_gt = u @ joint @ u.T
         d_est = np.linalg.norm(Rotation.from_matrix(p.T @ t.matrix).as_rotvec()) / ARCSEC
-        d_cov = np.abs(t.cov(f"f{a}") - c_gt).max() / np.abs(c_gt).max()
+        d_cov = np.abs(t.cov_in(f"f{a}") - c_gt).max() / np.abs(c_gt).max()
         checks.append((label, d_est, d_cov, g.fusion_stats("f0").iterations, iters))
 
         def fuse_only(g=g, a=a, b=b):
             g._changed()  # drop every cached solution: the fusion runs again in full
-            g.transition(f"f{a}", f"f{b}").cov(f"f{a}")
+            g.transition(f"f{a}", f"f{b}").cov_in(f"f{a}")
 
         t_ours, t_ours_b, t_gt = timed_interleaved([
             fuse_only,
