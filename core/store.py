@@ -41,6 +41,8 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
+from staralign.core.transition import Transition
+
 #: ``PRAGMA application_id`` of a StarAlign store: ASCII "StAl"
 APPLICATION_ID = 0x5374416C
 SQLITE_MAGIC = b"SQLite format 3\x00"
@@ -155,6 +157,14 @@ class StoredResult:
     covariance_axes: str  # "src" or "dst": axes of the small-rotation error
     provenance: dict  # observation ids, software version, solver, chi2...
     created: str
+
+    def transition(self) -> Transition:
+        """This result as a :class:`~staralign.core.transition.Transition`, its covariance in
+        the axes it was stored in; ``provenance`` is the stored one plus ``operation`` and
+        ``result_id``."""
+        axes = self.dst if self.covariance_axes == "dst" else self.src
+        return Transition(self.src, self.dst, self.matrix, self.covariance, axes,
+                          {**self.provenance, "operation": self.operation, "result_id": self.id})
 
 
 @dataclass(frozen=True)

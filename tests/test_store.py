@@ -72,6 +72,17 @@ def test_sessions_observations_results_roundtrip(tmp_path):
     assert r.id == rid and np.allclose(r.matrix, m) and np.allclose(r.covariance, cov)
     assert r.provenance["observations"] == [o.id for o in obs]
     assert r.provenance["software_version"].startswith("staralign ")
+    t = r.transition()
+    assert (t.src, t.dst, t.axes) == ("st1.internal", "st1.cube", "st1.internal")
+    assert np.array_equal(t.matrix, m) and np.array_equal(t.cov, cov)
+    assert t.provenance["operation"] == "stage1.op2a" and t.provenance["result_id"] == rid
+    m90 = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    s.add_result(sid, operation="stage3", src="st1.internal", dst="st2.internal", matrix=m90,
+                 covariance=cov, covariance_axes="dst")
+    t = s.results(sid)[-1].transition()
+    assert t.axes == "st2.internal"
+    # in src axes: M^T C M with M a quarter turn about z swaps the x and y variances
+    assert np.allclose(np.diag(t.cov_in("st1.internal")), [2e-10, 1e-10, 3e-10])
     with pytest.raises(ValueError):
         s.add_result(sid, operation="x", src="a", dst="b", matrix=[[1, 0], [0, 1]],
                      covariance=cov)
