@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from staralign.core.rotations import ARCSEC, direction_roll, matrix_to_rotvec
+from staralign.core.rotations import ARCSEC, matrix_to_rotvec
 from staralign.core.store import SessionStore, StoredResult, software_version
 
 #: top-level keys of the observation file taken from the session's stored setup
@@ -125,32 +125,27 @@ def quaternion_wxyz(m) -> np.ndarray:
 
 def covariance_src(r: StoredResult) -> np.ndarray:
     """The result's covariance expressed in ``src`` axes (rad^2)."""
-    c = np.asarray(r.covariance, dtype=float)
-    if r.covariance_axes == "dst":
-        m = np.asarray(r.matrix, dtype=float)
-        c = m.T @ c @ m
-    return c
+    return r.transition().cov_src
 
 
 def result_record(r: StoredResult) -> dict:
     """A result as plain JSON: matrix, covariance, sigmas in arcsec, quaternion, provenance."""
-    m = np.asarray(r.matrix, dtype=float)
-    c = covariance_src(r)
-    sig = np.sqrt(np.clip(np.diag(c), 0.0, None))
-    dr = direction_roll(sig, boresight=2)
+    t = r.transition()
+    m = t.matrix
+    direction, roll = t.direction_roll_arcsec(2, t.src)
     rv = matrix_to_rotvec(m)
     return {
-        "id": r.id, "operation": r.operation, "src": r.src, "dst": r.dst,
-        "name": f"M[{r.dst} <- {r.src}]",
+        "id": r.id, "operation": r.operation, "src": t.src, "dst": t.dst,
+        "name": t.key,
         "matrix": m.tolist(),
         "quaternion_wxyz": quaternion_wxyz(m).tolist(),
         "rotation_vector_arcsec": (rv / ARCSEC).tolist(),
         "rotation_angle_deg": float(np.degrees(np.linalg.norm(rv))),
-        "covariance_rad2": c.tolist(),
+        "covariance_rad2": t.cov_src.tolist(),
         "covariance_axes": "src",
-        "sigma_arcsec": (sig / ARCSEC).tolist(),
-        "sigma_direction_arcsec": dr.direction / ARCSEC,
-        "sigma_roll_arcsec": dr.roll / ARCSEC,
+        "sigma_arcsec": t.sigma_arcsec(t.src).tolist(),
+        "sigma_direction_arcsec": direction,
+        "sigma_roll_arcsec": roll,
         "provenance": r.provenance,
         "created": r.created,
     }

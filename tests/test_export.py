@@ -145,3 +145,19 @@ def test_export_paths_naming():
     assert [str(x) for x in p.all()] == ["out/run7.json", "out/run7.results.json",
                                          "out/run7.results.csv", "out/run7.onboard.txt"]
     assert str(export.export_paths("run7").observations) == "run7.json"
+
+
+def test_result_record_of_a_dst_axes_result_is_in_src_axes():
+    # a quarter turn about z: src x is dst y, so src-axes variances are the dst ones with x, y
+    # swapped (worked by hand, not through the package)
+    m = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
+    var = np.array([1.0, 4.0, 9.0]) * ARCSEC**2
+    r = st.StoredResult(7, 1, "stage3", "st1.internal", "st2.internal", m,
+                        np.diag(var).tolist(), "dst", {"n": 3}, "2026-01-01T00:00:00Z")
+    rec = export.result_record(r)
+    assert rec["covariance_axes"] == "src" and rec["name"] == "M[st2.internal <- st1.internal]"
+    assert np.allclose(rec["covariance_rad2"], np.diag(var[[1, 0, 2]]), rtol=1e-12, atol=0)
+    assert np.allclose(rec["sigma_arcsec"], [2.0, 1.0, 3.0], rtol=1e-12)
+    assert rec["sigma_direction_arcsec"] == pytest.approx(np.sqrt((4.0 + 1.0) / 2))
+    assert rec["sigma_roll_arcsec"] == pytest.approx(3.0)
+    assert rec["provenance"] == {"n": 3}
