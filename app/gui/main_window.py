@@ -237,8 +237,7 @@ class MainWindow(QMainWindow):
         t = time.perf_counter() - self.t_created
         if self.wizard.mode == "loading":
             self.wizard.set_mode("idle")
-            self.wizard.instruction.setText(self.tr("Connect the devices, then start the "
-                                                    "scan."))
+            self._idle_instruction()
         if self.backend.demo:
             self.log.log(self.tr("StarAlign ready on the simulated stand: connect the devices "
                                  "(Devices panel) and press Start scan."))
@@ -742,6 +741,21 @@ class MainWindow(QMainWindow):
                 st, warn = self.backend.device_state(d)
                 self.devices.show_state(d, st, warn, self.backend.device_traceback(d))
             self.devices.set_identity(d, self.backend.identity(d))
+        self._idle_instruction()
+
+    def _idle_instruction(self) -> None:
+        """Before a scan, the wizard says what is left to do: the devices not connected
+        yet, or, when all are, to start the scan."""
+        if self.wizard.mode != "idle":
+            return
+        off = [d for d in self.devices.ids if not self.backend.is_connected(d)]
+        if off:
+            text = (self.tr("Connect the devices (not connected yet: %1), then start the "
+                            "scan.").replace("%1", ", ".join(off)))
+        else:
+            text = self.tr("All devices are connected: start the scan.")
+        if self.wizard.instruction.text() != text:
+            self.wizard.instruction.setText(text)
 
     def _refresh(self, force: bool = False) -> None:
         self._poll_devices()

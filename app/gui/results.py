@@ -135,7 +135,7 @@ class ResultsPanel(QWidget):
         d, r = main.direction_roll_arcsec()
         self.achieved = (d, r)
         self.prediction_label.setText(
-            self.tr("%1: planned (core.planner.predict, %2 points) sigma direction %3\" roll "
+            self.tr("%1: planned (accuracy planner, %2 points) sigma direction %3\" roll "
                     "%4\" (paper rule %5\" / %6\"); achieved %7\" / %8\"")
             .replace("%1", main.key).replace("%2", str(pred.plan.points))
             .replace("%3", f"{pred.direction_arcsec:.2f}").replace("%4", f"{pred.roll_arcsec:.2f}")

@@ -334,9 +334,14 @@
         <translation>Загрузка расчётного ядра и видов...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="240"/>
-        <source>Connect the devices, then start the scan.</source>
-        <translation>Подключите приборы, затем начните скан.</translation>
+        <location filename="../../app/gui/main_window.py" line="752"/>
+        <source>Connect the devices (not connected yet: %1), then start the scan.</source>
+        <translation>Подключите приборы (ещё не подключены: %1), затем начните скан.</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/main_window.py" line="755"/>
+        <source>All devices are connected: start the scan.</source>
+        <translation>Все приборы подключены: начните скан.</translation>
     </message>
     <message>
         <location filename="../../app/gui/main_window.py" line="243"/>
@@ -694,8 +699,8 @@
     </message>
     <message>
         <location filename="../../app/gui/results.py" line="138"/>
-        <source>%1: planned (core.planner.predict, %2 points) sigma direction %3&quot; roll %4&quot; (paper rule %5&quot; / %6&quot;); achieved %7&quot; / %8&quot;</source>
-        <translation>%1: по плану (core.planner.predict, %2 точек) СКО направления %3&quot; разворота %4&quot; (правило статьи %5&quot; / %6&quot;); достигнуто %7&quot; / %8&quot;</translation>
+        <source>%1: planned (accuracy planner, %2 points) sigma direction %3&quot; roll %4&quot; (paper rule %5&quot; / %6&quot;); achieved %7&quot; / %8&quot;</source>
+        <translation>%1: по плану (планировщик точности, %2 точек) СКО направления %3&quot; разворота %4&quot; (правило статьи %5&quot; / %6&quot;); достигнуто %7&quot; / %8&quot;</translation>
     </message>
     <message>
         <location filename="../../app/gui/results.py" line="157"/>

@@ -283,7 +283,7 @@ def test_full_scan_pause_resume_fault(qtbot, window, artifacts_dir):
 def test_manual_take_next_and_abort(qtbot, window, artifacts_dir):
     w = window(delay=0.0)
     _connect_all(qtbot, w)
-    assert "Connect the devices" in w.wizard.instruction.text()
+    assert w.wizard.instruction.text() == "All devices are connected: start the scan."
     qtbot.keyClick(w, Qt.Key_F5)             # take the first reading
     qtbot.waitUntil(lambda: w.session is not None and len(w.session.done) == 1, timeout=5000)
     qtbot.waitUntil(lambda: "Reading stored" in w.wizard.message.text(), timeout=3000)
