@@ -163,16 +163,13 @@ def _stepwise(sess, observations, notes: list[str]) -> tuple[list[dict], dict]:
         notes.append(f"operation-by-operation processing failed: {type(exc).__name__}: {exc}")
         return [], {}
     recs = []
-    for key, r in out.results.items():
-        cov = np.asarray(r.cov_src)
-        sig = np.sqrt(np.clip(np.diag(cov), 0.0, None))
-        dr = direction_roll(sig, 2)
+    for key, r in out.results.items():  # core.transition.Transition, covariance in src axes
+        direction, roll = r.direction_roll_arcsec(2, r.src)
         recs.append(_decorate({
-            "name": f"M[{r.dst} <- {r.src}]", "src": r.src, "dst": r.dst,
-            "operation": _OP_NAMES.get(key, key), "matrix": np.asarray(r.matrix).tolist(),
-            "covariance_rad2": cov.tolist(), "sigma_arcsec": (sig / ARCSEC).tolist(),
-            "sigma_direction_arcsec": dr.direction / ARCSEC,
-            "sigma_roll_arcsec": dr.roll / ARCSEC,
+            "name": r.key, "src": r.src, "dst": r.dst,
+            "operation": _OP_NAMES.get(key, key), "matrix": r.matrix.tolist(),
+            "covariance_rad2": r.cov_src.tolist(), "sigma_arcsec": r.sigma_arcsec(r.src).tolist(),
+            "sigma_direction_arcsec": direction, "sigma_roll_arcsec": roll,
             "source": f"staralign.core.procedures.Op{out.op}.finish"}))
     return recs, out.checks
 
@@ -738,9 +735,9 @@ def _render(data: ReportData, out: Path) -> int:
                    f"({pl['procedure']}: mutual sightings {', '.join(b['pairs']) or 'none'}), "
                    "so achieved and predicted should agree to within the linearisation.")
             doc.para(f"Achieved / predicted: direction {ratio[0]:.2f}, roll {ratio[1]:.2f}."
-                     + why + " The truth error is one draw: per axis it should lie within about "
-                     "3 sigma; its direction is the RMS of the x and y errors, like the "
-                     "direction sigma.", 7.8)
+                     + why + (" The truth error is one draw: per axis it should lie within "
+                              "about 3 sigma; its direction is the RMS of the x and y errors, "
+                              "like the direction sigma." if b.get("truth") else ""), 7.8)
         doc.para("The paper's rule sigma_Z = sigma_XY * 2/phi assumes star points spread over "
                  "the whole field of view; a crosshair of 1 degree steps spans a smaller "
                  "part of it, so the roll sigma (planner and achieved) is larger than the rule "
