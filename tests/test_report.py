@@ -148,3 +148,32 @@ def test_draft_banner_exclusions_and_unwritable_path(scanned, tmp_path, capsys):
     assert "cannot write" in err and "Traceback" not in err and "QPainter" not in err
     assert not (tmp_path / "none").exists()
     assert [p.name for p in tmp_path.iterdir() if p.suffix == ".tmp"] == []
+
+
+def test_truth_lines_only_when_the_session_has_a_truth(scanned, tmp_path, run_cli):
+    """A simulated session's report gives the error against the simulator's truth and says how
+    to read it; a session without a truth (a real stand) says neither."""
+    import json
+    import sqlite3
+
+    notruth = tmp_path / "notruth.sqlite"
+    shutil.copy(scanned, notruth)
+    c = sqlite3.connect(notruth)
+    (setup,) = c.execute("SELECT setup FROM sessions WHERE id = 1").fetchone()
+    doc = json.loads(setup)
+    assert "truth" in doc
+    del doc["truth"]
+    c.execute("UPDATE sessions SET setup = ? WHERE id = 1", (json.dumps(doc),))
+    c.commit()
+    c.close()
+    texts = []
+    for db in (scanned, notruth):
+        pdf = tmp_path / f"{db.stem}.pdf"
+        r = run_cli("report", "1", "--db", db, "--pdf", pdf,
+                    env={"QT_QPA_PLATFORM": "offscreen"})
+        assert r.returncode == 0, r.stderr
+        texts.append(" ".join(_pdftotext(pdf).split()))
+    with_truth, without = texts
+    for needle in ("against the simulator's truth", "The truth error is one draw"):
+        assert needle in with_truth and needle not in without, needle
+    assert "Achieved / predicted" in without
