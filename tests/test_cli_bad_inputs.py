@@ -117,3 +117,12 @@ def test_chain_missing_file_names_it(stage2_files, capsys, tmp_path):
     rc, _, err = _run(["chain", str(tmp_path / "nope.json"), str(stage2_files[1])], capsys)
     assert rc == 2
     assert "nope.json: cannot read: No such file or directory" in err
+
+
+@pytest.mark.parametrize("option", ["--stand=s.json", "--demo"])
+def test_demo_is_always_the_virtual_stand(option, capsys, tmp_path, monkeypatch):
+    """`staralign demo` takes no stand choice: a --stand would otherwise be silently ignored."""
+    monkeypatch.chdir(tmp_path)
+    rc, _, err = _run(["demo", option], capsys)
+    assert rc == 2 and "unrecognized arguments" in err and option.split("=")[0] in err
+    assert list(tmp_path.iterdir()) == []

@@ -59,14 +59,14 @@ def run(args) -> int:
                   file=sys.stderr)
         return _cli_demo(args)
     from staralign.app.gui.app import run as run_gui
-    args.demo = True
+    args.demo, args.stand = True, None
     return run_gui(args)
 
 
 def register(sub) -> None:
     from staralign.app.commands.gui import add_gui_options
     p = sub.add_parser("demo", help="the simulated stand in the GUI (CLI scan without a display)")
-    add_gui_options(p)
+    add_gui_options(p, stand_choice=False)
     p.add_argument("--cli", action="store_true", help="run the command-line demo even with a "
                    "display")
     p.set_defaults(func=run)

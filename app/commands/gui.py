@@ -7,12 +7,16 @@ from __future__ import annotations
 from staralign.app.commands import _argtypes
 
 
-def add_gui_options(p) -> None:
-    p.add_argument("--stand", metavar="FILE",
-                   help="the stand profile to work on (default: the last one opened, else "
-                        "a chooser); see `staralign stand new`")
-    p.add_argument("--demo", action="store_true",
-                   help="use the virtual stand (simulated devices) instead of a stand profile")
+def add_gui_options(p, *, stand_choice: bool = True) -> None:
+    """The options of ``staralign gui``; ``staralign demo`` (always the virtual stand) takes
+    them without ``--stand`` / ``--demo``."""
+    if stand_choice:
+        p.add_argument("--stand", metavar="FILE",
+                       help="the stand profile to work on (default: the last one opened, else "
+                            "a chooser); see `staralign stand new`")
+        p.add_argument("--demo", action="store_true",
+                       help="use the virtual stand (simulated devices) instead of a stand "
+                            "profile")
     p.add_argument("--run-scan", action="store_true",
                    help="connect the devices and start the Stage I scan at once")
     p.add_argument("--screenshot", metavar="PATH",
