@@ -448,3 +448,26 @@ def test_the_documented_example_loads():
     assert (p.reference, p.projection, p.nominal("T3", "st1:boresight")) == (
         "T1", "T3", (211.7, 90.0))
     obsfile.from_dict(p.setup_document())
+
+
+def test_stand_check_lists_what_the_equipment_record_still_lacks(tmp_path, capsys):
+    f = tmp_path / "new.json"
+    assert main(["stand", "new", str(f)]) == 0
+    capsys.readouterr()
+    assert main(["stand", "check", str(f), "--json"]) == 0  # a template is valid, not complete
+    notes = json.loads(capsys.readouterr().out)["notes"]
+    tpl = stand.load(f)
+    assert {n.split(":")[0] for n in notes} >= {f"theodolite {t.id}" for t in tpl.theodolites}
+    doc = json.loads(json.dumps(stand.to_dict(tpl)))
+    for t in doc["theodolites"]:
+        t.update(serial="S1", certificate="C1", verification_due="2000-01-01")
+    for i in doc["instruments"]:
+        i["serial"] = "I1"
+    for fr in doc["frames"]:
+        fr["serial"] = "F1"
+    f.write_text(json.dumps(doc))
+    assert main(["stand", "check", str(f)]) == 0
+    out = capsys.readouterr().out
+    lines = [ln for ln in out.splitlines() if "to fill in" in ln]
+    assert len(lines) == len(doc["theodolites"])
+    assert all("verification was due on 2000-01-01" in ln for ln in lines)

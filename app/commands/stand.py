@@ -158,6 +158,28 @@ def _operation_problems(profile, reg) -> tuple[list[dict], list[str]]:
     return ops, problems
 
 
+def _record_notes(profile) -> list[str]:
+    """What the equipment record still lacks (the report and the certificate print it): serial
+    numbers, calibration certificates, verification dates, and verifications already due."""
+    import datetime as dt
+
+    today = dt.date.today().isoformat()
+    out = []
+    for t in profile.theodolites:
+        missing = [k for k in ("serial", "certificate", "verification_due") if not getattr(t, k)]
+        if missing:
+            out.append(f"theodolite {t.id}: {', '.join(missing)}")
+        elif t.verification_due < today:
+            out.append(f"theodolite {t.id}: verification was due on {t.verification_due}")
+    for i in profile.instruments:
+        if not i.serial:
+            out.append(f"instrument {i.id}: serial")
+    for f in profile.frames:
+        if f.kind == "cube" and not f.serial:
+            out.append(f"cube {f.id}: serial")
+    return out
+
+
 def run_check(args) -> int:
     from staralign.core import stand
     from staralign.core.pluginapi import PluginRegistry
@@ -207,8 +229,9 @@ def run_check(args) -> int:
                 session.close()
     elif args.connect:
         problems.append("not connecting: fix the problems above first")
+    notes = _record_notes(profile)
     report.update(ok=not problems, problems=problems, devices=devices, operations=ops,
-                  name=profile.name)
+                  name=profile.name, notes=notes)
     if args.json:
         if args.verbose:
             report["errors"] = [e.as_dict() for e in errors]
@@ -230,6 +253,8 @@ def run_check(args) -> int:
             if row["reason"]:
                 line += f": {row['reason']}"
             print(line)
+        for n in notes:
+            print(f"  to fill in: {n}")
         for p in problems:
             print(f"staralign: problem: {p}", file=sys.stderr)
         if args.verbose:
