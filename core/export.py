@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from staralign.core.files import write_text_atomic
 from staralign.core.rotations import ARCSEC, matrix_to_rotvec
 from staralign.core.store import SessionStore, StoredResult, software_version
 
@@ -280,9 +281,4 @@ def export_session(store: SessionStore, session_id: int, out: str | Path) -> Exp
 
 
 def _write(path: Path, text: str) -> None:
-    """Write via a temporary file and rename, so a crash never leaves half a file."""
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", encoding="utf-8", newline="") as fh:
-        fh.write(text)
-        fh.flush()
-    tmp.replace(path)
+    write_text_atomic(path, text, newline="")

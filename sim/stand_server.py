@@ -33,15 +33,13 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import pathlib
-import tempfile
 import threading
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from staralign.core.devices import CameraParams
+from staralign.core.files import write_text_atomic
 from staralign.core.readings import line_of_sight, reading_from_los, wrap180
 from staralign.core.rotations import ARCSEC
 from staralign.sim.simulator import (
@@ -470,18 +468,5 @@ def truth_document(shared: CoupledStand) -> dict:
 
 
 def write_json_atomic(path, doc: Any) -> None:
-    """Write ``doc`` as JSON to ``path`` through a temporary file in the same folder."""
-    path = pathlib.Path(path)
-    text = json.dumps(doc, indent=1, ensure_ascii=False, allow_nan=False) + "\n"
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp",
-                               dir=str(path.parent) or ".")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    """Write ``doc`` as JSON to ``path`` atomically."""
+    write_text_atomic(path, json.dumps(doc, indent=1, ensure_ascii=False, allow_nan=False) + "\n")

@@ -13,9 +13,10 @@ The stand format: ``docs/stand-format.md``.
 from __future__ import annotations
 
 import json
-import os
 import sys
 from pathlib import Path
+
+from staralign.core.files import write_text_atomic
 
 
 def register(sub) -> None:
@@ -61,20 +62,6 @@ def _positive(text: str) -> float:
 def _error(msg: str) -> int:
     print(f"staralign: error: {msg}", file=sys.stderr)
     return 2
-
-
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
 
 
 def run_new(args) -> int:

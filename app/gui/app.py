@@ -156,8 +156,10 @@ def make_chooser(args, settings):
                 QCoreApplication.translate("StandChooser", "Stand profiles (*.json)"))
         if not path:
             return
+        from staralign.core.files import write_text_atomic
+
         try:
-            _write_atomic(path, stand.template_text())
+            write_text_atomic(path, stand.template_text())
         except OSError as exc:
             ch.message.setText(f"{path}: {exc.strerror or exc}")
             return
@@ -174,21 +176,6 @@ def make_chooser(args, settings):
     return ch
 
 
-def _write_atomic(path: str, text: str) -> None:
-    import os
-    import tempfile
-    p = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=str(p.parent))
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(tmp, p)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
 
 
 def run(args) -> int:
