@@ -1,4 +1,4 @@
-"""Writing user-facing files atomically (Qt-free)."""
+"""User files (Qt-free): every problem found in one, and writing them atomically."""
 from __future__ import annotations
 
 import os
@@ -24,3 +24,18 @@ def write_text_atomic(path: str | os.PathLike, text: str, *, newline: str = "\n"
         except OSError:
             pass
         raise
+
+
+class FileProblems(ValueError):
+    """A user's file cannot be used; ``problems`` lists every reason found (entry and field
+    named), ``source`` the file. The message says them all."""
+
+    def __init__(self, problems: list[str], source: str | None = None):
+        self.problems = list(problems)
+        self.source = source
+        head = f"{source}: " if source else ""
+        if len(self.problems) == 1:
+            msg = f"{head}{self.problems[0]}"
+        else:
+            msg = f"{head}{len(self.problems)} problems:\n  " + "\n  ".join(self.problems)
+        super().__init__(msg)

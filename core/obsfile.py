@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from . import camera
+from .files import FileProblems
 
 FORMAT = "staralign.observations"
 VERSION = 1
@@ -43,18 +44,8 @@ IDEAL_CUBE_FACES: dict[str, tuple[float, float, float]] = {
 Vec3 = tuple[float, float, float]
 
 
-class ObservationFileError(ValueError):
+class ObservationFileError(FileProblems):
     """An observation file cannot be used; ``problems`` lists every reason found."""
-
-    def __init__(self, problems: list[str], source: str | None = None):
-        self.problems = list(problems)
-        self.source = source
-        head = f"{source}: " if source else ""
-        if len(self.problems) == 1:
-            msg = f"{head}{self.problems[0]}"
-        else:
-            msg = f"{head}{len(self.problems)} problems:\n  " + "\n  ".join(self.problems)
-        super().__init__(msg)
 
 
 # --------------------------------------------------------------------------- model

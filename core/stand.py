@@ -27,6 +27,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from .files import FileProblems
+
 FORMAT = "staralign.stand"
 VERSION = 1
 #: a stand profile larger than this is refused before it is parsed
@@ -44,18 +46,8 @@ BORESIGHT = "boresight"
 Vec3 = tuple[float, float, float]
 
 
-class StandFormatError(ValueError):
+class StandFormatError(FileProblems):
     """A stand profile cannot be used; ``problems`` lists every reason found."""
-
-    def __init__(self, problems: list[str], source: str | None = None):
-        self.problems = list(problems)
-        self.source = source
-        head = f"{source}: " if source else ""
-        if len(self.problems) == 1:
-            msg = f"{head}{self.problems[0]}"
-        else:
-            msg = f"{head}{len(self.problems)} problems:\n  " + "\n  ".join(self.problems)
-        super().__init__(msg)
 
 
 # --------------------------------------------------------------------------- model
