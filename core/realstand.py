@@ -40,7 +40,7 @@ from .devices import (
     ReadStars,
     TheodoliteReading,
 )
-from .session import Equipment, Operator, Prompt
+from .session import Equipment, Operator, Prompt, observation, star_vector
 from .stand import InstrumentEntry, StandProfile, TheodoliteEntry
 
 #: capability names of device manifests that change how a step is taken
@@ -323,13 +323,7 @@ class RealStandSession:
         ``hz_deg`` (mod 360), ``v_deg``, ``circle``, the compensator state and inclinations
         when reported, and for a star step the unit ``vector`` the tracker saw."""
         spec = step.spec
-        r = self._theodolite_reading(step)
-        obs = dict(spec)
-        obs.update(hz_deg=r.hz_deg % 360.0, v_deg=r.v_deg, circle=r.circle)
-        rd = r.as_dict()
-        for key in ("compensator", "length_incline_arcsec", "cross_incline_arcsec"):
-            if rd.get(key) is not None:
-                obs[key] = rd[key]
+        obs = observation(spec, self._theodolite_reading(step))
         if spec.get("type") == "star":
             iid = spec["instrument"]
             entry = self.profile.instrument(iid)
@@ -339,16 +333,8 @@ class RealStandSession:
             except Exception as exc:
                 self.registry.record_failure(entry.plugin, "read", exc)
                 raise
-            if len(frame.stars) != 1:
-                raise DeviceError(f"step {step.index} ({_describe(spec)}): star tracker {iid} "
-                                  f"saw {len(frame.stars)} stars, expected 1 (outside the "
-                                  "field of view, or stray light?)")
-            v = [float(x) for x in frame.stars[0].vector]
-            n = math.sqrt(sum(x * x for x in v))
-            if not (n > 0 and math.isfinite(n)):
-                raise DeviceError(f"step {step.index}: star tracker {iid} reported a "
-                                  f"degenerate vector {v}")
-            obs["vector"] = [x / n for x in v]
+            obs["vector"] = star_vector(
+                frame, f"step {step.index} ({_describe(spec)}): star tracker {iid}")
         return obs
 
     # ---- record

@@ -23,6 +23,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal, Protocol, runtime_checkable
 
+import numpy as np
+
 Action = Literal["read", "point"]
 
 
@@ -113,3 +115,34 @@ class StandSession(Protocol):
 
     def equipment(self) -> list[Equipment]:
         """Every device of the stand, for the store and the report."""
+
+
+def observation(spec: Mapping[str, Any], reading: Any) -> dict:
+    """The observation of a step from one theodolite reading
+    (:class:`staralign.core.devices.TheodoliteReading`): the step's observation-file keys,
+    ``hz_deg`` (mod 360), ``v_deg``, ``circle``, and the compensator state and inclinations
+    when the instrument reports them (so the procedure can refuse a reading taken with the
+    compensator off or tilted beyond its range)."""
+    obs = dict(spec)
+    obs.update(hz_deg=reading.hz_deg % 360.0, v_deg=reading.v_deg, circle=reading.circle)
+    rd = reading.as_dict()
+    for key in ("compensator", "length_incline_arcsec", "cross_incline_arcsec"):
+        if rd.get(key) is not None:
+            obs[key] = rd[key]
+    return obs
+
+
+def star_vector(frame: Any, what: str) -> list[float]:
+    """The unit vector of the one star in a tracker's
+    :class:`staralign.core.devices.StarFrame`; :class:`staralign.core.devices.DeviceError`
+    naming ``what`` when it saw none, several, or a degenerate vector."""
+    from .devices import DeviceError
+
+    if len(frame.stars) != 1:
+        raise DeviceError(f"{what}: saw {len(frame.stars)} stars, expected 1 (outside the "
+                          "field of view, or stray light?)")
+    v = np.asarray(frame.stars[0].vector, float)
+    n = float(np.linalg.norm(v))
+    if not (n > 0 and np.isfinite(n)):
+        raise DeviceError(f"{what}: degenerate star vector {v.tolist()}")
+    return [float(x) for x in v / n]

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 from staralign.core.runner import PlannedStep
-from staralign.core.session import Equipment
+from staralign.core.session import Equipment, observation, star_vector
 from staralign.core.store import StoredObservation, StoreError
 
 SIM_OPERATION = "stage1.op2a"
@@ -396,7 +396,7 @@ class VirtualStandSession:
         The noise of step ``k`` comes from ``default_rng([seed, 1, k])`` whichever path the
         readings take, so the serial and the direct path give the same observations.
         """
-        from staralign.core.devices import DeviceError, PositionTo, ReadAngles, ReadStars
+        from staralign.core.devices import PositionTo, ReadAngles, ReadStars
 
         rng = np.random.default_rng([int(self.params["seed"]), 1, step.index])
         spec = step.spec
@@ -430,14 +430,7 @@ class VirtualStandSession:
             theo.rng = rng
             theo.aim(s_theo, circle)
             r = theo.read_angles(ReadAngles())
-        obs = dict(spec)
-        obs.update(hz_deg=r.hz_deg % 360.0, v_deg=r.v_deg, circle=r.circle)
-        # the compensator state travels with the reading, so Procedure.accept can refuse a
-        # reading taken with the compensator off or tilted beyond its range
-        rd = r.as_dict()
-        for key in ("compensator", "length_incline_arcsec", "cross_incline_arcsec"):
-            if rd.get(key) is not None:
-                obs[key] = rd[key]
+        obs = observation(spec, r)
         if step.type == "star":
             if serial:
                 frame = self._serial_tracker.read_stars(ReadStars(mode="vectors"))
@@ -446,11 +439,7 @@ class VirtualStandSession:
                 self.tracker.illuminate(s_true)
                 frame = self.tracker.read_stars(ReadStars(mode="vectors"))
                 self.tracker.illuminate(None)
-            if len(frame.stars) != 1:
-                raise DeviceError(f"step {step.index}: star tracker saw {len(frame.stars)} "
-                                  "stars, expected 1 (outside the field of view?)")
-            v = np.asarray(frame.stars[0].vector, float)
-            obs["vector"] = [float(x) for x in v / np.linalg.norm(v)]
+            obs["vector"] = star_vector(frame, f"step {step.index}: star tracker")
         return obs
 
 

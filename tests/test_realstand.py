@@ -283,3 +283,14 @@ def test_equipment_list(registry):
     assert eq["T3"].role == "projection"
     assert eq["st1"].kind == "star_tracker" and eq["st1"].serial == "ST-77"
     assert eq["st1"].model == "Fake tracker"
+
+
+def test_star_vector_is_unit_and_refuses_a_degenerate_one():
+    from staralign.core.devices import Star, StarFrame
+    from staralign.core.session import star_vector
+
+    assert star_vector(StarFrame((Star((0.0, 3.0, 4.0)),), 1), "st1") == pytest.approx(
+        [0.0, 0.6, 0.8])
+    for bad in ((0.0, 0.0, 0.0), (float("nan"), 0.0, 1.0)):
+        with pytest.raises(DeviceError, match="st1: degenerate star vector"):
+            star_vector(StarFrame((Star(bad),), 1), "st1")
