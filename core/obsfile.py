@@ -176,13 +176,21 @@ class _Collector:
         self.problems.append(f"{where}: {msg}")
 
 
+def _show(v: Any, n: int = 40) -> str:
+    """``v`` as it would stand in the file, shortened to ``n`` characters for a message."""
+    try:
+        return json.dumps(v)[:n]
+    except (TypeError, ValueError):
+        return repr(v)[:n]
+
+
 def _num(c: _Collector, where: str, v: Any, *, positive=False, required=True) -> float | None:
     if v is _MISSING or v is None:
         if required:
             c.add(where, "missing")
         return None
     if isinstance(v, bool) or not isinstance(v, (int, float)):
-        c.add(where, f"must be a number, got {json.dumps(v)[:40]}")
+        c.add(where, f"must be a number, got {_show(v)}")
         return None
     x = float(v)
     if not math.isfinite(x):
@@ -207,12 +215,12 @@ def _str(c: _Collector, where: str, v: Any, required=True) -> str | None:
 
 def _vec(c: _Collector, where: str, v: Any, n: int, unit: bool) -> tuple | None:
     if not isinstance(v, (list, tuple)) or len(v) != n:
-        c.add(where, f"must be a list of {n} numbers, got {json.dumps(v)[:60]}")
+        c.add(where, f"must be a list of {n} numbers, got {_show(v, 60)}")
         return None
     out = []
     for k, x in enumerate(v):
         if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-            c.add(where, f"component {k} is not a finite number ({json.dumps(x)[:20]})")
+            c.add(where, f"component {k} is not a finite number ({_show(x, 20)})")
             return None
         out.append(float(x))
     if unit:

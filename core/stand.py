@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .files import FileProblems
+from .obsfile import _MISSING, _Collector, _extra, _list, _num, _show, _vec
 
 FORMAT = "staralign.stand"
 VERSION = 1
@@ -298,7 +299,6 @@ class StandProfile:
 
 # --------------------------------------------------------------------------- parsing
 
-_MISSING = object()
 _THEO_KEYS = ("id", "plugin", "settings", "sigma_arcsec", "reference", "serial", "certificate",
               "verification_due", "model", "nominal")
 _INSTR_KEYS = ("id", "kind", "frame", "plugin", "settings", "sigma_arcsec", "fov_deg",
@@ -306,21 +306,6 @@ _INSTR_KEYS = ("id", "kind", "frame", "plugin", "settings", "sigma_arcsec", "fov
 _FRAME_KEYS = ("id", "kind", "serial", "faces", "description")
 _TOP_KEYS = ("format", "version", "name", "site", "theodolites", "instruments", "frames",
              "roles", "operators", "operations")
-
-
-class _Collector:
-    def __init__(self) -> None:
-        self.problems: list[str] = []
-
-    def add(self, where: str, msg: str) -> None:
-        self.problems.append(f"{where}: {msg}")
-
-
-def _show(v: Any) -> str:
-    try:
-        return json.dumps(v)[:40]
-    except (TypeError, ValueError):
-        return repr(v)[:40]
 
 
 def _str(c: _Collector, where: str, v: Any, *, required: bool = True,
@@ -333,25 +318,6 @@ def _str(c: _Collector, where: str, v: Any, *, required: bool = True,
         c.add(where, f"must be a non-empty string, got {_show(v)}")
         return None
     return v
-
-
-def _num(c: _Collector, where: str, v: Any, *, required: bool = True,
-         positive: bool = False) -> float | None:
-    if v is _MISSING or v is None:
-        if required:
-            c.add(where, "missing")
-        return None
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        c.add(where, f"must be a number, got {_show(v)}")
-        return None
-    x = float(v)
-    if not math.isfinite(x):
-        c.add(where, "must be finite")
-        return None
-    if positive and x <= 0:
-        c.add(where, f"must be positive, got {x:g}")
-        return None
-    return x
 
 
 def _obj(c: _Collector, where: str, v: Any, *, required: bool = False) -> dict | None:
@@ -381,13 +347,8 @@ def _date(c: _Collector, where: str, v: Any) -> str:
 
 
 def _normal(c: _Collector, where: str, v: Any) -> Vec3 | None:
-    if not isinstance(v, (list, tuple)) or len(v) != 3 or any(
-            isinstance(x, bool) or not isinstance(x, (int, float)) for x in v):
-        c.add(where, f"must be a list of 3 numbers, got {_show(v)}")
-        return None
-    xs = [float(x) for x in v]
-    if not all(math.isfinite(x) for x in xs):
-        c.add(where, "components must be finite")
+    xs = _vec(c, where, v, 3, unit=False)
+    if xs is None:
         return None
     n = math.sqrt(sum(x * x for x in xs))
     if n == 0.0:
@@ -404,31 +365,13 @@ def _normal(c: _Collector, where: str, v: Any) -> Vec3 | None:
 def _position(c: _Collector, where: str, d: dict) -> None:
     """``position_m`` (informative: where a theodolite or frame stands, stand axes, metres)."""
     v = d.get("position_m")
-    if v is not None and (not isinstance(v, list) or len(v) != 3 or any(
-            isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x)
-            for x in v)):
-        c.add(f"{where}.position_m", f"must be a list of 3 finite numbers, got {_show(v)}")
+    if v is not None:
+        _vec(c, f"{where}.position_m", v, 3, unit=False)
 
 
 def _settings(c: _Collector, where: str, v: Any) -> dict:
     d = _obj(c, where, v)
     return dict(d) if d is not None else {}
-
-
-def _extra(d: dict, known: tuple[str, ...]) -> dict:
-    return {k: v for k, v in d.items() if k not in known}
-
-
-def _entries(c: _Collector, doc: dict, key: str, required: bool) -> list:
-    v = doc.get(key, _MISSING)
-    if v is _MISSING:
-        if required:
-            c.add(key, "missing")
-        return []
-    if not isinstance(v, list):
-        c.add(key, f"must be a list, got {type(v).__name__}")
-        return []
-    return v
 
 
 def from_dict(doc: Any, where: str | None = None) -> StandProfile:
@@ -467,7 +410,7 @@ def from_dict(doc: Any, where: str | None = None) -> StandProfile:
     frames: list[FrameEntry] = []
     #: every frame id given, with its kind (also for entries with problems: no cascades)
     frame_kind: dict[str, str | None] = {}
-    for k, f in enumerate(_entries(c, doc, "frames", False)):
+    for k, f in enumerate(_list(c, "frames", doc.get("frames", _MISSING), False)):
         w = f"frames[{k}]"
         if _obj(c, w, f, required=True) is None:
             continue
@@ -500,7 +443,7 @@ def from_dict(doc: Any, where: str | None = None) -> StandProfile:
     # instruments
     instruments: list[InstrumentEntry] = []
     instr_given: set[str] = set()
-    for k, d in enumerate(_entries(c, doc, "instruments", False)):
+    for k, d in enumerate(_list(c, "instruments", doc.get("instruments", _MISSING), False)):
         w = f"instruments[{k}]"
         if _obj(c, w, d, required=True) is None:
             continue
@@ -544,7 +487,7 @@ def from_dict(doc: Any, where: str | None = None) -> StandProfile:
                                                extra=_extra(d, _INSTR_KEYS)))
 
     # theodolites (nominal keys checked once every id is known)
-    raw_theos = _entries(c, doc, "theodolites", True)
+    raw_theos = _list(c, "theodolites", doc.get("theodolites", _MISSING), True)
     theo_ids = {t.get("id") for t in raw_theos if isinstance(t, dict)
                 and isinstance(t.get("id"), str)}
     kinds: dict[str, str | None] = {**dict(frame_kind), **{
