@@ -15,9 +15,8 @@ from __future__ import annotations
 
 import json
 import sys
-import time
 
-from staralign.app.commands import _argtypes
+from staralign.app.commands import _argtypes, _serving
 
 
 def register(sub) -> None:
@@ -91,22 +90,10 @@ def run(args) -> int:
             print(f"theodolite   (GeoCOM, leica-geocom):       {th}", flush=True)
             print(f"star tracker (STL/1, serial-star-tracker): {st}", flush=True)
             print(f"try: staralign device read leica-geocom --port {th}", flush=True)
-            until = "Ctrl-C" if not args.seconds else f"{args.seconds:g} s or Ctrl-C"
-            print(f"serving until {until}", file=sys.stderr, flush=True)
-        t0 = time.monotonic()
-        shown = {"theodolite": th, "star_tracker": st}
-        while not args.seconds or time.monotonic() - t0 < args.seconds:
-            time.sleep(min(0.2, args.seconds or 0.2))
-            for name, server in (("theodolite", sims.theodolite),
-                                 ("star_tracker", sims.star_tracker)):
-                url = server.url  # a pty re-plugged after a disconnect may get a new name
-                if url != shown[name]:
-                    shown[name] = url
-                    if args.json:
-                        print(json.dumps({"changed": {name: {"url": url}}}), flush=True)
-                    else:
-                        print(f"{name.replace('_', ' ')} port is now {url} (re-plugged after "
-                              f"a disconnect)", flush=True)
+        _serving.serve_until(lambda: {"theodolite": sims.theodolite.url,
+                                      "star_tracker": sims.star_tracker.url},
+                             seconds=args.seconds, json_out=args.json,
+                             label=lambda name: name.replace("_", " "))
     except KeyboardInterrupt:
         pass
     finally:

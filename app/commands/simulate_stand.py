@@ -14,9 +14,8 @@ import json
 import signal
 import sys
 import threading
-import time
 
-from staralign.app.commands import _argtypes
+from staralign.app.commands import _argtypes, _serving
 
 PROTOCOLS = {"theodolite": ("GeoCOM", "leica-geocom"),
              "star_tracker": ("STL/1", "serial-star-tracker")}
@@ -101,28 +100,18 @@ def run(args) -> int:
                       "--db session.sqlite", flush=True)
             if args.truth_out:
                 print(f"truth (for tests): {args.truth_out}", flush=True)
-            until = "Ctrl-C" if not args.seconds else f"{args.seconds:g} s or Ctrl-C"
-            print(f"serving until {until}", file=sys.stderr, flush=True)
-        shown = served.ports()
-        t0 = time.monotonic()
-        while not stop.is_set() and (not args.seconds or time.monotonic() - t0 < args.seconds):
-            stop.wait(min(0.2, args.seconds or 0.2))
-            now = served.ports()  # a pty re-plugged after a disconnect may get a new name
-            for dev_id, url in now.items():
-                if url != shown[dev_id]:
-                    if args.json:
-                        print(json.dumps({"changed": {dev_id: {"url": url}}}), flush=True)
-                    else:
-                        print(f"{dev_id} port is now {url} (re-plugged after a disconnect)",
-                              flush=True)
-            if now != shown and args.stand_out:
-                try:
-                    stand_server.write_json_atomic(args.stand_out,
-                                                   stand_server.stand_profile(served))
-                except OSError as exc:
-                    print(f"staralign simulate stand: cannot rewrite {args.stand_out}: {exc}",
-                          file=sys.stderr, flush=True)
-            shown = now
+
+        def rewrite(_ports) -> None:
+            if not args.stand_out:
+                return
+            try:
+                stand_server.write_json_atomic(args.stand_out, stand_server.stand_profile(served))
+            except OSError as exc:
+                print(f"staralign simulate stand: cannot rewrite {args.stand_out}: {exc}",
+                      file=sys.stderr, flush=True)
+
+        _serving.serve_until(served.ports, seconds=args.seconds, json_out=args.json, stop=stop,
+                             on_change=rewrite)
     except KeyboardInterrupt:
         pass
     finally:
