@@ -37,6 +37,14 @@ def nonneg_float(text: str) -> float:
     return v
 
 
+def positive_float(text: str) -> float:
+    """A finite real number > 0."""
+    v = finite_float(text)
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {text!r}")
+    return v
+
+
 def scan_points(text: str) -> int:
     """A number of crosshair scan points in :data:`staralign.core.scanplan.SCAN_POINTS`."""
     from staralign.core import scanplan

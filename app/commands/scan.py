@@ -553,20 +553,11 @@ def add_stand_arguments(p, *, resume: bool = False) -> None:
         p.add_argument("--stand", metavar="FILE", default=None,
                        help="stand profile (staralign.stand) of the stand to run on: its "
                        "devices are opened through their plugins")
-    p.add_argument("--timeout", type=_positive, default=None if resume else 5.0,
+    p.add_argument("--timeout", type=_argtypes.positive_float, default=None if resume else 5.0,
                    metavar="SECONDS", help="device reply timeout (default 5, or the one the "
                    "session was started with)")
     p.add_argument("--verbose", action="store_true",
                    help="print the traceback of every plugin failure")
-
-
-def _positive(text: str) -> float:
-    import argparse
-
-    v = _argtypes.finite_float(text)
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"must be positive, got {text!r}")
-    return v
 
 
 def register(sub) -> None:

@@ -16,6 +16,7 @@ import json
 import sys
 from pathlib import Path
 
+from staralign.app.commands import _argtypes
 from staralign.core.files import write_text_atomic
 
 
@@ -43,20 +44,9 @@ def register(sub) -> None:
     c.add_argument("--json", action="store_true", help="machine-readable report on stdout")
     c.add_argument("--verbose", action="store_true",
                    help="print the traceback of every plugin failure")
-    c.add_argument("--timeout", type=_positive, default=5.0,
+    c.add_argument("--timeout", type=_argtypes.positive_float, default=5.0,
                    help="seconds allowed to each device to answer (with --connect)")
     c.set_defaults(func=run_check)
-
-
-def _positive(text: str) -> float:
-    import argparse
-
-    from ._argtypes import finite_float
-
-    v = finite_float(text)
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"must be positive, got {text!r}")
-    return v
 
 
 def _error(msg: str) -> int:
