@@ -13,19 +13,9 @@ import time
 
 import numpy as np
 import pytest
-
-pytestmark = pytest.mark.gui
-
-pytest.importorskip("pytestqt")
-pytest.importorskip("pyvistaqt")
-
-if not os.environ.get("DISPLAY"):
-    pytest.skip("needs an X server (pytest-xvfb starts Xvfb when installed)",
-                allow_module_level=True)
-
-from PySide6.QtCore import QCoreApplication, QElapsedTimer, Qt, QTimer  # noqa: E402
-from PySide6.QtWidgets import QDockWidget  # noqa: E402
-from staralign.core.rotations import ARCSEC, format_dms, matrix_to_rotvec  # noqa: E402
+from PySide6.QtCore import QCoreApplication, QElapsedTimer, Qt, QTimer
+from PySide6.QtWidgets import QDockWidget
+from staralign.core.rotations import ARCSEC, format_dms, matrix_to_rotvec
 
 MAIN = "M[st1.cube <- st1.internal]"
 
@@ -346,7 +336,8 @@ def test_explorer_and_budget(qtbot, window, artifacts_dir):
     main = next(t for t in w.results.trans if t.key == MAIN)
     fused = gv.fused("st1.internal", "st1.cube")
     assert np.allclose(fused.matrix, main.matrix, atol=1e-12)
-    assert np.allclose(fused.sigma_arcsec(), main.sigma_arcsec(), rtol=1e-6)
+    assert np.allclose(fused.transition.sigma_arcsec(), main.transition.sigma_arcsec(),
+                       rtol=1e-6)
     w.grab().save(str(artifacts_dir / "gui_explorer_graph.png"))
     # the budget what-if is core.budget's: totals update live
     from staralign.core import budget as bu

@@ -11,22 +11,11 @@ from __future__ import annotations
 import contextlib
 import io
 import json
-import os
 import sys
 
 import numpy as np
 import pytest
-
-pytestmark = pytest.mark.gui
-
-pytest.importorskip("pytestqt")
-pytest.importorskip("pyvistaqt")
-
-if not os.environ.get("DISPLAY"):
-    pytest.skip("needs an X server (pytest-xvfb starts Xvfb when installed)",
-                allow_module_level=True)
-
-from cli_helpers import call_cli, capture_cli  # noqa: E402  (tests/ is on sys.path: conftest)
+from cli_helpers import call_cli, capture_cli  # tests/ is on sys.path
 
 SEED = 5
 

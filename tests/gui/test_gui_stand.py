@@ -10,24 +10,13 @@ import ast
 import importlib.metadata as md
 import json
 import math
-import os
 import pathlib
 import sys
 import threading
 
 import numpy as np
 import pytest
-
-pytestmark = pytest.mark.gui
-
-pytest.importorskip("pytestqt")
-pytest.importorskip("pyvistaqt")
-
-if not os.environ.get("DISPLAY"):
-    pytest.skip("needs an X server (pytest-xvfb starts Xvfb when installed)",
-                allow_module_level=True)
-
-from staralign.core.rotations import ARCSEC, format_dms, matrix_to_rotvec  # noqa: E402
+from staralign.core.rotations import ARCSEC, format_dms, matrix_to_rotvec
 
 MAIN = "M[st1.cube <- st1.internal]"
 FIXTURES = pathlib.Path(__file__).parent / "fixtures"

@@ -4,18 +4,6 @@ the shipped Russian translation)."""
 from __future__ import annotations
 
 import argparse
-import os
-
-import pytest
-
-pytestmark = pytest.mark.gui
-
-pytest.importorskip("pytestqt")
-pytest.importorskip("pyvistaqt")
-
-if not os.environ.get("DISPLAY"):
-    pytest.skip("needs an X server (pytest-xvfb starts Xvfb when installed)",
-                allow_module_level=True)
 
 
 def _demo_window(qtbot, tmp_path, lang=None):
