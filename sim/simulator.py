@@ -330,6 +330,22 @@ class VirtualStand:
             return self.truth.position[name]
         return np.array(self.layout.positions_m.get(name, (0.0, 0.0, 0.0)), float)
 
+    # -- true lines of sight (noise free, theodolite frame)
+    def autocollimation_los(self, tid: str, frame: str, face: str) -> np.ndarray:
+        """Line of sight of ``tid`` autocollimated on ``face`` of ``frame``: minus its normal."""
+        return -self.to_theodolite(tid, self.face_normal_stand(frame, face))
+
+    def towards(self, tid: str, name: str) -> np.ndarray:
+        """Line of sight of ``tid`` towards the position of ``name`` (a theodolite, or a frame
+        of ``layout.positions_m``)."""
+        d = self._position(name) - self._position(tid)
+        return self.to_theodolite(tid, d / np.linalg.norm(d))
+
+    def boresight_los(self, tid: str, instrument: str) -> np.ndarray:
+        """Line of sight of ``tid`` that projects the star along the instrument's boresight."""
+        f = self._instr[instrument].frame
+        return self.to_theodolite(tid, -self.truth.attitude[f][2])  # beam along -Z_internal
+
     # -- theodolite readings
     def theodolite_reading(self, tid: str, s_theo, circle: str = "I", rng=None):
         """The reading of theodolite ``tid`` whose true line of sight is ``s_theo`` (its frame),
@@ -349,20 +365,16 @@ class VirtualStand:
 
     def read_autocollimation(self, tid: str, frame: str, face: str, circle="I", rng=None):
         """Autocollimation on ``face`` of ``frame``: the line of sight is minus its normal."""
-        s = -self.to_theodolite(tid, self.face_normal_stand(frame, face))
-        return self.theodolite_reading(tid, s, circle, rng)
+        return self.theodolite_reading(tid, self.autocollimation_los(tid, frame, face), circle,
+                                       rng)
 
     def read_sighting(self, a: str, b: str, circle="I", rng=None):
         """Theodolite ``a`` collimated on theodolite ``b``."""
-        d = self._position(b) - self._position(a)
-        return self.theodolite_reading(a, self.to_theodolite(a, d / np.linalg.norm(d)), circle,
-                                       rng)
+        return self.theodolite_reading(a, self.towards(a, b), circle, rng)
 
     def boresight_reading(self, tid: str, instrument: str) -> tuple[float, float]:
         """Face-I setting of ``tid`` that projects the star along the instrument's boresight."""
-        f = self._instr[instrument].frame
-        s = -self.truth.attitude[f][2]  # beam along -Z_internal, seen at +Z
-        return reading_from_los(self.to_theodolite(tid, s), "I")
+        return reading_from_los(self.boresight_los(tid, instrument), "I")
 
     def projected_direction(self, tid: str, hz_deg: float, v_deg: float, circle="I"):
         """True beam direction (stand frame) of ``tid`` set to the reading (hz, v)."""

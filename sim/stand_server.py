@@ -99,35 +99,27 @@ class CoupledStand:
         in front of it) and other theodolite ids (mutual sighting) -> true line of sight."""
         st = self.stand
         out: dict[str, np.ndarray] = {}
-        here = st._position(tid)
         for frame, faces in self.truth.faces.items():
-            where = self.layout.positions_m.get(frame)
-            towards = None
-            if where is not None:
-                d = np.asarray(where, float) - here
-                towards = st.to_theodolite(tid, d / np.linalg.norm(d))
+            towards = st.towards(tid, frame) if frame in self.layout.positions_m else None
             for face in faces:
-                s = -st.to_theodolite(tid, st.face_normal_stand(frame, face))
+                s = st.autocollimation_los(tid, frame, face)
                 if towards is not None and _angle_deg(s, towards) > VISIBLE_CONE_DEG:
                     continue  # the mirror is not in front of the telescope
                 out[f"{frame}:{face}"] = s
         for other in self._telescopes:
             if other != tid:
-                d = st._position(other) - here
-                out[other] = st.to_theodolite(tid, d / np.linalg.norm(d))
+                out[other] = st.towards(tid, other)
         return out
 
     def target_los(self, tid: str, target: str) -> np.ndarray:
         """True line of sight of ``tid`` on a nominal key (``"FRAME:FACE"``, a theodolite id,
         ``"INSTRUMENT:boresight"``), whether or not fine pointing could find it."""
-        st = self.stand
         name, _, face = target.partition(":")
         if face == BORESIGHT:
-            return line_of_sight(*st.boresight_reading(tid, name), "I")
+            return self.stand.boresight_los(tid, name)
         if face:
-            return -st.to_theodolite(tid, st.face_normal_stand(name, face))
-        d = st._position(name) - st._position(tid)
-        return st.to_theodolite(tid, d / np.linalg.norm(d))
+            return self.stand.autocollimation_los(tid, name, face)
+        return self.stand.towards(tid, name)
 
     # ---- the telescopes
     def line_of_sight(self, tid: str) -> tuple[np.ndarray, str]:
@@ -165,7 +157,8 @@ class CoupledStand:
             t = self._telescopes[tid]
             hz0, v0 = reading_from_los(t.los, t.face)
             best, best_angle = None, math.inf
-            for name, s in self.targets(tid).items():
+            targets = self.targets(tid)
+            for name, s in targets.items():
                 hz, v = reading_from_los(s, t.face)
                 if abs(wrap180(hz - hz0)) > wh or abs(v - v0) > wv:
                     continue
@@ -174,7 +167,7 @@ class CoupledStand:
                     best, best_angle = name, a
             if best is None:
                 return None
-            t.los = self.targets(tid)[best]
+            t.los = targets[best]
             t.locked_on = best
             return best
 
