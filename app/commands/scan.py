@@ -109,16 +109,13 @@ def _run_session(store, sid: int, session, procedure, *, delay: float, json_line
 def load_profile(path: str):
     """The stand profile at ``path``; every problem printed and ``None`` when it cannot be
     used."""
+    from staralign.app.commands.stand import print_format_problems
     from staralign.core import stand
 
     try:
         return stand.load(path)
     except stand.StandFormatError as exc:
-        n = len(exc.problems)
-        print(f"staralign: error: {exc.source or path}: {n} problem{'s' if n != 1 else ''}:",
-              file=sys.stderr)
-        for p in exc.problems:
-            print(f"  {p}", file=sys.stderr)
+        print_format_problems(exc, path)
         return None
 
 

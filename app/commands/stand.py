@@ -54,6 +54,16 @@ def _error(msg: str) -> int:
     return 2
 
 
+def print_format_problems(exc, path) -> None:
+    """A ``StandFormatError``'s problems on stderr: a count line naming the file, then one
+    line each."""
+    n = len(exc.problems)
+    print(f"staralign: error: {exc.source or path}: {n} problem{'s' if n != 1 else ''}:",
+          file=sys.stderr)
+    for p in exc.problems:
+        print(f"  {p}", file=sys.stderr)
+
+
 def run_new(args) -> int:
     from staralign.core.stand import template_text
 
@@ -170,10 +180,7 @@ def run_check(args) -> int:
         if args.json:
             print(json.dumps(report, indent=1))
         else:
-            print(f"staralign: error: {exc.source or args.file}: {len(exc.problems)} "
-                  f"problem{'s' if len(exc.problems) != 1 else ''}:", file=sys.stderr)
-            for p in exc.problems:
-                print(f"  {p}", file=sys.stderr)
+            print_format_problems(exc, args.file)
         return 2
     reg = PluginRegistry()
     reg.discover()
