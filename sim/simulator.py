@@ -503,6 +503,15 @@ def set_instrument_errors(layout: StandLayout, collimation_arcsec=None,
     return layout
 
 
+def stage1_stand(seed: int, layout: StandLayout | None = None) -> tuple[StandLayout, StandTruth]:
+    """The Stage I layout (default :func:`stage1_layout`) and the truth drawn for ``seed``, as
+    :func:`simulate_stage1` draws it (first child of ``SeedSequence(seed)``): the stand of the
+    in-process virtual stand and of the virtual stand on ptys."""
+    layout = layout if layout is not None else stage1_layout()
+    return layout, make_truth(layout, np.random.default_rng(np.random.SeedSequence(seed)
+                                                              .spawn(2)[0]))
+
+
 def simulate_stage1(points: int = 26, seed: int = 0, *, star_sigma_arcsec: float = 3.0,
                     theodolite_sigma_arcsec: float = 3.0, face_two: bool = False,
                     repeats: int = 1, misalign_arcmin: float = 5.0, nonperp_arcsec: float = 3.0,

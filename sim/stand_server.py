@@ -49,8 +49,8 @@ from staralign.sim.simulator import (
     StandLayout,
     StandTruth,
     VirtualStand,
-    make_truth,
     stage1_layout,
+    stage1_stand,
 )
 
 #: a face is a fine-pointing target only if its frame lies within this angle of the telescope
@@ -60,13 +60,6 @@ NOMINAL_OFFSET_DEG = (0.05, 0.2)
 #: compensator tilts reported by every served theodolite (radians): cross, length
 INCLINE_RAD = (2.0 * ARCSEC, -1.5 * ARCSEC)
 BORESIGHT = "boresight"
-
-
-def stage1_stand(seed: int, layout: StandLayout | None = None) -> tuple[StandLayout, StandTruth]:
-    """The Stage I layout and the truth the in-process virtual stand draws for ``seed``."""
-    layout = layout if layout is not None else stage1_layout()
-    truth = make_truth(layout, np.random.default_rng(np.random.SeedSequence(seed).spawn(2)[0]))
-    return layout, truth
 
 
 @dataclass

@@ -279,8 +279,7 @@ class VirtualStandSession:
         seed = int(params["seed"])
         layout = sim.stage1_layout(int(params["points"]))
         _check_profile(profile, layout)
-        truth = sim.make_truth(layout, np.random.default_rng(np.random.SeedSequence(seed)
-                                                              .spawn(2)[0]))
+        layout, truth = sim.stage1_stand(seed, layout)
         stand = sim.VirtualStand(layout, truth)
         theos = {t.id: StandTheodolite(stand, t.id, profile.theodolite(t.id).serial)
                  for t in layout.theodolites}
