@@ -8,9 +8,11 @@ from __future__ import annotations
 
 import os
 import pathlib
+import sys
 
 import pytest
 from cli_helpers import CliResult, call_cli, capture_cli
+from stand_helpers import PtyStand
 
 ARTIFACTS = pathlib.Path(__file__).parent / "artifacts"
 
@@ -48,3 +50,22 @@ def run_cli(capsys):
         return CliResult(code, out, err)
 
     return run
+
+
+@pytest.fixture
+def pty_stands():
+    """``serve(seed) -> PtyStand``: the virtual stand served on ptys in this process; every
+    stand served is stopped at the end of the test. Skipped where there are no ptys."""
+    if not hasattr(os, "openpty") or sys.platform == "win32":
+        pytest.skip("pseudo-terminals need POSIX")
+    served: list[PtyStand] = []
+
+    def serve(seed: int) -> PtyStand:
+        served.append(PtyStand(seed))
+        return served[-1]
+
+    try:
+        yield serve
+    finally:
+        for s in served:
+            s.stop()

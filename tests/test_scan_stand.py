@@ -38,34 +38,18 @@ CUBE, INTERNAL = "st1.cube", "st1.internal"
 
 # --------------------------------------------------------------------------- helpers
 
-class Stand:
-    """The virtual stand of one seed served on ptys; its profile and truth written out."""
-
-    def __init__(self, tmp_path, seed=SEED, name="stand.json", edit=None):
-        self.served = stand_server.serve_stand(seed, "pty")
-        self.profile = stand_server.stand_profile(self.served)
-        if edit is not None:
-            edit(self.profile)
-        self.truth = stand_server.truth_document(self.served.shared)
-        self.path = tmp_path / name
-        self.path.write_text(json.dumps(self.profile, indent=1))
-
-    def stop(self):
-        self.served.stop()
-
-
 @pytest.fixture
-def stands(tmp_path):
-    made = []
-
-    def make(**kw):
-        s = Stand(tmp_path, **kw)
-        made.append(s)
+def stands(pty_stands, tmp_path):
+    """``stands(seed=SEED, name="stand.json", edit=None)``: a stand served on ptys
+    (``stand_helpers.PtyStand``) whose profile, changed by ``edit``, is written to ``.path``."""
+    def make(seed=SEED, name="stand.json", edit=None):
+        s = pty_stands(seed)
+        if edit is not None:
+            edit(s.profile)
+        s.path = s.write(tmp_path / name)
         return s
 
-    yield make
-    for s in made:
-        s.stop()
+    return make
 
 
 def truth_matrix(truth, frm, to):

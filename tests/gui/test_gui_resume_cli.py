@@ -11,7 +11,6 @@ from __future__ import annotations
 import contextlib
 import io
 import json
-import sys
 
 import numpy as np
 import pytest
@@ -20,35 +19,15 @@ from cli_helpers import call_cli, capture_cli  # tests/ is on sys.path
 SEED = 5
 
 
-class _Stands:
-    """Virtual stands of one seed served on ptys; ``serve(name)`` -> (served, profile path)."""
-
-    def __init__(self, tmp_path):
-        self.tmp_path = tmp_path
-        self.served = []
-
-    def serve(self, name):
-        from staralign.sim.stand_server import serve_stand, stand_profile
-        served = serve_stand(seed=SEED, transport="pty")
-        self.served.append(served)
-        path = self.tmp_path / name
-        path.write_text(json.dumps(stand_profile(served), indent=1), encoding="utf-8")
-        return served, str(path)
-
-    def stop(self):
-        for s in self.served:
-            s.stop()
-
-
 @pytest.fixture
-def stands(tmp_path):
-    if sys.platform == "win32":
-        pytest.skip("ptys are POSIX")
-    s = _Stands(tmp_path)
-    try:
-        yield s
-    finally:
-        s.stop()
+def serve(pty_stands, tmp_path):
+    """``serve(name)`` -> (served, profile path): the virtual stand of SEED on ptys, its
+    profile written to ``tmp_path / name``."""
+    def serve(name):
+        s = pty_stands(SEED)
+        return s.served, str(s.write(tmp_path / name))
+
+    return serve
 
 
 def _window(qtbot, db, profile, settings, delay_s=0.0):
@@ -92,8 +71,8 @@ def _assert_stored_result_is_the_resolve(db, sid):
     assert np.allclose(np.array(r.matrix), ref.matrix, atol=1e-12)
 
 
-def test_gui_session_interrupted_then_resumed_by_the_command_line(qtbot, tmp_path, stands):
-    served, profile = stands.serve("stand.json")
+def test_gui_session_interrupted_then_resumed_by_the_command_line(qtbot, tmp_path, serve):
+    served, profile = serve("stand.json")
     db = tmp_path / "s.sqlite"
     w = _window(qtbot, db, profile, tmp_path / "settings.ini", delay_s=0.1)
     w.connect_all()
@@ -147,8 +126,8 @@ class _StopAfter:
         return False
 
 
-def test_cli_session_interrupted_then_resumed_from_the_gui(qtbot, tmp_path, stands):
-    first, profile = stands.serve("first.json")
+def test_cli_session_interrupted_then_resumed_from_the_gui(qtbot, tmp_path, serve):
+    first, profile = serve("first.json")
     db = tmp_path / "s.sqlite"
     out = _StopAfter(first, 4)
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
@@ -158,7 +137,7 @@ def test_cli_session_interrupted_then_resumed_from_the_gui(qtbot, tmp_path, stan
     sess, before, _ = _stored(db, 1)
     assert sess.effective_status == "interrupted" and [s for s, _ in before] == list(range(5))
 
-    _, again = stands.serve("again.json")       # the same stand, on new ports
+    _, again = serve("again.json")       # the same stand, on new ports
     w = _window(qtbot, db, again, tmp_path / "settings.ini")
     qtbot.waitUntil(lambda: w.session_panel.resume_btn.isEnabled(), timeout=5000)
     assert w.session_panel.resumable.currentData() == 1

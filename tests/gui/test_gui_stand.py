@@ -11,7 +11,6 @@ import importlib.metadata as md
 import json
 import math
 import pathlib
-import sys
 import threading
 
 import numpy as np
@@ -24,22 +23,14 @@ APP_GUI = pathlib.Path(__file__).resolve().parents[2] / "app" / "gui"
 
 
 @pytest.fixture
-def pty_stand(tmp_path):
+def pty_stand(pty_stands, tmp_path):
     """The virtual stand of seed 5 on ptys; ``(served, profile dict, write(doc) -> path)``."""
-    if sys.platform == "win32":
-        pytest.skip("ptys are POSIX")
-    from staralign.sim.stand_server import serve_stand, stand_profile
-    served = serve_stand(seed=5, transport="pty")
-    doc = stand_profile(served)
+    s = pty_stands(5)
 
     def write(d=None, name="stand.json"):
-        p = tmp_path / name
-        p.write_text(json.dumps(d if d is not None else doc, indent=1), encoding="utf-8")
-        return str(p)
-    try:
-        yield served, doc, write
-    finally:
-        served.stop()
+        return str(s.write(tmp_path / name, d))
+
+    return s.served, s.profile, write
 
 
 @pytest.fixture
