@@ -13,7 +13,7 @@ import sys
 def _cli_demo(args) -> int:
     import numpy as np
     from staralign.app.gui.backend import Backend
-    from staralign.core.rotations import ARCSEC, format_dms, matrix_to_rotvec
+    from staralign.core.rotations import format_dms
     from staralign.core.runner import ScanControl
 
     n = args.points or 14
@@ -36,16 +36,16 @@ def _cli_demo(args) -> int:
         b.close()
     print(f"session {out.session_id}: {out.status}, {out.done}/{out.total} observations stored")
     r = s.last        # after the run: core.solver.solve of the stored observations
-    for t in sorted(r.transitions, key=lambda t: not t.main):
-        d, rl = t.direction_roll_arcsec()
-        ang = ", ".join(format_dms(np.degrees(a), 2, True) for a in t.angles_rad)
-        print(f"{t.key:30s} angles {ang}   sigma {d:.2f}\"/{rl:.2f}\"  ({t.provenance})")
-    main = next(t for t in r.transitions if t.main)
-    true = s.plan_sim.truth.transition(main.src, main.dst)
-    err = matrix_to_rotvec(main.matrix @ true.T) / ARCSEC
+    for v in sorted(r.transitions, key=lambda v: not v.main):
+        d, rl = v.transition.direction_roll_arcsec()
+        ang = ", ".join(format_dms(np.degrees(a), 2, True) for a in v.angles_rad)
+        print(f"{v.key:30s} angles {ang}   sigma {d:.2f}\"/{rl:.2f}\"  ({v.provenance})")
+    main = next(v.transition for v in r.transitions if v.main)
+    # the error and its sigma both in the instrument (src) axes
+    err = main.error_arcsec_to(s.plan_sim.truth.transition(main.src, main.dst))
     print(f"chi2 {r.chi2:.2f} with {r.dof} dof; error against the simulator's truth "
           f"{', '.join(f'{e:+.2f}' for e in err)} arcsec (sigma "
-          f"{', '.join(f'{x:.2f}' for x in main.sigma_arcsec())})")
+          f"{', '.join(f'{x:.2f}' for x in main.sigma_arcsec(main.src))})")
     return 0 if out.status == "complete" else 1
 
 

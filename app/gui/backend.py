@@ -28,14 +28,13 @@ from __future__ import annotations
 import math
 import threading
 import time
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-#: one arcsecond in radians (same value as ``staralign.core.rotations.ARCSEC``; this module
-#: must import without scipy so that the window shows before the engine is loaded)
-ARCSEC = math.pi / 180.0 / 3600.0
+if TYPE_CHECKING:  # this module imports without scipy: the window shows before the engine
+    from staralign.core.transition import Transition
 
 #: the operation the operator workflow runs (a registry id)
 OPERATION = "stage1-op2a"
@@ -64,42 +63,50 @@ class Step:
     node: tuple[float, float] | None = None   # cross node (dx, dy) in degrees
 
 
-@dataclass
+@dataclass(frozen=True)
 class TransitionView:
-    """A transition as shown: ``matrix`` is ``M[dst <- src]``; ``cov`` in ``cov_axes`` axes."""
+    """A :class:`staralign.core.transition.Transition` as the GUI shows it.
 
-    src: str
-    dst: str
-    matrix: np.ndarray
-    cov: np.ndarray
-    cov_axes: str
-    provenance: str = ""
-    main: bool = False         # the session's goal, M[cube <- internal] (highlighted)
+    ``transition`` is the value: ``M[dst <- src]``, the covariance of its error and the axes
+    it is in; every number shown comes from it (``transition.cov_in``, ``sigma_arcsec``,
+    ``direction_roll_arcsec``, ``rotvec``). The view adds only what the display needs:
+    ``main`` (the session's goal ``M[cube <- internal]``, highlighted) and the one-line
+    :attr:`provenance` text of the transition's provenance.
+    """
+
+    transition: Transition
+    main: bool = False
+
+    @property
+    def src(self) -> str:
+        return self.transition.src
+
+    @property
+    def dst(self) -> str:
+        return self.transition.dst
 
     @property
     def key(self) -> str:
-        return f"M[{self.dst} <- {self.src}]"
+        return self.transition.key
 
-    def cov_in(self, frame: str) -> np.ndarray:
-        if frame == self.cov_axes:
-            return self.cov
-        r = self.matrix if frame == self.dst else self.matrix.T   # d_frame = r d_axes
-        return r @ self.cov @ r.T
-
-    def sigma_arcsec(self, frame: str | None = None) -> np.ndarray:
-        c = self.cov_in(frame or self.src)
-        return np.sqrt(np.clip(np.diag(c), 0.0, None)) / ARCSEC
+    @property
+    def matrix(self) -> np.ndarray:
+        return self.transition.matrix
 
     @property
     def angles_rad(self) -> np.ndarray:
         """Rotation vector of the matrix (rad): for small misalignments, angles about x, y, z."""
-        from staralign.core.rotations import matrix_to_rotvec
-        return matrix_to_rotvec(self.matrix)
+        return self.transition.rotvec
 
-    def direction_roll_arcsec(self) -> tuple[float, float]:
-        from staralign.core.rotations import direction_roll
-        dr = direction_roll(self.sigma_arcsec(self.src) * ARCSEC)
-        return dr.direction / ARCSEC, dr.roll / ARCSEC
+    @property
+    def provenance(self) -> str:
+        """``source`` of the provenance, or for a ``core.frames`` lookup its method and path."""
+        p = self.transition.provenance
+        if "method" in p:
+            path = p.get("path")
+            how = f"{p['method']}: " + " -> ".join(path) if path else "fused over all loops"
+            return how + " (core.frames)"
+        return str(p.get("source", ""))
 
 
 @dataclass
@@ -183,9 +190,10 @@ class _FrameGraphImpl:
     def __init__(self, trans: list[TransitionView]):
         from staralign.core.frames import FrameGraph
         self.g = FrameGraph()
-        for t in trans:
-            self.g.add_transition(t.src, t.dst, t.matrix, cov=t.cov, axes=t.cov_axes,
-                                  provenance=t.provenance)
+        for v in trans:
+            t = v.transition
+            self.g.add_transition(t.src, t.dst, t.matrix, cov=t.cov, axes=t.axes,
+                                  provenance=dict(t.provenance))
 
     def path(self, a, b):
         try:
@@ -197,19 +205,13 @@ class _FrameGraphImpl:
         p = self.path(a, b)
         if p is None:
             return None
-        t = self.g.transition(a, b, path=p)
-        return TransitionView(a, b, np.asarray(t.matrix), t.cov_in(a), a,
-                              "path " + " -> ".join(p) + " (core.frames)")
+        return TransitionView(self.g.transition(a, b, path=p))
 
     def fused(self, a, b):
         try:
-            t = self.g.transition(a, b)
+            return TransitionView(self.g.transition(a, b))
         except Exception:
             return None
-        p = t.provenance["path"]
-        how = (f"{t.provenance['method']}: " + " -> ".join(p)) if p else "fused over all loops"
-        return TransitionView(a, b, np.asarray(t.matrix), t.cov_in(a), a,
-                              how + " (core.frames)")
 
     def loops(self):
         return [{"frames": list(lp.frames), "misclosure_arcsec": np.asarray(lp.misclosure_arcsec),
@@ -486,8 +488,7 @@ class ScanSession:
                 t = est.transition(self.internal, f)
             except Exception:
                 continue
-            trans.append(TransitionView(t.src, t.dst, np.asarray(t.matrix), np.asarray(t.cov),
-                                        t.axes, "staralign.core.solver",
+            trans.append(TransitionView(replace(t, provenance={"source": "staralign.core.solver"}),
                                         main=(f == self.cube)))
         att = {}
         for f in (self.internal, self.cube, *self.theodolites):
@@ -1149,7 +1150,8 @@ class Backend:
     def graph(self, trans: list[TransitionView]) -> GraphView:
         impl = _FrameGraphImpl(trans)
         nodes = sorted({t.src for t in trans} | {t.dst for t in trans})
-        edges = [GraphEdge(t.src, t.dst, float(np.max(t.sigma_arcsec())), t) for t in trans]
+        edges = [GraphEdge(v.src, v.dst, float(np.max(v.transition.sigma_arcsec(v.src))), v)
+                 for v in trans]
         return GraphView(nodes, edges, "core.frames", impl)
 
     # -- budget (core.budget) and planner (core.planner)
@@ -1205,7 +1207,7 @@ class Backend:
 
 def angle_text(rad: float, mode: str) -> str:
     """``mode`` "dms" or "arcsec"."""
-    from staralign.core.rotations import format_dms
+    from staralign.core.rotations import ARCSEC, format_dms
     if mode == "arcsec":
         return f"{rad / ARCSEC:+.2f}\""
     return format_dms(math.degrees(rad), 2, signed=True)

@@ -370,12 +370,12 @@ class ExplorerPanel(QWidget):
 
     def show_edge(self, edge) -> None:
         t = edge.transition
-        cov = t.cov_in(t.src)
-        d, rl = t.direction_roll_arcsec()
+        cov = t.transition.cov_in(t.src)
+        d, rl = t.transition.direction_roll_arcsec()
         self.detail.setPlainText("\n".join([
             self.tr("Edge %1").replace("%1", t.key), matrix_text(t.matrix), "",
             self.tr("sigma (arcsec, %1 axes): ").replace("%1", t.src)
-            + ", ".join(f"{s:.3f}" for s in t.sigma_arcsec(t.src))
+            + ", ".join(f"{s:.3f}" for s in t.transition.sigma_arcsec(t.src))
             + f"   direction/roll {d:.2f}\"/{rl:.2f}\"",
             self.tr("covariance (rad^2, %1 axes):").replace("%1", t.src),
             matrix_text(cov, "{:+.4e}"), "",
@@ -398,10 +398,10 @@ class ExplorerPanel(QWidget):
                          (self.tr("Fused estimate"), self.gv.fused(a, b))):
             if t is None:
                 continue
-            d, rl = t.direction_roll_arcsec()
+            d, rl = t.transition.direction_roll_arcsec()
             out += [f"{label}: M[{b} <- {a}]  ({t.provenance})", matrix_text(t.matrix),
                     self.tr("sigma (arcsec, %1 axes): ").replace("%1", a)
-                    + ", ".join(f"{s:.3f}" for s in t.sigma_arcsec(a))
+                    + ", ".join(f"{s:.3f}" for s in t.transition.sigma_arcsec(a))
                     + f"   direction/roll {d:.2f}\"/{rl:.2f}\"", ""]
         loops = self.gv.loops()
         involved = [lp for lp in loops if a in lp["frames"] or b in lp["frames"]]

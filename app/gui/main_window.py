@@ -645,7 +645,7 @@ class MainWindow(QMainWindow):
                                   .replace("%3", res.reading_text), "info"))
         main = next((t for t in res.transitions if t.main), None)
         if main is not None and st.kind == "star":
-            d, r = main.direction_roll_arcsec()
+            d, r = main.transition.direction_roll_arcsec()
             self._history.append((len(res.stars), d, r, res.chi2, res.dof))
             if self.plots is not None:
                 self.plots.add_history(*self._history[-1])

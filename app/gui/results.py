@@ -132,7 +132,7 @@ class ResultsPanel(QWidget):
         """The planner's prediction (``sim.planner.Prediction``) next to the achieved sigma
         of ``main`` (``M[cube <- internal]``)."""
         self.prediction = pred
-        d, r = main.direction_roll_arcsec()
+        d, r = main.transition.direction_roll_arcsec()
         self.achieved = (d, r)
         self.prediction_label.setText(
             self.tr("%1: planned (accuracy planner, %2 points) sigma direction %3\" roll "
@@ -171,7 +171,7 @@ class ResultsPanel(QWidget):
 
     def _fill_row(self, r: int, t) -> None:
         a = t.angles_rad
-        d, rl = t.direction_roll_arcsec()
+        d, rl = t.transition.direction_roll_arcsec()
         mode = self.row_mode(t)
         cells = [t.key, *(angle_text(x, mode) for x in a), f"{d:.2f}\"", f"{rl:.2f}\"",
                  t.provenance]
@@ -243,9 +243,9 @@ class ResultsPanel(QWidget):
             if self.detail.toPlainText():
                 self.detail.setPlainText("")
             return
-        sig = t.sigma_arcsec(t.src)
-        d, rl = t.direction_roll_arcsec()
-        cov = t.cov_in(t.src)
+        sig = t.transition.sigma_arcsec(t.src)
+        d, rl = t.transition.direction_roll_arcsec()
+        cov = t.transition.cov_in(t.src)
         txt = [f"{t.key}  (v_{t.dst} = M v_{t.src})", matrix_text(t.matrix), "",
                self.tr("rotation vector: ") + ", ".join(angle_text(x, self.row_mode(t))
                                                          for x in t.angles_rad),
