@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 from staralign.core import obsfile
-from staralign.core.rotations import ARCMIN, ARCSEC, DEG, axis_rotation
+from staralign.core.rotations import ARCMIN, ARCSEC, DEG, axis_rotation, rotvec_to_matrix
 from staralign.core.stage2 import (
     BODY,
     CUBE_FACES,
@@ -29,19 +29,11 @@ from staralign.core.stage2 import (
 from . import simulator as sim
 
 
-def _lst(m) -> list:
-    return [[float(x) for x in r] for r in np.asarray(m)]
-
-
 def _small(rng, sigma_rad) -> np.ndarray:
     s = np.broadcast_to(np.asarray(sigma_rad, float), (3,))
     if not np.any(s):
         return np.eye(3)
     return Rotation.from_rotvec(rng.normal(0.0, 1.0, 3) * s).as_matrix()
-
-
-def _exp(v) -> np.ndarray:
-    return Rotation.from_rotvec(np.asarray(v, float)).as_matrix()
 
 
 # --------------------------------------------------------------------------- spacecraft truth
@@ -76,7 +68,7 @@ class SpacecraftTruth:
     def to_dict(self) -> dict:
         return {"convention": "M[frame <- body]", "seed": self.seed,
                 "instruments": list(self.instruments), "seats": dict(self.seats),
-                "frames": {f: {"M_frame_from_body": _lst(m),
+                "frames": {f: {"M_frame_from_body": sim._lst(m),
                                "faces": {k: [float(x) for x in n]
                                          for k, n in self.faces.get(f, {}).items()}}
                            for f, m in self.attitude.items()}}
@@ -135,7 +127,7 @@ def make_spacecraft(seed: int = 0, instruments=("st1", "st2"), *, misalign_arcmi
 
     def mount_faces():
         w = rng.normal(0.0, wedge_arcsec * ARCSEC, 2)
-        plane = _exp([w[0], w[1], 0.0]) @ np.array([0.0, 0.0, 1.0])
+        plane = rotvec_to_matrix([w[0], w[1], 0.0]) @ np.array([0.0, 0.0, 1.0])
         ruler = _small(rng, nonperp_arcsec * ARCSEC) @ np.array([-1.0, 0.0, 0.0])
         return {PLANE_FACE: plane / np.linalg.norm(plane),
                 RULER_FACE: ruler / np.linalg.norm(ruler)}
@@ -211,7 +203,7 @@ def _spacecraft_plan(frames: list[str]) -> tuple[list, list]:
 
 def _body_meta(sc: SpacecraftTruth, sigma_arcsec: float = 0.0) -> dict:
     return {"frame": BODY, "realised_by": SC_CUBE,
-            "M_body_from_realising": _lst(sc.transition(SC_CUBE, BODY)),
+            "M_body_from_realising": sim._lst(sc.transition(SC_CUBE, BODY)),
             "sigma_arcsec": float(sigma_arcsec)}
 
 
