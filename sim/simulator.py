@@ -130,6 +130,11 @@ class StandLayout:
     def reference_id(self) -> str:
         return self.reference or self.theodolites[0].id
 
+    @property
+    def projection_id(self) -> str:
+        """The theodolite whose role is ``projection``."""
+        return next(t.id for t in self.theodolites if t.role == "projection")
+
 
 def cross_offsets(n: int, step_deg: float = 1.0) -> list[tuple[float, float]]:
     """Crosshair scan nodes (dHz, dV) in degrees: a horizontal and a vertical line of nodes

@@ -83,7 +83,7 @@ class CoupledStand:
         self._rng = np.random.default_rng([seed, 2])  # the readings' noise
         self._telescopes = {t.id: _Telescope(line_of_sight(0.0, 90.0, "I"))
                             for t in layout.theodolites}
-        self.projection = next(t.id for t in layout.theodolites if t.role == "projection")
+        self.projection = layout.projection_id
         self.instrument = layout.instruments[0].id
 
     # ---- geometry (noise-free, theodolite frame)

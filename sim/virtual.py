@@ -232,7 +232,7 @@ def _check_profile(profile, layout) -> None:
     got = sorted(i.id for i in profile.instruments)
     if got != want:
         problems.append(f"instruments {got}, the virtual stand has {want}")
-    proj = next(t.id for t in layout.theodolites if t.role == "projection")
+    proj = layout.projection_id
     if profile.projection != proj:
         problems.append(f"projection theodolite {profile.projection!r}, the virtual stand's is "
                         f"{proj!r}")
@@ -304,7 +304,7 @@ class VirtualStandSession:
         from staralign.plugins.serial_star_tracker.driver import SerialStarTracker
         from staralign.plugins.sim_devices.servers import start_sim_devices
 
-        proj = next(t.id for t in self.layout.theodolites if t.role == "projection")
+        proj = self.layout.projection_id
         coupled = CoupledStandTruth(self.stand, proj, self.tracker.iid)
         self._coupled = coupled
         self._servers = start_sim_devices(coupled)  # type: ignore[arg-type]
