@@ -214,11 +214,11 @@ class TaskProcedure:
 
 @functools.lru_cache(maxsize=1)
 def virtual_profile():
-    """The shipped profile of the virtual stand (:func:`staralign.core.stand.virtual_stand_path`),
+    """The shipped profile of the virtual stand (:func:`staralign.core.stand.load_virtual`),
     loaded once."""
     from staralign.core import stand
 
-    return stand.load(stand.virtual_stand_path())
+    return stand.load_virtual()
 
 
 def _check_profile(profile, layout) -> None:
