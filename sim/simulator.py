@@ -140,8 +140,9 @@ def cross_offsets(n: int, step_deg: float = 1.0) -> list[tuple[float, float]]:
     """Crosshair scan nodes (dHz, dV) in degrees: a horizontal and a vertical line of nodes
     ``step_deg`` apart centred on the boresight (``ceil(n/2)`` and ``floor(n/2)`` nodes), the
     horizontal line first then the vertical, each swept in one direction. Not the cross of
-    :func:`staralign.core.scanplan.crosshair_plan` (for an even ``n`` the centre is on both
-    lines; :class:`Scan` uses crosshair_plan): star directions for benches and tests.
+    :func:`staralign.core.scanplan.crosshair_plan` (the centre is a node of each line with an
+    odd count: twice for ``n = 14``, never for ``n = 12``; :class:`Scan` uses crosshair_plan):
+    star directions for benches and tests.
     """
     if n < 2:
         raise ValueError("a crosshair scan needs at least 2 nodes")
