@@ -6,6 +6,7 @@ interpreter's imports, GUI start-up) keep spawning ``python -m staralign.app``.
 """
 from __future__ import annotations
 
+import importlib.metadata as md
 import os
 import pathlib
 import sys
@@ -15,6 +16,7 @@ from cli_helpers import CliResult, call_cli, capture_cli
 from stand_helpers import PtyStand
 
 ARTIFACTS = pathlib.Path(__file__).parent / "artifacts"
+FIXTURES = pathlib.Path(__file__).parent / "fixtures"
 
 os.environ.setdefault("QT_API", "pyside6")
 
@@ -69,3 +71,19 @@ def pty_stands():
     finally:
         for s in served:
             s.stop()
+
+
+@pytest.fixture
+def acme_optics(monkeypatch) -> list[md.EntryPoint]:
+    """The installed plugins' entry points plus the ACME Optics vendor distribution's
+    (``tests/fixtures/acme_optics``, put on ``sys.path``): ``acme-at9``, a GeoCOM theodolite
+    reporting ACME's identity (``acme_optics.drivers.CREATED``: the ports it was made on), and
+    ``acme-broken``, whose factory always fails."""
+    from staralign.core import pluginapi as pa
+
+    monkeypatch.syspath_prepend(str(FIXTURES))
+    from acme_optics import drivers
+
+    drivers.CREATED.clear()
+    return list(pa._entry_points()) + [md.EntryPoint("acme-optics", "acme_optics",
+                                                     pa.ENTRY_POINT_GROUP)]

@@ -8,7 +8,6 @@ compared with it against the stored covariance.
 """
 from __future__ import annotations
 
-import importlib.metadata as md
 import io
 import json
 import math
@@ -293,48 +292,13 @@ def test_stand_stopped_mid_session_then_resumed_on_new_ports(stands, tmp_path, m
 
 # --------------------------------------------------------------------------- (c) vendor plugin
 
-ACME_MANIFEST = {
-    "name": "acme",
-    "contributions": [{
-        "id": "acme-geocom", "kind": "device", "device_type": "theodolite",
-        "display_name": "ACME T5 (GeoCOM)", "version": "2.1.0", "api_version": "1.0",
-        "factory": "acme_geocom.driver:AcmeTheodolite",
-        "capabilities": ["read_angles", "identity", "position", "change_face", "fine_adjust"],
-        "settings": {"port": {"type": "string"}}}]}
-
-ACME_DRIVER = '''
-from staralign.core.devices import Identity
-from staralign.plugins.leica_geocom.driver import LeicaGeoCOMTheodolite
-
-CREATED = []
-
-
-class AcmeTheodolite(LeicaGeoCOMTheodolite):
-    def __init__(self, port):
-        super().__init__(port)
-        CREATED.append(port)
-
-    def identity(self, cmd=None):
-        base = super().identity(cmd)
-        return Identity("ACME Optics", "ACME T5", "ACME-" + base.serial, "2.1")
-'''
-
-
 def test_a_vendor_device_plugin_named_in_the_stand_file_is_used(stands, tmp_path, monkeypatch,
-                                                                capsys):
-    pkg = tmp_path / "vendor" / "acme_geocom"
-    pkg.mkdir(parents=True)
-    (pkg / "__init__.py").write_text("")
-    (pkg / "plugin.json").write_text(json.dumps(ACME_MANIFEST))
-    (pkg / "driver.py").write_text(ACME_DRIVER)
-    monkeypatch.syspath_prepend(str(tmp_path / "vendor"))
-    installed = list(md.entry_points(group=pa.ENTRY_POINT_GROUP))
-    eps = installed + [md.EntryPoint("acme", "acme_geocom", pa.ENTRY_POINT_GROUP)]
-    monkeypatch.setattr(pa, "_entry_points", lambda: eps)
+                                                                capsys, acme_optics):
+    monkeypatch.setattr(pa, "_entry_points", lambda: acme_optics)
 
     def acme_t2(profile):
         t2 = next(t for t in profile["theodolites"] if t["id"] == "T2")
-        t2["plugin"] = "acme-geocom"
+        t2["plugin"] = "acme-at9"
         t2.pop("serial")
         t2.pop("model")
 
@@ -343,18 +307,19 @@ def test_a_vendor_device_plugin_named_in_the_stand_file_is_used(stands, tmp_path
     code, err = run(monkeypatch, capsys, scan_args(stand.path, db, "--json-lines"),
                     Conversation(db))
     assert code == 0, err
-    from acme_geocom import driver
+    from acme_optics import drivers
 
     t2_port = next(t for t in stand.profile["theodolites"] if t["id"] == "T2")["settings"]
-    assert driver.CREATED == [t2_port["port"]]
+    assert drivers.CREATED == [t2_port["port"]]
     s = st.open_store(db, create=False)
     try:
         roles = {i.role: i for i in s.instruments(1)}
-        assert (roles["T2"].model, roles["T2"].serial) == ("ACME T5", "ACME-300002")
-        assert roles["T1"].model != "ACME T5"
+        assert (roles["T2"].model, roles["T2"].serial) == ("AT-9 (TS30 SIM T2)",
+                                                           stand.served.serials["T2"])
+        assert not roles["T1"].model.startswith("AT-9")
         plugins = {t["id"]: t["plugin"] for t in s.get_session(1).params["profile"][
             "theodolites"]}
-        assert plugins == {"T1": "leica-geocom", "T2": "acme-geocom", "T3": "leica-geocom"}
+        assert plugins == {"T1": "leica-geocom", "T2": "acme-at9", "T3": "leica-geocom"}
         assert sigmas_from_truth(s, 1, stand.truth)[0] < 4.0
     finally:
         s.close()

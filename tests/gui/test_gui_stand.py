@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import argparse
 import ast
-import importlib.metadata as md
 import json
 import math
 import pathlib
@@ -18,7 +17,6 @@ import pytest
 from staralign.core.rotations import ARCSEC, format_dms, matrix_to_rotvec
 
 MAIN = "M[st1.cube <- st1.internal]"
-FIXTURES = pathlib.Path(__file__).parent / "fixtures"
 APP_GUI = pathlib.Path(__file__).resolve().parents[2] / "app" / "gui"
 
 
@@ -34,13 +32,11 @@ def pty_stand(pty_stands, tmp_path):
 
 
 @pytest.fixture
-def acme_registry(monkeypatch):
-    """The default plugins plus the ACME Optics vendor distribution (tests/gui/fixtures)."""
+def acme_registry(acme_optics):
+    """The default plugins plus the ACME Optics vendor distribution (tests/fixtures)."""
     from staralign.core import pluginapi as pa
-    monkeypatch.syspath_prepend(str(FIXTURES))
     reg = pa.PluginRegistry()
-    reg.discover(list(pa._entry_points())
-                 + [md.EntryPoint("acme-optics", "acme_optics", pa.ENTRY_POINT_GROUP)])
+    reg.discover(acme_optics)
     return reg
 
 
