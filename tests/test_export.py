@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import csv
-import importlib.util
 import json
 
 import numpy as np
@@ -102,8 +101,6 @@ def test_export_solve_round_trip(scanned, tmp_path, capsys):
 
 
 def test_staralign_solve_cli_on_the_export_agrees_with_the_store(scanned, tmp_path, run_cli):
-    if importlib.util.find_spec("staralign.app.commands.solve") is None:
-        pytest.skip("`staralign solve` (app/commands/solve.py) not built yet")
     out = tmp_path / "x.json"
     assert cli.main(["export", "1", "--db", str(scanned), "--out", str(out)]) == 0
     r = run_cli("solve", "--json", out)

@@ -1,8 +1,6 @@
 """Stand profiles (core/stand.py), the shipped virtual stand, and `staralign stand new/check`."""
 import copy
-import importlib
 import importlib.metadata as md
-import importlib.util
 import json
 import math
 import pathlib
@@ -15,12 +13,6 @@ from staralign.core import obsfile, stand
 from staralign.core import pluginapi as pa
 
 FIXTURES = pathlib.Path(__file__).parent / "fixtures" / "fakestand"
-
-
-def simulator():
-    name = ("staralign.sim.simulator" if importlib.util.find_spec("staralign.sim.simulator")
-            else "staralign.core.simulator")
-    return importlib.import_module(name)
 
 
 def builtin_manifest(plugin_id):
@@ -260,8 +252,8 @@ def test_operation_settings_follow_the_stand_and_pass_the_manifest():
 # --------------------------------------------------------------------------- virtual stand
 
 def test_virtual_stand_matches_the_simulator():
-    sim = simulator()
     from staralign.core.devices import CameraParams
+    from staralign.sim import simulator as sim
 
     p = stand.load(stand.virtual_stand_path())
     lays = sim.stage1_ops_layout(14, misalign_arcmin=0.0, nonperp_arcsec=0.0)
