@@ -278,10 +278,31 @@ def store_operation_result(store, sid: int, op, op_id: str, setup: dict,
     return rids
 
 
+def stand_params(op_id: str, op, settings: dict, profile, profile_file, *, timeout_s: float,
+                 delay_s: float) -> dict:
+    """The stored ``params`` of a stand session (what ``staralign resume`` and the GUI's
+    resume rebuild it from): the operation, its settings and version, the stand profile."""
+    from staralign.core import stand
+
+    return {"kind": STAND_PARAMS_KIND, "op": op_id, "settings": settings,
+            "operation_version": getattr(getattr(op, "manifest", None), "version", ""),
+            "profile": stand.to_dict(profile), "profile_file": str(profile_file),
+            "timeout_s": timeout_s, "delay": delay_s}
+
+
+def record_session(store, equipment, **session) -> int:
+    """A new session record in ``store``: every piece of ``equipment``
+    (:class:`staralign.core.session.Equipment`) stored as an instrument (or found again),
+    then the session with them (``session``: the keywords of ``Store.create_session``)."""
+    inst = [(e.id, store.upsert_instrument(e.kind, e.model, e.serial,
+                                           verification_due=e.verification_due or None))
+            for e in equipment]
+    return store.create_session(instruments=inst, **session)
+
+
 def _scan_stand(args) -> int:
     import getpass
 
-    from staralign.core import stand
     from staralign.core.realstand import RealStandSession
 
     if not args.op:
@@ -310,18 +331,12 @@ def _scan_stand(args) -> int:
             return 2
         try:
             setup = profile.setup_document()
-            inst = [(e.id, store.upsert_instrument(e.kind, e.model, e.serial,
-                                                   verification_due=e.verification_due or None))
-                    for e in session.equipment()]
-            params = {"kind": STAND_PARAMS_KIND, "op": args.op, "settings": settings,
-                      "operation_version": op.manifest.version if getattr(op, "manifest", None)
-                      else "", "profile": stand.to_dict(profile),
-                      "profile_file": str(args.stand), "timeout_s": args.timeout,
-                      "delay": args.delay}
-            sid = store.create_session(
-                operator=args.operator or _user(getpass), stand=profile.name,
-                operation=args.op, setup=setup, params=params, planned_steps=op.total,
-                instruments=inst)
+            params = stand_params(args.op, op, settings, profile, args.stand,
+                                  timeout_s=args.timeout, delay_s=args.delay)
+            sid = record_session(
+                store, session.equipment(), operator=args.operator or _user(getpass),
+                stand=profile.name, operation=args.op, setup=setup, params=params,
+                planned_steps=op.total)
         except BaseException:
             session.close()
             raise
@@ -459,13 +474,10 @@ def _scan_simulated(args) -> int:
     try:
         params = vs.simulated_params(seed=args.seed or 0, points=points, delay=args.delay)
         sim = vs.VirtualStandSession.build(params)
-        inst = [(e.id, store.upsert_instrument(e.kind, e.model, e.serial,
-                                               verification_due=e.verification_due or None))
-                for e in sim.equipment()]
-        sid = store.create_session(
-            operator=args.operator or _user(getpass), stand=sim.layout.meta["stand"],
-            operation=vs.SIM_OPERATION, setup=sim.setup, params=params,
-            planned_steps=sim.procedure.total, instruments=inst)
+        sid = record_session(
+            store, sim.equipment(), operator=args.operator or _user(getpass),
+            stand=sim.layout.meta["stand"], operation=vs.SIM_OPERATION, setup=sim.setup,
+            params=params, planned_steps=sim.procedure.total)
         if args.json_lines:
             print(json.dumps({"session": sid, "planned": sim.procedure.total,
                               "note": sim.device_note}), flush=True)
