@@ -22,6 +22,16 @@ def to_face_one(hz_deg: float, v_deg: float, circle: str = "I") -> tuple[float, 
     raise ValueError(f"circle must be 'I' or 'II', got {circle!r}")
 
 
+def from_face_one(hz_deg: float, v_deg: float, circle: str = "I") -> tuple[float, float]:
+    """Inverse of :func:`to_face_one`: the reading (hz, v) in degrees on ``circle`` of a face-I
+    direction (hz, v)."""
+    if circle == "I":
+        return hz_deg % 360.0, v_deg
+    if circle == "II":
+        return (hz_deg + 180.0) % 360.0, 360.0 - v_deg
+    raise ValueError(f"circle must be 'I' or 'II', got {circle!r}")
+
+
 def line_of_sight(hz_deg: float, v_deg: float, circle: str = "I") -> np.ndarray:
     """Unit line of sight in the theodolite frame for a reading (degrees)."""
     hz, v = to_face_one(hz_deg, v_deg, circle)
@@ -35,11 +45,7 @@ def reading_from_los(s, circle: str = "I") -> tuple[float, float]:
     s = s / np.linalg.norm(s)
     v = math.degrees(math.acos(max(-1.0, min(1.0, s[2]))))
     hz = math.degrees(math.atan2(-s[1], s[0])) % 360.0
-    if circle == "I":
-        return hz, v
-    if circle == "II":
-        return (hz + 180.0) % 360.0, 360.0 - v
-    raise ValueError(f"circle must be 'I' or 'II', got {circle!r}")
+    return from_face_one(hz, v, circle)
 
 
 # =========================================================================== two-face pairs

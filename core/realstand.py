@@ -40,6 +40,7 @@ from .devices import (
     ReadStars,
     TheodoliteReading,
 )
+from .readings import from_face_one
 from .session import Equipment, Operator, Prompt, observation, star_vector
 from .stand import InstrumentEntry, StandProfile, TheodoliteEntry
 
@@ -66,13 +67,6 @@ class StandDeviceError(DeviceError):
 
 class OperatorRequired(DeviceError):
     """A step needs a person at the stand and the session has no :class:`Operator`."""
-
-
-def _on_circle(hz_deg: float, v_deg: float, circle: str) -> tuple[float, float]:
-    """The circle reading on ``circle`` of a face-I setting (degrees)."""
-    if circle == "II":
-        return (hz_deg + 180.0) % 360.0, 360.0 - v_deg
-    return hz_deg % 360.0, v_deg
 
 
 def _setting(step: Any) -> tuple[float, float] | None:
@@ -273,7 +267,7 @@ class RealStandSession:
 
     def _position(self, entry: TheodoliteEntry, setting: tuple[float, float],
                   circle: str) -> None:
-        hz, v = _on_circle(setting[0], setting[1], circle)
+        hz, v = from_face_one(setting[0], setting[1], circle)
         self._devices[entry.id].position(PositionTo(math.radians(hz), math.radians(v)))
 
     def _theodolite_reading(self, step: Any) -> TheodoliteReading:

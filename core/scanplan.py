@@ -44,7 +44,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .readings import line_of_sight, reading_from_los, wrap180
+from .readings import from_face_one, line_of_sight, reading_from_los, wrap180
 
 #: the scan points (distinct nodes of the cross) every command and the GUI accept: at least the
 #: centre and one node per arm, at most 30 (arms of up to 8 nodes 1 deg apart stay well inside
@@ -178,7 +178,7 @@ def crosshair_plan(n_nodes: int = 14, step_deg: float = 1.0, *, boresight=None,
     for i, (arm, k) in enumerate(seq):
         arm, k, off, dhz, dv = node(arm, k)
         hz1, v1 = (hz0 + dhz) % 360.0, v0 + dv
-        hz_c, v_c = (hz1, v1) if circle == "I" else ((hz1 + 180.0) % 360.0, 360.0 - v1)
+        hz_c, v_c = from_face_one(hz1, v1, circle)
         revisit = arm == "centre" and seen_centre
         seen_centre |= arm == "centre"
         nodes.append(ScanNode(i, arm, k, off, dhz, dv, hz_c, v_c, circle, revisit))
