@@ -41,15 +41,15 @@ import json
 import math
 import pathlib
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 from . import obsfile
-from .rotations import ARCSEC, DirectionRoll, direction_roll
+from .rotations import ARCSEC, RotationMatrixError
 from .stats import chi2_sf
-from .transition import rotation_error
+from .transition import Transition, TransitionError, rotation_error
 
 BODY = "body"
 SC_CUBE = "sc.cube"
@@ -81,23 +81,54 @@ def _exp(v) -> np.ndarray:
 
 @dataclass
 class Link:
-    """A measured transition ``matrix = M[dst <- src]``; its error is in ``src`` axes."""
+    """One measured transition of a :class:`LinkGroup`: ``transition`` is ``M[dst <- src]``
+    with its marginal covariance (src axes, the group's diagonal block, set by the group)."""
 
-    src: str
-    dst: str
-    matrix: np.ndarray
+    transition: Transition
+
+    @property
+    def src(self) -> str:
+        return self.transition.src
+
+    @property
+    def dst(self) -> str:
+        return self.transition.dst
+
+    @property
+    def matrix(self) -> np.ndarray:
+        return self.transition.matrix
+
+
+def link(src: str, dst: str, matrix, what: str = "link") -> Link:
+    """A :class:`Link` ``M[dst <- src]`` (its covariance comes from its group); a matrix that
+    is not a rotation is a :class:`Stage2Error` naming ``what``."""
+    try:
+        return Link(Transition(src, dst, matrix))
+    except (TransitionError, RotationMatrixError) as exc:
+        raise Stage2Error(f"{what}: {exc}") from None
 
 
 @dataclass
 class LinkGroup:
     """Transitions estimated together, with their joint covariance ``cov`` (3k x 3k, rad^2,
-    block j in the axes of ``links[j].src``). Different groups are independent."""
+    block j in the axes of ``links[j].src``). Different groups are independent. Each link's
+    :class:`~staralign.core.transition.Transition` carries its block of ``cov``."""
 
     name: str
     kind: str  #: "stage1", "stage2", "body", "seat"
     links: list[Link]
     cov: np.ndarray
     notes: list[str] = field(default_factory=list)
+
+    def __post_init__(self):
+        n = 3 * len(self.links)
+        self.cov = np.array(self.cov, dtype=float)
+        if self.cov.shape != (n, n):
+            raise Stage2Error(f"link group {self.name!r}: covariance must be {n}x{n}, got "
+                              f"{'x'.join(map(str, self.cov.shape))}")
+        for k, lk in enumerate(self.links):
+            lk.transition = replace(lk.transition, cov=self.cov[3 * k:3 * k + 3, 3 * k:3 * k + 3],
+                                    axes=lk.src)
 
     def to_dict(self) -> dict:
         return {"name": self.name, "kind": self.kind,
@@ -107,12 +138,10 @@ class LinkGroup:
 
     @classmethod
     def from_dict(cls, d: dict) -> LinkGroup:
-        links = [Link(x["from"], x["to"], np.array(x["matrix"], float)) for x in d["links"]]
-        cov = np.array(d["cov_rad2"], float)
-        if cov.shape != (3 * len(links), 3 * len(links)):
-            raise Stage2Error(f"link group {d.get('name')!r}: covariance must be "
-                              f"{3 * len(links)}x{3 * len(links)}")
-        return cls(d["name"], d["kind"], links, cov, list(d.get("notes", [])))
+        name = d["name"]
+        links = [link(x["from"], x["to"], x["matrix"], f"link group {name!r} link {k}")
+                 for k, x in enumerate(d["links"])]
+        return cls(name, d["kind"], links, d["cov_rad2"], list(d.get("notes", [])))
 
 
 class Network:
@@ -197,21 +226,23 @@ class Network:
             P = (m if fwd else m.T) @ P
         return P, J
 
-    def transition(self, path: list[str]):
-        """``(matrix, cov)`` along ``path`` (cov in ``path[0]`` axes)."""
+    def transition(self, path: list[str], covariance: np.ndarray | None = None) -> Transition:
+        """``M[path[-1] <- path[0]]`` along ``path``, covariance in ``path[0]`` axes (the
+        correlations between links carried); ``covariance``: :meth:`covariance`, if at hand."""
         m, j = self.compose(path)
-        c = j @ self.covariance() @ j.T
-        return m, 0.5 * (c + c.T)
+        c = j @ (self.covariance() if covariance is None else covariance) @ j.T
+        return Transition(path[0], path[-1], m, c, path[0], {"path": list(path)})
 
     def bias(self, src: str, dst: str, rotvec_src) -> None:
         """Corrupt the first link ``src -> dst`` by ``exp(rotvec)`` in its src axes (tests)."""
         for g in self.groups:
             for lk in g.links:
+                t = lk.transition
                 if (lk.src, lk.dst) == (src, dst):
-                    lk.matrix = lk.matrix @ _exp(rotvec_src)
+                    lk.transition = replace(t, matrix=t.matrix @ _exp(rotvec_src))
                     return
-                if (lk.src, lk.dst) == (dst, src):
-                    lk.matrix = _exp(rotvec_src) @ lk.matrix  # error in the other end's axes
+                if (lk.src, lk.dst) == (dst, src):  # error in the other end's axes
+                    lk.transition = replace(t, matrix=_exp(rotvec_src) @ t.matrix)
                     return
         raise Stage2Error(f"no link {src!r} -> {dst!r}")
 
@@ -240,7 +271,7 @@ def stage1_groups(session: obsfile.Session, solution=None, name: str = "") -> li
         if not want:
             continue
         pairs = [(ins.frame, f) for f in want]
-        links = [Link(ins.frame, f, sol.transition(ins.frame, f).matrix) for f in want]
+        links = [Link(sol.transition(ins.frame, f)) for f in want]
         cov = sol.joint_covariance(pairs)
         out.append(LinkGroup(name or f"stage I {ins.id}", "stage1", links, 0.5 * (cov + cov.T),
                              [f"solver chi2 {sol.chi2:.1f} / {sol.dof} dof"]))
@@ -259,7 +290,7 @@ def stage2_groups(session: obsfile.Session, solution=None, name: str = "",
     groups = []
     label = name or session.meta.get("stand", "stage II session")
     if pairs:
-        links = [Link(a, b, sol.transition(a, b).matrix) for a, b in pairs]
+        links = [Link(sol.transition(a, b)) for a, b in pairs]
         cov = sol.joint_covariance(pairs)
         groups.append(LinkGroup(label, "stage2", links, 0.5 * (cov + cov.T),
                                 [f"solver chi2 {sol.chi2:.1f} / {sol.dof} dof"]))
@@ -276,14 +307,14 @@ def meta_groups(meta: dict, interface_arcsec=(0.0, 0.0)) -> list[LinkGroup]:
         m = np.array(b.get("M_body_from_realising", np.eye(3).tolist()), float)
         s = float(b.get("sigma_arcsec", 0.0)) * ARCSEC
         out.append(LinkGroup("body link", "body",
-                             [Link(b["realised_by"], b.get("frame", BODY), m)],
+                             [link(b["realised_by"], b.get("frame", BODY), m, "meta.body")],
                              np.eye(3) * s * s, [f"body realised by {b['realised_by']}"]))
     d, r = (float(x) * ARCSEC for x in interface_arcsec)
     for inst, s in (meta.get("seats") or {}).items():
         if inst is None:
             continue
         out.append(LinkGroup(f"seat {s} = {inst}", "seat",
-                             [Link(f"{s}.mount", f"{inst}.mount", np.eye(3))],
+                             [link(f"{s}.mount", f"{inst}.mount", np.eye(3))],
                              2.0 * np.diag([d * d, d * d, r * r]),
                              ["simulator mount = instrument mount on the same seat"
                               + (f", interface {interface_arcsec[0]:g}\"/"
@@ -321,7 +352,7 @@ def groups_from_file(path, interface_arcsec=(0.0, 0.0)) -> tuple[str, list[LinkG
         from .frames import FrameGraph
         g = FrameGraph.from_dict(doc)
         gs = [LinkGroup(f"{p.name} edge #{e.id}", "stage1" if ".internal" in (e.src + e.dst)
-                        else "stage2", [Link(e.src, e.dst, e.matrix)],
+                        else "stage2", [Link(e.as_transition())],
                         np.zeros((3, 3)) if e.cov_src is None else e.cov_src,
                         ["from a FrameGraph: correlations with other edges unknown (zero)"])
               for e in g.edges()]
@@ -339,24 +370,19 @@ def stage1_results_doc(groups: list[LinkGroup]) -> dict:
 
 @dataclass
 class PathResult:
+    """``M[body <- int]`` along ``path``: ``transition`` (covariance in internal axes) and the
+    Jacobian ``jac`` of its error with respect to every link error of the network."""
+
     path: list[str]
-    matrix: np.ndarray  #: M[body <- int]
-    cov: np.ndarray  #: internal axes
+    transition: Transition
     jac: np.ndarray = field(repr=False, default=None)
 
-    @property
-    def sigma_arcsec(self) -> np.ndarray:
-        return np.sqrt(np.clip(np.diag(self.cov), 0, None)) / ARCSEC
-
-    @property
-    def direction_roll(self) -> DirectionRoll:
-        return direction_roll(self.sigma_arcsec * ARCSEC)
-
     def to_dict(self) -> dict:
-        dr = self.direction_roll
-        return {"path": self.path, "matrix": _lst(self.matrix), "cov_rad2": _lst(self.cov),
-                "sigma_arcsec": self.sigma_arcsec.tolist(),
-                "direction_arcsec": dr.direction / ARCSEC, "roll_arcsec": dr.roll / ARCSEC}
+        t = self.transition
+        d, r = t.direction_roll_arcsec()
+        return {"path": self.path, "matrix": _lst(t.matrix), "cov_rad2": _lst(t.cov_src),
+                "sigma_arcsec": t.sigma_arcsec(t.src).tolist(),
+                "direction_arcsec": d, "roll_arcsec": r}
 
 
 @dataclass
@@ -391,20 +417,17 @@ class Chain:
 
 @dataclass
 class Between:
-    """A transition between two instruments' frames (``M[to <- frm]``), e.g. ``cube2 <- cube1``."""
+    """A transition between two frames along ``path`` (``M[path[-1] <- path[0]]``, covariance
+    in ``path[0]`` axes), e.g. ``cube2 <- cube1``."""
 
     name: str
     path: list[str]
-    matrix: np.ndarray
-    cov: np.ndarray
-
-    @property
-    def sigma_arcsec(self) -> np.ndarray:
-        return np.sqrt(np.clip(np.diag(self.cov), 0, None)) / ARCSEC
+    transition: Transition
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "path": self.path, "matrix": _lst(self.matrix),
-                "cov_rad2": _lst(self.cov), "sigma_arcsec": self.sigma_arcsec.tolist()}
+        t = self.transition
+        return {"name": self.name, "path": self.path, "matrix": _lst(t.matrix),
+                "cov_rad2": _lst(t.cov_src), "sigma_arcsec": t.sigma_arcsec(t.src).tolist()}
 
 
 @dataclass
@@ -441,8 +464,8 @@ def _instruments(net: Network) -> list[tuple[str, str, str | None, str | None]]:
 
 def _path_result(net, C, path) -> PathResult:
     m, j = net.compose(path)
-    c = j @ C @ j.T
-    return PathResult(path, m, 0.5 * (c + c.T), j)
+    return PathResult(path, Transition(path[0], path[-1], m, j @ C @ j.T, path[0],
+                                       {"path": list(path)}), j)
 
 
 def chains(net: Network, body: str = BODY) -> ChainReport:
@@ -473,7 +496,7 @@ def chains(net: Network, body: str = BODY) -> ChainReport:
             res[kind] = _path_result(net, C, [internal] + tail)
         ch = Chain(inst, internal, res["cube"], res["mount"])
         if ch.cube and ch.mount:
-            d = rotation_error(ch.cube.matrix, ch.mount.matrix)
+            d = rotation_error(ch.cube.transition, ch.mount.transition)
             jd = ch.mount.jac - ch.cube.jac
             cd = jd @ C @ jd.T
             cd = 0.5 * (cd + cd.T)
@@ -492,8 +515,7 @@ def chains(net: Network, body: str = BODY) -> ChainReport:
                 continue
             p = net.find_path(f, body, exclude={f"{inst}.internal"})
             if p:
-                m, c = net.transition(p)
-                links.append(Between(f"M[{body} <- {f}]", p, m, c))
+                links.append(Between(f"M[{body} <- {f}]", p, net.transition(p, C)))
     for g in net.groups:  # variant 2: each seat simulator's own calibration
         if g.kind != "seat":
             continue
@@ -505,21 +527,20 @@ def chains(net: Network, body: str = BODY) -> ChainReport:
             continue
         p = net.find_path(sim_mount, sim_cube, exclude={inst_mount})
         if p and not any(b.name.startswith(f"M[{sim_cube} <- {sim_mount}]") for b in links):
-            m, c = net.transition(p)
-            links.append(Between(f"M[{sim_cube} <- {sim_mount}] (seat simulator)", p, m, c))
+            links.append(Between(f"M[{sim_cube} <- {sim_mount}] (seat simulator)", p,
+                                 net.transition(p, C)))
     for (_, n1, c1, m1), (_, n2, c2, m2) in zip(insts[:-1], insts[1:], strict=True):
         for a, b in ((c1, c2), (m1, m2)):
             if a and b:
                 p = net.find_path(a, b, exclude={n1, n2})
                 if p:
-                    m, c = net.transition(p)
-                    links.append(Between(f"M[{b} <- {a}]", p, m, c))
+                    links.append(Between(f"M[{b} <- {a}]", p, net.transition(p, C)))
         for kind, a, b in (("cube", c1, c2), ("mount", m1, m2)):
             if a and b:
                 mid = net.find_path(a, b, exclude={n1, n2})
                 if mid:
-                    m, c = net.transition([n1] + mid + [n2])
-                    links.append(Between(f"M[{n2} <- {n1}] via {kind}", [n1] + mid + [n2], m, c))
+                    p = [n1] + mid + [n2]
+                    links.append(Between(f"M[{n2} <- {n1}] via {kind}", p, net.transition(p, C)))
     return ChainReport(out, links, notes)
 
 

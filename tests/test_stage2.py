@@ -8,6 +8,7 @@ from scipy.spatial.transform import Rotation
 from staralign.core import stage2 as S2
 from staralign.core.rotations import ARCSEC
 from staralign.core.solver import solve
+from staralign.core.transition import Transition
 from staralign.sim import stage2 as S2sim
 
 
@@ -70,18 +71,20 @@ def test_noise_free_variants_and_chains_are_exact(exact):
     rep = S2.chains(S2.network_from_sessions(s1, [v1, v2, *cals]))
     for ch in rep.chains:
         tr = S2sim.truth_chain(sc, ch.instrument)
-        assert np.abs(err(ch.cube.matrix, tr)).max() < 1e-6
-        assert np.abs(err(ch.mount.matrix, tr)).max() < 1e-6
+        assert np.abs(err(ch.cube.transition.matrix, tr)).max() < 1e-6
+        assert np.abs(err(ch.mount.transition.matrix, tr)).max() < 1e-6
         assert ch.chi2 < 1e-6
     byname = {b.name: b for b in rep.links}
-    m = byname["M[st2.mount <- st1.mount]"].matrix
+    m = byname["M[st2.mount <- st1.mount]"].transition.matrix
     assert np.abs(err(m, sc.transition("st1.mount", "st2.mount"))).max() < 1e-6
-    m = byname["M[body <- st2.cube]"].matrix
+    m = byname["M[body <- st2.cube]"].transition.matrix
     assert np.abs(err(m, sc.transition("st2.cube", "body"))).max() < 1e-6
     for k in (1, 2):  # variant 2: the seat simulators' own calibration is reported
         b = byname[f"M[sim{k}.cube <- sim{k}.mount] (seat simulator)"]
         assert b.path == [f"sim{k}.mount", f"sim{k}.cube"]
-        assert np.abs(err(b.matrix, sc.transition(f"sim{k}.mount", f"sim{k}.cube"))).max() < 1e-6
+        t = b.transition
+        assert (t.src, t.dst) == (f"sim{k}.mount", f"sim{k}.cube")
+        assert np.abs(err(t.matrix, sc.transition(t.src, t.dst))).max() < 1e-6
 
 
 def test_noisy_results_within_a_few_sigma(noisy):
@@ -91,17 +94,22 @@ def test_noisy_results_within_a_few_sigma(noisy):
     for ch in rep.chains:
         tr = S2sim.truth_chain(sc, ch.instrument)
         for p in (ch.cube, ch.mount):
-            z = err(p.matrix, tr) / p.sigma_arcsec
+            t = p.transition
+            assert (t.src, t.dst, t.axes) == (ch.internal, "body", ch.internal)
+            sig = np.sqrt(np.diag(t.cov)) / ARCSEC          # internal axes
+            z = err(t.matrix, tr) / sig
             assert np.abs(z).max() < 4.0, (ch.instrument, p.path, z)
             # not noise-free: the errors are real, at the arcsecond level
-            assert np.abs(err(p.matrix, tr)).max() > 0.5
+            assert np.abs(err(t.matrix, tr)).max() > 0.5
         assert ch.consistent and ch.p_value > 1e-3
         # roll of the internal frame (largest error, shared) cancels in the difference
         sd = np.sqrt(np.diag(ch.cov_difference)) / ARCSEC
-        assert sd[2] < 0.5 * ch.cube.sigma_arcsec[2]
+        assert sd[2] < 0.5 * np.sqrt(ch.cube.transition.cov[2, 2]) / ARCSEC
     for b in rep.links:
         a, c = b.path[0], b.path[-1]
-        z = err(b.matrix, sc.transition(a, c)) / b.sigma_arcsec
+        t = b.transition
+        assert (t.src, t.dst, t.axes) == (a, c, a)
+        z = err(t.matrix, sc.transition(a, c)) / (np.sqrt(np.diag(t.cov)) / ARCSEC)
         assert np.abs(z).max() < 4.0, (b.name, z)
 
 
@@ -150,12 +158,13 @@ def test_propagation_matches_finite_differences(noisy):
     eps = 1e-6
     for k, lk in enumerate(links):
         for a in range(3):
-            save = lk.matrix
+            save = lk.transition
             e = np.zeros(3)
             e[a] = eps
-            lk.matrix = save @ Rotation.from_rotvec(e).as_matrix()
+            lk.transition = Transition(save.src, save.dst,
+                                       save.matrix @ Rotation.from_rotvec(e).as_matrix())
             m1, _ = net.compose(path)
-            lk.matrix = save
+            lk.transition = save
             col = Rotation.from_matrix(m0.T @ m1).as_rotvec() / eps
             assert np.allclose(col, J[:, 3 * k + a], atol=1e-5)
 
@@ -214,3 +223,21 @@ def test_cli_simulate_and_chain(tmp_path, run_cli):
                          "cannot write")):
         r = run_cli(*args, cwd=tmp_path)
         assert r.returncode == 2 and words in r.stderr and "Traceback" not in r.stderr, r.stderr
+
+
+def test_links_carry_their_block_and_a_bad_matrix_is_named(tmp_path, noisy):
+    sc, s1, *_ = noisy
+    g = S2.stage1_groups(s1[0])[0]
+    sol = solve(s1[0])
+    for k, lk in enumerate(g.links):
+        t = lk.transition
+        assert t.axes == t.src and np.array_equal(t.cov, g.cov[3 * k:3 * k + 3, 3 * k:3 * k + 3])
+        # the marginal block of the joint covariance is the solver's own covariance
+        assert np.allclose(t.cov, sol.transition(t.src, t.dst).cov_in(t.src), rtol=1e-9,
+                           atol=1e-30)
+    doc = S2.stage1_results_doc([g])
+    doc["groups"][0]["links"][1]["matrix"][0][0] += 0.01
+    p = tmp_path / "bad.json"
+    p.write_text(json.dumps(doc))
+    with pytest.raises(S2.Stage2Error, match=r"link group .* link 1: .*not a proper rotation"):
+        S2.groups_from_file(p)

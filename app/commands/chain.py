@@ -60,12 +60,10 @@ def _truth(paths):
 
 
 def _link_error(truth, b):
-    from staralign.core.transition import rotation_error_arcsec
-
     a, c = b.path[0], b.path[-1]
     if truth is None or a not in truth.attitude or c not in truth.attitude:
         return None
-    return rotation_error_arcsec(b.matrix, truth.transition(a, c))
+    return b.transition.error_arcsec_to(truth.transition(a, c))
 
 
 def _v(x, fmt="{:7.2f}") -> str:
@@ -78,7 +76,6 @@ def run(args) -> int:
     from staralign.core.obsfile import ObservationFileError
     from staralign.core.rotations import ARCSEC
     from staralign.core.solver import SolverError
-    from staralign.core.transition import rotation_error_arcsec
     from staralign.sim import stage2 as S2sim
 
     try:
@@ -110,8 +107,8 @@ def run(args) -> int:
         for ch in rep.chains:
             for kind, pr in (("cube", ch.cube), ("mount", ch.mount)):
                 if pr is not None and ch.instrument in truth.instruments:
-                    errors[(ch.instrument, kind)] = rotation_error_arcsec(
-                        pr.matrix, S2sim.truth_chain(truth, ch.instrument))
+                    errors[(ch.instrument, kind)] = pr.transition.error_arcsec_to(
+                        S2sim.truth_chain(truth, ch.instrument))
     if args.json:
         out = rep.to_dict()
         out["inputs"] = load_notes
@@ -136,19 +133,19 @@ def run(args) -> int:
             if pr is None:
                 print(f"  {name:10s} -")
                 continue
-            dr = pr.direction_roll
-            print(f"  {name:10s} sigma x/y/z {_v(pr.sigma_arcsec)}\"  direction/roll "
-                  f"{dr.direction / ARCSEC:.2f}\"/{dr.roll / ARCSEC:.2f}\"  path "
+            d, r = pr.transition.direction_roll_arcsec()
+            print(f"  {name:10s} sigma x/y/z {_v(pr.transition.sigma_arcsec())}\"  "
+                  f"direction/roll {d:.2f}\"/{r:.2f}\"  path "
                   f"{' > '.join(pr.path)}")
         for (name, pr), kind in zip(cols, ("cube", "mount"), strict=True):
             e = errors.get((ch.instrument, kind))
             if e is not None:
                 print(f"  {name:10s} error vs the simulated truth {_v(e)}\"  "
-                      f"(= {_v(e / pr.sigma_arcsec, '{:.1f}')} sigma)")
+                      f"(= {_v(e / pr.transition.sigma_arcsec(), '{:.1f}')} sigma)")
         for name, pr in cols:
             if pr is not None:
                 print(f"  {name:10s} matrix rows " + "  ".join(
-                    "[" + " ".join(f"{x:+.8f}" for x in r) + "]" for r in pr.matrix))
+                    "[" + " ".join(f"{x:+.8f}" for x in r) + "]" for r in pr.transition.matrix))
         if ch.difference_rad is not None:
             import numpy as np
             sd = np.sqrt(np.diag(ch.cov_difference)) / ARCSEC
@@ -160,7 +157,7 @@ def run(args) -> int:
         print("\nStage II transitions (sigma x/y/z in the source frame's axes"
               + ("; error vs the simulated truth" if truth is not None else "") + "):")
         for b in rep.links:
-            line = f"  {b.name:48s} {_v(b.sigma_arcsec)}\""
+            line = f"  {b.name:48s} {_v(b.transition.sigma_arcsec())}\""
             e = _link_error(truth, b)
             if e is not None:
                 line += f"   error {_v(e)}\""

@@ -111,9 +111,9 @@ class JointCalibration(NoReadings):
         graph = FrameGraph() if graph is None else graph
         edges = []
         for g in net.groups:
-            for k, lk in enumerate(g.links):
-                c = g.cov[3 * k:3 * k + 3, 3 * k:3 * k + 3]
-                e = graph.add_transition(lk.src, lk.dst, lk.matrix, cov=c, axes=lk.src,
+            for lk in g.links:
+                t = lk.transition
+                e = graph.add_transition(t.src, t.dst, t.matrix, cov=t.cov, axes=t.axes,
                                          provenance={**prov0, "kind": "measured",
                                                      "group": g.name, "group_kind": g.kind,
                                                      "transition": f"{lk.dst}<-{lk.src}"})
@@ -126,11 +126,11 @@ class JointCalibration(NoReadings):
             for tag, pr in (("cube", ch.cube), ("mount", ch.mount)):
                 if pr is None:
                     continue
-                key = matrix_key(pr.path[-1], pr.path[0], tag)
-                matrices[key] = pr.matrix.tolist()
-                covs[key] = pr.cov.tolist()
-                derived.add_transition(pr.path[0], pr.path[-1], pr.matrix, cov=pr.cov,
-                                       axes=pr.path[0],
+                t = pr.transition
+                key = matrix_key(t.dst, t.src, tag)
+                matrices[key] = t.matrix.tolist()
+                covs[key] = t.cov_src.tolist()
+                derived.add_transition(t.src, t.dst, t.matrix, cov=t.cov, axes=t.axes,
                                        provenance={**prov0, "kind": "derived", "path": pr.path,
                                                    "transition": key})
             if ch.consistent is False:
@@ -139,10 +139,11 @@ class JointCalibration(NoReadings):
                                 f"{ch.p_value:.2g})")
         for b in rep.links:
             tag = b.name.split(" via ", 1)[1] if " via " in b.name else None
-            key = matrix_key(b.path[-1], b.path[0], tag)
-            matrices[key] = b.matrix.tolist()
-            covs[key] = b.cov.tolist()
-            derived.add_transition(b.path[0], b.path[-1], b.matrix, cov=b.cov, axes=b.path[0],
+            t = b.transition
+            key = matrix_key(t.dst, t.src, tag)
+            matrices[key] = t.matrix.tolist()
+            covs[key] = t.cov_src.tolist()
+            derived.add_transition(t.src, t.dst, t.matrix, cov=t.cov, axes=t.axes,
                                    provenance={**prov0, "kind": "derived", "path": b.path,
                                                "transition": b.name})
         report = {"operation": self.manifest.id, "stage": "II", "chains": rep.to_dict(),
