@@ -20,7 +20,6 @@ import pathlib
 from dataclasses import dataclass, field
 from typing import Any
 
-from . import camera
 from .files import FileProblems
 
 FORMAT = "staralign.observations"
@@ -406,8 +405,10 @@ def from_dict(doc: Any, source: str | None = None) -> Session:
             c.add(f"{w}.camera", "must be an object (camera model)")
             cam = None
         elif cam is not None:
+            from .camera import from_dict as camera_from_dict  # numpy: only when needed
+
             try:
-                camera.from_dict(cam, where=f"{w}.camera")
+                camera_from_dict(cam, where=f"{w}.camera")
             except ValueError as exc:
                 c.problems.append(str(exc))
                 cam = None
