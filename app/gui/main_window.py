@@ -125,6 +125,7 @@ class MainWindow(QMainWindow):
         self._when_ready: list = []
         self._bg: list = []
         self._busy: set[str] = set()          # devices with a connect/disconnect under way
+        self._resuming = False                # a stored session's plan being rebuilt
         self._logged_tb: dict[str, str] = {}  # device -> the plugin traceback logged
         self._dirty = False
         self._pending_log: list[tuple[str, str]] = []
@@ -496,10 +497,12 @@ class MainWindow(QMainWindow):
                      "warning")
 
     # -- scan control (all non-blocking)
-    def _new_worker(self, n_points: int, resume: int | None = None) -> None:
+    def _new_worker(self, n_points: int, resume: int | None = None, session=None) -> None:
         if self.worker is not None:
             self.worker.shutdown()
-        self.session = self.backend.new_session(n_points, delay_s=self.delay_s, resume=resume)
+        if session is None:
+            session = self.backend.new_session(n_points, delay_s=self.delay_s, resume=resume)
+        self.session = session
         self.worker = ScanWorker(self.session, self)
         self.operator.control = self.worker.control
         self.worker.result.connect(self._on_result)
@@ -545,19 +548,32 @@ class MainWindow(QMainWindow):
         self.worker.start(step_mode=False)
 
     def resume_session(self, session_id: int) -> None:
-        """Continue a stored session from its first step not taken (the session panel)."""
-        if not self.scan_ready or (self.worker is not None and self.worker.running):
+        """Continue a stored session from its first step not taken (the session panel). Its
+        plan is rebuilt from the store on a background thread, then the scan starts."""
+        if (not self.scan_ready or self._resuming
+                or (self.worker is not None and self.worker.running)):
             return
-        try:
-            self._new_worker(0, resume=int(session_id))
-        except Exception as exc:      # not a session of this stand, a damaged store...
-            self.log.log(self.tr("cannot resume session %1: %2").replace("%1", str(session_id))
+        sid = int(session_id)
+        self._resuming = True
+
+        def start(session) -> None:
+            self._resuming = False
+            if self.worker is not None and self.worker.running:
+                return
+            self._new_worker(0, resume=sid, session=session)
+            self.log.log(self.tr("resuming session %1").replace("%1", str(sid)))
+            self.wizard.set_mode("running")
+            self.worker.start(step_mode=False)
+
+        def failed(exc) -> None:      # not a session of this stand, a damaged store...
+            self._resuming = False
+            self.log.log(self.tr("cannot resume session %1: %2").replace("%1", str(sid))
                          .replace("%2", str(exc)), "error")
             self.wizard.message.setText(str(exc))
-            return
-        self.log.log(self.tr("resuming session %1").replace("%1", str(session_id)))
-        self.wizard.set_mode("running")
-        self.worker.start(step_mode=False)
+
+        self._bg = self._bg[-31:] + [run_in_background(
+            lambda: self.backend.new_session(0, delay_s=self.delay_s, resume=sid), start,
+            failed)]
 
     def refresh_resumable(self) -> None:
         """Look up the stand's interrupted sessions in the store (background thread)."""
