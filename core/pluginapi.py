@@ -601,6 +601,32 @@ class OperationResult:
     report: Mapping[str, Any] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
 
+    def transitions(self) -> dict:
+        """Every entry of ``matrices`` as a :class:`staralign.core.transition.Transition`
+        (``src``/``dst`` from the key, its covariance in src axes, ``None`` when the plugin
+        gave none; provenance ``transition`` = the key and ``path`` = its ``#tag`` if any), in
+        the order of ``matrices``. A malformed key or matrix raises
+        :class:`~staralign.core.transition.TransitionError` (or ``RotationMatrixError``, both
+        ``ValueError``) naming it."""
+        from staralign.core.transition import Transition
+
+        out = {}
+        for key, m in self.matrices.items():
+            dst, src, tag = parse_result_key(key)
+            prov = {"transition": key, **({"path": tag} if tag else {})}
+            out[key] = Transition(src, dst, m, self.covariances.get(key), src, prov)
+        return out
+
+
+def parse_result_key(key: str) -> tuple[str, str, str | None]:
+    """An :class:`OperationResult` key ``"dst<-src[#tag]"`` -> ``(dst, src, tag)``; anything
+    else is a ``ValueError`` naming the key."""
+    body, _, tag = str(key).partition("#")
+    dst, sep, src = body.partition("<-")
+    if not sep or not dst.strip() or not src.strip():
+        raise ValueError(f"result key {key!r} is not 'dst<-src'")
+    return dst.strip(), src.strip(), (tag or None)
+
 
 class Operation(Protocol):
     """An operation plugin: a calibration procedure (Stage I op, Stage II, Stage III...).

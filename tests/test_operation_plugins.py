@@ -599,3 +599,66 @@ def test_cli_simulate_devices_serves_the_coupled_instruments(run_cli):
     assert rc == 0, p.stderr.read()
     bad = run_cli("simulate", "devices", "--theodolite-port", "70000")
     assert bad.returncode == 2 and "0..65535" in bad.stderr
+
+
+def test_operation_result_transitions_follow_the_documented_src_axes():
+    """``OperationResult.transitions()`` reads the documented dictionaries: ``"dst<-src"``
+    keys, covariance of the error in src axes (checked here by sampling the error model
+    ``M_true = M @ exp([d_src]x)`` and measuring it in dst axes by matrix products)."""
+    rng = np.random.default_rng(12)
+    m = Rotation.from_rotvec([0.4, -1.0, 0.7]).as_matrix()
+    a = rng.normal(size=(3, 3)) * 4 * ARCSEC
+    c_src = a @ a.T
+    res = pa.OperationResult({"cube<-int#op3": m.tolist(), "b<-a": np.eye(3).tolist()},
+                             {"cube<-int#op3": c_src.tolist()})
+    t = res.transitions()
+    assert list(t) == ["cube<-int#op3", "b<-a"]
+    tc = t["cube<-int#op3"]
+    assert (tc.src, tc.dst, tc.axes) == ("int", "cube", "int")
+    assert dict(tc.provenance) == {"transition": "cube<-int#op3", "path": "op3"}
+    assert np.array_equal(tc.cov, c_src) and t["b<-a"].cov is None
+    d = rng.multivariate_normal(np.zeros(3), c_src, size=20000)
+    m_true = m @ Rotation.from_rotvec(d).as_matrix()
+    e_dst = Rotation.from_matrix(m_true @ m.T).as_rotvec()
+    mc = np.cov(e_dst.T)
+    assert np.allclose(tc.cov_in("cube"), mc, atol=0.05 * np.abs(mc).max())
+    # the host's graph of such a result holds the same transition
+    g = base.result_graph(res, plugin="acme")
+    assert np.allclose(g.transition("int", "cube").cov_in("int"), c_src, rtol=1e-9)
+    assert g.edges()[0].provenance == {"plugin": "acme", "kind": "measured",
+                                       "transition": "cube<-int#op3", "path": "op3"}
+    for bad, words in (({"cube-int": m.tolist()}, "is not 'dst<-src'"),
+                       ({"cube<-int": (2 * m).tolist()}, "not a proper rotation")):
+        with pytest.raises(ValueError, match=words):
+            pa.OperationResult(bad).transitions()
+        with pytest.raises(base.OperationError, match=words):
+            base.result_graph(pa.OperationResult(bad), plugin="acme")
+
+
+def test_host_stores_an_operation_result_through_its_transitions(tmp_path):
+    """``store_operation_result`` (a session the joint adjustment cannot take) stores each
+    transition that has a covariance, in src axes, with the key and tag in provenance."""
+    from staralign.app.commands.scan import store_operation_result
+    from staralign.core.store import open_store
+
+    m = Rotation.from_rotvec([0.1, 0.2, -0.3]).as_matrix()
+    c = np.diag([1.0, 2.0, 3.0]) * ARCSEC**2
+
+    class Op:
+        def run(self, inputs):
+            assert [o["step"] for o in inputs["observations"]] == [0]
+            return pa.OperationResult({"cube<-int#a": m.tolist(), "x<-y": np.eye(3).tolist()},
+                                      {"cube<-int#a": c.tolist()})
+
+    st = open_store(tmp_path / "s.db")
+    sid = st.create_session(operator="t", stand="t", operation="acme", setup={})
+    st.add_observation(sid, 0, {"type": "star", "instrument": "st1", "vector": [0, 0, 1]},
+                       device="st1")
+    (rid,) = store_operation_result(st, sid, Op(), "acme", {})
+    (r,) = st.results(sid)
+    assert r.id == rid
+    t = r.transition()
+    assert (t.src, t.dst, t.axes) == ("int", "cube", "int")
+    assert np.allclose(t.matrix, m) and np.allclose(t.cov, c)
+    assert r.provenance["transition"] == "cube<-int#a" and r.provenance["path"] == "a"
+    st.close()

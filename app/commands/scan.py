@@ -253,22 +253,18 @@ def store_operation_result(store, sid: int, op, op_id: str, setup: dict,
         return [r.id for r in store.results(sid, sols[-1].id)]
     res = op.run({"observations": [dict(o.data, step=o.step) for o in taken], "setup": setup})
     version = getattr(getattr(op, "manifest", None), "version", "")
+    try:
+        transitions = res.transitions()
+    except ValueError as exc:
+        raise ValueError(f"operation {op_id}: {exc}") from None
     results = []
-    for key, m in res.matrices.items():
-        body, _, tag = key.partition("#")
-        dst, sep, src = body.partition("<-")
-        if not sep:
-            raise ValueError(f"operation {op_id}: result key {key!r} is not 'dst<-src'")
-        cov = res.covariances.get(key)
-        if cov is None:
+    for t in transitions.values():
+        if t.cov is None:
             continue  # a transition without a covariance is not a measurement result
-        prov = {"plugin": op_id, "plugin_version": version, "transition": key,
+        prov = {"plugin": op_id, "plugin_version": version, **t.provenance,
                 "observations": used}
-        if tag:
-            prov["path"] = tag
-        results.append({"operation": op_id, "src": src.strip(), "dst": dst.strip(),
-                        "matrix": [[float(x) for x in row] for row in m],
-                        "covariance": [[float(x) for x in row] for row in cov],
+        results.append({"operation": op_id, "src": t.src, "dst": t.dst,
+                        "matrix": t.matrix.tolist(), "covariance": t.cov_src.tolist(),
                         "covariance_axes": "src", "provenance": prov})
     summary = {"observations": used, "warnings": list(res.warnings), "plugin": op_id}
     if reason:

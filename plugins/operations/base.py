@@ -35,6 +35,7 @@ from staralign.core.pluginapi import (
     BUILTIN_PACKAGE,
     Manifest,
     OperationResult,
+    parse_result_key,
     read_plugin_manifest,
 )
 
@@ -121,35 +122,36 @@ def matrix_key(dst: str, src: str, tag: str | None = None) -> str:
 
 
 def parse_matrix_key(key: str) -> tuple[str, str, str | None]:
-    """``"dst<-src[#tag]"`` -> ``(dst, src, tag)``."""
-    body, _, tag = key.partition("#")
-    dst, sep, src = body.partition("<-")
-    if not sep or not dst.strip() or not src.strip():
-        raise OperationError(f"result key {key!r} is not 'dst<-src'")
-    return dst.strip(), src.strip(), (tag or None)
+    """``"dst<-src[#tag]"`` -> ``(dst, src, tag)`` (:func:`staralign.core.pluginapi.
+    parse_result_key`, an :class:`OperationError` when malformed)."""
+    try:
+        return parse_result_key(key)
+    except ValueError as exc:
+        raise OperationError(str(exc)) from None
 
 
 def result_graph(result: OperationResult, graph=None, *, plugin: str = ""):
     """The :class:`FrameGraph` of an operation's result.
 
     A built-in operation's own graph (``report["graph"]``) is returned as is when ``graph`` is
-    not given. Otherwise every entry of ``matrices`` is added to ``graph`` (a new one by
-    default) with its covariance (src axes; none = exact) and the provenance
-    ``{"plugin": plugin, "transition": key, "kind": "measured"}``.
+    not given. Otherwise every transition of the result (:meth:`OperationResult.transitions`)
+    is added to ``graph`` (a new one by default) with its covariance (src axes; none = exact)
+    and the provenance ``{"plugin": plugin, "transition": key, "kind": "measured"}`` (and
+    ``"path"``: the key's ``#tag``). A malformed key or matrix is an :class:`OperationError`.
     """
     from staralign.core.frames import FrameGraph
 
     own = result.report.get("graph") if isinstance(result.report, Mapping) else None
     if graph is None and own is not None:
         return own
+    try:
+        transitions = result.transitions()
+    except ValueError as exc:
+        raise OperationError(f"{plugin or 'operation'} result: {exc}") from None
     g = FrameGraph() if graph is None else graph
-    for key, m in result.matrices.items():
-        dst, src, tag = parse_matrix_key(key)
-        cov = result.covariances.get(key)
-        prov = {"plugin": plugin, "transition": key, "kind": "measured"}
-        if tag:
-            prov["path"] = tag
-        g.add_transition(src, dst, m, cov=cov, axes=src, provenance=prov)
+    for t in transitions.values():
+        g.add_transition(t.src, t.dst, t.matrix, cov=t.cov, axes=t.axes,
+                         provenance={"plugin": plugin, "kind": "measured", **t.provenance})
     return g
 
 
