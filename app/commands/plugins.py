@@ -146,6 +146,14 @@ def run_new(args) -> int:
     return 0
 
 
+def print_failures(errors) -> None:
+    """Each plugin failure (``core.pluginapi.PluginError``) on stderr: its one line, then its
+    traceback (as ``staralign plugins`` prints them; ``scan`` and ``stand check`` with
+    ``--verbose``)."""
+    for e in errors:
+        print(f"\n{e.one_line()}\n{e.traceback.rstrip()}", file=sys.stderr)
+
+
 def run(args) -> int:
     if getattr(args, "action", None) == "new":
         return run_new(args)
@@ -176,7 +184,5 @@ def run(args) -> int:
         elif r.manifest:
             line += f"  {r.manifest.display_name}"
         print(line)
-    for r in recs:
-        for e in r.errors:
-            print(f"\n{e.one_line()}\n{e.traceback.rstrip()}", file=sys.stderr)
+    print_failures(e for r in recs for e in r.errors)
     return 0

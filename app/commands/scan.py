@@ -55,9 +55,9 @@ def _report_failures(registry, plugins, verbose: bool) -> None:
     ``plugins`` (as ``staralign plugins`` prints them)."""
     if not verbose or registry is None:
         return
-    for e in registry.failures():
-        if e.plugin in plugins and e.traceback:
-            print(f"\n{e.one_line()}\n{e.traceback.rstrip()}", file=sys.stderr)
+    from staralign.app.commands.plugins import print_failures
+
+    print_failures(e for e in registry.failures() if e.plugin in plugins and e.traceback)
 
 
 def _resume_hint(sid: int, args) -> str:

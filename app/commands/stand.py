@@ -242,8 +242,9 @@ def run_check(args) -> int:
         for p in problems:
             print(f"staralign: problem: {p}", file=sys.stderr)
         if args.verbose:
-            for e in errors:
-                print(f"\n{e.one_line()}\n{e.traceback.rstrip()}", file=sys.stderr)
+            from staralign.app.commands.plugins import print_failures
+
+            print_failures(errors)
         print("ok" if not problems else f"{len(problems)} problem"
               f"{'s' if len(problems) != 1 else ''}")
     return 0 if not problems else 1
