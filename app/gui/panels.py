@@ -516,21 +516,11 @@ class PromptPanel(QGroupBox):
         (self.hz if prompt.action == "read" else self.confirm_btn).setFocus()
 
     def reading(self) -> dict:
-        """The typed reading (``ValueError`` naming the field when it is not an angle)."""
-        from staralign.core.rotations import parse_dms
-        out = {}
-        for key, edit, lo, hi in (("hz_deg", self.hz, 0.0, 360.0),
-                                  ("v_deg", self.v, 0.0, 360.0)):
-            name = "Hz" if key == "hz_deg" else "V"
-            try:
-                val = parse_dms(edit.text())
-            except ValueError as exc:
-                raise ValueError(f"{name}: {exc}") from None
-            if not lo <= val < hi:
-                raise ValueError(f"{name}: {edit.text()!r} is not between 0 and 360 degrees")
-            out[key] = val
-        out["circle"] = self.circle.currentText()
-        return out
+        """The typed reading, checked as a typed manual reading is (``parse_reading`` of the
+        manual-theodolite plugin; ``ValueError`` naming the field)."""
+        from staralign.plugins.manual_theodolite.driver import parse_reading
+        hz, v, _ = parse_reading(self.hz.text(), self.v.text())
+        return {"hz_deg": hz, "v_deg": v, "circle": self.circle.currentText()}
 
     def _confirm(self) -> None:
         if self.prompt is None:
