@@ -302,11 +302,12 @@ def chain_study(n_runs: int = 50, seed: int = 0, *, star_sigma: float = 1.0,
         for ch in rep.chains:
             t = S2sim.truth_chain(sc, ch.instrument)
             for kind, p in (("cube", ch.cube), ("mount", ch.mount)):
-                e = rotation_error(p.matrix, t)
+                tr = p.transition  # M[body <- int], covariance in internal axes
+                e = rotation_error(tr.matrix, t)
                 key = (ch.instrument, kind)
                 errs.setdefault(key, []).append(e)
-                preds.setdefault(key, []).append(np.sqrt(np.diag(p.cov)))
-                nees.setdefault(key, []).append(float(e @ np.linalg.solve(p.cov, e)))
+                preds.setdefault(key, []).append(np.sqrt(np.diag(tr.cov_src)))
+                nees.setdefault(key, []).append(float(e @ np.linalg.solve(tr.cov_src, e)))
             chi2s.append(ch.chi2)
     b = B.apply_overrides(B.paper_budget(), [
         f"points@low={points}", f"repeats={repeats}", f"step_deg={step_deg}",
