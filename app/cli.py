@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
-from importlib.metadata import version
 
 #: sub-command modules in help order; each is staralign.app.commands.<name>
 COMMAND_MODULES = [
@@ -18,12 +17,27 @@ COMMAND_MODULES = [
 ]
 
 
+class _Version(argparse.Action):
+    """``--version``: the installed distribution's version, looked up only when asked
+    (``importlib.metadata`` would add ~30 ms to every start)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS,
+                 help="show program's version number and exit"):
+        super().__init__(option_strings, dest, nargs=0, default=default, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from importlib.metadata import version
+
+        parser._print_message(f"staralign {version('staralign')}\n", sys.stdout)
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="staralign",
         description="StarAlign: intercalibration of spacecraft attitude-instrument frames.",
     )
-    p.add_argument("--version", action="version", version=f"staralign {version('staralign')}")
+    p.add_argument("--version", action=_Version)
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES:
         importlib.import_module(f"staralign.app.commands.{name}").register(sub)
