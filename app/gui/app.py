@@ -176,25 +176,12 @@ def make_chooser(args, settings):
     return ch
 
 
-
-
 def run(args) -> int:
     if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY") \
             and os.environ.get("QT_QPA_PLATFORM", "") not in ("offscreen", "minimal"):
         print("staralign gui: no display (DISPLAY is not set). Run it on a desktop, or under "
               "a virtual X server: xvfb-run -a -s '-screen 0 1600x1000x24' staralign gui "
               "--demo --run-scan --screenshot out.png", file=sys.stderr)
-        return 2
-    from staralign.core.scanplan import check_points
-    n = getattr(args, "points", None)
-    try:
-        if n is not None:
-            check_points(n)
-    except ValueError as exc:
-        print(f"staralign gui: argument --points: {exc}", file=sys.stderr)
-        return 2
-    if getattr(args, "delay", 0.0) is not None and getattr(args, "delay", 0.0) < 0:
-        print("staralign gui: --delay must not be negative", file=sys.stderr)
         return 2
     if getattr(args, "stand", None) and not getattr(args, "demo", False):
         why = check_profile(args.stand)
