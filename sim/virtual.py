@@ -404,10 +404,9 @@ class VirtualStandSession:
         circle = spec.get("circle", "I")
         s_true = None
         if step.type == "sighting":
-            d = st._position(spec["target"]) - st._position(tid)
-            s_theo = st.to_theodolite(tid, d / np.linalg.norm(d))
+            s_theo = st.towards(tid, spec["target"])
         elif step.type == "autocollimation":
-            s_theo = -st.to_theodolite(tid, st.face_normal_stand(spec["frame"], spec["face"]))
+            s_theo = st.autocollimation_los(tid, spec["frame"], spec["face"])
         elif step.type == "star":
             if step.setting is None:
                 raise ValueError(f"step {step.index}: a star step without a setting to dial")
