@@ -51,11 +51,16 @@ def main(argv: list[str] | None = None) -> int:
     if func is None:
         parser.print_help()
         return 0
+    from staralign.core.stand import VirtualStandProfile
+
     try:
         return int(func(args) or 0)
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except VirtualStandProfile as exc:
+        print(f"staralign: error: {exc}", file=sys.stderr)
+        return 2
     except BrokenPipeError:  # e.g. `staralign solve --json f | head`: the reader went away
         import os
 

@@ -103,6 +103,7 @@ class RealStandSession:
 
     def __init__(self, profile: StandProfile, *, registry: Any = None,
                  operator: Operator | None = None, timeout_s: float = 5.0):
+        profile.require_devices()
         if registry is None:
             from .pluginapi import default_registry
 

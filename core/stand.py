@@ -47,6 +47,11 @@ BORESIGHT = "boresight"
 Vec3 = tuple[float, float, float]
 
 
+class VirtualStandProfile(ValueError):
+    """The profile is the virtual stand's (top-level ``"virtual"``): it has no devices to
+    connect; the message says how to run it."""
+
+
 class StandFormatError(FileProblems):
     """A stand profile cannot be used; ``problems`` lists every reason found."""
 
@@ -123,6 +128,22 @@ class StandProfile:
     operations: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     extra: Mapping[str, Any] = field(default_factory=dict)
     source: str | None = field(default=None, compare=False)
+
+    @property
+    def virtual(self) -> str:
+        """For the shipped virtual stand, how to run it (its top-level ``"virtual"`` text);
+        empty for a stand with devices."""
+        v = self.extra.get("virtual")
+        return v if isinstance(v, str) else ""
+
+    def require_devices(self) -> StandProfile:
+        """This profile, when it describes a stand with devices to connect;
+        :class:`VirtualStandProfile` saying how to run it when it is the virtual stand's."""
+        if self.virtual:
+            raise VirtualStandProfile(
+                f"{self.source or self.name!r} describes the virtual stand, which is "
+                f"simulated, not connected: {self.virtual}")
+        return self
 
     # ---- lookups
     def theodolite(self, tid: str) -> TheodoliteEntry:

@@ -394,6 +394,7 @@ def stand_profile(served: StandServers, nominal_seed: int | None = None) -> dict
     ports = served.ports()
     doc: dict[str, Any] = json.loads(json.dumps(base)) if base else {
         "format": "staralign.stand", "version": 1}
+    doc.pop("virtual", None)  # served on ports, it is driven as a real stand
     doc["name"] = f"virtual stand on {served.transport} (seed {shared.seed})"
     doc.setdefault("site", "staralign simulate stand")
     theos = {t["id"]: t for t in doc.get("theodolites", []) if isinstance(t, dict)}

@@ -463,3 +463,23 @@ def test_stand_check_lists_what_the_equipment_record_still_lacks(tmp_path, capsy
     lines = [ln for ln in out.splitlines() if "to fill in" in ln]
     assert len(lines) == len(doc["theodolites"])
     assert all("verification was due on 2000-01-01" in ln for ln in lines)
+
+
+def test_the_virtual_stand_profile_is_refused_where_devices_are_connected(tmp_path, capsys):
+    """The shipped virtual stand is simulated: a real-stand session on it would connect its
+    three theodolites to one shared simulated instrument. It says how to run it instead."""
+    from staralign.core.realstand import RealStandSession
+
+    path = str(stand.virtual_stand_path())
+    p = stand.load(path)
+    assert "staralign scan --simulated" in p.virtual
+    with pytest.raises(stand.VirtualStandProfile, match="simulate stand --pty"):
+        RealStandSession(p)
+    db = tmp_path / "x.sqlite"
+    for argv in (["scan", "--stand", path, "--op", "stage1-op2a", "--db", str(db)],
+                 ["stand", "check", path, "--connect"]):
+        assert main(argv) == 2
+        assert "describes the virtual stand" in capsys.readouterr().err
+    assert not db.exists()
+    assert main(["stand", "check", path]) == 0  # as a file it is valid
+    assert stand.from_dict(good_doc()).virtual == ""

@@ -183,6 +183,7 @@ def test_profile_is_a_valid_stand_of_the_served_ports(served, docs):
     p = stand_format.from_dict(profile)
     ports = served.ports()
     assert p.projection == "T3" and p.reference == "T1"
+    assert p.virtual == "" and p.require_devices() is p  # served on ports: a real stand
     for t in p.theodolites:
         assert t.plugin == "leica-geocom" and t.settings["port"] == ports[t.id]
     assert p.instrument("st1").plugin == "serial-star-tracker"

@@ -113,7 +113,7 @@ def load_profile(path: str):
     from staralign.core import stand
 
     try:
-        return stand.load(path)
+        return stand.load(path).require_devices()
     except stand.StandFormatError as exc:
         print_format_problems(exc, path)
         return None

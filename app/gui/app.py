@@ -101,9 +101,16 @@ def build_window(args, app=None, settings=None):
         return make_chooser(args, settings)
     if path is not None:
         settings.setValue(LAST_STAND_KEY, str(Path(path).resolve()))
+        if _is_virtual(path):  # the shipped virtual stand's profile: the demo
+            path, demo = None, True
     backend = Backend(profile_path=path, demo=demo, seed=getattr(args, "seed", 1),
                       db=getattr(args, "db", None))
     return MainWindow(backend, settings, delay_s=_delay(args, demo))
+
+
+def _is_virtual(path: str) -> bool:
+    from staralign.core import stand
+    return bool(stand.load(path).virtual)
 
 
 def _delay(args, demo: bool) -> float:

@@ -365,3 +365,14 @@ def test_gui_reaches_simulation_only_through_the_demo_stand():
     mods = {m for _, _, m in found if m.count(".") == 2}
     assert mods <= allowed_modules, mods
     assert any(w[-1] == "_demo_session" for _, w, _ in found)   # the scan really looks
+
+
+def test_gui_on_the_shipped_virtual_profile_is_the_demo(qtbot, tmp_path):
+    from staralign.app.gui.app import build_window
+    from staralign.app.gui.main_window import MainWindow
+    from staralign.core import stand
+
+    w = build_window(_args(tmp_path, stand=str(stand.virtual_stand_path())))
+    qtbot.addWidget(w)
+    assert isinstance(w, MainWindow) and w.backend.demo and w.backend.profile_path is None
+    w.close()
