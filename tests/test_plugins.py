@@ -433,8 +433,7 @@ def test_pip_install_helper_says_clearly_when_the_index_is_unreachable(tmp_path)
 def test_every_source_folder_is_a_declared_package(run_cli):
     """A folder that Python can import but ``[tool.setuptools] packages`` does not list draws a
     setuptools warning and its files may be left out of the wheel; ``staralign`` itself is a
-    namespace package with no folder of its own (a ``staralign/`` folder in the working directory
-    draws setuptools' editable-install notice); the version comes from the metadata."""
+    namespace package with no folder of its own; the version comes from the metadata."""
     tomllib = pytest.importorskip("tomllib")
     root = pathlib.Path(__file__).resolve().parents[1]
     conf = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]
