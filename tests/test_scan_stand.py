@@ -265,13 +265,11 @@ def test_stand_stopped_mid_session_then_resumed_on_new_ports(stands, tmp_path, m
     assert code == 2 and "is not the stand session 1 was started on" in err
     assert "frames.st1.cube.faces" in err and "theodolites.T1.settings" not in err
 
-    # the same stand served again on new ports (the other stand still holds the old
-    # numbers): resumed from the first step not stored
+    # the same stand served again from a new profile (its ports are whatever the system hands
+    # out: usually new numbers, but a freed pty number may come back): resumed from the first
+    # step not stored
     again = stands(name="again.json")
     other.stop()
-    ports = [{t["id"]: t["settings"]["port"] for t in p["theodolites"]}
-             for p in (first.profile, again.profile)]
-    assert set(ports[0].values()).isdisjoint(ports[1].values())
     conv2 = Conversation(db)
     code, err = run(monkeypatch, capsys, ["resume", "1", "--db", db, "--stand", again.path,
                                           "--json-lines"], conv2)
