@@ -24,10 +24,10 @@ from collections.abc import Callable, Mapping
 from typing import IO, Any
 
 from staralign.core.devices import TheodoliteReading
+from staralign.core.readings import ManualEntryError, parse_reading
 from staralign.core.rotations import format_dms
 from staralign.core.runner import ScanAborted
 from staralign.core.session import Prompt, Retake
-from staralign.plugins.manual_theodolite.driver import ManualEntryError, parse_reading
 
 #: an answer line longer than this (characters) is refused without being parsed
 MAX_ANSWER = 4096

@@ -518,7 +518,7 @@ class PromptPanel(QGroupBox):
     def reading(self) -> dict:
         """The typed reading, checked as a typed manual reading is (``parse_reading`` of the
         manual-theodolite plugin; ``ValueError`` naming the field)."""
-        from staralign.plugins.manual_theodolite.driver import parse_reading
+        from staralign.core.readings import parse_reading
         hz, v, _ = parse_reading(self.hz.text(), self.v.text())
         return {"hz_deg": hz, "v_deg": v, "circle": self.circle.currentText()}
 

@@ -22,48 +22,7 @@ from staralign.core.devices import (
     TheodoliteReading,
     Transport,
 )
-from staralign.core.rotations import parse_dms
-
-
-class ManualEntryError(ValueError):
-    """The typed reading is malformed or out of range (the message says what to fix)."""
-
-
-def parse_reading(hz_text: str, v_text: str, circle: str | None = None
-                  ) -> tuple[float, float, str]:
-    """Validate typed Hz/V (DMS or decimal degrees) and return ``(hz_deg, v_deg, circle)``.
-
-    Hz must be in [0, 360); V (zenith angle) in (0, 180) on circle I or (180, 360) on circle II.
-    Without ``circle`` the face is taken from V.
-    """
-    try:
-        hz = parse_dms(hz_text)
-    except ValueError as exc:
-        raise ManualEntryError(f"Hz: {exc}") from None
-    try:
-        v = parse_dms(v_text)
-    except ValueError as exc:
-        raise ManualEntryError(f"V: {exc}") from None
-    if not (math.isfinite(hz) and math.isfinite(v)):
-        raise ManualEntryError("angles must be finite")
-    if not 0.0 <= hz < 360.0:
-        raise ManualEntryError(f"Hz = {hz_text.strip()} is outside 0°..360°")
-    if not 0.0 < v < 360.0 or v == 180.0:
-        raise ManualEntryError(f"V = {v_text.strip()} must be a zenith angle strictly between "
-                               f"0° and 360°, not 180°")
-    face = "I" if v < 180.0 else "II"
-    if circle not in (None, ""):
-        c = str(circle).strip().upper()
-        if c in ("1", "L", "LEFT"):
-            c = "I"
-        if c in ("2", "R", "RIGHT"):
-            c = "II"
-        if c not in ("I", "II"):
-            raise ManualEntryError(f"circle must be I or II, got {circle!r}")
-        if c != face:
-            raise ManualEntryError(f"V = {v_text.strip()} is a circle-{face} reading, but circle "
-                                   f"{c} was given")
-    return hz, v, face
+from staralign.core.readings import ManualEntryError, parse_reading
 
 
 class ManualTheodolite:
