@@ -3,8 +3,16 @@
 The scan runner's ``on_finished`` hook: the session's (non-excluded) observations are solved
 by :func:`staralign.core.solver.solve` and the solution, every transition with its covariance
 and provenance, and the frame-graph snapshot are stored in one transaction.
+
+Sessions the joint adjustment cannot take (op 1: no stars) store the operation plugin's own
+result instead (:func:`result_records`). Operations that take no readings (ops 3/4, Stage II)
+combine stored sessions: :func:`load_sources` reads and checks them, :func:`combine_and_store`
+runs the plugin on them and stores its result as the solution of a session of its own.
 """
 from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
 
 from staralign.core.store import SessionStore
 
@@ -82,3 +90,259 @@ def solve_and_store(store: SessionStore, session_id: int, *, reuse: bool = True)
                                  frame_graph=graph)
     return rids
 
+
+
+# --------------------------------------------------------------------------- operation plugins
+
+def plugin_solver_name(op_id: str) -> str:
+    """The solver named in a solution made by operation plugin ``op_id``'s own ``run``."""
+    return f"operation plugin {op_id}"
+
+
+def result_records(res, op_id: str, *, version: str = "", label: str | None = None,
+                   provenance: dict | None = None) -> list[dict]:
+    """The store's result records of an operation plugin's result ``res``
+    (:class:`staralign.core.pluginapi.OperationResult`): every transition that has a
+    covariance (a transition without one is not a measurement result), covariance in src axes,
+    provenance naming the plugin, its version, the result key and tag, plus ``provenance``.
+    ``operation`` is ``label`` (the manifest's ``operation``, e.g. ``stage1.op1``; a ``#op3`` /
+    ``#op4`` tag gives ``stage1.op3`` / ``stage1.op4``), else ``op_id``. A malformed result is
+    a ``ValueError`` naming the operation."""
+    try:
+        transitions = res.transitions()
+    except ValueError as exc:
+        raise ValueError(f"operation {op_id}: {exc}") from None
+    out = []
+    for t in transitions.values():
+        if t.cov is None:
+            continue
+        tag = t.provenance.get("path")
+        operation = label or op_id
+        if tag in ("op3", "op4") and operation.startswith("stage1."):
+            operation = f"stage1.{tag}"
+        prov = {"plugin": op_id, "plugin_version": version, "operation": operation,
+                **t.provenance, **(provenance or {})}
+        out.append({"operation": operation, "src": t.src, "dst": t.dst,
+                    "matrix": t.matrix.tolist(), "covariance": t.cov_src.tolist(),
+                    "covariance_axes": "src", "provenance": prov})
+    return out
+
+
+#: operations that combine stored sessions: op id -> (input name -> operation of its session)
+COMBINED_INPUTS = {"stage1-op34": {"op1": "stage1-op1", "op2a": "stage1-op2a",
+                                   "op2b": "stage1-op2b"}}
+#: operations whose inputs are stored sessions grouped by the stage of their operation
+STAGE_INPUTS = {"stage2": {"I": "stage1", "II": "stage2"}}
+
+
+class SourceError(ValueError):
+    """The stored sessions given to a combining operation cannot be used; ``problems`` lists
+    every reason (each naming its session)."""
+
+    def __init__(self, problems: list[str]):
+        self.problems = list(problems)
+        super().__init__("; ".join(self.problems))
+
+
+@dataclass(frozen=True)
+class Source:
+    """One stored session a combining operation reads: its record, its observation document
+    (:func:`staralign.core.export.observation_document`) and the stored ids of the
+    observations in it."""
+
+    session: Any
+    document: dict
+    observation_ids: list[int]
+
+    @property
+    def id(self) -> int:
+        return int(self.session.id)
+
+    @property
+    def operation(self) -> str:
+        return str(self.session.operation)
+
+
+def combinable(op_id: str) -> bool:
+    """Whether the host knows how to give operation ``op_id`` stored sessions."""
+    return op_id in COMBINED_INPUTS or op_id in STAGE_INPUTS
+
+
+def load_sources(store: SessionStore, ids: list[int], *, stand: str | None = None,
+                 faces: dict[str, dict] | None = None) -> list[Source]:
+    """The stored sessions ``ids``, each complete, recorded on stand ``stand`` (when given)
+    with the same calibrated faces as ``faces`` (frame id -> face -> normal) for every frame
+    both describe. Every problem is collected: :class:`SourceError`."""
+    import numpy as np
+    from staralign.core import export
+    from staralign.core import store as st
+
+    problems: list[str] = []
+    out: list[Source] = []
+    seen: set[int] = set()
+    for sid in ids:
+        if sid in seen:
+            problems.append(f"session {sid} is given twice")
+            continue
+        seen.add(sid)
+        try:
+            sess = store.get_session(sid)
+        except st.StoreError as exc:
+            problems.append(str(exc))
+            continue
+        what = f"session {sess.id} ({sess.operation})"
+        if sess.effective_status != "complete":
+            planned = "?" if sess.planned_steps is None else sess.planned_steps
+            problems.append(f"{what} is {sess.effective_status}, {sess.n_observations}/"
+                            f"{planned} observations stored: complete it first "
+                            f"(staralign resume {sess.id})")
+            continue
+        if stand is not None and sess.stand != stand:
+            problems.append(f"{what} was recorded on stand {sess.stand!r}, not on {stand!r}")
+            continue
+        stored = {f.get("id"): f.get("faces") for f in (sess.setup or {}).get("frames", [])
+                  if isinstance(f, dict)}
+        for fid, want in sorted((faces or {}).items()):
+            have = stored.get(fid)
+            if not have or not want:
+                continue
+            differ = sorted(k for k in set(have) | set(want)
+                            if k not in have or k not in want
+                            or not np.allclose(have[k], want[k], rtol=0, atol=1e-12))
+            if differ:
+                problems.append(f"{what}: frame {fid} faces {', '.join(differ)} differ from "
+                                "the stand profile's calibration (another stand or cube?)")
+        doc = export.observation_document(store, sess.id)
+        by_step = {o.step: o.id for o in store.observations(sess.id)}
+        out.append(Source(sess, doc, [by_step[o["step"]] for o in doc["observations"]]))
+    if problems:
+        raise SourceError(problems)
+    return out
+
+
+def combination_inputs(op_id: str, sources: list[Source], registry) -> dict:
+    """The ``run(inputs)`` of combining operation ``op_id`` from ``sources``:
+
+    * ``stage1-op34``: one session each of ``stage1-op1``, ``stage1-op2a``, ``stage1-op2b``;
+      each is run by its own operation plugin (from ``registry``, with the settings stored with
+      the session) on its observation document, and the results are ``op1``, ``op2a``,
+      ``op2b``;
+    * ``stage2``: the observation documents of Stage I sessions as ``stage1``, of Stage II
+      sessions as ``stage2`` (by the stage in their operation's manifest).
+
+    Sessions of the wrong operation, missing or repeated: :class:`SourceError`."""
+    from staralign.core.pluginapi import PluginLoadError
+
+    problems: list[str] = []
+    if op_id in COMBINED_INPUTS:
+        want = COMBINED_INPUTS[op_id]
+        by_op: dict[str, list[Source]] = {}
+        for s in sources:
+            by_op.setdefault(s.operation, []).append(s)
+        need = ", ".join(want.values())
+        for s in sources:
+            if s.operation not in want.values():
+                problems.append(f"session {s.id} is a {s.operation} session; {op_id} combines "
+                                f"one session each of {need}")
+        for op in want.values():
+            got = by_op.get(op, [])
+            if not got:
+                problems.append(f"no {op} session given ({op_id} combines one session each "
+                                f"of {need})")
+            elif len(got) > 1:
+                problems.append(f"{len(got)} {op} sessions given "
+                                f"({', '.join(str(s.id) for s in got)}); give one")
+        if problems:
+            raise SourceError(problems)
+        inputs = {}
+        for name, op in want.items():
+            (s,) = by_op[op]
+            try:
+                sub = registry.create(op, dict((s.session.params or {}).get("settings") or {}))
+                inputs[name] = sub.run({"observations": s.document})
+            except (ValueError, KeyError, PluginLoadError) as exc:
+                raise SourceError([f"session {s.id} ({op}): {exc}"]) from None
+        return inputs
+    if op_id in STAGE_INPUTS:
+        groups = STAGE_INPUTS[op_id]
+        inputs = {name: [] for name in groups.values()}
+        for s in sources:
+            try:
+                man = registry.get(s.operation).manifest
+            except KeyError:
+                man = None
+            stage = getattr(man, "stage", None)
+            if stage not in groups:
+                problems.append(f"session {s.id} is a {s.operation} session, not of a Stage "
+                                f"{' or '.join(groups)} operation")
+                continue
+            inputs[groups[stage]].append(s.document)
+        if problems:
+            raise SourceError(problems)
+        return inputs
+    raise SourceError([f"operation {op_id} takes no readings, and StarAlign does not know "
+                       "which stored sessions it takes"])
+
+
+@dataclass(frozen=True)
+class Combination:
+    """What a combining operation made of its sources, ready to be stored: the result records
+    (:func:`result_records`) and the solution's ``summary``, ``chi2`` and ``dof``."""
+
+    op_id: str
+    results: list[dict]
+    summary: dict
+    chi2: float | None = None
+    dof: int | None = None
+
+
+def _source_keys(sources: list[Source]) -> tuple[dict, dict]:
+    return ({str(s.id): s.operation for s in sources},
+            {str(s.id): list(s.observation_ids) for s in sources})
+
+
+def combine(op, op_id: str, sources: list[Source], registry, *,
+            label: str | None = None) -> Combination:
+    """Run combining operation ``op`` (``op_id``) on ``sources``
+    (:func:`combination_inputs`). Each result's provenance names the source sessions and
+    their observation ids; the summary holds the sources, the plugin's warnings and its
+    consistency tests (ops 3/4: ``two_path``; Stage II: ``chains``). Nothing is stored. A
+    source that does not fit is a :class:`SourceError`, a plugin's refusal its
+    ``ValueError``."""
+    src, used = _source_keys(sources)
+    res = op.run(combination_inputs(op_id, sources, registry))
+    version = getattr(getattr(op, "manifest", None), "version", "")
+    prov = {"sessions": [s.id for s in sources], "source_operations": src,
+            "observations": used}
+    results = result_records(res, op_id, version=version, label=label, provenance=prov)
+    summary: dict[str, Any] = {"plugin": op_id, "sources": src, "observations": used,
+                               "warnings": list(res.warnings)}
+    chi2 = dof = None
+    rep = res.report or {}
+    if "two_path" in rep:
+        summary["two_path"] = dict(rep["two_path"])
+        chi2, dof = float(rep["two_path"]["chi2"]), int(rep["two_path"]["dof"])
+    if "chains" in rep:
+        summary["chains"] = rep["chains"]
+    return Combination(op_id, results, summary, chi2, dof)
+
+
+def stored_combination(store: SessionStore, session_id: int, op_id: str,
+                       sources: list[Source]):
+    """The latest solution of ``session_id`` when it was made by ``op_id`` from exactly
+    ``sources`` (same sessions, same observation ids), else ``None``."""
+    src, used = _source_keys(sources)
+    sols = store.solutions(session_id)
+    if (sols and sols[-1].solver == plugin_solver_name(op_id)
+            and sols[-1].summary.get("sources") == src
+            and sols[-1].summary.get("observations") == used):
+        return sols[-1]
+    return None
+
+
+def store_combination(store: SessionStore, session_id: int, comb: Combination) -> list[int]:
+    """Store ``comb`` as one solution of ``session_id`` (one transaction); the result ids."""
+    _, rids = store.add_solution(session_id, solver=plugin_solver_name(comb.op_id),
+                                 chi2=comb.chi2, dof=comb.dof, residuals=[],
+                                 summary=comb.summary, results=comb.results)
+    return rids
