@@ -61,7 +61,8 @@ def report_data(store, session_id) -> ReportData:
     sess = store.get_session(session_id)
     sid = sess.id
     sol, results = export.latest_results(store, sid)
-    obs = {o.step: o for o in store.observations(sid)}
+    stored = store.observations(sid)
+    obs = {o.step: o for o in stored if not o.excluded}  # the reading of each step in use
     notes: list[str] = []
     session = {"id": sid, "uuid": sess.uuid, "stand": sess.stand, "operator": sess.operator,
                "operation": sess.operation, "started": sess.started, "finished": sess.finished,
@@ -107,12 +108,12 @@ def report_data(store, session_id) -> ReportData:
                 stars.append({"point": o.get("point"), "x_deg": math.degrees(u[0] / u[2]),
                               "y_deg": math.degrees(u[1] / u[2]),
                               "tracker": d["tracker"], "theo": d["theo"]})
-    stepwise, op_checks = _stepwise(sess, store.observations(sid), notes)
+    stepwise, op_checks = _stepwise(sess, list(obs.values()), notes)
     sig_t = {t.get("id"): float(t.get("sigma_arcsec", 3.0))
              for t in (sess.setup or {}).get("theodolites", [])}
     loops = _loop_checks(res, solution, stepwise, op_checks, sig_t)
     budget = _budget(store, sess, res, solution, notes)
-    excluded = _excluded(store, sid, obs)
+    excluded = excluded_readings(store, sid, stored)
     events = [{"at": a.at, "who": a.who, "what": a.what, "why": a.why}
               for a in store.audit_log(sid)]
     return ReportData(session, equipment, res, solution, rows, stars, loops, budget, notes,
@@ -153,10 +154,6 @@ def _stepwise(sess, observations, notes: list[str]) -> tuple[list[dict], dict]:
         if len(observations) != proc.total:
             notes.append(f"operation-by-operation processing not shown: it needs all "
                          f"{proc.total} planned steps, {len(observations)} are stored")
-            return [], {}
-        if any(o.excluded for o in observations):
-            notes.append("operation-by-operation processing not shown: it needs every step "
-                         "of the plan and some observations are excluded")
             return [], {}
         out = proc.finish([o.data for o in observations])
     except Exception as exc:  # the report must still render; say why
@@ -227,14 +224,17 @@ def _loop_checks(results: list[dict], solution: dict | None, stepwise: list[dict
     return out
 
 
-def _excluded(store, sid, obs) -> list[dict]:
+def excluded_readings(store, sid, obs=None) -> list[dict]:
+    """The session's excluded (rejected) readings with who excluded them, when and why (the
+    audit log): ``[{"step", "type", "who", "why", "at"}]``."""
+    obs = store.observations(sid) if obs is None else obs
     why = {}
     for a in store.audit_log(sid):
         if a.what in ("observation.exclude", "observation.include"):
             why[a.ref.get("observation")] = (a.who, a.why, a.at) if a.what.endswith(
                 "exclude") else None
     out = []
-    for o in obs.values():
+    for o in obs:
         if o.excluded:
             who, reason, at = why.get(o.id) or ("?", "?", "?")
             out.append({"step": o.step, "type": o.type, "who": who, "why": reason, "at": at})

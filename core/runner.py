@@ -10,7 +10,12 @@ crash-safe:
 2. each observation is written in its own durable transaction
    (:meth:`staralign.core.store.SessionStore.add_observation`) and only then acknowledged
    (``on_observation`` callback, e.g. a JSON line on stdout);
-3. ``(session, step)`` is unique in the store, so a step can never be stored twice.
+3. a step has at most one stored observation in use, so a step can never be stored twice.
+
+A reading rejected meanwhile (:meth:`staralign.core.store.SqliteStore.reject_observation`,
+e.g. by the operator in the GUI's reading form) stays stored but excluded: after each stored
+step the runner re-plans from the observations in use, so the rejected step is taken again
+(its next attempt) before the rest of the plan.
 
 Killed at any moment, a session therefore holds a prefix of its plan, every acknowledged
 observation is in it, and :meth:`ScanRunner.run` on a fresh process continues with the first
@@ -195,14 +200,15 @@ class ScanRunner:
 
     def run(self) -> ScanOutcome:
         total = int(self.procedure.total)
-        taken = self.store.observations(self.session_id)
+        taken = self.store.observations(self.session_id, include_excluded=False)
         stored_steps = {o.step for o in taken}
         done = len(taken)
         taken_now = 0
         if self.progress:
             self.progress(done, total, None)
         try:
-            for step in self.procedure.steps(taken):
+            pending = iter(self.procedure.steps(taken))
+            while (step := next(pending, None)) is not None:
                 if step.index in stored_steps:
                     raise StoreError(f"procedure asked again for step {step.index}, "
                                      "which is already stored")
@@ -231,6 +237,10 @@ class ScanRunner:
                                                   obs, step.device, when, done, total))
                 if self.progress:
                     self.progress(done, total, step)
+                live = self.store.observations(self.session_id, include_excluded=False)
+                if {o.step for o in live} != stored_steps:   # a reading was rejected: re-plan
+                    taken, stored_steps, done = live, {o.step for o in live}, len(live)
+                    pending = iter(self.procedure.steps(taken))
         except ScanAborted as exc:
             self.store.set_status(self.session_id, "interrupted", why=str(exc))
             return ScanOutcome(self.session_id, "interrupted", taken_now, done, total,

@@ -2,7 +2,8 @@
 
 Everything taken on the stand goes here as it is taken: stands and instruments (model, serial
 number, theodolite verification due date), sessions (operator, stand, started/finished, status),
-every observation (raw readings, device, circle, repeat, time, step index), derived results
+every observation (raw readings, device, circle, repeat, time, step index and attempt: a
+rejected reading stays stored, excluded, and its step is taken again), derived results
 (matrix, covariance, provenance), frame-graph snapshots (JSON) and an append-only audit log.
 
 Access goes through the :class:`SessionStore` protocol; :class:`SqliteStore` is the embedded
@@ -143,6 +144,8 @@ class StoredObservation:
     taken: str
     data: dict  # the observation as in the observation file (type, theodolite, hz_deg, ...)
     excluded: bool
+    #: 0 for the first time the step was taken, 1, 2, ... for each retake after a rejection
+    attempt: int = 0
 
 
 @dataclass(frozen=True)
@@ -223,6 +226,12 @@ class SessionStore(Protocol):
                      include_excluded: bool = True) -> list[StoredObservation]: ...
 
     def exclude_observation(self, observation_id: int, *, who: str, why: str) -> None: ...
+
+    def reject_observation(self, session_id: int, step: int, reason: str,
+                           by: str | None = None) -> int: ...
+
+    def restore_observation(self, session_id: int, step: int, reason: str,
+                            by: str | None = None) -> int: ...
 
     def add_result(self, session_id: int, *, operation: str, src: str, dst: str, matrix,
                    covariance, covariance_axes: str = "src",
@@ -369,8 +378,40 @@ _M4 = """
 ALTER TABLE sessions ADD COLUMN runner TEXT NOT NULL DEFAULT '{}';
 """
 
+# version 5: a rejected reading stays stored (excluded) and its step is taken again: each row is
+# one attempt at a step (``attempt`` 0, 1, ...); at most one attempt of a step is not excluded
+# (partial unique index), so a step still cannot be stored twice. SQLite cannot drop the old
+# UNIQUE (session_id, step) constraint in place: the table is rebuilt, rows and ids kept.
+_M5 = """
+CREATE TABLE observations_v5 (
+    id INTEGER PRIMARY KEY,
+    session_id INTEGER NOT NULL REFERENCES sessions(id),
+    step INTEGER NOT NULL,
+    attempt INTEGER NOT NULL DEFAULT 0,
+    type TEXT NOT NULL,
+    device TEXT NOT NULL,
+    circle TEXT,
+    repeat INTEGER NOT NULL DEFAULT 0,
+    taken TEXT NOT NULL,
+    data TEXT NOT NULL,
+    excluded INTEGER NOT NULL DEFAULT 0,
+    UNIQUE (session_id, step, attempt)
+);
+INSERT INTO observations_v5 (id, session_id, step, attempt, type, device, circle, repeat, taken,
+                             data, excluded)
+    SELECT id, session_id, step, 0, type, device, circle, repeat, taken, data, excluded
+    FROM observations;
+DROP TABLE observations;
+ALTER TABLE observations_v5 RENAME TO observations;
+CREATE INDEX observations_session ON observations(session_id, step);
+CREATE UNIQUE INDEX observations_live_step ON observations(session_id, step) WHERE NOT excluded;
+"""
+
+#: longest reason accepted for rejecting or restoring a reading (characters)
+MAX_REASON_CHARS = 500
+
 #: migrations in order; migration i takes the schema from version i to version i + 1
-MIGRATIONS: list[str] = [_M1, _M2, _M3, _M4]
+MIGRATIONS: list[str] = [_M1, _M2, _M3, _M4, _M5]
 SCHEMA_VERSION = len(MIGRATIONS)
 
 
@@ -841,7 +882,9 @@ class SqliteStore:
                         taken: str | None = None) -> int:
         """Store one observation (its own transaction). Durable when this returns.
 
-        ``(session_id, step)`` is unique: storing a step twice raises :class:`StoreError`.
+        A step has at most one observation that is not excluded: storing a step twice raises
+        :class:`StoreError`. A step whose observation was rejected
+        (:meth:`reject_observation`) is stored again as its next ``attempt``.
         """
         if "type" not in obs:
             raise ValueError("observation needs a 'type'")
@@ -849,30 +892,90 @@ class SqliteStore:
         taken = taken or utc_now()
 
         def fn(c):
-            c.execute("INSERT INTO observations (session_id, step, type, device, circle, "
-                      "repeat, taken, data) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
-                      (session_id, int(step), obs["type"], device, obs.get("circle"),
+            attempt = c.execute("SELECT COALESCE(MAX(attempt) + 1, 0) FROM observations "
+                                "WHERE session_id = ? AND step = ?",
+                                (session_id, int(step))).fetchone()[0]
+            c.execute("INSERT INTO observations (session_id, step, attempt, type, device, "
+                      "circle, repeat, taken, data) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                      (session_id, int(step), attempt, obs["type"], device, obs.get("circle"),
                        int(obs.get("repeat", 0)), taken, data))
             return c.execute("SELECT last_insert_rowid()").fetchone()[0]
         try:
             return self._tx(fn)
         except sqlite3.IntegrityError as exc:
-            raise StoreError(f"session {session_id}: step {step} cannot be stored ({exc})"
-                             ) from None
+            raise StoreError(f"session {session_id}: step {step} cannot be stored ({exc}); "
+                             "a step is stored once unless its reading was rejected") from None
 
     def observations(self, session_id: int, *,
                      include_excluded: bool = True) -> list[StoredObservation]:
-        sql = ("SELECT id, session_id, step, type, device, circle, repeat, taken, data, excluded "
-               "FROM observations WHERE session_id = ?")
+        """The session's observations by step (the attempts of a step in the order taken)."""
+        sql = ("SELECT id, session_id, step, type, device, circle, repeat, taken, data, "
+               "excluded, attempt FROM observations WHERE session_id = ?")
         if not include_excluded:
             sql += " AND NOT excluded"
-        rows = self._conn.execute(sql + " ORDER BY step", (session_id,)).fetchall()
+        rows = self._conn.execute(sql + " ORDER BY step, attempt", (session_id,)).fetchall()
         return [StoredObservation(r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7],
-                                  json.loads(r[8]), bool(r[9])) for r in rows]
+                                  json.loads(r[8]), bool(r[9]), r[10]) for r in rows]
+
+    def reject_observation(self, session_id: int, step: int, reason: str,
+                           by: str | None = None) -> int:
+        """Reject the stored reading of ``step``: the row stays in the store, excluded from
+        solving, and the step is planned again (the runner takes it as its next attempt; a
+        complete session becomes interrupted, to be resumed).
+        ``reason`` is required (see :func:`check_reason`); who, when and why go into the
+        audit log (``observation.exclude``, ``ref.rejected``). Returns the observation id."""
+        why = check_reason(reason, "rejecting a reading")
+
+        def fn(c):
+            row = c.execute("SELECT id, attempt FROM observations WHERE session_id = ? AND "
+                            "step = ? AND NOT excluded", (session_id, int(step))).fetchone()
+            if row is None:
+                raise StoreError(f"session {session_id}: step {step} has no stored reading "
+                                 "to reject")
+            c.execute("UPDATE observations SET excluded = 1 WHERE id = ?", (row[0],))
+            self._audit_row(c, "observation.exclude", why, by, session_id,
+                            {"observation": row[0], "step": int(step), "attempt": row[1],
+                             "rejected": True})
+            status = c.execute("SELECT status FROM sessions WHERE id = ?",
+                               (session_id,)).fetchone()[0]
+            if status == "complete":   # a step is missing again: the session can be resumed
+                c.execute("UPDATE sessions SET status = 'interrupted', finished = NULL "
+                          "WHERE id = ?", (session_id,))
+                self._audit_row(c, "session.interrupted",
+                                f"the reading of step {int(step)} was rejected", by,
+                                session_id, {"from": status})
+            return row[0]
+        return self._tx(fn)
+
+    def restore_observation(self, session_id: int, step: int, reason: str,
+                            by: str | None = None) -> int:
+        """Undo :meth:`reject_observation`: the latest rejected attempt of ``step`` is used
+        again (audit log ``observation.include``). Refused while the step has a reading in
+        use (a retake): reject that one first. Returns the observation id."""
+        why = check_reason(reason, "restoring a reading")
+
+        def fn(c):
+            live = c.execute("SELECT id FROM observations WHERE session_id = ? AND step = ? "
+                             "AND NOT excluded", (session_id, int(step))).fetchone()
+            if live is not None:
+                raise StoreError(f"session {session_id}: step {step} was taken again "
+                                 f"(observation {live[0]}); reject that reading first")
+            row = c.execute("SELECT id, attempt FROM observations WHERE session_id = ? AND "
+                            "step = ? ORDER BY attempt DESC", (session_id, int(step))
+                            ).fetchone()
+            if row is None:
+                raise StoreError(f"session {session_id}: step {step} has no stored reading")
+            c.execute("UPDATE observations SET excluded = 0 WHERE id = ?", (row[0],))
+            self._audit_row(c, "observation.include", why, by, session_id,
+                            {"observation": row[0], "step": int(step), "attempt": row[1],
+                             "restored": True})
+            return row[0]
+        return self._tx(fn)
 
     def exclude_observation(self, observation_id: int, *, who: str, why: str,
                             exclude: bool = True) -> None:
-        """Exclude (or re-include) an observation from solving; recorded in the audit log."""
+        """Exclude (or re-include) an observation from solving; recorded in the audit log.
+        Unlike :meth:`reject_observation`, the step is not taken again."""
         if not why.strip():
             raise ValueError("excluding an observation needs a reason")
 
@@ -885,7 +988,11 @@ class SqliteStore:
                       (1 if exclude else 0, observation_id))
             self._audit_row(c, "observation.exclude" if exclude else "observation.include",
                             why, who, row[0], {"observation": observation_id, "step": row[1]})
-        self._tx(fn)
+        try:
+            self._tx(fn)
+        except sqlite3.IntegrityError:
+            raise StoreError(f"observation {observation_id} cannot be used again: its step "
+                             "was taken again; exclude that reading first") from None
 
     # -- results
     def add_result(self, session_id: int, *, operation: str, src: str, dst: str, matrix,
@@ -1005,6 +1112,20 @@ class SqliteStore:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def check_reason(reason, what: str = "rejecting a reading") -> str:
+    """The operator's reason, stripped: required, at most :data:`MAX_REASON_CHARS` characters,
+    one line without control characters (``ValueError`` saying what is wrong)."""
+    if not isinstance(reason, str) or not reason.strip():
+        raise ValueError(f"{what} needs a reason")
+    text = reason.strip()
+    if len(text) > MAX_REASON_CHARS:
+        raise ValueError(f"the reason is {len(text)} characters long; at most "
+                         f"{MAX_REASON_CHARS} are kept")
+    if any(ord(ch) < 32 or ord(ch) == 127 for ch in text):
+        raise ValueError("the reason must be one line of text (no control characters)")
+    return text
 
 
 def _user() -> str:

@@ -38,7 +38,7 @@ def test_new_store_pragmas_and_header(tmp_path):
     c = s._conn
     assert c.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
     assert c.execute("PRAGMA synchronous").fetchone()[0] == 2  # FULL
-    assert c.execute("PRAGMA user_version").fetchone()[0] == st.SCHEMA_VERSION == 4
+    assert c.execute("PRAGMA user_version").fetchone()[0] == st.SCHEMA_VERSION == 5
     assert c.execute("PRAGMA application_id").fetchone()[0] == st.APPLICATION_ID
     s.close()
     head = open(p, "rb").read(100)
@@ -174,7 +174,7 @@ def test_migrate_from_version_1_keeps_data(tmp_path):
               "VALUES (1, 0, 'sighting', 'T1', 't', '{\"type\": \"sighting\"}')")
     c.close()
     s = st.open_store(p)
-    assert s.schema_version == st.SCHEMA_VERSION == 4
+    assert s.schema_version == st.SCHEMA_VERSION == 5
     (sess,) = s.list_sessions()
     assert (sess.operator, sess.stand, sess.status, sess.n_observations) == (
         "sidorov", "old stand", "complete", 1)
@@ -319,7 +319,7 @@ def test_sessions_of_schema_3_fall_back_to_the_pid(tmp_path):
                   (f"u{k}", host, pid))
     c.close()
     s = st.open_store(p)
-    assert s.schema_version == 4
+    assert s.schema_version == st.SCHEMA_VERSION
     assert [x.effective_status for x in s.list_sessions()] == ["running", "interrupted",
                                                                "running"]
     s.close()
@@ -409,4 +409,175 @@ def test_default_database_is_in_the_user_data_directory(tmp_path, monkeypatch):
         platformdirs.user_data_dir("staralign"))
     s = st.open_store()  # no path: the default, created with its directory
     assert s.path == st.default_db_path() and s.path.exists()
+    s.close()
+
+
+# --------------------------------------------------------------------------- rejected readings
+
+@pytest.fixture
+def virtual_session(tmp_path):
+    """A complete op 2a session of the in-process virtual stand (seed 3, 6 points):
+    ``(store, session id, stand session)``."""
+    from staralign.core.runner import ScanRunner
+    from staralign.sim import virtual as vs
+    sess = vs.VirtualStandSession.build(vs.simulated_params(seed=3, points=6, delay=0),
+                                        serial=False)
+    sess.connect()
+    s = st.open_store(tmp_path / "v.sqlite")
+    sid = s.create_session(operator="o", stand="virtual", operation=vs.SIM_OPERATION,
+                           setup=sess.setup, params=sess.params,
+                           planned_steps=sess.procedure.total)
+    assert ScanRunner(s, sid, sess.procedure, sess.measure).run().status == "complete"
+    yield s, sid, sess
+    s.close()
+    sess.close()
+
+
+def _independent_solve(setup: dict, observations: list[dict]):
+    from staralign.core import obsfile, solver
+    return solver.solve(obsfile.from_dict({**setup, "observations": observations}))
+
+
+def test_rejected_reading_stays_stored_excluded_from_the_solution(virtual_session):
+    from staralign.core import export
+    from staralign.core.session_solve import solve_and_store
+    s, sid, sess = virtual_session
+    all_obs = s.observations(sid)
+    star = next(o for o in all_obs if o.type == "star")
+    for bad in ("", "   ", "x" * (st.MAX_REASON_CHARS + 1), "two\nlines"):
+        with pytest.raises(ValueError):
+            s.reject_observation(sid, star.step, bad, by="petrov")
+    oid = s.reject_observation(sid, star.step, "star image doubled", by="petrov")
+    assert oid == star.id
+    with pytest.raises(st.StoreError, match="no stored reading to reject"):
+        s.reject_observation(sid, star.step, "again", by="petrov")
+    kept = s.observations(sid)
+    assert len(kept) == len(all_obs) and next(o for o in kept if o.id == oid).excluded
+    assert s.get_session(sid).n_excluded == 1
+    last = [a for a in s.audit_log(sid) if a.what == "observation.exclude"][-1]
+    assert (last.who, last.why) == ("petrov", "star image doubled") and last.at.endswith("Z")
+    assert last.ref == {"observation": oid, "step": star.step, "attempt": 0, "rejected": True}
+    # the solution is the one of the remaining observations, solved independently
+    rids = solve_and_store(s, sid)
+    sol = s.solutions(sid)[-1]
+    assert oid not in sol.summary["observations"] and len(sol.summary["observations"]) == \
+        len(all_obs) - 1
+    ref = _independent_solve(sess.setup, [dict(o.data) for o in all_obs if o.id != oid])
+    got = {(r.src, r.dst): np.array(r.matrix) for r in s.results(sid, sol.id)}
+    assert len(got) == len(rids) == len(ref.transitions)
+    for t in ref.transitions:
+        assert np.allclose(got[(t.src, t.dst)], t.matrix, atol=1e-12)
+    assert sol.chi2 == pytest.approx(ref.chi2, rel=1e-9)
+    # export lists it as excluded with who and why
+    doc = export.observation_document(s, sid)
+    (ex,) = doc["excluded_observations"]
+    assert ex["step"] == star.step and ex["excluded"]["why"] == "star image doubled"
+    assert ex["excluded"]["who"] == "petrov"
+
+
+def test_sessions_and_report_show_rejected_readings_with_their_reason(virtual_session,
+                                                                     run_cli):
+    import json
+
+    from staralign.app import report
+    s, sid, _ = virtual_session
+    step = s.observations(sid)[4].step
+    s.reject_observation(sid, step, "reticle not sharp", by="petrov")
+    r = run_cli("sessions", "--db", str(s.path))
+    assert r.returncode == 0, r.stderr
+    assert f"excluded: step {step} (" in r.stdout and "by petrov" in r.stdout
+    assert r.stdout.rstrip().endswith(": reticle not sharp")
+    (js,) = json.loads(run_cli("sessions", "--db", str(s.path), "--json").stdout)
+    assert [(e["step"], e["who"], e["why"]) for e in js["excluded_readings"]] == [
+        (step, "petrov", "reticle not sharp")]
+    assert [(e["step"], e["why"]) for e in report.report_data(s, sid).excluded] == [
+        (step, "reticle not sharp")]
+
+
+def test_resume_takes_a_rejected_step_again(virtual_session):
+    from staralign.core.runner import ScanRunner
+    s, sid, sess = virtual_session
+    total = sess.procedure.total
+    step = s.observations(sid)[2].step
+    s.reject_observation(sid, step, "theodolite bumped", by="petrov")
+    assert s.get_session(sid).status == "interrupted"     # a step is missing again
+    assert s.audit_log(sid)[-1].why == f"the reading of step {step} was rejected"
+    s.claim_session(sid)
+    measured = []
+
+    def measure(ps):
+        measured.append(ps.index)
+        return sess.measure(ps)
+    out = ScanRunner(s, sid, sess.procedure, measure).run()
+    assert (out.status, out.taken_now, out.done) == ("complete", 1, total)
+    assert measured == [step]
+    rows = [o for o in s.observations(sid) if o.step == step]
+    assert [(o.attempt, o.excluded) for o in rows] == [(0, True), (1, False)]
+    assert len(s.observations(sid, include_excluded=False)) == total
+    # a step still cannot be stored twice, and the rejected one cannot come back over its retake
+    with pytest.raises(st.StoreError, match="cannot be stored"):
+        s.add_observation(sid, step, rows[1].data, device="T1")
+    with pytest.raises(st.StoreError, match="was taken again"):
+        s.restore_observation(sid, step, "it was fine", by="petrov")
+    with pytest.raises(st.StoreError, match="cannot be used again"):
+        s.exclude_observation(rows[0].id, who="petrov", why="it was fine", exclude=False)
+    # rejecting the retake and restoring brings the latest attempt back, logged
+    s.reject_observation(sid, step, "retake worse", by="petrov")
+    assert s.restore_observation(sid, step, "retake worse than the first", by="ivanov") == \
+        rows[1].id
+    assert s.audit_log(sid)[-1].what == "observation.include"
+
+
+def test_reading_rejected_during_the_run_is_taken_next(tmp_path):
+    """A reading rejected while the scan runs (the GUI's reading form) is re-planned: the
+    runner takes that step right after the current one, then goes on with the plan."""
+    from staralign.core.runner import ScanRunner
+    from staralign.sim import virtual as vs
+    sess = vs.VirtualStandSession.build(vs.simulated_params(seed=4, points=6, delay=0),
+                                        serial=False)
+    sess.connect()
+    s = st.open_store(tmp_path / "r.sqlite")
+    try:
+        sid = s.create_session(operator="o", stand="virtual", operation=vs.SIM_OPERATION,
+                               setup=sess.setup, params=sess.params,
+                               planned_steps=sess.procedure.total)
+        measured = []
+
+        def measure(ps):
+            measured.append(ps.index)
+            if ps.index == 5 and measured.count(5) == 1:
+                s.reject_observation(sid, 1, "outlying repeat", by="operator")
+            return sess.measure(ps)
+        out = ScanRunner(s, sid, sess.procedure, measure).run()
+        total = sess.procedure.total
+        assert out.status == "complete" and out.taken_now == total + 1
+        assert measured == [0, 1, 2, 3, 4, 5, 1] + list(range(6, total))
+        assert [o.attempt for o in s.observations(sid) if o.step == 1] == [0, 1]
+    finally:
+        s.close()
+        sess.close()
+
+
+def test_schema_4_store_migrates_its_observations(tmp_path):
+    """A store of schema 4 (one observation per step) opens as schema 5: rows, ids and
+    exclusions kept, every old row is attempt 0, and its readings can be rejected."""
+    p = tmp_path / "v4.db"
+    c = sqlite3.connect(p, isolation_level=None)
+    assert st._apply_migrations(c, upto=4) == 4
+    c.execute("INSERT INTO stands (name, created) VALUES ('A', 't')")
+    c.execute("INSERT INTO sessions (uuid, operator, stand_id, operation, started, status) "
+              "VALUES ('u-1', 'o', 1, 'op', 't', 'complete')")
+    for k in range(3):
+        c.execute("INSERT INTO observations (id, session_id, step, type, device, circle, "
+                  "taken, data, excluded) VALUES (?, 1, ?, 'sighting', 'T1', 'I', 't', ?, ?)",
+                  (10 + k, k, f'{{"type": "sighting", "hz_deg": {k}}}', int(k == 2)))
+    c.close()
+    s = st.open_store(p)
+    assert s.schema_version == st.SCHEMA_VERSION == 5
+    obs = s.observations(1)
+    assert [(o.id, o.step, o.attempt, o.excluded, o.data["hz_deg"]) for o in obs] == [
+        (10, 0, 0, False, 0), (11, 1, 0, False, 1), (12, 2, 0, True, 2)]
+    assert s.reject_observation(1, 0, "old blunder", by="o") == 10
+    assert s.add_observation(1, 0, {"type": "sighting", "hz_deg": 5}, device="T1") > 12
+    assert [o.attempt for o in s.observations(1) if o.step == 0] == [0, 1]
     s.close()

@@ -49,12 +49,15 @@ def _list(args) -> int:
     store = open_db_or_report(args, create=False)
     if store is None:
         return 2
+    from staralign.app.report import excluded_readings
     try:
         sessions = store.list_sessions()
+        excluded = {s.id: excluded_readings(store, s.id) for s in sessions if s.n_excluded}
     finally:
         store.close()
     if args.json:
-        print(json.dumps([session_summary(s) for s in sessions], indent=1))
+        print(json.dumps([{**session_summary(s), "excluded_readings": excluded.get(s.id, [])}
+                          for s in sessions], indent=1))
         return 0
     if not sessions:
         print("no sessions")
@@ -67,6 +70,9 @@ def _list(args) -> int:
         obs = f"{s.n_observations}/{planned}"
         print(f"{s.id:>4}  {s.effective_status:<11}  {obs:>9}  {s.n_results:>3}  "
               f"{s.started[:19]:<20}  {s.operator[:12]:<12}  {s.stand[:16]:<16}  {s.operation}")
+        for e in excluded.get(s.id, []):
+            print(f"      excluded: step {e['step']} ({e['type']}) by {e['who']} at "
+                  f"{e['at'][:19]}: {e['why']}")
     return 0
 
 
