@@ -644,3 +644,66 @@ def simulate_stage1_ops(points: int = 14, seed: int = 0, *, star_sigma_arcsec: f
         out[op] = simulate(lay, t_op, rng, face_two=face_two, repeats=repeats, seed=seed,
                            tilt_arcsec=tilt_arcsec)
     return out
+
+
+# --------------------------------------------------------------------------- set-ups on one stand
+
+#: the measuring set-ups of ops 1, 2a and 2b as arrangements of the one Stage I stand
+STAGE1_SETUPS = ("op1", "op2a", "op2b")
+#: where the bracket's mounting plane sits (stand coordinates, m): below the bracket cube
+MOUNT_POSITION_M = (1.5, 0.1, -0.25)
+
+
+def stage1_setup_layout(setup: str = "op2a", points: int = 26, **kw) -> StandLayout:
+    """One measuring set-up of the Stage I stand (``"op1"``, ``"op2a"`` or ``"op2b"``): the
+    three theodolites (every pair sighting the other), the frames standing on the stand in that
+    arrangement and the tasks that observe them.
+
+    * ``op1``: the bracket: its cube (-X to T1, +Y to T2) and its mounting frame ``st1.mount``
+      realised by the plane-parallel mirror on the mounting plane (+Z to T1, wedge included)
+      and the pattern-ruler mirror on the class pins (+Y to T2); no instrument.
+    * ``op2a``: the instrument on its own fixture: its cube (-X to T1, -Z to T2) and the star
+      tracker scanned by T3.
+    * ``op2b``: the instrument mounted in the bracket: both cubes and the scan (the task list
+      of :func:`stage1_layout`).
+
+    Every set-up lists the frames in the order of :func:`stage1_ops_layout` ``["all"]``, whose
+    truth (:func:`stage1_setup_stand`) is the same for all three. Keyword arguments go to
+    :func:`stage1_layout`.
+    """
+    if setup not in STAGE1_SETUPS:
+        raise ValueError(f"unknown set-up {setup!r} (one of {', '.join(STAGE1_SETUPS)})")
+    every = stage1_ops_layout(points, **kw)["all"]
+    base = stage1_layout(points, **kw)
+    frames = {"op1": ("bracket.cube", "st1.mount"), "op2a": ("st1.internal", "st1.cube"),
+              "op2b": ("st1.internal", "st1.cube", "bracket.cube")}[setup]
+    sight = [t for t in base.tasks if isinstance(t, Sighting)]
+    scan = [t for t in base.tasks if isinstance(t, Scan)]
+    tasks = {
+        "op1": sight + [Autocollimation("T1", "bracket.cube", "-X"),
+                        Autocollimation("T2", "bracket.cube", "+Y"),
+                        Autocollimation("T1", "st1.mount", "+Z"),
+                        Autocollimation("T2", "st1.mount", "+Y")],
+        "op2a": sight + [Autocollimation("T1", "st1.cube", "-X"),
+                         Autocollimation("T2", "st1.cube", "-Z")] + scan,
+        "op2b": list(base.tasks),
+    }[setup]
+    return StandLayout(base.theodolites, [f for f in every.frames if f.id in frames],
+                       [i for i in base.instruments if i.frame in frames], tasks,
+                       reference=base.reference,
+                       positions_m={**base.positions_m, "st1.mount": MOUNT_POSITION_M},
+                       meta={**base.meta, "stand": f"virtual stand, Stage I set-up {setup}",
+                             "setup": setup})
+
+
+def stage1_setup_stand(seed: int, setup: str = "op2a", layout: StandLayout | None = None
+                       ) -> tuple[StandLayout, StandTruth]:
+    """The layout of ``setup`` (default :func:`stage1_setup_layout`) and the truth of the Stage
+    I stand of ``seed``: every frame of every set-up (the mounting frame included), drawn as
+    :func:`stage1_stand` draws it, so the frames of :func:`stage1_layout` have the same truth
+    as there. The same for every set-up: sessions of ops 1, 2a and 2b on one seed combine."""
+    layout = layout if layout is not None else stage1_setup_layout(setup)
+    every = stage1_ops_layout(14)["all"]
+    every.theodolites = layout.theodolites
+    return layout, make_truth(every, np.random.default_rng(np.random.SeedSequence(seed)
+                                                             .spawn(2)[0]))

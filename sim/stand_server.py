@@ -43,13 +43,16 @@ from staralign.core.files import write_text_atomic
 from staralign.core.readings import line_of_sight, reading_from_los, wrap180
 from staralign.core.rotations import ARCSEC
 from staralign.sim.simulator import (
+    STAGE1_SETUPS,
     Autocollimation,
     Scan,
     Sighting,
     StandLayout,
     StandTruth,
     VirtualStand,
-    stage1_layout,
+    stage1_ops_layout,
+    stage1_setup_layout,
+    stage1_setup_stand,
     stage1_stand,
 )
 
@@ -84,17 +87,21 @@ class CoupledStand:
         self._telescopes = {t.id: _Telescope(line_of_sight(0.0, 90.0, "I"))
                             for t in layout.theodolites}
         self.projection = layout.projection_id
-        self.instrument = layout.instruments[0].id
+        #: the star tracker, when the set-up has the instrument
+        self.instrument = layout.instruments[0].id if layout.instruments else None
+        #: the frames standing on the stand in this set-up (the truth may know more)
+        self.present = tuple(f.id for f in layout.frames if f.id in truth.faces)
 
     # ---- geometry (noise-free, theodolite frame)
     def targets(self, tid: str) -> dict[str, np.ndarray]:
         """Every fine-pointing target of ``tid``: ``"FRAME:FACE"`` (autocollimation, frames
-        in front of it) and other theodolite ids (mutual sighting) -> true line of sight."""
+        of the set-up, in front of it) and other theodolite ids (mutual sighting) -> true line
+        of sight."""
         st = self.stand
         out: dict[str, np.ndarray] = {}
-        for frame, faces in self.truth.faces.items():
+        for frame in self.present:
             towards = st.towards(tid, frame) if frame in self.layout.positions_m else None
-            for face in faces:
+            for face in self.truth.faces[frame]:
                 s = st.autocollimation_los(tid, frame, face)
                 if towards is not None and _angle_deg(s, towards) > VISIBLE_CONE_DEG:
                     continue  # the mirror is not in front of the telescope
@@ -136,6 +143,14 @@ class CoupledStand:
             t.los = line_of_sight(hz_deg, v_deg, t.face)
             t.locked_on = None
 
+    def aim(self, tid: str, los) -> None:
+        """Put the telescope of ``tid`` on the true line of sight ``los`` (its frame): the
+        operator's hands on a hand-read or hand-pointed theodolite."""
+        with self.lock:
+            t = self._telescopes[tid]
+            t.los = np.asarray(los, float) / float(np.linalg.norm(los))
+            t.locked_on = None
+
     def change_face(self, tid: str) -> None:
         with self.lock:
             t = self._telescopes[tid]
@@ -166,6 +181,8 @@ class CoupledStand:
 
     def star_vectors(self) -> list[np.ndarray]:
         """What the star tracker sees: the star projected by the projection theodolite."""
+        if self.instrument is None:
+            return []
         with self.lock:
             s_stand = self.stand.from_theodolite(self.projection,
                                                  self._telescopes[self.projection].los)
@@ -241,6 +258,8 @@ class StandServers:
     serials: dict[str, str] = field(default_factory=dict)
     transport: str = "pty"
     base: dict | None = None  #: the profile the served stand is based on
+    setup: str = "op2a"  #: the set-up served (:data:`~staralign.sim.simulator.STAGE1_SETUPS`)
+    manual: tuple[str, ...] = ()  #: theodolites read by eye (not served on a port)
 
     def ports(self) -> dict[str, str]:
         return {k: s.url for k, s in self.servers.items()}
@@ -277,20 +296,26 @@ def _apply_base(layout: StandLayout, base: dict | None) -> CameraParams:
     for spec in [*layout.theodolites, *layout.instruments]:
         if isinstance(sig.get(spec.id), (int, float)):
             spec.sigma_arcsec = float(sig[spec.id])
+    iid = layout.instruments[0].id if layout.instruments else None
     for d in base.get("instruments", []):
-        if isinstance(d, dict) and d.get("id") == layout.instruments[0].id and d.get("camera"):
+        if isinstance(d, dict) and iid is not None and d.get("id") == iid and d.get("camera"):
             camera = _camera_params(d["camera"])
     return camera
 
 
 def serve_stand(seed: int = 0, transport: str = "pty", base: dict | None = None,
-                layout: StandLayout | None = None) -> StandServers:
+                layout: StandLayout | None = None, *, setup: str = "op2a",
+                manual=()) -> StandServers:
     """Start the GeoCOM theodolites and the STL/1 star tracker of the virtual stand of ``seed``
     on pseudo-terminals (``transport="pty"``, POSIX) or loopback TCP (``"socket"``).
 
+    ``setup``: the arrangement on the stand (``"op1"``, ``"op2a"``, ``"op2b"``,
+    :func:`~staralign.sim.simulator.stage1_setup_layout`); the truth is the same for every
+    set-up of one seed. ``manual``: ids of theodolites read by eye: they stay on the stand
+    (their telescopes are pointed with :meth:`CoupledStand.aim`) but get no port.
     ``base``: a stand profile dict whose devices' sigmas and camera the served stand takes
     (default: the shipped virtual stand profile, if there is one); :func:`stand_profile` then
-    builds on it.
+    builds on it. ``layout``: a layout of its own instead of the set-up's (its own truth).
     """
     from staralign.plugins.sim_devices.servers import (
         GeoComSim,
@@ -301,12 +326,22 @@ def serve_stand(seed: int = 0, transport: str = "pty", base: dict | None = None,
 
     if transport not in ("pty", "socket"):
         raise ValueError(f"transport must be 'pty' or 'socket', got {transport!r}")
+    if setup not in STAGE1_SETUPS:
+        raise ValueError(f"unknown set-up {setup!r} (one of {', '.join(STAGE1_SETUPS)})")
     base = base if base is not None else _base_profile()
-    layout = layout if layout is not None else stage1_layout()
+    own = layout is not None
+    layout = layout if own else stage1_setup_layout(setup)
+    manual = tuple(dict.fromkeys(manual))
+    ids = [t.id for t in layout.theodolites]
+    unknown = [t for t in manual if t not in ids]
+    if unknown:
+        raise ValueError(f"no theodolite {', '.join(unknown)} on the virtual stand (its "
+                         f"theodolites: {', '.join(ids)})")
     camera = _apply_base(layout, base)
-    layout, truth = stage1_stand(seed, layout)
+    layout, truth = stage1_stand(seed, layout) if own else stage1_setup_stand(seed, setup,
+                                                                               layout)
     shared = CoupledStand(layout, truth, seed, camera)
-    out = StandServers(shared, transport=transport, base=base)
+    out = StandServers(shared, transport=transport, base=base, setup=setup, manual=manual)
 
     def start(handler, name: str):
         if transport == "pty":
@@ -317,12 +352,15 @@ def serve_stand(seed: int = 0, transport: str = "pty", base: dict | None = None,
         for k, t in enumerate(layout.theodolites):
             serial = str(300001 + k)
             out.serials[t.id] = serial
+            if t.id in manual:
+                continue
             out.servers[t.id] = start(GeoComSim(shared.theodolite_view(t.id, serial),
                                                 name=f"TS30 SIM {t.id}"), f"sim-{t.id}")
         iid = shared.instrument
-        out.serials[iid] = "ST-0001"
-        out.servers[iid] = start(StarTrackerSim(shared.tracker_view(), serial="ST-0001"),
-                                 f"sim-{iid}")
+        if iid is not None:
+            out.serials[iid] = "ST-0001"
+            out.servers[iid] = start(StarTrackerSim(shared.tracker_view(), serial="ST-0001"),
+                                     f"sim-{iid}")
     except BaseException:
         out.stop()
         raise
@@ -397,13 +435,16 @@ def stand_profile(served: StandServers, nominal_seed: int | None = None) -> dict
     doc.pop("virtual", None)  # served on ports, it is driven as a real stand
     doc["name"] = f"virtual stand on {served.transport} (seed {shared.seed})"
     doc.setdefault("site", "staralign simulate stand")
+    doc["setup"] = served.setup
     theos = {t["id"]: t for t in doc.get("theodolites", []) if isinstance(t, dict)}
     doc["theodolites"] = []
     for spec in layout.theodolites:
         t = theos.get(spec.id, {"id": spec.id, "sigma_arcsec": spec.sigma_arcsec})
-        t.update(plugin="leica-geocom", settings={"port": ports[spec.id]},
-                 nominal=nominal[spec.id], serial=served.serials[spec.id],
-                 model="TS30 SIM")
+        if spec.id in served.manual:  # read by eye: no port
+            t.update(plugin="manual-theodolite", settings={"instrument": "TS30 SIM"})
+        else:
+            t.update(plugin="leica-geocom", settings={"port": ports[spec.id]})
+        t.update(nominal=nominal[spec.id], serial=served.serials[spec.id], model="TS30 SIM")
         t["reference"] = spec.id == layout.reference_id
         doc["theodolites"].append(t)
     instr = {i["id"]: i for i in doc.get("instruments", []) if isinstance(i, dict)}
@@ -420,19 +461,24 @@ def stand_profile(served: StandServers, nominal_seed: int | None = None) -> dict
         i.update(plugin="serial-star-tracker", settings=settings,
                  serial=served.serials[spec.id], model="SIM-ST")
         doc["instruments"].append(i)
+    # every frame of the stand, whether it stands there in this set-up or not, with its
+    # calibration (a property of the cube or mirror, the same in every set-up)
     frames = {f["id"]: f for f in doc.get("frames", []) if isinstance(f, dict)}
-    served_frames = {spec.id for spec in layout.frames}
+    kinds = {spec.id: spec.kind for spec in [*stage1_ops_layout()["all"].frames,
+                                             *layout.frames]}
     doc["frames"] = []
-    for spec in layout.frames:
-        f = frames.get(spec.id, {"id": spec.id, "kind": spec.kind})
-        faces = truth.faces.get(spec.id)
+    for fid in dict.fromkeys([*frames, *truth.attitude]):
+        f = frames.get(fid, {"id": fid, "kind": kinds.get(fid, "other")})
+        faces = truth.faces.get(fid)
         if faces:
             f["faces"] = {k: [float(x) for x in n] for k, n in faces.items()}
         doc["frames"].append(f)
-    # frames of the base the served stand does not have (a set-up of another operation) stay
-    doc["frames"] += [f for fid, f in frames.items() if fid not in served_frames]
     roles = dict(doc.get("roles") or {})
     roles["projection"] = shared.projection
+    for role, fid in (("cube", "st1.cube"), ("bracket_cube", "bracket.cube"),
+                      ("mount", "st1.mount")):
+        if any(f["id"] == fid for f in doc["frames"]):
+            roles.setdefault(role, fid)
     doc["roles"] = roles
     return doc
 
@@ -444,14 +490,19 @@ def truth_document(shared: CoupledStand) -> dict:
     truth, layout = shared.truth, shared.layout
     ref = layout.reference_id
     others = [t.id for t in layout.theodolites if t.id != ref]
-    frames = [f.id for f in layout.frames]
+    frames = list(truth.attitude)  # every frame of the stand, not only the set-up's
     pairs = [(ref, x) for x in others + frames]
     pairs += [(a, b) for k, a in enumerate(frames) for b in frames[k + 1:]]
     doc = {"transitions": [{"from": a, "to": b, "matrix": truth.transition(a, b).tolist()}
                            for a, b in pairs],
-           "seed": shared.seed}
+           "seed": shared.seed, "setup": setup_of(shared)}
     doc.update(truth.to_dict())
     return doc
+
+
+def setup_of(shared: CoupledStand) -> str:
+    """The set-up name of a served stand's layout (``""`` for a layout of its own)."""
+    return str(shared.layout.meta.get("setup", ""))
 
 
 def write_json_atomic(path, doc: Any) -> None:

@@ -28,7 +28,7 @@ SIGMA = 3.0 * ARCSEC  # the virtual stand's theodolite and star sigma (per axis)
 
 @pytest.fixture(scope="module")
 def served():
-    s = stand_server.serve_stand(SEED, "pty")
+    s = stand_server.serve_stand(SEED, "pty", setup="op2b")  # both cubes and the tracker
     yield s
     s.stop()
 
@@ -267,7 +267,7 @@ def test_cli_writes_profile_and_truth_and_stops_on_sigint(tmp_path):
 
 
 def test_real_stand_session_on_the_served_stand_is_consistent():
-    """A Stage I op 2a plan taken through RealStandSession (registry, real drivers, nominal
+    """The Stage I tasks of the op 2b set-up taken through RealStandSession (registry, real drivers, nominal
     settings, fine pointing) and solved: NEES of the estimated transitions near 3 over seeds,
     as on the in-process virtual stand."""
     from scipy.spatial.transform import Rotation
@@ -279,7 +279,7 @@ def test_real_stand_session_on_the_served_stand_is_consistent():
     pairs = [("st1.internal", "st1.cube"), ("st1.internal", "bracket.cube")]
     nees = []
     for seed in range(12):
-        with stand_server.serve_stand(seed, "pty") as srv:
+        with stand_server.serve_stand(seed, "pty", setup="op2b") as srv:
             profile = stand_format.from_dict(stand_server.stand_profile(srv))
             steps = []
             for task in srv.shared.layout.tasks:

@@ -5,11 +5,16 @@ fine pointing) and its star tracker (STL/1), all coupled through one truth
 (:mod:`staralign.sim.stand_server`), each on its own pseudo-terminal (``--pty``, POSIX) or
 loopback TCP port; writes the matching stand profile (``--stand-out``) and, for tests, the
 truth (``--truth-out``); prints the ports and serves until Ctrl-C / SIGTERM (or ``--seconds``).
+``--setup`` chooses the arrangement on the stand (op 1: the bracket with its cube, plane mirror
+and pattern ruler; op 2a: the instrument with its cube and the star tracker; op 2b: the
+instrument in the bracket), the same truth for every set-up of one seed; ``--manual`` names
+theodolites read by eye (``manual-theodolite`` in the profile, no port).
 If a simulated unplug gives a pty a new name, the new name is printed and the stand profile
 rewritten.
 """
 from __future__ import annotations
 
+import argparse
 import json
 import signal
 import sys
@@ -40,11 +45,28 @@ def register(sub) -> None:
                    help="write the truth ({\"transitions\": [...]}) here, for tests")
     p.add_argument("--seed", type=_argtypes.seed, default=0,
                    help="seed of the stand's truth and noise (default 0)")
+    p.add_argument("--setup", default="op2a", metavar="op1|op2a|op2b",
+                   help="what stands on the stand: op1 = the bracket (its cube, the "
+                        "plane-parallel mirror on the mounting plane, the pattern ruler on the "
+                        "class pins), op2a = the instrument on its fixture (its cube, the star "
+                        "tracker), op2b = the instrument mounted in the bracket (both cubes, "
+                        "the tracker); one truth for every set-up of a seed (default op2a)")
+    p.add_argument("--manual", type=_theodolite_ids, default=(), metavar="T2[,T3]",
+                   help="theodolites read by eye: the profile names plugin manual-theodolite "
+                        "for them, with no port")
     p.add_argument("--seconds", type=_argtypes.nonneg_float, default=0.0, metavar="S",
                    help="stop after this many seconds (default 0: run until interrupted)")
     p.add_argument("--json", action="store_true",
                    help="print the ports as one JSON line on stdout")
     p.set_defaults(func=run)
+
+
+def _theodolite_ids(text: str) -> tuple[str, ...]:
+    ids = tuple(t.strip() for t in text.split(","))
+    if not all(ids):
+        raise argparse.ArgumentTypeError(f"expected theodolite ids separated by commas, got "
+                                         f"{text!r}")
+    return ids
 
 
 def _error(msg: str) -> int:
@@ -69,9 +91,15 @@ def run(args) -> int:
         return _error(f"--seconds must be zero or positive, got {args.seconds}")
     from staralign.sim import stand_server
 
+    if args.setup not in stand_server.STAGE1_SETUPS:
+        return _error(f"--setup: unknown set-up {args.setup!r} (one of "
+                      f"{', '.join(stand_server.STAGE1_SETUPS)})")
     transport = "pty" if args.pty else "socket"
     try:
-        served = stand_server.serve_stand(args.seed, transport)
+        served = stand_server.serve_stand(args.seed, transport, setup=args.setup,
+                                          manual=args.manual)
+    except ValueError as exc:
+        return _error(f"--manual: {exc}")
     except OSError as exc:
         return _error(f"cannot start the simulated stand: {exc}")
     stop = threading.Event()
@@ -89,14 +117,19 @@ def run(args) -> int:
             return _error(f"cannot write {exc.filename or 'the output'}: {exc.strerror or exc}")
         devices = _devices(served)
         if args.json:
-            print(json.dumps({"transport": transport, "seed": args.seed, "devices": devices,
+            print(json.dumps({"transport": transport, "seed": args.seed, "setup": args.setup,
+                              "devices": devices, "manual": list(served.manual),
                               "stand": args.stand_out, "truth": args.truth_out}), flush=True)
         else:
+            print(f"set-up {args.setup} of the virtual stand (seed {args.seed})", flush=True)
             for dev_id, d in devices.items():
                 print(f"{dev_id:<4} ({d['protocol']}, {d['plugin']}): {d['url']}", flush=True)
+            for tid in served.manual:
+                print(f"{tid:<4} (read by eye, manual-theodolite): no port", flush=True)
             if args.stand_out:
                 print(f"stand profile: {args.stand_out}", flush=True)
-                print(f"try: staralign scan --stand {args.stand_out} --op stage1-op2a "
+                op = "stage1-op" + args.setup[2:]
+                print(f"try: staralign scan --stand {args.stand_out} --op {op} "
                       "--db session.sqlite", flush=True)
             if args.truth_out:
                 print(f"truth (for tests): {args.truth_out}", flush=True)
