@@ -65,7 +65,7 @@ from scipy.spatial.transform import Rotation
 from . import cubes
 from .readings import accept_reading, line_of_sight, mutual_sighting, reading_from_los
 from .rotations import ARCSEC
-from .scanplan import ScanPlan, crosshair_plan
+from .scanplan import ScanNode, ScanPlan, crosshair_plan
 from .stats import chi2_sf
 from .transition import Transition, rotation_error
 
@@ -98,6 +98,9 @@ class Step:
     setting: tuple[float, float] | None = None  #: (Hz, V) to set on ``circle`` (star nodes)
     group: str = ""
     checkpoint: bool = False
+    #: the scan node of a star step (:class:`staralign.core.scanplan.ScanNode`: arm, offsets
+    #: from the boresight, field-of-view position, label): what every display of the node reads
+    node: ScanNode | None = None
 
     def spec(self) -> dict:
         """Observation-file keys of this step, without the readings."""
@@ -170,12 +173,12 @@ def _scan_steps(op: str, theo: str, instrument: str, plan: ScanPlan, circles, re
                 hz, v = reading_from_los(line_of_sight(hz, v, plan.circle), c)
             for k in range(repeats):
                 out.append(Step(start + len(out), op, "star", theo,
-                                f"Set {theo} to Hz {hz:.4f} deg, V {v:.4f} deg (scan node "
-                                f"{nd.index}, {nd.arm} {nd.k}), project the star into "
-                                f"{instrument}, read {theo} and the tracker's star vector; "
-                                f"circle {c}, reading {k + 1} of {repeats}", c, k, repeats,
-                                instrument=instrument, point=nd.index, setting=(hz, v),
-                                group="scan", checkpoint=not out))
+                                f"Set {theo} to Hz {hz:.4f} deg, V {v:.4f} deg ({nd.label()}),"
+                                f" project the star into {instrument}, read {theo} and the "
+                                f"tracker's star vector; circle {c}, reading {k + 1} of "
+                                f"{repeats}", c, k, repeats, instrument=instrument,
+                                point=nd.index, setting=(hz, v), group="scan",
+                                checkpoint=not out, node=nd))
     return out
 
 

@@ -17,6 +17,22 @@ setting relative to the boresight setting; ``(hz_deg, v_deg)`` the absolute sett
 requested circle. Without a boresight setting the plan is computed for ``(0, 90)`` (level
 boresight), where ``dhz = h`` and ``dv = v`` exactly.
 
+Field of view. ``fov_deg = (x, y)`` of a node is where its star falls in the star tracker's
+field of view: ``x = atan2(u_x, u_z)``, ``y = atan2(u_y, u_z)`` in degrees (:func:`fov_coords`,
+the coordinates of the GUI's field-of-view plot) of the star vector ``u = -M[int <- T] s``,
+through the *nominal tracker* of :func:`nominal_tracker` (``z_int = -b``, ``x_int = e_h``,
+``y_int = -e_v``: the tracker looks back at the projection theodolite upright, as on the virtual
+stand), or through the ``M[int <- T]`` given as ``tracker=``. Through the nominal tracker a node
+at arm offsets ``(h, v)`` lies at ``(x, y) = (-h, +v)``: turning the theodolite to larger Hz
+moves the star to smaller x. Every display of a node (the procedures' instructions, the prompts,
+the GUI's wizard and field-of-view plot) reads the node's ``fov_deg`` and :meth:`ScanNode.label`
+instead of laying the cross out again.
+
+Re-basing. The nodes are offsets from the boresight setting: when the setting that really puts
+the star on the boresight is found on the stand (``RealStandSession.centre_boresight``), every
+node's setting is recomputed around it from the node's ``offset_deg`` (:func:`node_setting`),
+so the cross stays centred and each node keeps its place in the field of view.
+
 Layout. ``n_nodes`` distinct nodes: the centre plus ``n_nodes - 1`` arm nodes shared out over
 the four arms ``+H, -H, +V, -V`` as evenly as possible, the extra ones (when ``n_nodes - 1`` is
 not a multiple of 4) going to ``+H``, then ``-H``, then ``+V``. Counts outside the paper's
@@ -67,11 +83,23 @@ class ScanNode:
     dv_deg: float                    #: theodolite V setting minus the boresight's, deg
     hz_deg: float                    #: absolute Hz setting on ``circle``
     v_deg: float                     #: absolute V setting on ``circle``
+    fov_deg: tuple[float, float]     #: (x, y) in the tracker's field of view, deg (see above)
     circle: str = "I"
     revisit: bool = False            #: True for the closing revisit of the centre
 
     def line_of_sight(self) -> np.ndarray:
         return line_of_sight(self.hz_deg, self.v_deg, self.circle)
+
+    @property
+    def name(self) -> str:
+        """``"centre"`` or the arm and node number along it (``"+H 2"``)."""
+        return "centre" if self.arm == "centre" else f"{self.arm} {self.k}"
+
+    def label(self) -> str:
+        """The node as every display names it: number, arm and field-of-view position
+        (``"node 5: +H 2, field of view x -2.00°, y +0.00°"``)."""
+        x, y = self.fov_deg
+        return f"node {self.index}: {self.name}, field of view x {x:+.2f}°, y {y:+.2f}°"
 
 
 @dataclass(frozen=True)
@@ -116,10 +144,81 @@ def arm_lengths(n_nodes: int) -> dict[str, int]:
     return {arm: base + (1 if i < extra else 0) for i, arm in enumerate(("+H", "-H", "+V", "-V"))}
 
 
+def _basis(hz0: float, v0: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(b, e_h, e_v)`` of the boresight setting ``(hz0, v0)`` (face I, deg)."""
+    h, z = math.radians(hz0), math.radians(v0)
+    b = line_of_sight(hz0, v0)
+    e_h = np.array([-math.sin(h), -math.cos(h), 0.0])
+    e_v = np.array([math.cos(z) * math.cos(h), -math.cos(z) * math.sin(h), -math.sin(z)])
+    return b, e_h, e_v
+
+
+def nominal_tracker(boresight=None) -> np.ndarray:
+    """``M[int <- T]`` of the nominal tracker for a boresight setting (face I, deg; default
+    ``(0, 90)``): rows ``x_int = e_h``, ``y_int = -e_v``, ``z_int = -b`` (right-handed)."""
+    hz0, v0 = (0.0, 90.0) if boresight is None else (float(boresight[0]), float(boresight[1]))
+    b, e_h, e_v = _basis(hz0, v0)
+    return np.array([e_h, -e_v, -b])
+
+
+def fov_coords(u) -> tuple[float, float]:
+    """Field-of-view position (deg) of a star vector ``u`` in the internal frame (z = boresight):
+    ``(atan2(u_x, u_z), atan2(u_y, u_z))``."""
+    return math.degrees(math.atan2(u[0], u[2])), math.degrees(math.atan2(u[1], u[2]))
+
+
+def node_los(boresight, offset_deg) -> np.ndarray:
+    """Line of sight (theodolite frame) of the node at arm offsets ``offset_deg = (h, v)``
+    (deg) from the boresight setting (face I, deg): ``cos(a) b + sin(a) (h e_h + v e_v) / a``
+    with ``a = |(h, v)|`` (on an arm, the great circle through ``b`` along ``e_h`` or ``e_v``)."""
+    b, e_h, e_v = _basis(float(boresight[0]), float(boresight[1]))
+    h, v = float(offset_deg[0]), float(offset_deg[1])
+    a = math.hypot(h, v)
+    if a == 0.0:
+        return b
+    ar = math.radians(a)
+    return math.cos(ar) * b + math.sin(ar) * (h * e_h + v * e_v) / a
+
+
+def node_setting(boresight, offset_deg, circle: str = "I") -> tuple[float, float]:
+    """The setting (Hz, V) on ``circle`` of the node at ``offset_deg`` from ``boresight``."""
+    return reading_from_los(node_los(boresight, offset_deg), circle)
+
+
+def node_offset(boresight, setting, circle: str = "I") -> tuple[float, float]:
+    """Inverse of :func:`node_setting`: the offsets ``(h, v)`` (deg) of a setting on
+    ``circle`` from the boresight setting (face I)."""
+    b, e_h, e_v = _basis(float(boresight[0]), float(boresight[1]))
+    s = line_of_sight(float(setting[0]), float(setting[1]), circle)
+    ph, pv = float(s @ e_h), float(s @ e_v)
+    sin_a = math.hypot(ph, pv)
+    if sin_a == 0.0:
+        return 0.0, 0.0
+    a = math.degrees(math.atan2(sin_a, float(s @ b)))
+    return a * ph / sin_a, a * pv / sin_a
+
+
+def fov_sensitivity(boresight, tracker=None, circle: str = "I") -> np.ndarray:
+    """``J = d(x, y) / d(Hz, V)`` (deg per deg of circle reading on ``circle``) of the
+    field-of-view position at the setting ``boresight`` (face I) through ``tracker``
+    (``M[int <- T]``, default :func:`nominal_tracker` there), by central differences."""
+    hz0, v0 = from_face_one(float(boresight[0]), float(boresight[1]), circle)
+    m = nominal_tracker(boresight) if tracker is None else np.asarray(tracker, float)
+    eps = 1e-4
+
+    def f(hz: float, v: float) -> np.ndarray:
+        return np.array(fov_coords(-(m @ line_of_sight(hz, v, circle))))
+
+    return np.column_stack([(f(hz0 + eps, v0) - f(hz0 - eps, v0)) / (2 * eps),
+                            (f(hz0, v0 + eps) - f(hz0, v0 - eps)) / (2 * eps)])
+
+
 def crosshair_plan(n_nodes: int = 14, step_deg: float = 1.0, *, boresight=None,
                    order: str = "lines", circle: str = "I", close_on_centre: bool = False,
-                   allow_any: bool = False) -> ScanPlan:
-    """Build the cross (see the module docstring for layout, geometry and order)."""
+                   allow_any: bool = False, tracker=None) -> ScanPlan:
+    """Build the cross (see the module docstring for layout, geometry, order and the field of
+    view; ``tracker``: the ``M[int <- T]`` the nodes' ``fov_deg`` are computed through, default
+    :func:`nominal_tracker` of the boresight)."""
     if isinstance(n_nodes, bool) or not isinstance(n_nodes, int):
         raise ValueError(f"n_nodes must be an integer, got {n_nodes!r}")
     if not allow_any and n_nodes not in PAPER_POINTS:
@@ -142,23 +241,20 @@ def crosshair_plan(n_nodes: int = 14, step_deg: float = 1.0, *, boresight=None,
         raise ValueError(f"the vertical arm ({reach:g} deg) would pass the zenith or nadir from "
                          f"V0 = {v0:g} deg")
 
-    h, z = math.radians(hz0), math.radians(v0)
-    b = line_of_sight(hz0, v0)
-    e_h = np.array([-math.sin(h), -math.cos(h), 0.0])
-    e_v = np.array([math.cos(z) * math.cos(h), -math.cos(z) * math.sin(h), -math.sin(z)])
-    dirs = {"+H": (e_h, 1.0, 0), "-H": (e_h, -1.0, 0), "+V": (e_v, 1.0, 1), "-V": (e_v, -1.0, 1)}
+    m_int = nominal_tracker((hz0, v0)) if tracker is None else np.asarray(tracker, float)
+    if m_int.shape != (3, 3):
+        raise ValueError(f"tracker must be a 3x3 matrix M[int <- T], got shape {m_int.shape}")
+    dirs = {"+H": (1.0, 0), "-H": (-1.0, 0), "+V": (1.0, 1), "-V": (-1.0, 1)}
 
     def node(arm: str, k: int):
         off = [0.0, 0.0]
-        s = b
         if arm != "centre":
-            e, sign, comp = dirs[arm]
-            a = sign * k * step_deg
-            off[comp] = a
-            ar = math.radians(a)
-            s = math.cos(ar) * b + math.sin(ar) * e
+            sign, comp = dirs[arm]
+            off[comp] = sign * k * step_deg
+        s = node_los((hz0, v0), off)
         hz, v = reading_from_los(s, "I")
-        return arm, k, (off[0], off[1]), float(wrap180(hz - hz0)), v - v0
+        return (arm, k, (off[0], off[1]), float(wrap180(hz - hz0)), v - v0,
+                fov_coords(-(m_int @ s)))
 
     seq: list[tuple[str, int]] = []
     if order == "lines":
@@ -176,12 +272,12 @@ def crosshair_plan(n_nodes: int = 14, step_deg: float = 1.0, *, boresight=None,
     nodes = []
     seen_centre = False
     for i, (arm, k) in enumerate(seq):
-        arm, k, off, dhz, dv = node(arm, k)
+        arm, k, off, dhz, dv, fov = node(arm, k)
         hz1, v1 = (hz0 + dhz) % 360.0, v0 + dv
         hz_c, v_c = from_face_one(hz1, v1, circle)
         revisit = arm == "centre" and seen_centre
         seen_centre |= arm == "centre"
-        nodes.append(ScanNode(i, arm, k, off, dhz, dv, hz_c, v_c, circle, revisit))
+        nodes.append(ScanNode(i, arm, k, off, dhz, dv, hz_c, v_c, fov, circle, revisit))
     return ScanPlan(tuple(nodes), float(step_deg), n_nodes, order, (hz0, v0), circle)
 
 
