@@ -77,6 +77,9 @@ def _run_session(store, sid: int, session, procedure, *, delay: float, json_line
     try:
         if connect:
             session.connect()
+        restore = getattr(session, "restore", None)  # the boresight centre of a resumed session
+        if restore is not None:
+            restore(store.observations(sid))
         out = runner.run()
     except OperatorRequired as exc:
         return error(f"{exc}: run the scan from a terminal, or with --json-lines to answer "
