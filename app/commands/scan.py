@@ -136,12 +136,25 @@ def _operation_ids(reg) -> str:
     return ", ".join(ids) or "none"
 
 
+def takes_readings(reg, op_id: str) -> bool:
+    """Whether operation plugin ``op_id`` plans steps on the stand (``False``: it combines
+    stored sessions; an unknown id counts as taking readings, refused later by name)."""
+    try:
+        man = reg.get(op_id).manifest
+    except KeyError:
+        return True
+    return man is None or "no_readings" not in man.capabilities
+
+
 def stand_operation(reg, op_id: str, profile, *, settings: dict | None = None,
-                    points: int | None = None, verbose: bool = False):
+                    points: int | None = None, verbose: bool = False,
+                    combining: bool = False):
     """``(operation, settings)``: the operation plugin ``op_id`` created through ``reg`` with
     ``settings`` (default: what the stand profile gives it), refused (:class:`Refused`) when
-    it is not installed, fails, or takes no readings on the stand."""
+    it is not installed, fails, or takes no readings on the stand (``combining``: when it
+    does take readings, or the host does not know which stored sessions it combines)."""
     from staralign.core.pluginapi import PluginLoadError, SettingsError
+    from staralign.core.session_solve import combinable
     from staralign.core.stand import StandFormatError
 
     try:
@@ -157,7 +170,13 @@ def stand_operation(reg, op_id: str, profile, *, settings: dict | None = None,
     if man.kind != "operation":
         raise Refused(f"plugin {op_id!r} is a {man.kind} plugin, not an operation "
                       f"(operations: {_operation_ids(reg)})")
-    if "no_readings" in man.capabilities:
+    if combining and "no_readings" not in man.capabilities:
+        raise Refused(f"operation {op_id!r} takes readings on the stand: run it without "
+                      "--from")
+    if combining and not combinable(op_id):
+        raise Refused(f"operation {op_id!r} takes no readings, and StarAlign does not know "
+                      "which stored sessions it combines")
+    if not combining and "no_readings" in man.capabilities:
         raise Refused(_no_readings(op_id, None))
     if settings is None:
         try:
@@ -176,14 +195,23 @@ def stand_operation(reg, op_id: str, profile, *, settings: dict | None = None,
     except PluginLoadError as exc:
         _report_failures(reg, {op_id}, verbose)
         raise Refused(exc.error.one_line()) from None
-    if not callable(getattr(op, "steps", None)) or int(getattr(op, "total", 0) or 0) <= 0:
+    if not combining and (not callable(getattr(op, "steps", None))
+                          or int(getattr(op, "total", 0) or 0) <= 0):
         raise Refused(_no_readings(op_id, op))
     return op, settings
 
 
 def _no_readings(op_id: str, op) -> str:
+    from staralign.core.session_solve import COMBINED_INPUTS, combinable
+
     why = getattr(op, "no_readings", None) if op is not None else None
     msg = f"operation {op_id!r} takes no readings on the stand, so there is nothing to scan"
+    if combinable(op_id):
+        need = COMBINED_INPUTS.get(op_id)
+        what = (f"one session each of {', '.join(need.values())}" if need else
+                "its Stage I and Stage II sessions")
+        return (f"{msg}: it combines stored sessions; give them with --from ID,ID,... "
+                f"({what})")
     return f"{msg} ({why})" if why else msg
 
 
@@ -240,7 +268,16 @@ def stand_finisher(op, op_id: str, setup: dict):
 
 
 def plugin_solver_name(op_id: str) -> str:
-    return f"operation plugin {op_id}"
+    from staralign.core.session_solve import plugin_solver_name as name
+
+    return name(op_id)
+
+
+def _label(op) -> str | None:
+    """The manifest's ``operation`` label (``stage1.op1``...) of an operation plugin."""
+    extra = getattr(getattr(op, "manifest", None), "extra", None) or {}
+    label = extra.get("operation")
+    return label if isinstance(label, str) and label else None
 
 
 def store_operation_result(store, sid: int, op, op_id: str, setup: dict,
@@ -248,6 +285,8 @@ def store_operation_result(store, sid: int, op, op_id: str, setup: dict,
     """Run the operation plugin on the session's observations and store its transitions with
     their covariances (src axes) as one solution; the existing result ids when the latest
     solution is already this one."""
+    from staralign.core.session_solve import result_records
+
     taken = store.observations(sid, include_excluded=False)
     used = [o.id for o in taken]
     name = plugin_solver_name(op_id)
@@ -256,19 +295,8 @@ def store_operation_result(store, sid: int, op, op_id: str, setup: dict,
         return [r.id for r in store.results(sid, sols[-1].id)]
     res = op.run({"observations": [dict(o.data, step=o.step) for o in taken], "setup": setup})
     version = getattr(getattr(op, "manifest", None), "version", "")
-    try:
-        transitions = res.transitions()
-    except ValueError as exc:
-        raise ValueError(f"operation {op_id}: {exc}") from None
-    results = []
-    for t in transitions.values():
-        if t.cov is None:
-            continue  # a transition without a covariance is not a measurement result
-        prov = {"plugin": op_id, "plugin_version": version, **t.provenance,
-                "observations": used}
-        results.append({"operation": op_id, "src": t.src, "dst": t.dst,
-                        "matrix": t.matrix.tolist(), "covariance": t.cov_src.tolist(),
-                        "covariance_axes": "src", "provenance": prov})
+    results = result_records(res, op_id, version=version, label=_label(op),
+                             provenance={"session": sid, "observations": used})
     summary = {"observations": used, "warnings": list(res.warnings), "plugin": op_id}
     if reason:
         summary["joint_adjustment"] = reason
@@ -308,6 +336,8 @@ def _scan_stand(args) -> int:
         reg = registry()
         return error(f"--op is needed with --stand: which operation to run (operations: "
                      f"{_operation_ids(reg)})")
+    if args.sources is not None:
+        return _combine_stand(args)
     if args.seed is not None:
         return error("--seed is for --simulated; a stand's readings are its own")
     profile = load_profile(args.stand)
@@ -351,6 +381,176 @@ def _scan_stand(args) -> int:
                             connect=False, registry=reg)
     finally:
         store.close()
+
+
+# --------------------------------------------------------------------------- combining sessions
+
+def session_ids(text: str) -> list[int]:
+    """``--from``: a comma-separated list of session ids (``1,2,3``)."""
+    import argparse
+
+    ids = []
+    for part in (p.strip() for p in str(text).split(",")):
+        if not part.isdigit() or int(part) <= 0:
+            raise argparse.ArgumentTypeError(
+                f"expected session ids separated by commas (e.g. 1,2,3), got {text!r}")
+        ids.append(int(part))
+    return ids
+
+
+def _profile_faces(profile) -> dict:
+    return {f.id: {k: list(v) for k, v in f.faces.items()} for f in profile.frames if f.faces}
+
+
+def _sources(store, ids, op, op_id: str, reg, *, stand: str, faces: dict):
+    """``(sources, combination)`` of combining operation ``op`` on the stored sessions
+    ``ids``; every problem printed and ``None`` when they cannot be used."""
+    from staralign.core import session_solve as ss
+
+    try:
+        sources = ss.load_sources(store, ids, stand=stand, faces=faces)
+        return sources, ss.combine(op, op_id, sources, reg, label=_label(op))
+    except ss.SourceError as exc:
+        for p in exc.problems:
+            print(f"staralign: error: --from: {p}", file=sys.stderr)
+        n = len(exc.problems)
+        error(f"{op_id}: {n} problem{'s' if n != 1 else ''} with the sessions given with "
+              "--from; nothing was stored")
+    except ValueError as exc:  # the plugin refused its inputs
+        error(f"operation {op_id}: {exc}; nothing was stored")
+    return None
+
+
+def _print_combination(sid: int, op_id: str, sources, summary: dict, rids: list[int],
+                       results, json_lines: bool) -> None:
+    import numpy as np
+    from staralign.core.rotations import ARCSEC
+
+    two = summary.get("two_path")
+    if json_lines:
+        out = {"session": sid, "status": "complete", "operation": op_id,
+               "sources": [s.id for s in sources], "results": len(rids),
+               "warnings": summary.get("warnings", [])}
+        if two is not None:
+            out["two_path"] = two
+        print(json.dumps({"summary": out}), flush=True)
+        return
+    srcs = ", ".join(f"{s.id} ({s.operation})" for s in sources)
+    print(f"session {sid}: {op_id} from sessions {srcs}: {len(rids)} results stored",
+          flush=True)
+    for r in results:
+        sig = np.sqrt(np.clip(np.diag(np.asarray(r.covariance, float)), 0, None)) / ARCSEC
+        tag = (r.provenance or {}).get("path")
+        print(f"  {r.operation:<11} M[{r.dst} <- {r.src}]{' #' + tag if tag else ''}: sigma "
+              f"{sig[0]:.1f}\" {sig[1]:.1f}\" {sig[2]:.1f}\" (src axes)", flush=True)
+    if two is not None:
+        verdict = "consistent" if two["consistent"] else "NOT consistent"
+        print(f"  op 3 / op 4: M[mount <- int] differs by {two['angle_arcsec']:.1f}\" between "
+              f"the two paths, chi2 {two['chi2']:.2f} ({two['dof']} dof), p = "
+              f"{two['p_value']:.3g}: {verdict}", flush=True)
+    for w in summary.get("warnings", []):
+        print(f"staralign: warning: {w}", file=sys.stderr)
+
+
+def _combine_stand(args) -> int:
+    """``scan --stand FILE --op OP --from IDS``: an operation that takes no readings run on
+    stored sessions, its result stored as a session of its own."""
+    import getpass
+
+    from staralign.core import session_solve as ss
+
+    if args.points is not None or args.seed is not None:
+        return error(f"--points and --seed are for operations that take readings; "
+                     f"{args.op} combines the sessions given with --from")
+    profile = load_profile(args.stand)
+    if profile is None:
+        return 2
+    reg = registry()
+    try:
+        op, settings = stand_operation(reg, args.op, profile, verbose=args.verbose,
+                                       combining=True)
+    except Refused as exc:
+        return error(str(exc))
+    store = open_db_or_report(args, create=False)
+    if store is None:
+        return 2
+    try:
+        got = _sources(store, args.sources, op, args.op, reg, stand=profile.name,
+                       faces=_profile_faces(profile))
+        if got is None:
+            return 2
+        sources, comb = got
+        params = stand_params(args.op, op, settings, profile, args.stand,
+                              timeout_s=args.timeout, delay_s=0.0)
+        params["sources"] = [s.id for s in sources]
+        sid = record_session(store, [], operator=args.operator or _user(getpass),
+                             stand=profile.name, operation=args.op,
+                             setup=profile.setup_document(), params=params, planned_steps=0)
+        if args.json_lines:
+            print(json.dumps({"session": sid, "planned": 0, "operation": args.op,
+                              "stand": profile.name, "sources": params["sources"]}),
+                  flush=True)
+        rids = ss.store_combination(store, sid, comb)
+        store.set_status(sid, "complete")
+        _print_combination(sid, args.op, sources, comb.summary, rids, store.results(sid),
+                           args.json_lines)
+        return 0
+    finally:
+        store.close()
+
+
+def _resume_combination(args, store, sess) -> int:
+    """Resume of a combining session: run again on its sources as stored now (no second,
+    identical solution when the stored one is already theirs)."""
+    from staralign.core import session_solve as ss
+    from staralign.core import stand
+    from staralign.core import store as st
+
+    params = sess.params
+    try:
+        profile = stand.from_dict(params.get("profile"), f"session {sess.id}'s stand profile")
+    except stand.StandFormatError as exc:
+        return error(f"{exc}")
+    if sess.effective_status == "running":
+        return error(f"session {sess.id} is being run by process {sess.pid} on "
+                     f"{sess.host or 'an unknown host'}")
+    reg = registry()
+    op_id = str(params.get("op", ""))
+    try:
+        op, _ = stand_operation(reg, op_id, profile, settings=params.get("settings", {}),
+                                verbose=args.verbose, combining=True)
+    except Refused as exc:
+        return error(f"session {sess.id}: {exc}")
+    try:
+        store.claim_session(sess.id)
+    except st.StoreError as exc:
+        return error(str(exc))
+    ids = [int(x) for x in params.get("sources", [])]
+    try:
+        sources = ss.load_sources(store, ids, stand=sess.stand, faces=_profile_faces(profile))
+    except ss.SourceError as exc:
+        for p in exc.problems:
+            print(f"staralign: error: source {p}", file=sys.stderr)
+        store.set_status(sess.id, "interrupted", why=str(exc))
+        return error(f"session {sess.id}: its sources cannot be used; left interrupted")
+    if args.json_lines:
+        print(json.dumps({"session": sess.id, "planned": 0, "resume": True,
+                          "operation": op_id, "sources": ids}), flush=True)
+    done = ss.stored_combination(store, sess.id, op_id, sources)
+    if done is not None:
+        rids, summary = [r.id for r in store.results(sess.id, done.id)], done.summary
+    else:
+        try:
+            comb = ss.combine(op, op_id, sources, reg, label=_label(op))
+        except ValueError as exc:
+            store.set_status(sess.id, "interrupted", why=str(exc))
+            return error(f"session {sess.id}: operation {op_id}: {exc}; left interrupted")
+        rids, summary = ss.store_combination(store, sess.id, comb), comb.summary
+    store.set_status(sess.id, "complete")
+    _print_combination(sess.id, op_id, sources, summary, rids,
+                       [r for r in store.results(sess.id) if r.id in set(rids)],
+                       args.json_lines)
+    return 0
 
 
 def _strip_free(doc: dict) -> dict:
@@ -492,6 +692,8 @@ def _scan_simulated(args) -> int:
 def _scan(args) -> int:
     if args.stand and args.simulated:
         return error("--stand and --simulated exclude each other")
+    if args.simulated and args.sources is not None:
+        return error("--from combines sessions recorded on a stand: use it with --stand FILE")
     if args.stand:
         return _scan_stand(args)
     if not args.simulated:
@@ -518,6 +720,8 @@ def resume(args) -> int:
         params = sess.params or {}
         if sess.effective_status == "complete":
             return error(f"session {sess.id} is already complete")
+        if params.get("kind") == STAND_PARAMS_KIND and "sources" in params:
+            return _resume_combination(args, store, sess)
         if params.get("kind") == STAND_PARAMS_KIND:
             return _resume_stand(args, store, sess)
         if params.get("kind") != vs.SIM_PARAMS_KIND:
@@ -579,7 +783,13 @@ def register(sub) -> None:
     add_stand_arguments(p)
     p.add_argument("--op", metavar="OP", default=None,
                    help="operation plugin id (stage1-op1, stage1-op2a, stage1-op2b, a "
-                   "vendor's; see `staralign plugins`)")
+                   "vendor's; stage1-op34 and stage2 with --from; see `staralign plugins`)")
+    p.add_argument("--from", dest="sources", type=session_ids, default=None,
+                   metavar="IDS", help="for an operation that takes no readings (stage1-op34, "
+                   "stage2): the stored sessions it combines, as ids separated by commas "
+                   "(stage1-op34: one complete session each of stage1-op1, stage1-op2a and "
+                   "stage1-op2b on this stand, e.g. --from 1,2,3); its result is stored as a "
+                   "session of its own")
     p.add_argument("--simulated", action="store_true",
                    help="use the in-process virtual stand and simulated devices (op 2a)")
     add_db_argument(p)
