@@ -1,20 +1,29 @@
 """The whole virtual stand of one seed on real serial ports (``staralign simulate stand``).
 
-Every theodolite of the simulator's Stage I layout (T1, T2, T3) is served as a motorised GeoCOM
+Every theodolite of the simulator's Stage I stand (T1, T2, T3) is served as a motorised GeoCOM
 instrument (positioning, change of face, fine pointing) and the star tracker as an STL/1
 instrument, each on its own pseudo-terminal (or loopback TCP port), all coupled through one
-truth: the :class:`~staralign.sim.simulator.VirtualStand` drawn from the seed exactly as the
-in-process virtual stand draws it (``stage1_layout`` + ``make_truth`` on the first child of
-``SeedSequence(seed)``).
+truth: the :class:`~staralign.sim.simulator.VirtualStand` drawn from the seed as the in-process
+virtual stand draws it (``make_truth`` on the first child of ``SeedSequence(seed)``, the
+mounting frame drawn after the frames of ``stage1_layout``).
+
+What stands on the stand is a *set-up* (:func:`~staralign.sim.simulator.stage1_setup_layout`):
+``op1`` the bracket (its cube, the plane-parallel mirror on the mounting plane with its wedge,
+the pattern-ruler mirror on the class pins; no instrument, no tracker), ``op2a`` the instrument
+on its own fixture (its cube, the star tracker), ``op2b`` the instrument in the bracket (both
+cubes, the tracker). The truth is the same for every set-up of one seed, so sessions of ops 1,
+2a and 2b combine into ops 3/4. Theodolites named ``manual`` are read by eye: no port, but their
+telescopes stay on the stand (:meth:`CoupledStand.aim`: where the operator turns them).
 
 * Each theodolite has its own telescope (true line of sight in its frame, face). A reading is
   ``VirtualStand.theodolite_reading(tid, los, face, rng)`` with the layout's sigma, from one
   seeded noise stream.
 * ``AUT_FineAdjust`` on theodolite X snaps its line of sight onto the target nearest to its
   current pointing within the search window (GeoCOM ``dSrchHz`` / ``dSrchV``, on the circles):
-  the autocollimation direction of a cube or mount face (minus the face normal, in X's frame)
-  whose frame lies in front of the telescope, or the direction to another theodolite (mutual
-  sighting). Nothing there: 8710 ``AUT_NO_TARGET`` and the telescope stays where it was.
+  the autocollimation direction of a cube or mount face of the set-up (minus the face normal,
+  in X's frame) whose frame lies in front of the telescope, or the direction to another
+  theodolite (mutual sighting). Nothing there: 8710 ``AUT_NO_TARGET`` and the telescope stays
+  where it was.
 * The star tracker reports the star projected along the projection theodolite's current line
   of sight (``VirtualStand.tracker_report``), nothing when it falls outside the field of view
   (``fov_deg``, as in process; centroids only for stars that fall on the detector).
@@ -23,9 +32,11 @@ One lock guards the shared truth, so the servers' threads may ask at once.
 
 :func:`stand_profile` writes the matching stand profile (``staralign.core.stand`` format): the
 devices' plugins and ports, the frames with their calibrated face normals (what a calibration
-certificate would give, not the truth's attitudes), ``roles.projection`` and, per theodolite,
-the nominal face-I setting of every target the Stage I operations need, computed from the truth
-and then perturbed by 0.05 to 0.2 degrees, so that fine pointing is really needed.
+certificate would give, not the truth's attitudes; every frame of the stand, whether it stands
+there in the set-up or not), ``roles`` (projection, cube, bracket_cube, mount), ``setup``, the
+hand-read theodolites as ``manual-theodolite`` with no port and, per theodolite,
+the nominal face-I setting of every target of the set-up, computed from the truth and then
+perturbed by 0.05 to 0.2 degrees, so that fine pointing is really needed.
 :func:`truth_document` is the truth (``{"transitions": [{"from", "to", "matrix"}, ...]}``,
 ``M[to <- from]``) for tests; no estimator reads it.
 """

@@ -238,3 +238,25 @@ def test_hand_read_theodolites_answered_by_a_scripted_operator(tmp_path, manual)
             s.close()
     finally:
         stand.stop()
+
+
+def test_scripted_operator_from_a_truth_document_reads_what_the_served_stand_shows():
+    """The truth document of another process gives the scripted operator the same lines of
+    sight as the stand served here."""
+    shared = coupled(SEED, "op1")
+    served = ScriptedOperator(shared, SEED)
+    from_doc = ScriptedOperator(json.loads(json.dumps(stand_server.truth_document(shared))),
+                                SEED)
+    prompts = [{"step": 0, "action": "read", "device": "T2", "circle": "I",
+                "target": {"type": "autocollimation", "frame": "st1.mount", "face": "+Y"}},
+               {"step": 1, "action": "read", "device": "T1", "circle": "II",
+                "target": {"type": "sighting", "theodolite": "T2"}}]
+    for p in prompts:
+        assert angle_deg(served.line_of_sight(p), from_doc.line_of_sight(p)) < 1e-9
+        a, b = served.answer(p), from_doc.answer(p)
+        assert a["circle"] == b["circle"] == p["circle"]
+        assert abs(a["v_deg"] - b["v_deg"]) < 30 / 3600 and (p["circle"] == "II") == \
+            (a["v_deg"] > 180)
+    # served: the operator's hands turned the telescope onto the mirror
+    assert angle_deg(shared.line_of_sight("T2")[0],
+                     shared.target_los("T2", "st1.mount:+Y")) < 1e-9
