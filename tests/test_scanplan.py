@@ -110,3 +110,54 @@ def test_cross_offsets_for_the_simulator():
     assert off == [(n.dhz_deg, n.dv_deg) for n in plan]
     assert scanplan.cross_offsets(3) == [(-1.0, 0.0), (0.0, 0.0), (1.0, 0.0)]
     assert len(scanplan.cross_offsets(40)) == 40  # no 14..26 limit in the low-level helper
+
+
+@pytest.mark.parametrize("n", [14, 26])
+def test_node_fov_positions_are_where_the_virtual_stand_sees_the_star(n):
+    """Each node's field-of-view position is where the in-process virtual stand's tracker
+    (truth attitude, noise-free) sees the star of the node's setting, labelled with its number
+    and arm: +H to smaller x, +V to larger y."""
+    from staralign.sim import simulator as sim
+
+    layout, truth = sim.stage1_stand(0, sim.stage1_layout())
+    stand = sim.VirtualStand(layout, truth)
+    plan = scanplan.crosshair_plan(n, boresight=stand.boresight_reading("T3", "st1"))
+    for nd in plan:
+        u = stand.tracker_report("st1", stand.projected_direction("T3", nd.hz_deg, nd.v_deg))
+        x, y = math.degrees(math.atan2(u[0], u[2])), math.degrees(math.atan2(u[1], u[2]))
+        assert (x, y) == pytest.approx(nd.fov_deg, abs=0.05), nd.label()
+        h, v = nd.offset_deg
+        assert nd.fov_deg == pytest.approx((-h, v), abs=1e-9)
+        assert nd.label().startswith(f"node {nd.index}: {nd.name}")
+        assert nd.name == ("centre" if nd.arm == "centre" else f"{nd.arm} {nd.k}")
+
+
+def test_fov_through_a_given_tracker_and_its_sensitivity():
+    bs = (37.0, 84.0)
+    rolled = np.diag([-1.0, -1.0, 1.0]) @ scanplan.nominal_tracker(bs)
+    a = scanplan.crosshair_plan(14, boresight=bs)
+    b = scanplan.crosshair_plan(14, boresight=bs, tracker=rolled)
+    for p, q in zip(a, b, strict=True):
+        assert q.fov_deg == pytest.approx((-p.fov_deg[0], -p.fov_deg[1]), abs=1e-12)
+    # d(x, y)/d(Hz, V) at the boresight: x = -h with h = dHz sin V, y = +v = dV
+    j = scanplan.fov_sensitivity(bs)
+    assert np.allclose(j, [[-math.sin(math.radians(84.0)), 0.0], [0.0, 1.0]], atol=1e-6)
+    with pytest.raises(ValueError, match="3x3"):
+        scanplan.crosshair_plan(14, tracker=np.eye(2))
+
+
+@pytest.mark.parametrize("n", [14, 26])
+def test_rebasing_on_a_new_boresight_is_the_plan_built_there(n):
+    old, new = (211.7, 90.1), (211.55, 89.93)
+    p_old = scanplan.crosshair_plan(n, boresight=old)
+    p_new = scanplan.crosshair_plan(n, boresight=new)
+    for a, b in zip(p_old, p_new, strict=True):
+        assert scanplan.node_setting(new, a.offset_deg) == pytest.approx((b.hz_deg, b.v_deg),
+                                                                          abs=1e-9)
+        assert scanplan.node_offset(old, (a.hz_deg, a.v_deg)) == pytest.approx(a.offset_deg,
+                                                                               abs=1e-9)
+        assert a.fov_deg == pytest.approx(b.fov_deg, abs=1e-9)  # the node keeps its place
+    two = scanplan.crosshair_plan(n, boresight=old, circle="II")
+    for a, b in zip(p_old, two, strict=True):
+        assert scanplan.node_setting(old, a.offset_deg, "II") == pytest.approx(
+            (b.hz_deg, b.v_deg), abs=1e-9)
