@@ -24,7 +24,7 @@ from collections.abc import Callable, Mapping
 from typing import IO, Any
 
 from staralign.core.devices import TheodoliteReading
-from staralign.core.readings import ManualEntryError, parse_reading
+from staralign.core.readings import ManualEntryError, from_face_one, parse_reading
 from staralign.core.rotations import format_dms
 from staralign.core.runner import ScanAborted
 from staralign.core.session import Prompt, Retake
@@ -80,7 +80,12 @@ def describe_setting(prompt: Prompt) -> str:
     hz, v = prompt.setting
     tol = ("" if prompt.tolerance_deg is None
            else f" (within {format_dms(prompt.tolerance_deg)})")
-    return f"Hz {format_dms(hz % 360.0)}  V {format_dms(v)} on face I{tol}"
+    face_one = f"Hz {format_dms(hz % 360.0)}  V {format_dms(v)}"
+    if prompt.circle == "II":  # what to dial on the circle read, and the face-I setting
+        hz2, v2 = from_face_one(hz, v, "II")
+        return f"Hz {format_dms(hz2 % 360.0)}  V {format_dms(v2)} on face II (face I: " \
+               f"{face_one}){tol}"
+    return f"{face_one} on face I{tol}"
 
 
 class JsonLinesOperator:

@@ -169,10 +169,12 @@ def combinable(op_id: str) -> bool:
 
 
 def load_sources(store: SessionStore, ids: list[int], *, stand: str | None = None,
-                 faces: dict[str, dict] | None = None) -> list[Source]:
-    """The stored sessions ``ids``, each complete, recorded on stand ``stand`` (when given)
-    with the same calibrated faces as ``faces`` (frame id -> face -> normal) for every frame
-    both describe. Every problem is collected: :class:`SourceError`."""
+                 faces: dict[str, dict] | None = None, op_id: str | None = None,
+                 registry=None) -> list[Source]:
+    """The stored sessions ``ids`` (in id order), each complete, recorded on stand ``stand``
+    (when given) with the same calibrated faces as ``faces`` (frame id -> face -> normal) for
+    every frame both describe, and (with ``op_id``) of the operations ``op_id`` combines
+    (:func:`operation_problems`). Every problem is collected: :class:`SourceError`."""
     import numpy as np
     from staralign.core import export
     from staralign.core import store as st
@@ -180,6 +182,7 @@ def load_sources(store: SessionStore, ids: list[int], *, stand: str | None = Non
     problems: list[str] = []
     out: list[Source] = []
     seen: set[int] = set()
+    found: list[tuple[int, str]] = []
     for sid in ids:
         if sid in seen:
             problems.append(f"session {sid} is given twice")
@@ -191,6 +194,7 @@ def load_sources(store: SessionStore, ids: list[int], *, stand: str | None = Non
             problems.append(str(exc))
             continue
         what = f"session {sess.id} ({sess.operation})"
+        found.append((sess.id, sess.operation))
         if sess.effective_status != "complete":
             planned = "?" if sess.planned_steps is None else sess.planned_steps
             problems.append(f"{what} is {sess.effective_status}, {sess.n_observations}/"
@@ -215,9 +219,52 @@ def load_sources(store: SessionStore, ids: list[int], *, stand: str | None = Non
         doc = export.observation_document(store, sess.id)
         by_step = {o.step: o.id for o in store.observations(sess.id)}
         out.append(Source(sess, doc, [by_step[o["step"]] for o in doc["observations"]]))
+    if op_id is not None and len(found) == len(seen):  # each one given was found
+        problems += operation_problems(op_id, found, registry)
     if problems:
         raise SourceError(problems)
-    return out
+    return sorted(out, key=lambda s: s.id)
+
+
+def operation_problems(op_id: str, sessions: list[tuple[int, str]], registry) -> list[str]:
+    """Why the sessions ``(id, operation)`` are not what combining operation ``op_id`` takes
+    (empty when they are): ``stage1-op34`` takes one session each of ``stage1-op1``,
+    ``stage1-op2a`` and ``stage1-op2b``; ``stage2`` sessions of Stage I or II operations."""
+    problems: list[str] = []
+    if op_id in COMBINED_INPUTS:
+        want = COMBINED_INPUTS[op_id]
+        need = ", ".join(want.values())
+        by_op: dict[str, list[int]] = {}
+        for sid, op in sessions:
+            by_op.setdefault(op, []).append(sid)
+            if op not in want.values():
+                problems.append(f"session {sid} is a {op} session; {op_id} combines one "
+                                f"session each of {need}")
+        for op in want.values():
+            got = by_op.get(op, [])
+            if not got:
+                problems.append(f"no {op} session given ({op_id} combines one session each "
+                                f"of {need})")
+            elif len(got) > 1:
+                problems.append(f"{len(got)} {op} sessions given "
+                                f"({', '.join(str(k) for k in got)}); give one")
+        return problems
+    if op_id in STAGE_INPUTS:
+        groups = STAGE_INPUTS[op_id]
+        for sid, op in sessions:
+            if _stage(registry, op) not in groups:
+                problems.append(f"session {sid} is a {op} session, not of a Stage "
+                                f"{' or '.join(groups)} operation")
+        return problems
+    return [f"operation {op_id} takes no readings, and StarAlign does not know which stored "
+            "sessions it takes"]
+
+
+def _stage(registry, op_id: str) -> str | None:
+    try:
+        return getattr(registry.get(op_id).manifest, "stage", None)
+    except KeyError:
+        return None
 
 
 def combination_inputs(op_id: str, sources: list[Source], registry) -> dict:
@@ -230,58 +277,27 @@ def combination_inputs(op_id: str, sources: list[Source], registry) -> dict:
     * ``stage2``: the observation documents of Stage I sessions as ``stage1``, of Stage II
       sessions as ``stage2`` (by the stage in their operation's manifest).
 
-    Sessions of the wrong operation, missing or repeated: :class:`SourceError`."""
+    Sessions that do not fit (:func:`operation_problems`): :class:`SourceError`."""
     from staralign.core.pluginapi import PluginLoadError
 
-    problems: list[str] = []
+    problems = operation_problems(op_id, [(s.id, s.operation) for s in sources], registry)
+    if problems:
+        raise SourceError(problems)
     if op_id in COMBINED_INPUTS:
-        want = COMBINED_INPUTS[op_id]
-        by_op: dict[str, list[Source]] = {}
-        for s in sources:
-            by_op.setdefault(s.operation, []).append(s)
-        need = ", ".join(want.values())
-        for s in sources:
-            if s.operation not in want.values():
-                problems.append(f"session {s.id} is a {s.operation} session; {op_id} combines "
-                                f"one session each of {need}")
-        for op in want.values():
-            got = by_op.get(op, [])
-            if not got:
-                problems.append(f"no {op} session given ({op_id} combines one session each "
-                                f"of {need})")
-            elif len(got) > 1:
-                problems.append(f"{len(got)} {op} sessions given "
-                                f"({', '.join(str(s.id) for s in got)}); give one")
-        if problems:
-            raise SourceError(problems)
         inputs = {}
-        for name, op in want.items():
-            (s,) = by_op[op]
+        for name, op in COMBINED_INPUTS[op_id].items():
+            s = next(x for x in sources if x.operation == op)
             try:
                 sub = registry.create(op, dict((s.session.params or {}).get("settings") or {}))
                 inputs[name] = sub.run({"observations": s.document})
             except (ValueError, KeyError, PluginLoadError) as exc:
                 raise SourceError([f"session {s.id} ({op}): {exc}"]) from None
         return inputs
-    if op_id in STAGE_INPUTS:
-        groups = STAGE_INPUTS[op_id]
-        inputs = {name: [] for name in groups.values()}
-        for s in sources:
-            try:
-                man = registry.get(s.operation).manifest
-            except KeyError:
-                man = None
-            stage = getattr(man, "stage", None)
-            if stage not in groups:
-                problems.append(f"session {s.id} is a {s.operation} session, not of a Stage "
-                                f"{' or '.join(groups)} operation")
-                continue
-            inputs[groups[stage]].append(s.document)
-        if problems:
-            raise SourceError(problems)
-        return inputs
-    raise SourceError([f"operation {op_id} takes no readings, and StarAlign does not know "
-                       "which stored sessions it takes"])
+    groups = STAGE_INPUTS[op_id]
+    inputs = {name: [] for name in groups.values()}
+    for s in sources:
+        inputs[groups[_stage(registry, s.operation)]].append(s.document)
+    return inputs
 
 
 @dataclass(frozen=True)
@@ -307,14 +323,19 @@ def combine(op, op_id: str, sources: list[Source], registry, *,
     (:func:`combination_inputs`). Each result's provenance names the source sessions and
     their observation ids; the summary holds the sources, the plugin's warnings and its
     consistency tests (ops 3/4: ``two_path``; Stage II: ``chains``). Nothing is stored. A
-    source that does not fit is a :class:`SourceError`, a plugin's refusal its
-    ``ValueError``."""
+    source that does not fit is a :class:`SourceError`; a plugin's refusal, or a result with
+    no transition that has a covariance, a ``ValueError``."""
     src, used = _source_keys(sources)
     res = op.run(combination_inputs(op_id, sources, registry))
     version = getattr(getattr(op, "manifest", None), "version", "")
     prov = {"sessions": [s.id for s in sources], "source_operations": src,
             "observations": used}
     results = result_records(res, op_id, version=version, label=label, provenance=prov)
+    if not results:
+        notes = [str(w) for w in res.warnings] + [
+            str(n) for n in (res.report or {}).get("notes", []) if n not in res.warnings]
+        raise ValueError("no transition with a covariance came out of these sessions"
+                         + (f" ({'; '.join(notes)})" if notes else ""))
     summary: dict[str, Any] = {"plugin": op_id, "sources": src, "observations": used,
                                "warnings": list(res.warnings)}
     chi2 = dof = None

@@ -408,7 +408,8 @@ def _sources(store, ids, op, op_id: str, reg, *, stand: str, faces: dict):
     from staralign.core import session_solve as ss
 
     try:
-        sources = ss.load_sources(store, ids, stand=stand, faces=faces)
+        sources = ss.load_sources(store, ids, stand=stand, faces=faces, op_id=op_id,
+                                  registry=reg)
         return sources, ss.combine(op, op_id, sources, reg, label=_label(op))
     except ss.SourceError as exc:
         for p in exc.problems:
@@ -527,7 +528,8 @@ def _resume_combination(args, store, sess) -> int:
         return error(str(exc))
     ids = [int(x) for x in params.get("sources", [])]
     try:
-        sources = ss.load_sources(store, ids, stand=sess.stand, faces=_profile_faces(profile))
+        sources = ss.load_sources(store, ids, stand=sess.stand, faces=_profile_faces(profile),
+                                  op_id=op_id, registry=reg)
     except ss.SourceError as exc:
         for p in exc.problems:
             print(f"staralign: error: source {p}", file=sys.stderr)
