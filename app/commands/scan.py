@@ -6,6 +6,12 @@
   the scan runner takes its steps. Motorised steps are done; steps that need the operator are
   asked (``--json-lines``: the JSON-lines prompt protocol of :mod:`staralign.app.operator`;
   a terminal: questions; neither: the session stops there, interrupted and resumable).
+* ``scan --stand FILE --op OP --from IDS``: an operation that takes no readings (ops 3/4
+  ``stage1-op34``, ``stage2``) run on stored, complete sessions of that stand
+  (:mod:`staralign.core.session_solve`); its result is stored as a session of its own
+  (``params["sources"]``: the session ids, also in each result's provenance), the op 3 / op 4
+  test in its solution's summary. Resuming such a session runs it again (no second solution
+  when the stored one is already from the same observations).
 * ``scan --simulated``: Stage I op 2a on the in-process virtual stand (seeded).
 
 Every observation is stored in its own durable transaction before it is acknowledged (with
@@ -781,7 +787,9 @@ def register(sub) -> None:
                        "a stand profile (motorised steps done, the operator asked for the "
                        "rest), or Stage I op 2a on the in-process virtual stand, storing each "
                        "observation durably before acknowledging it. Continue an interrupted "
-                       "session with `staralign resume SESSION`.")
+                       "session with `staralign resume SESSION`. Operations that take no "
+                       "readings combine stored sessions: `scan --stand FILE --op stage1-op34 "
+                       "--from 1,2,3` (ops 3 and 4 from the op 1, 2a and 2b sessions).")
     add_stand_arguments(p)
     p.add_argument("--op", metavar="OP", default=None,
                    help="operation plugin id (stage1-op1, stage1-op2a, stage1-op2b, a "
