@@ -401,7 +401,12 @@ class RealStandSession:
 
     def _position(self, entry: TheodoliteEntry, setting: tuple[float, float],
                   circle: str) -> None:
-        hz, v = from_face_one(setting[0], setting[1], circle)
+        """Turn to the face-I ``setting`` (a nominal or centring setting) on ``circle``."""
+        self._turn(entry, from_face_one(setting[0], setting[1], circle))
+
+    def _turn(self, entry: TheodoliteEntry, reading: tuple[float, float]) -> None:
+        """Turn to a circle reading (degrees) as given, on the face it belongs to."""
+        hz, v = reading
         self._devices[entry.id].position(PositionTo(math.radians(hz), math.radians(v)))
 
     def _theodolite_reading(self, step: Any, setting: tuple[float, float] | None = None
@@ -415,11 +420,11 @@ class RealStandSession:
             if setting is None:
                 raise ValueError(f"step {step.index}: a star step needs the setting to dial")
             text = (f"Set {entry.id} to Hz {setting[0]:.4f} deg, V {setting[1]:.4f} deg "
-                    f"(face I) on circle {circle} for {_describe(spec)}")
+                    f"on circle {circle} for {_describe(spec)}")
             if self._hand_read(entry):
                 return self._operator_reading(step, self._prompt(step, "read", setting, text))
             if self._can(entry, CAP_POSITION, "position"):
-                self._position(entry, setting, circle)
+                self._turn(entry, setting)  # a plan's setting is on the step's circle
             else:
                 op = self._need_operator(step, f"theodolite {entry.id} must be turned by hand")
                 op.point(self._prompt(step, "point", setting, text))

@@ -145,10 +145,11 @@ def test_motorised_star_step_positions_reads_and_normalises(registry, fakes):
 
 def test_star_step_on_circle_two_and_from_a_procedure_payload(registry, fakes):
     s = session(registry)
-    obs = s.measure(star_step(1, (211.7, 90.5), circle="II"))
+    # a plan gives a star setting on the step's circle (PlannedStep.setting): dialled as given
+    obs = s.measure(star_step(1, (31.7, 269.5), circle="II"))
     hz2, v2 = events(fakes, "T3")[-2][1]
-    assert math.degrees(hz2) == pytest.approx((211.7 + 180.0) % 360.0)
-    assert math.degrees(v2) == pytest.approx(360.0 - 90.5)
+    assert math.degrees(hz2) == pytest.approx(31.7)
+    assert math.degrees(v2) == pytest.approx(269.5)
     assert obs["circle"] == "II" and obs["hz_deg"] == pytest.approx(31.7)
     # today's procedures put the setting on their Step (the PlannedStep's payload)
     payload = Step(3, "2a", "star", "T3", "set the node", instrument="st1", point=2,
