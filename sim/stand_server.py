@@ -94,7 +94,11 @@ class CoupledStand:
         self.stand = VirtualStand(layout, truth)
         self.camera = camera or CameraParams()
         self.lock = threading.RLock()
-        self._rng = np.random.default_rng([seed, 2])  # the readings' noise
+        # the readings' noise: independent for each set-up of one seed (sessions of op 1, 2a
+        # and 2b of one stand are combined by ops 3/4, which must see independent errors)
+        setup = str(layout.meta.get("setup", ""))
+        key = [seed, 2] if setup in ("", "op2b") else [seed, 2, STAGE1_SETUPS.index(setup) + 1]
+        self._rng = np.random.default_rng(key)
         self._telescopes = {t.id: _Telescope(line_of_sight(0.0, 90.0, "I"))
                             for t in layout.theodolites}
         self.projection = layout.projection_id

@@ -260,3 +260,17 @@ def test_scripted_operator_from_a_truth_document_reads_what_the_served_stand_sho
     # served: the operator's hands turned the telescope onto the mirror
     assert angle_deg(shared.line_of_sight("T2")[0],
                      shared.target_los("T2", "st1.mount:+Y")) < 1e-9
+
+
+def test_each_set_up_of_one_seed_has_its_own_reading_noise():
+    """Ops 3/4 combine the op 1, 2a and 2b sessions of one stand: their reading errors must be
+    independent, not the same draws at the same step positions."""
+    readings = {}
+    for setup in ("op1", "op2a", "op2b"):
+        c = coupled(5, setup)
+        c.point("T1", 10.0, 90.0)
+        readings[setup] = [c.reading("T1")[:2] for _ in range(3)]
+    assert len({tuple(r) for r in readings.values()}) == 3
+    again = coupled(5, "op1")
+    again.point("T1", 10.0, 90.0)
+    assert [again.reading("T1")[:2] for _ in range(3)] == readings["op1"]  # reproducible
