@@ -176,8 +176,20 @@ def make_chooser(args, settings):
             "check it with `staralign stand check`, then open it.").replace("%1", str(path)))
         ch.written = str(path)
 
+    def setup_stand(registry=None):
+        """The stand set-up dialog on the template; the saved profile opens."""
+        from staralign.core.pluginapi import default_registry
+
+        from .stand_dialog import StandDialog
+        dlg = StandDialog(settings, registry or default_registry(), parent=ch)
+        dlg.saved.connect(lambda p: (dlg.accept(), open_window(p, False)))
+        ch.setup_dialog = dlg
+        dlg.show()
+        return dlg
+
     ch.open_requested.connect(lambda: open_profile())
-    ch.template_requested.connect(lambda: new_profile())
+    ch.template_requested.connect(lambda: setup_stand())
+    ch.setup_stand = setup_stand
     ch.demo_requested.connect(lambda: open_window(None, True))
     ch.open_profile, ch.new_profile = open_profile, new_profile
     return ch

@@ -36,7 +36,7 @@ import numpy as np
 if TYPE_CHECKING:  # this module imports without scipy: the window shows before the engine
     from staralign.core.transition import Transition
 
-#: the operation the operator workflow runs (a registry id)
+#: the operation the operator workflow runs unless another is chosen (a registry id)
 OPERATION = "stage1-op2a"
 #: seconds a device has to answer a connect or a command
 DEVICE_TIMEOUT_S = 5.0
@@ -61,6 +61,26 @@ class Step:
     repeats: int = 1
     point: int | None = None   # scan point number (star)
     node: tuple[float, float] | None = None   # cross node (dx, dy) in degrees
+    setting: tuple[float, float] | None = None   # (Hz, V) to dial on ``circle``, degrees
+    tolerance_deg: float | None = None           # how close the setting must be dialled
+    node_label: str = ""       # the scan node as every display names it (ScanNode.label)
+
+
+@dataclass(frozen=True)
+class OperationInfo:
+    """One operation contribution of the plugin registry, as the operation picker lists it."""
+
+    id: str
+    display_name: str
+    description: str = ""
+    stage: str = ""
+    takes_readings: bool = True     # False: it combines stored sessions (``no_readings``)
+    failed: str = ""                # one-line failure of the plugin ("" when usable)
+    traceback: str = ""
+
+    @property
+    def usable(self) -> bool:
+        return not self.failed
 
 
 @dataclass(frozen=True)
@@ -236,7 +256,9 @@ def _gui_step(ps, nodes: list[tuple[float, float]]) -> Step:
     k = int(sp["point"])
     return Step(ps.index, "star", sp["theodolite"], sp["instrument"],
                 circle=sp.get("circle", "I"), repeats=repeats, point=k,
-                node=tuple(float(x) for x in nodes[k]) if k < len(nodes) else (0.0, 0.0))
+                node=tuple(float(x) for x in nodes[k]) if k < len(nodes) else (0.0, 0.0),
+                setting=ps.setting, tolerance_deg=ps.tolerance_deg,
+                node_label=pl.node.label() if getattr(pl, "node", None) is not None else "")
 
 
 @dataclass
@@ -653,6 +675,7 @@ class Backend:
         self.operator_name = "demo operator" if demo else operator_name
         self.timeout_s = float(timeout_s)
         self.operator = None                # core.session.Operator (the GUI's prompt)
+        self.operation = OPERATION          # the registry id the next session runs
         self._profile = None
         self._registry = registry
         self._sim = None                    # the device session (StandSession)
@@ -665,13 +688,23 @@ class Backend:
         self._armed: dict[str, str] = {}
         self._lock = threading.RLock()
         self._dev_lock = threading.Lock()    # one connect/disconnect/build at a time
+        #: held by a live-reading poll while it reads; the operator's answer waits for it, so
+        #: the scan's own reading never overlaps a poll
+        self.poll_lock = threading.Lock()
 
     # -- lazy engine
     def prepare(self) -> Backend:
-        """Load the stand profile and discover the plugins (thread-safe, once)."""
+        """Load the stand profile and discover the plugins, and import the operation
+        plugins (a failure is recorded with its traceback for the operation picker)."""
+        from staralign.core.pluginapi import PluginLoadError
         _ = self.profile
-        self.registry()
+        for r in self.registry().of_kind("operation"):
+            try:
+                self.registry().load(r.id)
+            except PluginLoadError:
+                pass
         return self
+
 
     @property
     def profile(self):
@@ -714,6 +747,55 @@ class Backend:
             return f"{plugin_id} (plugin not installed)"
         disp = r.manifest.display_name if r.manifest else plugin_id
         return f"{disp} [{plugin_id} {r.version}, {r.status}]"
+
+    def operations(self) -> list[OperationInfo]:
+        """Every operation contribution of the registry (vendors' included; a failed one with
+        its one-line reason and traceback), in discovery order."""
+        out = []
+        for r in self.registry().of_kind("operation"):
+            m = r.manifest
+            err = r.error
+            out.append(OperationInfo(
+                r.id, m.display_name if m else r.id, m.description if m else "",
+                (m.stage or "") if m else "",
+                m is None or "no_readings" not in m.capabilities,
+                err.one_line() if err is not None and r.status == "failed" else "",
+                err.traceback if err is not None and r.status == "failed" else ""))
+        return out
+
+    def set_operation(self, op_id: str) -> None:
+        """The operation the next new session runs (a registry id)."""
+        self.operation = str(op_id)
+
+    def device_polls(self, dev_id: str) -> bool:
+        """Whether the device's reading can be polled while the operator works: a connected
+        theodolite driven through a port (not one read by eye)."""
+        from staralign.core.realstand import CAP_HAND_READ, MANUAL_PLUGIN
+        try:
+            e = self.profile.device(dev_id)
+        except KeyError:
+            return False
+        if e.kind != "theodolite" or e.plugin == MANUAL_PLUGIN or not self.is_connected(dev_id):
+            return False
+        try:
+            man = self.registry().get(e.plugin).manifest
+        except KeyError:
+            return False
+        return man is not None and CAP_HAND_READ not in man.capabilities
+
+    def poll_reading(self, dev_id: str, still_wanted=lambda: True):
+        """One reading ``(hz_deg, v_deg, circle)`` of a theodolite (background thread), or
+        ``None`` when ``still_wanted()`` is false by the time the device is free."""
+        from staralign.core.devices import ReadAngles
+        with self.poll_lock:
+            if not still_wanted():
+                return None
+            with self._lock:
+                sim = self._sim
+            if sim is None:
+                return None
+            r = sim.device(dev_id).read_angles(ReadAngles(timeout_s=self.timeout_s))
+            return math.degrees(r.hz) % 360.0, math.degrees(r.v), r.circle
 
     def devices(self) -> list[DeviceInfo]:
         """Every device of the stand profile with its plugin (display name, version, status)."""
@@ -1021,29 +1103,37 @@ class Backend:
         operation and its stored parameters are those of ``staralign scan --stand`` (so
         ``staralign resume`` continues a session started here, and the other way round)."""
         if self.demo:
+            if self.operation != OPERATION:
+                raise ValueError(f"the virtual stand of the demo runs {OPERATION} only; "
+                                 f"{self.operation} needs a stand profile")
             return self._demo_plan(self._demo_params(n_points, delay_s))
         from staralign.app.commands import scan
         from staralign.core import stand
-        op, settings = self._stand_operation(points=int(n_points))
-        params = {"kind": scan.STAND_PARAMS_KIND, "op": OPERATION, "settings": settings,
+        man = self.registry().get(self.operation).manifest
+        pts = {"points": int(n_points)} if man is not None and man.setting("points") else {}
+        op, settings = self._stand_operation(**pts)
+        params = {"kind": scan.STAND_PARAMS_KIND, "op": self.operation, "settings": settings,
+
                   "operation_version": getattr(getattr(op, "manifest", None), "version", ""),
                   "profile": stand.to_dict(self.profile), "profile_file": self.profile_path,
                   "timeout_s": self.timeout_s, "delay": float(delay_s)}
         return self._stand_plan(op, params)
 
-    def _stand_operation(self, **kw):
+    def _stand_operation(self, op_id: str | None = None, **kw):
         from staralign.app.commands import scan
         try:
-            return scan.stand_operation(self.registry(), OPERATION, self.profile, **kw)
+            return scan.stand_operation(self.registry(), op_id or self.operation, self.profile,
+                                        **kw)
         except scan.Refused as exc:
             raise ValueError(str(exc)) from None
 
     def _stand_plan(self, op, params: dict) -> Plan:
         from staralign.app.commands import scan
         setup = self.profile.setup_document()
-        return Plan(op, params, setup, self.stand_name, OPERATION,
+        op_id = str(params.get("op") or self.operation)
+        return Plan(op, params, setup, self.stand_name, op_id,
                     float(params["settings"].get("step_deg", 1.0)), self._frames(),
-                    finisher=scan.stand_finisher(op, OPERATION, setup))
+                    finisher=scan.stand_finisher(op, op_id, setup))
 
     def _demo_plan(self, params: dict) -> Plan:
         from staralign.sim import virtual as vs
@@ -1055,8 +1145,8 @@ class Backend:
         """Why a stored stand session is not this stand's (``[]`` when it is)."""
         from staralign.app.commands import scan
         from staralign.core import stand
-        if params.get("kind") != scan.STAND_PARAMS_KIND or params.get("op") != OPERATION:
-            return ["not a stand session of operation " + OPERATION]
+        if params.get("kind") != scan.STAND_PARAMS_KIND or not params.get("op"):
+            return ["not a stand session"]
         try:
             stored = stand.from_dict(params.get("profile"), "the stored stand profile")
         except stand.StandFormatError as exc:
@@ -1080,10 +1170,11 @@ class Backend:
         if diffs:
             raise ValueError(f"session {session_id} was not taken on stand "
                              f"{self.stand_name!r}: " + "; ".join(diffs))
-        op, _ = self._stand_operation(settings=params.get("settings", {}))
+        op_id = str(params["op"])
+        op, _ = self._stand_operation(op_id, settings=params.get("settings", {}))
         if sess.planned_steps is not None and op.total != sess.planned_steps:
             raise ValueError(f"session {session_id} planned {sess.planned_steps} steps, "
-                             f"{OPERATION} now plans {op.total}; cannot resume")
+                             f"{op_id} now plans {op.total}; cannot resume")
         return self._stand_plan(op, params)
 
     def resumable_sessions(self) -> list[tuple[int, str]]:

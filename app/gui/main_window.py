@@ -54,6 +54,8 @@ def run_in_background(fn, on_done=None, on_error=None):
     return w
 
 
+#: how often the theodolite the operator turns is read back while a step waits (<= 2 Hz)
+LIVE_POLL_MS = 500
 #: one refresh of labels, log, plots, results and 3D view every REFRESH_MS (5 Hz): all
 #: views are repainted together, the 3D view (a native child window, so its GL composition
 #: stays inside it) at most once per refresh
@@ -138,7 +140,14 @@ class MainWindow(QMainWindow):
                                 "%1", str(backend.profile_path)))
         # the operator at the stand: prompts of the scan worker, answered in the wizard
         self.operator = GuiOperator(self)
+        self.operator.poll_lock = backend.poll_lock
         self.backend.set_operator(self.operator)
+        self._last_reading: dict[str, str] = {}   # device -> its last stored reading
+        self._polling = False                     # a live-reading poll under way
+        self.live_poll = QTimer(self)             # while a step waits for the operator
+        self.live_poll.setInterval(LIVE_POLL_MS)
+        self.live_poll.timeout.connect(self._poll_live)
+        self.successor = None                     # the window of a stand set up anew
         # -- central: operator tab and explorer tab (heavy panels: placeholders for now)
         self.tabs = QTabWidget()
         self._op = op = QSplitter(Qt.Horizontal)
@@ -186,6 +195,7 @@ class MainWindow(QMainWindow):
         w.abort_requested.connect(self.abort_scan)
         w.take_requested.connect(self.take_reading)
         w.next_requested.connect(self.next_step)
+        w.operation_chosen.connect(self.backend.set_operation)
         self.devices.connect_requested.connect(self.set_device)
         self.devices.fault_requested.connect(self.inject_fault)
         self.devices.set_fault_injection(backend.demo)
@@ -292,6 +302,7 @@ class MainWindow(QMainWindow):
         if not self.backend.demo:
             self.setWindowTitle(self.tr("StarAlign - %1").replace("%1", name))
         self._log_plugins()
+        self.wizard.set_operations(self.backend.operations(), self.backend.operation)
         self.refresh_resumable()
 
     def _load_plots(self, err) -> None:
@@ -367,6 +378,10 @@ class MainWindow(QMainWindow):
             a.triggered.connect(slot)
             m.addAction(a)
         m.addSeparator()
+        self.setup_action = QAction(self.tr("Stand set-up..."), self)
+        self.setup_action.triggered.connect(lambda: self.stand_setup())
+        m.addAction(self.setup_action)
+        m.addSeparator()
         q = QAction(self.tr("Quit"), self)
         q.setShortcut(QKeySequence.Quit)
         q.triggered.connect(self.close)
@@ -375,6 +390,29 @@ class MainWindow(QMainWindow):
         a = QAction(self.tr("About this stand"), self)
         a.triggered.connect(self._about)
         h.addAction(a)
+
+    def stand_setup(self):
+        """The stand set-up dialog on this stand's profile (the demo: a new profile from the
+        template); once saved, the saved profile is the last one and opens in a new window
+        (this one closes unless a scan is running)."""
+        from .stand_dialog import StandDialog
+        dlg = StandDialog(self.settings, self.backend.registry(), parent=self,
+                          path=self.backend.profile_path)
+        dlg.saved.connect(self.reopen_stand)
+        dlg.show()
+        self.setup_dialog = dlg
+        return dlg
+
+    def reopen_stand(self, path: str) -> None:
+        if self.worker is not None and self.worker.running:
+            self.log.log(self.tr("stand profile saved: %1; it opens after this scan (or "
+                                 "next start)").replace("%1", path))
+            return
+        w = MainWindow(Backend(profile_path=path, db=self.backend._db,
+                               registry=self.backend._registry), self.settings, self.delay_s)
+        self.successor = w
+        w.show()
+        self.close()
 
     def _about(self) -> None:
         if not self.scan_ready:
@@ -519,7 +557,7 @@ class MainWindow(QMainWindow):
         self._step_times = []
         self.last = None
         self.view3d.set_state({}, [])
-        self.session_panel.set(operation="Stage I op 2a (M[cube <- internal])",
+        self.session_panel.set(operation=self.wizard.title(),
                                status=self.tr("starting"), observations=0,
                                started=self.session.started,
                                session=resume if resume is not None else "-")
@@ -585,11 +623,42 @@ class MainWindow(QMainWindow):
                                                        failed)]
 
     def _on_prompt(self, prompt) -> None:
-        """The scan needs the operator (worker waiting): show what to do in the wizard."""
+        """The scan needs the operator (worker waiting): show what to do in the wizard; a
+        motorised theodolite's circles are read back live meanwhile."""
         self.wizard.prompt.ask(prompt)
+        self.wizard.set_live(self._last_reading.get(prompt.device, "-"))
+        if self.backend.device_polls(prompt.device):
+            self.live_poll.start()
         self.log.log(self.tr("operator: %1").replace("%1", prompt.instruction), "warning")
 
+    def _poll_live(self) -> None:
+        """One background reading of the theodolite the operator is turning (at most one
+        under way; LIVE_POLL_MS apart)."""
+        p = self.operator.pending
+        if p is None:
+            self.live_poll.stop()
+            return
+        if self._polling:
+            return
+        self._polling = True
+        dev = p.device
+
+        def done(r):
+            self._polling = False
+            if r is not None and self.operator.pending is not None:
+                from .panels import setting_text
+                self.wizard.set_live(setting_text(r[:2], None, r[2]))
+
+        def failed(exc):
+            self._polling = False
+            self.wizard.set_live(self.tr("no reading: %1").replace("%1", str(exc)))
+
+        self._bg = self._bg[-31:] + [run_in_background(
+            lambda: self.backend.poll_reading(dev, lambda: self.operator.pending is not None),
+            done, failed)]
+
     def _on_prompt_done(self) -> None:
+        self.live_poll.stop()
         if self.operator.pending is None and self.wizard.prompt.prompt is not None:
             self.wizard.prompt.prompt = None     # answered elsewhere (scan aborted)
             self.wizard.prompt.hide()
@@ -652,6 +721,9 @@ class MainWindow(QMainWindow):
         self._step_times.append(res.duration_s)
         st, o = res.step, res.observation
         self._readings[st.device] = f"Hz {o['hz_deg']:.5f}  V {o['v_deg']:.5f}"
+        from .panels import setting_text
+        self._last_reading[st.device] = setting_text((o["hz_deg"], o["v_deg"]), None,
+                                                     o.get("circle", "I"))
         if "vector" in o:
             v = o["vector"]
             self._readings[o.get("instrument", "st1")] = \
@@ -790,7 +862,10 @@ class MainWindow(QMainWindow):
         if self.session is not None and self.wizard.mode == "running":
             i = self.session.first_pending()
             if i < len(self.session.steps):
-                self.wizard.describe(self.session.steps[i], len(self.session.steps))
+                st = self.session.steps[i]
+                self.wizard.describe(st, len(self.session.steps))
+                if self.operator.pending is None:
+                    self.wizard.set_live(self._last_reading.get(st.device, "-"))
         if self.plots is not None:
             if res.planned_fov:
                 self.plots.set_planned(res.planned_fov)

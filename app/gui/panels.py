@@ -230,10 +230,25 @@ class WizardPanel(QGroupBox):
     pause_requested = Signal()
     resume_requested = Signal()
     abort_requested = Signal()
+    operation_chosen = Signal(str)    # registry id of the operation the next session runs
 
     def __init__(self, parent=None):
         super().__init__(self.tr("Stage I, operation 2a: M[cube <- internal]"), parent)
         lay = QVBoxLayout(self)
+        pick = QHBoxLayout()
+        pick.addWidget(QLabel(self.tr("Operation:")))
+        self.operation = QComboBox()
+        self.operation.setSizeAdjustPolicy(QComboBox.AdjustToMinimumContentsLengthWithIcon)
+        self.operation.setMinimumContentsLength(20)
+        self.operation.setToolTip(self.tr("The operation the next session runs (every "
+                                          "operation plugin of the registry)"))
+        pick.addWidget(self.operation, 1)
+        lay.addLayout(pick)
+        self.op_note = QLabel("")
+        self.op_note.setWordWrap(True)
+        lay.addWidget(self.op_note)
+        self._ops: dict[str, object] = {}
+        self.operation.currentIndexChanged.connect(self._op_changed)
         self.step_label = QLabel("")
         self.instruction = QLabel(self.tr("Connect the devices, then start the scan."))
         self.instruction.setWordWrap(True)
@@ -246,11 +261,21 @@ class WizardPanel(QGroupBox):
         self.target = QLabel("-")
         self.face_circle = QLabel("-")
         self.repeats = QLabel("-")
-        for lab in (self.target, self.face_circle, self.repeats, self.step_label):
+        self.device = QLabel("-")
+        self.setting = QLabel("-")
+        self.live = QLabel("-")
+        f2 = self.setting.font()
+        f2.setBold(True)
+        self.setting.setFont(f2)
+        for lab in (self.target, self.face_circle, self.repeats, self.step_label, self.device,
+                    self.setting, self.live):
             lab.setWordWrap(True)      # a long target must not widen the panel mid-scan
+        form.addRow(self.tr("Device:"), self.device)
         form.addRow(self.tr("Point at:"), self.target)
         form.addRow(self.tr("Face / circle:"), self.face_circle)
         form.addRow(self.tr("Repeats:"), self.repeats)
+        form.addRow(self.tr("Set (DMS):"), self.setting)
+        form.addRow(self.tr("Live reading:"), self.live)
         lay.addWidget(self.step_label)
         lay.addWidget(self.instruction)
         lay.addLayout(form)
@@ -297,6 +322,54 @@ class WizardPanel(QGroupBox):
             s.setContext(Qt.ApplicationShortcut)
         self.set_mode("idle")
 
+    def set_operations(self, ops, current: str) -> None:
+        """The picker's entries (``backend.OperationInfo``): a failed plugin is listed
+        disabled with its traceback in the tooltip; one that takes no readings says that it
+        combines stored sessions."""
+        from PySide6.QtGui import QStandardItemModel
+        self._ops = {o.id: o for o in ops}
+        self.operation.blockSignals(True)
+        self.operation.clear()
+        model = self.operation.model()
+        for i, o in enumerate(ops):
+            text = f"{o.display_name} [{o.id}]"
+            if o.failed:
+                text += self.tr(" (failed)")
+            elif not o.takes_readings:
+                text += self.tr(" (combines stored sessions)")
+            self.operation.addItem(text, o.id)
+            tip = o.description
+            if o.failed:
+                tip = o.failed + ("\n\n" + o.traceback if o.traceback else "")
+            self.operation.setItemData(i, tip, Qt.ToolTipRole)
+            if o.failed and isinstance(model, QStandardItemModel):
+                model.item(i).setEnabled(False)
+        k = self.operation.findData(current)
+        self.operation.setCurrentIndex(max(k, 0))
+        self.operation.blockSignals(False)
+        self._op_changed()
+
+    def operation_id(self) -> str | None:
+        return self.operation.currentData()
+
+    def _op_changed(self, *_):
+        op = self._ops.get(self.operation_id())
+        if op is None:
+            return
+        self.setTitle(op.display_name)
+        if op.takes_readings:
+            self.op_note.setText("")
+        else:
+            self.op_note.setText(self.tr("%1 takes no readings: it combines stored sessions "
+                                         "(staralign on the command line).")
+                                 .replace("%1", op.id))
+        self.set_mode(self.mode if hasattr(self, "mode") else "idle")
+        self.operation_chosen.emit(op.id)
+
+    def set_live(self, text: str) -> None:
+        if self.live.text() != text:
+            self.live.setText(text)
+
     def describe(self, step, total: int) -> None:
         """Show ``step`` (a backend Step) in words."""
         from staralign.core.rotations import format_dms
@@ -316,18 +389,20 @@ class WizardPanel(QGroupBox):
             target = f"{step.frame} {step.face}"
             face = step.face
         else:
-            text = self.tr("Scan point %1: turn the projection theodolite %2 to the node "
-                           "(%3, %4) deg of the cross; read its circles and the star tracker.")
-            text = (text.replace("%1", str(step.point + 1)).replace("%2", step.device)
-                    .replace("%3", f"{step.node[0]:+.0f}").replace("%4", f"{step.node[1]:+.0f}"))
-            target = self.tr("star tracker %1, node (%2, %3)").replace("%1", step.target) \
-                .replace("%2", format_dms(step.node[0], 0, True)) \
-                .replace("%3", format_dms(step.node[1], 0, True))
+            text = self.tr("Scan %1: turn the projection theodolite %2 to the setting "
+                           "below; read its circles and the star tracker.")
+            text = (text.replace("%1", step.node_label or f"node {step.point}")
+                    .replace("%2", step.device))
+            target = self.tr("star tracker %1, field of view (%2, %3)").replace(
+                "%1", step.target).replace("%2", format_dms(step.node[0], 2, True)) \
+                .replace("%3", format_dms(step.node[1], 2, True))
             face = "-"
         self.instruction.setText(text)
         self.target.setText(target)
+        self.device.setText(step.device)
         self.face_circle.setText(f"{face} / {step.circle}")
         self.repeats.setText(str(step.repeats))
+        self.setting.setText(setting_text(step.setting, step.tolerance_deg, step.circle))
 
     def finished_text(self, text: str) -> None:
         self.step_label.setText("")
@@ -335,6 +410,8 @@ class WizardPanel(QGroupBox):
         self.target.setText("-")
         self.face_circle.setText("-")
         self.repeats.setText("-")
+        self.setting.setText("-")
+        self.live.setText("-")
 
     def set_progress(self, done: int, total: int, seconds_left: float | None) -> None:
         if self.progress.maximum() != max(total, 1):
@@ -355,14 +432,30 @@ class WizardPanel(QGroupBox):
         ``fault``: paused by a device fault; only Resume (which reconnects the failed device)
         and Abort make sense, so "Take reading" is off until the scan runs again."""
         self.mode = mode
-        self.start_btn.setEnabled(mode in ("idle", "done"))
+        op = self._ops.get(self.operation_id())
+        reads = op is None or (op.takes_readings and not op.failed)
+        self.start_btn.setEnabled(mode in ("idle", "done") and reads)
         self.points.setEnabled(mode in ("idle", "done"))
+        self.operation.setEnabled(mode in ("idle", "done"))
         self.pause_btn.setEnabled(mode == "running")
         self.resume_btn.setEnabled(mode in ("paused", "fault"))
         self.abort_btn.setEnabled(mode in ("running", "paused", "fault", "stepping", "taking",
                                            "review"))
-        self.take_btn.setEnabled(mode in ("idle", "stepping", "paused"))
+        self.take_btn.setEnabled(mode in ("idle", "stepping", "paused") and reads)
         self.next_btn.setEnabled(mode == "review")
+
+
+def setting_text(setting, tolerance_deg, circle: str = "I") -> str:
+    """``Hz 123°45'06.7"  V 90°00'00.0" ± 0°00'36.0" (circle I)`` of a step's setting, or
+    ``-`` when the step has none."""
+    from PySide6.QtCore import QCoreApplication
+    from staralign.core.rotations import format_dms
+    if setting is None:
+        return "-"
+    text = f"Hz {format_dms(setting[0], 1)}  V {format_dms(setting[1], 1)}"
+    if tolerance_deg is not None:
+        text += f"  \u00b1 {format_dms(tolerance_deg, 1)}"
+    return text + QCoreApplication.translate("WizardPanel", " (circle %1)").replace("%1", circle)
 
 
 class LogPanel(QPlainTextEdit):

@@ -45,6 +45,9 @@ class GuiOperator(QObject):
         self.control = None          # the running scan's ScanControl
         self._answers: queue.Queue = queue.Queue()
         self.pending = None          # the Prompt waiting for an answer
+        #: held by a live-reading poll of the device while it reads (Backend.poll_lock): the
+        #: answer is passed on only when no poll is reading, so the step's reading is alone
+        self.poll_lock = None
 
     def point(self, prompt):
         self._ask(prompt)
@@ -69,6 +72,9 @@ class GuiOperator(QObject):
                         raise ScanAborted("scan aborted by the operator") from None
         finally:
             self.pending = None
+            if self.poll_lock is not None:
+                with self.poll_lock:     # a poll reading now ends first
+                    pass
             self.answered.emit()
         if kind == "retake":
             raise Retake(f"step {prompt.step}: retake asked by the operator")

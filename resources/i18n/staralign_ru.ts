@@ -80,87 +80,185 @@
     </message>
 </context>
 <context>
+    <name>DeviceEditor</name>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="275"/>
+        <source>arcsec, 1-sigma per axis</source>
+        <translation>угл. с, СКО по оси</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="281"/>
+        <source>Id:</source>
+        <translation>Обозначение:</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="282"/>
+        <source>Plugin:</source>
+        <translation>Модуль:</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="286"/>
+        <source>internal frame id, e.g. st1.internal</source>
+        <translation>обозначение ВСК, например st1.internal</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="287"/>
+        <source>Internal frame:</source>
+        <translation>Внутренняя СК:</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="288"/>
+        <source>Field of view (deg):</source>
+        <translation>Поле зрения (град):</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="289"/>
+        <source>Sigma (arcsec):</source>
+        <translation>СКО (угл. с):</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="290"/>
+        <source>Model:</source>
+        <translation>Модель:</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="291"/>
+        <source>Serial:</source>
+        <translation>Заводской номер:</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="292"/>
+        <source>Certificate:</source>
+        <translation>Свидетельство:</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="293"/>
+        <source>Verification due:</source>
+        <translation>Поверка до:</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="295"/>
+        <source>Plugin settings</source>
+        <translation>Настройки модуля</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="304"/>
+        <source>Test connection</source>
+        <translation>Проверить связь</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="337"/>
+        <source> (failed)</source>
+        <translation> (сбой)</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="347"/>
+        <source>%1 (not installed)</source>
+        <translation>%1 (не установлен)</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="441"/>
+        <source>Connecting to %1...</source>
+        <translation>Подключение к %1...</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="450"/>
+        <source>Connected: %1</source>
+        <translation>Подключено: %1</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="464"/>
+        <source>Connection failed: %1</source>
+        <translation>Связи нет: %1</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="488"/>
+        <source>opened (the device reports no identity)</source>
+        <translation>открыт (прибор не сообщает идентификацию)</translation>
+    </message>
+</context>
+<context>
     <name>DevicesPanel</name>
     <message>
-        <location filename="../../app/gui/panels.py" line="91"/>
+        <location filename="../../app/gui/panels.py" line="90"/>
         <source>device</source>
         <extracomment>columns of the devices table starting width (px) of the columns holding long texts (full text in the tooltips)</extracomment>
         <translation>прибор</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="91"/>
+        <location filename="../../app/gui/panels.py" line="90"/>
         <source>state</source>
         <translation>состояние</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="93"/>
+        <location filename="../../app/gui/panels.py" line="92"/>
         <source>last reading</source>
         <translation>последний отсчёт</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="92"/>
+        <location filename="../../app/gui/panels.py" line="91"/>
         <source>warning</source>
         <translation>предупреждение</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="92"/>
+        <location filename="../../app/gui/panels.py" line="91"/>
         <source>identity</source>
         <translation>идентификация</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="93"/>
+        <location filename="../../app/gui/panels.py" line="92"/>
         <source>plugin</source>
         <translation>модуль</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="108"/>
+        <location filename="../../app/gui/panels.py" line="107"/>
         <source>Connect all</source>
         <translation>Подключить все</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="109"/>
+        <location filename="../../app/gui/panels.py" line="108"/>
         <source>Connect</source>
         <translation>Подключить</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="110"/>
+        <location filename="../../app/gui/panels.py" line="109"/>
         <source>Disconnect</source>
         <translation>Отключить</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="111"/>
+        <location filename="../../app/gui/panels.py" line="110"/>
         <source>Inject fault</source>
         <translation>Внести сбой</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="112"/>
+        <location filename="../../app/gui/panels.py" line="111"/>
         <source>Simulated stand only: the selected device fails its next reading</source>
         <translation>Только для имитатора стенда: следующий отсчёт выбранного прибора завершится сбоем</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="169"/>
-        <location filename="../../app/gui/panels.py" line="180"/>
+        <location filename="../../app/gui/panels.py" line="168"/>
+        <location filename="../../app/gui/panels.py" line="179"/>
         <source>connected</source>
         <translation>подключён</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="169"/>
-        <location filename="../../app/gui/panels.py" line="180"/>
+        <location filename="../../app/gui/panels.py" line="168"/>
+        <location filename="../../app/gui/panels.py" line="179"/>
         <source>disconnected</source>
         <translation>отключён</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="181"/>
+        <location filename="../../app/gui/panels.py" line="180"/>
         <source>FAULT (not responding)</source>
         <translation>СБОЙ (не отвечает)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="182"/>
+        <location filename="../../app/gui/panels.py" line="181"/>
         <source>connecting...</source>
         <translation>подключение...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="183"/>
+        <location filename="../../app/gui/panels.py" line="182"/>
         <source>disconnecting...</source>
         <translation>отключение...</translation>
     </message>
@@ -260,6 +358,54 @@
     </message>
 </context>
 <context>
+    <name>FrameEditor</name>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="511"/>
+        <source>Id:</source>
+        <translation>Обозначение:</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="512"/>
+        <source>Kind:</source>
+        <translation>Тип:</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="513"/>
+        <source>Serial:</source>
+        <translation>Заводской номер:</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="514"/>
+        <source>Description:</source>
+        <translation>Описание:</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="516"/>
+        <source>Calibrated outward face normals in the cube&apos;s axes (empty rows: ideal faces)</source>
+        <translation>Откалиброванные внешние нормали граней в осях куба (пустые строки: идеальные грани)</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="529"/>
+        <source>Import calibration...</source>
+        <translation>Импорт калибровки...</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="530"/>
+        <source>Ideal normals</source>
+        <translation>Идеальные нормали</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="562"/>
+        <source>Import face calibration</source>
+        <translation>Импорт калибровки граней</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="563"/>
+        <source>Calibration (*.json *.csv);;All files (*)</source>
+        <translation>Калибровка (*.json *.csv);;Все файлы (*)</translation>
+    </message>
+</context>
+<context>
     <name>FramesView3D</name>
     <message>
         <location filename="../../app/gui/explorer.py" line="144"/>
@@ -274,298 +420,332 @@
     </message>
 </context>
 <context>
+    <name>GuiOperator</name>
+    <message>
+        <location filename="../../app/gui/worker.py" line="92"/>
+        <source>cannot reject: no session is open</source>
+        <extracomment>how often the waiting worker looks whether the scan was aborted meanwhile (s) held by a live-reading poll of the device while it reads (Backend.poll_lock): the answer is passed on only when no poll is reading, so the step&apos;s reading is alone</extracomment>
+        <translation>отбраковка невозможна: сеанс не открыт</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/worker.py" line="97"/>
+        <source>not rejected: %1</source>
+        <translation>не отбраковано: %1</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/worker.py" line="99"/>
+        <source>reading of step %1 rejected (%2); the step will be taken again</source>
+        <translation>отсчёт шага %1 отбракован (%2); шаг будет снят заново</translation>
+    </message>
+</context>
+<context>
     <name>MainWindow</name>
     <message>
-        <location filename="../../app/gui/main_window.py" line="135"/>
+        <location filename="../../app/gui/main_window.py" line="138"/>
         <source>StarAlign - simulated stand</source>
-        <extracomment>one refresh of labels, log, plots, results and 3D view every REFRESH_MS (5 Hz): all views are repainted together, the 3D view (a native child window, so its GL composition stays inside it) at most once per refresh default dock sizes (a fresh settings file): the Results dock shows this many table rows, the Log dock takes this share of the bottom area&apos;s width (and never less than LOG_MIN_WIDTH px)</extracomment>
+        <extracomment>how often the theodolite the operator turns is read back while a step waits (&lt;= 2 Hz) one refresh of labels, log, plots, results and 3D view every REFRESH_MS (5 Hz): all views are repainted together, the 3D view (a native child window, so its GL composition stays inside it) at most once per refresh default dock sizes (a fresh settings file): the Results dock shows this many table rows, the Log dock takes this share of the bottom area&apos;s width (and never less than LOG_MIN_WIDTH px)</extracomment>
         <translation>StarAlign - имитатор стенда</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="136"/>
-        <location filename="../../app/gui/main_window.py" line="293"/>
+        <location filename="../../app/gui/main_window.py" line="139"/>
+        <location filename="../../app/gui/main_window.py" line="303"/>
         <source>StarAlign - %1</source>
         <translation>StarAlign - %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="148"/>
+        <location filename="../../app/gui/main_window.py" line="158"/>
         <source>Loading the plots...</source>
         <translation>Загрузка графиков...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="155"/>
+        <location filename="../../app/gui/main_window.py" line="165"/>
         <source>Operator</source>
         <translation>Оператор</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="157"/>
+        <location filename="../../app/gui/main_window.py" line="167"/>
         <source>Loading the frame explorer...</source>
         <translation>Загрузка обозревателя систем координат...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="159"/>
-        <location filename="../../app/gui/main_window.py" line="326"/>
+        <location filename="../../app/gui/main_window.py" line="169"/>
+        <location filename="../../app/gui/main_window.py" line="337"/>
         <source>Frame explorer</source>
         <translation>Обзор систем координат</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="166"/>
+        <location filename="../../app/gui/main_window.py" line="176"/>
         <source>Devices</source>
         <translation>Приборы</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="167"/>
+        <location filename="../../app/gui/main_window.py" line="177"/>
         <source>Session</source>
         <translation>Сеанс</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="168"/>
+        <location filename="../../app/gui/main_window.py" line="178"/>
         <source>Results</source>
         <translation>Результаты</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="170"/>
+        <location filename="../../app/gui/main_window.py" line="180"/>
         <source>Log</source>
         <translation>Журнал</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="204"/>
+        <location filename="../../app/gui/main_window.py" line="215"/>
         <source>Loading the engine and the views...</source>
         <translation>Загрузка расчётного ядра и видов...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="752"/>
+        <location filename="../../app/gui/main_window.py" line="841"/>
         <source>Connect the devices (not connected yet: %1), then start the scan.</source>
         <translation>Подключите приборы (ещё не подключены: %1), затем начните скан.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="755"/>
+        <location filename="../../app/gui/main_window.py" line="844"/>
         <source>All devices are connected: start the scan.</source>
         <translation>Все приборы подключены: начните скан.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="243"/>
+        <location filename="../../app/gui/main_window.py" line="253"/>
         <source>StarAlign ready on the simulated stand: connect the devices (Devices panel) and press Start scan.</source>
         <translation>StarAlign готов к работе на имитаторе стенда: подключите приборы (панель «Приборы») и нажмите «Начать скан».</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="246"/>
+        <location filename="../../app/gui/main_window.py" line="256"/>
         <source>StarAlign ready on stand %1: connect the devices (Devices panel) and press Start scan.</source>
         <translation>StarAlign готов к работе на стенде %1: подключите приборы (панель «Приборы») и нажмите «Начать скан».</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="299"/>
+        <location filename="../../app/gui/main_window.py" line="310"/>
         <source>Plots unavailable: %1</source>
         <translation>Графики недоступны: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="318"/>
+        <location filename="../../app/gui/main_window.py" line="329"/>
         <source>Frame explorer unavailable: %1</source>
         <translation>Обозреватель систем координат недоступен: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="342"/>
+        <location filename="../../app/gui/main_window.py" line="353"/>
         <source>plugins: %1</source>
         <translation>модули: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="357"/>
+        <location filename="../../app/gui/main_window.py" line="368"/>
         <source>&amp;Session</source>
         <translation>&amp;Сеанс</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="358"/>
+        <location filename="../../app/gui/main_window.py" line="369"/>
         <source>Start scan</source>
         <translation>Начать скан</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="360"/>
+        <location filename="../../app/gui/main_window.py" line="371"/>
         <source>Pause</source>
         <translation>Пауза</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="361"/>
+        <location filename="../../app/gui/main_window.py" line="372"/>
         <source>Resume</source>
         <translation>Продолжить</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="362"/>
+        <location filename="../../app/gui/main_window.py" line="373"/>
         <source>Abort</source>
         <translation>Прервать</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="363"/>
+        <location filename="../../app/gui/main_window.py" line="374"/>
         <source>Export observation file...</source>
         <translation>Экспорт файла наблюдений...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="370"/>
+        <location filename="../../app/gui/main_window.py" line="385"/>
         <source>Quit</source>
         <translation>Выход</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="374"/>
+        <location filename="../../app/gui/main_window.py" line="389"/>
         <source>&amp;Help</source>
         <translation>&amp;Справка</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="821"/>
+        <location filename="../../app/gui/main_window.py" line="926"/>
         <source>report: the session is not stored yet</source>
         <translation>отчёт: сеанс ещё не сохранён</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="464"/>
+        <location filename="../../app/gui/main_window.py" line="502"/>
         <source>%1 connected</source>
         <translation>%1 подключён</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="464"/>
+        <location filename="../../app/gui/main_window.py" line="502"/>
         <source>%1 disconnected</source>
         <translation>%1 отключён</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="494"/>
+        <location filename="../../app/gui/main_window.py" line="532"/>
         <source>simulated fault: no reply from %1 (cable pulled)</source>
         <translation>имитация сбоя: %1 не отвечает (отсоединён кабель)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="496"/>
+        <location filename="../../app/gui/main_window.py" line="534"/>
         <source>fault armed on %1: its next reading fails</source>
         <translation>сбой задан для %1: его следующий отсчёт не удастся</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="662"/>
+        <location filename="../../app/gui/main_window.py" line="749"/>
         <source>scan resumed</source>
         <translation>скан продолжен</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="521"/>
+        <location filename="../../app/gui/main_window.py" line="561"/>
         <source>starting</source>
         <translation>запуск</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="375"/>
-        <location filename="../../app/gui/main_window.py" line="386"/>
+        <location filename="../../app/gui/main_window.py" line="390"/>
+        <location filename="../../app/gui/main_window.py" line="424"/>
         <source>About this stand</source>
         <translation>Об этом стенде</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="473"/>
+        <location filename="../../app/gui/main_window.py" line="511"/>
         <source>%1: connection failed: %2</source>
         <translation>%1: не удалось подключиться: %2</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="537"/>
+        <location filename="../../app/gui/main_window.py" line="577"/>
         <source>cannot start the scan: %1</source>
         <translation>не удаётся начать сканирование: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="542"/>
+        <location filename="../../app/gui/main_window.py" line="582"/>
         <source>not connected yet: %1; the scan connects them first</source>
         <translation>ещё не подключены: %1; скан сначала подключит их</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="544"/>
+        <location filename="../../app/gui/main_window.py" line="584"/>
         <source>scan started: %1 points</source>
         <translation>скан начат: %1 точек</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="555"/>
+        <location filename="../../app/gui/main_window.py" line="608"/>
         <source>cannot resume session %1: %2</source>
         <translation>нельзя продолжить сеанс %1: %2</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="559"/>
+        <location filename="../../app/gui/main_window.py" line="602"/>
         <source>resuming session %1</source>
         <translation>продолжение сеанса %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="566"/>
+        <location filename="../../app/gui/main_window.py" line="381"/>
+        <source>Stand set-up...</source>
+        <translation>Настройка стенда...</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/main_window.py" line="408"/>
+        <source>stand profile saved: %1; it opens after this scan (or next start)</source>
+        <translation>профиль стенда сохранён: %1; он откроется после этого скана (или при следующем запуске)</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/main_window.py" line="619"/>
         <source>cannot list the stored sessions: %1</source>
         <translation>не удалось получить список сохранённых сеансов: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="575"/>
+        <location filename="../../app/gui/main_window.py" line="632"/>
         <source>operator: %1</source>
         <translation>оператор: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="608"/>
+        <location filename="../../app/gui/main_window.py" line="654"/>
+        <source>no reading: %1</source>
+        <translation>нет отсчёта: %1</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/main_window.py" line="692"/>
         <source>Paused. Press Resume to continue.</source>
         <translation>Пауза. Нажмите «Продолжить».</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="609"/>
+        <location filename="../../app/gui/main_window.py" line="693"/>
         <source>scan paused</source>
         <translation>скан приостановлен</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="617"/>
+        <location filename="../../app/gui/main_window.py" line="701"/>
         <source>Reconnecting and resuming...</source>
         <translation>Переподключение и продолжение...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="627"/>
+        <location filename="../../app/gui/main_window.py" line="711"/>
         <source>abort requested</source>
         <translation>запрошено прерывание</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="631"/>
+        <location filename="../../app/gui/main_window.py" line="715"/>
         <source>running</source>
         <translation>выполняется</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="644"/>
+        <location filename="../../app/gui/main_window.py" line="731"/>
         <source>step %1 stored (%2): %3</source>
         <translation>шаг %1 сохранён (%2): %3</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="668"/>
+        <location filename="../../app/gui/main_window.py" line="755"/>
         <source>Reading stored: %1. Press Next (F6).</source>
         <translation>Отсчёт сохранён: %1. Нажмите «Далее» (F6).</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="676"/>
+        <location filename="../../app/gui/main_window.py" line="763"/>
         <source>Device fault at step %1: %2. The scan is paused; fix the device (reconnect it if needed) and press Resume: it continues from step %1.</source>
         <translation>Сбой прибора на шаге %1: %2. Скан приостановлен; устраните неисправность (при необходимости переподключите прибор) и нажмите «Продолжить»: скан продолжится с шага %1.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="694"/>
+        <location filename="../../app/gui/main_window.py" line="781"/>
         <source>Scan complete. Results are in the Results panel; export or report them.</source>
         <translation>Скан завершён. Результаты на панели «Результаты»; их можно экспортировать или оформить отчёт.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="697"/>
+        <location filename="../../app/gui/main_window.py" line="784"/>
         <source>scan complete</source>
         <translation>скан завершён</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="704"/>
+        <location filename="../../app/gui/main_window.py" line="791"/>
         <source>Scan interrupted: %1. The session is kept in the store.</source>
         <translation>Скан прерван: %1. Сеанс сохранён в хранилище.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="706"/>
+        <location filename="../../app/gui/main_window.py" line="793"/>
         <source>scan interrupted: %1</source>
         <translation>скан прерван: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="794"/>
+        <location filename="../../app/gui/main_window.py" line="899"/>
         <source>Export observation file</source>
         <translation>Экспорт файла наблюдений</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="804"/>
+        <location filename="../../app/gui/main_window.py" line="909"/>
         <source>exported %1</source>
         <translation>экспортировано: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="811"/>
+        <location filename="../../app/gui/main_window.py" line="916"/>
         <source>Calibration report</source>
         <translation>Протокол калибровки</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="823"/>
+        <location filename="../../app/gui/main_window.py" line="928"/>
         <source>report written: %1</source>
         <translation>протокол записан: %1</translation>
     </message>
@@ -573,69 +753,236 @@
 <context>
     <name>PromptPanel</name>
     <message>
-        <location filename="../../app/gui/panels.py" line="444"/>
+        <location filename="../../app/gui/panels.py" line="538"/>
         <source>Operator action</source>
         <translation>Действие оператора</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="466"/>
-        <source>e.g. 123 45 06.7 or 123.75186</source>
-        <translation>например, 123 45 06.7 или 123.75186</translation>
-    </message>
-    <message>
-        <location filename="../../app/gui/panels.py" line="469"/>
-        <source>Hz:</source>
-        <translation>Hz:</translation>
-    </message>
-    <message>
-        <location filename="../../app/gui/panels.py" line="470"/>
-        <source>V:</source>
-        <translation>V:</translation>
-    </message>
-    <message>
-        <location filename="../../app/gui/panels.py" line="471"/>
-        <source>Circle:</source>
-        <translation>Круг:</translation>
-    </message>
-    <message>
-        <location filename="../../app/gui/panels.py" line="478"/>
+        <location filename="../../app/gui/panels.py" line="563"/>
         <source>Confirm</source>
         <translation>Подтвердить</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="479"/>
+        <location filename="../../app/gui/panels.py" line="564"/>
         <source>Retake</source>
         <translation>Повторить</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="480"/>
+        <location filename="../../app/gui/panels.py" line="565"/>
         <source>Abort</source>
         <translation>Прервать</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="495"/>
+        <location filename="../../app/gui/panels.py" line="578"/>
         <source>Point %1 and read it: type the reading.</source>
         <translation>Наведите %1 и снимите отсчёт: введите его.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="496"/>
+        <location filename="../../app/gui/panels.py" line="579"/>
         <source>Point %1, then press Confirm.</source>
         <translation>Наведите %1, затем нажмите «Подтвердить».</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="498"/>
+        <location filename="../../app/gui/panels.py" line="581"/>
         <source>step %1, circle %2, reading %3 of %4</source>
         <translation>шаг %1, круг %2, отсчёт %3 из %4</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="503"/>
+        <location filename="../../app/gui/panels.py" line="586"/>
         <source>Set Hz %1, V %2 (face I)</source>
         <translation>Установите Hz %1, V %2 (круг I)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="506"/>
+        <location filename="../../app/gui/panels.py" line="589"/>
         <source>, within %1</source>
         <translation>, с допуском %1</translation>
+    </message>
+</context>
+<context>
+    <name>ReadingForm</name>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="205"/>
+        <source>e.g. 123 45 06.7 or 123.75186</source>
+        <translation>например, 123 45 06.7 или 123.75186</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="208"/>
+        <source>The face the theodolite was read on (circle left = I)</source>
+        <translation>Круг, при котором снят отсчёт (круг лево = I)</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="209"/>
+        <source>Hz:</source>
+        <translation>Hz:</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="210"/>
+        <source>V:</source>
+        <translation>V:</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="211"/>
+        <source>Face:</source>
+        <translation>Круг:</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="214"/>
+        <source>Face I:</source>
+        <translation>Круг I:</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="220"/>
+        <source>Repeats of this pointing</source>
+        <translation>Повторы этого наведения</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="228"/>
+        <source>step</source>
+        <translation>шаг</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="228"/>
+        <source>Hz (face I)</source>
+        <translation>Hz (КЛ)</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="228"/>
+        <source>V (face I)</source>
+        <translation>V (КЛ)</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="229"/>
+        <source>dHz on sky</source>
+        <translation>dHz на небе</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="229"/>
+        <source>dV</source>
+        <translation>dV</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="229"/>
+        <source>note</source>
+        <translation>примечание</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="244"/>
+        <source>Accept</source>
+        <translation>Принять</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="245"/>
+        <source>Retake</source>
+        <translation>Переснять</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="246"/>
+        <source>Reject reading...</source>
+        <translation>Отбраковать отсчёт...</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="247"/>
+        <source>Reject the selected stored reading: it stays in the store, excluded, with your reason, and its step is taken again</source>
+        <translation>Отбраковать выбранный сохранённый отсчёт: он остаётся в хранилище, исключённым, с указанной причиной, а его шаг снимается заново</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="250"/>
+        <source>Abort</source>
+        <translation>Прервать</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="319"/>
+        <source>  (converted from face II)</source>
+        <translation>  (приведено от круга II)</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="329"/>
+        <source>typed, not stored</source>
+        <translation>введён, не сохранён</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="333"/>
+        <source> (try %1)</source>
+        <translation> (попытка %1)</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="334"/>
+        <source>rejected</source>
+        <translation>отбракован</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="336"/>
+        <source>outlying (3 sigma)</source>
+        <translation>выброс (3 сигмы)</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="370"/>
+        <source>instrument sigma %1&quot;</source>
+        <translation>СКО прибора %1&quot;</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="371"/>
+        <source>instrument sigma unknown</source>
+        <translation>СКО прибора неизвестно</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="373"/>
+        <source>No reading of this pointing on face %1 yet; %2</source>
+        <translation>Отсчётов этого наведения при круге %1 ещё нет; %2</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="375"/>
+        <source>n = %1, mean Hz %2, V %3 (face I)</source>
+        <translation>n = %1, среднее Hz %2, V %3 (КЛ)</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="385"/>
+        <source>RMS Hz on sky %1, V %2; 3 sigma %3 / %4; %5</source>
+        <translation>СКО Hz на небе %1, V %2; 3 сигмы %3 / %4; %5</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="395"/>
+        <source>%1 outlying repeat(s) beyond 3 sigma: retake, or reject the stored one</source>
+        <translation>выбросов за 3 сигмы: %1; переснимите или отбракуйте сохранённый</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="431"/>
+        <source>Reject the reading of step %1 (Hz %2, V %3, face %4)? It stays in the store, excluded from the solution, and the step is taken again.</source>
+        <translation>Отбраковать отсчёт шага %1 (Hz %2, V %3, круг %4)? Он остаётся в хранилище, исключённым из решения, а шаг снимается заново.</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="447"/>
+        <source>rejecting the reading of step %1...</source>
+        <translation>отбраковка отсчёта шага %1...</translation>
+    </message>
+</context>
+<context>
+    <name>ReasonDialog</name>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="155"/>
+        <source>Reject reading</source>
+        <extracomment>the factor of the instrument&apos;s sigma at which a repeat is flagged as outlying an RMS of the repeats above this many sigmas of the instrument is shown in red</extracomment>
+        <translation>Отбраковка отсчёта</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="162"/>
+        <source>e.g. theodolite bumped, reticle not sharp</source>
+        <translation>например, задели теодолит, сетка не резкая</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="163"/>
+        <source>Reason (kept in the audit log):</source>
+        <translation>Причина (сохраняется в журнале аудита):</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="167"/>
+        <source>Reject</source>
+        <translation>Отбраковать</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/reading_form.py" line="168"/>
+        <source>Cancel</source>
+        <translation>Отмена</translation>
     </message>
 </context>
 <context>
@@ -766,59 +1113,59 @@
 <context>
     <name>ScanPlots</name>
     <message>
-        <location filename="../../app/gui/plots.py" line="29"/>
+        <location filename="../../app/gui/plots.py" line="27"/>
         <source>Cross in the field of view (arrows: 1&quot; = %1)</source>
         <extracomment>residual arrows in the field-of-view plot: 1 arcsec is drawn as this many degrees</extracomment>
         <translation>Крест в поле зрения (стрелки: 1&quot; = %1)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="32"/>
+        <location filename="../../app/gui/plots.py" line="30"/>
         <source>x, deg</source>
         <translation>x, град</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="33"/>
+        <location filename="../../app/gui/plots.py" line="31"/>
         <source>y, deg</source>
         <translation>y, град</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="41"/>
+        <location filename="../../app/gui/plots.py" line="39"/>
         <source>sigma of M[cube &lt;- internal] vs points</source>
         <translation>СКО M[куб &lt;- ВСК] от числа точек</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="43"/>
-        <location filename="../../app/gui/plots.py" line="52"/>
+        <location filename="../../app/gui/plots.py" line="41"/>
+        <location filename="../../app/gui/plots.py" line="50"/>
         <source>points taken</source>
         <translation>снято точек</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="44"/>
+        <location filename="../../app/gui/plots.py" line="42"/>
         <source>sigma, arcsec</source>
         <translation>СКО, угл. с</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="48"/>
+        <location filename="../../app/gui/plots.py" line="46"/>
         <source>direction</source>
         <translation>направление</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="50"/>
+        <location filename="../../app/gui/plots.py" line="48"/>
         <source>roll</source>
         <translation>разворот</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="51"/>
+        <location filename="../../app/gui/plots.py" line="49"/>
         <source>chi-square</source>
         <translation>хи-квадрат</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="58"/>
+        <location filename="../../app/gui/plots.py" line="56"/>
         <source>dof (expected)</source>
         <translation>ст. св. (ожидаемое)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="127"/>
+        <location filename="../../app/gui/plots.py" line="125"/>
         <source>%1 points: sigma %2&quot;/%3&quot;, chi2 %4 / dof %5</source>
         <translation>%1 точек: СКО %2&quot;/%3&quot;, хи-квадрат %4 / ст. св. %5</translation>
     </message>
@@ -826,118 +1173,235 @@
 <context>
     <name>SessionPanel</name>
     <message>
-        <location filename="../../app/gui/panels.py" line="390"/>
+        <location filename="../../app/gui/panels.py" line="482"/>
         <source>Store</source>
         <translation>Хранилище</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="390"/>
+        <location filename="../../app/gui/panels.py" line="482"/>
         <source>Stand</source>
         <translation>Стенд</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="391"/>
+        <location filename="../../app/gui/panels.py" line="483"/>
         <source>Session</source>
         <translation>Сеанс</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="392"/>
+        <location filename="../../app/gui/panels.py" line="484"/>
         <source>Operation</source>
         <translation>Операция</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="392"/>
+        <location filename="../../app/gui/panels.py" line="484"/>
         <source>Status</source>
         <translation>Состояние</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="393"/>
+        <location filename="../../app/gui/panels.py" line="485"/>
         <source>Observations</source>
         <translation>Наблюдения</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="394"/>
+        <location filename="../../app/gui/panels.py" line="486"/>
         <source>Started</source>
         <translation>Начат</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="404"/>
+        <location filename="../../app/gui/panels.py" line="496"/>
         <source>Resume session</source>
         <translation>Продолжить сеанс</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="405"/>
+        <location filename="../../app/gui/panels.py" line="497"/>
         <source>Refresh</source>
         <translation>Обновить</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="409"/>
+        <location filename="../../app/gui/panels.py" line="501"/>
         <source>Interrupted:</source>
         <translation>Прерванные:</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="427"/>
+        <location filename="../../app/gui/panels.py" line="519"/>
         <source>none</source>
         <translation>нет</translation>
     </message>
 </context>
 <context>
+    <name>SettingsForm</name>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="175"/>
+        <source>(this plugin has no settings)</source>
+        <extracomment>seconds a tested device has to answer height of the list of problems shown when a profile cannot be saved</extracomment>
+        <translation>(у этого модуля нет настроек)</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="184"/>
+        <source>(default: %1)</source>
+        <translation>(по умолчанию: %1)</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="196"/>
+        <source>serial port or pyserial URL</source>
+        <translation>последовательный порт или URL pyserial</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="242"/>
+        <source>required</source>
+        <translation>обязательно</translation>
+    </message>
+</context>
+<context>
     <name>StandChooser</name>
     <message>
-        <location filename="../../app/gui/app.py" line="140"/>
+        <location filename="../../app/gui/app.py" line="147"/>
         <source>Open stand profile</source>
         <extracomment>shipped translations (Qt Linguist .ts sources and compiled .qm) the settings key of the last stand profile opened</extracomment>
         <translation>Открыть профиль стенда</translation>
     </message>
     <message>
-        <location filename="../../app/gui/app.py" line="141"/>
+        <location filename="../../app/gui/app.py" line="148"/>
         <source>Stand profiles (*.json);;All files (*)</source>
         <translation>Профили стендов (*.json);;Все файлы (*)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/app.py" line="155"/>
+        <location filename="../../app/gui/app.py" line="162"/>
         <source>New stand profile</source>
         <translation>Новый профиль стенда</translation>
     </message>
     <message>
-        <location filename="../../app/gui/app.py" line="156"/>
+        <location filename="../../app/gui/app.py" line="163"/>
         <source>Stand profiles (*.json)</source>
         <translation>Профили стендов (*.json)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/app.py" line="165"/>
+        <location filename="../../app/gui/app.py" line="174"/>
         <source>Wrote %1. Fill in your devices and ports (the file says how), check it with `staralign stand check`, then open it.</source>
         <translation>Записан %1. Впишите свои приборы и порты (в файле сказано, как), проверьте его командой `staralign stand check`, затем откройте.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="566"/>
+        <location filename="../../app/gui/panels.py" line="641"/>
         <source>StarAlign - choose a stand</source>
         <translation>StarAlign - выбор стенда</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="569"/>
+        <location filename="../../app/gui/panels.py" line="644"/>
         <source>Which stand?</source>
         <translation>Какой стенд?</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="575"/>
+        <location filename="../../app/gui/panels.py" line="650"/>
         <source>StarAlign works on the stand described by a stand profile (its theodolites, instruments, cubes and the plugins that drive them). Open yours, start one from the template, or try the virtual stand.</source>
         <translation>StarAlign работает на стенде, описанном профилем стенда (его теодолиты, приборы, кубы и модули, которые ими управляют). Откройте свой профиль, создайте новый по шаблону или попробуйте виртуальный стенд.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="581"/>
+        <location filename="../../app/gui/panels.py" line="656"/>
         <source>Open stand profile...</source>
         <translation>Открыть профиль стенда...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="582"/>
+        <location filename="../../app/gui/panels.py" line="657"/>
         <source>New from template...</source>
         <translation>Новый по шаблону...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="583"/>
+        <location filename="../../app/gui/panels.py" line="658"/>
         <source>Virtual stand (demo)</source>
         <translation>Виртуальный стенд (демо)</translation>
+    </message>
+</context>
+<context>
+    <name>StandDialog</name>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="711"/>
+        <source>Stand set-up</source>
+        <translation>Настройка стенда</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="725"/>
+        <source>names, separated by commas</source>
+        <translation>имена через запятую</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="728"/>
+        <source>Stand name:</source>
+        <translation>Название стенда:</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="729"/>
+        <source>Site:</source>
+        <translation>Место:</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="730"/>
+        <source>Operators:</source>
+        <translation>Операторы:</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="731"/>
+        <source>Reference theodolite:</source>
+        <translation>Опорный теодолит:</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="732"/>
+        <source>Projection theodolite:</source>
+        <translation>Проецирующий теодолит:</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="746"/>
+        <source>Theodolites</source>
+        <translation>Теодолиты</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="747"/>
+        <source>Trackers</source>
+        <translation>Звёздные датчики</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="748"/>
+        <source>Cubes and frames</source>
+        <translation>Кубы и системы координат</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="763"/>
+        <source>(not saved yet)</source>
+        <translation>(ещё не сохранён)</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="765"/>
+        <source>Save</source>
+        <translation>Сохранить</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="766"/>
+        <source>Save as...</source>
+        <translation>Сохранить как...</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="767"/>
+        <source>Close</source>
+        <translation>Закрыть</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="844"/>
+        <source>(none)</source>
+        <translation>(нет)</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="912"/>
+        <source>The profile is not saved: %1 problem(s):</source>
+        <translation>Профиль не сохранён: проблем: %1:</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="919"/>
+        <source>Save stand profile</source>
+        <translation>Сохранить профиль стенда</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="920"/>
+        <source>Stand profiles (*.json)</source>
+        <translation>Профили стендов (*.json)</translation>
     </message>
 </context>
 <context>
@@ -973,98 +1437,170 @@
     </message>
     <message>
         <location filename="../../app/gui/panels.py" line="238"/>
+        <source>Operation:</source>
+        <translation>Операция:</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="242"/>
+        <source>The operation the next session runs (every operation plugin of the registry)</source>
+        <translation>Операция следующего сеанса (все модули операций из реестра)</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="252"/>
         <source>Connect the devices, then start the scan.</source>
         <translation>Подключите приборы, затем начните скан.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="251"/>
+        <location filename="../../app/gui/panels.py" line="272"/>
+        <source>Device:</source>
+        <translation>Прибор:</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="273"/>
         <source>Point at:</source>
         <translation>Наведение на:</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="252"/>
+        <location filename="../../app/gui/panels.py" line="274"/>
         <source>Face / circle:</source>
         <translation>Грань / круг:</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="253"/>
+        <location filename="../../app/gui/panels.py" line="275"/>
         <source>Repeats:</source>
         <translation>Повторы:</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="260"/>
+        <location filename="../../app/gui/panels.py" line="276"/>
+        <source>Set (DMS):</source>
+        <translation>Установить (г°м′с″):</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="277"/>
+        <source>Live reading:</source>
+        <translation>Текущий отсчёт:</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="284"/>
         <source>Take reading (F5)</source>
         <translation>Снять отсчёт (F5)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="261"/>
+        <location filename="../../app/gui/panels.py" line="285"/>
         <source>Next (F6)</source>
         <translation>Далее (F6)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="269"/>
+        <location filename="../../app/gui/panels.py" line="293"/>
         <source> points</source>
         <translation> точек</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="270"/>
+        <location filename="../../app/gui/panels.py" line="294"/>
         <source>Start scan</source>
         <translation>Начать скан</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="271"/>
+        <location filename="../../app/gui/panels.py" line="295"/>
         <source>Pause</source>
         <translation>Пауза</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="272"/>
+        <location filename="../../app/gui/panels.py" line="296"/>
         <source>Resume</source>
         <translation>Продолжить</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="273"/>
+        <location filename="../../app/gui/panels.py" line="297"/>
         <source>Abort</source>
         <translation>Прервать</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="303"/>
+        <location filename="../../app/gui/panels.py" line="336"/>
+        <source> (failed)</source>
+        <translation> (сбой)</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="338"/>
+        <source> (combines stored sessions)</source>
+        <translation> (объединяет сохранённые сеансы)</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="362"/>
+        <source>%1 takes no readings: it combines stored sessions (staralign on the command line).</source>
+        <translation>%1 не снимает отсчётов: она объединяет сохранённые сеансы (staralign в командной строке).</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="375"/>
         <source>Step %1 of %2</source>
         <translation>Шаг %1 из %2</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="306"/>
+        <location filename="../../app/gui/panels.py" line="378"/>
         <source>Mutual sighting: point theodolite %1 at the telescope of %2 and read both circles.</source>
         <translation>Взаимное визирование: наведите теодолит %1 на трубу теодолита %2 и снимите отсчёты по обоим кругам.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="309"/>
+        <location filename="../../app/gui/panels.py" line="381"/>
         <source>theodolite %1</source>
         <translation>теодолит %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="312"/>
+        <location filename="../../app/gui/panels.py" line="384"/>
         <source>Autocollimation: with theodolite %1, bring the reflected reticle of face %2 of %3 onto the crosshair and read both circles.</source>
         <translation>Автоколлимация: теодолитом %1 совместите отражённое изображение сетки от грани %2 куба %3 с перекрестием и снимите отсчёты по обоим кругам.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="319"/>
+        <location filename="../../app/gui/panels.py" line="391"/>
+        <source>Scan %1: turn the projection theodolite %2 to the setting below; read its circles and the star tracker.</source>
+        <translation>Скан, %1: поверните проецирующий теодолит %2 на установку ниже; снимите отсчёты по его кругам и звёздного датчика.</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="395"/>
+        <source>star tracker %1, field of view (%2, %3)</source>
+        <translation>звёздный датчик %1, поле зрения (%2, %3)</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/panels.py" line="457"/>
+        <source> (circle %1)</source>
+        <translation> (круг %1)</translation>
+    </message>
+    <message>
         <source>Scan point %1: turn the projection theodolite %2 to the node (%3, %4) deg of the cross; read its circles and the star tracker.</source>
-        <translation>Точка скана %1: поверните проекционный теодолит %2 на узел (%3, %4) град креста; снимите отсчёты по кругам и показания звёздного датчика.</translation>
+        <translation type="vanished">Точка скана %1: поверните проекционный теодолит %2 на узел (%3, %4) град креста; снимите отсчёты по кругам и показания звёздного датчика.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="323"/>
         <source>star tracker %1, node (%2, %3)</source>
-        <translation>звёздный датчик %1, узел (%2, %3)</translation>
+        <translation type="vanished">звёздный датчик %1, узел (%2, %3)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="345"/>
+        <location filename="../../app/gui/panels.py" line="421"/>
         <source>%1 of %2 points done</source>
         <translation>снято %1 из %2 точек</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="348"/>
+        <location filename="../../app/gui/panels.py" line="424"/>
         <source>%1 of %2 points done, about %3 s left</source>
         <translation>снято %1 из %2 точек, осталось около %3 с</translation>
+    </message>
+</context>
+<context>
+    <name>_EntryTab</name>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="628"/>
+        <source>Add</source>
+        <translation>Добавить</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="629"/>
+        <source>Remove</source>
+        <translation>Удалить</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/stand_dialog.py" line="649"/>
+        <location filename="../../app/gui/stand_dialog.py" line="677"/>
+        <source>(no id)</source>
+        <translation>(без обозначения)</translation>
     </message>
 </context>
 </TS>
