@@ -356,6 +356,11 @@ class ScanSession:
                 return s.index
         return len(self.steps)
 
+    def forget(self, step: int) -> None:
+        """The stored reading of ``step`` was rejected: the step is to be taken again."""
+        with self._lock:
+            self.done.discard(step)
+
     # -- worker thread
     def open(self) -> None:
         """Take the backend's device session, open the store, create the session record (or
@@ -390,7 +395,7 @@ class ScanSession:
             self.store.claim_session(self.session_id)
             self.backend.reconnect_failed()
             self.backend.connect_all_now()
-        for o in self.store.observations(self.session_id):
+        for o in self.store.observations(self.session_id, include_excluded=False):
             if o.step not in self.done:
                 on_result(self.accept(o.step, o.data))
 

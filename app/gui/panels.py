@@ -15,7 +15,6 @@ from PySide6.QtWidgets import (
     QHBoxLayout,
     QHeaderView,
     QLabel,
-    QLineEdit,
     QPlainTextEdit,
     QPushButton,
     QSpinBox,
@@ -529,9 +528,11 @@ class SessionPanel(QWidget):
 class PromptPanel(QGroupBox):
     """What the operator must do now for a step the stand cannot do alone (a
     ``core.session.Prompt``): point (Confirm / Retake / Abort), or read the circles and type
-    the reading (Hz, V in DMS or decimal degrees, and the circle)."""
+    the reading in the hand-read reading form (:class:`~staralign.app.gui.reading_form.
+    ReadingForm`: Hz, V in DMS or decimal degrees on either face, the repeat statistics,
+    Accept / Retake / Reject with a reason / Abort)."""
 
-    answered = Signal(str, object)      # "ok" | "retake" | "abort", reading dict or None
+    answered = Signal(str, object)      # "ok" | "retake" | "reject" | "abort", value or None
 
     def __init__(self, parent=None):
         super().__init__(self.tr("Operator action"), parent)
@@ -550,33 +551,22 @@ class PromptPanel(QGroupBox):
         self.setting.setWordWrap(True)
         lay.addWidget(self.text)
         lay.addWidget(self.setting)
-        self.form_box = QWidget()
-        form = QFormLayout(self.form_box)
-        form.setContentsMargins(0, 0, 0, 0)
-        self.hz = QLineEdit()
-        self.v = QLineEdit()
-        for e in (self.hz, self.v):
-            e.setPlaceholderText(self.tr("e.g. 123 45 06.7 or 123.75186"))
-        self.circle = QComboBox()
-        self.circle.addItems(["I", "II"])
-        form.addRow(self.tr("Hz:"), self.hz)
-        form.addRow(self.tr("V:"), self.v)
-        form.addRow(self.tr("Circle:"), self.circle)
+        from .reading_form import ReadingForm
+        self.form_box = ReadingForm()
+        self.hz, self.v, self.circle = self.form_box.hz, self.form_box.v, self.form_box.circle
+        self.error = self.form_box.error
         lay.addWidget(self.form_box)
-        self.error = QLabel("")
-        self.error.setWordWrap(True)
-        self.error.setStyleSheet("color: #b00;")
-        lay.addWidget(self.error)
-        row = QHBoxLayout()
+        self.form_box.answered.connect(self._form_answer)
+        self.buttons = QWidget()
+        row = QHBoxLayout(self.buttons)
+        row.setContentsMargins(0, 0, 0, 0)
         self.confirm_btn = QPushButton(self.tr("Confirm"))
         self.retake_btn = QPushButton(self.tr("Retake"))
         self.abort_btn = QPushButton(self.tr("Abort"))
         for b in (self.confirm_btn, self.retake_btn, self.abort_btn):
             row.addWidget(b)
-        lay.addLayout(row)
+        lay.addWidget(self.buttons)
         self.confirm_btn.clicked.connect(self._confirm)
-        self.hz.returnPressed.connect(self._confirm)
-        self.v.returnPressed.connect(self._confirm)
         self.retake_btn.clicked.connect(lambda: self._answer("retake", None))
         self.abort_btn.clicked.connect(lambda: self._answer("abort", None))
         self.hide()
@@ -600,33 +590,35 @@ class PromptPanel(QGroupBox):
                     "%1", format_dms(prompt.tolerance_deg, 1))
             lines.append(text)
         self.setting.setText("\n".join(lines))
-        self.form_box.setVisible(prompt.action == "read")
-        self.hz.clear()
-        self.v.clear()
-        self.circle.setCurrentText(prompt.circle if prompt.circle in ("I", "II") else "I")
-        self.error.setText("")
+        reads = prompt.action == "read"
+        self.form_box.setVisible(reads)
+        self.buttons.setVisible(not reads)
+        if reads:
+            self.form_box.set_prompt(prompt)
+        else:
+            self.form_box.clear()
         self.show()
-        (self.hz if prompt.action == "read" else self.confirm_btn).setFocus()
+        (self.hz if reads else self.confirm_btn).setFocus()
 
     def reading(self) -> dict:
-        """The typed reading, checked as a typed manual reading is (``parse_reading`` of the
-        manual-theodolite plugin; ``ValueError`` naming the field)."""
-        from staralign.core.readings import parse_reading
-        hz, v, _ = parse_reading(self.hz.text(), self.v.text())
-        return {"hz_deg": hz, "v_deg": v, "circle": self.circle.currentText()}
+        """The typed reading on the chosen face, checked as the CLI checks it
+        (``core.readings.parse_reading``; ``ValueError`` naming the field)."""
+        return self.form_box.reading()
 
     def _confirm(self) -> None:
         if self.prompt is None:
             return
         if self.prompt.action == "read":
-            try:
-                value = self.reading()
-            except ValueError as exc:
-                self.error.setText(str(exc))
-                return
-            self._answer("ok", value)
+            self.form_box.accept()
         else:
             self._answer("ok", None)
+
+    def _form_answer(self, kind: str, value) -> None:
+        if kind == "reject":            # the same prompt comes again once it is done
+            if self.prompt is not None:
+                self.answered.emit(kind, value)
+            return
+        self._answer(kind, value)
 
     def _answer(self, kind: str, value) -> None:
         if self.prompt is None:

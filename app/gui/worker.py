@@ -16,6 +16,7 @@ import time
 import traceback
 
 from PySide6.QtCore import QObject, QThread, Signal, Slot
+from staralign.core.session import Prompt
 
 from .backend import ScanSession
 
@@ -32,7 +33,9 @@ class GuiOperator(QObject):
     thread) and wait for :meth:`answer` (called on the GUI thread, never blocks): ``"ok"``
     (with the reading for ``read``: ``{"hz_deg", "v_deg", "circle"}``), ``"retake"``
     (raises ``core.session.Retake``) or ``"abort"`` (raises ``ScanAborted``). An abort of the
-    scan meanwhile ends the wait too."""
+    scan meanwhile ends the wait too. ``"reject"`` (``{"step", "reason"}``, from the reading
+    form) rejects a stored reading here, on the worker thread, and asks the same prompt again
+    with the readings as they are now."""
 
     asked = Signal(object)           # core.session.Prompt
     answered = Signal()
@@ -45,9 +48,17 @@ class GuiOperator(QObject):
         self.control = None          # the running scan's ScanControl
         self._answers: queue.Queue = queue.Queue()
         self.pending = None          # the Prompt waiting for an answer
+        self.session = None          # the running ScanSession (see bind)
         #: held by a live-reading poll of the device while it reads (Backend.poll_lock): the
         #: answer is passed on only when no poll is reading, so the step's reading is alone
         self.poll_lock = None
+
+    def bind(self, session) -> None:
+        """The running :class:`ScanSession` (worker thread, ``None`` when it ends): a ``read``
+        prompt then carries the stored readings of its pointing and the theodolite's sigma
+        (:class:`~staralign.app.gui.reading_form.ReadingPrompt`), and a ``reject`` answer
+        rejects a stored reading in its store."""
+        self.session = session
 
     def point(self, prompt):
         self._ask(prompt)
@@ -55,21 +66,57 @@ class GuiOperator(QObject):
     def read(self, prompt):
         return self._ask(prompt)
 
+    def _reading_prompt(self, prompt, notice: str = ""):
+        """``prompt`` with the readings of its pointing stored so far (worker thread)."""
+        import dataclasses
+
+        from .reading_form import ReadingPrompt, history_of
+        s = self.session
+        if prompt.action != "read" or s is None or s.store is None:
+            return prompt
+        sigma = {t.get("id"): t.get("sigma_arcsec")
+                 for t in (s.plan.setup or {}).get("theodolites", [])}.get(prompt.device)
+        fields = {f.name: getattr(prompt, f.name) for f in dataclasses.fields(Prompt)}
+        return ReadingPrompt(**fields, history=history_of(s.store.observations(s.session_id),
+                                                          prompt),
+                             sigma_arcsec=None if sigma is None else float(sigma),
+                             notice=notice)
+
+    def _reject(self, value: dict) -> str:
+        """Reject a stored reading (worker thread): the row stays, excluded, the reason in the
+        audit log; the runner takes the step again. Returns the message for the form."""
+        from staralign.core.store import StoreError
+        s = self.session
+        step = int(value["step"])
+        if s is None or s.store is None:
+            return self.tr("cannot reject: no session is open")
+        try:
+            s.store.reject_observation(s.session_id, step, value["reason"],
+                                       by=s.backend.operator_name)
+        except (StoreError, ValueError) as exc:
+            return self.tr("not rejected: %1").replace("%1", str(exc))
+        s.forget(step)
+        return self.tr("reading of step %1 rejected (%2); the step will be taken again")\
+            .replace("%1", str(step + 1)).replace("%2", value["reason"])
+
     def _ask(self, prompt):
         from staralign.core.runner import ScanAborted
         from staralign.core.session import Retake
         while not self._answers.empty():       # a stale answer to an earlier prompt
             self._answers.get_nowait()
         self.pending = prompt
-        self.asked.emit(prompt)
+        self.asked.emit(self._reading_prompt(prompt))
         try:
             while True:
                 try:
                     kind, value = self._answers.get(timeout=self.POLL_S)
-                    break
                 except queue.Empty:
                     if self.control is not None and self.control.aborted:
                         raise ScanAborted("scan aborted by the operator") from None
+                    continue
+                if kind != "reject":
+                    break
+                self.asked.emit(self._reading_prompt(prompt, self._reject(value)))
         finally:
             self.pending = None
             if self.poll_lock is not None:
@@ -109,10 +156,15 @@ class _ScanJob(QObject):
         from staralign.core.session import Retake
         errors = _device_errors()
         s = self.session
+        operator = getattr(s.backend, "operator", None)
+        if not isinstance(operator, GuiOperator):
+            operator = None
         try:
             if s.store is None:
                 s.open()
                 self.opened.emit(str(s.db_path), int(s.session_id))
+            if operator is not None:
+                operator.bind(s)
             while True:
                 try:
                     out = s.run(self.control, self._on_result)
@@ -136,6 +188,8 @@ class _ScanJob(QObject):
             self.finished.emit("error", f"{type(exc).__name__}: {exc}\n"
                                + traceback.format_exc(limit=4))
         finally:
+            if operator is not None:
+                operator.bind(None)
             s.close()
 
     def _on_result(self, res) -> None:

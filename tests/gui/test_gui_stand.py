@@ -201,7 +201,8 @@ def test_operator_prompt_retake_abort_and_resume(qtbot, tmp_path, pty_stand, art
 
 def test_read_prompt_form_and_gui_operator(qtbot):
     """A theodolite read by eye: the worker's ``read`` waits for the typed reading; DMS and
-    decimal degrees are accepted, bad input is refused in the form naming the field."""
+    decimal degrees are accepted, bad input is refused in the form naming the field, and so is
+    a V of the other face than the one chosen (as the CLI refuses it)."""
     from staralign.app.gui.panels import PromptPanel
     from staralign.app.gui.worker import GuiOperator
     from staralign.core.rotations import parse_dms
@@ -224,8 +225,11 @@ def test_read_prompt_form_and_gui_operator(qtbot):
     assert panel.isVisible() and panel.error.text().startswith("V:") and th.is_alive()
     panel.v.setText("91.25")
     panel.confirm_btn.click()
+    assert panel.isVisible() and "circle-I reading, but circle II" in panel.error.text()
+    panel.v.setText("268.75")
+    panel.confirm_btn.click()
     th.join(3)
-    assert got == [{"hz_deg": parse_dms("123 45 06.7"), "v_deg": 91.25, "circle": "II"}]
+    assert got == [{"hz_deg": parse_dms("123 45 06.7"), "v_deg": 268.75, "circle": "II"}]
     assert not panel.isVisible()
 
 
