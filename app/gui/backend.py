@@ -60,7 +60,8 @@ class Step:
     circle: str = "I"
     repeats: int = 1
     point: int | None = None   # scan point number (star)
-    node: tuple[float, float] | None = None   # cross node (dx, dy) in degrees
+    node: tuple[float, float] | None = None   # scan node's (x, y) in the field of view, deg
+    #                                           (core.scanplan.ScanNode.fov_deg)
     setting: tuple[float, float] | None = None   # (Hz, V) to dial on ``circle``, degrees
     tolerance_deg: float | None = None           # how close the setting must be dialled
     node_label: str = ""       # the scan node as every display names it (ScanNode.label)
@@ -242,7 +243,7 @@ class _FrameGraphImpl:
 # --------------------------------------------------------------------------- the session
 
 
-def _gui_step(ps, nodes: list[tuple[float, float]]) -> Step:
+def _gui_step(ps) -> Step:
     """A ``core.runner.PlannedStep`` (payload: ``core.procedures.Step``) as the GUI shows it."""
     sp, pl = ps.spec, ps.payload
     repeats = int(getattr(pl, "repeats", 1) or 1)
@@ -256,7 +257,8 @@ def _gui_step(ps, nodes: list[tuple[float, float]]) -> Step:
     k = int(sp["point"])
     return Step(ps.index, "star", sp["theodolite"], sp["instrument"],
                 circle=sp.get("circle", "I"), repeats=repeats, point=k,
-                node=tuple(float(x) for x in nodes[k]) if k < len(nodes) else (0.0, 0.0),
+                node=tuple(float(x) for x in getattr(getattr(pl, "node", None), "fov_deg",
+                                                     (0.0, 0.0))),
                 setting=ps.setting, tolerance_deg=ps.tolerance_deg,
                 node_label=pl.node.label() if getattr(pl, "node", None) is not None else "")
 
@@ -288,7 +290,6 @@ class ScanSession:
 
     def __init__(self, backend: Backend, n_points: int, delay_s: float = 0.0,
                  resume: int | None = None):
-        from staralign.core import scanplan
         self.backend = backend
         self.delay_s = float(delay_s)
         if resume is not None:
@@ -299,9 +300,8 @@ class ScanSession:
         self.n_points = int(self.params.get("points")
                             or self.params.get("settings", {}).get("points") or n_points)
         self.plan_sim = self.plan.plan_sim
-        nodes = scanplan.cross_offsets(self.n_points, self.plan.step_deg)
         self.planned = list(self.plan.procedure.steps([]))
-        self.steps = [_gui_step(ps, nodes) for ps in self.planned]
+        self.steps = [_gui_step(ps) for ps in self.planned]
         fr = self.plan.frames
         self.reference, self.projection = fr["reference"], fr["projection"]
         self.instrument, self.internal, self.cube = fr["instrument"], fr["internal"], fr["cube"]
@@ -333,9 +333,9 @@ class ScanSession:
     def planned_fov(self, est=None) -> list[tuple[float, float]]:
         """Field-of-view angles (deg) where the planned nodes fall through the estimate
         ``est`` (the projection theodolite's setting of each node, ``-M[int <- T] s_T``);
-        empty without an estimate (nothing is known yet of how the instrument sits)."""
+        without an estimate, where the plan puts them (each node's ``fov_deg``)."""
         if est is None:
-            return []
+            return [s.node for s in self.steps if s.kind == "star" and s.node is not None]
         try:
             m = np.asarray(est.transition(self.projection, self.internal).matrix)
         except Exception:
@@ -709,7 +709,6 @@ class Backend:
             except PluginLoadError:
                 pass
         return self
-
 
     @property
     def profile(self):
@@ -1118,7 +1117,6 @@ class Backend:
         pts = {"points": int(n_points)} if man is not None and man.setting("points") else {}
         op, settings = self._stand_operation(**pts)
         params = {"kind": scan.STAND_PARAMS_KIND, "op": self.operation, "settings": settings,
-
                   "operation_version": getattr(getattr(op, "manifest", None), "version", ""),
                   "profile": stand.to_dict(self.profile), "profile_file": self.profile_path,
                   "timeout_s": self.timeout_s, "delay": float(delay_s)}
