@@ -1,13 +1,21 @@
-"""The virtual stand in process: a complete Stage I op 2a session on the simulator.
+"""The virtual stand in process: a complete Stage I session (op 1, 2a or 2b) on the simulator.
 
-Mutual sightings, autocollimations on the instrument and bracket cubes, the crosshair scan.
+Op 2a (the default, :func:`simulated_params`): mutual sightings, autocollimations on the
+instrument cube, the crosshair scan, planned by :class:`staralign.core.procedures.Op2a`. Ops 1
+and 2b (``op="stage1-op1"`` / ``"stage1-op2b"``) are planned by their operation plugins from the
+registry, with the settings of the shipped virtual profile's ``operations`` section, on the
+matching set-up of the stand (:func:`staralign.sim.simulator.stage1_setup_layout`: op 1 the
+bracket cube and the mounting frame's mirrors, op 2b the instrument in the bracket); every
+set-up of one seed has the same truth (:func:`~staralign.sim.simulator.stage1_setup_stand`),
+so the three sessions combine into ops 3/4.
 The readings go through objects implementing the device Protocols of
 :mod:`staralign.core.devices` (Theodolite, StarTracker) backed directly by the simulator
 (:mod:`staralign.sim.simulator`); the projection theodolite and the star tracker can instead
 sit behind the simulated GeoCOM and STL/1 servers, read by the real drivers. The noise of
-step k is drawn from ``default_rng([seed, 1, k])``, so a resumed session reproduces exactly
-the observations an uninterrupted run would have taken, and the stand itself is rebuilt from
-the stored seed.
+step k is drawn from ``default_rng([seed, 1, k])`` (ops 1 and 2b: ``[seed, 1, k, n]``, ``n``
+the set-up's number, so that each set-up has noise of its own), so a resumed session
+reproduces exactly the observations an uninterrupted run would have taken, and the stand
+itself is rebuilt from the stored seed.
 """
 from __future__ import annotations
 
@@ -22,8 +30,16 @@ from staralign.core.runner import PlannedStep
 from staralign.core.session import Equipment, observation, star_vector
 from staralign.core.store import StoredObservation, StoreError
 
-SIM_OPERATION = "stage1.op2a"
+#: the operation plugin a simulated session runs unless another is asked for
+SIM_OPERATION = "stage1-op2a"
+#: ``params["kind"]`` of a simulated op 2a session (planned by ``procedures.Op2a``)
 SIM_PARAMS_KIND = "simulated-stage1-op2a"
+#: ``params["kind"]`` of a simulated session planned by an operation plugin (ops 1, 2b)
+SIM_PLUGIN_PARAMS_KIND = "simulated-stage1"
+#: every ``params["kind"]`` of a simulated session
+SIM_KINDS = (SIM_PARAMS_KIND, SIM_PLUGIN_PARAMS_KIND)
+#: operation plugin id -> the set-up of the virtual stand it runs on
+SIM_SETUPS = {"stage1-op1": "op1", "stage1-op2a": "op2a", "stage1-op2b": "op2b"}
 #: verification due date of the virtual devices whose profile entry names none
 VIRTUAL_VERIFICATION_DUE = "2027-06-30"
 
@@ -221,6 +237,22 @@ def virtual_profile():
     return stand.load_virtual()
 
 
+def seeded_profile(seed: int):
+    """The shipped virtual profile with the calibrated face normals of the stand of ``seed``
+    (every frame of every set-up, as its sessions record them): the stand that ops 3/4
+    combine simulated sessions of ``seed`` on."""
+    from staralign.core import stand as stand_format
+    from staralign.sim import simulator as sim
+
+    _, truth = sim.stage1_setup_stand(int(seed), "op2b")
+    doc = stand_format.to_dict(virtual_profile())
+    for f in doc.get("frames", []):
+        faces = truth.faces.get(f.get("id"))
+        if faces:
+            f["faces"] = {k: [float(x) for x in n] for k, n in faces.items()}
+    return stand_format.from_dict(doc, f"virtual stand of seed {int(seed)}")
+
+
 def _check_profile(profile, layout) -> None:
     """Refuse a profile that does not describe the simulator's stand (ids and projection)."""
     problems = []
@@ -230,7 +262,7 @@ def _check_profile(profile, layout) -> None:
         problems.append(f"theodolites {got}, the virtual stand has {want}")
     want = sorted(i.id for i in layout.instruments)
     got = sorted(i.id for i in profile.instruments)
-    if got != want:
+    if want and got != want:  # a set-up without the instrument (op 1) leaves it in its box
         problems.append(f"instruments {got}, the virtual stand has {want}")
     proj = layout.projection_id
     if profile.projection != proj:
@@ -244,20 +276,22 @@ def _check_profile(profile, layout) -> None:
 @dataclass
 class VirtualStandSession:
     """The virtual stand in process (a :class:`staralign.core.session.StandSession`):
-    everything needed to run (or resume) a simulated Stage I op 2a session.
+    everything needed to run (or resume) a simulated Stage I op 1, 2a or 2b session.
 
     ``profile`` is the shipped virtual stand profile (ids, roles, plugins, serials of the
     devices); the stand itself (layout, truth) is the simulator's, rebuilt from the seed of
-    ``params`` (:func:`simulated_params`).
+    ``params`` (:func:`simulated_params`). ``params`` holds the operation's ``settings``
+    once built (what ``resume`` and ops 3/4 re-create the operation plugin with).
+    ``tracker`` is ``None`` in a set-up without the instrument (op 1).
     """
 
     params: dict
     layout: Any
     truth: Any
     stand: Any
-    procedure: TaskProcedure
+    procedure: Any  #: ``procedures.Op2a``, a ``TaskProcedure`` or an operation plugin
     theodolites: dict
-    tracker: StandStarTracker
+    tracker: StandStarTracker | None
     setup: dict
     device_note: str
     profile: Any = None
@@ -268,34 +302,72 @@ class VirtualStandSession:
     _proj: str | None = None
 
     @classmethod
-    def build(cls, params: dict, *, serial: bool = True,
-              profile: Any = None) -> VirtualStandSession:
+    def build(cls, params: dict, *, serial: bool = True, profile: Any = None,
+              registry: Any = None) -> VirtualStandSession:
         """The session of ``params``; ``serial``: the projection theodolite and the star
-        tracker behind the simulated GeoCOM and STL/1 servers, read by the real drivers.
-        ``profile`` (default: :func:`virtual_profile`) must describe the virtual stand."""
+        tracker behind the simulated GeoCOM and STL/1 servers, read by the real drivers
+        (a set-up without the tracker has no served devices). ``profile`` (default:
+        :func:`virtual_profile`) must describe the virtual stand; ``registry`` (default: the
+        installed plugins) gives the operation plugins. A plugin that cannot be created with
+        the settings is a ``ValueError`` naming it."""
         from staralign.sim import simulator as sim
 
         profile = virtual_profile() if profile is None else profile
         seed = int(params["seed"])
-        layout = sim.stage1_layout(int(params["points"]))
-        _check_profile(profile, layout)
-        layout, truth = sim.stage1_stand(seed, layout)
+        setup_name = params.get("setup")
+        if setup_name is None:  # op 2a: the Stage I stand of stage1_layout
+            layout = sim.stage1_layout(int(params["points"]))
+            _check_profile(profile, layout)
+            layout, truth = sim.stage1_stand(seed, layout)
+        else:
+            layout = sim.stage1_setup_layout(setup_name, int(params["points"]))
+            _check_profile(profile, layout)
+            layout, truth = sim.stage1_setup_stand(seed, setup_name, layout)
         stand = sim.VirtualStand(layout, truth)
         theos = {t.id: StandTheodolite(stand, t.id, profile.theodolite(t.id).serial)
                  for t in layout.theodolites}
-        (ins,) = layout.instruments
-        tracker = StandStarTracker(stand, ins.id, profile.instrument(ins.id).serial)
+        tracker = None
+        if layout.instruments:
+            (ins,) = layout.instruments
+            tracker = StandStarTracker(stand, ins.id, profile.instrument(ins.id).serial)
         skeleton = sim._session_skeleton(layout, truth)
         setup = skeleton.to_dict()
         setup.pop("observations", None)
         setup["truth"] = {**truth.to_dict(), "seed": seed}
-        note = ("devices: virtual theodolites and star tracker implementing the "
-                "staralign.core.devices Protocols, driving staralign.sim.simulator directly")
-        self = cls(params, layout, truth, stand, _procedure(params, layout, truth, stand),
+        note = ("devices: virtual theodolites"
+                + (" and star tracker" if tracker is not None else "")
+                + " implementing the staralign.core.devices Protocols, driving "
+                "staralign.sim.simulator directly")
+        if params.get("op") is not None and params.get("settings") is None:
+            params = {**params, "settings": operation_settings(
+                str(params["op"]), profile, layout, stand, int(params["points"]), registry)}
+        self = cls(params, layout, truth, stand,
+                   _procedure(params, layout, truth, stand, registry),
                    theos, tracker, setup, note, profile)
-        if serial:
+        if serial and tracker is not None:
             self._attach_serial_devices()
         return self
+
+    @property
+    def operation(self) -> str:
+        """The operation plugin id of this session (``stage1-op1``, ``stage1-op2a``...)."""
+        return str(self.params.get("op") or SIM_OPERATION)
+
+    @property
+    def stand_name(self) -> str:
+        """The stand every set-up of the virtual stand is recorded on (the profile's name)."""
+        return str(self.profile.name)
+
+    def noise_key(self, index: int) -> list[int]:
+        """The seed of step ``index``'s noise: ``[seed, 1, index]`` on the op 2a stand, with
+        the set-up's number appended on the other set-ups (each has noise of its own)."""
+        from staralign.sim.simulator import STAGE1_SETUPS
+
+        key = [int(self.params["seed"]), 1, int(index)]
+        setup = self.params.get("setup")
+        if setup is not None and setup != "op2a":
+            key.append(STAGE1_SETUPS.index(setup) + 1)
+        return key
 
     def _attach_serial_devices(self) -> None:
         """Put the projection theodolite and the star tracker behind the simulated GeoCOM and
@@ -322,7 +394,8 @@ class VirtualStandSession:
     def connect(self) -> None:
         for t in self.theodolites.values():
             t.connect(1.0)
-        self.tracker.connect(1.0)
+        if self.tracker is not None:
+            self.tracker.connect(1.0)
         if self._servers is not None:
             self._serial_theodolite.connect(5.0)
             self._serial_tracker.connect(5.0)
@@ -330,7 +403,8 @@ class VirtualStandSession:
     def close(self) -> None:
         for t in self.theodolites.values():
             t.close()
-        self.tracker.close()
+        if self.tracker is not None:
+            self.tracker.close()
         if self._servers is not None:
             self._serial_theodolite.close()
             self._serial_tracker.close()
@@ -344,7 +418,7 @@ class VirtualStandSession:
         dev_id = self.profile.device(key).id
         if self._servers is not None and dev_id == self._proj:
             return self._serial_theodolite
-        if dev_id == self.tracker.iid:
+        if self.tracker is not None and dev_id == self.tracker.iid:
             return self._serial_tracker if self._servers is not None else self.tracker
         try:
             return self.theodolites[dev_id]
@@ -381,7 +455,9 @@ class VirtualStandSession:
             else:
                 ident = t.identity()
                 out.append(entry(tid, "theodolite", ident.model, t.serial, ident))
-        if self._servers is not None:
+        if self.tracker is None:
+            pass  # the set-up has no instrument
+        elif self._servers is not None:
             out.append(entry(self.tracker.iid, "star_tracker", "SIM-ST (STL/1)", "ST-0001"))
         else:
             ident = self.tracker.identity()
@@ -392,12 +468,12 @@ class VirtualStandSession:
     def measure(self, step: PlannedStep) -> dict:
         """Aim the devices as the step says, read them, return the observation.
 
-        The noise of step ``k`` comes from ``default_rng([seed, 1, k])`` whichever path the
+        The noise of step ``k`` comes from ``default_rng(noise_key(k))`` whichever path the
         readings take, so the serial and the direct path give the same observations.
         """
         from staralign.core.devices import PositionTo, ReadAngles, ReadStars
 
-        rng = np.random.default_rng([int(self.params["seed"]), 1, step.index])
+        rng = np.random.default_rng(self.noise_key(step.index))
         spec = step.spec
         st = self.stand
         tid = spec["theodolite"]
@@ -408,6 +484,9 @@ class VirtualStandSession:
         elif step.type == "autocollimation":
             s_theo = st.autocollimation_los(tid, spec["frame"], spec["face"])
         elif step.type == "star":
+            if self.tracker is None:
+                raise ValueError(f"step {step.index}: a star step on a set-up without the "
+                                 "instrument")
             if step.setting is None:
                 raise ValueError(f"step {step.index}: a star step without a setting to dial")
             hz_set, v_set = step.setting
@@ -442,23 +521,95 @@ class VirtualStandSession:
 
 
 def simulated_params(*, seed: int, points: int, delay: float,
-                     procedure: str | None = None) -> dict:
+                     procedure: str | None = None, op: str | None = None) -> dict:
     """Parameters stored with a simulated session; enough to rebuild it exactly on resume.
 
-    ``procedure``: ``"procedures.Op2a"`` (Table 2 op 2a of :mod:`staralign.core.procedures`,
-    the default) or ``"simulator.tasks"`` (the simulator's own
-    Stage I task list: also the bracket cube and all three mutual sightings).
+    ``op``: the operation plugin (:data:`SIM_SETUPS`; default ``stage1-op2a``). Op 2a is
+    planned by ``procedure``: ``"procedures.Op2a"`` (Table 2 op 2a of
+    :mod:`staralign.core.procedures`, the plan of the ``stage1-op2a`` plugin; the default) or
+    ``"simulator.tasks"`` (the simulator's own Stage I task list: also the bracket cube and
+    all three mutual sightings). Ops 1 and 2b are planned by their plugins, on their set-ups.
     """
+    op = SIM_OPERATION if op is None else str(op)
+    if op not in SIM_SETUPS:
+        raise ValueError(f"the virtual stand runs {', '.join(SIM_SETUPS)}, not {op!r}")
+    if op != SIM_OPERATION:
+        if procedure is not None:
+            raise ValueError(f"{op} is planned by its operation plugin, not by {procedure!r}")
+        return {"kind": SIM_PLUGIN_PARAMS_KIND, "simulated": True, "op": op,
+                "setup": SIM_SETUPS[op], "seed": int(seed), "points": int(points),
+                "delay": float(delay)}
     if procedure is None:
         procedure = "procedures.Op2a"
     if procedure not in ("procedures.Op2a", "simulator.tasks"):
         raise ValueError(f"unknown procedure {procedure!r}")
-    return {"kind": SIM_PARAMS_KIND, "simulated": True, "seed": int(seed),
-            "points": int(points), "delay": float(delay), "procedure": procedure}
+    out = {"kind": SIM_PARAMS_KIND, "simulated": True, "seed": int(seed),
+           "points": int(points), "delay": float(delay), "procedure": procedure}
+    if procedure == "procedures.Op2a":
+        out["op"] = op
+    return out
 
 
-def _procedure(params: dict, layout, truth, stand):
+def operation_settings(op_id: str, profile, layout, stand, points: int,
+                       registry: Any = None) -> dict:
+    """The settings operation plugin ``op_id`` runs with on the virtual stand: the profile's
+    (:meth:`staralign.core.stand.StandProfile.operation_settings`: its ``operations``
+    section over what follows from the stand), the scan's ``points`` and step, and the
+    projection theodolite's boresight setting as found on the stand (the star on the
+    tracker's boresight), when the plugin takes them."""
+    from staralign.core.stand import StandFormatError
+
+    reg = _registry(registry)
+    try:
+        man = reg.get(op_id).manifest
+    except KeyError:
+        raise ValueError(f"no operation plugin {op_id!r} is installed") from None
+    if man is None:
+        raise ValueError(f"operation plugin {op_id!r} has no manifest")
+    try:
+        out = profile.operation_settings(op_id, man)
+    except StandFormatError as exc:
+        raise ValueError("; ".join(exc.problems)) from None
+    scan = next((t for t in layout.tasks if type(t).__name__ == "Scan"), None)
+    if scan is not None:
+        if man.setting("points") is not None:
+            out["points"] = int(points)
+        if man.setting("step_deg") is not None:
+            out["step_deg"] = float(scan.step_deg)
+        if man.setting("boresight_hz_deg") is not None:
+            hz, v = stand.boresight_reading(scan.theodolite, scan.instrument)
+            out["boresight_hz_deg"], out["boresight_v_deg"] = float(hz), float(v)
+    return out
+
+
+def _registry(registry: Any = None):
+    if registry is not None:
+        return registry
+    from staralign.core.pluginapi import default_registry
+
+    return default_registry()
+
+
+def _plugin_operation(params: dict, registry: Any = None):
+    """The operation plugin of a simulated session, created through the registry with the
+    session's stored settings."""
+    from staralign.core.pluginapi import PluginLoadError, SettingsError
+
+    op_id = str(params["op"])
+    try:
+        return _registry(registry).create(op_id, dict(params.get("settings") or {}))
+    except KeyError:
+        raise ValueError(f"no operation plugin {op_id!r} is installed") from None
+    except SettingsError as exc:
+        raise ValueError(f"operation {op_id!r}: {exc}") from None
+    except PluginLoadError as exc:
+        raise ValueError(exc.error.one_line()) from None
+
+
+def _procedure(params: dict, layout, truth, stand, registry: Any = None):
     """The session's step generator, as recorded in its parameters."""
+    if params.get("kind") == SIM_PLUGIN_PARAMS_KIND:
+        return _plugin_operation(params, registry)
     name = params.get("procedure", "simulator.tasks")
     if name == "simulator.tasks":
         return TaskProcedure(layout, stand)

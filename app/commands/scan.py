@@ -12,7 +12,10 @@
   (``params["sources"]``: the session ids, also in each result's provenance), the op 3 / op 4
   test in its solution's summary. Resuming such a session runs it again (no second solution
   when the stored one is already from the same observations).
-* ``scan --simulated``: Stage I op 2a on the in-process virtual stand (seeded).
+* ``scan --simulated [--op stage1-op1|stage1-op2a|stage1-op2b]``: a Stage I operation (default
+  op 2a) on the matching set-up of the in-process virtual stand (seeded; one truth for every
+  set-up of a seed); ``scan --simulated --op stage1-op34 --from IDS`` combines simulated
+  op 1, 2a and 2b sessions of one seed as ``--stand ... --from`` does.
 
 Every observation is stored in its own durable transaction before it is acknowledged (with
 ``--json-lines``: one JSON line per observation, flushed, printed only after the commit). A
@@ -319,7 +322,8 @@ def stand_params(op_id: str, op, settings: dict, profile, profile_file, *, timeo
 
     return {"kind": STAND_PARAMS_KIND, "op": op_id, "settings": settings,
             "operation_version": getattr(getattr(op, "manifest", None), "version", ""),
-            "profile": stand.to_dict(profile), "profile_file": str(profile_file),
+            "profile": stand.to_dict(profile),
+            "profile_file": "" if profile_file is None else str(profile_file),
             "timeout_s": timeout_s, "delay": delay_s}
 
 
@@ -459,9 +463,10 @@ def _print_combination(sid: int, op_id: str, sources, summary: dict, rids: list[
         print(f"staralign: warning: {w}", file=sys.stderr)
 
 
-def _combine_stand(args) -> int:
+def _combine_stand(args, profile=None) -> int:
     """``scan --stand FILE --op OP --from IDS``: an operation that takes no readings run on
-    stored sessions, its result stored as a session of its own."""
+    stored sessions, its result stored as a session of its own (``profile``: the stand's, when
+    it is not read from ``--stand``)."""
     import getpass
 
     from staralign.core import session_solve as ss
@@ -469,7 +474,7 @@ def _combine_stand(args) -> int:
     if args.points is not None or args.seed is not None:
         return error(f"--points and --seed are for operations that take readings; "
                      f"{args.op} combines the sessions given with --from")
-    profile = load_profile(args.stand)
+    profile = load_profile(args.stand) if profile is None else profile
     if profile is None:
         return 2
     reg = registry()
@@ -664,44 +669,100 @@ def _resume_stand(args, store, sess) -> int:
 
 # --------------------------------------------------------------------------- simulated
 
-def _scan_simulated(args) -> int:
-    import getpass
-
+def _simulated_finisher(sim):
+    """The runner's ``on_finished`` of a simulated session: op 2a as ever (the joint
+    adjustment); an operation plugin's session as on a stand (:func:`stand_finisher`)."""
     from staralign.core.session_solve import solve_and_store
     from staralign.sim import virtual as vs
 
-    if args.op not in (None, "stage1-op2a"):
-        return error(f"--simulated runs stage1-op2a on the in-process virtual stand; for "
-                     f"{args.op} use --stand FILE (e.g. the profile `staralign simulate stand "
-                     f"--pty --stand-out FILE` writes)")
+    if sim.params.get("kind") == vs.SIM_PLUGIN_PARAMS_KIND:
+        return stand_finisher(sim.procedure, sim.operation, sim.setup)
+    return solve_and_store
+
+
+def _scan_simulated(args) -> int:
+    import getpass
+
+    from staralign.sim import virtual as vs
+
+    if args.sources is not None:
+        return _combine_simulated(args)
+    op_id = args.op or vs.SIM_OPERATION
+    if op_id not in vs.SIM_SETUPS:
+        return error(f"--simulated runs {', '.join(vs.SIM_SETUPS)} on the in-process virtual "
+                     f"stand (and stage1-op34 with --from IDS); for {op_id} use --stand FILE "
+                     f"(e.g. the profile `staralign simulate stand --pty --stand-out FILE` "
+                     f"writes)")
+    if op_id == "stage1-op1" and args.points is not None:
+        return error("operation 'stage1-op1' has no scan points (--points)")
     points = 14 if args.points is None else args.points
     store = open_db_or_report(args, create=True)
     if store is None:
         return 2
     try:
-        params = vs.simulated_params(seed=args.seed or 0, points=points, delay=args.delay)
-        sim = vs.VirtualStandSession.build(params)
+        params = vs.simulated_params(seed=args.seed or 0, points=points, delay=args.delay,
+                                     op=op_id)
+        try:
+            sim = vs.VirtualStandSession.build(params)
+        except ValueError as exc:
+            return error(str(exc))
         sid = record_session(
             store, sim.equipment(), operator=args.operator or _user(getpass),
-            stand=sim.layout.meta["stand"], operation=vs.SIM_OPERATION, setup=sim.setup,
-            params=params, planned_steps=sim.procedure.total)
+            stand=sim.stand_name, operation=op_id, setup=sim.setup,
+            params=sim.params, planned_steps=sim.procedure.total)
         if args.json_lines:
             print(json.dumps({"session": sid, "planned": sim.procedure.total,
-                              "note": sim.device_note}), flush=True)
+                              "operation": op_id, "note": sim.device_note}), flush=True)
         else:
-            print(f"session {sid}: {sim.procedure.total} steps planned; {sim.device_note}",
-                  flush=True)
+            print(f"session {sid}: {op_id}, {sim.procedure.total} steps planned; "
+                  f"{sim.device_note}", flush=True)
         return _run_session(store, sid, sim, sim.procedure, delay=args.delay,
-                            json_lines=args.json_lines, on_finished=solve_and_store, args=args)
+                            json_lines=args.json_lines, on_finished=_simulated_finisher(sim),
+                            args=args)
     finally:
         store.close()
+
+
+def _combine_simulated(args) -> int:
+    """``scan --simulated --op stage1-op34 --from IDS``: the combination of simulated
+    sessions, on the virtual stand of their seed (its profile with the calibrated faces the
+    sessions were recorded with), as ``--stand FILE --from`` combines a stand's sessions."""
+    from staralign.core import store as st
+    from staralign.sim import virtual as vs
+
+    store = open_db_or_report(args, create=False)
+    if store is None:
+        return 2
+    problems, seeds = [], {}
+    try:
+        for sid in dict.fromkeys(args.sources):
+            try:
+                params = store.get_session(sid).params or {}
+            except st.StoreError as exc:
+                problems.append(str(exc))
+                continue
+            if params.get("kind") not in vs.SIM_KINDS:
+                problems.append(f"session {sid} was not recorded on the in-process virtual "
+                                "stand (scan --simulated); combine a stand's sessions with "
+                                "--stand FILE")
+            else:
+                seeds.setdefault(int(params["seed"]), []).append(sid)
+    finally:
+        store.close()
+    if len(seeds) > 1:
+        problems.append("the sessions are of different virtual stands: " + "; ".join(
+            f"seed {k}: sessions {', '.join(map(str, v))}" for k, v in sorted(seeds.items())))
+    if problems or not seeds:
+        for p in problems:
+            print(f"staralign: error: --from: {p}", file=sys.stderr)
+        return error(f"{args.op}: the sessions given with --from cannot be combined on the "
+                     "virtual stand; nothing was stored")
+    return _combine_stand(args, profile=vs.seeded_profile(next(iter(seeds))))
 
 
 def _scan(args) -> int:
     if args.stand and args.simulated:
         return error("--stand and --simulated exclude each other")
-    if args.simulated and args.sources is not None:
-        return error("--from combines sessions recorded on a stand: use it with --stand FILE")
     if args.stand:
         return _scan_stand(args)
     if not args.simulated:
@@ -714,7 +775,6 @@ def _scan(args) -> int:
 def resume(args) -> int:
     """``staralign resume SESSION``: continue from the first step not yet stored."""
     from staralign.core import store as st
-    from staralign.core.session_solve import solve_and_store
     from staralign.sim import virtual as vs
 
     store = open_db_or_report(args, create=False)
@@ -732,7 +792,7 @@ def resume(args) -> int:
             return _resume_combination(args, store, sess)
         if params.get("kind") == STAND_PARAMS_KIND:
             return _resume_stand(args, store, sess)
-        if params.get("kind") != vs.SIM_PARAMS_KIND:
+        if params.get("kind") not in vs.SIM_KINDS:
             return error(f"session {sess.id} was not recorded by `staralign scan` (--stand or "
                          "--simulated); resume it from the GUI with its devices connected")
         if getattr(args, "stand", None):
@@ -742,7 +802,11 @@ def resume(args) -> int:
             store.claim_session(sess.id)
         except st.StoreError as exc:
             return error(str(exc))
-        sim = vs.VirtualStandSession.build(params)
+        try:
+            sim = vs.VirtualStandSession.build(params)
+        except ValueError as exc:
+            store.set_status(sess.id, "interrupted", why=str(exc))
+            return error(f"session {sess.id}: {exc}; left interrupted")
         delay = params.get("delay", 0.0) if args.delay is None else args.delay
         if args.json_lines:
             print(json.dumps({"session": sess.id, "planned": sim.procedure.total,
@@ -751,7 +815,8 @@ def resume(args) -> int:
             print(f"session {sess.id}: resuming, {sess.n_observations}/{sim.procedure.total} "
                   "already stored", flush=True)
         return _run_session(store, sess.id, sim, sim.procedure, delay=delay,
-                            json_lines=args.json_lines, on_finished=solve_and_store, args=args)
+                            json_lines=args.json_lines, on_finished=_simulated_finisher(sim),
+                            args=args)
     finally:
         store.close()
 
@@ -785,7 +850,8 @@ def register(sub) -> None:
                        "(--stand FILE --op OP) or on the virtual stand (--simulated)",
                        description="Run the steps of one operation plugin on the stand of "
                        "a stand profile (motorised steps done, the operator asked for the "
-                       "rest), or Stage I op 2a on the in-process virtual stand, storing each "
+                       "rest), or Stage I op 1, 2a or 2b on the in-process virtual stand "
+                       "(--simulated), storing each "
                        "observation durably before acknowledging it. Continue an interrupted "
                        "session with `staralign resume SESSION`. Operations that take no "
                        "readings combine stored sessions: `scan --stand FILE --op stage1-op34 "
@@ -801,7 +867,9 @@ def register(sub) -> None:
                    "stage1-op2b on this stand, e.g. --from 1,2,3); its result is stored as a "
                    "session of its own")
     p.add_argument("--simulated", action="store_true",
-                   help="use the in-process virtual stand and simulated devices (op 2a)")
+                   help="use the in-process virtual stand and simulated devices: --op "
+                   "stage1-op1, stage1-op2a (the default) or stage1-op2b on the matching "
+                   "set-up of the stand of --seed; stage1-op34 with --from")
     add_db_argument(p)
     p.add_argument("--points", type=_argtypes.scan_points, default=None, metavar="N",
                    help="crosshair scan nodes, 1 degree apart, 5 to 30 (simulated: default "
