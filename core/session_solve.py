@@ -25,6 +25,8 @@ def operation_label(kinds: dict[str, str], instruments: dict[str, str], src: str
     """Table 2 operation a transition belongs to (``kinds``: frame id -> kind; ``instruments``:
     internal frame id -> instrument id)."""
     ks, kd = kinds.get(src), kinds.get(dst)
+    if "body" in kinds.values():  # a Stage II session: the spacecraft's cubes
+        return "stage2"
     if ks == "internal" and kd == "cube":
         inst = instruments.get(src, "")
         return "stage1.op2a" if dst.startswith(inst + ".") else "stage1.op2b"

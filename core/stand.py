@@ -237,6 +237,8 @@ class StandProfile:
             meta["site"] = self.site
         if self.operators:
             meta["operators"] = list(self.operators)
+        if isinstance(self.extra.get("body"), dict):  # M[body <- spacecraft cube] (Stage II)
+            meta["body"] = json.loads(json.dumps(self.extra["body"]))
         theos = []
         for t in self.theodolites:
             d: dict[str, Any] = {"id": t.id, "sigma_arcsec": t.sigma_arcsec,

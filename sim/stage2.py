@@ -394,3 +394,61 @@ def simulate_variant2(sc: SpacecraftTruth, seed: int = 0, *, sigma_arcsec: float
 def truth_chain(sc: SpacecraftTruth, instrument: str) -> np.ndarray:
     """True ``M[body <- int]``."""
     return sc.transition(f"{instrument}.internal", BODY)
+
+
+# --------------------------------------------------------------------------- served set-ups
+
+#: the Stage II arrangements the virtual stand on ports serves (``simulate stand --setup``)
+STAGE2_SETUPS = ("stage2-v1", "stage2-v2")
+
+
+def stand_spacecraft(seed: int = 0) -> SpacecraftTruth:
+    """The spacecraft of ``seed`` whose instrument ``st1`` is the one of the Stage I set-ups
+    of the same seed (:func:`staralign.sim.simulator.stage1_setup_stand`): its
+    ``M[st1.cube <- st1.internal]``, ``M[st1.mount <- st1.internal]`` and the calibrated faces
+    of ``st1.cube`` are taken from that stand, so Stage I sessions of ``st1`` and Stage II
+    sessions of one seed combine into ``M[body <- st1.internal]``. ``st2`` and the seat
+    simulators are drawn here (no Stage I set-up serves them)."""
+    sc = make_spacecraft(seed)
+    _, t1 = sim.stage1_setup_stand(seed, "op2b")
+    internal = sc.attitude["st1.internal"]
+    for f in ("st1.cube", "st1.mount"):
+        sc.attitude[f] = t1.attitude[f] @ t1.attitude["st1.internal"].T @ internal
+    sc.attitude["st1.mount.stage1"] = sc.attitude["st1.mount"].copy()
+    sc.attitude[f"{sc.seats['st1']}.mount"] = sc.attitude["st1.mount"].copy()
+    sc.faces["st1.cube"] = {k: v.copy() for k, v in t1.faces["st1.cube"].items()}
+    return sc
+
+
+def stage2_setup_stand(seed: int, setup: str = "stage2-v1", sigma_arcsec: float = 3.0
+                       ) -> tuple[sim.StandLayout, sim.StandTruth, SpacecraftTruth]:
+    """``(layout, truth, spacecraft)`` of a served Stage II set-up of ``seed``: ``stage2-v1``
+    the spacecraft cube and the instruments' cubes (:func:`variant1_layout`), ``stage2-v2``
+    the spacecraft cube and the seat simulators' cubes (:func:`variant2_layouts`, the
+    spacecraft part), placed as :func:`simulate_variant1` / :func:`simulate_variant2` place
+    them, on the spacecraft of :func:`stand_spacecraft`."""
+    if setup not in STAGE2_SETUPS:
+        raise ValueError(f"unknown Stage II set-up {setup!r} (one of {', '.join(STAGE2_SETUPS)})")
+    sc = stand_spacecraft(seed)
+    if setup == "stage2-v1":
+        lay, tag = variant1_layout(sc, sigma_arcsec), 20
+    else:
+        lay, tag = variant2_layouts(sc, sigma_arcsec)[0], 30
+    # the stations look at the cubes up to ~33 deg off their faces' normals (the leap-frog
+    # geometry of the layouts): fine pointing finds a face within this cone
+    lay.meta = {**lay.meta, "setup": setup, "visible_cone_deg": 45.0}
+    rt, _ = _rngs(seed, tag)
+    truth = _truth_from(lay, sc, rt, {}, _small(rt, 0.5 * DEG))
+    return lay, truth, sc
+
+
+def survey_settings(layout: sim.StandLayout) -> dict[str, str]:
+    """The Stage II operation settings of a layout: its mutual sightings and who
+    autocollimates on which face (``sightings`` / ``looks`` of the ``stage2-v1`` /
+    ``stage2-v2`` operations)."""
+    sightings = [(t.a, t.b) for t in layout.tasks if isinstance(t, sim.Sighting)]
+    looks = [(t.theodolite, t.frame, t.face) for t in layout.tasks
+             if isinstance(t, sim.Autocollimation)]
+    return {"reference": layout.reference_id,
+            "sightings": ",".join(f"{a}<->{b}" for a, b in sightings),
+            "looks": ",".join(f"{t}:{f}:{x}" for t, f, x in looks)}

@@ -66,6 +66,15 @@ from staralign.sim.simulator import (
     stage1_setup_stand,
     stage1_stand,
 )
+from staralign.sim.stage2 import (
+    STAGE2_SETUPS,
+    stage2_setup_stand,
+    stand_spacecraft,
+    survey_settings,
+)
+
+#: every set-up the virtual stand serves: the Stage I arrangements and the spacecraft
+SETUPS = STAGE1_SETUPS + STAGE2_SETUPS
 
 #: a face is a fine-pointing target only if its frame lies within this angle of the telescope
 VISIBLE_CONE_DEG = 20.0
@@ -97,11 +106,13 @@ class CoupledStand:
         # the readings' noise: independent for each set-up of one seed (sessions of op 1, 2a
         # and 2b of one stand are combined by ops 3/4, which must see independent errors)
         setup = str(layout.meta.get("setup", ""))
-        key = [seed, 2] if setup in ("", "op2b") else [seed, 2, STAGE1_SETUPS.index(setup) + 1]
+        key = [seed, 2] if setup in ("", "op2b") else [seed, 2, SETUPS.index(setup) + 1]
         self._rng = np.random.default_rng(key)
         self._telescopes = {t.id: _Telescope(line_of_sight(0.0, 90.0, "I"))
                             for t in layout.theodolites}
-        self.projection = layout.projection_id
+        #: the projection theodolite (none around the spacecraft in Stage II)
+        self.projection = next((t.id for t in layout.theodolites if t.role == "projection"),
+                               None)
         #: the star tracker, when the set-up has the instrument
         self.instrument = layout.instruments[0].id if layout.instruments else None
         #: the frames standing on the stand in this set-up (the truth may know more)
@@ -113,12 +124,13 @@ class CoupledStand:
         of the set-up, in front of it) and other theodolite ids (mutual sighting) -> true line
         of sight."""
         st = self.stand
+        cone = float(self.layout.meta.get("visible_cone_deg", VISIBLE_CONE_DEG))
         out: dict[str, np.ndarray] = {}
         for frame in self.present:
             towards = st.towards(tid, frame) if frame in self.layout.positions_m else None
             for face in self.truth.faces[frame]:
                 s = st.autocollimation_los(tid, frame, face)
-                if towards is not None and _angle_deg(s, towards) > VISIBLE_CONE_DEG:
+                if towards is not None and _angle_deg(s, towards) > cone:
                     continue  # the mirror is not in front of the telescope
                 out[f"{frame}:{face}"] = s
         for other in self._telescopes:
@@ -341,11 +353,14 @@ def serve_stand(seed: int = 0, transport: str = "pty", base: dict | None = None,
 
     if transport not in ("pty", "socket"):
         raise ValueError(f"transport must be 'pty' or 'socket', got {transport!r}")
-    if setup not in STAGE1_SETUPS:
-        raise ValueError(f"unknown set-up {setup!r} (one of {', '.join(STAGE1_SETUPS)})")
+    if setup not in SETUPS:
+        raise ValueError(f"unknown set-up {setup!r} (one of {', '.join(SETUPS)})")
     base = base if base is not None else _base_profile()
     own = layout is not None
-    layout = layout if own else stage1_setup_layout(setup)
+    stage2 = not own and setup in STAGE2_SETUPS
+    if stage2:
+        layout, truth2, _ = stage2_setup_stand(seed, setup)
+    layout = layout if own or stage2 else stage1_setup_layout(setup)
     manual = tuple(dict.fromkeys(manual))
     ids = [t.id for t in layout.theodolites]
     unknown = [t for t in manual if t not in ids]
@@ -353,8 +368,11 @@ def serve_stand(seed: int = 0, transport: str = "pty", base: dict | None = None,
         raise ValueError(f"no theodolite {', '.join(unknown)} on the virtual stand (its "
                          f"theodolites: {', '.join(ids)})")
     camera = _apply_base(layout, base)
-    layout, truth = stage1_stand(seed, layout) if own else stage1_setup_stand(seed, setup,
-                                                                               layout)
+    if stage2:
+        truth = truth2
+    else:
+        layout, truth = stage1_stand(seed, layout) if own else stage1_setup_stand(seed, setup,
+                                                                                   layout)
     shared = CoupledStand(layout, truth, seed, camera)
     out = StandServers(shared, transport=transport, base=base, setup=setup, manual=manual)
 
@@ -482,18 +500,31 @@ def stand_profile(served: StandServers, nominal_seed: int | None = None) -> dict
     kinds = {spec.id: spec.kind for spec in [*stage1_ops_layout()["all"].frames,
                                              *layout.frames]}
     doc["frames"] = []
-    for fid in dict.fromkeys([*frames, *truth.attitude]):
+    stage2 = served.setup in STAGE2_SETUPS
+    # around the spacecraft: its own frames only (the Stage I stand's frames are not there)
+    for fid in dict.fromkeys([*truth.attitude] if stage2 else [*frames, *truth.attitude]):
         f = frames.get(fid, {"id": fid, "kind": kinds.get(fid, "other")})
         faces = truth.faces.get(fid)
         if faces:
             f["faces"] = {k: [float(x) for x in n] for k, n in faces.items()}
         doc["frames"].append(f)
     roles = dict(doc.get("roles") or {})
-    roles["projection"] = shared.projection
-    for role, fid in (("cube", "st1.cube"), ("bracket_cube", "bracket.cube"),
-                      ("mount", "st1.mount")):
-        if any(f["id"] == fid for f in doc["frames"]):
-            roles.setdefault(role, fid)
+    if stage2:
+        roles = {}
+        sc = stand_spacecraft(shared.seed)
+        # the spacecraft cube's calibration to the body axes (a certificate of the spacecraft)
+        doc["body"] = {"frame": "body", "realised_by": "sc.cube",
+                       "M_body_from_realising": sc.transition("sc.cube", "body").tolist(),
+                       "sigma_arcsec": 0.0}
+        ops = dict(doc.get("operations") or {})
+        ops[served.setup] = survey_settings(layout)
+        doc["operations"] = ops
+    else:
+        roles["projection"] = shared.projection
+        for role, fid in (("cube", "st1.cube"), ("bracket_cube", "bracket.cube"),
+                          ("mount", "st1.mount")):
+            if any(f["id"] == fid for f in doc["frames"]):
+                roles.setdefault(role, fid)
     doc["roles"] = roles
     return doc
 
@@ -512,6 +543,8 @@ def truth_document(shared: CoupledStand) -> dict:
                            for a, b in pairs],
            "seed": shared.seed, "setup": setup_of(shared)}
     doc.update(truth.to_dict())
+    if setup_of(shared) in STAGE2_SETUPS:
+        doc["spacecraft"] = stand_spacecraft(shared.seed).to_dict()
     return doc
 
 

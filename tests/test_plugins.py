@@ -16,7 +16,7 @@ GROUP = pa.ENTRY_POINT_GROUP
 BUILTIN_DEVICES = {"leica-geocom", "manual-theodolite", "serial-star-tracker", "sim-theodolite",
                    "sim-star-tracker"}
 BUILTIN_OPERATIONS = {"stage1", "stage1-op1", "stage1-op2a", "stage1-op2b", "stage1-op34",
-                      "stage2", "stage3"}
+                      "stage2", "stage2-v1", "stage2-v2", "stage3"}
 BUILTIN = BUILTIN_DEVICES | BUILTIN_OPERATIONS
 
 

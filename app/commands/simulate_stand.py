@@ -7,7 +7,9 @@ loopback TCP port; writes the matching stand profile (``--stand-out``) and, for 
 truth (``--truth-out``); prints the ports and serves until Ctrl-C / SIGTERM (or ``--seconds``).
 ``--setup`` chooses the arrangement on the stand (op 1: the bracket with its cube, plane mirror
 and pattern ruler; op 2a: the instrument with its cube and the star tracker; op 2b: the
-instrument in the bracket), the same truth for every set-up of one seed; ``--manual`` names
+instrument in the bracket; Stage II: ``stage2-v1`` the spacecraft cube and the instruments'
+cubes, ``stage2-v2`` the spacecraft cube and the seat simulators' cubes, seen from four
+theodolite stations), the same truth for every set-up of one seed; ``--manual`` names
 theodolites read by eye (``manual-theodolite`` in the profile, no port).
 If a simulated unplug gives a pty a new name, the new name is printed and the stand profile
 rewritten.
@@ -45,12 +47,15 @@ def register(sub) -> None:
                    help="write the truth ({\"transitions\": [...]}) here, for tests")
     p.add_argument("--seed", type=_argtypes.seed, default=0,
                    help="seed of the stand's truth and noise (default 0)")
-    p.add_argument("--setup", default="op2a", metavar="op1|op2a|op2b",
+    p.add_argument("--setup", default="op2a", metavar="op1|op2a|op2b|stage2-v1|stage2-v2",
                    help="what stands on the stand: op1 = the bracket (its cube, the "
                         "plane-parallel mirror on the mounting plane, the pattern ruler on the "
                         "class pins), op2a = the instrument on its fixture (its cube, the star "
                         "tracker), op2b = the instrument mounted in the bracket (both cubes, "
-                        "the tracker); one truth for every set-up of a seed (default op2a)")
+                        "the tracker); stage2-v1 = the spacecraft with its cube and the "
+                        "instruments' cubes, four theodolite stations; stage2-v2 = the "
+                        "spacecraft with the seat simulators' cubes; one truth for every "
+                        "set-up of a seed (default op2a)")
     p.add_argument("--manual", type=_theodolite_ids, default=(), metavar="T2[,T3]",
                    help="theodolites read by eye: the profile names plugin manual-theodolite "
                         "for them, with no port")
@@ -91,9 +96,9 @@ def run(args) -> int:
         return _error(f"--seconds must be zero or positive, got {args.seconds}")
     from staralign.sim import stand_server
 
-    if args.setup not in stand_server.STAGE1_SETUPS:
+    if args.setup not in stand_server.SETUPS:
         return _error(f"--setup: unknown set-up {args.setup!r} (one of "
-                      f"{', '.join(stand_server.STAGE1_SETUPS)})")
+                      f"{', '.join(stand_server.SETUPS)})")
     transport = "pty" if args.pty else "socket"
     try:
         served = stand_server.serve_stand(args.seed, transport, setup=args.setup,
@@ -128,7 +133,8 @@ def run(args) -> int:
                 print(f"{tid:<4} (read by eye, manual-theodolite): no port", flush=True)
             if args.stand_out:
                 print(f"stand profile: {args.stand_out}", flush=True)
-                op = "stage1-op" + args.setup[2:]
+                op = args.setup if args.setup.startswith("stage2") else \
+                    "stage1-op" + args.setup[2:]
                 print(f"try: staralign scan --stand {args.stand_out} --op {op} "
                       "--db session.sqlite", flush=True)
             if args.truth_out:

@@ -31,23 +31,31 @@ not by the graph); the chains and transitions, which are products of those links
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from staralign.core import obsfile
 from staralign.core import stage2 as s2
+from staralign.core import stage2_procedures as sp
 from staralign.core.frames import FrameGraph
 from staralign.core.pluginapi import OperationResult
 
 from .base import (
+    GeneratorRun,
     NoReadings,
     OperationError,
     init_settings,
     load_manifest,
+    match_plan,
     matrix_key,
+    normalise_taken,
+    observation_list,
+    setup_document,
 )
 
 PLUGIN_ID = "stage2"
+#: variant -> contribution id of the stepped Stage II survey
+SURVEY_IDS = {"1": "stage2-v1", "2": "stage2-v2"}
 
 
 def _session(x: Any, where: str) -> obsfile.Session:
@@ -154,3 +162,148 @@ class JointCalibration(NoReadings):
 
 def stage2(**settings) -> JointCalibration:
     return JointCalibration(settings)
+
+
+# --------------------------------------------------------------------------- the surveys
+
+def survey_config(settings: Mapping[str, Any], setup: Any = None) -> sp.SurveyConfig:
+    """The :class:`~staralign.core.stage2_procedures.SurveyConfig` of validated ``stage2-v1``
+    / ``stage2-v2`` settings, with the set-up's calibrated normals and sigmas."""
+    try:
+        kw: dict[str, Any] = {
+            "reference": settings["reference"], "root": settings.get("root_frame", s2.SC_CUBE),
+            "sightings": sp.parse_sightings(settings.get("sightings", "")),
+            "looks": sp.parse_looks(settings.get("looks", "")),
+            "two_face": settings.get("circles") == "I+II",
+            "repeats": int(settings.get("repeats", 1)),
+            "compensator_limit_arcsec": float(settings.get("compensator_limit_arcsec", 240.0))}
+    except sp.SurveyError as exc:
+        raise OperationError(str(exc)) from None
+    doc = setup_document(setup)
+    if doc is not None:
+        kw["normals"] = {f["id"]: {k: list(n) for k, n in f["faces"].items()}
+                         for f in doc.get("frames", []) if f.get("faces")}
+        sig = {t["id"]: float(t.get("sigma_arcsec", 3.0)) for t in doc.get("theodolites", [])}
+        if sig:
+            kw["sigma_theodolite_arcsec"] = sig
+        if doc.get("reference") and doc["reference"] != kw["reference"]:
+            raise OperationError(f"the setup's reference theodolite is {doc['reference']!r} "
+                                 f"but the operation's 'reference' setting is "
+                                 f"{kw['reference']!r}")
+        known = {t["id"] for t in doc.get("theodolites", [])}
+        frames = {f["id"] for f in doc.get("frames", [])}
+        cfg0 = sp.SurveyConfig(**kw)
+        missing = [t for t in cfg0.theodolites() if known and t not in known]
+        absent = [f for f in cfg0.frames() if frames and f not in frames]
+        probs = ([f"theodolite {t} of the plan is not on the stand" for t in missing]
+                 + [f"frame {f} of the plan is not on the stand" for f in absent])
+        if probs:
+            raise OperationError("; ".join(probs))
+    if settings.get("sigma_theodolite_arcsec") is not None:
+        kw["sigma_theodolite_arcsec"] = float(settings["sigma_theodolite_arcsec"])
+    return sp.SurveyConfig(**kw)
+
+
+class Stage2Survey:
+    """Stage II variant 1 or 2 as a stepped operation: mutual sightings and autocollimations
+    on the cubes around the spacecraft (:class:`staralign.core.stage2_procedures.Survey`).
+    Results: every observed cube against the spacecraft cube, ``M[sc.cube <- F]``."""
+
+    stage = "II"
+
+    def __init__(self, variant: str, settings: Mapping[str, Any]):
+        self.variant = variant
+        self.manifest = load_manifest(SURVEY_IDS[variant])
+        self.settings = init_settings(self.manifest, settings)
+        self._proc = self._procedure(survey_config(self.settings))
+
+    def _procedure(self, cfg: sp.SurveyConfig) -> sp.Survey:
+        try:
+            return sp.SURVEYS[self.variant](cfg)
+        except sp.SurveyError as exc:
+            raise OperationError(f"{self.manifest.id}: {exc}") from None
+
+    def plan(self):
+        return self._proc.plan
+
+    @property
+    def total(self) -> int:
+        return self._proc.total
+
+    def remaining(self, taken: Sequence = ()):
+        try:
+            return self._proc.remaining(normalise_taken(taken))
+        except sp.pr.ProcedureError as exc:
+            raise OperationError(str(exc)) from exc
+
+    def steps(self, taken: Sequence = ()):
+        """The remaining steps as :class:`staralign.core.runner.PlannedStep` (scan runner)."""
+        for s in self.remaining(taken):
+            yield s.planned(self._proc.config.setting_tolerance_deg)
+
+    def begin(self, setup: Any = None, taken: Sequence = (), graph=None) -> GeneratorRun:
+        proc = self._procedure(survey_config(self.settings, setup))
+
+        def make(taken_list: list[dict]):
+            try:
+                return (yield from proc.run(taken_list))
+            except sp.pr.ProcedureError as exc:
+                raise OperationError(str(exc)) from exc
+
+        return GeneratorRun(make, lambda res: self._result(res, graph), taken)
+
+    def run(self, inputs: Mapping[str, Any]) -> OperationResult:
+        inputs = dict(inputs)
+        unknown = set(inputs) - {"observations", "setup", "graph"}
+        if unknown:
+            raise OperationError(f"{self.manifest.id}: unknown inputs {sorted(unknown)} "
+                                 "(expected observations, setup, graph)")
+        if "observations" not in inputs:
+            raise OperationError(f"{self.manifest.id}: inputs need 'observations'")
+        obs, doc = observation_list(inputs["observations"])
+        proc = self._procedure(survey_config(self.settings, inputs.get("setup", doc)))
+        if obs and all(hasattr(o, "step") or isinstance(o.get("step"), int) for o in obs):
+            ordered = normalise_taken(obs)
+        else:
+            ordered, _ = match_plan(proc.plan, obs)
+        by_step = {int(o["step"]): o for o in ordered}
+        missing = [s for s in proc.plan if s.index not in by_step]
+        if missing:
+            raise OperationError(f"{self.manifest.id}: {len(missing)} of {proc.total} steps "
+                                 f"have no observation, the first is step {missing[0].index} "
+                                 f"({missing[0].instruction})")
+        try:
+            res = proc.finish([by_step[k] for k in range(proc.total)])
+        except sp.pr.ProcedureError as exc:
+            raise OperationError(f"{self.manifest.id}: {exc}") from exc
+        return self._result(res, inputs.get("graph"))
+
+    def _result(self, res, graph) -> OperationResult:
+        g = FrameGraph() if graph is None else graph
+        matrices: dict[str, Any] = {}
+        covs: dict[str, Any] = {}
+        edges = []
+        for key, t in res.results.items():
+            matrices[key] = t.matrix.tolist()
+            covs[key] = t.cov_src.tolist()
+            e = g.add_transition(t.src, t.dst, t.matrix, cov=t.cov_src, axes=t.src,
+                                 provenance={"plugin": self.manifest.id,
+                                             "plugin_version": self.manifest.version,
+                                             "stage": "II", "variant": self.variant,
+                                             "kind": "measured", "transition": key,
+                                             "observations": list(res.observation_indices)})
+            edges.append(e.id)
+        report = {"operation": self.manifest.id, "stage": "II", "variant": self.variant,
+                  "order": list(res.checks.get("order", [])),
+                  "joint_cov": res.checks.get("joint_cov"),
+                  "vertical_check_arcsec": dict(res.checks.get("vertical_check_arcsec", {})),
+                  "op_result": res, "graph": g, "edges": edges}
+        return OperationResult(matrices, covs, report, ())
+
+
+def stage2_v1(**settings) -> Stage2Survey:
+    return Stage2Survey("1", settings)
+
+
+def stage2_v2(**settings) -> Stage2Survey:
+    return Stage2Survey("2", settings)
