@@ -282,7 +282,8 @@ class VirtualStandSession:
     devices); the stand itself (layout, truth) is the simulator's, rebuilt from the seed of
     ``params`` (:func:`simulated_params`). ``params`` holds the operation's ``settings``
     once built (what ``resume`` and ops 3/4 re-create the operation plugin with).
-    ``tracker`` is ``None`` in a set-up without the instrument (op 1).
+    In a set-up without the instrument (op 1) the profile's tracker is a device that sees no
+    star and is not part of the session's equipment (:attr:`tracker_present`).
     """
 
     params: dict
@@ -291,7 +292,7 @@ class VirtualStandSession:
     stand: Any
     procedure: Any  #: ``procedures.Op2a``, a ``TaskProcedure`` or an operation plugin
     theodolites: dict
-    tracker: StandStarTracker | None
+    tracker: StandStarTracker | None  #: ``None`` only when the profile has no instrument
     setup: dict
     device_note: str
     profile: Any = None
@@ -327,15 +328,16 @@ class VirtualStandSession:
         theos = {t.id: StandTheodolite(stand, t.id, profile.theodolite(t.id).serial)
                  for t in layout.theodolites}
         tracker = None
-        if layout.instruments:
-            (ins,) = layout.instruments
-            tracker = StandStarTracker(stand, ins.id, profile.instrument(ins.id).serial)
+        iid = (layout.instruments[0].id if layout.instruments else
+               profile.instruments[0].id if profile.instruments else None)
+        if iid is not None:
+            tracker = StandStarTracker(stand, iid, profile.instrument(iid).serial)
         skeleton = sim._session_skeleton(layout, truth)
         setup = skeleton.to_dict()
         setup.pop("observations", None)
         setup["truth"] = {**truth.to_dict(), "seed": seed}
         note = ("devices: virtual theodolites"
-                + (" and star tracker" if tracker is not None else "")
+                + (" and star tracker" if layout.instruments else "")
                 + " implementing the staralign.core.devices Protocols, driving "
                 "staralign.sim.simulator directly")
         if params.get("op") is not None and params.get("settings") is None:
@@ -344,9 +346,14 @@ class VirtualStandSession:
         self = cls(params, layout, truth, stand,
                    _procedure(params, layout, truth, stand, registry),
                    theos, tracker, setup, note, profile)
-        if serial and tracker is not None:
+        if serial and self.tracker_present:
             self._attach_serial_devices()
         return self
+
+    @property
+    def tracker_present(self) -> bool:
+        """Whether the star tracker stands on the stand in this set-up (not in op 1)."""
+        return bool(self.layout.instruments)
 
     @property
     def operation(self) -> str:
@@ -455,7 +462,7 @@ class VirtualStandSession:
             else:
                 ident = t.identity()
                 out.append(entry(tid, "theodolite", ident.model, t.serial, ident))
-        if self.tracker is None:
+        if self.tracker is None or not self.tracker_present:
             pass  # the set-up has no instrument
         elif self._servers is not None:
             out.append(entry(self.tracker.iid, "star_tracker", "SIM-ST (STL/1)", "ST-0001"))
@@ -484,7 +491,7 @@ class VirtualStandSession:
         elif step.type == "autocollimation":
             s_theo = st.autocollimation_los(tid, spec["frame"], spec["face"])
         elif step.type == "star":
-            if self.tracker is None:
+            if not self.tracker_present:
                 raise ValueError(f"step {step.index}: a star step on a set-up without the "
                                  "instrument")
             if step.setting is None:

@@ -669,7 +669,7 @@ def _resume_stand(args, store, sess) -> int:
 
 # --------------------------------------------------------------------------- simulated
 
-def _simulated_finisher(sim):
+def simulated_finisher(sim):
     """The runner's ``on_finished`` of a simulated session: op 2a as ever (the joint
     adjustment); an operation plugin's session as on a stand (:func:`stand_finisher`)."""
     from staralign.core.session_solve import solve_and_store
@@ -717,7 +717,7 @@ def _scan_simulated(args) -> int:
             print(f"session {sid}: {op_id}, {sim.procedure.total} steps planned; "
                   f"{sim.device_note}", flush=True)
         return _run_session(store, sid, sim, sim.procedure, delay=args.delay,
-                            json_lines=args.json_lines, on_finished=_simulated_finisher(sim),
+                            json_lines=args.json_lines, on_finished=simulated_finisher(sim),
                             args=args)
     finally:
         store.close()
@@ -815,7 +815,7 @@ def resume(args) -> int:
             print(f"session {sess.id}: resuming, {sess.n_observations}/{sim.procedure.total} "
                   "already stored", flush=True)
         return _run_session(store, sess.id, sim, sim.procedure, delay=delay,
-                            json_lines=args.json_lines, on_finished=_simulated_finisher(sim),
+                            json_lines=args.json_lines, on_finished=simulated_finisher(sim),
                             args=args)
     finally:
         store.close()

@@ -853,8 +853,11 @@ class Backend:
         return vs.VirtualStandSession.build(params, serial=serial)
 
     def _demo_params(self, points: int, delay: float = 0.0) -> dict:
+        """The parameters of a virtual-stand session of the chosen operation (op 1, 2a, 2b:
+        each on its set-up of the demo seed's stand); ``ValueError`` for another one."""
         from staralign.sim import virtual as vs
-        return vs.simulated_params(seed=self.seed, points=int(points), delay=float(delay))
+        return vs.simulated_params(seed=self.seed, points=int(points), delay=float(delay),
+                                   op=self.operation)
 
     def device_session(self, params: dict | None = None):
         """The stand session whose devices the scan reads (blocking: not on the GUI thread).
@@ -874,7 +877,8 @@ class Backend:
                     return self._sim
             if params is None:
                 params = self._demo_params(self.planned_points)
-            key = (int(params["seed"]), int(params["points"]), params.get("procedure"))
+            key = (int(params["seed"]), int(params["points"]), params.get("procedure"),
+                   params.get("op"))
             with self._lock:
                 sim = self._sim
             if sim is not None and self._sim_key == key:
@@ -1103,13 +1107,12 @@ class Backend:
                 "theodolites": [t.id for t in self.profile.theodolites]}
 
     def plan(self, n_points: int, delay_s: float = 0.0) -> Plan:
-        """The op 2a plan of ``n_points`` scan points on this stand; on a real stand the
+        """The plan of the chosen operation (:attr:`operation`) with ``n_points`` scan points
+        on this stand (the virtual stand: on the operation's set-up, as ``staralign scan
+        --simulated --op`` runs it); on a real stand the
         operation and its stored parameters are those of ``staralign scan --stand`` (so
         ``staralign resume`` continues a session started here, and the other way round)."""
         if self.demo:
-            if self.operation != OPERATION:
-                raise ValueError(f"the virtual stand of the demo runs {OPERATION} only; "
-                                 f"{self.operation} needs a stand profile")
             return self._demo_plan(self._demo_params(n_points, delay_s))
         from staralign.app.commands import scan
         from staralign.core import stand
@@ -1139,10 +1142,13 @@ class Backend:
                     finisher=scan.stand_finisher(op, op_id, setup))
 
     def _demo_plan(self, params: dict) -> Plan:
-        from staralign.sim import virtual as vs
+        """The plan of a virtual-stand session: its operation on the matching set-up, stored
+        and finished as ``staralign scan --simulated`` does it."""
+        from staralign.app.commands import scan
         ps = self._demo_session(params, serial=False)
-        return Plan(ps.procedure, params, ps.setup, ps.layout.meta["stand"], vs.SIM_OPERATION,
-                    1.0, self._frames(), plan_sim=ps)
+        return Plan(ps.procedure, ps.params, ps.setup, ps.stand_name, ps.operation,
+                    float(ps.params.get("settings", {}).get("step_deg", 1.0)), self._frames(),
+                    plan_sim=ps, finisher=scan.simulated_finisher(ps))
 
     def _same_stand(self, params: dict) -> list[str]:
         """Why a stored stand session is not this stand's (``[]`` when it is)."""
