@@ -27,9 +27,11 @@ from PySide6.QtGui import QAction, QKeySequence
 from PySide6.QtWidgets import (
     QDockWidget,
     QFileDialog,
+    QFrame,
     QLabel,
     QMainWindow,
     QMessageBox,
+    QScrollArea,
     QSizePolicy,
     QSplitter,
     QTabWidget,
@@ -103,6 +105,10 @@ class _Prefetch(threading.Thread):
             self.done[group].set()
 
 
+#: initial widths of the operator tab: wizard, 3D view, plots
+OPERATOR_SIZES = [440, 560, 400]
+
+
 class MainWindow(QMainWindow):
     scan_finished = Signal(str)            # status
     devices_changed = Signal()
@@ -157,11 +163,17 @@ class MainWindow(QMainWindow):
         self.plots = None
         self._plots_placeholder = QLabel(self.tr("Loading the plots..."))
         self._plots_placeholder.setAlignment(Qt.AlignCenter)
-        op.addWidget(self.wizard)
+        wizard_area = QScrollArea()            # a long prompt scrolls instead of being cut
+        wizard_area.setWidget(self.wizard)
+        wizard_area.setWidgetResizable(True)
+        wizard_area.setFrameShape(QFrame.NoFrame)
+        wizard_area.setMinimumWidth(self.wizard.minimumSizeHint().width()
+                                    + wizard_area.verticalScrollBar().sizeHint().width())
+        op.addWidget(wizard_area)
         op.addWidget(self.view3d)
         op.addWidget(self._plots_placeholder)
         op.setStretchFactor(1, 3)
-        op.setSizes([330, 760, 430])
+        op.setSizes(OPERATOR_SIZES)
         self.tabs.addTab(op, self.tr("Operator"))
         self.explorer = None
         self._explorer_placeholder = QLabel(self.tr("Loading the frame explorer..."))
@@ -314,7 +326,7 @@ class MainWindow(QMainWindow):
         self.plots = ScanPlots()
         self._op.replaceWidget(2, self.plots)
         self._plots_placeholder.deleteLater()
-        self._op.setSizes([330, 760, 430])
+        self._op.setSizes(OPERATOR_SIZES)
         if self.session is not None:          # a scan started before the plots loaded
             self.plots.reset(self.session.planned_fov())
             for h in self._history:

@@ -583,8 +583,8 @@ class PromptPanel(QGroupBox):
                  .replace("%3", str(prompt.repeat + 1)).replace("%4", str(prompt.repeats))]
         if prompt.setting is not None:
             hz, v = prompt.setting
-            text = self.tr("Set Hz %1, V %2 (face I)").replace("%1", format_dms(hz, 1)) \
-                .replace("%2", format_dms(v, 1))
+            text = self.tr("Set Hz %1, V %2 on circle %3").replace("%1", format_dms(hz, 1)) \
+                .replace("%2", format_dms(v, 1)).replace("%3", prompt.circle)
             if prompt.tolerance_deg is not None:
                 text += self.tr(", within %1").replace(
                     "%1", format_dms(prompt.tolerance_deg, 1))

@@ -789,8 +789,8 @@
     </message>
     <message>
         <location filename="../../app/gui/panels.py" line="586"/>
-        <source>Set Hz %1, V %2 (face I)</source>
-        <translation>Установите Hz %1, V %2 (круг I)</translation>
+        <source>Set Hz %1, V %2 on circle %3</source>
+        <translation>Установите Hz %1, V %2 на круге %3</translation>
     </message>
     <message>
         <location filename="../../app/gui/panels.py" line="589"/>

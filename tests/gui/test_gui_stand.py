@@ -275,8 +275,10 @@ def test_failing_plugin_shows_traceback_window_goes_on(qtbot, tmp_path, pty_stan
         qtbot.waitUntil(lambda d=d: w.devices.warning_text(d) == "not opened: T3 failed",
                         timeout=3000)
     w.grab_png(artifacts_dir / "gui_stand_plugin_failure.png")
-    # the window goes on: the wizard, the views and the explorer still answer
-    assert w.wizard.start_btn.isEnabled()
+    # the window goes on: the wizard, the views and the explorer still answer (the engine and
+    # the explorer load in the background: wait for them as a user would)
+    qtbot.waitUntil(lambda: w.wizard.start_btn.isEnabled() and w.explorer is not None,
+                    timeout=10000)
     w.view3d.set_exaggeration(1000)
     w.tabs.setCurrentWidget(w.explorer)
     qtbot.wait(100)
