@@ -412,24 +412,44 @@ def _profile_faces(profile) -> dict:
     return {f.id: {k: list(v) for k, v in f.faces.items()} for f in profile.frames if f.faces}
 
 
-def _sources(store, ids, op, op_id: str, reg, *, stand: str, faces: dict):
-    """``(sources, combination)`` of combining operation ``op`` on the stored sessions
-    ``ids``; every problem printed and ``None`` when they cannot be used."""
+def source_error_lines(op_id: str, exc: Exception) -> list[str]:
+    """What ``scan --op OP --from IDS`` says when the sessions cannot be combined: one line per
+    problem with the sources (:class:`~staralign.core.session_solve.SourceError`) and the
+    verdict, or the plugin's refusal (a ``ValueError``); nothing was stored."""
     from staralign.core import session_solve as ss
 
-    try:
-        sources = ss.load_sources(store, ids, stand=stand, faces=faces, op_id=op_id,
-                                  registry=reg)
-        return sources, ss.combine(op, op_id, sources, reg, label=_label(op))
-    except ss.SourceError as exc:
-        for p in exc.problems:
-            print(f"staralign: error: --from: {p}", file=sys.stderr)
+    if isinstance(exc, ss.SourceError):
         n = len(exc.problems)
-        error(f"{op_id}: {n} problem{'s' if n != 1 else ''} with the sessions given with "
-              "--from; nothing was stored")
-    except ValueError as exc:  # the plugin refused its inputs
-        error(f"operation {op_id}: {exc}; nothing was stored")
-    return None
+        return [f"--from: {p}" for p in exc.problems] + [
+            f"{op_id}: {n} problem{'s' if n != 1 else ''} with the sessions given with "
+            "--from; nothing was stored"]
+    return [f"operation {op_id}: {exc}; nothing was stored"]
+
+
+def combine_stored(store, reg, op, op_id: str, settings: dict, profile, ids, *,
+                   operator: str, profile_file=None, timeout_s: float = 0.0,
+                   on_session=None):
+    """Combining operation ``op`` (``op_id``, created with ``settings``) run on the stored
+    sessions ``ids`` of stand ``profile`` and stored as a session of its own (``params``: the
+    stand's, with ``sources``): ``(session id, sources, combination, result ids)``.
+    ``on_session(sid, params)`` is called once the session record exists. A source that does
+    not fit is a :class:`~staralign.core.session_solve.SourceError` (every problem), a plugin's
+    refusal a ``ValueError``; nothing is stored then."""
+    from staralign.core import session_solve as ss
+
+    sources = ss.load_sources(store, ids, stand=profile.name, faces=_profile_faces(profile),
+                              op_id=op_id, registry=reg)
+    comb = ss.combine(op, op_id, sources, reg, label=_label(op))
+    params = stand_params(op_id, op, settings, profile, profile_file, timeout_s=timeout_s,
+                          delay_s=0.0)
+    params["sources"] = [s.id for s in sources]
+    sid = record_session(store, [], operator=operator, stand=profile.name, operation=op_id,
+                         setup=profile.setup_document(), params=params, planned_steps=0)
+    if on_session is not None:
+        on_session(sid, params)
+    rids = ss.store_combination(store, sid, comb)
+    store.set_status(sid, "complete")
+    return sid, sources, comb, rids
 
 
 def _print_combination(sid: int, op_id: str, sources, summary: dict, rids: list[int],
@@ -469,8 +489,6 @@ def _combine_stand(args, profile=None) -> int:
     it is not read from ``--stand``)."""
     import getpass
 
-    from staralign.core import session_solve as ss
-
     if args.points is not None or args.seed is not None:
         return error(f"--points and --seed are for operations that take readings; "
                      f"{args.op} combines the sessions given with --from")
@@ -486,24 +504,23 @@ def _combine_stand(args, profile=None) -> int:
     store = open_db_or_report(args, create=False)
     if store is None:
         return 2
-    try:
-        got = _sources(store, args.sources, op, args.op, reg, stand=profile.name,
-                       faces=_profile_faces(profile))
-        if got is None:
-            return 2
-        sources, comb = got
-        params = stand_params(args.op, op, settings, profile, args.stand,
-                              timeout_s=args.timeout, delay_s=0.0)
-        params["sources"] = [s.id for s in sources]
-        sid = record_session(store, [], operator=args.operator or _user(getpass),
-                             stand=profile.name, operation=args.op,
-                             setup=profile.setup_document(), params=params, planned_steps=0)
+    def announce(sid: int, params: dict) -> None:
         if args.json_lines:
             print(json.dumps({"session": sid, "planned": 0, "operation": args.op,
                               "stand": profile.name, "sources": params["sources"]}),
                   flush=True)
-        rids = ss.store_combination(store, sid, comb)
-        store.set_status(sid, "complete")
+
+    try:
+        try:
+            sid, sources, comb, rids = combine_stored(
+                store, reg, op, args.op, settings, profile, args.sources,
+                operator=args.operator or _user(getpass), profile_file=args.stand,
+                timeout_s=args.timeout, on_session=announce)
+        except ValueError as exc:  # SourceError (every problem) or the plugin's refusal
+            *problems, verdict = source_error_lines(args.op, exc)
+            for p in problems:
+                print(f"staralign: error: {p}", file=sys.stderr)
+            return error(verdict)
         _print_combination(sid, args.op, sources, comb.summary, rids, store.results(sid),
                            args.json_lines)
         return 0
