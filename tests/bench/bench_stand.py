@@ -1,21 +1,23 @@
-"""Bench: the statistics of M[st1.cube <- st1.internal] from a whole op 2a session, on the
-virtual stand served on ptys through the real GeoCOM and STL/1 drivers
-(``staralign scan --stand FILE --op stage1-op2a``) against the in-process virtual stand
-(``staralign scan --simulated``), over N seeds (plain script, not collected by pytest).
+"""Bench: the statistics of every Stage I result, op 1, op 2a, op 2b and ops 3/4, on the
+virtual stand served on ptys through the real GeoCOM and STL/1 drivers (each set-up of one seed
+served in this process by ``sim/stand_server``, ``staralign scan --stand FILE --op OP``, then
+``--op stage1-op34 --from 1,2,3``), beside the in-process virtual stand
+(``staralign scan --simulated --op OP``), over N seeds (plain script, not collected by pytest).
 
-For each seed and path: the normalised estimation error squared
-NEES = e^T C^-1 e of the stored result (e: rotation error in src axes against the truth, C: its
-stored covariance). With a right covariance the NEES is chi-square with 3 degrees of freedom:
-mean 3, and the mean of N seeds within 3 +- 1.96 sqrt(6 / N) 95 % of the time.
+For each seed, path and stored result: the normalised estimation error squared
+NEES = e^T C^-1 e (e: rotation error in src axes against the truth, C: the stored covariance);
+and the chi-square of the op 3 / op 4 difference that ops 3/4 store (no truth needed).
+With a right covariance the NEES is chi-square with 3 degrees of freedom, so the mean of N seeds
+is chi-square(3 N) / N: for N = 20 within 2.02..4.17 95 % of the time (the band printed is
+computed for the N run). Times are per session (one ``scan`` command, serving excluded).
 
-    .venv/bin/python tests/bench/bench_stand.py [N] [FIRST_SEED]
+    .venv/bin/python tests/bench/bench_stand.py [N] [FIRST_SEED]     (default 20 seeds from 0)
 """
 from __future__ import annotations
 
 import contextlib
 import io
 import json
-import math
 import os
 import sys
 import tempfile
@@ -23,17 +25,21 @@ import time
 
 import numpy as np
 from scipy.spatial.transform import Rotation
+from scipy.stats import chi2
 from staralign.app import cli
 from staralign.core import store as st
 from staralign.sim import stand_server
 
-SRC, DST = "st1.internal", "st1.cube"
+#: the Stage I sessions in order (session ids 1, 2, 3), then ops 3/4 from them (session 4)
+SETUPS = ("op1", "op2a", "op2b")
+OPS = [f"stage1-{s}" for s in SETUPS] + ["stage1-op34"]
+PTY, VIRTUAL = "pty stand, real drivers", "in-process virtual stand"
 
 
 def _main(argv: list[str]) -> None:
     out = io.StringIO()
     old_stdin = sys.stdin
-    sys.stdin = io.StringIO("")  # nothing to answer: every step of op 2a is motorised here
+    sys.stdin = io.StringIO("")  # nothing to answer: every step is motorised here
     try:
         with contextlib.redirect_stdout(out):
             code = cli.main(argv)
@@ -43,81 +49,111 @@ def _main(argv: list[str]) -> None:
         raise RuntimeError(f"staralign {' '.join(argv)} exited {code}: {out.getvalue()[-500:]}")
 
 
-def _nees(db: str, m_true: np.ndarray) -> float:
-    s = st.open_store(db, create=False)
-    try:
-        (r,) = [r for r in s.results(1) if (r.src, r.dst) == (SRC, DST)]
-    finally:
-        s.close()
-    e = Rotation.from_matrix(np.asarray(r.matrix).T @ m_true).as_rotvec()
-    return float(e @ np.linalg.solve(np.asarray(r.covariance), e))
-
-
-def _truth_of_setup(db: str) -> np.ndarray:
-    """M[cube <- internal] of the truth a simulated session stores in its setup."""
-    s = st.open_store(db, create=False)
-    try:
-        frames = s.get_session(1).setup["truth"]["frames"]
-    finally:
-        s.close()
-    m_cube = np.asarray(frames[DST]["M_frame_from_stand"])
-    m_int = np.asarray(frames[SRC]["M_frame_from_stand"])
-    return m_cube @ m_int.T
-
-
-def pty_session(seed: int, work: str) -> tuple[float, float]:
-    served = stand_server.serve_stand(seed, "pty")
-    try:
-        profile = os.path.join(work, f"stand{seed}.json")
-        stand_server.write_json_atomic(profile, stand_server.stand_profile(served))
-        truth = stand_server.truth_document(served.shared)
-        m_true = next(np.asarray(t["matrix"]) for t in truth["transitions"]
-                      if (t["from"], t["to"]) == (SRC, DST))
-        db = os.path.join(work, f"pty{seed}.db")
-        t0 = time.perf_counter()
-        _main(["scan", "--stand", profile, "--op", "stage1-op2a", "--db", db,
-               "--json-lines"])
-        return _nees(db, m_true), time.perf_counter() - t0
-    finally:
-        served.stop()
-
-
-def virtual_session(seed: int, work: str) -> tuple[float, float]:
-    db = os.path.join(work, f"virtual{seed}.db")
+def _timed(argv: list[str]) -> float:
     t0 = time.perf_counter()
-    _main(["scan", "--simulated", "--seed", str(seed), "--points", "14", "--db", db])
-    dt = time.perf_counter() - t0
-    return _nees(db, _truth_of_setup(db)), dt
+    _main(argv)
+    return time.perf_counter() - t0
 
 
-def summary(name: str, nees: list[float], times: list[float]) -> dict:
-    a = np.asarray(nees)
-    n = len(a)
-    half = 1.96 * math.sqrt(6.0 / n)
-    return {"path": name, "seeds": n, "mean_nees": float(a.mean()),
-            "median_nees": float(np.median(a)), "max_nees": float(a.max()),
-            "expected": [3.0 - half, 3.0 + half],
-            "consistent": bool(abs(a.mean() - 3.0) <= half),
-            "seconds_per_session": float(np.mean(times))}
+def _nees_of_sessions(db: str, truth) -> dict[tuple[str, str], float]:
+    """``{(operation, 'M[dst <- src]'): NEES}`` of every result of sessions 1..4 of ``db``;
+    ``truth(src, dst)`` is the true ``M[dst <- src]``."""
+    out = {}
+    s = st.open_store(db, create=False)
+    try:
+        for sid, op in enumerate(OPS, start=1):
+            for r in s.results(sid):
+                assert r.covariance_axes == "src", (sid, r.src, r.dst)
+                e = Rotation.from_matrix(np.asarray(r.matrix).T @ truth(r.src, r.dst)).as_rotvec()
+                out[(op, r.operation, f"M[{r.dst} <- {r.src}]")] = float(
+                    e @ np.linalg.solve(np.asarray(r.covariance), e))
+        (sol,) = s.solutions(len(OPS))  # the op 3 / op 4 difference, chi-square(3) too
+        out[("stage1-op34", "op3 - op4", "difference chi2")] = float(
+            sol.summary["two_path"]["chi2"])
+    finally:
+        s.close()
+    return out
 
 
-def main(n: int = 30, first: int = 0) -> list[dict]:
-    rows = []
+def pty_seed(seed: int, work: str) -> tuple[dict, dict]:
+    """The three set-ups of ``seed`` served on ptys one after another, a motorised session of
+    each through the real drivers, then ops 3/4 from the stored sessions."""
+    db = os.path.join(work, f"pty{seed}.db")
+    times, doc = {}, None
+    for setup in SETUPS:
+        served = stand_server.serve_stand(seed, "pty", setup=setup)
+        try:
+            profile = os.path.join(work, f"stand{seed}-{setup}.json")
+            stand_server.write_json_atomic(profile, stand_server.stand_profile(served))
+            doc = stand_server.truth_document(served.shared)
+            times[f"stage1-{setup}"] = _timed(["scan", "--stand", profile, "--op",
+                                               f"stage1-{setup}", "--db", db, "--json-lines"])
+        finally:
+            served.stop()
+    # ops 3/4 take no readings: the profile of the last set-up names the same stand
+    times["stage1-op34"] = _timed(["scan", "--stand", profile, "--op", "stage1-op34",
+                                   "--from", "1,2,3", "--db", db])
+    matrices = {(t["from"], t["to"]): np.asarray(t["matrix"]) for t in doc["transitions"]}
+
+    def truth(src, dst):
+        return matrices[(src, dst)] if (src, dst) in matrices else matrices[(dst, src)].T
+
+    return _nees_of_sessions(db, truth), times
+
+
+def virtual_seed(seed: int, work: str) -> tuple[dict, dict]:
+    """The same four sessions on the in-process virtual stand of ``seed``."""
+    db = os.path.join(work, f"virtual{seed}.db")
+    times = {op: _timed(["scan", "--simulated", "--op", op, "--seed", str(seed), "--db", db])
+             for op in OPS[:3]}
+    times["stage1-op34"] = _timed(["scan", "--simulated", "--op", "stage1-op34", "--from",
+                                   "1,2,3", "--db", db])
+    frames = {}
+    s = st.open_store(db, create=False)
+    try:
+        for sid in (1, 2, 3):  # the truth the simulated sessions store in their setup
+            frames.update(s.get_session(sid).setup["truth"]["frames"])
+    finally:
+        s.close()
+
+    def truth(src, dst):
+        return (np.asarray(frames[dst]["M_frame_from_stand"])
+                @ np.asarray(frames[src]["M_frame_from_stand"]).T)
+
+    return _nees_of_sessions(db, truth), times
+
+
+def band(n: int) -> tuple[float, float]:
+    """95 % band of the mean of ``n`` chi-square(3) values: chi-square(3 n) / n quantiles."""
+    return chi2.ppf(0.025, 3 * n) / n, chi2.ppf(0.975, 3 * n) / n
+
+
+def main(n: int = 20, first: int = 0) -> list[dict]:
+    nees: dict[str, dict[tuple, list[float]]] = {PTY: {}, VIRTUAL: {}}
+    times: dict[str, dict[str, list[float]]] = {PTY: {}, VIRTUAL: {}}
     with tempfile.TemporaryDirectory() as work:
-        res = {"pty stand, real drivers": ([], []), "in-process virtual stand": ([], [])}
         for seed in range(first, first + n):
-            for name, fn in (("pty stand, real drivers", pty_session),
-                             ("in-process virtual stand", virtual_session)):
-                v, dt = fn(seed, work)
-                res[name][0].append(v)
-                res[name][1].append(dt)
-        for name, (nees, times) in res.items():
-            rows.append(summary(name, nees, times))
-    print(f"NEES of M[{DST} <- {SRC}] (op 2a, 14 star nodes), {n} seeds from {first}:")
+            for path, fn in ((PTY, pty_seed), (VIRTUAL, virtual_seed)):
+                values, dts = fn(seed, work)
+                for key, v in values.items():
+                    nees[path].setdefault(key, []).append(v)
+                for op, dt in dts.items():
+                    times[path].setdefault(op, []).append(dt)
+    lo, hi = band(n)
+    rows = []
+    for path in (PTY, VIRTUAL):
+        for (op, label, key), values in nees[path].items():
+            a = np.asarray(values)
+            rows.append({"path": path, "operation": op, "result": f"{label} {key}",
+                         "seeds": len(a), "mean_nees": float(a.mean()),
+                         "median_nees": float(np.median(a)), "max_nees": float(a.max()),
+                         "expected": [lo, hi], "consistent": bool(lo <= a.mean() <= hi),
+                         "seconds_per_session": float(np.mean(times[path][op]))})
+    print(f"NEES over {n} seeds from {first} (3 dof; 95 % band of a {n}-seed mean: "
+          f"{lo:.2f}..{hi:.2f}):")
     for r in rows:
-        lo, hi = r["expected"]
-        print(f"  {r['path']:<26} mean {r['mean_nees']:.2f} (95 % band for chi2(3) mean: "
-              f"{lo:.2f}..{hi:.2f}, {'ok' if r['consistent'] else 'OUTSIDE'}), median "
+        print(f"  {r['path']:<26} {r['operation']:<12} {r['result']:<46} mean "
+              f"{r['mean_nees']:.2f} {'ok' if r['consistent'] else 'OUTSIDE'}, median "
               f"{r['median_nees']:.2f}, max {r['max_nees']:.1f}; "
               f"{r['seconds_per_session']:.2f} s per session")
     print(json.dumps(rows))
