@@ -470,16 +470,20 @@ class RealStandSession:
             obs["boresight"] = centre.record()
         if spec.get("type") == "star":
             iid = spec["instrument"]
-            entry = self.profile.instrument(iid)
-            tracker = self.device(iid)
-            try:
-                frame = tracker.read_stars(ReadStars(mode="vectors", timeout_s=self.timeout_s))
-            except Exception as exc:
-                self.registry.record_failure(entry.plugin, "read", exc)
-                raise
-            obs["vector"] = star_vector(
-                frame, f"step {step.index} ({_describe(spec)}): star tracker {iid}")
+            obs["vector"] = self._star(
+                iid, f"step {step.index} ({_describe(spec)}): star tracker {iid}")
         return obs
+
+    def _star(self, iid: str, what: str) -> list[float]:
+        """The unit vector of the one star the tracker ``iid`` sees (a read failure is
+        recorded against its plugin)."""
+        tracker = self.device(iid)
+        try:
+            frame = tracker.read_stars(ReadStars(mode="vectors", timeout_s=self.timeout_s))
+        except Exception as exc:
+            self.registry.record_failure(self.profile.instrument(iid).plugin, "read", exc)
+            raise
+        return star_vector(frame, what)
 
     # ---- the boresight
     def planned_setting(self, step: Any) -> tuple[float, float] | None:
@@ -529,14 +533,7 @@ class RealStandSession:
 
     def _star_fov(self, iid: str, what: str) -> np.ndarray:
         """Field-of-view position (deg) of the one star the tracker ``iid`` sees."""
-        entry = self.profile.instrument(iid)
-        tracker = self.device(iid)
-        try:
-            frame = tracker.read_stars(ReadStars(mode="vectors", timeout_s=self.timeout_s))
-        except Exception as exc:
-            self.registry.record_failure(entry.plugin, "read", exc)
-            raise
-        return np.array(scanplan.fov_coords(star_vector(frame, what)))
+        return np.array(scanplan.fov_coords(self._star(iid, what)))
 
     def centre_boresight(self, instrument: str | None = None, *, theodolite: str | None = None,
                          tolerance_arcsec: float | None = None, max_moves: int | None = None,
