@@ -64,17 +64,23 @@ class ScriptedOperator:
     ``source``: a :class:`PtyStand`, ``StandServers`` or ``CoupledStand`` served in this
     process (the operator's hands then really turn the telescope: :meth:`CoupledStand.aim`,
     so a hand-read projection theodolite sends the star where it points), or a truth document
-    (``simulate stand --truth-out``: readings only, nothing is turned). ``read`` prompts get
+    (``simulate stand --truth-out``, Stage I or Stage II set-up: readings only, nothing is
+    turned). ``read`` prompts get
     ``{"hz_deg", "v_deg", "circle"}``, ``point`` prompts ``{"done": true}``; every prompt is
     kept in ``prompts``. Test-side only: no estimator reads the truth.
     """
 
     def __init__(self, source, seed: int = 0):
         from staralign.sim import simulator as sim
+        from staralign.sim.stage2 import STAGE2_SETUPS, stage2_setup_stand
 
         shared = getattr(getattr(source, "served", source), "shared", source)
         if isinstance(shared, dict):
-            layout = sim.stage1_setup_layout(shared.get("setup") or "op2b")
+            setup = shared.get("setup") or "op2b"
+            if setup in STAGE2_SETUPS:  # the stations around the spacecraft of the seed
+                layout = stage2_setup_stand(int(shared["seed"]), setup)[0]
+            else:
+                layout = sim.stage1_setup_layout(setup)
             self.stand = sim.VirtualStand(layout, sim.StandTruth.from_dict(shared))
             self._aim = None
         else:
@@ -114,7 +120,8 @@ class ScriptedOperator:
 class JsonLinesConsole:
     """stdout and stdin of an in-process ``--json-lines`` session: every line written is kept
     (parsed) in ``lines``; ``readline`` answers the prompt just written with
-    ``operator.answer(prompt)`` (``operator=None``: end of input)."""
+    ``operator.answer(prompt)`` (a dict, sent as one JSON line, or a string, sent as it is;
+    ``operator=None``: end of input)."""
 
     def __init__(self, operator=None):
         self.operator = operator
@@ -137,7 +144,8 @@ class JsonLinesConsole:
     def readline(self, limit: int = -1) -> str:
         if self.operator is None or not self.lines or "prompt" not in self.lines[-1]:
             return ""
-        return json.dumps(self.operator.answer(self.lines[-1]["prompt"])) + "\n"
+        answer = self.operator.answer(self.lines[-1]["prompt"])
+        return (answer if isinstance(answer, str) else json.dumps(answer)) + "\n"
 
     @property
     def prompts(self) -> list[dict]:
