@@ -155,6 +155,8 @@ class Source:
     session: Any
     document: dict
     observation_ids: list[int]
+    #: the id of the stored combining session (ops 3/4) this session was given through
+    via: int | None = None
 
     @property
     def id(self) -> int:
@@ -185,6 +187,9 @@ def load_sources(store: SessionStore, ids: list[int], *, stand: str | None = Non
     out: list[Source] = []
     seen: set[int] = set()
     found: list[tuple[int, str]] = []
+    via: dict[int, int] = {}
+    if op_id in STAGE_INPUTS:
+        ids, via = _through_combinations(store, ids)
     for sid in ids:
         if sid in seen:
             problems.append(f"session {sid} is given twice")
@@ -220,12 +225,37 @@ def load_sources(store: SessionStore, ids: list[int], *, stand: str | None = Non
                                 "the stand profile's calibration (another stand or cube?)")
         doc = export.observation_document(store, sess.id)
         by_step = {o.step: o.id for o in store.observations(sess.id)}
-        out.append(Source(sess, doc, [by_step[o["step"]] for o in doc["observations"]]))
+        out.append(Source(sess, doc, [by_step[o["step"]] for o in doc["observations"]],
+                          via.get(sess.id)))
     if op_id is not None and len(found) == len(seen):  # each one given was found
         problems += operation_problems(op_id, found, registry)
     if problems:
         raise SourceError(problems)
     return sorted(out, key=lambda s: s.id)
+
+
+def _through_combinations(store: SessionStore, ids: list[int]) -> tuple[list[int], dict]:
+    """``ids`` with every complete stored combining session (``stage1-op34``) replaced by the
+    sessions it combined (its ``params["sources"]``), and ``{source id: combining id}``."""
+    from staralign.core import store as st
+
+    out: list[int] = []
+    via: dict[int, int] = {}
+    for sid in ids:
+        try:
+            sess = store.get_session(sid)
+        except st.StoreError:
+            sess = None
+        subs = (sess.params or {}).get("sources") if sess is not None else None
+        if (sess is None or sess.operation not in COMBINED_INPUTS
+                or sess.effective_status != "complete" or not subs):
+            out.append(sid)
+            continue
+        for x in (int(v) for v in subs):
+            via.setdefault(x, sid)
+            if x not in out and x not in ids:
+                out.append(x)
+    return out, via
 
 
 def operation_problems(op_id: str, sessions: list[tuple[int, str]], registry) -> list[str]:
@@ -332,6 +362,9 @@ def combine(op, op_id: str, sources: list[Source], registry, *,
     version = getattr(getattr(op, "manifest", None), "version", "")
     prov = {"sessions": [s.id for s in sources], "source_operations": src,
             "observations": used}
+    through = {str(s.id): s.via for s in sources if s.via is not None}
+    if through:
+        prov["via"] = through
     results = result_records(res, op_id, version=version, label=label, provenance=prov)
     if not results:
         notes = [str(w) for w in res.warnings] + [
@@ -340,6 +373,8 @@ def combine(op, op_id: str, sources: list[Source], registry, *,
                          + (f" ({'; '.join(notes)})" if notes else ""))
     summary: dict[str, Any] = {"plugin": op_id, "sources": src, "observations": used,
                                "warnings": list(res.warnings)}
+    if through:
+        summary["via"] = through
     chi2 = dof = None
     rep = res.report or {}
     if "two_path" in rep:

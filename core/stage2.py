@@ -115,7 +115,7 @@ class LinkGroup:
     :class:`~staralign.core.transition.Transition` carries its block of ``cov``."""
 
     name: str
-    kind: str  #: "stage1", "stage2", "body", "seat"
+    kind: str  #: "stage1", "stage2", "body", "seat", "seatcal"
     links: list[Link]
     cov: np.ndarray
     notes: list[str] = field(default_factory=list)
@@ -155,7 +155,7 @@ class Network:
     def add(self, g: LinkGroup) -> LinkGroup:
         """Add a group; a body or seat statement already present (several sessions repeat
         the same metadata) is not added twice."""
-        if g.kind in ("body", "seat"):
+        if g.kind in ("body", "seat", "seatcal"):
             key = [(lk.src, lk.dst) for lk in g.links]
             for h in self.groups:
                 if h.kind == g.kind and [(lk.src, lk.dst) for lk in h.links] == key:
@@ -258,24 +258,90 @@ def _solve(session: obsfile.Session):
     return solve(session)
 
 
-def stage1_groups(session: obsfile.Session, solution=None, name: str = "") -> list[LinkGroup]:
-    """Solve a Stage I session and return, per instrument, its ``M[cube <- int]`` and
-    ``M[mount <- int]`` with their joint covariance. The cube and the mount are the session's
-    frames of kind ``cube`` / ``mount`` named ``<instrument>.<something>`` (``st1.cube``,
-    ``st1.mount``); frames of other names (``bracket.cube``) are stand equipment."""
+def _owner(frame: str, prefixes: set[str]) -> str | None:
+    """The instrument ``frame`` belongs to (``st1`` for ``st1.cube``), ``None`` for stand
+    equipment (``bracket.cube``)."""
+    head = frame.split(".", 1)[0]
+    return head if "." in frame and head in prefixes else None
+
+
+def session_group(session: obsfile.Session, solution=None, name: str = "",
+                  kind: str = "stage1") -> LinkGroup | None:
+    """Every frame the session's adjustment determines, as one group: a star of links from a
+    root frame (a frame of the stand's equipment such as ``bracket.cube`` when there is one,
+    else the first instrument's internal frame, else the first frame) to every other frame,
+    with their joint covariance. ``None`` when fewer than two frames are determined."""
     sol = solution if solution is not None else _solve(session)
-    out = []
-    for ins in session.instruments:
-        want = [f.id for f in session.frames if f.kind in ("cube", "mount")
-                and f.id.startswith(ins.id + ".") and f.id in sol.frames()]
-        if not want:
-            continue
-        pairs = [(ins.frame, f) for f in want]
-        links = [Link(sol.transition(ins.frame, f)) for f in want]
-        cov = sol.joint_covariance(pairs)
-        out.append(LinkGroup(name or f"stage I {ins.id}", "stage1", links, 0.5 * (cov + cov.T),
-                             [f"solver chi2 {sol.chi2:.1f} / {sol.dof} dof"]))
-    return out
+    fr = list(sol.frames())
+    if len(fr) < 2:
+        return None
+    prefixes = {i.id for i in session.instruments} | {
+        f.id[: -len(".internal")] for f in session.frames if f.id.endswith(".internal")}
+    stand = [f for f in fr if _owner(f, prefixes) is None]
+    internal = [i.frame for i in session.instruments if i.frame in fr]
+    root = (stand or internal or fr)[0]
+    pairs = [(f, root) for f in fr if f != root]
+    cov = sol.joint_covariance(pairs)
+    return LinkGroup(name or session.meta.get("stand", "session"), kind,
+                     [Link(sol.transition(a, b)) for a, b in pairs], 0.5 * (cov + cov.T),
+                     [f"solver chi2 {sol.chi2:.1f} / {sol.dof} dof"])
+
+
+def _session_name(session: obsfile.Session, k: int) -> str:
+    sid, op = session.meta.get("session_id"), session.meta.get("operation")
+    if sid is not None:
+        return f"session {sid}" + (f" ({op})" if op else "")
+    return f"Stage I session #{k + 1}"
+
+
+def stage1_groups(session, solution=None, name: str = "") -> list[LinkGroup]:
+    """Solve Stage I sessions (one :class:`obsfile.Session` or a list of them: one session
+    with every frame, or the separate op 1, op 2a and op 2b sessions of one stand) and return,
+    for every instrument ``X`` whose internal frame ``X.internal`` is determined, its
+    ``M[X.cube <- int]`` and ``M[X.mount <- int]`` as one group with their joint covariance
+    (a session shared by several instruments, such as the op 1 of the bracket, correlates
+    them). Frames named ``<instrument>.<something>`` belong to the instrument; other frames
+    (``bracket.cube``) are the stand's and only carry the links between sessions:
+    ``M[mount <- int]`` is taken by the path that avoids the instrument cube (op 3:
+    ``M[bracket.cube <- mount]^T M[bracket.cube <- int]``) and ``M[cube <- int]`` by the
+    path that avoids the mount (op 2a, or op 2b's two links), so the cube and mount chains
+    share no Stage I link. ``solution``: the solved single session, if at hand."""
+    sessions = [session] if isinstance(session, obsfile.Session) else list(session)
+    if solution is not None and len(sessions) != 1:
+        raise Stage2Error("a solution can only be given with a single Stage I session")
+    raw = Network()
+    names = []
+    for k, s in enumerate(sessions):
+        g = session_group(s, solution, name=_session_name(s, k))
+        if g is not None:
+            raw.add(g)
+            names.append(g.name)
+    if not raw.groups:
+        return []
+    internals = sorted(f for f in raw.frames() if f.endswith(".internal"))
+    C = raw.covariance()
+    links, rows, notes = [], [], []
+    for internal in internals:
+        inst = internal[: -len(".internal")]
+        cube, mount = f"{inst}.cube", f"{inst}.mount"
+        for target, other in ((cube, mount), (mount, cube)):
+            path = raw.find_path(internal, target, exclude={other})
+            if path is None:
+                continue
+            m, j = raw.compose(path)
+            links.append(Link(Transition(internal, target, m)))
+            rows.append(j)
+            if len(path) > 2:
+                notes.append(f"M[{target} <- {internal}] by {' -> '.join(path)}")
+    if not links:
+        return []
+    jac = np.vstack(rows)
+    cov = jac @ C @ jac.T
+    gname = name or ("stage I " + ", ".join(i[: -len(".internal")] for i in internals)
+                     + (f" ({'; '.join(names)})" if len(sessions) > 1 else ""))
+    for g in raw.groups:
+        notes += [f"{g.name}: {n}" for n in g.notes]
+    return [LinkGroup(gname, "stage1", links, 0.5 * (cov + cov.T), notes)]
 
 
 def stage2_groups(session: obsfile.Session, solution=None, name: str = "",
@@ -298,27 +364,82 @@ def stage2_groups(session: obsfile.Session, solution=None, name: str = "",
     return groups
 
 
+def _sigma3(value, what: str) -> np.ndarray:
+    """A 1-sigma given as one number (every axis) or ``[x, y, z]`` arcsec, in rad."""
+    v = np.atleast_1d(np.asarray(value, dtype=float))
+    if v.shape == (1,):
+        v = np.repeat(v, 3)
+    if v.shape != (3,) or not np.all(np.isfinite(v)) or np.any(v < 0):
+        raise Stage2Error(f"{what}: expected a sigma in arcsec (a number >= 0 or three of "
+                          f"them), got {value!r}")
+    return v * ARCSEC
+
+
+def _seat_calibration(inst: str, sim_id: str, d: dict) -> LinkGroup | None:
+    """The calibration ``M[sim.cube <- sim.mount]`` of a seat simulator stated in
+    ``meta["seats"][inst]`` (``M_cube_from_mount`` with ``sigma_arcsec`` or ``cov_rad2`` in
+    mount axes), or ``None`` when none is stated."""
+    if d.get("M_cube_from_mount") is None:
+        return None
+    what = f"seats.{inst}"
+    lk = link(f"{sim_id}.mount", f"{sim_id}.cube", d["M_cube_from_mount"],
+              f"{what}.M_cube_from_mount")
+    if d.get("cov_rad2") is not None:
+        try:
+            cov = np.array(d["cov_rad2"], dtype=float)
+        except (TypeError, ValueError):
+            cov = None
+        if cov is None or cov.shape != (3, 3) or not np.all(np.isfinite(cov)):
+            raise Stage2Error(f"{what}.cov_rad2: expected a 3x3 covariance in rad^2")
+    elif d.get("sigma_arcsec") is not None:
+        cov = np.diag(_sigma3(d["sigma_arcsec"], f"{what}.sigma_arcsec") ** 2)
+    else:
+        raise Stage2Error(f"{what}: the calibration M_cube_from_mount of seat simulator "
+                          f"{sim_id} needs its sigma_arcsec or cov_rad2")
+    src = f" ({d['calibrated_by']})" if d.get("calibrated_by") else ""
+    return LinkGroup(f"calibration of seat simulator {sim_id}", "seatcal", [lk], cov,
+                     [f"M[{sim_id}.cube <- {sim_id}.mount] stated in the stand profile{src}"])
+
+
+def seat_simulators(meta: dict) -> dict[str, str]:
+    """``meta["seats"]`` as instrument -> seat simulator id (either form of the entries)."""
+    out = {}
+    for inst, s in (meta.get("seats") or {}).items():
+        sim_id = s.get("simulator") if isinstance(s, dict) else s
+        if inst is not None and isinstance(sim_id, str) and sim_id:
+            out[str(inst)] = sim_id
+    return out
+
+
 def meta_groups(meta: dict, interface_arcsec=(0.0, 0.0)) -> list[LinkGroup]:
-    """The body link (``meta["body"]``) and seat links (``meta["seats"]``: instrument ->
-    simulator, ``sim.mount`` = ``instrument.mount``) of a Stage II session's metadata."""
+    """The body link (``meta["body"]``), the seat links (``meta["seats"]``: instrument ->
+    simulator, ``sim.mount`` = ``instrument.mount``) and the seat simulators' stated
+    calibrations (``meta["seats"][inst]`` as ``{"simulator": sim, "M_cube_from_mount": M,
+    "sigma_arcsec": s}``) of a Stage II session's metadata."""
     out = []
     b = meta.get("body")
     if isinstance(b, dict) and "realised_by" in b:
         m = np.array(b.get("M_body_from_realising", np.eye(3).tolist()), float)
-        s = float(b.get("sigma_arcsec", 0.0)) * ARCSEC
+        s = _sigma3(b.get("sigma_arcsec", 0.0), "body.sigma_arcsec")
         out.append(LinkGroup("body link", "body",
                              [link(b["realised_by"], b.get("frame", BODY), m, "meta.body")],
-                             np.eye(3) * s * s, [f"body realised by {b['realised_by']}"]))
+                             np.diag(s * s), [f"body realised by {b['realised_by']}"]))
     d, r = (float(x) * ARCSEC for x in interface_arcsec)
-    for inst, s in (meta.get("seats") or {}).items():
-        if inst is None:
-            continue
+    seats = meta.get("seats") or {}
+    if not isinstance(seats, dict):
+        raise Stage2Error(f"seats: expected an object instrument -> seat simulator, got "
+                          f"{type(seats).__name__}")
+    for inst, s in seat_simulators(meta).items():
         out.append(LinkGroup(f"seat {s} = {inst}", "seat",
                              [link(f"{s}.mount", f"{inst}.mount", np.eye(3))],
                              2.0 * np.diag([d * d, d * d, r * r]),
                              ["simulator mount = instrument mount on the same seat"
                               + (f", interface {interface_arcsec[0]:g}\"/"
                                  f"{interface_arcsec[1]:g}\" x2" if d or r else "")]))
+        if isinstance(seats.get(inst), dict):
+            cal = _seat_calibration(inst, s, seats[inst])
+            if cal is not None:
+                out.append(cal)
     return out
 
 
@@ -468,6 +589,31 @@ def _path_result(net, C, path) -> PathResult:
                                        {"path": list(path)}), j)
 
 
+def _missing_mount_link(net: Network, inst: str, mount: str, body: str) -> str:
+    """What keeps ``mount`` from ``body`` in ``net``: the seat, the simulator's cube on the
+    spacecraft, the simulator's calibration or the body link, named."""
+    frames = set(net.frames())
+    seats = [g.links[0].src for g in net.groups if g.kind == "seat"
+             and g.links[0].dst == mount]
+    if not seats:
+        return (f"no seat simulator sits on the seat of {inst} (a Stage II variant 2 session "
+                f"recorded with the stand profile's seats.{inst})")
+    sim_mount = seats[0]
+    sim_id = sim_mount[: -len(".mount")] if sim_mount.endswith(".mount") else sim_mount
+    sim_cube = f"{sim_id}.cube"
+    if sim_cube not in frames:
+        return (f"{sim_cube} is not observed on the spacecraft (a Stage II variant 2 session "
+                f"that autocollimates {sim_cube} and {SC_CUBE} is missing?)")
+    if net.find_path(sim_mount, sim_cube, exclude={mount}) is None:
+        return (f"seat simulator {sim_id} is not calibrated: no M[{sim_cube} <- {sim_mount}] "
+                f"(a calibration session of {sim_id}, or the stand profile's "
+                f"seats.{inst}.M_cube_from_mount with its sigma)")
+    if net.find_path(sim_cube, body, exclude={mount, sim_mount}) is None:
+        return (f"no link from {sim_cube} to {body} (the variant 2 session's body link, "
+                f"profile key body, is missing?)")
+    return f"no Stage II link from {mount} to {body}"
+
+
 def chains(net: Network, body: str = BODY) -> ChainReport:
     """Every instrument's ``M[body <- int]`` by the cube path (Stage I ``M[cube <- int]``, then
     Stage II variant 1) and the mount path (Stage I ``M[mount <- int]``, then Stage II variant
@@ -484,13 +630,18 @@ def chains(net: Network, body: str = BODY) -> ChainReport:
         res = {}
         for kind, first, other in (("cube", cube, mount), ("mount", mount, cube)):
             if first is None:
-                notes.append(f"{inst}: no Stage I M[{kind} <- int]: no {kind} path")
+                notes.append(f"{inst}: no Stage I M[{kind} <- int]"
+                             + (" (give an op 2a or op 2b session)" if kind == "cube" else
+                                " (give the op 1 and op 2b sessions of the stand, or a Stage I"
+                                " session that observes the mount)") + f": no {kind} path")
                 res[kind] = None
                 continue
             tail = net.find_path(first, body, exclude={internal, other})
             if tail is None:
-                notes.append(f"{inst}: no Stage II link from {first} to {body}: no {kind} path"
-                             f" (variant {'1' if kind == 'cube' else '2'} missing?)")
+                why = (_missing_mount_link(net, inst, first, body) if kind == "mount" else
+                       f"no Stage II link from {first} to {body} (a variant 1 session that "
+                       f"autocollimates {first} and {SC_CUBE} is missing?)")
+                notes.append(f"{inst}: {why}: no {kind} path")
                 res[kind] = None
                 continue
             res[kind] = _path_result(net, C, [internal] + tail)
@@ -509,13 +660,11 @@ def chains(net: Network, body: str = BODY) -> ChainReport:
             ch.p_value = float(chi2_sf(x2, 3))
         out.append(ch)
     links = []
-    for inst, _, cube, mount in insts:
-        for f in (cube, mount):
-            if f is None:
-                continue
-            p = net.find_path(f, body, exclude={f"{inst}.internal"})
-            if p:
-                links.append(Between(f"M[{body} <- {f}]", p, net.transition(p, C)))
+    for ch in out:  # M[body <- cube], M[body <- mount]: the Stage II part of each chain
+        for pr in (ch.cube, ch.mount):
+            if pr is not None:
+                p = pr.path[1:]
+                links.append(Between(f"M[{body} <- {p[0]}]", p, net.transition(p, C)))
     for g in net.groups:  # variant 2: each seat simulator's own calibration
         if g.kind != "seat":
             continue
@@ -560,9 +709,8 @@ def network_from_sessions(stage1: list[obsfile.Session], stage2: list[obsfile.Se
                           interface_arcsec=(0.0, 0.0)) -> Network:
     """One :class:`Network` from solved Stage I and Stage II sessions."""
     net = Network()
-    for s in stage1:
-        for g in stage1_groups(s):
-            net.add(g)
+    for g in stage1_groups(stage1):
+        net.add(g)
     for s in stage2:
         for g in stage2_groups(s, interface_arcsec=interface_arcsec):
             net.add(g)

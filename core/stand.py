@@ -237,8 +237,9 @@ class StandProfile:
             meta["site"] = self.site
         if self.operators:
             meta["operators"] = list(self.operators)
-        if isinstance(self.extra.get("body"), dict):  # M[body <- spacecraft cube] (Stage II)
-            meta["body"] = json.loads(json.dumps(self.extra["body"]))
+        for key in ("body", "seats"):  # Stage II: M[body <- sc.cube], the seat simulators
+            if isinstance(self.extra.get(key), dict):
+                meta[key] = json.loads(json.dumps(self.extra[key]))
         theos = []
         for t in self.theodolites:
             d: dict[str, Any] = {"id": t.id, "sigma_arcsec": t.sigma_arcsec,

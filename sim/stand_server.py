@@ -516,6 +516,8 @@ def stand_profile(served: StandServers, nominal_seed: int | None = None) -> dict
         doc["body"] = {"frame": "body", "realised_by": "sc.cube",
                        "M_body_from_realising": sc.transition("sc.cube", "body").tolist(),
                        "sigma_arcsec": 0.0}
+        if served.setup == "stage2-v2":  # the seat simulator on each instrument's seat
+            doc["seats"] = {i: {"simulator": s} for i, s in sc.seats.items()}
         ops = dict(doc.get("operations") or {})
         ops[served.setup] = survey_settings(layout)
         doc["operations"] = ops

@@ -219,3 +219,193 @@ def test_errors_are_named(serve, run_cli, tmp_path):
         assert [x.id for x in store.list_sessions()] == [1]
     finally:
         store.close()
+
+
+# --------------------------------------------------------------------------- the mount path
+
+SETUPS = (("op1", "stage1-op1"), ("op2a", "stage1-op2a"), ("op2b", "stage1-op2b"),
+          ("stage2-v1", "stage2-v1"), ("stage2-v2", "stage2-v2"))
+
+
+def seat_certificates(seed: int) -> dict:
+    """The seat simulators' calibration as a calibration lab hands it over: each simulator's
+    op-1-like session (cube, plane mirror, ruler mirror) simulated on the spacecraft of the
+    served stand and solved, ``M[simK.cube <- simK.mount]`` with its covariance."""
+    from staralign.core.solver import solve
+    from staralign.sim.stage2 import simulate_variant2, stand_spacecraft
+
+    sc = stand_spacecraft(seed)
+    _, cals = simulate_variant2(sc, seed)
+    out = {}
+    for inst, sim_id in sc.seats.items():
+        cal = next(c for c in cals if c.meta.get("calibration_of") == sim_id)
+        t = solve(cal).transition(f"{sim_id}.mount", f"{sim_id}.cube")
+        out[inst] = {"simulator": sim_id, "M_cube_from_mount": t.matrix.tolist(),
+                     "cov_rad2": t.cov_src.tolist(), "calibrated_by": f"lab session {sim_id}"}
+    return out
+
+
+def record_all(run_cli, tmp_path, db, seats, setups=SETUPS):
+    """Scan every set-up of SEED on its pty stand (the variant 2 profile with ``seats``)."""
+    from stand_helpers import PtyStand
+
+    profiles = {}
+    for setup, op in setups:
+        s = PtyStand(SEED, setup)
+        try:
+            prof = dict(s.profile)
+            if setup == "stage2-v2" and seats is not None:
+                prof["seats"] = seats
+            path = s.write(tmp_path / f"{setup}.json", prof)
+            r = run_cli("scan", "--stand", str(path), "--op", op, "--db", str(db),
+                        "--timeout", "2")
+            assert r.code == 0, (setup, r.err)
+            profiles[setup] = path
+        finally:
+            s.stop()
+    return profiles
+
+
+def stored(results, src, dst):
+    """``(M[dst <- src], covariance in src axes)`` from stored results in either direction."""
+    for x in results:
+        if (x.src, x.dst) == (src, dst):
+            return np.array(x.matrix), np.array(x.covariance)
+        if (x.src, x.dst) == (dst, src):  # B = M[src <- dst]: M = B^T, e(M) = -B e(B)
+            b = np.array(x.matrix)
+            return b.T, b @ np.array(x.covariance) @ b.T
+    raise AssertionError(f"no stored result {src} -> {dst}")
+
+
+def product_and_cov(factors):
+    """``M = F_n ... F_1`` of ``(matrix, cov in src axes)`` factors (independent), and its
+    covariance in the first factor's src axes, by finite differences of ``Log(M0^T M)``."""
+    def prod(ms):
+        out = np.eye(3)
+        for m in ms:
+            out = m @ out
+        return out
+
+    m0 = prod([m for m, _ in factors])
+    cov = np.zeros((3, 3))
+    eps = 1e-7
+    for k, (_, c) in enumerate(factors):
+        jac = np.zeros((3, 3))
+        for a in range(3):
+            ms = [m for m, _ in factors]
+            d = np.zeros(3)
+            d[a] = eps
+            ms[k] = ms[k] @ Rotation.from_rotvec(d).as_matrix()
+            jac[:, a] = Rotation.from_matrix(m0.T @ prod(ms)).as_rotvec() / eps
+        cov += jac @ c @ jac.T
+    return m0, cov
+
+
+def test_stage2_cube_and_mount_paths_from_op1_op2a_op2b_v1_v2(run_cli, tmp_path):
+    from staralign.sim.stage2 import stand_spacecraft
+
+    db = tmp_path / "s.sqlite"
+    seats = seat_certificates(SEED)
+    profiles = record_all(run_cli, tmp_path, db, seats)
+    r = run_cli("scan", "--stand", str(profiles["stage2-v2"]), "--op", "stage2", "--from",
+                "1,2,3,4,5", "--db", str(db))
+    assert r.code == 0, r.err
+    assert "by the cube path:" in r.out and "by the mount path:" in r.out
+    assert "cube path vs mount path" in r.out
+    sc = stand_spacecraft(SEED)
+    truth = sc.transition("st1.internal", "body")
+    store = st.open_store(db, create=False)
+    try:
+        res = {(x.src, x.dst, (x.provenance or {}).get("path")): x for x in store.results(6)}
+        summary = store.solutions(6)[-1].summary
+        src = {k: store.results(k) for k in range(1, 6)}
+        # ops 3/4 from the same op 1, 2a, 2b sessions, then Stage II from that session
+        r = run_cli("scan", "--stand", str(profiles["op2b"]), "--op", "stage1-op34",
+                    "--from", "1,2,3", "--db", str(db))
+        assert r.code == 0, r.err
+        r = run_cli("scan", "--stand", str(profiles["stage2-v2"]), "--op", "stage2",
+                    "--from", "7,4,5", "--db", str(db))
+        assert r.code == 0, r.err
+        assert "through session 7" in r.out
+        via = {(x.src, x.dst, (x.provenance or {}).get("path")): x for x in store.results(8)}
+        assert store.get_session(8).params["sources"] == [1, 2, 3, 4, 5]
+    finally:
+        store.close()
+    chains = {}
+    for tag in ("cube", "mount"):
+        x = res[("st1.internal", "body", tag)]
+        assert x.provenance["sessions"] == [1, 2, 3, 4, 5]
+        assert x.provenance["source_operations"] == {str(k): op for k, (_, op)
+                                                     in enumerate(SETUPS, 1)}
+        e = error_of(x.matrix, truth)
+        assert mahalanobis(e, x.covariance) < 4.0 * math.sqrt(3.0), tag
+        assert np.abs(e).max() > 0.5 * 4.85e-6  # real noise, not the truth copied
+        chains[tag] = (np.array(x.matrix), np.array(x.covariance))
+        y = via[("st1.internal", "body", tag)]  # the same through the ops 3/4 session
+        assert np.allclose(y.matrix, x.matrix, atol=1e-12)
+        assert y.provenance["via"] == {"1": 7, "2": 7, "3": 7}
+    body = (sc.transition("sc.cube", "body"), np.zeros((3, 3)))
+    # cube path: M[body <- sc.cube] M[sc.cube <- st1.cube] (v1) M[st1.cube <- int] (op 2a)
+    m, c = product_and_cov([stored(src[2], "st1.internal", "st1.cube"),
+                            stored(src[4], "st1.cube", "sc.cube"), body])
+    assert np.allclose(chains["cube"][0], m, atol=1e-9)
+    assert np.allclose(chains["cube"][1], c, rtol=1e-4, atol=1e-16)
+    # mount path: M[body <- sc.cube] M[sc.cube <- sim1.cube] (v2) M[sim1.cube <- sim1.mount]
+    # (certificate) M[st1.mount <- bracket.cube] (op 1) M[bracket.cube <- int] (op 2b)
+    m1, c1 = stored(src[1], "st1.mount", "bracket.cube")
+    cert = (np.array(seats["st1"]["M_cube_from_mount"]), np.array(seats["st1"]["cov_rad2"]))
+    m, c = product_and_cov([stored(src[3], "st1.internal", "bracket.cube"), (m1.T, m1 @ c1 @ m1.T),
+                            cert, stored(src[5], "sim1.cube", "sc.cube"), body])
+    assert np.allclose(chains["mount"][0], m, atol=1e-9)
+    assert np.allclose(chains["mount"][1], c, rtol=1e-4, atol=1e-16)
+    # the difference and its chi-square: the two paths share no measured link
+    d = error_of(chains["mount"][0], chains["cube"][0])
+    cd = chains["cube"][1] + chains["mount"][1]
+    ch = summary["chains"]["chains"][0]
+    assert ch["instrument"] == "st1"
+    assert np.allclose(np.array(ch["difference_arcsec"]) * 4.8481368e-6, d, atol=1e-10)
+    assert ch["chi2"] == pytest.approx(float(d @ np.linalg.solve(cd, d)), rel=1e-4)
+    assert ch["consistent"] is True and ch["p_value"] > 0.01
+
+
+def test_stage2_missing_sources_are_named(run_cli, tmp_path):
+    db = tmp_path / "s.sqlite"
+    # the variant 2 session recorded with the served profile: seats, no calibration
+    profiles = record_all(run_cli, tmp_path, db, None)
+    v2 = str(profiles["stage2-v2"])
+    # no op 1 / op 2b: the cube path only, and why there is no mount path
+    r = run_cli("scan", "--stand", v2, "--op", "stage2", "--from", "2,4,5", "--db", str(db))
+    assert r.code == 0, r.err
+    assert "by the mount path: none" in r.out
+    assert "give the op 1 and op 2b sessions" in r.err, r.err
+    # op 1 + op 2b + variant 2 with an uncalibrated simulator: nothing comes out, and why
+    r = run_cli("scan", "--stand", v2, "--op", "stage2", "--from", "1,3,5", "--db", str(db))
+    assert r.code != 0
+    assert "seat simulator sim1 is not calibrated" in r.err, r.err
+    assert "seats.st1.M_cube_from_mount" in r.err
+    # variant 1 only: no seat on the spacecraft, named
+    r = run_cli("scan", "--stand", v2, "--op", "stage2", "--from", "1,2,3,4", "--db", str(db))
+    assert r.code == 0, r.err
+    assert "no seat simulator sits on the seat of st1" in r.err, r.err
+    store = st.open_store(db, create=False)
+    try:
+        assert [x.id for x in store.list_sessions()] == [1, 2, 3, 4, 5, 6, 7]
+    finally:
+        store.close()
+
+
+def test_seat_calibration_in_the_metadata_is_checked():
+    from staralign.core import stage2 as s2
+
+    good = {"simulator": "sim1", "M_cube_from_mount": np.eye(3).tolist(), "sigma_arcsec": 8}
+    gs = s2.meta_groups({"seats": {"st1": good}})
+    assert [g.kind for g in gs] == ["seat", "seatcal"]
+    assert np.allclose(gs[1].cov, np.eye(3) * (8 * 4.8481368e-6) ** 2)
+    assert (gs[1].links[0].src, gs[1].links[0].dst) == ("sim1.mount", "sim1.cube")
+    with pytest.raises(s2.Stage2Error, match=r"seats\.st1: .* needs its sigma_arcsec"):
+        s2.meta_groups({"seats": {"st1": {**good, "sigma_arcsec": None}}})
+    with pytest.raises(s2.Stage2Error, match=r"seats\.st1\.sigma_arcsec"):
+        s2.meta_groups({"seats": {"st1": {**good, "sigma_arcsec": -1}}})
+    with pytest.raises(s2.Stage2Error, match=r"seats\.st1\.M_cube_from_mount"):
+        s2.meta_groups({"seats": {"st1": {**good, "M_cube_from_mount": [[1, 0, 0]] * 3}}})
+    assert [g.kind for g in s2.meta_groups({"seats": {"st1": "sim1"}})] == ["seat"]

@@ -464,9 +464,13 @@ def _print_combination(sid: int, op_id: str, sources, summary: dict, rids: list[
                "warnings": summary.get("warnings", [])}
         if two is not None:
             out["two_path"] = two
+        if summary.get("chains") is not None:
+            out["chains"] = summary["chains"].get("chains", [])
         print(json.dumps({"summary": out}), flush=True)
         return
-    srcs = ", ".join(f"{s.id} ({s.operation})" for s in sources)
+    srcs = ", ".join(f"{s.id} ({s.operation}"
+                     + (f", through session {s.via}" if getattr(s, "via", None) else "") + ")"
+                     for s in sources)
     print(f"session {sid}: {op_id} from sessions {srcs}: {len(rids)} results stored",
           flush=True)
     for r in results:
@@ -479,8 +483,30 @@ def _print_combination(sid: int, op_id: str, sources, summary: dict, rids: list[
         print(f"  op 3 / op 4: M[mount <- int] differs by {two['angle_arcsec']:.1f}\" between "
               f"the two paths, chi2 {two['chi2']:.2f} ({two['dof']} dof), p = "
               f"{two['p_value']:.3g}: {verdict}", flush=True)
+    for ch in (summary.get("chains") or {}).get("chains", []):
+        _print_chain(ch)
     for w in summary.get("warnings", []):
         print(f"staralign: warning: {w}", file=sys.stderr)
+
+
+def _print_chain(ch: dict) -> None:
+    """One instrument's ``M[body <- int]`` by the cube and the mount path, side by side."""
+    name = f"M[body <- {ch['internal']}]"
+    for tag in ("cube", "mount"):
+        pr = ch.get(f"{tag}_path")
+        if pr is None:
+            print(f"  {name} by the {tag} path: none", flush=True)
+            continue
+        sig = " ".join(f'{x:.1f}"' for x in pr["sigma_arcsec"])
+        print(f"  {name} by the {tag + ' path:':<11} sigma {sig} (int axes), "
+              f"{' -> '.join(pr['path'])}", flush=True)
+    if ch.get("chi2") is not None:
+        d = " ".join(f'{x:+.1f}"' for x in ch["difference_arcsec"])
+        sd = " ".join(f'{x:.1f}"' for x in ch["difference_sigma_arcsec"])
+        verdict = "consistent" if ch["consistent"] else "NOT consistent"
+        print(f"  {name} cube path vs mount path: difference {d} (sigma {sd}), chi2 "
+              f"{ch['chi2']:.2f} ({ch['dof']} dof), p = {ch['p_value']:.3g}: {verdict}",
+              flush=True)
 
 
 def _combine_stand(args, profile=None) -> int:
