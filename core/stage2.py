@@ -422,7 +422,8 @@ def meta_groups(meta: dict, interface_arcsec=(0.0, 0.0)) -> list[LinkGroup]:
         m = np.array(b.get("M_body_from_realising", np.eye(3).tolist()), float)
         s = _sigma3(b.get("sigma_arcsec", 0.0), "body.sigma_arcsec")
         out.append(LinkGroup("body link", "body",
-                             [link(b["realised_by"], b.get("frame", BODY), m, "meta.body")],
+                             [link(b["realised_by"], b.get("frame", BODY), m,
+                                   "body.M_body_from_realising")],
                              np.diag(s * s), [f"body realised by {b['realised_by']}"]))
     d, r = (float(x) * ARCSEC for x in interface_arcsec)
     seats = meta.get("seats") or {}

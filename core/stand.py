@@ -620,11 +620,33 @@ def from_dict(doc: Any, where: str | None = None) -> StandProfile:
         d = _obj(c, f"operations.{op}", s, required=True)
         if d is not None:
             operations[op] = dict(d)
+    _check_stage2_keys(c, doc)
 
     if c.problems:
         raise StandFormatError(c.problems, where)
     return StandProfile(name, tuple(theodolites), tuple(instruments), tuple(frames), roles,
                         site, tuple(operators), operations, _extra(doc, _TOP_KEYS), where)
+
+
+def _check_stage2_keys(c: _Collector, doc: dict) -> None:
+    """``body`` (M[body <- realising frame]) and ``seats`` (seat simulators and their
+    calibrations) of a Stage II stand, read as the Stage II chains read them."""
+    from .stage2 import Stage2Error, meta_groups
+
+    for key in ("body", "seats"):
+        v = doc.get(key)
+        if v is None:
+            continue
+        if not isinstance(v, dict):
+            c.add(key, f"must be an object, got {type(v).__name__}")
+            continue
+        if key == "body" and not isinstance(v.get("realised_by"), str):
+            c.add("body.realised_by", "required: the frame that realises the body (sc.cube)")
+            continue
+        try:
+            meta_groups({key: v})
+        except (Stage2Error, TypeError, ValueError) as exc:
+            c.add(key, str(exc))
 
 
 def _strip_comments(text: str) -> str:

@@ -409,3 +409,23 @@ def test_seat_calibration_in_the_metadata_is_checked():
     with pytest.raises(s2.Stage2Error, match=r"seats\.st1\.M_cube_from_mount"):
         s2.meta_groups({"seats": {"st1": {**good, "M_cube_from_mount": [[1, 0, 0]] * 3}}})
     assert [g.kind for g in s2.meta_groups({"seats": {"st1": "sim1"}})] == ["seat"]
+
+
+def test_stand_check_names_bad_body_and_seats(run_cli, tmp_path):
+    from stand_helpers import PtyStand
+
+    s = PtyStand(SEED, "stage2-v2")
+    try:
+        prof = dict(s.profile)
+    finally:
+        s.stop()
+    assert prof["seats"] == {"st1": {"simulator": "sim1"}, "st2": {"simulator": "sim2"}}
+    prof["body"] = {**prof["body"], "M_body_from_realising": [[1, 0, 0]]}
+    prof["seats"] = {"st1": {"simulator": "sim1", "M_cube_from_mount": np.eye(3).tolist()}}
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(prof), encoding="utf-8")
+    r = run_cli("stand", "check", str(path))
+    assert r.code != 0
+    text = r.out + r.err
+    assert "body.M_body_from_realising" in text and "3x3" in text, text
+    assert "seats.st1" in text and "sigma_arcsec or cov_rad2" in text, text
