@@ -14,7 +14,10 @@ It takes no stand readings of its own (``plan()`` is empty). Without
 available" and its traceback (listed as failed by ``staralign plugins``), never silently.
 ``run(inputs)`` keys:
 
-* ``stage1``: Stage I sessions (:class:`obsfile.Session`, observation documents or paths);
+* ``stage1``: Stage I sessions (:class:`obsfile.Session`, observation documents or paths):
+  one session with every frame, or the separate op 1, op 2a and op 2b sessions of the stand,
+  combined by :func:`staralign.core.stage2.stage1_groups` (the host gives a stored
+  ``stage1-op34`` session as the sessions it combined);
 * ``stage2``: Stage II sessions (same forms: variant 1, variant 2 and the simulators'
   calibration sessions);
 * ``files``: paths of any input :func:`staralign.core.stage2.groups_from_file` reads
