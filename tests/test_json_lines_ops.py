@@ -27,7 +27,7 @@ from scipy.stats import chi2 as chi2_dist
 from stand_helpers import PtyStand, ScriptedOperator, run_json_lines
 from staralign.core import pluginapi as pa
 from staralign.core import store as st
-from staralign.core.rotations import ARCSEC
+from staralign.core.rotations import ARCSEC, format_dms
 from staralign.sim.stage2 import SpacecraftTruth
 
 pytestmark = pytest.mark.skipif(not hasattr(os, "openpty") or sys.platform == "win32",
@@ -202,6 +202,54 @@ def test_hand_read_operation_asks_every_step_and_agrees_with_the_truth(hand_read
     assert stored_steps(db, sid) == list(range(STEPS[setup]))
 
 
+class InDms:
+    """The scripted operator typing its readings as DMS strings (0.01" rounding)."""
+
+    def __init__(self, base: ScriptedOperator):
+        self.base = base
+
+    def answer(self, prompt):
+        a = self.base.answer(prompt)
+        if "hz_deg" in a:
+            a = dict(a, hz_deg=format_dms(a["hz_deg"], 2), v_deg=format_dms(a["v_deg"], 2))
+        return a
+
+
+@pytest.mark.parametrize("setup", ["op1", "op2a", "stage2-v2"])
+def test_hand_read_on_both_circles_with_repeats_typed_in_dms(hand_read_stands, tmp_path,
+                                                             setup):
+    """The operation's settings ask for circles I and II and two readings of every pointing:
+    every pointing is asked on each circle, twice, the readings typed as DMS (face II as read
+    on face II), and the result still agrees with the truth."""
+    stand = hand_read_stands(setup)
+    profile = json.loads(json.dumps(stand.profile))
+    ops = profile.setdefault("operations", {})
+    ops[OPS[setup]] = dict(ops.get(OPS[setup], {}), circles="I+II", repeats=2)
+    db = tmp_path / "s.db"
+    path = stand.write(tmp_path / "stand.json", profile)
+    code, err, console = run_json_lines(
+        ["scan", "--stand", path, "--op", OPS[setup], "--db", db, "--timeout", "2",
+         "--json-lines"], InDms(ScriptedOperator(stand, SEED + 3)))
+    assert code == 0, err
+    total = 4 * STEPS[setup]
+    assert console.lines[0]["planned"] == total
+    prompts = console.prompts
+    assert [p["step"] for p in prompts] == list(range(total))
+    assert all(p["action"] == "read" and p["repeats"] == 2 for p in prompts)
+    asked: dict = {}
+    for p in prompts:
+        key = (p["device"], json.dumps({k: v for k, v in p["target"].items()
+                                        if k != "setting"}, sort_keys=True))
+        asked.setdefault(key, []).append((p["circle"], p["repeat"]))
+    assert len(asked) == STEPS[setup]
+    for key, got in asked.items():
+        assert sorted(got) == [("I", 0), ("I", 1), ("II", 0), ("II", 1)], key
+    for a in console.acks:
+        o = a["observation"]
+        assert (o["v_deg"] > 180.0) == (o["circle"] == "II"), o
+    check_results(db, 1, setup, stand.truth)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("setup", ["op2a", "op2b"])
 def test_hand_read_projection_theodolite_sends_the_star_where_it_is_turned(hand_read,
@@ -259,6 +307,7 @@ def test_hand_read_projection_theodolite_not_turned_shows_no_star(hand_read_stan
     check_results(db, 1, "op2a", stand.truth)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("setup", STAGE2)
 def test_scripted_operator_from_a_stage2_truth_document(hand_read, hand_read_stands, setup):
     """Around the spacecraft too, the scripted operator of a truth document (another
@@ -456,13 +505,20 @@ class Interrupting:
     (``bad[1]``: the raw line, or a dict sent as JSON), ``{"retake": true}`` at the first prompt
     of step ``retake``, ``{"abort": true}`` at step ``abort``."""
 
-    def __init__(self, base: ScriptedOperator, *, bad, retake: int, abort: int):
+    def __init__(self, base: ScriptedOperator, db, *, bad=None, retake=None, abort=None):
         self.base = base
-        self.plan = {bad[0]: bad[1], retake: {"retake": True}, abort: {"abort": True}}
+        self.db = db
+        self.plan = {k: v for k, v in ((*(bad or (None, None)),), (retake, {"retake": True}),
+                                       (abort, {"abort": True})) if k is not None}
         self.seen: set[int] = set()
+        #: steps whose prompt came while the store (read on a connection of its own) did not
+        #: hold exactly the steps before it
+        self.not_durable: list[int] = []
 
     def answer(self, prompt):
         step = prompt["step"]
+        if stored_steps(self.db, 1) != list(range(step)):
+            self.not_durable.append(step)
         if step in self.plan and step not in self.seen:
             self.seen.add(step)
             return self.plan[step]
@@ -487,10 +543,11 @@ def test_interrupted_at_a_step_then_resumed(hand_read_stands, tmp_path, setup):
     abort = total // 2
     bad, message = MALFORMED[setup]
     db = tmp_path / "s.db"
-    operator = Interrupting(ScriptedOperator(stand, SEED + 1), bad=(1, bad), retake=2,
+    operator = Interrupting(ScriptedOperator(stand, SEED + 1), db, bad=(1, bad), retake=2,
                             abort=abort)
     code, err, console = scan(stand, tmp_path / "stand.json", db, OPS[setup], operator)
     assert code == 1, err
+    assert operator.not_durable == []  # each step asked only once the ones before were stored
     assert console.summary["status"] == "interrupted"
     # the steps before the abort stored once each, in order, the aborted step not at all
     assert [a["step"] for a in console.acks] == list(range(abort))
@@ -516,9 +573,10 @@ def test_interrupted_at_a_step_then_resumed(hand_read_stands, tmp_path, setup):
     finally:
         s.close()
 
-    code, err, again = run_json_lines(["resume", "1", "--db", db, "--json-lines"],
-                                      ScriptedOperator(stand, SEED + 2))
+    operator = Interrupting(ScriptedOperator(stand, SEED + 2), db)
+    code, err, again = run_json_lines(["resume", "1", "--db", db, "--json-lines"], operator)
     assert code == 0, err
+    assert operator.not_durable == []
     head = again.lines[0]
     assert head["resume"] is True and head["stored"] == abort and head["planned"] == total
     assert [p["step"] for p in again.prompts] == list(range(abort, total))
@@ -526,3 +584,45 @@ def test_interrupted_at_a_step_then_resumed(hand_read_stands, tmp_path, setup):
     assert again.summary["status"] == "complete"
     assert stored_steps(db, 1) == list(range(total))
     check_results(db, 1, setup, stand.truth)
+
+
+@pytest.mark.parametrize("setup,by_eye", [("op2b", "T2"), ("stage2-v2", "T2@S2")])
+def test_mixed_stand_interrupted_then_resumed_on_new_ports(tmp_path, setup, by_eye):
+    """One theodolite read by eye among GeoCOM ones: only its steps prompt; aborted at its
+    second prompt, the stand restarted on other ports, ``resume --stand NEW`` completes it."""
+    first = PtyStand(SEED, setup, manual=(by_eye,))
+    db = tmp_path / "s.db"
+    try:
+        operator = Interrupting(ScriptedOperator(first, SEED), db)
+        code, err, console = scan(first, tmp_path / "first.json", db, OPS[setup], operator)
+        assert code == 0 and not operator.not_durable, err
+        mine = [p["step"] for p in console.prompts]
+        assert mine and {p["device"] for p in console.prompts} == {by_eye}
+        assert all(a["observation"]["theodolite"] == by_eye
+                   for a in console.acks if a["step"] in mine)
+        assert all(a["observation"]["theodolite"] != by_eye
+                   for a in console.acks if a["step"] not in mine)
+        db.unlink()
+        operator = Interrupting(ScriptedOperator(first, SEED), db, abort=mine[1])
+        code, err, console = scan(first, tmp_path / "first.json", db, OPS[setup], operator)
+        assert code == 1, err
+        assert stored_steps(db, 1) == list(range(mine[1]))
+        again = PtyStand(SEED, setup, manual=(by_eye,))  # served while the first holds its ptys
+    finally:
+        first.stop()
+    try:
+        ports = [{t["id"]: t.get("settings", {}).get("port") for t in x.profile["theodolites"]}
+                 for x in (first, again)]
+        assert ports[0][by_eye] is None and all(  # every served theodolite on another port
+            ports[0][k] != ports[1][k] for k in ports[0] if k != by_eye)
+        operator = Interrupting(ScriptedOperator(again, SEED), db)
+        code, err, console = run_json_lines(
+            ["resume", "1", "--db", db, "--stand", again.write(tmp_path / "again.json"),
+             "--json-lines"], operator)
+        assert code == 0, err
+        assert not operator.not_durable
+        assert [p["step"] for p in console.prompts] == [k for k in mine if k >= mine[1]]
+        assert stored_steps(db, 1) == list(range(STEPS[setup]))
+        check_results(db, 1, setup, again.truth)
+    finally:
+        again.stop()
