@@ -508,8 +508,8 @@ class Interrupting:
     def __init__(self, base: ScriptedOperator, db, *, bad=None, retake=None, abort=None):
         self.base = base
         self.db = db
-        self.plan = {k: v for k, v in ((*(bad or (None, None)),), (retake, {"retake": True}),
-                                       (abort, {"abort": True})) if k is not None}
+        plan = [bad or (None, None), (retake, {"retake": True}), (abort, {"abort": True})]
+        self.plan = {step: answer for step, answer in plan if step is not None}
         self.seen: set[int] = set()
         #: steps whose prompt came while the store (read on a connection of its own) did not
         #: hold exactly the steps before it
@@ -533,7 +533,6 @@ MALFORMED = {
     "stage2-v1": ({"done": True}, "missing hz_deg, v_deg"),
     "stage2-v2": ({"hz_deg": 12.5, "v_deg": 90.0, "face": "I"}, "unknown face"),
 }
-
 
 
 @pytest.mark.parametrize("setup", [*STAGE1, *STAGE2])
