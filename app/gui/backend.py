@@ -84,6 +84,57 @@ class OperationInfo:
         return not self.failed
 
 
+#: the Stage I sequence on one stand, in the order the operator runs it (the last one combines
+#: the three stored sessions before it)
+STAGE1_SEQUENCE = ("stage1-op1", "stage1-op2a", "stage1-op2b", "stage1-op34")
+
+
+@dataclass(frozen=True)
+class StoredSession:
+    """One stored session of this stand, as the combine list and the sequence show it."""
+
+    id: int
+    operation: str
+    status: str                 # effective status: complete | interrupted | running ...
+    observations: int
+    planned: int | None
+    started: str
+    combined: bool = False      # a combination of stored sessions (``params["sources"]``)
+
+
+@dataclass(frozen=True)
+class SequenceItem:
+    """One operation of the Stage I sequence with its state on this stand: ``not started``,
+    ``interrupted`` (``session``: the one to resume) or ``complete`` (``session``: the latest
+    complete one)."""
+
+    op_id: str
+    state: str
+    session: int | None = None
+
+
+class CombineError(ValueError):
+    """The stored sessions cannot be combined: ``lines`` as ``staralign scan --op OP --from
+    IDS`` prints them (one per problem, then the verdict); nothing was stored."""
+
+    def __init__(self, lines: list[str]):
+        self.lines = list(lines)
+        super().__init__("\n".join(self.lines))
+
+
+@dataclass
+class CombineResult:
+    """A combination stored as a session of its own: its id, the source sessions
+    ``(id, operation)``, the stored transitions with their covariances, and the solution's
+    summary (ops 3/4: ``two_path``, the op 3 / op 4 test; Stage II: ``chains``; ``warnings``)."""
+
+    session_id: int
+    op_id: str
+    sources: list[tuple[int, str]]
+    transitions: list
+    summary: dict
+
+
 @dataclass(frozen=True)
 class TransitionView:
     """A :class:`staralign.core.transition.Transition` as the GUI shows it.
@@ -767,6 +818,12 @@ class Backend:
                 err.traceback if err is not None and r.status == "failed" else ""))
         return out
 
+    def takes_readings(self, op_id: str) -> bool:
+        """Whether operation ``op_id`` plans steps on the stand (``False``: it combines stored
+        sessions)."""
+        from staralign.app.commands import scan
+        return scan.takes_readings(self.registry(), op_id)
+
     def set_operation(self, op_id: str) -> None:
         """The operation the next new session runs (a registry id)."""
         self.operation = str(op_id)
@@ -1205,6 +1262,122 @@ class Backend:
                     out.append((s.id, f"{s.id}: {s.n_observations}/{s.planned_steps} steps, "
                                       f"{s.effective_status}"))
             return out
+        finally:
+            st.close()
+
+    def _mine(self, sess) -> bool:
+        """Whether a stored session is of this stand: on the virtual stand, a simulated session
+        of the demo's seed (or a combination recorded on it); on a real stand, one recorded
+        under the stand's name (what ``scan --from`` checks)."""
+        p = sess.params or {}
+        if self.demo:
+            if p.get("simulated"):
+                return int(p.get("seed", -1)) == self.seed
+            return bool(p.get("sources")) and sess.stand == self.stand_name
+        return sess.stand == self.stand_name
+
+    def stored_sessions(self) -> list[StoredSession]:
+        """Every stored session of this stand, oldest first (reads the store: not on the GUI
+        thread)."""
+        import os
+
+        from staralign.core.store import open_store
+        path = self.db_path()
+        if not os.path.exists(path):
+            return []
+        st = open_store(path, create=False)
+        try:
+            return [StoredSession(s.id, s.operation, s.effective_status, s.n_observations,
+                                  s.planned_steps, s.started,
+                                  bool((s.params or {}).get("sources")))
+                    for s in st.list_sessions() if self._mine(s)]
+        finally:
+            st.close()
+
+    def sequence_status(self, sessions: list[StoredSession],
+                        ops=STAGE1_SEQUENCE) -> list[SequenceItem]:
+        """The state of each operation of the sequence from the stored ``sessions``: that of
+        its latest session (an interrupted one after a complete one is to be resumed)."""
+        out = []
+        for op in ops:
+            mine = [s for s in sessions if s.operation == op]
+            if not mine:
+                out.append(SequenceItem(op, "not started"))
+                continue
+            last = max(mine, key=lambda s: s.id)
+            if last.status == "complete":
+                out.append(SequenceItem(op, "complete", last.id))
+            else:
+                out.append(SequenceItem(op, "interrupted", last.id))
+        return out
+
+    def combination_inputs(self, op_id: str) -> list[str]:
+        """The operations whose sessions ``op_id`` combines (``[]``: StarAlign does not know;
+        Stage II: Stage I op 2a and every Stage II operation that takes readings)."""
+        from staralign.core import session_solve as ss
+        if op_id in ss.COMBINED_INPUTS:
+            return list(ss.COMBINED_INPUTS[op_id].values())
+        if op_id in ss.STAGE_INPUTS:
+            return ["stage1-op2a"] + [o.id for o in self.operations()
+                                      if o.stage == "II" and o.takes_readings]
+        return []
+
+    def default_sources(self, op_id: str, sessions: list[StoredSession]) -> list[int]:
+        """The stored sessions a combination of ``op_id`` starts from: the latest complete
+        session of each operation it combines (ops 3/4: op 1, 2a, 2b; Stage II: Stage I op 2a
+        and each Stage II operation that takes readings)."""
+        done = [s for s in sessions if s.status == "complete" and not s.combined]
+        out = []
+        want = self.combination_inputs(op_id)
+        for op in want:
+            mine = [s.id for s in done if s.operation == op]
+            if mine:
+                out.append(max(mine))
+        return sorted(out)
+
+    def combine(self, op_id: str, ids: list[int]) -> CombineResult:
+        """Run combining operation ``op_id`` on the stored sessions ``ids`` and store it as a
+        session of its own, as ``staralign scan --op OP --from IDS`` does
+        (``scan.combine_stored``; the virtual stand: on the stand of the demo's seed, as
+        ``scan --simulated --from``). :class:`CombineError` with the CLI's lines when it
+        cannot (worker thread)."""
+        import os
+
+        from staralign.app.commands import scan
+        from staralign.core.store import open_store
+        if self.demo:
+            from staralign.sim import virtual as vs
+            profile = vs.seeded_profile(self.seed)
+        else:
+            profile = self.profile
+        reg = self.registry()
+        try:
+            op, settings = scan.stand_operation(reg, op_id, profile, combining=True)
+        except scan.Refused as exc:
+            raise CombineError([str(exc)]) from None
+        path = self.db_path()
+        if not os.path.exists(path):
+            raise CombineError([f"no sessions stored yet ({path})"])
+        st = open_store(path, create=False)
+        try:
+            try:
+                sid, sources, comb, rids = scan.combine_stored(
+                    st, reg, op, op_id, settings, profile, list(ids),
+                    operator=self.operator_name, profile_file=self.profile_path,
+                    timeout_s=self.timeout_s)
+            except ValueError as exc:
+                raise CombineError(scan.source_error_lines(op_id, exc)) from None
+            keep = set(rids)
+            trans = []
+            for r in st.results(sid):
+                if r.id not in keep:
+                    continue
+                t = r.transition()
+                tag = (r.provenance or {}).get("path")
+                trans.append(TransitionView(replace(t, provenance={
+                    "source": r.operation + (f" #{tag}" if tag else "")})))
+            return CombineResult(sid, op_id, [(s.id, s.operation) for s in sources], trans,
+                                 dict(comb.summary))
         finally:
             st.close()
 

@@ -39,7 +39,8 @@ from PySide6.QtWidgets import (
 
 from .backend import Backend
 from .panels import DevicesPanel, LogPanel, SessionPanel, WizardPanel
-from .results import ResultsPanel
+from .results import ResultsPanel, consistency_lines
+from .sequence import SequencePanel, setup_instruction
 from .view3d import StandView
 from .worker import GuiOperator, ScanWorker
 
@@ -114,6 +115,8 @@ class MainWindow(QMainWindow):
     devices_changed = Signal()
     loaded = Signal(float)                 # everything in place (seconds after construction)
     scan_usable = Signal(float)            # engine + plugins in place: the scan can start
+    combined = Signal(object)              # a combination: CombineResult, or CombineError
+    stored_refreshed = Signal()            # the stand's stored sessions read again
 
     def __init__(self, backend: Backend, settings: QSettings | None = None,
                  delay_s: float = 0.15, parent=None):
@@ -141,6 +144,9 @@ class MainWindow(QMainWindow):
         self._last_loops: list = []
         self._step_times: list[float] = []
         self.results_history: list = []
+        self.stored: list = []                # backend.StoredSession of this stand
+        self.combination = None               # the last backend.CombineResult
+        self._combining = False
         self.setWindowTitle(self.tr("StarAlign - simulated stand") if backend.demo
                             else self.tr("StarAlign - %1").replace(
                                 "%1", str(backend.profile_path)))
@@ -185,8 +191,11 @@ class MainWindow(QMainWindow):
         self.session_panel = SessionPanel()
         self.results = ResultsPanel()
         self.log = LogPanel()
+        self.sequence = SequencePanel()
         self._dock(self.devices, self.tr("Devices"), Qt.LeftDockWidgetArea, "devices")
         self._dock(self.session_panel, self.tr("Session"), Qt.LeftDockWidgetArea, "session")
+        self._dock(self.sequence, self.tr("Stage I sequence"), Qt.LeftDockWidgetArea,
+                   "sequence")
         self._results_dock = self._dock(self.results, self.tr("Results"),
                                         Qt.BottomDockWidgetArea, "results")
         self._log_dock = self._dock(self.log, self.tr("Log"), Qt.BottomDockWidgetArea, "log")
@@ -208,6 +217,12 @@ class MainWindow(QMainWindow):
         w.take_requested.connect(self.take_reading)
         w.next_requested.connect(self.next_step)
         w.operation_chosen.connect(self.backend.set_operation)
+        w.operation_chosen.connect(self._operation_chosen)
+        w.combine.combine_requested.connect(self.combine_sessions)
+        w.combine.refresh_requested.connect(self.refresh_stored)
+        self.sequence.next_requested.connect(self.sequence_next)
+        self.sequence.start_requested.connect(self._sequence_start)
+        self.sequence.refresh_requested.connect(self.refresh_stored)
         self.devices.connect_requested.connect(self.set_device)
         self.devices.fault_requested.connect(self.inject_fault)
         self.devices.set_fault_injection(backend.demo)
@@ -316,6 +331,7 @@ class MainWindow(QMainWindow):
         self._log_plugins()
         self.wizard.set_operations(self.backend.operations(), self.backend.operation)
         self.refresh_resumable()
+        self.refresh_stored()
 
     def _load_plots(self, err) -> None:
         if err is not None:
@@ -634,6 +650,138 @@ class MainWindow(QMainWindow):
                                                        self.session_panel.set_resumable,
                                                        failed)]
 
+    # -- stored sessions: combining them, and the Stage I sequence
+    def _busy_now(self) -> bool:
+        return self._combining or (self.worker is not None and self.worker.running)
+
+    def refresh_stored(self) -> None:
+        """Read this stand's stored sessions (background thread); the sequence shows the state
+        of each of its operations, the combine list the complete sessions with the ones the
+        chosen combination takes checked."""
+        def done(sessions):
+            self.stored = list(sessions)
+            self.sequence.set_items(self.backend.sequence_status(self.stored))
+            self.sequence.set_busy(self._busy_now())
+            op = self.wizard.combine.op_id
+            if op and not self.wizard.combine.isHidden():
+                self.wizard.combine.set_sessions(self.stored,
+                                                 self.backend.default_sources(op, self.stored))
+            self.stored_refreshed.emit()
+
+        def failed(exc):
+            self.log.log(self.tr("cannot list the stored sessions: %1").replace("%1", str(exc)),
+                         "error")
+        self._bg = self._bg[-31:] + [run_in_background(self.backend.stored_sessions, done,
+                                                       failed)]
+
+    def _operation_chosen(self, op_id: str) -> None:
+        """A combining operation chosen: the combine view says what it takes and lists the
+        stored sessions."""
+        op = next((o for o in self.backend.operations() if o.id == op_id), None)
+        if op is None or op.takes_readings or op.failed:
+            return
+        inputs = self.backend.combination_inputs(op_id)
+        need = (self.tr("%1 combines complete sessions of: %2.").replace("%1", op_id)
+                .replace("%2", ", ".join(inputs)) if inputs else
+                self.tr("StarAlign does not know which stored sessions %1 combines.")
+                .replace("%1", op_id))
+        self.wizard.combine.set_operation(op_id, need)
+        if self.scan_ready:
+            self.refresh_stored()
+
+    def combine_sessions(self, op_id: str, ids) -> None:
+        """Run combining operation ``op_id`` on the stored sessions ``ids`` on a worker thread,
+        as ``staralign scan --op OP --from IDS``; the transitions and the consistency test go
+        to the Results panel, the CLI's error lines to the combine view and the log."""
+        if not self.scan_ready or self._busy_now():
+            return
+        from .backend import CombineError
+        ids = [int(i) for i in ids]
+        self._combining = True
+        cp = self.wizard.combine
+        cp.set_checked(ids)
+        cp.set_busy(True)
+        self.sequence.set_busy(True)
+        self.log.log(self.tr("combining sessions %1 with %2").replace(
+            "%1", ", ".join(map(str, ids))).replace("%2", op_id))
+
+        def done(res):
+            self._combining = False
+            cp.set_busy(False)
+            self.sequence.set_busy(self._busy_now())
+            self.combination = res
+            self.results.set_combination(res)
+            if self.explorer is not None:
+                self.explorer.set_transitions(res.transitions)
+            text = (self.tr("Session %1 stored: %2 from sessions %3.")
+                    .replace("%1", str(res.session_id)).replace("%2", op_id)
+                    .replace("%3", ", ".join(str(i) for i, _ in res.sources)))
+            tests = consistency_lines(res.summary)
+            cp.show_done("\n".join([text, *tests]))
+            self.session_panel.set(session=res.session_id, operation=op_id,
+                                   status=self.tr("complete"), observations=0,
+                                   started="-")
+            self.log.log(text)
+            for line in tests:
+                self.log.log(line)
+            self.refresh_stored()
+            self.combined.emit(res)
+
+        def failed(exc):
+            self._combining = False
+            cp.set_busy(False)
+            self.sequence.set_busy(self._busy_now())
+            lines = (exc.lines if isinstance(exc, CombineError)
+                     else [f"{type(exc).__name__}: {exc}"])
+            cp.show_error(lines)
+            for line in lines:
+                self.log.log(line, "error")
+            self.refresh_stored()
+            self.combined.emit(exc)
+
+        self._bg = self._bg[-31:] + [run_in_background(
+            lambda: self.backend.combine(op_id, ids), done, failed)]
+
+    def _pick(self, op_id: str) -> None:
+        """Choose ``op_id`` in the operation picker (as the operator would)."""
+        combo = self.wizard.operation
+        i = combo.findData(op_id)
+        if i >= 0 and i != combo.currentIndex():
+            combo.setCurrentIndex(i)
+        self.backend.set_operation(op_id)
+
+    def sequence_next(self) -> None:
+        """The next step of the Stage I sequence: resume its interrupted session; or the set-up
+        of the next operation not complete and then its session (the virtual stand changes
+        its set-up itself); or, at the end, ops 3/4 from the stored sessions."""
+        if not self.scan_ready or self._busy_now() or self._resuming:
+            return
+        it = self.sequence.next_item()
+        if it is None:
+            return
+        if it.state == "interrupted":
+            self._pick(it.op_id)
+            self.sequence.say(self.tr("Resuming session %1 (%2).")
+                              .replace("%1", str(it.session)).replace("%2", it.op_id))
+            self.resume_session(it.session)
+            return
+        self._pick(it.op_id)
+        if not self.backend.takes_readings(it.op_id):
+            ids = self.backend.default_sources(it.op_id, self.stored)
+            self.sequence.say(setup_instruction(it.op_id))
+            self.combine_sessions(it.op_id, ids)
+            return
+        self.sequence.ask_setup(it.op_id, done_by_stand=self.backend.demo)
+        self.log.log(self.tr("Stage I sequence: %1").replace("%1", setup_instruction(it.op_id)))
+        if self.backend.demo:
+            self._sequence_start(it.op_id)
+
+    def _sequence_start(self, op_id: str) -> None:
+        """The set-up for ``op_id`` is done: start its session."""
+        self._pick(op_id)
+        self.start_scan(self.wizard.points.value())
+        self.sequence.set_busy(self._busy_now())
+
     def _on_prompt(self, prompt) -> None:
         """The scan needs the operator (worker waiting): show what to do in the wizard; a
         motorised theodolite's circles are read back live meanwhile."""
@@ -806,6 +954,7 @@ class MainWindow(QMainWindow):
         self.session_panel.set(status=status)
         self.wizard.prompt.hide()
         self.refresh_resumable()
+        self.refresh_stored()
         self.results.final = self.session is not None and self.session.session_id is not None
         self._refresh(force=True)
         self.fit_screen()

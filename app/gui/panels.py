@@ -246,6 +246,14 @@ class WizardPanel(QGroupBox):
         self.op_note = QLabel("")
         self.op_note.setWordWrap(True)
         lay.addWidget(self.op_note)
+        from .sequence import CombinePanel
+        self.combine = CombinePanel()      # an operation that takes no readings
+        self.combine.hide()
+        lay.addWidget(self.combine)
+        self.scan_part = QWidget()         # the steps of an operation that takes readings
+        outer, lay = lay, QVBoxLayout(self.scan_part)
+        lay.setContentsMargins(0, 0, 0, 0)
+        outer.addWidget(self.scan_part)
         self._ops: dict[str, object] = {}
         self.operation.currentIndexChanged.connect(self._op_changed)
         self.step_label = QLabel("")
@@ -307,8 +315,8 @@ class WizardPanel(QGroupBox):
         self.message.setWordWrap(True)
         lay.addWidget(self.progress)
         lay.addWidget(self.time_left)
-        lay.addWidget(self.message)
-        lay.addStretch(1)
+        outer.addWidget(self.message)
+        outer.addStretch(1)
         self.take_btn.clicked.connect(self.take_requested)
         self.next_btn.clicked.connect(self.next_requested)
         self.start_btn.clicked.connect(lambda: self.start_requested.emit(self.points.value()))
@@ -356,12 +364,15 @@ class WizardPanel(QGroupBox):
         if op is None:
             return
         self.setTitle(op.display_name)
+        combines = not op.takes_readings and not op.failed
         if op.takes_readings:
             self.op_note.setText("")
         else:
             self.op_note.setText(self.tr("%1 takes no readings: it combines stored sessions "
-                                         "(staralign on the command line).")
+                                         "of this stand. Check them below and press Combine.")
                                  .replace("%1", op.id))
+        self.combine.setVisible(combines)
+        self.scan_part.setVisible(not combines)
         self.set_mode(self.mode if hasattr(self, "mode") else "idle")
         self.operation_chosen.emit(op.id)
 

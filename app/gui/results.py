@@ -169,6 +169,22 @@ class ResultsPanel(QWidget):
         self.report_btn.setEnabled(bool(order) and self.final)
         self._show_detail()          # the selection may be unchanged while its data changed
 
+    def set_combination(self, res) -> None:
+        """A combination of stored sessions (``backend.CombineResult``): its transitions with
+        their covariances, the sessions it came from, and its consistency test (ops 3/4: op 3
+        against op 4; Stage II: the chains' tests)."""
+        self.final = False                  # no observation file / report of its own
+        self.prediction_label.setText("")
+        self.set_results(res.transitions)
+        srcs = ", ".join(f"{i} ({op})" for i, op in res.sources)
+        self._set_text(self.title, self.tr("Session %1: %2 from sessions %3: %4 transitions "
+                                           "stored").replace("%1", str(res.session_id))
+                       .replace("%2", res.op_id).replace("%3", srcs)
+                       .replace("%4", str(len(res.transitions))))
+        self._set_text(self.loop_label, "\n".join(consistency_lines(res.summary)))
+        self.export_btn.setEnabled(False)
+        self.report_btn.setEnabled(False)
+
     def _fill_row(self, r: int, t) -> None:
         a = t.angles_rad
         d, rl = t.transition.direction_roll_arcsec()
@@ -237,8 +253,8 @@ class ResultsPanel(QWidget):
         self._show_detail()
 
     def _show_detail(self) -> None:
-        key = self.selected_key()
-        t = next((t for t in self.trans if t.key == key), None)
+        r = self.selected_row()          # by row: ops 3/4 give one transition twice
+        t = self.trans[r] if 0 <= r < len(self.trans) else None
         if t is None:
             if self.detail.toPlainText():
                 self.detail.setPlainText("")
@@ -262,3 +278,43 @@ class ResultsPanel(QWidget):
         """The text shown for transition ``key`` in ``column`` (for tests and docs)."""
         r = [t.key for t in self.trans].index(key)
         return self.table.item(r, column).text()
+
+
+def consistency_lines(summary: dict) -> list[str]:
+    """The consistency tests of a combination's summary, in words: ops 3/4's ``two_path`` (op 3
+    against op 4), Stage II's ``chains``, and the plugin's warnings."""
+    from PySide6.QtCore import QCoreApplication
+
+    def tr(text):
+        return QCoreApplication.translate("ResultsPanel", text)
+
+    out = []
+    two = summary.get("two_path")
+    if two is not None:
+        verdict = tr("consistent") if two.get("consistent") else tr("NOT consistent")
+        out.append(tr("op 3 / op 4: M[mount <- int] differs by %1\" between the two paths, "
+                      "chi2 %2 (%3 dof), p = %4: %5")
+                   .replace("%1", f"{two['angle_arcsec']:.1f}")
+                   .replace("%2", f"{two['chi2']:.2f}").replace("%3", str(two["dof"]))
+                   .replace("%4", f"{two['p_value']:.3g}").replace("%5", verdict))
+    chains = summary.get("chains")
+    if isinstance(chains, dict):                 # core.stage2.ChainReport.to_dict()
+        chains = chains.get("chains")
+    for c in chains if isinstance(chains, list) else []:
+        if not isinstance(c, dict):
+            continue
+        name = str(c.get("instrument", ""))
+        if c.get("p_value") is not None:
+            verdict = tr("consistent") if c.get("consistent") else tr("NOT consistent")
+            out.append(tr("%1: M[body <- int] by the cube and the mount path, chi2 %2 (%3 "
+                          "dof), p = %4: %5")
+                       .replace("%1", name).replace("%2", f"{c['chi2']:.2f}")
+                       .replace("%3", str(c.get("dof", ""))).replace("%4", f"{c['p_value']:.3g}")
+                       .replace("%5", verdict))
+        else:
+            path = tr("cube path") if c.get("cube_path") else tr("mount path")
+            out.append(tr("%1: M[body <- int] by the %2 only (no second path to test it "
+                          "against)").replace("%1", name).replace("%2", path))
+    for w in summary.get("warnings", []):
+        out.append(tr("warning: %1").replace("%1", str(w)))
+    return out or [tr("No consistency test in this combination.")]
