@@ -1157,10 +1157,10 @@ class Backend:
 
     # -- plans and sessions
     def _frames(self) -> dict:
-        s = self.profile.derived_settings()
-        return {"reference": s["reference"], "projection": s["projection"],
-                "instrument": s["instrument"], "internal": s["internal_frame"],
-                "cube": s["cube_frame"],
+        s = self.profile.derived_settings()     # a Stage II stand has no projection,
+        return {"reference": s.get("reference"), "projection": s.get("projection"),  # tracker
+                "instrument": s.get("instrument"), "internal": s.get("internal_frame"),
+                "cube": s.get("cube_frame"),
                 "theodolites": [t.id for t in self.profile.theodolites]}
 
     def plan(self, n_points: int, delay_s: float = 0.0) -> Plan:

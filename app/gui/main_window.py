@@ -37,7 +37,7 @@ from PySide6.QtWidgets import (
     QTabWidget,
 )
 
-from .backend import Backend
+from .backend import STAGE1_SEQUENCE, Backend, SequenceItem
 from .panels import DevicesPanel, LogPanel, SessionPanel, WizardPanel
 from .results import ResultsPanel, consistency_lines
 from .sequence import SequencePanel, setup_instruction
@@ -191,11 +191,17 @@ class MainWindow(QMainWindow):
         self.session_panel = SessionPanel()
         self.results = ResultsPanel()
         self.log = LogPanel()
-        self.sequence = SequencePanel()
+        self.sequence = SequencePanel()        # as the store will have it, until it is read
+        self.sequence.set_items([SequenceItem(op, "not started") for op in STAGE1_SEQUENCE])
+        self.sequence.show_next()
         self._dock(self.devices, self.tr("Devices"), Qt.LeftDockWidgetArea, "devices")
         self._dock(self.session_panel, self.tr("Session"), Qt.LeftDockWidgetArea, "session")
-        self._dock(self.sequence, self.tr("Stage I sequence"), Qt.LeftDockWidgetArea,
-                   "sequence")
+        seq_area = QScrollArea()               # a short dock scrolls, nothing overlaps
+        seq_area.setWidget(self.sequence)
+        seq_area.setWidgetResizable(True)
+        seq_area.setFrameShape(QFrame.NoFrame)
+        self._seq_dock = self._dock(seq_area, self.tr("Stage I sequence"),
+                                    Qt.LeftDockWidgetArea, "sequence")
         self._results_dock = self._dock(self.results, self.tr("Results"),
                                         Qt.BottomDockWidgetArea, "results")
         self._log_dock = self._dock(self.log, self.tr("Log"), Qt.BottomDockWidgetArea, "log")
@@ -471,6 +477,15 @@ class MainWindow(QMainWindow):
         total = rd.width() + ld.width()
         log_w = max(LOG_MIN_WIDTH, int(LOG_SHARE * total))
         self.resizeDocks([rd, ld], [total - log_w, log_w], Qt.Horizontal)
+        # left: the whole sequence and its Next in view, the session's fields, the devices
+        # get the rest (their table has room to spare for a few devices)
+        sd, dd = self._seq_dock, self.devices.parentWidget()
+        ssd = self.session_panel.parentWidget()
+        total = sd.height() + dd.height() + ssd.height()
+        seq = min(self.sequence.sizeHint().height() + sd.height() - sd.widget().height() + 8,
+                  int(0.4 * total))
+        ses = min(ssd.sizeHint().height() + 24, int(0.35 * total))
+        self.resizeDocks([dd, ssd, sd], [max(total - seq - ses, 120), ses, seq], Qt.Vertical)
 
     # -- settings
     def _restore(self) -> None:
@@ -662,6 +677,8 @@ class MainWindow(QMainWindow):
             self.stored = list(sessions)
             self.sequence.set_items(self.backend.sequence_status(self.stored))
             self.sequence.set_busy(self._busy_now())
+            if not self._busy_now():
+                self.sequence.show_next()
             op = self.wizard.combine.op_id
             if op and not self.wizard.combine.isHidden():
                 self.wizard.combine.set_sessions(self.stored,

@@ -181,7 +181,9 @@ class ResultsPanel(QWidget):
                                            "stored").replace("%1", str(res.session_id))
                        .replace("%2", res.op_id).replace("%3", srcs)
                        .replace("%4", str(len(res.transitions))))
-        self._set_text(self.loop_label, "\n".join(consistency_lines(res.summary)))
+        lines = consistency_lines(res.summary, warnings=False)
+        self._set_text(self.loop_label, "\n".join(lines))
+        self.loop_label.setToolTip("\n".join(consistency_lines(res.summary)))
         self.export_btn.setEnabled(False)
         self.report_btn.setEnabled(False)
 
@@ -208,9 +210,9 @@ class ResultsPanel(QWidget):
             fg = QBrush(QColor(SECONDARY_COLOR)) if grey else QBrush()
             if it.foreground() != fg:
                 it.setForeground(fg)
-            if c == 0 and t.main:
+            if c == 0 and it.font().bold() != t.main:   # a reused row was the goal
                 f = it.font()
-                f.setBold(True)
+                f.setBold(t.main)
                 it.setFont(f)
 
     def _fill_loops(self) -> None:
@@ -280,7 +282,7 @@ class ResultsPanel(QWidget):
         return self.table.item(r, column).text()
 
 
-def consistency_lines(summary: dict) -> list[str]:
+def consistency_lines(summary: dict, warnings: bool = True) -> list[str]:
     """The consistency tests of a combination's summary, in words: ops 3/4's ``two_path`` (op 3
     against op 4), Stage II's ``chains``, and the plugin's warnings."""
     from PySide6.QtCore import QCoreApplication
@@ -315,6 +317,6 @@ def consistency_lines(summary: dict) -> list[str]:
             path = tr("cube path") if c.get("cube_path") else tr("mount path")
             out.append(tr("%1: M[body <- int] by the %2 only (no second path to test it "
                           "against)").replace("%1", name).replace("%2", path))
-    for w in summary.get("warnings", []):
+    for w in summary.get("warnings", []) if warnings else []:
         out.append(tr("warning: %1").replace("%1", str(w)))
     return out or [tr("No consistency test in this combination.")]

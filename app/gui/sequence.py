@@ -37,6 +37,12 @@ def operation_name(op_id: str) -> str:
             "stage1-op34": _tr("ops 3/4: M[mount <- int] by two paths")}.get(op_id, op_id)
 
 
+def short_name(op_id: str) -> str:
+    """``op 1``, ``op 2a``, ``op 2b``, ``ops 3/4`` (the id for another operation)."""
+    return {"stage1-op1": _tr("op 1"), "stage1-op2a": _tr("op 2a"), "stage1-op2b": _tr("op 2b"),
+            "stage1-op34": _tr("ops 3/4")}.get(op_id, op_id)
+
+
 def setup_instruction(op_id: str) -> str:
     """What the operator changes on the stand before the session of ``op_id``."""
     return {
@@ -85,6 +91,7 @@ class SequencePanel(QWidget):
         hh.setSectionResizeMode(0, QHeaderView.Stretch)
         hh.setSectionResizeMode(1, QHeaderView.ResizeToContents)
         self.table.setTextElideMode(Qt.ElideRight)
+        self.table.setWordWrap(False)        # one line a row (the full name in the tooltip)
         lay.addWidget(self.table)
         self.instruction = QLabel("")
         self.instruction.setWordWrap(True)
@@ -113,14 +120,13 @@ class SequencePanel(QWidget):
         self.table.setRowCount(len(self.items))
         for r, it in enumerate(self.items):
             name = QTableWidgetItem(operation_name(it.op_id))
-            name.setToolTip(it.op_id)
+            name.setToolTip(f"{operation_name(it.op_id)} [{it.op_id}]")
             state = QTableWidgetItem(state_text(it))
             state.setForeground(QColor(STATE_COLOURS.get(it.state, "#000")))
             self.table.setItem(r, 0, name)
             self.table.setItem(r, 1, state)
-        self.table.resizeRowsToContents()
         h = (self.table.horizontalHeader().sizeHint().height() + 2 * self.table.frameWidth()
-             + sum(self.table.rowHeight(r) for r in range(self.table.rowCount())))
+             + self.table.rowCount() * self.table.verticalHeader().defaultSectionSize())
         self.table.setFixedHeight(max(h, 40))
         nxt = self.next_item()
         if nxt is None:
@@ -129,7 +135,8 @@ class SequencePanel(QWidget):
         else:
             what = {"interrupted": self.tr("Next: resume %1"),
                     "not started": self.tr("Next: %1")}.get(nxt.state, self.tr("Next: %1"))
-            self.next_btn.setText(what.replace("%1", nxt.op_id))
+            self.next_btn.setText(what.replace("%1", short_name(nxt.op_id)))
+            self.next_btn.setToolTip(nxt.op_id)
             self.next_btn.setEnabled(True)
 
     def next_item(self):
@@ -151,6 +158,24 @@ class SequencePanel(QWidget):
             self._pending = op_id
             self.start_btn.show()
         self.instruction.setText(text)
+
+    def show_next(self) -> None:
+        """Nothing running: say what Next does (unless a set-up waits for its confirmation)."""
+        if self._pending is not None:
+            return
+        nxt = self.next_item()
+        if nxt is None:
+            self.instruction.setText(self.tr("Stage I is complete on this stand."))
+        elif nxt.state == "interrupted":
+            self.instruction.setText(self.tr("%1 was interrupted: Next resumes session %2.")
+                                     .replace("%1", short_name(nxt.op_id))
+                                     .replace("%2", str(nxt.session)))
+        elif nxt.op_id == "stage1-op34":
+            self.instruction.setText(self.tr("Next: ops 3/4 from the stored op 1, op 2a and "
+                                             "op 2b sessions (they take no readings)."))
+        else:
+            self.instruction.setText(self.tr("Next: %1").replace("%1", setup_instruction(
+                nxt.op_id)))
 
     def say(self, text: str) -> None:
         self._pending = None
@@ -185,7 +210,7 @@ class CombinePanel(QGroupBox):
         self.note.setWordWrap(True)
         lay.addWidget(self.note)
         self.list = QListWidget()
-        self.list.setMinimumHeight(110)
+        self.list.setMinimumHeight(90)
         lay.addWidget(self.list)
         row = QHBoxLayout()
         self.combine_btn = QPushButton(self.tr("Combine"))
@@ -221,7 +246,8 @@ class CombinePanel(QGroupBox):
                 continue
             text = (self.tr("session %1: %2, %3 observations, %4")
                     .replace("%1", str(s.id)).replace("%2", s.operation)
-                    .replace("%3", str(s.observations)).replace("%4", s.started[:19]))
+                    .replace("%3", str(s.observations))
+                    .replace("%4", s.started[:16].replace("T", " ")))
             it = QListWidgetItem(text)
             it.setData(Qt.UserRole, s.id)
             it.setFlags(it.flags() | Qt.ItemIsUserCheckable)

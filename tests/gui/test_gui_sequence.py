@@ -88,10 +88,11 @@ def test_whole_stage1_sequence_on_the_virtual_stand(qtbot, tmp_path, run_cli, ar
     seq = w.sequence
     try:
         assert [it.op_id for it in seq.items] == [*STAGE1, "stage1-op34"]
-        assert all(seq.state_of(op) == "not started" for op, _ in
-                   ((it.op_id, 0) for it in seq.items))
+        assert all(seq.state_of(it.op_id) == "not started" for it in seq.items)
+        assert "Set up for op 1" in seq.instruction.text()
         for k, op in enumerate(STAGE1, start=1):
-            assert seq.next_item().op_id == op and seq.next_btn.text() == f"Next: {op}"
+            assert seq.next_item().op_id == op
+            assert seq.next_btn.text() == f"Next: op {op.split('-op')[1]}"
             with qtbot.waitSignal(w.scan_finished, timeout=90000) as fin:
                 seq.next_btn.click()
                 # the set-up of the operation is named, and the virtual stand does it itself
@@ -179,7 +180,8 @@ def test_an_interrupted_session_in_the_sequence_resumes(qtbot, tmp_path):
         qtbot.waitUntil(lambda: seq.state_of("stage1-op1").startswith("interrupted"),
                         timeout=10000)
         assert seq.state_of("stage1-op1") == "interrupted (resume session 1)"
-        assert seq.next_btn.text() == "Next: resume stage1-op1"
+        assert seq.next_btn.text() == "Next: resume op 1"
+        assert "Next resumes session 1" in seq.instruction.text()
         db = w.backend.db_path()
         s = st.open_store(db, create=False)
         try:
@@ -215,9 +217,9 @@ def test_stage2_v1_session_and_stage2_combination_on_a_pty_stand(qtbot, tmp_path
     import sys
     if not hasattr(os, "openpty") or sys.platform == "win32":
         pytest.skip("pseudo-terminals need POSIX")
+    from stand_helpers import PtyStand
     from staralign.app.gui.backend import CombineResult
     from staralign.sim.stage2 import SpacecraftTruth
-    from stand_helpers import PtyStand
     db = tmp_path / "s.sqlite"
     s1 = PtyStand(5, setup="op2a")
     try:
@@ -257,6 +259,8 @@ def test_stage2_v1_session_and_stage2_combination_on_a_pty_stand(qtbot, tmp_path
             _, dist = _sigmas_off(chain.matrix, chain.transition.cov_in(chain.src),
                                   sc.transition("st1.internal", "body"))
             assert dist < 4.0 * math.sqrt(3.0)
+            qtbot.waitUntil(lambda: "Session 3 stored" in cp.status.text(), timeout=5000)
+            qtbot.wait(200)                    # the status label's new height laid out
             w.grab_png(artifacts_dir / "gui_combine_stage2_done.png")
         finally:
             w.close()
