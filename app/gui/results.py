@@ -284,21 +284,22 @@ class ResultsPanel(QWidget):
 
 def consistency_lines(summary: dict, warnings: bool = True) -> list[str]:
     """The consistency tests of a combination's summary, in words: ops 3/4's ``two_path`` (op 3
-    against op 4), Stage II's ``chains``, and the plugin's warnings."""
-    from PySide6.QtCore import QCoreApplication
+    against op 4), Stage II's ``chains``, and (``warnings``) the plugin's warnings."""
+    from PySide6.QtCore import QCoreApplication as Qc
 
-    def tr(text):
-        return QCoreApplication.translate("ResultsPanel", text)
+    def verdict(ok) -> str:
+        return (Qc.translate("ResultsPanel", "consistent") if ok
+                else Qc.translate("ResultsPanel", "NOT consistent"))
 
     out = []
     two = summary.get("two_path")
     if two is not None:
-        verdict = tr("consistent") if two.get("consistent") else tr("NOT consistent")
-        out.append(tr("op 3 / op 4: M[mount <- int] differs by %1\" between the two paths, "
-                      "chi2 %2 (%3 dof), p = %4: %5")
+        out.append(Qc.translate("ResultsPanel", "op 3 / op 4: M[mount <- int] differs by %1\" "
+                                "between the two paths, chi2 %2 (%3 dof), p = %4: %5")
                    .replace("%1", f"{two['angle_arcsec']:.1f}")
                    .replace("%2", f"{two['chi2']:.2f}").replace("%3", str(two["dof"]))
-                   .replace("%4", f"{two['p_value']:.3g}").replace("%5", verdict))
+                   .replace("%4", f"{two['p_value']:.3g}")
+                   .replace("%5", verdict(two.get("consistent"))))
     chains = summary.get("chains")
     if isinstance(chains, dict):                 # core.stage2.ChainReport.to_dict()
         chains = chains.get("chains")
@@ -307,16 +308,18 @@ def consistency_lines(summary: dict, warnings: bool = True) -> list[str]:
             continue
         name = str(c.get("instrument", ""))
         if c.get("p_value") is not None:
-            verdict = tr("consistent") if c.get("consistent") else tr("NOT consistent")
-            out.append(tr("%1: M[body <- int] by the cube and the mount path, chi2 %2 (%3 "
-                          "dof), p = %4: %5")
+            out.append(Qc.translate("ResultsPanel", "%1: M[body <- int] by the cube and the "
+                                    "mount path, chi2 %2 (%3 dof), p = %4: %5")
                        .replace("%1", name).replace("%2", f"{c['chi2']:.2f}")
-                       .replace("%3", str(c.get("dof", ""))).replace("%4", f"{c['p_value']:.3g}")
-                       .replace("%5", verdict))
+                       .replace("%3", str(c.get("dof", "")))
+                       .replace("%4", f"{c['p_value']:.3g}")
+                       .replace("%5", verdict(c.get("consistent"))))
+        elif c.get("cube_path"):
+            out.append(Qc.translate("ResultsPanel", "%1: M[body <- int] by the cube path only "
+                                    "(no second path to test it against)").replace("%1", name))
         else:
-            path = tr("cube path") if c.get("cube_path") else tr("mount path")
-            out.append(tr("%1: M[body <- int] by the %2 only (no second path to test it "
-                          "against)").replace("%1", name).replace("%2", path))
+            out.append(Qc.translate("ResultsPanel", "%1: M[body <- int] by the mount path only "
+                                    "(no second path to test it against)").replace("%1", name))
     for w in summary.get("warnings", []) if warnings else []:
-        out.append(tr("warning: %1").replace("%1", str(w)))
-    return out or [tr("No consistency test in this combination.")]
+        out.append(Qc.translate("ResultsPanel", "warning: %1").replace("%1", str(w)))
+    return out or [Qc.translate("ResultsPanel", "No consistency test in this combination.")]

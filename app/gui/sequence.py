@@ -5,7 +5,8 @@ Both only show and ask: the store is read and the combination run by the main wi
 threads (``Backend.stored_sessions``, ``Backend.combine``)."""
 from __future__ import annotations
 
-from PySide6.QtCore import QCoreApplication, Qt, Signal
+from PySide6.QtCore import QCoreApplication as Qc
+from PySide6.QtCore import Qt, Signal
 from PySide6.QtWidgets import (
     QAbstractItemView,
     QGroupBox,
@@ -25,47 +26,54 @@ from PySide6.QtWidgets import (
 STATE_COLOURS = {"not started": "#555", "interrupted": "#b36b00", "complete": "#1a7f1a"}
 
 
-def _tr(text: str) -> str:
-    return QCoreApplication.translate("SequencePanel", text)
-
-
 def operation_name(op_id: str) -> str:
-    """The short name of a Stage I operation in the sequence."""
-    return {"stage1-op1": _tr("op 1: bracket seats to bracket cube"),
-            "stage1-op2a": _tr("op 2a: instrument cube to internal frame"),
-            "stage1-op2b": _tr("op 2b: bracket cube, instrument cube, internal frame"),
-            "stage1-op34": _tr("ops 3/4: M[mount <- int] by two paths")}.get(op_id, op_id)
+    """The name of a Stage I operation in the sequence."""
+    return {
+        "stage1-op1": Qc.translate("SequencePanel", "op 1: bracket seats to bracket cube"),
+        "stage1-op2a": Qc.translate("SequencePanel",
+                                    "op 2a: instrument cube to internal frame"),
+        "stage1-op2b": Qc.translate("SequencePanel",
+                                    "op 2b: bracket cube, instrument cube, internal frame"),
+        "stage1-op34": Qc.translate("SequencePanel", "ops 3/4: M[mount <- int] by two paths"),
+    }.get(op_id, op_id)
 
 
 def short_name(op_id: str) -> str:
     """``op 1``, ``op 2a``, ``op 2b``, ``ops 3/4`` (the id for another operation)."""
-    return {"stage1-op1": _tr("op 1"), "stage1-op2a": _tr("op 2a"), "stage1-op2b": _tr("op 2b"),
-            "stage1-op34": _tr("ops 3/4")}.get(op_id, op_id)
+    return {"stage1-op1": Qc.translate("SequencePanel", "op 1"),
+            "stage1-op2a": Qc.translate("SequencePanel", "op 2a"),
+            "stage1-op2b": Qc.translate("SequencePanel", "op 2b"),
+            "stage1-op34": Qc.translate("SequencePanel", "ops 3/4")}.get(op_id, op_id)
 
 
 def setup_instruction(op_id: str) -> str:
     """What the operator changes on the stand before the session of ``op_id``."""
     return {
-        "stage1-op1": _tr("Set up for op 1: leave the instrument out of the bracket; lay the "
-                          "plane-parallel mirror on the bracket's mounting plane and put the "
-                          "pattern ruler with its mirror on the bracket's class pins."),
-        "stage1-op2a": _tr("Set up for op 2a: take the mirror and the ruler off the bracket; "
-                           "set the instrument on the stand facing the projection theodolite, "
-                           "its cube in view of the autocollimating theodolites."),
-        "stage1-op2b": _tr("Set up for op 2b: mount the instrument in the bracket (on its "
-                           "seats), both cubes in view of the autocollimating theodolites."),
-        "stage1-op34": _tr("Ops 3/4 take no readings: they combine the stored op 1, op 2a and "
-                           "op 2b sessions."),
+        "stage1-op1": Qc.translate(
+            "SequencePanel", "Set up for op 1: leave the instrument out of the bracket; lay "
+            "the plane-parallel mirror on the bracket's mounting plane and put the pattern "
+            "ruler with its mirror on the bracket's class pins."),
+        "stage1-op2a": Qc.translate(
+            "SequencePanel", "Set up for op 2a: take the mirror and the ruler off the "
+            "bracket; set the instrument on the stand facing the projection theodolite, its "
+            "cube in view of the autocollimating theodolites."),
+        "stage1-op2b": Qc.translate(
+            "SequencePanel", "Set up for op 2b: mount the instrument in the bracket (on its "
+            "seats), both cubes in view of the autocollimating theodolites."),
+        "stage1-op34": Qc.translate(
+            "SequencePanel", "Ops 3/4 take no readings: they combine the stored op 1, op 2a "
+            "and op 2b sessions."),
     }.get(op_id, "")
 
 
 def state_text(item) -> str:
     """``not started`` / ``interrupted (resume session N)`` / ``complete (session N)``."""
+    n = str(item.session)
     if item.state == "interrupted":
-        return _tr("interrupted (resume session %1)").replace("%1", str(item.session))
+        return Qc.translate("SequencePanel", "interrupted (resume session %1)").replace("%1", n)
     if item.state == "complete":
-        return _tr("complete (session %1)").replace("%1", str(item.session))
-    return _tr("not started")
+        return Qc.translate("SequencePanel", "complete (session %1)").replace("%1", n)
+    return Qc.translate("SequencePanel", "not started")
 
 
 class SequencePanel(QWidget):

@@ -515,7 +515,8 @@ def test_russian_main_window(qtbot, qapp, tmp_path):
         tabs = [w.tabs.tabText(i) for i in range(w.tabs.count())]
         assert tabs == ["Оператор", "Обзор систем координат"]
         docks = {d.windowTitle() for d in w.findChildren(QDockWidget)}
-        assert docks == {"Приборы", "Сеанс", "Результаты", "Журнал"}
+        assert docks == {"Приборы", "Сеанс", "Последовательность этапа I", "Результаты",
+                         "Журнал"}
         assert w.wizard.start_btn.text() == "Начать скан"
         assert w.wizard.instruction.text() == "Загрузка расчётного ядра и видов..."
         assert w.results.export_btn.text() == "Экспорт..."
