@@ -274,3 +274,35 @@ def test_stage2_v1_session_and_stage2_combination_on_a_pty_stand(qtbot, tmp_path
             json.dumps(sorted(r.provenance.get("sessions") for r in cli))
     finally:
         s2.stop()
+
+
+def test_on_a_real_stand_next_asks_for_the_set_up_first(qtbot, tmp_path):
+    """On a stand (here the seed's op 1 set-up served on ptys) Next names the set-up and waits
+    for the operator's "Set-up done: start"; then op 1's session runs and is stored."""
+    import os
+    import sys
+    if not hasattr(os, "openpty") or sys.platform == "win32":
+        pytest.skip("pseudo-terminals need POSIX")
+    from stand_helpers import PtyStand
+    s = PtyStand(5, setup="op1")
+    try:
+        w = _stand_window(qtbot, tmp_path, s.write(tmp_path / "op1.json"), tmp_path / "s.db")
+        seq = w.sequence
+        try:
+            qtbot.waitUntil(lambda: seq.next_btn.text() == "Next: op 1", timeout=10000)
+            seq.next_btn.click()
+            assert "plane-parallel mirror" in seq.instruction.text()
+            assert "itself" not in seq.instruction.text()
+            assert seq.start_btn.isVisible() and w.worker is None   # nothing started yet
+            assert w.backend.operation == "stage1-op1"
+            with qtbot.waitSignal(w.scan_finished, timeout=90000) as fin:
+                seq.start_btn.click()
+            assert fin.args == ["complete"], w.log.toPlainText()[-3000:]
+            assert w.session.plan.operation == "stage1-op1"
+            qtbot.waitUntil(lambda: seq.state_of("stage1-op1") == "complete (session 1)",
+                            timeout=10000)
+            assert seq.next_btn.text() == "Next: op 2a" and not seq.start_btn.isVisible()
+        finally:
+            w.close()
+    finally:
+        s.stop()
