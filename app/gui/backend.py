@@ -909,6 +909,12 @@ class Backend:
         from staralign.sim import virtual as vs
         return vs.VirtualStandSession.build(params, serial=serial)
 
+    def _demo_profile(self):
+        """The virtual stand of the demo's seed with the calibrated faces its sessions record
+        (what ``scan --simulated --from`` combines them on)."""
+        from staralign.sim import virtual as vs
+        return vs.seeded_profile(self.seed)
+
     def _demo_params(self, points: int, delay: float = 0.0) -> dict:
         """The parameters of a virtual-stand session of the chosen operation (op 1, 2a, 2b:
         each on its set-up of the demo seed's stand); ``ValueError`` for another one."""
@@ -1345,11 +1351,7 @@ class Backend:
 
         from staralign.app.commands import scan
         from staralign.core.store import open_store
-        if self.demo:
-            from staralign.sim import virtual as vs
-            profile = vs.seeded_profile(self.seed)
-        else:
-            profile = self.profile
+        profile = self._demo_profile() if self.demo else self.profile
         reg = self.registry()
         try:
             op, settings = scan.stand_operation(reg, op_id, profile, combining=True)

@@ -341,7 +341,8 @@ def test_gui_reaches_simulation_only_through_the_demo_stand():
     """AST scan of app/gui: ``staralign.sim`` is imported only where the virtual stand is
     built (Backend._demo_*) and by the planner's prediction (a plan's sigmas; no truth)."""
     allowed = {("Backend", "_demo_session"), ("Backend", "_demo_params"),
-               ("Backend", "_demo_plan"), ("Backend", "prediction")}
+               ("Backend", "_demo_plan"), ("Backend", "_demo_profile"),
+               ("Backend", "prediction")}
     allowed_modules = {"staralign.sim.virtual", "staralign.sim.planner"}
     found = []
     for path in sorted(APP_GUI.glob("*.py")):
