@@ -485,7 +485,7 @@ class MainWindow(QMainWindow):
         seq = min(self.sequence.sizeHint().height() + sd.height() - sd.widget().height() + 8,
                   int(0.4 * total))
         ses = min(ssd.sizeHint().height() + 24, int(0.35 * total))
-        self.resizeDocks([dd, ssd, sd], [max(total - seq - ses, 120), ses, seq], Qt.Vertical)
+        self.resizeDocks([dd, ssd, sd], [max(total - seq - ses, 150), ses, seq], Qt.Vertical)
 
     # -- settings
     def _restore(self) -> None:

@@ -100,6 +100,7 @@ class SequencePanel(QWidget):
         hh.setSectionResizeMode(1, QHeaderView.ResizeToContents)
         self.table.setTextElideMode(Qt.ElideRight)
         self.table.setWordWrap(False)        # one line a row (the full name in the tooltip)
+        self.table.verticalHeader().setDefaultSectionSize(self.fontMetrics().height() + 8)
         lay.addWidget(self.table)
         self.instruction = QLabel("")
         self.instruction.setWordWrap(True)
@@ -114,6 +115,7 @@ class SequencePanel(QWidget):
         for b in (self.next_btn, self.start_btn, self.refresh_btn):
             row.addWidget(b)
         lay.addLayout(row)
+        lay.addStretch(1)                    # spare height below, not between the rows
         self.start_btn.hide()
         self._pending: str | None = None        # the operation whose set-up is asked
         self.next_btn.clicked.connect(self.next_requested)
