@@ -267,9 +267,9 @@ def test_cli_writes_profile_and_truth_and_stops_on_sigint(tmp_path):
 
 
 def test_real_stand_session_on_the_served_stand_is_consistent():
-    """The Stage I tasks of the op 2b set-up taken through RealStandSession (registry, real drivers, nominal
-    settings, fine pointing) and solved: NEES of the estimated transitions near 3 over seeds,
-    as on the in-process virtual stand."""
+    """The Stage I tasks of the op 2b set-up taken through RealStandSession (registry, real
+    drivers, nominal settings, fine pointing) and solved: NEES of the estimated transitions
+    near 3 over seeds, as on the in-process virtual stand."""
     from scipy.spatial.transform import Rotation
     from staralign.core import obsfile, solver
     from staralign.core.realstand import RealStandSession
