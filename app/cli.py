@@ -13,7 +13,7 @@ import sys
 #: sub-command modules in help order; each is staralign.app.commands.<name>
 COMMAND_MODULES = [
     "demo", "simulate", "solve", "plan", "budget", "chain", "montecarlo", "flight", "plugins",
-    "device", "stand", "scan", "sessions", "export", "report", "gui",
+    "device", "stand", "scan", "sessions", "readings", "export", "report", "gui",
 ]
 
 
