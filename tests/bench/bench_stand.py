@@ -11,10 +11,16 @@ With a right covariance the NEES is chi-square with 3 degrees of freedom, so the
 is chi-square(3 N) / N: for N = 20 within 2.02..4.17 95 % of the time (the band printed is
 computed for the N run). Times are per session (one ``scan`` command, serving excluded).
 
-    .venv/bin/python tests/bench/bench_stand.py [N] [FIRST_SEED]     (default 20 seeds from 0)
+Stage II rows: for each seed, the op 2a and the stage2-v1 set-ups served on ptys one after the
+other, a motorised session of each, then ``scan --op stage2 --from 1,2``; the NEES of
+M[body <- st1.internal] by the cube path against the spacecraft truth of the served stand.
+
+    .venv/bin/python tests/bench/bench_stand.py [--seeds N] [--first S] [--stage 1|2|both]
+    (default 20 seeds from 0, both stages)
 """
 from __future__ import annotations
 
+import argparse
 import contextlib
 import io
 import json
@@ -29,11 +35,14 @@ from scipy.stats import chi2
 from staralign.app import cli
 from staralign.core import store as st
 from staralign.sim import stand_server
+from staralign.sim.stage2 import SpacecraftTruth
 
 #: the Stage I sessions in order (session ids 1, 2, 3), then ops 3/4 from them (session 4)
 SETUPS = ("op1", "op2a", "op2b")
 OPS = [f"stage1-{s}" for s in SETUPS] + ["stage1-op34"]
 PTY, VIRTUAL = "pty stand, real drivers", "in-process virtual stand"
+#: Stage II: op 2a (session 1) and variant 1 around the spacecraft (session 2), then the chain
+STAGE2_SESSIONS = (("op2a", "stage1-op2a"), ("stage2-v1", "stage2-v1"))
 
 
 def _main(argv: list[str]) -> None:
@@ -123,17 +132,59 @@ def virtual_seed(seed: int, work: str) -> tuple[dict, dict]:
     return _nees_of_sessions(db, truth), times
 
 
+def _nees(matrix, covariance, truth) -> float:
+    e = Rotation.from_matrix(np.asarray(matrix).T @ truth).as_rotvec()  # src axes
+    return float(e @ np.linalg.solve(np.asarray(covariance), e))
+
+
+def stage2_seed(seed: int, work: str) -> tuple[dict, dict]:
+    """The op 2a and stage2-v1 set-ups of ``seed`` served on ptys one after the other, a
+    motorised session of each through the real drivers, then ``--op stage2 --from 1,2``:
+    the NEES of M[body <- st1.internal] by the cube path against the spacecraft truth."""
+    db = os.path.join(work, f"stage2-{seed}.db")
+    times, truth_doc = {}, None
+    for setup, op in STAGE2_SESSIONS:
+        served = stand_server.serve_stand(seed, "pty", setup=setup)
+        try:
+            profile = os.path.join(work, f"stand{seed}-{setup}.json")
+            stand_server.write_json_atomic(profile, stand_server.stand_profile(served))
+            truth_doc = stand_server.truth_document(served.shared)
+            times[f"{op} (stage2 run)"] = _timed(["scan", "--stand", profile, "--op", op,
+                                                  "--db", db, "--json-lines"])
+        finally:
+            served.stop()
+    times["stage2"] = _timed(["scan", "--stand", profile, "--op", "stage2", "--from", "1,2",
+                              "--db", db])
+    sc = SpacecraftTruth.from_dict(truth_doc["spacecraft"])
+    s = st.open_store(db, create=False)
+    try:
+        (chain,) = [r for r in s.results(3) if (r.src, r.dst) == ("st1.internal", "body")
+                    and (r.provenance or {}).get("path") == "cube"]
+    finally:
+        s.close()
+    assert chain.covariance_axes == "src"
+    key = ("stage2", "stage2", "M[body <- st1.internal] #cube")
+    return {key: _nees(chain.matrix, chain.covariance,
+                       sc.transition("st1.internal", "body"))}, times
+
+
 def band(n: int) -> tuple[float, float]:
     """95 % band of the mean of ``n`` chi-square(3) values: chi-square(3 n) / n quantiles."""
     return chi2.ppf(0.025, 3 * n) / n, chi2.ppf(0.975, 3 * n) / n
 
 
-def main(n: int = 20, first: int = 0) -> list[dict]:
+def main(n: int = 20, first: int = 0, stages: str = "both") -> list[dict]:
+    runs = []
+    if stages in ("1", "both"):
+        runs += [(PTY, pty_seed), (VIRTUAL, virtual_seed)]
+    if stages in ("2", "both"):
+        runs += [(PTY, stage2_seed)]
     nees: dict[str, dict[tuple, list[float]]] = {PTY: {}, VIRTUAL: {}}
     times: dict[str, dict[str, list[float]]] = {PTY: {}, VIRTUAL: {}}
+    t_start = time.perf_counter()
     with tempfile.TemporaryDirectory() as work:
         for seed in range(first, first + n):
-            for path, fn in ((PTY, pty_seed), (VIRTUAL, virtual_seed)):
+            for path, fn in runs:
                 values, dts = fn(seed, work)
                 for key, v in values.items():
                     nees[path].setdefault(key, []).append(v)
@@ -149,17 +200,27 @@ def main(n: int = 20, first: int = 0) -> list[dict]:
                          "median_nees": float(np.median(a)), "max_nees": float(a.max()),
                          "expected": [lo, hi], "consistent": bool(lo <= a.mean() <= hi),
                          "seconds_per_session": float(np.mean(times[path][op]))})
+            if op == "stage2":  # the variant 1 survey the chain is made from
+                rows[-1]["seconds_per_v1_session"] = float(
+                    np.mean(times[path]["stage2-v1 (stage2 run)"]))
     print(f"NEES over {n} seeds from {first} (3 dof; 95 % band of a {n}-seed mean: "
-          f"{lo:.2f}..{hi:.2f}):")
+          f"{lo:.2f}..{hi:.2f}); {time.perf_counter() - t_start:.0f} s in all:")
     for r in rows:
         print(f"  {r['path']:<26} {r['operation']:<12} {r['result']:<46} mean "
               f"{r['mean_nees']:.2f} {'ok' if r['consistent'] else 'OUTSIDE'}, median "
               f"{r['median_nees']:.2f}, max {r['max_nees']:.1f}; "
-              f"{r['seconds_per_session']:.2f} s per session")
+              f"{r['seconds_per_session']:.2f} s per session"
+              + (f" (variant 1 survey: {r['seconds_per_v1_session']:.2f} s)"
+                 if "seconds_per_v1_session" in r else ""))
     print(json.dumps(rows))
     return rows
 
 
 if __name__ == "__main__":
-    args = [int(x) for x in sys.argv[1:3]]
-    main(*args)
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seeds", type=int, default=20, help="number of seeds (default 20)")
+    ap.add_argument("--first", type=int, default=0, help="first seed (default 0)")
+    ap.add_argument("--stage", choices=("1", "2", "both"), default="both",
+                    help="Stage I rows, the Stage II row, or both (default)")
+    a = ap.parse_args(sys.argv[1:])
+    main(a.seeds, a.first, a.stage)
