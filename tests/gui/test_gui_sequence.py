@@ -181,7 +181,10 @@ def test_an_interrupted_session_in_the_sequence_resumes(qtbot, tmp_path):
                         timeout=10000)
         assert seq.state_of("stage1-op1") == "interrupted (resume session 1)"
         assert seq.next_btn.text() == "Next: resume op 1"
-        assert "Next resumes session 1" in seq.instruction.text()
+        # the store is read in the background: a read started during the scan may land
+        # first; the one started when the scan ended says what Next does
+        qtbot.waitUntil(lambda: "Next resumes session 1" in seq.instruction.text(),
+                        timeout=10000)
         db = w.backend.db_path()
         s = st.open_store(db, create=False)
         try:

@@ -270,7 +270,8 @@ def test_failing_plugin_shows_traceback_window_goes_on(qtbot, tmp_path, pty_stan
     assert "Traceback" in tip and "broken_theodolite" in tip
     log = w.log.toPlainText()
     assert "Traceback" in log and "ACME licence dongle not found" in log
-    assert all(w.devices.state_text(i) == "disconnected" for i in w.devices.ids)
+    qtbot.waitUntil(lambda: all(w.devices.state_text(i) == "disconnected"
+                                for i in w.devices.ids), timeout=3000)
     for d in ("T1", "T2", "st1"):                 # fine themselves: the stand did not open
         qtbot.waitUntil(lambda d=d: w.devices.warning_text(d) == "not opened: T3 failed",
                         timeout=3000)
