@@ -30,8 +30,9 @@ during the inter-step delay), ``progress(done, total, step)`` and ``on_observati
 from __future__ import annotations
 
 import threading
+from collections import Counter
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
 from staralign.core.session import Retake
@@ -49,7 +50,8 @@ class PlannedStep:
     What the operator or the motor must do, machine-readably: ``circle`` (default: the spec's,
     else ``"I"``), ``repeat`` of ``repeats`` (default: the spec's repeat, of 1), :attr:`target`,
     and for positioned steps (star nodes) the ``setting`` (Hz, V) in degrees to dial on
-    ``circle`` with its ``tolerance_deg``.
+    ``circle`` with its ``tolerance_deg``. ``attempt``: how many readings of this step are
+    already stored (rejected ones: the step is taken again), 0 for its first.
     """
 
     index: int
@@ -62,6 +64,7 @@ class PlannedStep:
     repeats: int = 1
     setting: tuple[float, float] | None = None
     tolerance_deg: float | None = None
+    attempt: int = 0
 
     def __post_init__(self) -> None:
         if self.circle is None:
@@ -202,6 +205,8 @@ class ScanRunner:
         total = int(self.procedure.total)
         taken = self.store.observations(self.session_id, include_excluded=False)
         stored_steps = {o.step for o in taken}
+        attempts = Counter(o.step for o in self.store.observations(self.session_id,
+                                                                   include_excluded=True))
         done = len(taken)
         taken_now = 0
         if self.progress:
@@ -213,6 +218,8 @@ class ScanRunner:
                     raise StoreError(f"procedure asked again for step {step.index}, "
                                      "which is already stored")
                 self.control.sleep(self.delay)
+                if attempts[step.index]:
+                    step = replace(step, attempt=attempts[step.index])
                 obs = dict(self._measure(step))
                 obs.setdefault("type", step.type)
                 accept = getattr(self.procedure, "accept", None)
@@ -226,6 +233,7 @@ class ScanRunner:
                                                  device=step.device, taken=when)
                 # durable from here on: acknowledge
                 stored_steps.add(step.index)
+                attempts[step.index] += 1
                 done += 1
                 taken_now += 1
                 stored = StoredObservation(oid, self.session_id, step.index, step.type,

@@ -365,15 +365,19 @@ class VirtualStandSession:
         """The stand every set-up of the virtual stand is recorded on (the profile's name)."""
         return str(self.profile.name)
 
-    def noise_key(self, index: int) -> list[int]:
+    def noise_key(self, index: int, attempt: int = 0) -> list[int]:
         """The seed of step ``index``'s noise: ``[seed, 1, index]`` on the op 2a stand, with
-        the set-up's number appended on the other set-ups (each has noise of its own)."""
+        the set-up's number appended on the other set-ups (each has noise of its own), and
+        for a step taken again after its reading was rejected, the attempt (a new reading,
+        not the rejected one once more)."""
         from staralign.sim.simulator import STAGE1_SETUPS
 
         key = [int(self.params["seed"]), 1, int(index)]
         setup = self.params.get("setup")
         if setup is not None and setup != "op2a":
             key.append(STAGE1_SETUPS.index(setup) + 1)
+        if attempt:
+            key += [0] * (4 - len(key)) + [int(attempt)]
         return key
 
     def _attach_serial_devices(self) -> None:
@@ -480,7 +484,7 @@ class VirtualStandSession:
         """
         from staralign.core.devices import PositionTo, ReadAngles, ReadStars
 
-        rng = np.random.default_rng(self.noise_key(step.index))
+        rng = np.random.default_rng(self.noise_key(step.index, getattr(step, "attempt", 0)))
         spec = step.spec
         st = self.stand
         tid = spec["theodolite"]

@@ -71,6 +71,8 @@ def test_reject_resume_retakes_the_step_and_solves_from_the_readings_in_use(
     assert [(o.attempt, o.excluded) for o in retaken] == [(0, True), (1, False)]
     assert sorted(o.step for o in in_use) == sorted(before)
     assert all(o.data == before[o.step].data for o in in_use if o.step != 3)
+    # a retake is a new reading (the virtual stand draws a retaken step's noise anew)
+    assert retaken[1].data["hz_deg"] != retaken[0].data["hz_deg"]
     assert len(solutions) == n_solutions + 1
 
     # the new solution is the one an independent solve of the exported readings in use gives
