@@ -1,32 +1,54 @@
-"""GUI bench: startup time, per-point update latency and event-loop latency during a scan.
+"""GUI bench: event-loop lateness during a live 26-point scan with the 3D view, and what blocks
+the GUI thread (every event it dispatches, timed); start-up as a side figure.
 
 Run: ``.venv/bin/python tests/bench/bench_gui.py`` (needs an X server; without DISPLAY it
-re-runs itself under ``xvfb-run`` when that is installed).
+re-runs itself under ``xvfb-run`` when that is installed). About 30 s on a quiet machine.
 
-1. Startup: ``staralign gui --demo --startup-report`` in a fresh process, N times; the time from
-   process creation to the main window shown, to "Start scan" enabled (the engine and the
-   plugins loaded; target 2 s), and until everything (plots, 3D view, explorer) is live.
-2. A 26-point simulated scan in one window: per point, the time from the observation being
-   stored (worker) to the GUI slot (signal latency), the slot's own cost, the refresh cost, the
-   3D view's renders (made by its render thread, off the event loop, at most 5 a second) and a
-   10 ms QTimer probe's lateness (event-loop latency; goal p95 <= 16 ms, max < 50 ms).
+1. A 26-point simulated scan (``staralign gui --demo``, 0.1 s between readings, the 3D view
+   rendering on its own thread), ``--repeats`` times (default 3), each in a fresh window:
+   - a 10 ms QTimer probe's lateness (the event loop's latency; target p95 <= 16 ms,
+     max < 50 ms);
+   - every event the GUI thread dispatches (``QApplication.notify``, outermost call): its
+     wall time and the GUI thread's own CPU time (``time.thread_time``, which the machine's
+     load disturbs far less than the wall time); the longest handlers are printed by name,
+     named by the receiver, the event and the project function a stack sampler found running
+     in it (``MainWindow._refresh``, ``StandView._on_image``...);
+   - the per-point figures: solve (worker thread), stored -> GUI slot, the slot, the
+     refresh, the 3D renders (render thread, at most 5 a second).
+2. Start-up (``--startup N`` fresh ``staralign gui --demo --startup-report`` processes,
+   default 0; ``bench_gui_startup.py`` is the start-up bench).
 
-``--no-startup`` skips part 1; ``--repeats N`` runs the scan N times; ``--baseline REV``
-interleaves each scan with one using the 3D view of git revision REV (A/B under the same
-load); ``--without-3d`` adds a scan with no 3D view at all (what the rest of the GUI costs).
-The machine's load average is printed with the figures.
+``--baseline REV`` interleaves each scan with one using the 3D view of git revision REV (A/B
+under the same load); ``--without-3d`` adds a scan with no 3D view at all (what the rest of the
+GUI costs). The machine's load average and the thread settings are printed with the figures.
 """
 from __future__ import annotations
 
 import argparse
+import collections
 import os
 import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 
-import numpy as np
+from staralign.core.blas import describe as blas_threads
+from staralign.core.blas import limit_threads
+
+limit_threads()  # before numpy loads, as the Qt shell does (core/blas.py)
+
+import numpy as np  # noqa: E402
+
+#: targets of issue 17 for the probe's lateness during the scan, ms
+TARGET_P95_MS, TARGET_MAX_MS = 16.0, 50.0
+#: the probe's period, ms
+PROBE_MS = 10
+#: a handler is "long" (its stacks are sampled and it is listed) from this wall time, s
+LONG_S = 0.008
+#: the stack sampler's period, s
+SAMPLE_S = 0.002
 
 
 def _reexec_under_xvfb() -> int:
@@ -36,6 +58,112 @@ def _reexec_under_xvfb() -> int:
         return 0
     return subprocess.call([xr, "-a", "-s", "-screen 0 1600x1000x24", sys.executable,
                             os.path.abspath(__file__), *sys.argv[1:]])
+
+
+class LoopMonitor:
+    """Times every outermost event dispatch of the GUI thread while :attr:`on` (installed by
+    :func:`_timed_application`), and samples the GUI thread's Python stack while a dispatch
+    has lasted :data:`LONG_S` (to name what it ran)."""
+
+    def __init__(self):
+        self.gui = threading.get_ident()
+        self.on = False
+        self.depth = 0
+        self.t_outer = 0.0
+        self.current: list | None = None     # stacks sampled in the running dispatch
+        self.slices: list[tuple[float, float, float, str, list]] = []
+        self._stop = threading.Event()
+        self._sampler = threading.Thread(target=self._sample, name="bench-sampler",
+                                         daemon=True)
+        self._sampler.start()
+
+    def enter(self) -> None:
+        self.depth = 1
+        self.current = []
+        self.t_outer = time.perf_counter()
+
+    def _sample(self) -> None:
+        while not self._stop.wait(SAMPLE_S):
+            if not (self.on and self.depth) or time.perf_counter() - self.t_outer < LONG_S:
+                continue
+            cur = self.current
+            f = sys._current_frames().get(self.gui)
+            if f is None or cur is None:
+                continue
+            stack = []
+            while f is not None:
+                stack.append((f.f_code.co_filename, f.f_code.co_qualname))
+                f = f.f_back
+            cur.append(stack)
+
+    def close(self) -> None:
+        self._stop.set()
+
+
+def _handler_name(event_name: str, stacks: list) -> str:
+    """``receiver:event`` and, when sampled, the outermost project function and the
+    innermost one the samples found (``MainWindow._refresh > ResultsPanel._fill_row``)."""
+    if not stacks:
+        return event_name
+    outer, inner = collections.Counter(), collections.Counter()
+    for st in stacks:
+        own = [q for fn, q in st if "/staralign/" in fn.replace(os.sep, "/")
+               or "/app/gui/" in fn.replace(os.sep, "/")]
+        if own:
+            outer[own[-1]] += 1
+            inner[own[0]] += 1
+    if not outer:
+        lib = collections.Counter(q for st in stacks for _, q in st[:1])
+        return f"{event_name} ({lib.most_common(1)[0][0]})" if lib else event_name
+    o, i = outer.most_common(1)[0][0], inner.most_common(1)[0][0]
+    return f"{event_name} {o}" + (f" > {i}" if i != o else "")
+
+
+def _timed_application(monitor_box: list):
+    """A QApplication whose ``notify`` times the GUI thread's outermost dispatches into
+    ``monitor_box[0]`` (a :class:`LoopMonitor`)."""
+    from PySide6.QtWidgets import QApplication
+
+    class TimedApplication(QApplication):
+        def notify(self, receiver, event):  # (Qt API)
+            m = monitor_box[0]
+            if m is None or not m.on or m.depth or threading.get_ident() != m.gui:
+                if m is not None and m.depth:
+                    m.depth += 1
+                    try:
+                        return super().notify(receiver, event)
+                    finally:
+                        m.depth -= 1
+                return super().notify(receiver, event)
+            name = f"{type(receiver).__name__}"
+            obj = receiver.objectName() if hasattr(receiver, "objectName") else ""
+            if obj:
+                name += f"[{obj}]"
+            name += f":{event.type().name}"
+            m.enter()
+            c0 = time.thread_time()
+            try:
+                return super().notify(receiver, event)
+            finally:
+                wall = time.perf_counter() - m.t_outer
+                cpu = time.thread_time() - c0
+                stacks, m.current = m.current, None
+                m.depth = 0
+                m.slices.append((m.t_outer, wall, cpu, name, stacks))
+
+    return TimedApplication
+
+
+_MONITOR: list = [None]
+
+
+def _app():
+    from PySide6.QtWidgets import QApplication
+    app = QApplication.instance()
+    if app is None:
+        app = _timed_application(_MONITOR)([])
+        _MONITOR[0] = LoopMonitor()
+    return app
 
 
 def bench_startup(runs: int = 3) -> list[tuple[float, float, float]]:
@@ -93,11 +221,14 @@ def _no_view():
     return NoView
 
 
-def bench_scan(points: int = 26, delay: float = 0.1, view_cls=None) -> dict:
+def bench_scan(points: int = 26, delay: float = 0.1, view_cls=None,
+               screenshots: str | None = None) -> dict:
+    """One scan in a fresh window; the figures of the module's docstring. ``screenshots``:
+    a path prefix: the window is grabbed at a third, two thirds and the end of the scan."""
     from PySide6.QtCore import QElapsedTimer, QTimer
-    from PySide6.QtWidgets import QApplication
 
-    app = QApplication.instance() or QApplication([])
+    app = _app()
+    mon: LoopMonitor | None = _MONITOR[0]
     from staralign.app.gui import main_window
     from staralign.app.gui.app import build_window
     from staralign.app.gui.view3d import StandView
@@ -105,10 +236,14 @@ def bench_scan(points: int = 26, delay: float = 0.1, view_cls=None) -> dict:
     d = tempfile.mkdtemp(prefix="bench-gui-")
     w = build_window(argparse.Namespace(seed=3, db=f"{d}/d.sqlite", settings=f"{d}/s.ini",
                                         lang=None, delay=delay, demo=True))
+    for name in ("refresh", "live_poll", "_loader"):
+        t = getattr(w, name, None)
+        if t is not None and not t.objectName():
+            t.setObjectName(name)
     stats: dict[str, list[float]] = {"signal_ms": [], "slot_ms": [], "refresh_ms": [],
                                      "render_ms": [], "paint_ms": [], "solve_ms": [],
                                      "late_ms": []}
-    orig_slot, orig_refresh = w._on_result, w._refresh
+    orig_slot = w._on_result
 
     def slot(res):
         stats["signal_ms"].append((time.perf_counter() - res.t_stored) * 1e3)
@@ -117,34 +252,38 @@ def bench_scan(points: int = 26, delay: float = 0.1, view_cls=None) -> dict:
         stats["slot_ms"].append((time.perf_counter() - t) * 1e3)
         stats["solve_ms"].append(res.solve_s * 1e3)
 
-    def refresh(force=False):
-        t = time.perf_counter()
-        orig_refresh(force)
-        if w._dirty is False:
-            stats["refresh_ms"].append((time.perf_counter() - t) * 1e3)
-
-    w._refresh = refresh
-    w.refresh.timeout.disconnect()
-    w.refresh.timeout.connect(refresh)
     w.view3d.rendered.connect(lambda s: stats["render_ms"].append(s * 1e3))
     el = QElapsedTimer()
     last = [0]
 
     def probe():
-        now = el.elapsed()
+        now = el.nsecsElapsed()
         if last[0]:
-            stats["late_ms"].append(max(0, now - last[0] - 10))
+            stats["late_ms"].append(max(0.0, (now - last[0]) / 1e6 - PROBE_MS))
         last[0] = now
     pt = QTimer()
-    pt.setInterval(10)
+    pt.setObjectName("bench-probe")
+    pt.setTimerType(pt.timerType().PreciseTimer)
+    pt.setInterval(PROBE_MS)
     pt.timeout.connect(probe)
     done = {}
+    shots = []
+
+    def grab(tag):
+        if screenshots:
+            path = f"{screenshots}-{tag}.png"
+            w.grab_png(path)
+            shots.append(path)
+
+    def on_result(res):
+        n = len(w.session.done)
+        if screenshots and n in (len(w.session.steps) // 3, 2 * len(w.session.steps) // 3):
+            QTimer.singleShot(450, lambda n=n: grab(f"step{n:02d}"))
 
     def start():
         if not w.ready or not all(w.backend.is_connected(x) for x in w.devices.ids):
             QTimer.singleShot(50, start)
             return
-        # time every VTK render of the 3D view
         w.view3d.render_now()              # the render thread has its window now
         rw = w.view3d.plotter.render_window if w.view3d.plotter else None
         t_r = [0.0]
@@ -155,15 +294,23 @@ def bench_scan(points: int = 26, delay: float = 0.1, view_cls=None) -> dict:
         w.start_scan(points)
         w.worker.result.disconnect(w._on_result)
         w.worker.result.connect(slot)
+        w.worker.result.connect(on_result)
+        if mon is not None:
+            mon.slices.clear()
+            mon.on = True
+        done["cpu0"] = time.thread_time()
         el.start()
         pt.start()
         done["t0"] = time.perf_counter()
 
     def finished(status):
         pt.stop()
+        if mon is not None:
+            mon.on = False
         done["status"] = status
         done["t"] = time.perf_counter() - done["t0"]
-        QTimer.singleShot(300, app.quit)
+        done["cpu"] = time.thread_time() - done["cpu0"]
+        QTimer.singleShot(300, lambda: (grab("end"), app.quit()))
 
     w.scan_finished.connect(finished)
     w.show()
@@ -174,9 +321,26 @@ def bench_scan(points: int = 26, delay: float = 0.1, view_cls=None) -> dict:
     res = {k: np.asarray(v, float) for k, v in stats.items()}
     res["status"] = done.get("status")
     res["scan_s"] = done.get("t")
+    res["gui_cpu_s"] = done.get("cpu")
     res["steps"] = len(w.session.steps)
     res["renders"] = int(res["render_ms"].size)
+    res["slices"] = [] if mon is None else [
+        (t, wall, cpu, _handler_name(n, st)) for t, wall, cpu, n, st in mon.slices
+        if not n.startswith("QTimer[bench-probe]")]
+    res["screenshots"] = shots
+    w.deleteLater()
     return res
+
+
+def _thread_settings() -> str:
+    from staralign.app.gui.view3d import RASTER_THREADS, RENDER_NICENESS
+    return (f"{blas_threads()}; Mesa llvmpipe LP_NUM_THREADS="
+            f"{os.environ.get('LP_NUM_THREADS', f'{RASTER_THREADS} (view3d default)')}, "
+            f"3D render thread niceness {RENDER_NICENESS}; {os.cpu_count()} cores")
+
+
+def _load() -> str:
+    return " ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
 def main() -> int:
@@ -194,25 +358,44 @@ def main() -> int:
     be.ScanSession.accept = accept
 
     ap = argparse.ArgumentParser()
-    ap.add_argument("--no-startup", action="store_true")
-    ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--startup", type=int, default=0, metavar="N",
+                    help="also time N fresh start-ups (bench_gui_startup.py is the start-up "
+                         "bench)")
+    ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--baseline", metavar="REV")
     ap.add_argument("--without-3d", action="store_true")
+    ap.add_argument("--screenshots", metavar="PREFIX",
+                    help="grab the window during the first scan (PREFIX-stepNN.png, "
+                         "PREFIX-end.png)")
+    ap.add_argument("--top", type=int, default=8, help="longest handlers listed per scan")
     opts = ap.parse_args()
     base = _baseline_view(opts.baseline) if opts.baseline else None
-    print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
-    if not opts.no_startup:
-        _report_startup(bench_startup())
-    for _ in range(opts.repeats):
+    print(f"load average before: {_load()}")
+    print(f"threads: {_thread_settings()}")
+    t_bench = time.perf_counter()
+    if opts.startup:
+        _report_startup(bench_startup(opts.startup))
+    _app()
+    runs: dict[str, list[dict]] = collections.defaultdict(list)
+    for i in range(opts.repeats):
+        cases = []
         if base is not None:
-            print(f"-- 3D view of {opts.baseline}")
-            _report_scan(bench_scan(view_cls=base))
-            print("-- 3D view of the working tree")
-        _report_scan(bench_scan())
+            cases.append((f"3D view of {opts.baseline}", base))
+        cases.append(("working tree", None))
         if opts.without_3d:
-            print("-- no 3D view")
-            _report_scan(bench_scan(view_cls=_no_view()))
-    print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+            cases.append(("no 3D view", _no_view()))
+        for label, cls in cases:
+            print(f"-- scan {i + 1}/{opts.repeats}: {label} (load {_load()})")
+            r = bench_scan(view_cls=cls,
+                           screenshots=opts.screenshots if i == 0 and cls is None else None)
+            _report_scan(r, opts.top)
+            runs[label].append(r)
+    if _MONITOR[0] is not None:
+        _MONITOR[0].close()
+    print()
+    for label, rs in runs.items():
+        _summary(label, rs)
+    print(f"load average after: {_load()}; bench {time.perf_counter() - t_bench:.1f} s")
     return 0
 
 
@@ -223,29 +406,70 @@ def _report_startup(st) -> None:
     print(f"startup to window shown (fresh process, {len(st)} runs): "
           + ", ".join(f"{x:.2f}" for x in shown) + f" s; median {np.median(shown):.2f} s")
     print("startup to Start scan enabled (engine + plugins): "
-          + ", ".join(f"{x:.2f}" for x in usable) + f" s; median {np.median(usable):.2f} s "
-          f"(target 2 s: {'met' if max(usable) < 2 else 'NOT met'})")
+          + ", ".join(f"{x:.2f}" for x in usable) + f" s; median {np.median(usable):.2f} s")
     print("startup to fully loaded (engine, plugins, plots, 3D view, explorer): "
           + ", ".join(f"{x:.2f}" for x in ready) + f" s; median {np.median(ready):.2f} s")
 
 
-def _report_scan(r) -> None:
+def _handlers(slices) -> list[tuple[str, int, float, float, float]]:
+    """Per handler name: (name, count, max wall ms, max GUI-thread CPU ms, total wall ms),
+    longest first."""
+    agg: dict[str, list] = {}
+    for _, wall, cpu, name in slices:
+        a = agg.setdefault(name, [0, 0.0, 0.0, 0.0])
+        a[0] += 1
+        a[1] = max(a[1], wall * 1e3)
+        a[2] = max(a[2], cpu * 1e3)
+        a[3] += wall * 1e3
+    return sorted(((n, *a) for n, a in agg.items()), key=lambda x: -x[2])
+
+
+def _report_scan(r, top: int = 8) -> None:
     print(f"scan: {r['steps']} steps (26 points), {r['status']}, {r['scan_s']:.2f} s with "
-          "0.1 s between readings")
-    print(f"{'quantity':34s} {'n':>4s} {'median':>8s} {'p95':>8s} {'max':>8s}  (ms)")
+          f"0.1 s between readings; GUI thread CPU {r['gui_cpu_s']:.2f} s")
+    print(f"  {'quantity':36s} {'n':>4s} {'median':>8s} {'p95':>8s} {'max':>8s}  (ms)")
     for k, label in (("solve_ms", "add-one-point solve (worker)"),
                      ("signal_ms", "stored -> GUI slot (queued signal)"),
                      ("slot_ms", "GUI slot per point"),
-                     ("refresh_ms", "plots+results refresh (10 Hz timer)"),
                      ("render_ms", "3D render, render thread"),
                      ("paint_ms", "3D VTK draw, render thread"),
-                     ("late_ms", "event-loop lateness (10 ms probe)")):
+                     ("late_ms", f"event-loop lateness ({PROBE_MS} ms probe)")):
         a = r[k]
         if a.size:
-            print(f"{label:34s} {a.size:4d} {np.median(a):8.2f} {np.percentile(a, 95):8.2f} "
+            print(f"  {label:36s} {a.size:4d} {np.median(a):8.2f} {np.percentile(a, 95):8.2f} "
                   f"{a.max():8.2f}")
-    print(f"3D renders: {r['renders']} in {r['scan_s']:.2f} s "
+    walls = np.array([s[1] for s in r["slices"]]) * 1e3
+    cpus = np.array([s[2] for s in r["slices"]]) * 1e3
+    if walls.size:
+        print(f"  GUI-thread handlers: {walls.size} dispatches, {np.sum(walls):.0f} ms wall "
+              f"({np.sum(cpus):.0f} ms CPU); longest {walls.max():.1f} ms wall / "
+              f"{cpus.max():.1f} ms CPU; {int(np.sum(walls > TARGET_P95_MS))} over "
+              f"{TARGET_P95_MS:g} ms wall, {int(np.sum(cpus > TARGET_P95_MS))} over "
+              f"{TARGET_P95_MS:g} ms CPU")
+        print(f"  longest GUI-thread handlers ({'max wall':>8s} {'max CPU':>8s} {'n':>5s} "
+              f"{'total':>8s} ms):")
+        for name, n, mw, mc, tot in _handlers(r["slices"])[:top]:
+            print(f"    {mw:8.1f} {mc:8.1f} {n:5d} {tot:8.1f}  {name}")
+    print(f"  3D renders: {r['renders']} in {r['scan_s']:.2f} s "
           f"({r['renders'] / r['scan_s']:.1f} per second; bound 5)")
+    for p in r["screenshots"]:
+        print(f"  screenshot: {p}")
+
+
+def _summary(label: str, rs: list[dict]) -> None:
+    p95 = [float(np.percentile(r["late_ms"], 95)) for r in rs if r["late_ms"].size]
+    mx = [float(r["late_ms"].max()) for r in rs if r["late_ms"].size]
+    hw = [max((s[1] for s in r["slices"]), default=0.0) * 1e3 for r in rs]
+    hc = [max((s[2] for s in r["slices"]), default=0.0) * 1e3 for r in rs]
+    ok95 = "met" if p95 and max(p95) <= TARGET_P95_MS else "NOT met"
+    okmx = "met" if mx and max(mx) < TARGET_MAX_MS else "NOT met"
+    print(f"[{label}] event-loop lateness p95 ({len(p95)} scans): "
+          + " / ".join(f"{x:.1f}" for x in p95)
+          + f" ms (target <= {TARGET_P95_MS:g} ms: {ok95})")
+    print(f"[{label}] event-loop lateness max: " + " / ".join(f"{x:.1f}" for x in mx)
+          + f" ms (target < {TARGET_MAX_MS:g} ms: {okmx})")
+    print(f"[{label}] longest GUI-thread handler: " + " / ".join(f"{x:.1f}" for x in hw)
+          + " ms wall, " + " / ".join(f"{x:.1f}" for x in hc) + " ms GUI-thread CPU")
 
 
 if __name__ == "__main__":
