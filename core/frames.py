@@ -392,93 +392,22 @@ class _SymmetricLU:
         return self.lu.solve(np.ascontiguousarray(b[self.perm]))[self.iperm]
 
 
-def _inv3_sym(m: np.ndarray) -> np.ndarray:
-    """Inverse of a symmetric positive-definite 3x3 block by its cofactors (the per-call cost
-    of ``np.linalg.inv`` dominated the block elimination), symmetric by construction."""
-    (a, b, c), (_, d, e), (_, _, f) = m.tolist()
-    c00, c01, c02 = d * f - e * e, c * e - b * f, b * e - c * d
-    det = a * c00 + b * c01 + c * c02
-    return np.array([[c00, c01, c02], [c01, a * f - c * c, b * c - a * e],
-                     [c02, b * c - a * e, a * d - b * b]]) / det
-
-
 def _block_selected_inverse(h_csc, n: int):
-    """Blocks of ``H^-1`` on the pattern of the block ``L D L^T`` factor of ``H`` (``3n``
-    square, symmetric positive definite, 3x3 blocks): ``{(i, j): Z_ij}`` for ``i >= j`` (old
-    block indices), which holds every ``(i, j)`` where ``H`` has a non-zero block. Block
-    elimination in a minimum-degree order, then the Takahashi recurrences
-    ``Z_Sk = -Z_SS L_Sk``, ``Z_kk = D_k^-1 - L_Sk^T Z_Sk`` from the last column back: linear in
-    the size for chains and bounded fill. ``None`` when the elimination's work exceeds
-    :data:`SELINV_MAX_WORK` block updates per column (the caller then solves)."""
-    hb = h_csc.tobsr(blocksize=(3, 3))
-    hb.sum_duplicates()
-    indptr, indices, data = hb.indptr, hb.indices, hb.data
-    brow = np.repeat(np.arange(n), np.diff(indptr))  # bsr is row-major: row of each block
-    off = brow != indices
-    order = _fill_order(n, brow[off], indices[off])
-    pos = np.empty(n, dtype=np.intp)
-    pos[order] = np.arange(n)
-    pr, pc = pos[brow], pos[indices]
-    # columns of the lower triangle in the new order: cols[j] = {i: block (i, j)}, i >= j
-    cols: list[dict[int, np.ndarray]] = [{} for _ in range(n)]
-    low = pr >= pc
-    for i, j, blk in zip(pr[low].tolist(), pc[low].tolist(), data[low], strict=True):
-        cols[j][i] = blk.copy()
-    lfac: list[tuple[list[int], np.ndarray]] = [None] * n  # (rows S, L_Sk stacked (m, 3, 3))
-    dinv = np.empty((n, 3, 3))
-    budget = SELINV_MAX_WORK * n
-    for k in range(n):
-        col = cols[k]
-        dinv[k] = _inv3_sym(col.pop(k))
-        if not col:
-            lfac[k] = ([], None)
-            continue
-        rs = sorted(col)
-        c = np.array([col[i] for i in rs])  # A_Sk (m, 3, 3)
-        lk = c @ dinv[k]  # L_Sk = A_Sk D_k^-1
-        lfac[k] = (rs, lk)
-        budget -= len(rs) ** 2
-        if budget < 0:
-            return None
-        # A_ij -= L_ik A_jk^T for i >= j in S
-        upd = np.matmul(lk[:, None], c.transpose(0, 2, 1)[None])
-        for b, j in enumerate(rs):
-            cj = cols[j]
-            for a in range(b, len(rs)):
-                i = rs[a]
-                blk = cj.get(i)
-                cj[i] = -upd[a, b] if blk is None else blk - upd[a, b]
-    z: list[dict[int, np.ndarray]] = [{} for _ in range(n)]  # z[j][i] = Z_ij, i >= j
-    for k in range(n - 1, -1, -1):
-        rs, lk = lfac[k]
-        if not rs:
-            z[k][k] = dinv[k]
-            continue
-        m = len(rs)
-        zss = np.empty((m, m, 3, 3))
-        for a, i in enumerate(rs):
-            zi = z[i]
-            zss[a, a] = zi[i]
-            for b in range(a + 1, m):
-                blk = zi[rs[b]]  # Z_(rs[b], i), rs[b] > i
-                zss[b, a] = blk
-                zss[a, b] = blk.T
-        zsk = -np.matmul(zss, lk[None]).sum(axis=1)  # Z_Sk (m, 3, 3)
-        zk = z[k]
-        for a, i in enumerate(rs):
-            zk[i] = zsk[a]
-        zkk = dinv[k] - np.matmul(lk.transpose(0, 2, 1), zsk).sum(axis=0)
-        zk[k] = 0.5 * (zkk + zkk.T)
-    out = {}
-    for j in range(n):
-        oj = int(order[j])
-        for i, blk in z[j].items():
-            oi = int(order[i])
-            if oi >= oj:
-                out[(oi, oj)] = blk
-            else:
-                out[(oj, oi)] = blk.T
-    return out
+    """The blocks of ``H^-1`` on the pattern of a block ``L D L^T`` factor of ``H`` (``3n``
+    square, symmetric positive definite, 3x3 blocks), which holds every block where ``H`` is
+    non-zero: a :class:`~staralign.core.selinv.BlockFactor` after its selected inversion
+    (``.blocks(i, j)``), factored in rounds of independent columns (one numpy pass per round:
+    linear in the size for chains, trees and bounded fill). ``None`` when the elimination's
+    work exceeds :data:`SELINV_MAX_WORK` block updates per column (the caller then solves)."""
+    from .selinv import BlockFactor, block_pattern
+
+    rows, cols, blocks = block_pattern(h_csc, n)
+    fac = BlockFactor(n, rows, cols, max_work=SELINV_MAX_WORK * n)
+    if not fac.ok:
+        return None
+    fac.factor(rows, cols, blocks)
+    fac.selected_inverse()
+    return fac
 
 
 # --------------------------------------------------------------------------- public records
@@ -734,7 +663,9 @@ class _FusedSolution:
             cs = np.array(cs_l, dtype=np.intp)
             cd = np.array(cd_l, dtype=np.intp)
             mt = np.array([e.matrix for e in unc]).transpose(0, 2, 1)
-            wgt = np.linalg.inv(np.array([e.cov_src for e in unc]))
+            cov_e = np.array([e.cov_src for e in unc])
+            wgt = np.linalg.inv(cov_e)
+            self._edge_arrays = (cs, cd, mt, cov_e)
             # correlated groups (FrameGraph.add_group): the weight matrix (3 ne)^2, block
             # diagonal by group; dense normal equations up to DENSE_MAX_CLUSTERS clusters,
             # sparse ones (a sparse weight matrix) beyond: a campaign of many sessions
@@ -744,6 +675,7 @@ class _FusedSolution:
             if off is not None:
                 os_ = np.array([off[e.src] for e in unc])
                 od = np.array([off[e.dst] for e in unc])
+                self._edge_offsets = (os_, od)
                 ost = os_.transpose(0, 2, 1)
                 odt = od.transpose(0, 2, 1)
             # Jacobian of each residual wrt the 6 values (delta_cs, delta_cd): scatter indices of
@@ -998,69 +930,76 @@ class _FusedSolution:
             self._selinv = False if z is None else z
         return self._selinv or None
 
-    def _edge_jac_covs_selinv(self, edges, ps, jris) -> list[np.ndarray] | None:
-        """``edge_jac_covs`` from the selected inverse: each edge needs only the blocks of
-        ``Sigma`` of its two clusters, which lie on the pattern of ``H``."""
+    def edge_fit(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(r, C_fit, C)`` of every uncertain edge (``unc_edges`` order): the residual
+        ``Log(M^T A_dst^T A_src)`` (src axes, rad), the covariance ``J Sigma J^T`` of the fused
+        prediction of the edge and the edge's own covariance (src axes), batched."""
+        cs, cd, mt, cov_e = self._edge_arrays
+        x = self.x
+        if self.off is None:
+            a_s, a_d = x[cs], x[cd]
+        else:
+            os_, od = self._edge_offsets
+            a_s, a_d = np.matmul(x[cs], os_), np.matmul(x[cd], od)
+        p = np.matmul(a_d.transpose(0, 2, 1), a_s)  # fused M[dst <- src]
+        r = _log_batch(np.matmul(mt, p))
+        jri = _jr_inv(r)
+        c = None
+        if self._sigma is None and self._h is None and self._lu is not None:
+            c = self._relative_covs_selinv(cs, cd, p)
+            if c is None:  # the fill is too large for the selected inversion
+                c = self._relative_covs_solves(p)
+        else:
+            c = np.array([self.relative_cov(e.src, e.dst, pk)
+                          for e, pk in zip(self.unc_edges, p, strict=True)]).reshape(-1, 3, 3)
+        return r, jri @ c @ jri.transpose(0, 2, 1), cov_e
+
+    def _relative_covs_selinv(self, cs, cd, p) -> np.ndarray | None:
+        """:meth:`relative_cov` of every uncertain edge from the selected inverse: each needs
+        only the blocks of ``Sigma`` of its two clusters, which lie on the pattern of ``H``."""
         z = self._selected_inverse()
         if z is None:
             return None
-        ne = len(edges)
-        ca = np.array([self.cl_of[e.src] for e in edges], dtype=np.intp)
-        cb = np.array([self.cl_of[e.dst] for e in edges], dtype=np.intp)
-        p = np.array(ps).reshape(ne, 3, 3)
+        ne = len(cs)
         pt = p.transpose(0, 2, 1)
         if self.off is None:
             ua = np.broadcast_to(_I3, (ne, 3, 3))
             ub = -pt
         else:
-            ua = np.array([self.off[e.src].T for e in edges]).reshape(ne, 3, 3)
-            ub = -np.matmul(pt, np.array([self.off[e.dst].T for e in edges]).reshape(ne, 3, 3))
-
-        def block(i: int, j: int) -> np.ndarray:
-            if i < 1 or j < 1:
-                return _Z3
-            i, j = i - 1, j - 1
-            return z[(i, j)] if i >= j else z[(j, i)].T
-
-        zaa = np.array([block(i, i) for i in ca.tolist()]).reshape(ne, 3, 3)
-        zbb = np.array([block(j, j) for j in cb.tolist()]).reshape(ne, 3, 3)
-        zab = np.array([block(i, j) for i, j in zip(ca.tolist(), cb.tolist(), strict=True)]
-                       ).reshape(ne, 3, 3)
+            os_, od = self._edge_offsets
+            ua = os_.transpose(0, 2, 1)
+            ub = -np.matmul(pt, od.transpose(0, 2, 1))
+        # Z of the clusters but the anchor (cluster 0, no unknowns: its blocks are zero)
+        zaa, zbb, zab = (np.zeros((ne, 3, 3)) for _ in range(3))
+        ia, ib = cs > 0, cd > 0
+        zaa[ia] = z.blocks(cs[ia] - 1, cs[ia] - 1)
+        zbb[ib] = z.blocks(cd[ib] - 1, cd[ib] - 1)
+        both = ia & ib & (cs != cd)
+        zab[both] = z.blocks(cs[both] - 1, cd[both] - 1)
         uat, ubt = ua.transpose(0, 2, 1), ub.transpose(0, 2, 1)
         x = ua @ zab @ ubt
         c = ua @ zaa @ uat + ub @ zbb @ ubt + x + x.transpose(0, 2, 1)
-        c[ca == cb] = 0.0
-        c = 0.5 * (c + c.transpose(0, 2, 1))
-        out = jris @ c @ jris.transpose(0, 2, 1)
-        return list(out)
+        c[cs == cd] = 0.0
+        return 0.5 * (c + c.transpose(0, 2, 1))
 
-    def edge_jac_covs(self, edges: list[Edge]) -> list[np.ndarray]:
-        """``J Sigma J^T`` per edge: covariance (src axes) of the fused prediction of the edge."""
-        ps = [self.att[e.dst].T @ self.att[e.src] for e in edges]
-        jris = _jr_inv(_log_batch(np.array([e.matrix.T @ p for e, p in zip(edges, ps,
-                                                                          strict=True)])))
-        if self._sigma is None and self._h is None and self._lu is not None:
-            fast = self._edge_jac_covs_selinv(edges, ps, jris)
-            if fast is not None:
-                return fast
-            # sparse, fill too large for the selected inversion: one multi-column solve per
-            # chunk of edges instead of one per edge
-            out = []
-            chunk = 128
-            for i0 in range(0, len(edges), chunk):
-                sub = list(range(i0, min(i0 + chunk, len(edges))))
-                u = np.zeros((self.nv, 3 * len(sub)))
-                for j, i in enumerate(sub):
-                    e = edges[i]
-                    if self.cl_of[e.src] != self.cl_of[e.dst]:
-                        u[:, 3 * j:3 * j + 3] = self._block_u([(e.src, _I3), (e.dst, -ps[i].T)])
-                su = self._lu.solve(u)
-                for j, i in enumerate(sub):
-                    blk = u[:, 3 * j:3 * j + 3].T @ su[:, 3 * j:3 * j + 3]
-                    out.append(jris[i] @ (0.5 * (blk + blk.T)) @ jris[i].T)
-            return out
-        return [jri @ self.relative_cov(e.src, e.dst, p) @ jri.T
-                for e, p, jri in zip(edges, ps, jris, strict=True)]
+    def _relative_covs_solves(self, p) -> np.ndarray:
+        """:meth:`relative_cov` of every uncertain edge by sparse solves, one multi-column
+        solve per chunk of edges instead of one per edge."""
+        edges = self.unc_edges
+        out = np.zeros((len(edges), 3, 3))
+        chunk = 128
+        for i0 in range(0, len(edges), chunk):
+            sub = range(i0, min(i0 + chunk, len(edges)))
+            u = np.zeros((self.nv, 3 * len(sub)))
+            for j, i in enumerate(sub):
+                e = edges[i]
+                if self.cl_of[e.src] != self.cl_of[e.dst]:
+                    u[:, 3 * j:3 * j + 3] = self._block_u([(e.src, _I3), (e.dst, -p[i].T)])
+            su = self._lu.solve(u)
+            for j, i in enumerate(sub):
+                blk = u[:, 3 * j:3 * j + 3].T @ su[:, 3 * j:3 * j + 3]
+                out[i] = 0.5 * (blk + blk.T)
+        return out
 
 
 # --------------------------------------------------------------------------- the graph
@@ -1972,16 +1911,7 @@ class FrameGraph:
             unc = sol.unc_edges
             if not unc:
                 continue
-            ne = len(unc)
-            fitted = np.array(sol.edge_jac_covs(unc)).reshape(ne, 3, 3)
-            # batched over the edges (one LAPACK call each instead of one per edge): the
-            # same operations as _psd_pinv_quadform
-            att = sol.att
-            a_s = np.array([att[e.src] for e in unc])
-            a_d = np.array([att[e.dst] for e in unc])
-            mt = np.array([e.matrix for e in unc]).transpose(0, 2, 1)
-            r = _log_batch(mt @ (a_d.transpose(0, 2, 1) @ a_s))
-            cov = np.array([e.cov_src for e in unc])
+            r, fitted, cov = sol.edge_fit()
             c_r = cov - fitted
             c_r = 0.5 * (c_r + c_r.transpose(0, 2, 1))
             li = np.linalg.inv(np.linalg.cholesky(cov))
@@ -2003,10 +1933,10 @@ class FrameGraph:
 
             with np.errstate(invalid="ignore"):
                 pv = np.where(dofs > 0, chdtrc(np.maximum(dofs, 1), vals), np.nan)
+            vl, dl, pl, sq = vals.tolist(), dofs.tolist(), pv.tolist(), np.sqrt(vals).tolist()
             for j, e in enumerate(unc):
-                val = float(vals[j])
-                out.append(EdgeResidual(e.id, e.src, e.dst, r_as[j], nrm[j], val, int(dofs[j]),
-                                        float(pv[j]), math.sqrt(val), red[j]))
+                out.append(EdgeResidual(e.id, e.src, e.dst, r_as[j], nrm[j], vl[j], dl[j], pl[j],
+                                        sq[j], red[j]))
         out.sort(key=lambda x: x.edge)
         return out
 

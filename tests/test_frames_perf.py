@@ -10,6 +10,7 @@ import pytest
 from graph_helpers import session_groups_graph as groups_graph
 from scipy.spatial.transform import Rotation
 from staralign.core import frames as F
+from staralign.core import selinv
 from staralign.core.rotations import ARCSEC
 
 
@@ -83,20 +84,34 @@ def test_selected_inverse_residuals_match_the_dense_inverse(monkeypatch, seed, l
         assert (np.isnan(r.p_value) and np.isnan(ref)) or abs(r.p_value - ref) <= 1e-12
 
 
-def test_block_selected_inverse_is_the_inverse_on_the_pattern(monkeypatch):
+@pytest.mark.parametrize("n, density, tail", [(40, 0.03, 48), (150, 0.006, 4),
+                                               (120, 0.02, 0), (60, 0.0, 4)])
+def test_block_selected_inverse_is_the_inverse_on_the_pattern(monkeypatch, n, density, tail):
+    """Every block the selected inversion gives (the factor's whole pattern, which holds the
+    pattern of H) is that block of the dense inverse; with a small dense tail, many rounds of
+    independent columns run (fill between rounds, columns without entries below)."""
     monkeypatch.setattr(F, "SELINV_MAX_WORK", 10**6)  # a random pattern: much fill
-    rng = np.random.default_rng(5)
-    n = 40
-    a = rng.normal(size=(3 * n, 3 * n)) * (rng.random((3 * n, 3 * n)) < 0.03)
+    monkeypatch.setattr(selinv, "TAIL", tail)
+    rng = np.random.default_rng(n)
+    a = rng.normal(size=(3 * n, 3 * n)) * (rng.random((3 * n, 3 * n)) < density)
     h = a @ a.T + 3 * n * np.eye(3 * n)
     from scipy.sparse import csc_matrix
-    z = F._block_selected_inverse(csc_matrix(h), n)
+    fac = F._block_selected_inverse(csc_matrix(h), n)
+    assert (len(fac.rounds) > 3) == (tail < 48 and density > 0)  # block diagonal: 1 round
     inv = np.linalg.inv(h)
-    for (i, j), blk in z.items():
-        np.testing.assert_allclose(blk, inv[3 * i:3 * i + 3, 3 * j:3 * j + 3], atol=1e-12)
-    nz = [(i, j) for i in range(n) for j in range(i + 1)
-          if np.any(h[3 * i:3 * i + 3, 3 * j:3 * j + 3])]
-    assert all(p in z for p in nz)
+    bl = inv.reshape(n, 3, n, 3).transpose(0, 2, 1, 3)
+    hi, lo = fac.order[fac.prow], fac.order[fac.pcol]  # every stored pair, old indices
+    both = np.concatenate([hi, lo, np.arange(n)]), np.concatenate([lo, hi, np.arange(n)])
+    tol = 1e-12 * np.abs(inv).max()
+    np.testing.assert_allclose(fac.blocks(*both), bl[both], rtol=0, atol=tol)
+    nz = np.nonzero(np.abs(h).reshape(n, 3, n, 3).sum(axis=(1, 3)))
+    np.testing.assert_allclose(fac.blocks(*nz), bl[nz], rtol=0, atol=tol)
+    if fac.npairs < n * (n - 1) // 2:  # not every pair is on the pattern (no dense tail)
+        with pytest.raises(ValueError, match="outside the factor's pattern"):
+            fac.blocks(*np.tril_indices(n, -1))
+    if tail < n and density:  # no budget for the block updates: no selected inverse
+        monkeypatch.setattr(F, "SELINV_MAX_WORK", 0)
+        assert F._block_selected_inverse(csc_matrix(h), n) is None
 
 
 def test_tree_residuals_need_no_solve_and_match_the_fusion(monkeypatch):
