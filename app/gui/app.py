@@ -244,6 +244,10 @@ def run(args) -> int:
         if why is not None:
             print(f"staralign gui: {why}", file=sys.stderr)
             return 2
+    # numpy (the window's modules need it) before PySide6: once PySide6 is imported, its
+    # import hook reads the whole source of every module imported (shibokensupport's
+    # feature_imported), ~0.05 s for numpy's before the first paint
+    import numpy  # noqa: F401
     from PySide6.QtCore import QCoreApplication, QTimer
     from PySide6.QtWidgets import QApplication
     QCoreApplication.setOrganizationName(ORG)

@@ -11,10 +11,12 @@ pyvista/VTK go on loading and their views appear when ready (a scan already runn
 them from its current state). :attr:`ready` tells when all is there.
 
 Data flow during a scan: the worker emits one ``StepResult`` per stored observation; the slot
-only records it and marks views dirty. A 5 Hz refresh timer (REFRESH_MS) updates the labels,
-the log, the pyqtgraph items that changed (``setData``), the results table cells whose text
-changed, and the 3D view (actors updated in place, one repaint), all in one pass so that the
-window is composed once per refresh.
+only records it and marks views dirty. A 5 Hz refresh timer (REFRESH_MS) updates the labels
+and the log and hands the 3D view's render thread what changed; the plots (``setData`` on the
+items that changed) and the results table (the cells whose text changed) follow as slices of
+their own, one per turn of the event loop (:meth:`MainWindow._later`), so that no single
+handler holds the loop long (issue 17: lateness p95 within a display frame). The end of a scan
+is shown the same way, ``scan_finished`` emitted once the last slice is in place.
 """
 from __future__ import annotations
 
@@ -276,6 +278,12 @@ class MainWindow(QMainWindow):
         self.refresh.setInterval(REFRESH_MS)
         self.refresh.timeout.connect(self._refresh)
         self.refresh.start()
+        self._slices: list = []                 # the refresh's slices still to run (_later)
+        self._slicer = QTimer(self)
+        self._slicer.setObjectName("refresh-slices")
+        self._slicer.setSingleShot(True)
+        self._slicer.setInterval(0)
+        self._slicer.timeout.connect(self._next_slice)
         self._restore()
         self.wizard.set_mode("loading")
         self.wizard.instruction.setText(self.tr("Loading the engine and the views..."))
@@ -367,6 +375,8 @@ class MainWindow(QMainWindow):
         if not self.backend.demo:
             self.setWindowTitle(self.tr("StarAlign - %1").replace("%1", name))
         self._log_plugins()
+        if self.simulation_menu is not None:  # not before the first paint: it reads the stand
+            self._fill_simulation_menu()
         self.wizard.set_operations(self.backend.operations(), self.backend.operation)
         self.refresh_resumable()
         self.refresh_stored()
@@ -464,7 +474,6 @@ class MainWindow(QMainWindow):
             self.simulation_menu = self.menuBar().addMenu(self.tr("Si&mulation"))
             self.simulation_menu.setToolTipsVisible(True)
             self.simulation_menu.aboutToShow.connect(self._fill_simulation_menu)
-            self._fill_simulation_menu()
         h = self.menuBar().addMenu(self.tr("&Help"))
         self.help_menu = h
         a = QAction(self.tr("The method"), self)
@@ -728,6 +737,7 @@ class MainWindow(QMainWindow):
         if self.worker is not None:
             self.worker.shutdown()
         self.refresh.stop()
+        self._slicer.stop()
         self._loader.stop()
         self.view3d.close_view()
         if self.explorer is not None:
@@ -1222,10 +1232,11 @@ class MainWindow(QMainWindow):
         self.refresh_resumable()
         self.refresh_stored()
         self.results.final = self.session is not None and self.session.session_id is not None
-        self._refresh(force=True)
-        self.fit_screen()
-        self.view3d.render_now()
-        self.scan_finished.emit(status)
+        # the final results in slices, then the signal (the 3D view renders the last state
+        # on its thread at the next refresh tick: nothing here waits for it)
+        self._later([lambda: self.results.set_verdict(verdict),
+                     *self._refresh_parts(force=True), self.fit_screen,
+                     lambda: self.scan_finished.emit(status)])
 
     # -- periodic refresh (GUI thread, cheap)
     def _progress(self) -> None:
@@ -1269,11 +1280,35 @@ class MainWindow(QMainWindow):
         if self.wizard.instruction.text() != text:
             self.wizard.instruction.setText(text)
 
+    def _later(self, parts: list) -> None:
+        """Run ``parts`` one per turn of the event loop (events, paints and timers in
+        between), after the ones queued before; a part already queued is not queued again."""
+        for p in parts:
+            if p not in self._slices:
+                self._slices.append(p)
+        if self._slices and not self._slicer.isActive():
+            self._slicer.start()
+
+    def _next_slice(self) -> None:
+        if self._slices:
+            self._slices.pop(0)()
+        if self._slices:
+            self._slicer.start()
+
     def _refresh(self, force: bool = False) -> None:
+        """The refresh tick: devices, 3D view, labels and log now; the plots and the results
+        as slices of their own (:meth:`_later`); ``force``: all of it now, the loop checks,
+        the prediction and the explorer too (the end of a scan, a screenshot)."""
+        for part in self._refresh_parts(force):
+            part()
+
+    def _refresh_parts(self, force: bool) -> list:
+        """Do the cheap part of a refresh; return the rest as parts (``force``: all of it
+        is returned, for the caller to run), or queue them (a tick)."""
         self._poll_devices()
         self.view3d.tick()
         if not (self._dirty or force):
-            return
+            return []
         self._dirty = False
         self._flush_log()
         for dev, text in self._readings.items():
@@ -1282,7 +1317,7 @@ class MainWindow(QMainWindow):
         res = self.last
         self._progress()
         if res is None:
-            return
+            return []
         if self.session is not None and self.wizard.mode == "running":
             i = self.session.first_pending()
             if i < len(self.session.steps):
@@ -1291,20 +1326,38 @@ class MainWindow(QMainWindow):
                 self.view3d.set_step(st)           # the camera frames the reading taken
                 if self.operator.pending is None:
                     self.wizard.set_live(self._last_reading.get(st.device, "-"))
-        if self.plots is not None:
-            if res.planned_fov:
-                self.plots.set_planned(res.planned_fov)
-            self.plots.refresh(res.stars)
-            self.plots.set_prediction(getattr(self.session, "prediction", None))
+        self.session_panel.set(observations=len(self.session.done))
+        if force:
+            return [self._refresh_plots, lambda: self._refresh_results(force=True),
+                    self._refresh_explorer]
+        self._later([self._refresh_plots, self._refresh_results])
+        return []
+
+    def _refresh_plots(self) -> None:
+        res = self.last
+        if self.plots is None or res is None:
+            return
+        if res.planned_fov:
+            self.plots.set_planned(res.planned_fov)
+        self.plots.refresh(res.stars)
+        self.plots.set_prediction(getattr(self.session, "prediction", None))
+
+    def _refresh_results(self, force: bool = False) -> None:
+        """The results table (``force``: with the loop checks computed again and the
+        planner's prediction)."""
+        res = self.last
+        if res is None:
+            return
         self.results.set_results(res.transitions, res.chi2, res.dof, missing=res.missing,
                                  loops=self._loops(res, force))
         pred = getattr(self.session, "prediction", None)
         main = next((t for t in res.transitions if t.main), None)
         if force and pred is not None and main is not None:
             self.results.set_prediction(pred, main)
-        self.session_panel.set(observations=len(self.session.done))
-        if force and self.explorer is not None:
-            self.explorer.set_transitions(res.transitions)
+
+    def _refresh_explorer(self) -> None:
+        if self.explorer is not None and self.last is not None:
+            self.explorer.set_transitions(self.last.transitions)
 
     def _loops(self, res, force: bool):
         if not force:

@@ -40,7 +40,6 @@ from PySide6.QtWidgets import (
 from staralign.core.readings import parse_reading, repeat_stats, to_face_one, wrap180
 from staralign.core.rotations import format_dms
 from staralign.core.session import Prompt
-from staralign.core.store import MAX_REASON_CHARS
 
 #: the factor of the instrument's sigma at which a repeat is flagged as outlying
 OUTLIER_K = 3.0
@@ -157,6 +156,7 @@ class ReasonDialog(QDialog):
         lab = QLabel(what)
         lab.setWordWrap(True)
         lay.addWidget(lab)
+        from staralign.core.store import MAX_REASON_CHARS  # not before the first paint (sqlite)
         self.reason = QLineEdit()
         self.reason.setMaxLength(MAX_REASON_CHARS)
         self.reason.setPlaceholderText(self.tr("e.g. theodolite bumped, reticle not sharp"))
