@@ -16,13 +16,12 @@ seeds and the 7200 s duration; part 1 (vectorised already) keeps its 3000 runs (
 """
 import argparse
 import math
-import os
 import sys
 import time
 
-from staralign.core.blas import limit_threads
+import benchenv
 
-limit_threads()  # as the entry points: one BLAS thread unless set (before numpy loads)
+RUN = benchenv.start("bench_budget")  # one BLAS thread, as the entry points (before numpy)
 
 import numpy as np  # noqa: E402
 from scipy.stats import chi2  # noqa: E402
@@ -92,8 +91,6 @@ def main(argv=None) -> int:
     ap.add_argument("--full", action="store_true",
                     help="the old 100 seeds and the 7200 s flights")
     args = ap.parse_args(argv)
-    print(f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}; "
-          f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}")
     t0 = time.time()
     roll_rule_mc(args.runs)
     t1 = time.time()
@@ -101,8 +98,8 @@ def main(argv=None) -> int:
     flight_nees(seeds, FULL_DURATIONS if args.full else DURATIONS)
     t2 = time.time()
     print(f"\nroll rule {t1 - t0:.1f} s; Stage III {t2 - t1:.1f} s ({(t2 - t1) / seeds:.2f} s "
-          f"per seed, all durations); whole run {t2 - t0:.1f} s; load average "
-          f"{os.getloadavg()[0]:.2f}")
+          f"per seed, all durations)")
+    RUN.finish()
     return 0
 
 

@@ -11,11 +11,18 @@
   met a clean line (nothing pending, only the honest reply).
 
     .venv/bin/python tests/bench/bench_fuzz_geocom.py [--full] [--examples N] [--socket-examples M]
+
+Default 4000 in-memory + 50 socket sequences (about 11,000 + 140 driver calls), ``--full``
+20000 + 200. The socket campaign runs in a second process while the in-memory one runs here:
+its time is nearly all waiting (the driver's 0.1 s timeouts and pyserial's 0.3 s pause in
+closing a ``socket://`` port), so the two overlap (issue 17: every bench under 2 minutes).
 """
 from __future__ import annotations
 
 import argparse
 import collections
+import concurrent.futures
+import multiprocessing as mp
 import pathlib
 import sys
 import time
@@ -23,6 +30,10 @@ import types
 from unittest import mock
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
+
+import benchenv  # noqa: E402
+
+RUN = benchenv.start("bench_fuzz_geocom")
 
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
@@ -123,6 +134,12 @@ def over_socket(n: int) -> collections.Counter:
     return tally
 
 
+def timed(fn, n: int) -> tuple[collections.Counter, float]:
+    t0 = time.monotonic()
+    tally = fn(n)
+    return tally, time.monotonic() - t0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--examples", type=int, default=None,
@@ -137,19 +154,20 @@ def main() -> int:
         args.examples = 20000 if args.full else 4000
     if args.socket_examples is None:
         args.socket_examples = 200 if args.full else 50
+    with concurrent.futures.ProcessPoolExecutor(1, mp_context=mp.get_context("fork")) as ex:
+        on_socket = ex.submit(timed, over_socket, args.socket_examples)
+        results = [("SerialTransport, fake port, simulated clock", args.examples,
+                    *timed(in_memory, args.examples))]
+        results.append(("socket://, split writes 2 ms apart", args.socket_examples,
+                        *on_socket.result()))
     print("| campaign | " + " | ".join(COLS) + " | time |")
     print("|---|" + "---|" * (len(COLS) + 1))
     bad = 0
-    for name, fn, n in (("SerialTransport, fake port, simulated clock", in_memory,
-                         args.examples),
-                        ("socket://, split writes 2 ms apart", over_socket,
-                         args.socket_examples)):
-        t0 = time.monotonic()
-        tally = fn(n)
-        took = time.monotonic() - t0
+    for name, n, tally, took in results:
         print(f"| {name} ({n} sequences) | " + " | ".join(str(tally[c]) for c in COLS) +
               f" | {took:.0f} s |", flush=True)
         bad += tally["traceback"] + tally["hang"] + tally["silently wrong"]
+    RUN.finish()
     return 1 if bad else 0
 
 

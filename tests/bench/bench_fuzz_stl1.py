@@ -9,17 +9,28 @@
   command's timeout plus the link's grace plus the pauses in flight);
 * silently wrong: an impossible reading accepted, or the one valid reply refused.
 
-    .venv/bin/python tests/bench/bench_fuzz_stl1.py [--examples N] [--socket-examples M]
+    .venv/bin/python tests/bench/bench_fuzz_stl1.py [--full] [--examples N] [--socket-examples M]
+
+Default 1000 in-memory examples (about 2,500 exchanges) + 50 over the socket, ``--full``
+5000 + 200. The socket campaign runs in a second process while the in-memory one runs here:
+its time is nearly all waiting (timeouts, the pauses in flight, pyserial's 0.3 s pause in
+closing a ``socket://`` port), so the two overlap (issue 17: every bench under 2 minutes).
 """
 from __future__ import annotations
 
 import argparse
 import collections
+import concurrent.futures
+import multiprocessing as mp
 import pathlib
 import sys
 import time
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
+
+import benchenv  # noqa: E402
+
+RUN = benchenv.start("bench_fuzz_stl1")
 
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
@@ -124,6 +135,12 @@ def over_socket(n: int) -> collections.Counter:
     return tally
 
 
+def timed(fn, n: int) -> tuple[collections.Counter, float]:
+    t0 = time.monotonic()
+    tally = fn(n)
+    return tally, time.monotonic() - t0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--examples", type=int, default=None,
@@ -138,19 +155,20 @@ def main() -> int:
         args.examples = 5000 if args.full else 1000
     if args.socket_examples is None:
         args.socket_examples = 200 if args.full else 50
+    with concurrent.futures.ProcessPoolExecutor(1, mp_context=mp.get_context("fork")) as ex:
+        on_socket = ex.submit(timed, over_socket, args.socket_examples)
+        results = [("in memory, split chunks", args.examples, *timed(in_memory, args.examples))]
+        results.append(("socket://, split writes with pauses", args.socket_examples,
+                        *on_socket.result()))
     cols = ("tried", "valid reading", "clean error", "traceback", "hang", "silently wrong")
     print("| campaign | " + " | ".join(cols) + " | time |")
     print("|---|" + "---|" * (len(cols) + 1))
     bad = 0
-    for name, fn, n in (("in memory, split chunks", in_memory, args.examples),
-                        ("socket://, split writes with pauses", over_socket,
-                         args.socket_examples)):
-        t0 = time.monotonic()
-        tally = fn(n)
-        took = time.monotonic() - t0
+    for name, n, tally, took in results:
         print(f"| {name} ({n} examples) | " + " | ".join(str(tally[c]) for c in cols) +
               f" | {took:.1f} s |", flush=True)
         bad += tally["traceback"] + tally["hang"] + tally["silently wrong"]
+    RUN.finish()
     return 1 if bad else 0
 
 

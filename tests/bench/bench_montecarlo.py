@@ -1,8 +1,10 @@
 """Monte Carlo on the virtual stand vs the paper's budget rules (500 runs per row with --full).
 
 Run: .venv/bin/python tests/bench/bench_montecarlo.py [--full | --runs N]
-100 runs per row by default (issue 17: every bench under 2 minutes; 500 runs took 308 s at
-load ~6 on 2 cores, 150 runs 125 s), ``--full`` for 500.
+70 runs per row by default (issue 17: every bench under 2 minutes, each default about 40 s on
+a quiet machine; 100 runs took 42 s at load ~1.5, 500 runs 308 s at load ~6), ``--full`` for
+500. With 70 runs an honest mean NEES lies within 2.46..3.58 (95 %, printed for the runs made)
+and a Monte Carlo sigma is known to about 8.5 % (1 / sqrt(2 runs)).
 Prints the internal-frame table (N = 14, 26; 1-degree cross and a cross stretched to 90 % of
 the field-of-view half-angle; FOV 20 and 10 deg), the chain table M[body <- int] by cube and
 by mount (and the Table 4 links) with each seat sqrt(2) x 7"/28" off the instrument's mount,
@@ -13,19 +15,32 @@ ring at the field-of-view edge).
 from __future__ import annotations
 
 import argparse
+import math
 import time
 
-from staralign.sim import montecarlo as MC
+import benchenv
+
+RUN = benchenv.start("bench_montecarlo")  # one BLAS thread, as the entry points (before numpy)
+
+from scipy.stats import chi2  # noqa: E402
+from staralign.sim import montecarlo as MC  # noqa: E402
+
+DEFAULT_RUNS, FULL_RUNS = 70, 500
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--runs", type=int, default=None, help="runs per row (100, --full 500)")
-    ap.add_argument("--full", action="store_true", help="500 runs per row")
+    ap.add_argument("--runs", type=int, default=None,
+                    help=f"runs per row ({DEFAULT_RUNS}, --full {FULL_RUNS})")
+    ap.add_argument("--full", action="store_true", help=f"{FULL_RUNS} runs per row")
     ap.add_argument("--seed", type=int, default=0)
     a = ap.parse_args(argv)
     if a.runs is None:
-        a.runs = 500 if a.full else 100
+        a.runs = FULL_RUNS if a.full else DEFAULT_RUNS
+    lo, hi = chi2.ppf([0.025, 0.975], 3 * a.runs) / a.runs
+    print(f"{a.runs} runs per row: an honest mean NEES (3 dof) lies within {lo:.2f}..{hi:.2f} "
+          f"(95 %); a Monte Carlo sigma is known to about "
+          f"{100 / math.sqrt(2 * a.runs):.1f} % (1 sigma)")
     t0 = time.perf_counter()
     cases = MC.internal_frame_study(a.runs, a.seed, star_sigma=1.0, theodolite_sigma=3.0)
     t1 = time.perf_counter()
@@ -60,6 +75,7 @@ def main(argv=None) -> int:
         for name, c in (("cross", bs.scans[v]), ("ring", bs.rings[v])):
             print(f"roll rule {v:5s} {name:5s} reach {c.reach_deg:5.2f} deg: MC z {c.mc_z:6.2f}\" "
                   f"= {c.z_over_rule_fov:.2f} x rule {c.rule_z_fov:.2f}\"")
+    RUN.finish()
     return 0
 
 

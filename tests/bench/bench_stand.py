@@ -16,26 +16,39 @@ other, a motorised session of each, then ``scan --op stage2 --from 1,2``; the NE
 M[body <- st1.internal] by the cube path against the spacecraft truth of the served stand.
 
     .venv/bin/python tests/bench/bench_stand.py [--full | --seeds N] [--first S] [--stage 1|2|both]
-    (default 12 seeds from 0, both stages; --full 20)
+        [--jobs J]
+    (default 12 seeds from 0, both stages, 2 processes; --full 20 seeds)
+
+Most of a seed's time is waiting (the drivers' round trips to the served instruments, the
+in-process stand's ``socket://`` ports closing): 12 seeds took 57 s one after the other at
+load ~2 with 29 s of CPU, so the seeds are shared among ``--jobs`` processes (default 2; each
+seed in its own store and temporary folder; per-session times are then measured with the
+other process running beside).
 """
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
 import contextlib
 import io
 import json
+import multiprocessing as mp
 import os
 import sys
 import tempfile
 import time
 
-import numpy as np
-from scipy.spatial.transform import Rotation
-from scipy.stats import chi2
-from staralign.app import cli
-from staralign.core import store as st
-from staralign.sim import stand_server
-from staralign.sim.stage2 import SpacecraftTruth
+import benchenv
+
+RUN = benchenv.start("bench_stand")  # one BLAS thread, as the entry points (before numpy)
+
+import numpy as np  # noqa: E402
+from scipy.spatial.transform import Rotation  # noqa: E402
+from scipy.stats import chi2  # noqa: E402
+from staralign.app import cli  # noqa: E402
+from staralign.core import store as st  # noqa: E402
+from staralign.sim import stand_server  # noqa: E402
+from staralign.sim.stage2 import SpacecraftTruth  # noqa: E402
 
 #: the Stage I sessions in order (session ids 1, 2, 3), then ops 3/4 from them (session 4)
 SETUPS = ("op1", "op2a", "op2b")
@@ -173,23 +186,38 @@ def band(n: int) -> tuple[float, float]:
     return chi2.ppf(0.025, 3 * n) / n, chi2.ppf(0.975, 3 * n) / n
 
 
-def main(n: int = 20, first: int = 0, stages: str = "both") -> list[dict]:
+def runs_of(stages: str) -> list:
+    """(path, per-seed function) of the stages asked for."""
     runs = []
     if stages in ("1", "both"):
         runs += [(PTY, pty_seed), (VIRTUAL, virtual_seed)]
     if stages in ("2", "both"):
         runs += [(PTY, stage2_seed)]
+    return runs
+
+
+def one_seed(seed: int, stages: str) -> list[tuple[str, dict, dict]]:
+    """Every run of ``seed`` in a temporary folder of its own: (path, NEES, times) each."""
+    with tempfile.TemporaryDirectory() as work:
+        return [(path, *fn(seed, work)) for path, fn in runs_of(stages)]
+
+
+def main(n: int = 20, first: int = 0, stages: str = "both", jobs: int = 1) -> list[dict]:
     nees: dict[str, dict[tuple, list[float]]] = {PTY: {}, VIRTUAL: {}}
     times: dict[str, dict[str, list[float]]] = {PTY: {}, VIRTUAL: {}}
     t_start = time.perf_counter()
-    with tempfile.TemporaryDirectory() as work:
-        for seed in range(first, first + n):
-            for path, fn in runs:
-                values, dts = fn(seed, work)
-                for key, v in values.items():
-                    nees[path].setdefault(key, []).append(v)
-                for op, dt in dts.items():
-                    times[path].setdefault(op, []).append(dt)
+    seeds = range(first, first + n)
+    if jobs > 1:
+        with concurrent.futures.ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork")) as ex:
+            per_seed = list(ex.map(one_seed, seeds, [stages] * n))
+    else:
+        per_seed = [one_seed(seed, stages) for seed in seeds]
+    for runs in per_seed:  # in seed order
+        for path, values, dts in runs:
+            for key, v in values.items():
+                nees[path].setdefault(key, []).append(v)
+            for op, dt in dts.items():
+                times[path].setdefault(op, []).append(dt)
     lo, hi = band(n)
     rows = []
     for path in (PTY, VIRTUAL):
@@ -204,7 +232,8 @@ def main(n: int = 20, first: int = 0, stages: str = "both") -> list[dict]:
                 rows[-1]["seconds_per_v1_session"] = float(
                     np.mean(times[path]["stage2-v1 (stage2 run)"]))
     print(f"NEES over {n} seeds from {first} (3 dof; 95 % band of a {n}-seed mean: "
-          f"{lo:.2f}..{hi:.2f}); {time.perf_counter() - t_start:.0f} s in all:")
+          f"{lo:.2f}..{hi:.2f}); {time.perf_counter() - t_start:.0f} s in all, {jobs} "
+          f"process{'es' if jobs > 1 else ''}:")
     for r in rows:
         print(f"  {r['path']:<26} {r['operation']:<12} {r['result']:<46} mean "
               f"{r['mean_nees']:.2f} {'ok' if r['consistent'] else 'OUTSIDE'}, median "
@@ -224,7 +253,10 @@ if __name__ == "__main__":
     ap.add_argument("--first", type=int, default=0, help="first seed (default 0)")
     ap.add_argument("--stage", choices=("1", "2", "both"), default="both",
                     help="Stage I rows, the Stage II row, or both (default)")
+    ap.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),
+                    help="processes sharing the seeds (default 2)")
     a = ap.parse_args(sys.argv[1:])
     if a.seeds is None:
         a.seeds = 20 if a.full else 12
-    main(a.seeds, a.first, a.stage)
+    main(a.seeds, a.first, a.stage, a.jobs)
+    RUN.finish()

@@ -1,6 +1,6 @@
 """Bench: the session store on SQLite and on PostgreSQL (issue 18).
 
-    .venv/bin/python tests/bench/bench_store.py [--writers 1,8,32] [--sessions 1000]
+    .venv/bin/python tests/bench/bench_store.py [--full] [--writers 1,8,32] [--sessions N]
                                                [--pg postgresql://...] [--json]
     .venv/bin/python tests/bench/bench_store.py --round-trips [N]
 
@@ -11,14 +11,18 @@
    write (counted in libpq's protocol trace: each time the client, having sent, waits for the
    server) and the p50 / p99 latency of one call.
 
-1. **Concurrent writers**: N processes (a stand each) open the store, create a session and,
-   released together, store observations one by one through ``add_observation`` (each its own
-   durable transaction: what a scan does). Reported: observations per second over all writers
-   (committed observations / wall time from the release to the last commit) and the p50 / p99
-   latency of one ``add_observation`` call (the operator's acknowledgement waits for it).
-2. **Campaign read**: a store holding 1,000 complete sessions (a real simulated op 2a session
-   cloned through the store's API: own uuid, own chain links) is read the way a campaign reads
-   it (``core.campaign._read_store``: open the store, which verifies the whole chain, and build
+1. **Concurrent writers**: N processes (a stand each, forked from the bench with the store's
+   modules imported: 2 x 41 interpreter start-ups no longer dominate the run) open the store,
+   create a session and, released together, store observations one by one through
+   ``add_observation`` (each its own durable transaction: what a scan does). Reported:
+   observations per second over all writers (committed observations / wall time from the
+   release to the last commit) and the p50 / p99 latency of one ``add_observation`` call (the
+   operator's acknowledgement waits for it).
+2. **Campaign read**: a store holding 300 complete sessions (1,000 with ``--full``: making,
+   copying to PostgreSQL and reading them took 40 s of a 55 s run at load ~3.5; the read time
+   grows linearly with the sessions), each a real simulated op 2a session cloned through the
+   store's API (own uuid, own chain links), is read the way a campaign reads it
+   (``core.campaign._read_store``: open the store, which verifies the whole chain, and build
    each session's observation document); and ``list_sessions`` alone.
 
 PostgreSQL: a throwaway cluster started for the bench (``tests/pg_server.py``, the server's
@@ -30,8 +34,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing as mp
 import os
-import subprocess
 import sys
 import tempfile
 import time
@@ -39,18 +43,24 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))  # tests/ (pg_server, store_helpers)
 
+import benchenv  # noqa: E402
+
+RUN = benchenv.start("bench_store")  # one BLAS thread, as the entry points (before numpy)
+
 OBS = {"type": "theodolite", "theodolite": "T1", "hz_deg": 211.955418, "v_deg": 90.906177,
        "circle": "L", "repeat": 0, "target": "star"}
 
 
-def writer_child(target: str, n: int, k: int) -> None:
+def writer(conn, target: str, n: int, k: int) -> None:
+    """One stand (a forked process): open the store, create a session, wait for the release,
+    store ``n`` observations one by one, send the times back."""
     from staralign.core import store as st
 
     s = st.open_store(target)
     sid = s.create_session(operator=f"bench {k}", stand=f"stand {k}", operation="bench",
                            setup={"bench": k})
-    print("ready", flush=True)
-    sys.stdin.readline()
+    conn.send("ready")
+    conn.recv()
     lat = []
     t0 = time.time()
     for step in range(n):
@@ -60,23 +70,33 @@ def writer_child(target: str, n: int, k: int) -> None:
         lat.append(time.perf_counter() - a)
     t1 = time.time()
     s.close()
-    print(json.dumps({"t0": t0, "t1": t1, "lat": lat}), flush=True)
+    conn.send({"t0": t0, "t1": t1, "lat": lat})
 
 
 def run_writers(target: str, writers: int, per_writer: int) -> dict:
-    procs = [subprocess.Popen([sys.executable, __file__, "--child", target, str(per_writer),
-                               str(k)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                              text=True) for k in range(writers)]
-    for p in procs:
-        line = p.stdout.readline()
-        if line.strip() != "ready":
-            raise RuntimeError(f"writer failed to start: {line!r}")
-    for p in procs:  # release them together
-        p.stdin.write("go\n")
-        p.stdin.flush()
-    outs = [json.loads(p.stdout.readline()) for p in procs]
-    for p in procs:
-        p.wait(60)
+    """``writers`` processes forked from this one (the store's modules already imported: no
+    interpreter start-up per stand), released together."""
+    ctx = mp.get_context("fork")
+    pipes, procs = [], []
+    for k in range(writers):
+        mine, theirs = ctx.Pipe()
+        p = ctx.Process(target=writer, args=(theirs, target, per_writer, k))
+        p.start()
+        theirs.close()
+        pipes.append(mine)
+        procs.append(p)
+    try:
+        for c in pipes:
+            if c.recv() != "ready":
+                raise RuntimeError("writer failed to start")
+        for c in pipes:  # release them together
+            c.send("go")
+        outs = [c.recv() for c in pipes]
+    except EOFError:
+        raise RuntimeError("a writer died (its traceback is above)") from None
+    finally:
+        for p in procs:
+            p.join(60)
     lat = sorted(x for o in outs for x in o["lat"])
     wall = max(o["t1"] for o in outs) - min(o["t0"] for o in outs)
     n = len(lat)
@@ -170,24 +190,26 @@ def read_campaign(target: str, sessions: int) -> dict:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--child", nargs=3, help=argparse.SUPPRESS)
     ap.add_argument("--writers", default="1,8,32")
     ap.add_argument("--per-writer", default="1:400,8:100,32:50",
                     help="observations per writer for each writer count")
-    ap.add_argument("--sessions", type=int, default=1000)
+    ap.add_argument("--sessions", type=int, default=None,
+                    help="sessions of the campaign store (default 300, --full 1000)")
+    ap.add_argument("--full", action="store_true", help="a campaign of 1000 sessions")
     ap.add_argument("--pg", default=None, help="an empty PostgreSQL database (default: a "
                     "throwaway cluster)")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--round-trips", type=int, nargs="?", const=400, default=None,
                     metavar="N", help="only the round-trip comparison, N writes per path")
     a = ap.parse_args()
-    if a.child:
-        writer_child(a.child[0], int(a.child[1]), int(a.child[2]))
-        return 0
     if a.round_trips:
         return main_round_trips(a)
+    if a.sessions is None:
+        a.sessions = 1000 if a.full else 300
     per = dict(tuple(int(x) for x in kv.split(":")) for kv in a.per_writer.split(","))
     counts = [int(x) for x in a.writers.split(",")]
+    from staralign.core import store as st  # imported before the writers are forked
+
     server = None
     if a.pg is None:
         import pg_server
@@ -201,6 +223,7 @@ def main() -> int:
     try:
         def pg_db():
             return a.pg if a.pg else (server.new_database("bench") if server else None)
+        t = time.perf_counter()
         for n in counts:
             for name in ("sqlite", "postgresql"):
                 target = os.path.join(tmp, f"w{n}.db") if name == "sqlite" else pg_db()
@@ -212,6 +235,7 @@ def main() -> int:
                 print(f"{name:10s} writers={n:2d}: {r['obs_per_s']:8.1f} obs/s  p50 "
                       f"{r['p50_ms']:6.2f} ms  p99 {r['p99_ms']:7.2f} ms  ({r['observations']} "
                       f"obs, load {r['load']:.1f})", flush=True)
+        print(f"writers: {time.perf_counter() - t:.1f} s", flush=True)
         lite = os.path.join(tmp, "campaign.db")
         t = time.perf_counter()
         make_campaign(lite, a.sessions)
@@ -220,11 +244,12 @@ def main() -> int:
         targets = [("sqlite", lite)]
         pg = pg_db()
         if pg:
-            from staralign.core import store as st
             from staralign.core import store_copy
 
+            t = time.perf_counter()
             with st.open_store(lite) as s, st.open_store(pg) as d:
                 store_copy.copy_store(s, d)
+            print(f"copied to PostgreSQL in {time.perf_counter() - t:.1f} s", flush=True)
             targets.append(("postgresql", pg))
         for name, target in targets:
             r = read_campaign(target, a.sessions)
@@ -243,8 +268,7 @@ def main() -> int:
     out["load_after"] = os.getloadavg()
     if a.json:
         print(json.dumps(out, indent=2))
-    print(f"load average before {out['load_before']}, after {out['load_after']}, "
-          f"{out['cpus']} CPUs")
+    RUN.finish()
     return 0
 
 
@@ -271,6 +295,7 @@ def main_round_trips(a) -> int:
     finally:
         if server is not None:
             server.stop()
+    RUN.finish()
     return 0
 
 
