@@ -1,6 +1,9 @@
 """The two-tracker campaign over many seeds: NEES of the fused transitions against the truth.
 
-Run: .venv/bin/python tests/bench/bench_campaign.py [--seeds N] [--first S] [--no-flight]
+Run: .venv/bin/python tests/bench/bench_campaign.py [--full | --seeds N] [--first S] [--no-flight]
+
+30 seeds and 10 before/after pairs by default (30 s at load ~6 on 2 cores; an honest mean
+NEES of the 90 fused values lies within 2.52..3.53, printed), ``--full`` 100 seeds and 30 pairs.
 
 Each seed is a new spacecraft: `staralign simulate campaign` writes its files (Stage I ops 1,
 2a, 2b of st1 and st2, Stage II variants 1 and 2 with both seat simulators' calibrations, a
@@ -22,18 +25,27 @@ import sys
 import tempfile
 import time
 
-import numpy as np
-from scipy.stats import chi2 as chi2_dist
+import benchenv
+
+RUN = benchenv.start("bench_campaign")  # one BLAS thread, as the entry points (before numpy)
+
+import numpy as np  # noqa: E402
+from scipy.stats import chi2 as chi2_dist  # noqa: E402
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--seeds", type=int, default=30)
+    ap.add_argument("--seeds", type=int, default=None, help="spacecraft (30, --full 100)")
     ap.add_argument("--first", type=int, default=0)
     ap.add_argument("--no-flight", action="store_true")
-    ap.add_argument("--compare", type=int, default=10, metavar="N",
-                    help="before/after pairs for the shift test (0: none)")
+    ap.add_argument("--compare", type=int, default=None, metavar="N",
+                    help="before/after pairs for the shift test (0: none; 10, --full 30)")
+    ap.add_argument("--full", action="store_true", help="100 seeds and 30 before/after pairs")
     a = ap.parse_args(argv)
+    if a.seeds is None:
+        a.seeds = 100 if a.full else 30
+    if a.compare is None:
+        a.compare = 30 if a.full else 10
     from staralign.core import campaign as C
     from staralign.sim import campaign as SC
 
@@ -114,6 +126,7 @@ def main(argv=None) -> int:
           f"{statistics.median(t_query) * 1e3:.0f} ms")
     if a.compare:
         compare_study(a.first, a.compare)
+    RUN.finish()
     return 0
 
 

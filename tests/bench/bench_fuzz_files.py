@@ -10,7 +10,7 @@ load time of files grown 10x must grow about 10x (linear), not 100x.
 
     .venv/bin/python tests/bench/bench_fuzz_files.py [--full] [--cases N] [--seed 2026]
 
-600 cases by default (about a minute on 2 cores; issue 17: every bench under 2 minutes),
+600 cases by default (16 s at load ~1.5 on 2 cores; issue 17: every bench under 2 minutes),
 ``--full`` for the campaign of 5000 (12 minutes at load ~10 on 2 cores).
 
 ``--show N`` prints N examples of each non-clean outcome with the mutation that made it.
@@ -31,7 +31,12 @@ import time
 HERE = pathlib.Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
+import benchenv  # noqa: E402
+
+RUN = benchenv.start("bench_fuzz_files")  # one BLAS thread, as the entry points
+
 import file_mutations as fm  # noqa: E402
+from staralign.core.files import write_text_atomic  # noqa: E402
 
 
 def _worker(conn, seeds, tmp, mem_bytes, timeout):
@@ -248,7 +253,8 @@ def main() -> int:
         print(f"  {what:22s} {n1 / 1e6:6.2f} MB {t1:6.3f} s -> {n2 / 1e6:6.2f} MB {t2:6.3f} s "
               f"(size x{n2 / n1:.1f}, time x{t2 / max(t1, 1e-6):.1f})")
     if args.json:
-        pathlib.Path(args.json).write_text(json.dumps(records, indent=1))
+        write_text_atomic(args.json, json.dumps(records, indent=1))
+    RUN.finish()
     return 0
 
 

@@ -5,18 +5,24 @@
    truth per axis, NEES of the solver's covariance, time per estimate.
 2. Full 26-point Stage I session: solve time.
 3. Incremental: time to add one scan point (and to read the updated transition).
+
+12 s at load ~0.5 on 2 cores (8.7 s of CPU): no ``--full``.
 """
 from __future__ import annotations
 
 import math
 import time
 
-import numpy as np
-from scipy.spatial.transform import Rotation
-from staralign.core import obsfile, solver
-from staralign.core.readings import reading_from_los
-from staralign.core.rotations import ARCSEC
-from staralign.sim import simulator as sim
+import benchenv
+
+RUN = benchenv.start("bench_solver")  # one BLAS thread, as the entry points (before numpy)
+
+import numpy as np  # noqa: E402
+from scipy.spatial.transform import Rotation  # noqa: E402
+from staralign.core import obsfile, solver  # noqa: E402
+from staralign.core.readings import reading_from_los  # noqa: E402
+from staralign.core.rotations import ARCSEC  # noqa: E402
+from staralign.sim import simulator as sim  # noqa: E402
 
 RNG = np.random.default_rng(2026)
 SIG_T, SIG_S = 3.0, 5.0
@@ -138,3 +144,4 @@ if __name__ == "__main__":
     bench_full()
     bench_full(face_two=True)
     bench_incremental()
+    RUN.finish()

@@ -24,6 +24,8 @@ import subprocess
 import sys
 import time
 
+import benchenv
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
@@ -101,6 +103,7 @@ def main(argv=None) -> int:
     if args.child:
         child(args.reps)
         return 0
+    run = benchenv.start("bench_threads", limit=False)  # each child sets its own variables
     settings = {"library default (unset)": None, "limited (1, StarAlign's default)": "1"}
     res = {k: {"fusion100": [], "residuals400": []} for k in settings}
     load0 = os.getloadavg()
@@ -119,8 +122,11 @@ def main(argv=None) -> int:
                         ("residuals400", "edge residuals, 400-frame chain closed in a loop")):
         meds = [statistics.median(res[k][case]) for k in settings]
         cells = " | ".join(f"{m * 1e3:.1f} ms" for m in meds)
-        print(f"| {label} | {cells} | {meds[0] / meds[1]:.1f}x faster |")
+        ratio = meds[0] / meds[1]
+        print(f"| {label} | {cells} | "
+              + (f"{ratio:.1f}x faster |" if ratio >= 1 else f"{1 / ratio:.1f}x slower |"))
     print(f"\nwhole run {time.time() - t0:.0f} s")
+    run.finish()
     return 0
 
 
