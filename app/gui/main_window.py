@@ -1203,7 +1203,8 @@ class MainWindow(QMainWindow):
         self.wizard.message.setStyleSheet("")
         self.status_label.setText("")
         verdict = getattr(self.session, "verdict", None) if status == "complete" else None
-        self.results.set_verdict(verdict)
+        verdict_parts = self.results.verdict_parts(verdict)
+        verdict_parts[0]()            # the verdict line and its reasons now; tables in slices
         if status == "complete":
             self.wizard.set_mode("done")
             self.wizard.finished_text(
@@ -1229,12 +1230,10 @@ class MainWindow(QMainWindow):
             self.log.log(self.tr("scan interrupted: %1").replace("%1", msg), "warning")
         self.session_panel.set(status=status)
         self.wizard.prompt.hide()
-        self.refresh_resumable()
-        self.refresh_stored()
         self.results.final = self.session is not None and self.session.session_id is not None
         # the final results in slices, then the signal (the 3D view renders the last state
         # on its thread at the next refresh tick: nothing here waits for it)
-        self._later([lambda: self.results.set_verdict(verdict),
+        self._later([self.refresh_resumable, self.refresh_stored, *verdict_parts[1:],
                      *self._refresh_parts(force=True), self.fit_screen,
                      lambda: self.scan_finished.emit(status)])
 

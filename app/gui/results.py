@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import html
 import re
+from contextlib import contextmanager
 
 import numpy as np
 from PySide6.QtCore import Qt, Signal
@@ -48,9 +49,29 @@ OUTLIER_BG = "#f8c8c8"
 #: the tabs of the panel
 TAB_TRANSITIONS, TAB_RELIABILITY, TAB_READINGS = 0, 1, 2
 #: columns of the uncontrolled-readings table and of the readings table
+#: rows of the readings table filled by one part of :meth:`ResultsPanel.verdict_parts`
+READING_CHUNK = 24
 UNCONTROLLED_COLUMNS = 8   # step, who, target, circle, reading, r, MDB, effect
 READING_COLUMNS = 11       # step, who, target, circle, reading, residual, w, r, MDB, effect,
 #                            state
+
+
+@contextmanager
+def held_resize(table: QTableWidget):
+    """Cell updates of ``table`` with its header's resize-to-contents held, the columns
+    measured once afterwards: a shown table re-measures its columns at every ``setText``
+    otherwise (0.16 ms a cell, most of a refresh's time)."""
+    h = table.horizontalHeader()
+    modes = [h.sectionResizeMode(c) for c in range(h.count())]
+    if QHeaderView.ResizeToContents not in modes:
+        yield
+        return
+    h.setSectionResizeMode(QHeaderView.Interactive)
+    try:
+        yield
+    finally:
+        for c, m in enumerate(modes):
+            h.setSectionResizeMode(c, m)
 
 
 def matrix_text(m: np.ndarray, fmt: str = "{:+.9f}") -> str:
@@ -70,6 +91,7 @@ class ResultsPanel(QWidget):
         super().__init__(parent)
         self.mode = "dms"
         self.trans: list = []
+        self._shown_rows: list = []   # per row of the table: what its cells show now
         self.loops: list[dict] = []
         lay = QVBoxLayout(self)
         lay.setContentsMargins(2, 2, 2, 2)
@@ -228,10 +250,12 @@ class ResultsPanel(QWidget):
         order = sorted(trans, key=lambda t: (not t.main, self.is_secondary(t), t.key))
         self.trans = order
         self.loops = loops or []
-        if self.table.rowCount() != len(order):
-            self.table.setRowCount(len(order))
-        for r, t in enumerate(order):
-            self._fill_row(r, t)
+        with held_resize(self.table):
+            if self.table.rowCount() != len(order):
+                self.table.setRowCount(len(order))
+                del self._shown_rows[len(order):]
+            for r, t in enumerate(order):
+                self._fill_row(r, t)
         if chi2 is not None and dof:
             self._set_text(self.title, self.tr("%1 transitions; chi2 = %2 with %3 dof")
                                .replace("%1", str(len(order))).replace("%2", f"{chi2:.2f}")
@@ -294,12 +318,40 @@ class ResultsPanel(QWidget):
         yet, e.g. while scanning): the verdict line, the Reliability tab (reasons, uncontrolled
         readings with what they mean and the remedy, face labels the readings cannot check)
         and the Readings tab (every reading's residual, w, r, MDB and its effect)."""
-        self.verdict = verdict
-        self._show_verdict()
-        for r, t in enumerate(self.trans):     # mark the transitions resting on them
-            self._fill_row(r, t)
+        for part in self.verdict_parts(verdict):
+            part()
+
+    def verdict_parts(self, verdict) -> list:
+        """:meth:`set_verdict` as parts to run in order, each short (the main window runs
+        them one per turn of the event loop): the verdict line, the Reliability text and the
+        marks of the transitions first; the uncontrolled readings; the Readings tab
+        :data:`READING_CHUNK` rows a part. A part of a verdict replaced meanwhile does
+        nothing."""
+        def head():
+            self.verdict = verdict
+            self._show_verdict()
+            with held_resize(self.table):
+                for r, t in enumerate(self.trans):     # mark the transitions resting on them
+                    self._fill_row(r, t)
+        if verdict is None:
+            return [head]
+        readings = self._sorted_readings(verdict)
+
+        def chunk(start):
+            def fill():
+                if self.verdict is verdict:
+                    self._fill_table(self.readings_table, self._reading_rows(
+                        readings[start:start + READING_CHUNK]), start, len(readings))
+            return fill
+
+        def uncontrolled():
+            if self.verdict is verdict:
+                self._fill_uncontrolled()
+        return [head, uncontrolled,
+                *(chunk(a) for a in range(0, max(len(readings), 1), READING_CHUNK))]
 
     def _show_verdict(self) -> None:
+        """The verdict line and the Reliability text (the tables: :meth:`verdict_parts`)."""
         v = self.verdict
         lab = self.verdict_label
         bar = self.tabs.tabBar()
@@ -337,12 +389,14 @@ class ResultsPanel(QWidget):
         self.tabs.setTabText(TAB_RELIABILITY, tab)
         bar.setTabTextColor(TAB_RELIABILITY, QColor(color))
         self.reliability_text.setHtml(self._reliability_html(color, head, reasons))
+
+    def _fill_uncontrolled(self) -> None:
+        v = self.verdict
         self.uncontrolled_table.setVisible(bool(v.uncontrolled))
         self._fill_table(self.uncontrolled_table,
                          [(self._uncontrolled_cells(x), UNCONTROLLED_BG, self._tip(x))
                           for x in v.uncontrolled])
         self.uncontrolled_table.resizeRowsToContents()   # the effects wrap, nothing is cut
-        self._fill_table(self.readings_table, self._reading_rows())
 
     def reasons(self) -> list[str]:
         """The verdict's reasons in the operator's words, one per problem the core stored
@@ -508,12 +562,17 @@ class ResultsPanel(QWidget):
         lines.append(self.tr("stored as: %1").replace("%1", ui_text(str(x.get("label", "")))))
         return "\n".join(lines)
 
-    def _reading_rows(self) -> list[tuple[list[str], str | None, str]]:
+    @staticmethod
+    def _sorted_readings(v) -> list[dict]:
+        """The verdict's readings in the order of the Readings tab."""
+        return sorted(v.readings, key=lambda x: (x.get("step") or 0,
+                                                 x.get("part") != "theodolite"))
+
+    def _reading_rows(self, readings: list[dict]) -> list[tuple[list[str], str | None, str]]:
         v = self.verdict
         out_steps = {r.get("step") for r in v.residuals if r.get("outlier")}
         rows = []
-        for x in sorted(v.readings, key=lambda x: (x.get("step") or 0,
-                                                   x.get("part") != "theodolite")):
+        for x in readings:
             w = x.get("w")
             res = x.get("residual_arcsec")
             if not x.get("controlled", True):
@@ -530,19 +589,31 @@ class ResultsPanel(QWidget):
                           self._effect_text(x), state], bg, self._tip(x)))
         return rows
 
-    def _fill_table(self, t: QTableWidget, rows: list) -> None:
-        t.setRowCount(len(rows))
-        for r, (cells, bg, tip) in enumerate(rows):
-            for c, txt in enumerate(cells):
-                it = t.item(r, c)
-                if it is None:
-                    it = QTableWidgetItem()
-                    t.setItem(r, c, it)
-                it.setText(txt)
-                it.setToolTip(tip)
-                it.setBackground(QBrush(QColor(bg)) if bg else QBrush())
-                if bg:
-                    it.setForeground(QBrush(QColor("#000000")))
+    def _fill_table(self, t: QTableWidget, rows: list, start: int = 0,
+                    total: int | None = None) -> None:
+        """``rows`` of (cells, background, tooltip) into ``t`` from row ``start`` on, the
+        table ``total`` rows long (default: ``start + len(rows)``): only the cells that
+        differ are set (items are reused, the columns measured once)."""
+        total = start + len(rows) if total is None else total
+        with held_resize(t):
+            if t.rowCount() != total:
+                t.setRowCount(total)
+            for r, (cells, bg, tip) in enumerate(rows, start):
+                brush = QBrush(QColor(bg)) if bg else QBrush()
+                fg = QBrush(QColor("#000000")) if bg else QBrush()
+                for c, txt in enumerate(cells):
+                    it = t.item(r, c)
+                    if it is None:
+                        it = QTableWidgetItem()
+                        t.setItem(r, c, it)
+                    if it.text() != txt:
+                        it.setText(txt)
+                    if it.toolTip() != tip:
+                        it.setToolTip(tip)
+                    if it.background() != brush:
+                        it.setBackground(brush)
+                    if it.foreground() != fg:
+                        it.setForeground(fg)
 
     def _remedies(self) -> list[str]:
         """What to do about the uncontrolled readings, by kind of reading."""
@@ -667,6 +738,12 @@ class ResultsPanel(QWidget):
             tip = (tip + "\n" if tip else "") + self.tr(
                 "rests on %1 readings nothing else checks: see Reliability").replace(
                 "%1", str(n_unc))
+        shown = (cells, tip, grey, t.main, n_unc)
+        if r < len(self._shown_rows) and self._shown_rows[r] == shown:
+            return                        # the row shows this already: no item touched
+        while len(self._shown_rows) <= r:
+            self._shown_rows.append(None)
+        self._shown_rows[r] = shown
         for c, txt in enumerate(cells):
             it = self.table.item(r, c)
             if it is None:
@@ -731,8 +808,9 @@ class ResultsPanel(QWidget):
     def _toggle_units(self, on: bool) -> None:
         self.mode = "arcsec" if on else "dms"
         self.unit_btn.setText(self.tr("Angles in DMS") if on else self.tr("Angles in arcsec"))
-        for r, t in enumerate(self.trans):
-            self._fill_row(r, t)
+        with held_resize(self.table):
+            for r, t in enumerate(self.trans):
+                self._fill_row(r, t)
         self._show_detail()
 
     def _show_detail(self) -> None:
