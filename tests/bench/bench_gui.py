@@ -71,7 +71,12 @@ class LoopMonitor:
         self.depth = 0
         self.t_outer = 0.0
         self.current: list | None = None     # stacks sampled in the running dispatch
-        self.slices: list[tuple[float, float, float, str, list]] = []
+        #: (start, wall s, GUI-thread CPU s, waiting for a CPU s, receiver:event, stacks)
+        self.slices: list[tuple[float, float, float, float, str, list]] = []
+        try:
+            self._sched = os.open("/proc/thread-self/schedstat", os.O_RDONLY)
+        except OSError:
+            self._sched = None
         self._stop = threading.Event()
         self._sampler = threading.Thread(target=self._sample, name="bench-sampler",
                                          daemon=True)
@@ -81,6 +86,12 @@ class LoopMonitor:
         self.depth = 1
         self.current = []
         self.t_outer = time.perf_counter()
+
+    def runq_wait(self) -> float:
+        """The GUI thread's total time waiting on a run queue, s (Linux schedstat)."""
+        if self._sched is None:
+            return 0.0
+        return int(os.pread(self._sched, 64, 0).split()[1]) / 1e9
 
     def _sample(self) -> None:
         while not self._stop.wait(SAMPLE_S):
@@ -140,6 +151,7 @@ def _timed_application(monitor_box: list):
             if obj:
                 name += f"[{obj}]"
             name += f":{event.type().name}"
+            q0 = m.runq_wait()
             m.enter()
             c0 = time.thread_time()
             try:
@@ -149,7 +161,7 @@ def _timed_application(monitor_box: list):
                 cpu = time.thread_time() - c0
                 stacks, m.current = m.current, None
                 m.depth = 0
-                m.slices.append((m.t_outer, wall, cpu, name, stacks))
+                m.slices.append((m.t_outer, wall, cpu, m.runq_wait() - q0, name, stacks))
 
     return TimedApplication
 
@@ -256,10 +268,15 @@ def bench_scan(points: int = 26, delay: float = 0.1, view_cls=None,
     el = QElapsedTimer()
     last = [0]
 
+    probe_at: list[float] = []
+    sched: list[tuple[int, int]] = []         # the GUI thread's (on CPU, waiting for a CPU) ns
+
     def probe():
         now = el.nsecsElapsed()
         if last[0]:
             stats["late_ms"].append(max(0.0, (now - last[0]) / 1e6 - PROBE_MS))
+            probe_at.append(time.perf_counter())
+            sched.append(_schedstat())
         last[0] = now
     pt = QTimer()
     pt.setObjectName("bench-probe")
@@ -325,11 +342,23 @@ def bench_scan(points: int = 26, delay: float = 0.1, view_cls=None,
     res["steps"] = len(w.session.steps)
     res["renders"] = int(res["render_ms"].size)
     res["slices"] = [] if mon is None else [
-        (t, wall, cpu, _handler_name(n, st)) for t, wall, cpu, n, st in mon.slices
+        (t, wall, cpu, _handler_name(n, st), q) for t, wall, cpu, q, n, st in mon.slices
         if not n.startswith("QTimer[bench-probe]")]
     res["screenshots"] = shots
+    res["probe_at"] = np.asarray(probe_at)
+    res["sched"] = np.asarray(sched, float).reshape(-1, 2) / 1e6
     w.deleteLater()
     return res
+
+
+def _schedstat() -> tuple[int, int]:
+    """This thread's time on a CPU and waiting on a run queue, ns (Linux; zeros elsewhere)."""
+    try:
+        with open("/proc/thread-self/schedstat") as f:
+            run, wait, _ = f.read().split()
+        return int(run), int(wait)
+    except (OSError, ValueError):
+        return 0, 0
 
 
 def _thread_settings() -> str:
@@ -411,17 +440,18 @@ def _report_startup(st) -> None:
           + ", ".join(f"{x:.2f}" for x in ready) + f" s; median {np.median(ready):.2f} s")
 
 
-def _handlers(slices) -> list[tuple[str, int, float, float, float]]:
-    """Per handler name: (name, count, max wall ms, max GUI-thread CPU ms, total wall ms),
-    longest first."""
+def _handlers(slices) -> list[tuple[str, int, float, float, float, float]]:
+    """Per handler name: (name, count, max wall ms, max GUI-thread CPU ms, total wall ms,
+    run-queue wait ms of the longest), longest CPU first."""
     agg: dict[str, list] = {}
-    for _, wall, cpu, name in slices:
-        a = agg.setdefault(name, [0, 0.0, 0.0, 0.0])
+    for _, wall, cpu, name, q in slices:
+        a = agg.setdefault(name, [0, 0.0, 0.0, 0.0, 0.0])
         a[0] += 1
-        a[1] = max(a[1], wall * 1e3)
+        if wall * 1e3 > a[1]:
+            a[1], a[4] = wall * 1e3, q * 1e3
         a[2] = max(a[2], cpu * 1e3)
         a[3] += wall * 1e3
-    return sorted(((n, *a) for n, a in agg.items()), key=lambda x: -x[2])
+    return sorted(((n, *a) for n, a in agg.items()), key=lambda x: -x[3])
 
 
 def _report_scan(r, top: int = 8) -> None:
@@ -446,20 +476,50 @@ def _report_scan(r, top: int = 8) -> None:
               f"{cpus.max():.1f} ms CPU; {int(np.sum(walls > TARGET_P95_MS))} over "
               f"{TARGET_P95_MS:g} ms wall, {int(np.sum(cpus > TARGET_P95_MS))} over "
               f"{TARGET_P95_MS:g} ms CPU")
-        print(f"  longest GUI-thread handlers ({'max wall':>8s} {'max CPU':>8s} {'n':>5s} "
-              f"{'total':>8s} ms):")
-        for name, n, mw, mc, tot in _handlers(r["slices"])[:top]:
-            print(f"    {mw:8.1f} {mc:8.1f} {n:5d} {tot:8.1f}  {name}")
+        print(f"  longest GUI-thread handlers by CPU ({'max CPU':>8s} {'max wall':>8s} "
+              f"{'its runq':>8s} {'n':>5s} {'total':>8s} ms; runq: waiting for a CPU):")
+        for name, n, mw, mc, tot, q in _handlers(r["slices"])[:top]:
+            print(f"    {mc:8.1f} {mw:8.1f} {q:8.1f} {n:5d} {tot:8.1f}  {name}")
+    _report_late(r)
     print(f"  3D renders: {r['renders']} in {r['scan_s']:.2f} s "
           f"({r['renders'] / r['scan_s']:.1f} per second; bound 5)")
     for p in r["screenshots"]:
         print(f"  screenshot: {p}")
 
 
+def _report_late(r, worst: int = 3) -> None:
+    """For the latest probes, the gap since the probe before: what the GUI thread
+    dispatched (handlers' wall time), its time on a CPU, waiting for one (run queue: the
+    machine's load) and the rest (blocked: the GIL held by another thread, or idle)."""
+    late, at, sch = r["late_ms"], r["probe_at"], r["sched"]
+    if not late.size or len(at) != len(late):
+        return
+    for i in np.argsort(late)[::-1][:worst]:
+        if i == 0:
+            continue
+        t1 = at[i]
+        gap = late[i] + PROBE_MS
+        t0 = t1 - gap / 1e3
+        inside = [(s[1], s[3]) for s in r["slices"] if s[0] < t1 and s[0] + s[1] > t0]
+        busy = sum(w for w, _ in inside) * 1e3
+        top = max(inside, default=(0.0, "-"))
+        run, wait = sch[i] - sch[i - 1]
+        print(f"  late probe {late[i]:.1f} ms: gap {gap:.1f} ms = on CPU {run:.1f} + waiting "
+              f"for a CPU {wait:.1f} + blocked/idle {gap - run - wait:.1f}; {len(inside)} "
+              f"dispatches, {busy:.1f} ms in handlers (longest {top[0] * 1e3:.1f} ms "
+              f"{top[1]})")
+
+
 def _summary(label: str, rs: list[dict]) -> None:
     p95 = [float(np.percentile(r["late_ms"], 95)) for r in rs if r["late_ms"].size]
     mx = [float(r["late_ms"].max()) for r in rs if r["late_ms"].size]
     hw = [max((s[1] for s in r["slices"]), default=0.0) * 1e3 for r in rs]
+    share = []
+    for r in rs:      # of the probes late beyond the p95 target: the gap spent waiting for a CPU
+        late, sch = r["late_ms"], r["sched"]
+        idx = [i for i in np.flatnonzero(late > TARGET_P95_MS) if i > 0]
+        gaps = sum(late[i] + PROBE_MS for i in idx)
+        share.append(sum(sch[i, 1] - sch[i - 1, 1] for i in idx) / gaps if gaps else 0.0)
     hc = [max((s[2] for s in r["slices"]), default=0.0) * 1e3 for r in rs]
     ok95 = "met" if p95 and max(p95) <= TARGET_P95_MS else "NOT met"
     okmx = "met" if mx and max(mx) < TARGET_MAX_MS else "NOT met"
@@ -470,6 +530,10 @@ def _summary(label: str, rs: list[dict]) -> None:
           + f" ms (target < {TARGET_MAX_MS:g} ms: {okmx})")
     print(f"[{label}] longest GUI-thread handler: " + " / ".join(f"{x:.1f}" for x in hw)
           + " ms wall, " + " / ".join(f"{x:.1f}" for x in hc) + " ms GUI-thread CPU")
+    print(f"[{label}] probes late by > {TARGET_P95_MS:g} ms: "
+          + " / ".join(str(int(np.sum(r["late_ms"] > TARGET_P95_MS))) for r in rs)
+          + "; share of their gaps the GUI thread spent waiting for a CPU (machine load): "
+          + " / ".join(f"{x:.0%}" for x in share))
 
 
 if __name__ == "__main__":
