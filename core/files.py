@@ -2,10 +2,10 @@
 from __future__ import annotations
 
 import os
-import shutil
-import tempfile
 from collections.abc import Mapping
-from pathlib import Path
+
+# tempfile, shutil and pathlib are imported where files are written: reading a user's file
+# (``staralign solve``) needs none of them (issue 17: start-up)
 
 
 def write_text_atomic(path: str | os.PathLike, text: str, *, newline: str = "\n") -> None:
@@ -21,6 +21,9 @@ def write_private_atomic(path: str | os.PathLike, data: bytes) -> None:
     an unpredictable name, mode 0600 from the first byte), flushed to disk, then renamed over
     ``path``: a crash leaves either the old file or the whole new one, never half a file, and
     no temporary file behind."""
+    import tempfile
+    from pathlib import Path
+
     p = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=str(p.parent))
     try:
@@ -37,7 +40,7 @@ def write_private_atomic(path: str | os.PathLike, data: bytes) -> None:
         raise
 
 
-def _fsync_dir(folder: Path) -> None:
+def _fsync_dir(folder: str | os.PathLike) -> None:
     try:
         fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
     except OSError:
@@ -63,6 +66,10 @@ def write_files_atomic(files: Mapping[str | os.PathLike, bytes | str]) -> None:
     the folder holds the old set or the new one, and the :class:`OSError` is raised. (Only a
     crash during the renames themselves, a few microseconds, could leave a mix.) ``str``
     content is written as UTF-8 without newline translation."""
+    import shutil
+    import tempfile
+    from pathlib import Path
+
     items = [(Path(p), data.encode("utf-8") if isinstance(data, str) else bytes(data))
              for p, data in files.items()]
     if not items:
@@ -122,7 +129,7 @@ def write_files_atomic(files: Mapping[str | os.PathLike, bytes | str]) -> None:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def _named(exc: OSError, path: Path) -> OSError:
+def _named(exc: OSError, path: str | os.PathLike) -> OSError:
     """The same error, naming the file the caller asked for (not a temporary name)."""
     if exc.errno is None:
         return exc

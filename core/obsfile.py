@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import json
 import math
-import pathlib
+import os
 import re
 from dataclasses import dataclass, field
 from typing import Any
@@ -799,14 +799,15 @@ def _too_many(doc: Any, limits: dict[str, int] | None = None) -> list[str]:
 
 
 def load(path) -> Session:
-    p = pathlib.Path(path)
+    p = os.fspath(path)  # not pathlib: nothing else `staralign solve` runs needs it (issue 17)
     try:
-        size = p.stat().st_size
+        size = os.stat(p).st_size
         if size > MAX_BYTES:
             raise ObservationFileError([f"{size} bytes, larger than "
                                         f"{MAX_BYTES // (1024 * 1024)} MiB: not an observation "
                                         "file"], str(p))
-        text = p.read_bytes().decode("utf-8")
+        with open(p, "rb") as fh:
+            text = fh.read().decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ObservationFileError([f"not UTF-8 text: {exc}"], str(p)) from None
     except OSError as exc:
@@ -868,4 +869,5 @@ def dumps(session: Session, indent: int | None = 1) -> str:
 
 
 def dump(session: Session, path) -> None:
-    pathlib.Path(path).write_text(dumps(session), encoding="utf-8")
+    with open(path, "w", encoding="utf-8") as fh:
+        fh.write(dumps(session))
