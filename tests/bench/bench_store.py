@@ -33,6 +33,8 @@ average is printed with the figures (a shared machine makes them noisy).
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import json
 import multiprocessing as mp
 import os
@@ -141,7 +143,8 @@ def make_campaign(sqlite_path: str, sessions: int) -> None:
     from staralign.core import store as st
 
     ref = sqlite_path + ".ref"
-    assert cli.main(["scan", "--simulated", "--db", ref, "--points", "5", "--seed", "3"]) == 0
+    with contextlib.redirect_stdout(io.StringIO()):  # the scan's progress lines
+        assert cli.main(["scan", "--simulated", "--db", ref, "--points", "5", "--seed", "3"]) == 0
     r = st.open_store(ref)
     (sess,) = r.list_sessions()
     obs = r.observations(sess.id)
@@ -214,9 +217,12 @@ def main() -> int:
     if a.pg is None:
         import pg_server
 
+        t = time.perf_counter()
         server, why = pg_server.start_or_reason()
         if server is None:
             print(f"no PostgreSQL server: {why}; SQLite only", file=sys.stderr)
+        else:
+            print(f"PostgreSQL cluster started in {time.perf_counter() - t:.1f} s", flush=True)
     out = {"load_before": os.getloadavg(), "cpus": os.cpu_count(), "writers": [],
            "campaign": []}
     tmp = tempfile.mkdtemp(prefix="bench-store-", dir=os.path.dirname(os.path.dirname(HERE)))

@@ -25,6 +25,7 @@ import sys
 import time
 
 import benchenv
+from staralign.core import blas
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -79,15 +80,18 @@ def child(reps: int) -> None:
         out[name] = statistics.median(ts)
     stop.set()
     th.join()
+    out["pools"] = benchenv.loaded_pools()  # as measured: after every import above
     print(json.dumps(out))
 
 
 def run_child(env_threads: str | None, reps: int) -> dict:
-    env = dict(os.environ)
-    for v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS",
-              "STARALIGN_BLAS_THREADS"):
-        env.pop(v, None)
-    if env_threads is not None:
+    env = {k: v for k, v in os.environ.items() if k not in blas.THREAD_VARS}
+    if env_threads is None:
+        # "auto": limit_threads (which bench_frames, imported by the child, calls like the
+        # entry points) then leaves the libraries their own default, every core
+        env[blas.ENV_KNOB] = "auto"
+    else:
+        env.pop(blas.ENV_KNOB, None)
         env["OPENBLAS_NUM_THREADS"] = env["OMP_NUM_THREADS"] = env_threads
     r = subprocess.run([sys.executable, __file__, "--child", "--reps", str(reps)], env=env,
                        capture_output=True, text=True, check=True, timeout=600)
@@ -106,14 +110,21 @@ def main(argv=None) -> int:
     run = benchenv.start("bench_threads", limit=False)  # each child sets its own variables
     settings = {"library default (unset)": None, "limited (1, StarAlign's default)": "1"}
     res = {k: {"fusion100": [], "residuals400": []} for k in settings}
+    pools = {k: set() for k in settings}
     load0 = os.getloadavg()
     t0 = time.time()
     for _ in range(args.rounds):
         for k, v in settings.items():
             out = run_child(v, args.reps)
+            pools[k].add(out.pop("pools"))
             for case, t in out.items():
                 res[k][case].append(t)
     load1 = os.getloadavg()
+    for k in settings:
+        print(f"{k}: the child's thread pools while timed: {'; '.join(sorted(pools[k]))}")
+    if pools["library default (unset)"] == pools["limited (1, StarAlign's default)"]:
+        print("both settings ran with the same thread pools: nothing to compare")
+        return 1
     print(f"{os.cpu_count()} cores; load average before {load0[0]:.2f}, after {load1[0]:.2f}; "
           f"{args.rounds} interleaved rounds x {args.reps} repeats, one competing native thread")
     print("\n| case | " + " | ".join(settings) + " | limited vs default |")
