@@ -10,6 +10,11 @@ loaded from git beside the current one, so both run in one process, interleaved 
 graph; the fusion alone is printed too. The anchor at 10,000 frames takes minutes per case:
 only with ``--full``. The results are compared (chi-square, redundancy, residuals).
 
+First the two figures issue 17 sets targets for (local-loop residuals at 10,000 frames, a
+1,000-session campaign fused and queried 20 times, each under 1 s) against ``core/frames.py``
+at the start of this round (``--round-anchor``), interleaved, wall and CPU time (the CPU time
+of this process, which other work on a shared machine disturbs far less).
+
 Then ``check_loops`` on local loops at 1,000 and 10,000 frames against the commit before it
 was batched (``--loops-anchor``), and campaign-size graphs (100 and 1,000 sessions of 10
 frames, each session one correlated group) fused and queried 20 times, the anchor (dense
@@ -41,6 +46,7 @@ from graph_helpers import session_groups_graph  # noqa: E402
 
 ANCHOR = "3ddde7f"  # the commit before per-edge residuals became linear
 LOOPS_ANCHOR = "c4d9196"  # the commit before check_loops was batched
+ROUND_ANCHOR = "0af57f6"  # core/frames.py before the selected inversion in rounds
 
 
 def load_anchor(commit: str):
@@ -84,11 +90,12 @@ def build(mod, edges):
     return g
 
 
-def run(mod, edges):
+def run(mod, edges, cpu=False):
     g = build(mod, edges)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     res = g.edge_residuals()
-    return time.perf_counter() - t0, res
+    t = time.perf_counter() - t0
+    return ((t, time.process_time() - c0) if cpu else t), res
 
 
 def fusion_only(mod, edges):
@@ -119,16 +126,23 @@ def main(argv=None) -> int:
     ap.add_argument("--full", action="store_true", help="the anchor at 10,000 frames too")
     ap.add_argument("--anchor", default=ANCHOR)
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--round-anchor", default=ROUND_ANCHOR,
+                    help="the commit whose core/frames.py the target figures are compared with")
     ap.add_argument("--loops-anchor", default=LOOPS_ANCHOR,
                     help="the commit whose check_loops is the anchor of the loop checks")
+    ap.add_argument("--targets-only", action="store_true",
+                    help="only the two target figures against --round-anchor")
     args = ap.parse_args(argv)
     old = load_anchor(args.anchor)
     print(f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}; {blas.describe()}; "
           f"anchor {args.anchor}; median of {args.rounds} interleaved repeats")
+    t_start = time.time()
+    bench_targets(args)
+    if args.targets_only:
+        return 0
     print("\n| graph | frames | edges | now: residuals (fusion alone) | anchor | speed-up "
           "| max difference |")
     print("|---|---|---|---|---|---|---|")
-    t_start = time.time()
     for kind in ("chain", "tree", "local loops"):
         for n in (10, 1000, 10000):
             rng = np.random.default_rng([n, len(kind)])
@@ -154,6 +168,79 @@ def main(argv=None) -> int:
     print(f"\nload average at the end {os.getloadavg()[0]:.2f}; whole run "
           f"{time.time() - t_start:.0f} s")
     return 0
+
+
+def query_campaign(graph, qs):
+    """A fresh fusion of ``graph`` and the queries ``qs`` with their covariances: ``(wall,
+    cpu, wall to the first answer, transitions)``."""
+    graph._changed()
+    t0, c0 = time.perf_counter(), time.process_time()
+    out = [graph.transition(*qs[0])]
+    t1 = time.perf_counter()
+    out += [graph.transition(a, b) for a, b in qs[1:]]
+    for t in out:
+        t.cov_in(t.src)
+    return time.perf_counter() - t0, time.process_time() - c0, t1 - t0, out
+
+
+def campaign_queries(nf: int) -> list[tuple[str, str]]:
+    return [(f"f{q}", f"f{(nf // 2 + 37 * q) % nf}") for q in range(20)]
+
+
+def bench_targets(args) -> None:
+    """The issue's two targets, now vs ``--round-anchor`` interleaved (median of
+    ``--rounds``): wall and CPU time, the results compared."""
+    base = load_anchor(args.round_anchor)
+    print(f"\nissue 17 targets, now vs core/frames.py of {args.round_anchor} interleaved "
+          f"(median of {args.rounds}; load {os.getloadavg()[0]:.2f})\n")
+    print("| figure | now: wall (CPU) | anchor: wall (CPU) | speed-up (CPU) | max difference "
+          "| target |")
+    print("|---|---|---|---|---|---|")
+    n = 10000
+    rng = np.random.default_rng([n, len("local loops")])
+    edges = make_edges(topology("local loops", n, rng), n, rng)
+    tn, ta = [], []
+    for _ in range(args.rounds):
+        t, res_n = run(NEW, edges, cpu=True)
+        tn.append(t)
+        t, res_a = run(base, edges, cpu=True)
+        ta.append(t)
+    target_line(f"local-loop residuals, {n:,} frames / {len(edges):,} edges (fusion + "
+                "edge_residuals)", tn, ta, f"{compare(res_n, res_a):.1e}")
+    rng = np.random.default_rng([1000, 5])
+    state = rng.bit_generator.state
+    g, nf = campaign_graph(NEW, 1000, 10, rng)
+    rng.bit_generator.state = state
+    ga, _ = campaign_graph(base, 1000, 10, rng)
+    qs = campaign_queries(nf)
+    tn, ta = [], []
+    for _ in range(args.rounds):
+        t, c, _t1, out_n = query_campaign(g, qs)
+        tn.append((t, c))
+        t, c, _t1, out_a = query_campaign(ga, qs)
+        ta.append((t, c))
+    target_line(f"campaign 1,000 sessions / {nf:,} frames / {len(g.edges()):,} edges, fused + "
+                "20 queries with covariance", tn, ta, diff_transitions(out_n, out_a))
+    print(f"\nload average after the targets {os.getloadavg()[0]:.2f}", flush=True)
+
+
+def target_line(name, tn, ta, diff) -> None:
+    wn, cn = (statistics.median(x) for x in zip(*tn, strict=True))
+    wa, ca = (statistics.median(x) for x in zip(*ta, strict=True))
+    met = "met" if wn < 1.0 else "**NOT met**"
+    print(f"| {name} | {fmt(wn)} ({fmt(cn)}) | {fmt(wa)} ({fmt(ca)}) | {wa / wn:.1f}x "
+          f"({ca / cn:.1f}x) | {diff} | < 1 s: {met} (CPU {'met' if cn < 1.0 else 'NOT met'}) |",
+          flush=True)
+
+
+def diff_transitions(res_n, res_a) -> str:
+    """Largest difference of two lists of transitions: rotation (arcsec) / covariance
+    (relative to its largest entry)."""
+    de = max(float(np.linalg.norm(NEW._log(x.matrix.T @ y.matrix))) / ARCSEC
+             for x, y in zip(res_n, res_a, strict=True))
+    dc = max(float(np.abs(x.cov - y.cov).max() / np.abs(y.cov).max())
+             for x, y in zip(res_n, res_a, strict=True))
+    return f"{de:.1e}\" / {dc:.1e}"
 
 
 def bench_loops(old, args) -> None:
@@ -210,33 +297,16 @@ def bench_campaign_graph(old, args) -> None:
         if ns <= 100:
             rng.bit_generator.state = state
             ga, _ = campaign_graph(old, ns, 10, rng)
-        qs = [(f"f{q}", f"f{(nf // 2 + 37 * q) % nf}") for q in range(20)]
-
-        def run(graph, qs=qs):
-            graph._changed()
-            t0 = time.perf_counter()
-            out = [graph.transition(*qs[0])]
-            t1 = time.perf_counter()
-            out += [graph.transition(a, b) for a, b in qs[1:]]
-            for t in out:
-                t.cov_in(t.src)
-            return time.perf_counter() - t0, t1 - t0, out
-
+        qs = campaign_queries(nf)
         tn, tf, ta = [], [], []
         for r in range(args.rounds):
-            t, t1, res_n = run(g)
+            t, _c, t1, res_n = query_campaign(g, qs)
             tn.append(t)
             tf.append(t1)
             if ga is not None and r == 0:  # the dense anchor: ~20 s, once
-                t, _t1, res_a = run(ga)
+                t, _c, _t1, res_a = query_campaign(ga, qs)
                 ta.append(t)
-        diff = "-"
-        if ga is not None:
-            de = max(float(np.linalg.norm(NEW._log(x.matrix.T @ y.matrix))) / ARCSEC
-                     for x, y in zip(res_n, res_a, strict=True))
-            dc = max(float(np.abs(x.cov - y.cov).max() / np.abs(y.cov).max())
-                     for x, y in zip(res_n, res_a, strict=True))
-            diff = f"{de:.1e} / {dc:.1e}"
+        diff = "-" if ga is None else diff_transitions(res_n, res_a)
         a = statistics.median(tn)
         b = statistics.median(ta) if ta else None
         sp = f"{b / a:.1f}x" if b else "-"
