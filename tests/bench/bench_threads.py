@@ -1,6 +1,6 @@
 """Bench: BLAS threads limited (core/blas.py) vs the libraries' default, with a competing thread.
 
-    .venv/bin/python tests/bench/bench_threads.py [--rounds 5]
+    .venv/bin/python tests/bench/bench_threads.py [--full | --rounds R --reps N]
 
 Each measurement runs in a fresh child process (the BLAS thread count is fixed when numpy
 loads), alternately with ``OPENBLAS_NUM_THREADS``/``OMP_NUM_THREADS`` unset (OpenBLAS: one
@@ -13,6 +13,8 @@ worker do), while the main thread times
 * the per-edge residuals of a 400-frame chain closed into one loop (sparse path).
 
 Prints the medians over the interleaved rounds, the ratio, the thread settings and the load.
+3 rounds x 3 repeats by default (issue 17: every bench under 2 minutes; 5 x 5 ran 104 s at
+load 6-8, the unlimited children being the slow ones), ``--full`` 5 x 5.
 """
 from __future__ import annotations
 
@@ -100,10 +102,16 @@ def run_child(env_threads: str | None, reps: int) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--rounds", type=int, default=5)
-    ap.add_argument("--reps", type=int, default=5)
+    ap.add_argument("--rounds", type=int, default=None,
+                    help="interleaved rounds of fresh processes (3, --full 5)")
+    ap.add_argument("--reps", type=int, default=None, help="repeats in each (3, --full 5)")
+    ap.add_argument("--full", action="store_true", help="5 rounds x 5 repeats")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.rounds is None:
+        args.rounds = 5 if args.full else 3
+    if args.reps is None:
+        args.reps = 5 if args.full else 3
     if args.child:
         child(args.reps)
         return 0

@@ -34,9 +34,9 @@ def loaded_pools() -> str:
     """The thread pools of the BLAS/OpenMP libraries loaded in this process (threadpoolctl)."""
     from threadpoolctl import threadpool_info
 
-    pools = [f"{p.get('internal_api')} {p.get('version') or ''}".rstrip()
-             + f": {p['num_threads']} thread{'s' if p['num_threads'] != 1 else ''}"
-             for p in threadpool_info()]
+    pools = sorted(f"{p.get('internal_api')} {p.get('version') or ''}".rstrip()
+                   + f": {p['num_threads']} thread{'s' if p['num_threads'] != 1 else ''}"
+                   for p in threadpool_info())
     return "; ".join(pools) or "no BLAS/OpenMP library loaded"
 
 
