@@ -105,18 +105,46 @@ LOG_SHARE = 1 / 3
 LOG_MIN_WIDTH = 260
 
 
+#: the PySide6 modules pyqtgraph binds when it is imported: ``pyqtgraph.Qt`` copies every
+#: attribute of the first three (``_copy_attrs``), and so creates every type PySide6 creates
+#: lazily, and imports the other three
+PYQTGRAPH_QT = ("QtCore", "QtGui", "QtWidgets", "QtSvg", "QtOpenGLWidgets", "QtTest")
+#: GUI-thread time one turn of the event loop spends creating those types (s)
+QT_SLICE_S = 0.004
+
+
+def _lazy_qt_types():
+    """``(module, name)`` of every type of :data:`PYQTGRAPH_QT` PySide6 has not created yet
+    (``(module, None)`` once a module is imported)."""
+    for mod in PYQTGRAPH_QT:
+        try:
+            m = importlib.import_module(f"PySide6.{mod}")
+        except ImportError:            # pyqtgraph does without it too
+            continue
+        yield m, None
+        for name in dir(m):
+            if name not in m.__dict__:
+                yield m, name
+
+
 class _Prefetch(threading.Thread):
     """Imports the heavy modules (and prepares the backend) off the GUI thread, in the order
     the window needs them; ``done[name]`` is set when a group is finished (or failed:
     ``errors[name]``). Widgets are still created on the GUI thread.
 
-    Only Qt-free modules are imported here: PySide6's lazy type initialisation is not
-    thread-safe, and importing a Qt-using package (pyqtgraph, pyvistaqt) here while
-    the GUI thread uses Qt crashed the process (SIGSEGV in pyqtgraph.Qt._copy_attrs against
-    qtpy's enums). pyqtgraph (~0.07 s) and pyvistaqt (~0.02 s once pyvista.plotting is
-    loaded) are imported on the GUI thread by their stages."""
+    PySide6 creates its types lazily, at first use, and that is not thread-safe: importing
+    pyqtgraph here while the GUI thread used Qt crashed the process (SIGSEGV in
+    ``pyqtgraph.Qt._copy_attrs``, which touches every type of QtCore, QtGui and QtWidgets).
+    So pyqtgraph (0.5-1.5 s on the GUI thread after the first paint, issue 17) is imported
+    here only once the GUI thread has created those types itself, a few milliseconds per turn
+    of its event loop (:meth:`MainWindow._load_qt`, ``qt_ready``): its import then creates
+    none. pyvistaqt (~0.02 s once pyvista.plotting is loaded, through qtpy) is imported on the
+    GUI thread by its stage, after the Qt-using imports here are over."""
 
-    GROUPS = (("engine", None), ("plots", ()),
+    #: "plots": the modules using Qt (pyqtgraph's and the explorer's), imported while the
+    #: GUI thread only waits for them (its next Qt-using import, pyvistaqt's, comes after)
+    GROUPS = (("engine", None),
+              ("plots", ("staralign.app.gui.plots", "staralign.app.gui.explorer")),
               ("view3d", ("pyvista", "pyvista.plotting", "vtkmodules.vtkRenderingOpenGL2")),
               ("explorer", ("staralign.core.budget", "staralign.core.frames",
                             "staralign.core.solver")))
@@ -126,9 +154,20 @@ class _Prefetch(threading.Thread):
         self.backend = backend
         self.done = {g: threading.Event() for g, _ in self.GROUPS}
         self.errors: dict[str, BaseException] = {}
+        self.qt_ready = threading.Event()   # the GUI thread created pyqtgraph's Qt types
+        self.cancelled = False
+
+    def cancel(self) -> None:
+        """The window closed: import nothing more."""
+        self.cancelled = True
+        self.qt_ready.set()
 
     def run(self) -> None:
         for group, mods in self.GROUPS:
+            if group == "plots":
+                self.qt_ready.wait()
+            if self.cancelled:
+                return
             try:
                 if mods is None:
                     self.backend.prepare()
@@ -288,7 +327,8 @@ class MainWindow(QMainWindow):
         self.wizard.set_mode("loading")
         self.wizard.instruction.setText(self.tr("Loading the engine and the views..."))
         self._prefetch: _Prefetch | None = None
-        self._stages = ["engine", "plots", "view3d", "explorer"]
+        self._stages = ["engine", "qt", "plots", "view3d", "explorer"]
+        self._qt_todo = None                # _load_qt: the Qt types still to create
         self._loader = QTimer(self)
         self._loader.setInterval(20)
         self._loader.timeout.connect(self._load_step)
@@ -341,6 +381,10 @@ class MainWindow(QMainWindow):
         if not self._stages:
             return
         stage = self._stages[0]
+        if stage == "qt":
+            if self._load_qt():
+                self._stages.pop(0)
+            return
         if not pf.done[stage].is_set():
             return
         self._stages.pop(0)
@@ -380,6 +424,23 @@ class MainWindow(QMainWindow):
         self.wizard.set_operations(self.backend.operations(), self.backend.operation)
         self.refresh_resumable()
         self.refresh_stored()
+
+    def _load_qt(self) -> bool:
+        """Create a few milliseconds' worth of the Qt types pyqtgraph's import would create
+        (:class:`_Prefetch`), the loader ticking at once meanwhile; True when all are there and
+        the prefetch thread may import pyqtgraph."""
+        if self._qt_todo is None:
+            self._qt_todo = _lazy_qt_types()
+            self._loader.setInterval(0)
+        end = time.perf_counter() + QT_SLICE_S
+        for mod, name in self._qt_todo:
+            if name is not None:
+                getattr(mod, name)
+            if time.perf_counter() > end:
+                return False
+        self._loader.setInterval(20)
+        self._prefetch.qt_ready.set()
+        return True
 
     def _load_plots(self, err) -> None:
         if err is not None:
@@ -739,6 +800,8 @@ class MainWindow(QMainWindow):
         self.refresh.stop()
         self._slicer.stop()
         self._loader.stop()
+        if self._prefetch is not None:
+            self._prefetch.cancel()
         self.view3d.close_view()
         if self.explorer is not None:
             self.explorer.close_view()

@@ -1,21 +1,27 @@
 """Bench: the Qt shell's start-up (issue 17 item 4): first paint, "Start scan" usable, and what
 the GUI thread imports after the first paint.
 
-    .venv/bin/python tests/bench/bench_gui_startup.py [--runs 5]
+    .venv/bin/python tests/bench/bench_gui_startup.py [--runs 4] [--compiled]
 
 Fresh processes of ``staralign gui --demo --startup-report`` (under ``xvfb-run`` when there is
-no DISPLAY) from two whole source trees, ``--now`` (HEAD) and ``--tree-anchor`` (the commit
-before this round), extracted with ``git archive`` and run as ``python -S`` with the same
-site-packages, interleaved; each prints when its window's first paint was handled
-("window shown") and when the engine and the plugins were in place (Start scan enabled), in
-seconds after the process was created. A wrapper installs an import hook first, so that every
-module imported on the GUI thread after the first paint is listed with its import time (the
-window must not block on heavy imports once it is on screen). Prints the median and range
-of each, the load average before and after, and the thread settings.
+no DISPLAY) from two whole source trees, ``--now`` (HEAD) and ``--tree-anchor`` (the tree this
+round started from), extracted with ``git archive`` and run as ``python -S`` with the same
+site-packages, interleaved (the order alternating run by run); each prints when its window's
+first paint was handled and when the engine and the plugins were in place (Start scan
+enabled), in seconds after the process was created. The sources are compiled every run, as on
+CI (``PYTHONDONTWRITEBYTECODE=1``); ``--compiled`` byte-compiles both trees first (an
+installed copy). A wrapper installs an import hook first (``__import__`` and
+``importlib.import_module``), so that every module first imported on the GUI thread after the
+first paint is listed with its import time, and notes the GUI thread's own CPU time
+(``time.thread_time``) at the first paint and at Start scan, which the machine's load
+disturbs far less than the wall times. Prints the median and range of each, one line per
+figure with its target, the load average before and after, and the thread settings.
+Default: 4 runs of each tree, about 30 s on a quiet machine.
 """
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import shutil
 import statistics
@@ -23,52 +29,86 @@ import subprocess
 import sys
 import tempfile
 
-#: run in the child: an import hook that records (module, seconds) for top-level imports on
-#: the main thread after the first paint, then the ordinary `staralign gui` command
+#: run in the child: the import hook, stamps of the GUI thread's CPU time, then the ordinary
+#: `staralign gui` command; once everything is loaded it prints what it saw and quits
 CHILD = r"""
-import builtins, sys, threading, time
+import builtins, importlib, json, sys, threading, time
 from staralign.app import cli
 from staralign.app.gui import app as gui_app
+seen = {"late": []}
 painted = []
-late = []
+local = threading.local()
 real_import = builtins.__import__
-depth = [0]
-def hook(name, globals=None, locals=None, fromlist=(), level=0):
-    if not painted or threading.current_thread() is not threading.main_thread() \
-            or level or name in sys.modules:
-        return real_import(name, globals, locals, fromlist, level)
-    depth[0] += 1
+
+def recorded(name, do):
+    if not painted or name in sys.modules or threading.current_thread() is not \
+            threading.main_thread():
+        return do()
+    depth = getattr(local, "depth", 0)
+    local.depth = depth + 1
     t0 = time.perf_counter()
     try:
-        return real_import(name, globals, locals, fromlist, level)
+        return do()
     finally:
-        depth[0] -= 1
-        if depth[0] == 0:
-            late.append((name, time.perf_counter() - t0))
+        local.depth = depth
+        if depth == 0:
+            seen["late"].append([name, time.perf_counter() - t0])
+
+def hook(name, globals=None, locals=None, fromlist=(), level=0):
+    if level:
+        return real_import(name, globals, locals, fromlist, level)
+    return recorded(name, lambda: real_import(name, globals, locals, fromlist, level))
 builtins.__import__ = hook
+real_import_module = importlib.import_module
+def import_module(name, package=None):
+    if name.startswith("."):
+        return real_import_module(name, package)
+    return recorded(name, lambda: real_import_module(name, package))
+importlib.import_module = import_module
+
 real_after = gui_app.after_first_paint
 def after_first_paint(widget, fn):
     def wrapped():
         painted.append(True)
+        seen["paint_cpu"] = time.thread_time()
         fn()
     return real_after(widget, wrapped)
 gui_app.after_first_paint = after_first_paint
-def report():
-    big = sorted(late, key=lambda x: -x[1])
-    print("late imports: " + repr([(n, round(t, 4)) for n, t in big[:8]])
-          + f" total {sum(t for _, t in late):.3f}", flush=True)
-import os, signal
-signal.signal(signal.SIGTERM, lambda *_a: (report(), os._exit(0)))
+
+real_build = gui_app.build_window
+def build_window(*a, **k):
+    w = real_build(*a, **k)
+    def usable(_t):
+        seen["scan_cpu"] = time.thread_time()
+    def loaded(_t):
+        seen["ready_cpu"] = time.thread_time()
+        from PySide6.QtCore import QTimer
+        from PySide6.QtWidgets import QApplication
+        def done():
+            print("BENCH " + json.dumps(seen), flush=True)
+            w.close()
+            QApplication.instance().quit()
+        QTimer.singleShot(0, done)
+    w.scan_usable.connect(usable)
+    w.loaded.connect(loaded)
+    return w
+gui_app.build_window = build_window
 sys.exit(cli.main(sys.argv[1:]))
 """
 
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-TREE_ANCHOR = "c4d9196"  # before superqt went and the loading waited for the first paint
+#: the tree this round (issue 17's GUI start-up) started from: first paint stamped at the
+#: paint, pyqtgraph imported on the GUI thread after it
+TREE_ANCHOR = "9619162"
 PACKAGES = ("app", "core", "plugins", "resources", "sim")
+#: an import on the GUI thread after the first paint longer than this is "heavy" (s)
+HEAVY_S = 0.05
+TARGETS = (("window", "first paint", 0.5), ("scan", '"Start scan" usable', 1.0),
+           ("ready", "everything loaded (plots, 3D view, explorer)", None))
 
 
-def source_tree(commit: str, where: str) -> dict:
+def source_tree(commit: str, where: str, compiled: bool = False) -> dict:
     """The environment running ``commit``'s sources (``git archive``) as ``staralign``:
     ``python -S`` with a folder of ``staralign/<pkg>`` links and site-packages on the path."""
     src = os.path.join(where, "src")
@@ -80,36 +120,50 @@ def source_tree(commit: str, where: str) -> dict:
     os.makedirs(pkg)
     for name in PACKAGES:
         os.symlink(os.path.join(src, name), os.path.join(pkg, name))
+    if compiled:
+        subprocess.run([sys.executable, "-m", "compileall", "-q", src], check=True,
+                       env={k: v for k, v in os.environ.items()
+                            if k != "PYTHONDONTWRITEBYTECODE"}, stdout=subprocess.DEVNULL)
     site = next(p for p in sys.path if p.endswith("site-packages"))
     return {**os.environ, "PYTHONPATH": os.path.join(where, "path") + ":" + site}
 
 
 def one_run(env: dict) -> dict:
     with tempfile.TemporaryDirectory() as d:
-        p = subprocess.Popen(
+        p = subprocess.run(
             [sys.executable, "-S", "-c", CHILD, "gui", "--demo", "--startup-report",
              "--settings", f"{d}/s.ini", "--db", f"{d}/d.sqlite"],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-        got: dict = {}
-        try:
-            while len(got) < 3:
-                line = p.stdout.readline()
-                if not line:
-                    raise RuntimeError("staralign gui ended early: " + p.stderr.read())
-                if line.startswith("startup:"):
-                    got[line.split()[1]] = float(line.split("after")[1].split()[0])
-        finally:
-            p.terminate()
-            out, _err = p.communicate(timeout=20)
-        got["late"] = next((ln for ln in out.splitlines() if ln.startswith("late imports")), "")
-        return got
+            capture_output=True, text=True, env=env, timeout=120)
+    got: dict = {}
+    for line in p.stdout.splitlines():
+        if line.startswith("startup:"):
+            got[line.split()[1]] = float(line.split("after")[1].split()[0])
+        elif line.startswith("BENCH "):
+            got.update(json.loads(line[len("BENCH "):]))
+    if not {"window", "scan", "ready", "late"} <= got.keys():
+        raise RuntimeError("staralign gui did not report its start-up: " + p.stdout + p.stderr)
+    return got
+
+
+def cell(values, unit: str = " s") -> str:
+    return (f"{statistics.median(values):.3f}{unit} ({min(values):.3f} - {max(values):.3f})"
+            if values else "-")
+
+
+def late_text(r: dict) -> str:
+    big = sorted(r["late"], key=lambda x: -x[1])
+    return (f"{len(big)} modules, {sum(t for _, t in big):.3f} s: "
+            + (", ".join(f"{n} {t:.3f}" for n, t in big[:6]) or "none"))
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--runs", type=int, default=4)
     ap.add_argument("--now", default="HEAD")
     ap.add_argument("--tree-anchor", default=TREE_ANCHOR)
+    ap.add_argument("--compiled", action="store_true",
+                    help="byte-compile both trees first (an installed copy), instead of "
+                         "compiling the sources every run as CI does")
     args = ap.parse_args(argv)
     if not os.environ.get("DISPLAY"):
         xr = shutil.which("xvfb-run")
@@ -119,36 +173,65 @@ def main(argv=None) -> int:
         return subprocess.call([xr, "-a", "-s", "-screen 0 1600x1000x24", sys.executable,
                                 os.path.abspath(__file__), *(argv or sys.argv[1:])])
     tmp = tempfile.mkdtemp(prefix="staralign-gui-startup-")
-    envs = {"now": source_tree(args.now, os.path.join(tmp, "now")),
-            "anchor": source_tree(args.tree_anchor, os.path.join(tmp, "anchor"))}
-    load0 = os.getloadavg()[0]
-    by_tree: dict[str, list] = {"now": [], "anchor": []}
-    for _ in range(args.runs):  # interleaved
-        for label, env in envs.items():
-            by_tree[label].append(one_run(env))
-    load1 = os.getloadavg()[0]
+    try:
+        envs = {"now": source_tree(args.now, os.path.join(tmp, "now"), args.compiled),
+                "anchor": source_tree(args.tree_anchor, os.path.join(tmp, "anchor"),
+                                      args.compiled)}
+        load0 = os.getloadavg()[0]
+        by_tree: dict[str, list] = {"now": [], "anchor": []}
+        for i in range(args.runs):  # interleaved, the order alternating
+            for label in (("now", "anchor") if i % 2 == 0 else ("anchor", "now")):
+                by_tree[label].append(one_run(envs[label]))
+        load1 = os.getloadavg()[0]
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
     env = ", ".join(f"{v}={os.environ[v]}" for v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")
                     if v in os.environ) or "thread variables unset (the shell sets 1)"
+    byte = ("byte-compiled first (--compiled)" if args.compiled else
+            f"compiled every run (PYTHONDONTWRITEBYTECODE="
+            f"{os.environ.get('PYTHONDONTWRITEBYTECODE', '')!s})")
     print(f"{os.cpu_count()} cores; load average {load0:.2f} before, {load1:.2f} after; {env}; "
-          f"PYTHONDONTWRITEBYTECODE={os.environ.get('PYTHONDONTWRITEBYTECODE', '')!s}; "
-          f"{args.runs} fresh runs of each tree, interleaved; now = {args.now}, anchor = "
-          f"{args.tree_anchor} (whole source trees, python -S)")
+          f"sources {byte}; {args.runs} fresh runs of each tree, interleaved; now = "
+          f"{args.now}, anchor = {args.tree_anchor} (whole source trees, python -S)")
     print("\n| measurement | now: median (min - max) | anchor: median (min - max) | target |")
     print("|---|---|---|---|")
-    for key, what, target in (("window", "first paint (window shown)", 0.5),
-                              ("scan", "Start scan usable", 1.0),
-                              ("ready", "everything loaded (plots, 3D view, explorer)", None)):
-        cells = []
-        for label in ("now", "anchor"):
-            ts = [r[key] for r in by_tree[label]]
-            cells.append(f"{statistics.median(ts):.3f} s ({min(ts):.3f} - {max(ts):.3f})")
-        med = statistics.median(r[key] for r in by_tree["now"])
-        tgt = "" if target is None else f"< {target:g} s: {'met' if med < target else 'NOT met'}"
-        print(f"| {what} | {cells[0]} | {cells[1]} | {tgt} |")
+    verdicts = []
+    for key, what, target in TARGETS:
+        now = [r[key] for r in by_tree["now"]]
+        anchor = [r[key] for r in by_tree["anchor"]]
+        tgt = ""
+        if target is not None:
+            ok = statistics.median(now) < target
+            tgt = f"< {target:g} s: {'met' if ok else 'NOT met'}"
+            verdicts.append(f"{what}: {statistics.median(now):.3f} s (anchor "
+                            f"{statistics.median(anchor):.3f} s), target < {target:g} s: "
+                            f"{'met' if ok else 'NOT met'}")
+        print(f"| {what} (wall) | {cell(now)} | {cell(anchor)} | {tgt} |")
+    for key, what in (("paint_cpu", "GUI thread CPU to the first paint"),
+                      ("scan_cpu", 'GUI thread CPU to "Start scan" usable'),
+                      ("ready_cpu", "GUI thread CPU to everything loaded")):
+        print(f"| {what} | {cell([r[key] for r in by_tree['now'] if key in r])} | "
+              f"{cell([r[key] for r in by_tree['anchor'] if key in r])} | |")
+    worst = {label: max((t for r in rs for _, t in r["late"]), default=0.0)
+             for label, rs in by_tree.items()}
+    totals = {label: [sum(t for _, t in r["late"]) for r in rs] for label, rs in by_tree.items()}
+    ok = worst["now"] <= HEAVY_S
+    print(f"| imported on the GUI thread after the first paint, total | {cell(totals['now'])} | "
+          f"{cell(totals['anchor'])} | |")
+    print(f"| longest single import on the GUI thread after the first paint | "
+          f"{worst['now']:.3f} s | {worst['anchor']:.3f} s | <= {HEAVY_S:g} s (nothing heavy): "
+          f"{'met' if ok else 'NOT met'} |")
+    verdicts.append(f"GUI-thread imports after the first paint: longest {worst['now']:.3f} s "
+                    f"(anchor {worst['anchor']:.3f} s), target nothing heavy (<= {HEAVY_S:g} "
+                    f"s): {'met' if ok else 'NOT met'}")
     for label in ("now", "anchor"):
         print(f"\n{label}: imported on the GUI thread after the first paint (slowest first):")
         for r in by_tree[label]:
-            print("  " + r["late"])
+            print("  " + late_text(r))
+    print("\nfor the README (medians, load "
+          f"{load0:.1f} -> {load1:.1f}):")
+    for v in verdicts:
+        print("  " + v)
     return 0
 
 

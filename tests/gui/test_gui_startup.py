@@ -1,12 +1,18 @@
 """Issue 17 (start-up of the Qt shell): background jobs without superqt (its import blocked
-the GUI thread 0.4-0.6 s right after the window showed), and superqt not imported on the way
-to a fully loaded window."""
+the GUI thread 0.4-0.6 s right after the window showed); the window built and painted before
+the engine loads, nothing heavy imported on the GUI thread after its first paint (pyqtgraph on
+the prefetch thread once the Qt types it touches exist), superqt never imported. Screenshots
+at the first paint and once loaded: tests/artifacts/gui_startup_*.png."""
 from __future__ import annotations
 
 import json
+import pathlib
+import shutil
 import subprocess
 import sys
 import threading
+
+import pytest
 
 
 def test_run_in_background_runs_off_the_gui_thread_and_answers_on_it(qtbot):
@@ -90,24 +96,119 @@ def test_a_read_answered_after_its_window_closed_is_dropped(qtbot):
     assert shown == []
 
 
-def test_the_shell_starts_without_superqt(tmp_path):
-    code = (
-        "import json, sys\n"
-        "from PySide6.QtCore import QTimer\n"
-        "from PySide6.QtWidgets import QApplication\n"
-        "import argparse\n"
-        "app = QApplication([])\n"
-        "from staralign.app.gui.app import build_window\n"
-        "ns = argparse.Namespace(seed=3, db=sys.argv[1] + '/s.sqlite', settings=sys.argv[1] +"
-        " '/s.ini', lang=None, delay=0.01, demo=True, stand=None)\n"
-        "w = build_window(ns)\n"
-        "w.show()\n"
-        "w.when_ready(lambda: QTimer.singleShot(0, app.quit))\n"
-        "QTimer.singleShot(60000, app.quit)\n"
-        "app.exec()\n"
-        "print(json.dumps({'ready': w.ready, 'superqt': sorted(m for m in sys.modules"
-        " if m.split('.')[0] == 'superqt')}))\n")
-    out = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True,
-                         text=True, timeout=120, check=True).stdout.strip().splitlines()[-1]
-    got = json.loads(out)
-    assert got == {"ready": True, "superqt": []}, got
+#: run in a fresh interpreter: ``staralign gui --demo`` with an import hook recording, per
+#: thread, the modules first imported after the window's first paint; at the first paint and
+#: once everything is loaded it saves a screenshot and notes what is imported, then quits
+STARTUP_CHILD = r"""
+import builtins, importlib, json, sys, threading
+from staralign.app import cli
+from staralign.app.gui import app as gui_app
+out = sys.argv[1]
+seen = {"painted": False, "late": [], "pyqtgraph": None}
+local = threading.local()
+real_import = builtins.__import__
+HEAVY = ("scipy", "pyqtgraph", "pyvista", "vtkmodules", "matplotlib", "superqt",
+         "staralign.core.store", "staralign.core.pluginapi", "staralign.core.frames")
+
+def recorded(name, do):
+    if name in sys.modules:
+        return do()
+    if name == "pyqtgraph":
+        from PySide6 import QtCore, QtGui, QtWidgets
+        seen["pyqtgraph"] = {"thread": threading.current_thread().name, "lazy_qt_types": sum(
+            n not in m.__dict__ for m in (QtCore, QtGui, QtWidgets) for n in dir(m))}
+    depth = getattr(local, "depth", 0)
+    local.depth = depth + 1
+    try:
+        return do()
+    finally:
+        local.depth = depth
+        if depth == 0 and seen["painted"]:
+            seen["late"].append([threading.current_thread().name, name])
+
+def hook(name, globals=None, locals=None, fromlist=(), level=0):
+    if level:
+        return real_import(name, globals, locals, fromlist, level)
+    return recorded(name, lambda: real_import(name, globals, locals, fromlist, level))
+builtins.__import__ = hook
+real_import_module = importlib.import_module
+def import_module(name, package=None):
+    if name.startswith("."):
+        return real_import_module(name, package)
+    return recorded(name, lambda: real_import_module(name, package))
+importlib.import_module = import_module
+
+def heavy():
+    return sorted(m for m in sys.modules if m.startswith(HEAVY))
+
+real_build = gui_app.build_window
+def build_window(*a, **k):
+    w = real_build(*a, **k)
+    seen["built"] = heavy()
+    def loaded(_t):
+        w.grab().save(out + "/gui_startup_loaded.png")
+        seen["loaded"] = heavy()
+        print("STARTUP " + json.dumps(seen), flush=True)
+        w.close()
+        from PySide6.QtWidgets import QApplication
+        QApplication.instance().quit()
+    w.loaded.connect(loaded)
+    return w
+gui_app.build_window = build_window
+
+real_after = gui_app.after_first_paint
+def after_first_paint(widget, fn):
+    def painted():
+        seen["painted"] = True
+        seen["painted_scan_ready"] = widget.scan_ready
+        seen["painted_heavy"] = heavy()
+        widget.grab().save(out + "/gui_startup_first_paint.png")
+        fn()
+    return real_after(widget, painted)
+gui_app.after_first_paint = after_first_paint
+sys.exit(cli.main(["gui", "--demo", "--settings", out + "/s.ini", "--db", out + "/d.sqlite"]))
+"""
+
+
+@pytest.fixture(scope="module")
+def startup(tmp_path_factory):
+    """What ``staralign gui --demo`` imported when, and on which thread (one fresh run)."""
+    artifacts = pathlib.Path(__file__).resolve().parents[1] / "artifacts"
+    artifacts.mkdir(exist_ok=True)
+    tmp = tmp_path_factory.mktemp("startup")
+    proc = subprocess.run([sys.executable, "-c", STARTUP_CHILD, str(tmp)], capture_output=True,
+                          text=True, timeout=120)
+    line = next((ln for ln in proc.stdout.splitlines() if ln.startswith("STARTUP ")), None)
+    assert line is not None, proc.stdout + proc.stderr
+    for name in ("first_paint", "loaded"):
+        shutil.copy(tmp / f"gui_startup_{name}.png", artifacts / f"gui_startup_{name}.png")
+    return json.loads(line[len("STARTUP "):])
+
+
+def test_the_window_is_built_and_painted_before_the_engine_loads(startup):
+    """Nothing heavy is imported to build the window (no scipy, pyqtgraph, VTK, store or
+    plugin registry), and its first paint comes before the engine is in place."""
+    assert startup["built"] == [], startup["built"]
+    assert startup["painted_scan_ready"] is False
+    assert not any(m.startswith(("pyqtgraph", "pyvista", "vtkmodules"))
+                   for m in startup["painted_heavy"]), startup["painted_heavy"]
+
+
+def test_pyqtgraph_is_imported_off_the_gui_thread_once_its_qt_types_exist(startup):
+    """pyqtgraph's import (``pyqtgraph.Qt`` touches every type of QtCore, QtGui and
+    QtWidgets) runs on the prefetch thread, after the GUI thread created every one of those
+    types that PySide6 creates lazily: the import creates none (concurrent creation
+    crashed)."""
+    assert startup["pyqtgraph"] == {"thread": "staralign-prefetch", "lazy_qt_types": 0}
+    assert "pyqtgraph" in startup["loaded"] and "superqt" not in startup["loaded"]
+
+
+def test_nothing_heavy_is_imported_on_the_gui_thread_after_the_first_paint(startup):
+    late = [m for t, m in startup["late"] if t == "MainThread"]
+    heavy = [m for m in late if m.split(".")[0] in ("pyqtgraph", "scipy", "pyvista",
+                                                    "vtkmodules", "matplotlib", "superqt")]
+    assert heavy == [], late
+    # what the GUI thread does import later: our own light modules, and the PySide6 modules
+    # whose types it creates for pyqtgraph (MainWindow._load_qt)
+    assert all(m.startswith(("staralign.", "PySide6.")) or m in sys.stdlib_module_names
+               for m in late), late
