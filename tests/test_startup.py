@@ -1,9 +1,15 @@
 """Start-up (issue 17 item 4): each command imports only its own module; the lazily built
 parsers are the same as the whole parser's."""
+import ast
+import importlib.util
+import json
 import subprocess
 import sys
+from pathlib import Path
 
 from staralign.app import cli
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def _sub_help(parser, name):
@@ -73,3 +79,121 @@ def test_solve_imports_no_scipy(tmp_path):
     out = subprocess.run([sys.executable, "-c", code, str(f)], capture_output=True, text=True,
                          check=True).stdout.strip().splitlines()[-1]
     assert out == "0 []", out
+
+
+# ------------------------------------------------------------------- what each start imports
+
+#: every module of ours `staralign solve FILE` imports for one session (README "Start-up"): one
+#: more is a regression of its start-up (or belongs here, with a reason)
+SOLVE_MODULES = sorted(
+    ["staralign", "staralign.app", "staralign.app.cli", "staralign.app.commands",
+     "staralign.app.commands.solve"]
+    + [f"staralign.core{m}" for m in ("", ".blas", ".camera", ".cubes", ".files", ".obsfile",
+                                      ".readings", ".reliability", ".rotations", ".solver",
+                                      ".stats", ".text", ".transition")])
+#: imported by the command for nothing it does (each costs the start-up; README "Start-up")
+NOT_ON_THE_SOLVE_PATH = ("pathlib", "tempfile", "importlib.metadata", "importlib.util",
+                         "threadpoolctl", "scipy", "staralign.core.store", "staralign.plugins",
+                         "staralign.sim", "staralign.core.procedures", "staralign.core.frames")
+
+
+def _new_modules(argv, *files):
+    """Modules a command imports beyond what the interpreter's start (site, the editable
+    finder) already has: {name: None}; and the command's exit code."""
+    code = ("import sys; before = set(sys.modules); from staralign.app import cli\n"
+            "try:\n    rc = cli.main(sys.argv[1:])\nexcept SystemExit as exc:\n"
+            "    rc = exc.code\n"
+            "print(rc, *sorted(set(sys.modules) - before))")
+    out = subprocess.run([sys.executable, "-c", code, *argv, *files], capture_output=True,
+                         text=True, check=True).stdout.strip().splitlines()[-1].split()
+    return int(out[0]), out[1:]
+
+
+def _under(mods, names):
+    return sorted(m for m in mods if any(m == n or m.startswith(n + ".") for n in names))
+
+
+def test_solve_imports_its_own_modules_and_nothing_it_does_not_use(tmp_path):
+    f = tmp_path / "s.json"
+    assert cli.main(["simulate", "stage1", "--points", "26", "--seed", "3", "--out",
+                     str(f)]) == 0
+    rc, mods = _new_modules(["solve"], str(f))
+    assert rc == 0
+    assert sorted(m for m in mods if m.startswith("staralign")) == SOLVE_MODULES
+    assert _under(mods, NOT_ON_THE_SOLVE_PATH) == []
+    assert "numpy" in mods and "numpy.random" not in mods  # numpy's own lazy parts stay lazy
+
+
+def test_help_imports_argparse_and_the_thread_limit_only():
+    rc, mods = _new_modules(["--help"])
+    assert rc == 0
+    assert sorted(m for m in mods if m.startswith("staralign")) == [
+        "staralign", "staralign.app", "staralign.app.cli", "staralign.core",
+        "staralign.core.blas"]
+    assert _under(mods, ("numpy", "json", "dataclasses", *NOT_ON_THE_SOLVE_PATH)) == []
+
+
+def _load_lean_finder():
+    path = ROOT / ".build" / "staralign_finder.py"
+    spec = importlib.util.spec_from_file_location("_test_staralign_finder", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _run_finder(source: str, where, names):
+    """Import ``names`` in ``python -S`` with only the finder ``source`` installed; for each
+    its origin and search locations, and whether the finder's start imported pathlib /
+    importlib.util."""
+    (where / "finder_under_test.py").write_text(source)
+    code = ("import sys; sys.path.insert(0, sys.argv[1]); import finder_under_test as f; "
+            "f.install(); heavy = sorted(m for m in ('pathlib', 'importlib.util', 'contextlib') "
+            "if m in sys.modules)\nimport importlib, json\nout = {}\n"
+            "for n in sys.argv[2:]:\n    try:\n        m = importlib.import_module(n)\n"
+            "    except ImportError as exc:\n        out[n] = type(exc).__name__; continue\n"
+            "    out[n] = [m.__spec__.origin, list(getattr(m, '__path__', []) or [])]\n"
+            "print(json.dumps([heavy, out]))")
+    done = subprocess.run([sys.executable, "-S", "-c", code, str(where), *names],
+                          capture_output=True, text=True, check=True)
+    return json.loads(done.stdout)
+
+
+def test_the_light_editable_finder_maps_as_setuptools_finder_without_its_imports(tmp_path):
+    # a tree shaped as ours: mapped packages (one with a sub-package and a module), a data
+    # folder without __init__ (a namespace), and the namespace root itself
+    src = tmp_path / "src"
+    for rel in ("core/__init__.py", "core/solver.py", "app/__init__.py",
+                "app/commands/__init__.py", "app/commands/solve.py",
+                "resources/__init__.py", "resources/stands/x.json"):
+        (src / rel).parent.mkdir(parents=True, exist_ok=True)
+        (src / rel).write_text("")
+    mapping = {f"pkg.{n}": str(src / n) for n in ("core", "app", "resources")}
+    namespaces = {"pkg.resources.stands": [str(src / "resources" / "stands")], "pkg": []}
+    names = ["pkg", "pkg.core", "pkg.core.solver", "pkg.app.commands.solve",
+             "pkg.resources.stands", "pkg.nope", "pkg.core.nope"]
+    lean = _load_lean_finder()
+    assert lean.usable(mapping)
+    assert not lean.usable({"pkg.core": str(src / "engine")})
+    from setuptools.command.editable_wheel import _finder_template
+
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    heavy_ours, ours = _run_finder(lean.lean_finder("__editable__.pkg.finder", mapping,
+                                                    namespaces), tmp_path / "a", names)
+    heavy_theirs, theirs = _run_finder(_finder_template("__editable__.pkg.finder", mapping,
+                                                        namespaces), tmp_path / "b", names)
+    assert ours == theirs
+    assert ours["pkg.core.solver"][0] == str(src / "core" / "solver.py")
+    assert ours["pkg.resources.stands"][1][0] == str(src / "resources" / "stands")
+    assert ours["pkg.nope"] == "ModuleNotFoundError"
+    assert heavy_ours == [] and "pathlib" in heavy_theirs
+
+
+def test_this_environment_starts_with_the_light_finder():
+    # installed by the build backend (.build/staralign_build.py): Python's start in this
+    # environment imports no pathlib / importlib.util (`pip install -e .` again if it does)
+    out = subprocess.run([sys.executable, "-c", "import sys; print(sorted(sys.modules))"],
+                         capture_output=True, text=True, check=True).stdout
+    started = ast.literal_eval(out)
+    assert "__editable___staralign_0_1_0_finder" in started
+    assert _under(started, ("pathlib", "importlib.util", "contextlib")) == []
