@@ -1620,7 +1620,9 @@ class FrameGraph:
     def _fused(self, k: int) -> _FusedSolution:
         sol = self._fused_cache.get(k)
         if sol is None:
-            sol = _FusedSolution(self, self._comp_frames[k], self._component_edges(k))
+            from .fusion_small import fused_solution  # small components: a lean dense path
+
+            sol = fused_solution(self, k)
             self._fused_cache[k] = sol
         return sol
 
