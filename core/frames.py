@@ -363,28 +363,19 @@ def _fill_order(n: int, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
     return np.argsort(lu.perm_c)
 
 
-def _block_fill_perm(h_csc, n: int) -> np.ndarray:
-    """Scalar permutation (new -> old) of the ``3n`` unknowns: the 3x3 blocks of ``H`` in the
-    minimum-degree order of its block pattern (:func:`_fill_order`)."""
-    hb = h_csc.tobsr(blocksize=(3, 3))
-    brow = np.repeat(np.arange(n), np.diff(hb.indptr))
-    off = brow != hb.indices
-    order = _fill_order(n, brow[off], hb.indices[off])
-    return (3 * order[:, None] + np.arange(3)).ravel()
-
-
 class _SymmetricLU:
     """Sparse factor of a symmetric positive-definite ``H``: SuperLU on ``H`` permuted
     symmetrically into a fill-reducing order, without pivoting (``H`` is SPD: diagonal pivots
     are stable), i.e. ``L D L^T`` as ``L U``. Issue 17 measured SuperLU's default (COLAMD on
     the columns only, partial pivoting) 3.5x slower at 1,000 frames and 8.6x at 3,000."""
 
-    def __init__(self, h_csc, perm: np.ndarray):
+    def __init__(self, h_csc, perm: np.ndarray, permuted: bool = False):
+        """``permuted``: ``h_csc`` is already ``H[perm][:, perm]``."""
         from scipy.sparse.linalg import splu
 
         self.perm = perm
         self.iperm = np.argsort(perm)
-        hp = h_csc[perm][:, perm].tocsc()
+        hp = h_csc if permuted else h_csc[perm][:, perm].tocsc()
         self.lu = splu(hp, permc_spec="NATURAL", diag_pivot_thresh=0.0,
                        options={"SymmetricMode": True})
 
@@ -680,7 +671,8 @@ class _FusedSolution:
                 odt = od.transpose(0, 2, 1)
             # Jacobian of each residual wrt the 6 values (delta_cs, delta_cd): scatter indices of
             # its 6x6 block of J^T W J into the full (3 nc)^2 matrix; cluster 0 (the anchor)
-            # is dropped afterwards by slicing.
+            # is dropped afterwards by slicing (dense), or by the scatter (sparse: in the
+            # fill-reducing order at once, see _sparse_layout).
             n3 = 3 * nc
             idx6 = np.concatenate([3 * cs[:, None] + np.arange(3), 3 * cd[:, None] + np.arange(3)],
                                   axis=1)
@@ -745,22 +737,18 @@ class _FusedSolution:
                     # (relative): the factor of the previous iteration solves this one
                     # (and serves the covariances) - saves a factorisation, the costly part
                     if self._lu is None or prev >= CHORD_TOL:
-                        if gw is None:
-                            rr, cc = np.divmod(flat, n3)
-                            hs = coo_matrix((blocks.ravel(), (rr, cc)),
-                                            shape=(n3, n3)).tocsc()
-                        else:  # J^T W J with J (3 ne x 3 nc) and W sparse
-                            rows3 = np.broadcast_to(
-                                3 * np.arange(ne)[:, None, None] + np.arange(3)[None, :, None],
-                                jac.shape)
-                            jf = coo_matrix((jac.ravel(), (rows3.ravel(), np.broadcast_to(
-                                idx6[:, None, :], jac.shape).ravel())),
-                                shape=(3 * ne, n3)).tocsr()
-                            hs = (jf.T @ (gw @ jf)).tocsc()
-                        self._hs = hs[3:, 3:].tocsc()
                         if perm is None:  # the pattern is the same in every iteration
-                            perm = _block_fill_perm(self._hs, nc - 1)
-                        self._lu = _SymmetricLU(self._hs, perm)
+                            perm, keep, rr, cc = self._sparse_layout(graph, unc, cs, cd, idx6,
+                                                                     flat, gw is not None)
+                        if gw is None:
+                            hs = coo_matrix((blocks.ravel()[keep], (rr, cc)),
+                                            shape=(nv, nv)).tocsc()
+                        else:  # J^T W J with J (3 ne x 3 nc) and W sparse
+                            jf = coo_matrix((jac.ravel()[keep], (rr, cc)),
+                                            shape=(3 * ne, nv)).tocsr()
+                            hs = (jf.T @ (gw @ jf)).tocsc()
+                        self._hs = hs  # in the fill-reducing order
+                        self._lu = _SymmetricLU(hs, perm, permuted=True)
                     step = -self._lu.solve(grad)
                 self.iterations = it + 1
                 x[1:] = np.matmul(x[1:], _exp_batch(step.reshape(nc - 1, 3)))
@@ -783,6 +771,48 @@ class _FusedSolution:
         else:
             self.att = {f: x[cl_of[f]] @ off[f] for f in frames}
         self.dof = 3 * len(unc) - 3 * (nc - 1)
+
+    def _sparse_layout(self, graph, unc, cs, cd, idx6, flat, correlated: bool):
+        """Where the sparse normal equations go: ``(perm, keep, rows, cols)``. ``perm`` (new ->
+        old, the ``nv`` unknowns) puts the clusters but the anchor in the minimum-degree order
+        of the block pattern of ``H`` (:func:`_fill_order`), known from the structure alone:
+        clusters ``c1, c2`` are coupled when one group (or one edge outside any group) has
+        links ending at both. ``keep`` selects the entries that do not involve the anchor
+        from the raveled ``(ne, 6, 6)`` blocks of ``J^T W J`` (independent edges; ``rows,
+        cols``: their places in ``H[perm][:, perm]``) or from the raveled ``(ne, 3, 6)``
+        Jacobian (correlated; ``rows, cols``: in ``J[:, perm]``). Also sets ``_bpos`` (old
+        block index -> new) for the selected inversion."""
+        from scipy.sparse import coo_matrix
+
+        nc, ne = self.n_clusters, len(unc)
+        if correlated:
+            gid = graph._edge_group
+            at: dict[int, int] = {}
+            owner = np.array([at.setdefault(gid.get(e.id, -1 - k), len(at))
+                              for k, e in enumerate(unc)], dtype=np.intp)
+        else:
+            owner = np.arange(ne)
+        inc = coo_matrix((np.ones(2 * ne), (np.concatenate([owner, owner]),
+                                            np.concatenate([cs, cd]))),
+                         shape=(int(owner.max()) + 1, nc)).tocsr()
+        pat = (inc.T @ inc)[1:, 1:].tocoo()
+        off = pat.row != pat.col
+        bord = _fill_order(nc - 1, pat.row[off], pat.col[off])
+        bpos = np.empty(nc - 1, dtype=np.intp)
+        bpos[bord] = np.arange(nc - 1)
+        self._bpos = bpos
+        newpos = np.concatenate([[-1, -1, -1], (3 * bpos[:, None] + np.arange(3)).ravel()])
+        perm = (3 * bord[:, None] + np.arange(3)).ravel()
+        if correlated:
+            cols = newpos[np.broadcast_to(idx6[:, None, :], (ne, 3, 6))].ravel()
+            rows = np.broadcast_to(3 * np.arange(ne)[:, None, None]
+                                   + np.arange(3)[None, :, None], (ne, 3, 6)).ravel()
+            keep = cols >= 0
+            return perm, keep, rows[keep], cols[keep]
+        rr, cc = np.divmod(flat, 3 * nc)
+        rr, cc = newpos[rr], newpos[cc]
+        keep = (rr >= 0) & (cc >= 0)
+        return perm, keep, rr[keep], cc[keep]
 
     def _clusters(self, graph, frames, edges):
         cl_of: dict[str, int] = {}
@@ -970,12 +1000,15 @@ class _FusedSolution:
             ua = os_.transpose(0, 2, 1)
             ub = -np.matmul(pt, od.transpose(0, 2, 1))
         # Z of the clusters but the anchor (cluster 0, no unknowns: its blocks are zero)
+        # (H is in the fill-reducing order: block of cluster c at _bpos[c - 1])
         zaa, zbb, zab = (np.zeros((ne, 3, 3)) for _ in range(3))
         ia, ib = cs > 0, cd > 0
-        zaa[ia] = z.blocks(cs[ia] - 1, cs[ia] - 1)
-        zbb[ib] = z.blocks(cd[ib] - 1, cd[ib] - 1)
+        bs = self._bpos[np.maximum(cs, 1) - 1]
+        bd = self._bpos[np.maximum(cd, 1) - 1]
+        zaa[ia] = z.blocks(bs[ia], bs[ia])
+        zbb[ib] = z.blocks(bd[ib], bd[ib])
         both = ia & ib & (cs != cd)
-        zab[both] = z.blocks(cs[both] - 1, cd[both] - 1)
+        zab[both] = z.blocks(bs[both], bd[both])
         uat, ubt = ua.transpose(0, 2, 1), ub.transpose(0, 2, 1)
         x = ua @ zab @ ubt
         c = ua @ zaa @ uat + ub @ zbb @ ubt + x + x.transpose(0, 2, 1)
@@ -1385,6 +1418,7 @@ class FrameGraph:
         whole = [gid for gid, ks in seen.items()
                  if [unc[k].id for k in ks] == self._groups[gid]]
         self._group_weights(whole)
+        by_size: dict[int, tuple[list, list]] = {}  # the groups' blocks, by size at once
         for gid, ks in seen.items():
             wi = self._group_w.get(gid)
             if wi is None or len(ks) != len(self._groups[gid]):  # part of a group
@@ -1393,11 +1427,16 @@ class FrameGraph:
                       + np.arange(3)).ravel()
                 wi = np.linalg.inv(self._group_cov[gid][np.ix_(p3, p3)])
                 wi = 0.5 * (wi + wi.T)
-            idx = (3 * np.array(ks)[:, None] + np.arange(3)).ravel()
-            rows.append(np.repeat(idx, len(idx)))
-            cols.append(np.tile(idx, len(idx)))
-            vals.append(wi.ravel())
+            kl, wl = by_size.setdefault(len(ks), ([], []))
+            kl.append(ks)
+            wl.append(wi)
             grouped.update(ks)
+        for size, (kl, wl) in by_size.items():
+            idx = (3 * np.array(kl)[:, :, None] + np.arange(3)).reshape(len(kl), 3 * size)
+            shape = (len(kl), 3 * size, 3 * size)
+            rows.append(np.broadcast_to(idx[:, :, None], shape).ravel())
+            cols.append(np.broadcast_to(idx[:, None, :], shape).ravel())
+            vals.append(np.array(wl).ravel())
         alone = [k for k in range(len(unc)) if k not in grouped]
         if alone:
             wa = np.linalg.inv(np.array([unc[k].cov_src for k in alone]))

@@ -164,7 +164,13 @@ def test_symmetric_lu_solves_like_a_dense_solve():
     a = rng.normal(size=(3 * n, 3 * n)) * (rng.random((3 * n, 3 * n)) < 0.05)
     h = a @ a.T + np.eye(3 * n)
     hc = csc_matrix(h)
-    lu = F._SymmetricLU(hc, F._block_fill_perm(hc, n))
+    rows, cols, _ = selinv.block_pattern(hc, n)
+    order = F._fill_order(n, rows[rows != cols], cols[rows != cols])
+    perm = (3 * order[:, None] + np.arange(3)).ravel()
+    lu = F._SymmetricLU(hc, perm)
+    hp = csc_matrix(h[np.ix_(perm, perm)])  # given already permuted: the same solves
+    np.testing.assert_array_equal(F._SymmetricLU(hp, perm, permuted=True).solve(np.eye(3 * n)),
+                                  lu.solve(np.eye(3 * n)))
     b = rng.normal(size=(3 * n, 4))
     np.testing.assert_allclose(lu.solve(b), np.linalg.solve(h, b), rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(lu.solve(b[:, 0]), np.linalg.solve(h, b[:, 0]), rtol=1e-9,
