@@ -1,22 +1,23 @@
 """Bench: the Qt shell's start-up (issue 17 item 4): first paint, "Start scan" usable, and what
 the GUI thread imports after the first paint.
 
-    .venv/bin/python tests/bench/bench_gui_startup.py [--runs 4] [--compiled]
+    .venv/bin/python tests/bench/bench_gui_startup.py [--runs 3] [--modes source,compiled]
 
 Fresh processes of ``staralign gui --demo --startup-report`` (under ``xvfb-run`` when there is
 no DISPLAY) from two whole source trees, ``--now`` (HEAD) and ``--tree-anchor`` (the tree this
 round started from), extracted with ``git archive`` and run as ``python -S`` with the same
 site-packages, interleaved (the order alternating run by run); each prints when its window's
 first paint was handled and when the engine and the plugins were in place (Start scan
-enabled), in seconds after the process was created. The sources are compiled every run, as on
-CI (``PYTHONDONTWRITEBYTECODE=1``); ``--compiled`` byte-compiles both trees first (an
-installed copy). A wrapper installs an import hook first (``__import__`` and
+enabled), in seconds after the process was created. Two modes: ``source``, the sources
+compiled every run (``PYTHONDONTWRITEBYTECODE=1``, a checkout no one byte-compiled), and
+``compiled``, both trees byte-compiled first (``compileall``, as ``.ci/bootstrap`` and pip
+leave them). A wrapper installs an import hook first (``__import__`` and
 ``importlib.import_module``), so that every module first imported on the GUI thread after the
 first paint is listed with its import time, and notes the GUI thread's own CPU time
 (``time.thread_time``) at the first paint and at Start scan, which the machine's load
 disturbs far less than the wall times. Prints the median and range of each, one line per
 figure with its target, the load average before and after, and the thread settings.
-Default: 4 runs of each tree, about 30 s on a quiet machine.
+Default: 3 runs of each tree in each mode, about 35 s on a quiet machine.
 """
 from __future__ import annotations
 
@@ -156,15 +157,22 @@ def late_text(r: dict) -> str:
             + (", ".join(f"{n} {t:.3f}" for n, t in big[:6]) or "none"))
 
 
+MODES = {"source": "sources compiled every run (PYTHONDONTWRITEBYTECODE=1)",
+         "compiled": "byte-compiled first (compileall, as .ci/bootstrap and pip leave them)"}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=int, default=4)
+    ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--now", default="HEAD")
     ap.add_argument("--tree-anchor", default=TREE_ANCHOR)
-    ap.add_argument("--compiled", action="store_true",
-                    help="byte-compile both trees first (an installed copy), instead of "
-                         "compiling the sources every run as CI does")
+    ap.add_argument("--modes", default="source,compiled",
+                    help="comma-separated: source (compiled every run, as CI), compiled "
+                         "(byte-compiled first, an installed copy)")
     args = ap.parse_args(argv)
+    modes = [m for m in args.modes.split(",") if m]
+    if not modes or any(m not in MODES for m in modes):
+        ap.error(f"--modes: a comma-separated subset of {', '.join(MODES)}")
     if not os.environ.get("DISPLAY"):
         xr = shutil.which("xvfb-run")
         if not xr:
@@ -172,67 +180,75 @@ def main(argv=None) -> int:
             return 0
         return subprocess.call([xr, "-a", "-s", "-screen 0 1600x1000x24", sys.executable,
                                 os.path.abspath(__file__), *(argv or sys.argv[1:])])
+    os.environ["PYTHONDONTWRITEBYTECODE"] = "1"
     tmp = tempfile.mkdtemp(prefix="staralign-gui-startup-")
     try:
-        envs = {"now": source_tree(args.now, os.path.join(tmp, "now"), args.compiled),
-                "anchor": source_tree(args.tree_anchor, os.path.join(tmp, "anchor"),
-                                      args.compiled)}
+        envs = {(mode, label): source_tree(commit, os.path.join(tmp, mode, label),
+                                           mode == "compiled")
+                for mode in modes for label, commit in (("now", args.now),
+                                                        ("anchor", args.tree_anchor))}
         load0 = os.getloadavg()[0]
-        by_tree: dict[str, list] = {"now": [], "anchor": []}
+        runs: dict[tuple, list] = {k: [] for k in envs}
         for i in range(args.runs):  # interleaved, the order alternating
-            for label in (("now", "anchor") if i % 2 == 0 else ("anchor", "now")):
-                by_tree[label].append(one_run(envs[label]))
+            for mode in modes:
+                for label in (("now", "anchor") if i % 2 == 0 else ("anchor", "now")):
+                    runs[mode, label].append(one_run(envs[mode, label]))
         load1 = os.getloadavg()[0]
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     env = ", ".join(f"{v}={os.environ[v]}" for v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")
                     if v in os.environ) or "thread variables unset (the shell sets 1)"
-    byte = ("byte-compiled first (--compiled)" if args.compiled else
-            f"compiled every run (PYTHONDONTWRITEBYTECODE="
-            f"{os.environ.get('PYTHONDONTWRITEBYTECODE', '')!s})")
     print(f"{os.cpu_count()} cores; load average {load0:.2f} before, {load1:.2f} after; {env}; "
-          f"sources {byte}; {args.runs} fresh runs of each tree, interleaved; now = "
-          f"{args.now}, anchor = {args.tree_anchor} (whole source trees, python -S)")
+          f"{args.runs} fresh runs of each tree in each mode, interleaved; now = {args.now}, "
+          f"anchor = {args.tree_anchor} (whole source trees, python -S)")
+    verdicts = []
+    for mode in modes:
+        verdicts += report(mode, runs[mode, "now"], runs[mode, "anchor"])
+    print(f"\nfor the README (medians, load {load0:.1f} -> {load1:.1f}):")
+    for v in verdicts:
+        print("  " + v)
+    return 0
+
+
+def report(mode: str, now_runs: list, anchor_runs: list) -> list[str]:
+    """The table of one mode; returns its one-line verdicts."""
+    print(f"\n{mode}: {MODES[mode]}")
     print("\n| measurement | now: median (min - max) | anchor: median (min - max) | target |")
     print("|---|---|---|---|")
     verdicts = []
     for key, what, target in TARGETS:
-        now = [r[key] for r in by_tree["now"]]
-        anchor = [r[key] for r in by_tree["anchor"]]
+        now = [r[key] for r in now_runs]
+        anchor = [r[key] for r in anchor_runs]
         tgt = ""
         if target is not None:
             ok = statistics.median(now) < target
             tgt = f"< {target:g} s: {'met' if ok else 'NOT met'}"
-            verdicts.append(f"{what}: {statistics.median(now):.3f} s (anchor "
+            verdicts.append(f"[{mode}] {what}: {statistics.median(now):.3f} s (anchor "
                             f"{statistics.median(anchor):.3f} s), target < {target:g} s: "
                             f"{'met' if ok else 'NOT met'}")
         print(f"| {what} (wall) | {cell(now)} | {cell(anchor)} | {tgt} |")
     for key, what in (("paint_cpu", "GUI thread CPU to the first paint"),
                       ("scan_cpu", 'GUI thread CPU to "Start scan" usable'),
                       ("ready_cpu", "GUI thread CPU to everything loaded")):
-        print(f"| {what} | {cell([r[key] for r in by_tree['now'] if key in r])} | "
-              f"{cell([r[key] for r in by_tree['anchor'] if key in r])} | |")
-    worst = {label: max((t for r in rs for _, t in r["late"]), default=0.0)
-             for label, rs in by_tree.items()}
-    totals = {label: [sum(t for _, t in r["late"]) for r in rs] for label, rs in by_tree.items()}
-    ok = worst["now"] <= HEAVY_S
-    print(f"| imported on the GUI thread after the first paint, total | {cell(totals['now'])} | "
-          f"{cell(totals['anchor'])} | |")
+        print(f"| {what} | {cell([r[key] for r in now_runs if key in r])} | "
+              f"{cell([r[key] for r in anchor_runs if key in r])} | |")
+    worst = [max((t for r in rs for _, t in r["late"]), default=0.0)
+             for rs in (now_runs, anchor_runs)]
+    totals = [[sum(t for _, t in r["late"]) for r in rs] for rs in (now_runs, anchor_runs)]
+    ok = worst[0] <= HEAVY_S
+    print(f"| imported on the GUI thread after the first paint, total | {cell(totals[0])} | "
+          f"{cell(totals[1])} | |")
     print(f"| longest single import on the GUI thread after the first paint | "
-          f"{worst['now']:.3f} s | {worst['anchor']:.3f} s | <= {HEAVY_S:g} s (nothing heavy): "
+          f"{worst[0]:.3f} s | {worst[1]:.3f} s | <= {HEAVY_S:g} s (nothing heavy): "
           f"{'met' if ok else 'NOT met'} |")
-    verdicts.append(f"GUI-thread imports after the first paint: longest {worst['now']:.3f} s "
-                    f"(anchor {worst['anchor']:.3f} s), target nothing heavy (<= {HEAVY_S:g} "
-                    f"s): {'met' if ok else 'NOT met'}")
-    for label in ("now", "anchor"):
+    verdicts.append(f"[{mode}] GUI-thread imports after the first paint: longest "
+                    f"{worst[0]:.3f} s (anchor {worst[1]:.3f} s), target nothing heavy "
+                    f"(<= {HEAVY_S:g} s): {'met' if ok else 'NOT met'}")
+    for label, rs in (("now", now_runs), ("anchor", anchor_runs)):
         print(f"\n{label}: imported on the GUI thread after the first paint (slowest first):")
-        for r in by_tree[label]:
+        for r in rs:
             print("  " + late_text(r))
-    print("\nfor the README (medians, load "
-          f"{load0:.1f} -> {load1:.1f}):")
-    for v in verdicts:
-        print("  " + v)
-    return 0
+    return verdicts
 
 
 if __name__ == "__main__":
