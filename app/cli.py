@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import functools
 import importlib
+import os
 import sys
 
 from staralign.core.blas import limit_threads
@@ -119,8 +120,40 @@ def _fast_gettext() -> None:
         argparse._ = functools.lru_cache(maxsize=None)(argparse._)
 
 
+def _columns() -> int:
+    """The terminal's width as ``shutil.get_terminal_size`` gives it (``COLUMNS``, else the
+    terminal of stdout, else 80)."""
+    try:
+        columns = int(os.environ["COLUMNS"])
+    except (KeyError, ValueError):
+        columns = 0
+    if columns <= 0:
+        try:
+            columns = os.get_terminal_size(sys.__stdout__.fileno()).columns
+        except (AttributeError, ValueError, OSError):
+            columns = 0
+    return columns or 80
+
+
+class _HelpFormatter(argparse.HelpFormatter):
+    """argparse's formatter, given the width: argparse builds one for every argument added and
+    imports ``shutil`` (with ``bz2``, ``lzma``, ``fnmatch``) in each to ask the width."""
+
+    def __init__(self, prog, indent_increment=2, max_help_position=24, width=None):
+        super().__init__(prog, indent_increment, max_help_position,
+                         _columns() - 2 if width is None else width)
+
+
+class _Parser(argparse.ArgumentParser):
+    """A parser whose default formatter is :class:`_HelpFormatter` (sub-commands' parsers too:
+    :meth:`add_subparsers` makes them of the parser's own class)."""
+
+    def __init__(self, *args, formatter_class=_HelpFormatter, **kwargs):
+        super().__init__(*args, formatter_class=formatter_class, **kwargs)
+
+
 def _top_parser() -> tuple[argparse.ArgumentParser, argparse._SubParsersAction]:
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="staralign",
         description="StarAlign: intercalibration of spacecraft attitude-instrument frames.",
     )
@@ -194,8 +227,6 @@ def _reported_errors() -> tuple[type, ...]:
 
 def _reader_gone() -> int:
     """e.g. ``staralign solve --json f | head``: the reader went away."""
-    import os
-
     devnull = os.open(os.devnull, os.O_WRONLY)
     os.dup2(devnull, sys.stdout.fileno())
     return 0

@@ -1,5 +1,6 @@
 """Start-up (issue 17 item 4): each command imports only its own module; the lazily built
 parsers are the same as the whole parser's."""
+import argparse
 import ast
 import importlib.util
 import json
@@ -92,7 +93,7 @@ SOLVE_MODULES = sorted(
                                       ".readings", ".reliability", ".rotations", ".solver",
                                       ".stats", ".text", ".transition")])
 #: imported by the command for nothing it does (each costs the start-up; README "Start-up")
-NOT_ON_THE_SOLVE_PATH = ("pathlib", "tempfile", "importlib.metadata", "importlib.util",
+NOT_ON_THE_SOLVE_PATH = ("pathlib", "tempfile", "shutil", "importlib.metadata", "importlib.util",
                          "threadpoolctl", "scipy", "staralign.core.store", "staralign.plugins",
                          "staralign.sim", "staralign.core.procedures", "staralign.core.frames")
 
@@ -197,3 +198,21 @@ def test_this_environment_starts_with_the_light_finder():
     started = ast.literal_eval(out)
     assert "__editable___staralign_0_1_0_finder" in started
     assert _under(started, ("pathlib", "importlib.util", "contextlib")) == []
+
+
+def test_the_help_formatter_writes_what_argparse_own_writes(monkeypatch):
+    # cli._HelpFormatter only tells argparse the terminal width (argparse would import shutil
+    # to ask it): every parser's help is the same as with argparse's HelpFormatter
+    for columns in ("40", "100", None):
+        if columns is None:
+            monkeypatch.delenv("COLUMNS", raising=False)
+        else:
+            monkeypatch.setenv("COLUMNS", columns)
+        full = cli.build_parser()
+        parsers = [full, *next(a for a in full._actions if a.dest == "command").choices.values()]
+        ours = [p.format_help() for p in parsers]
+        assert all(p.formatter_class is cli._HelpFormatter for p in parsers[:3])
+        for p in parsers:
+            if p.formatter_class is cli._HelpFormatter:
+                p.formatter_class = argparse.HelpFormatter
+        assert [p.format_help() for p in parsers] == ours, columns
