@@ -85,6 +85,9 @@ GN_MAX_ITER = 50
 CHORD_TOL = 1e-9
 #: components with at most this many clusters use dense normal equations, larger ones sparse
 DENSE_MAX_CLUSTERS = 200
+#: a sparse look-up's covariance by forward substitution over at most this many rows (the
+#: elimination-tree ancestors of its two frames), a full solve beyond
+REACH_MAX = 1500
 #: dense normal equations of at most this many unknowns are inverted at the first look-up
 #: (cheaper than one solve per look-up at these sizes)
 SMALL_INVERSE = 30
@@ -376,11 +379,76 @@ class _SymmetricLU:
         self.perm = perm
         self.iperm = np.argsort(perm)
         hp = h_csc if permuted else h_csc[perm][:, perm].tocsc()
+        self._tree = None
         self.lu = splu(hp, permc_spec="NATURAL", diag_pivot_thresh=0.0,
                        options={"SymmetricMode": True})
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         return self.lu.solve(np.ascontiguousarray(b[self.perm]))[self.iperm]
+
+    def quad(self, u: np.ndarray) -> np.ndarray:
+        """``u^T H^-1 u`` for ``u`` (n, k) with few non-zero rows (a look-up's covariance).
+        ``H = L D L^T`` (``U = D L^T``: symmetric, no pivoting), so it is ``y^T D^-1 y`` with
+        ``y = L^-1 u``: a forward substitution only, and only over the rows ``y`` can reach,
+        the elimination-tree ancestors of ``u``'s rows (a dense unit-triangular solve on
+        them). A full solve when those are more than :data:`REACH_MAX` (a deep tree)."""
+        from scipy.linalg import solve_triangular
+
+        et = self._etree()
+        rows = np.flatnonzero(np.any(u != 0.0, axis=1))
+        if et is None or not len(rows):
+            return u.T @ self.solve(u)
+        parent, depth, lfac, dg = et
+        start = self.iperm[rows]  # their places in the permuted system
+        if int(depth[start].min()) > REACH_MAX:
+            return u.T @ self.solve(u)
+        mark = bytearray(len(parent))
+        left = REACH_MAX
+        for i in start.tolist():
+            while i >= 0 and not mark[i]:
+                mark[i] = 1
+                i = parent[i]
+                left -= 1
+            if left < 0:
+                return u.T @ self.solve(u)
+        reach = np.flatnonzero(np.frombuffer(mark, dtype=np.uint8))
+        ptr = lfac.indptr
+        cnt = ptr[reach + 1] - ptr[reach]  # the columns of L in the reach: rows in it too
+        owner = np.repeat(np.arange(len(reach)), cnt)
+        ent = ptr[reach][owner] + np.arange(len(owner)) - (np.cumsum(cnt) - cnt)[owner]
+        m = len(reach)
+        ld = np.zeros((m, m))
+        ld[np.searchsorted(reach, lfac.indices[ent]), owner] = lfac.data[ent]
+        y = solve_triangular(ld, u[self.perm[reach]], lower=True, unit_diagonal=True,
+                             check_finite=False)
+        return y.T @ (y / dg[reach, None])
+
+    def _etree(self):
+        """``(parent (list), depth, L, diag(U))`` of the factor, computed once; ``None`` if
+        SuperLU permuted rows or columns after all (then ``U`` is no ``D L^T``)."""
+        if self._tree is None:
+            lu = self.lu
+            n = lu.shape[0]
+            if np.any(lu.perm_r != np.arange(n)) or np.any(lu.perm_c != np.arange(n)):
+                self._tree = False
+                return None
+            lfac = lu.L
+            cnt = np.diff(lfac.indptr)
+            col = np.repeat(np.arange(n), cnt)
+            below = np.where(lfac.indices > col, lfac.indices, n)
+            parent = np.minimum.reduceat(below, lfac.indptr[:-1]) if n else below
+            parent = np.where(parent == n, -1, parent)
+            # depth by pointer jumping: log2(height) passes
+            depth = (parent >= 0).astype(np.intp)
+            anc = parent.copy()
+            up = np.flatnonzero(anc >= 0)
+            while len(up):
+                nxt = anc[up]
+                depth[up] += depth[nxt]
+                anc[up] = anc[nxt]
+                up = up[anc[up] >= 0]
+            self._tree = (parent.tolist(), depth, lfac, lu.U.diagonal())
+        return self._tree or None
 
 
 def _block_selected_inverse(h_csc, n: int):
@@ -944,7 +1012,7 @@ class _FusedSolution:
                 c += x + x.T
         else:
             u = self._block_u([(a, _I3), (b, -p.T)])
-            c = u.T @ self._sigma_times(u)
+            c = self._lu.quad(u) if self._h is None else u.T @ self._sigma_times(u)
         return 0.5 * (c + c.T)
 
     def transition(self, a: str, b: str) -> Transition:

@@ -177,6 +177,48 @@ def test_symmetric_lu_solves_like_a_dense_solve():
                                atol=1e-12)
 
 
+def chain_lu(n, rng):
+    """``(H, _SymmetricLU)`` of a chain of ``n`` 3x3 blocks with random SPD couplings."""
+    from scipy.sparse import csc_matrix
+    h = np.zeros((3 * n, 3 * n))
+    for i in range(n - 1):
+        a = rng.normal(size=(3, 6))
+        w = a.T @ a + 0.1 * np.eye(6)
+        idx = np.r_[3 * i:3 * i + 6]
+        h[np.ix_(idx, idx)] += w
+    h += np.eye(3 * n)
+    perm = (3 * F._fill_order(n, np.arange(n - 1), np.arange(1, n))[:, None]
+            + np.arange(3)).ravel()
+    return h, F._SymmetricLU(csc_matrix(h), perm)
+
+
+def test_symmetric_lu_quad_form_over_the_reach_is_the_dense_one(monkeypatch):
+    """``u^T H^-1 u`` of a look-up (two blocks of u non-zero) by forward substitution over the
+    elimination-tree ancestors only equals the dense inverse's; a reach above REACH_MAX (and
+    the deep tree of a long chain) solves in full, with the same result."""
+    rng = np.random.default_rng(13)
+    n = 400
+    h, lu = chain_lu(n, rng)
+    inv = np.linalg.inv(h)
+    solves = []
+    real = lu.solve
+    monkeypatch.setattr(lu, "solve", lambda b: solves.append(1) or real(b))
+    for i, j in ((0, 399), (17, 18), (200, 3), (5, 5)):
+        u = np.zeros((3 * n, 3))
+        u[3 * i:3 * i + 3] += np.eye(3)
+        u[3 * j:3 * j + 3] -= Rotation.random(random_state=i).as_matrix()
+        ref = u.T @ inv @ u
+        np.testing.assert_allclose(lu.quad(u), ref, rtol=1e-10, atol=1e-14 * np.abs(ref).max())
+    assert not solves  # the tree of a 400-block chain (~600 rows deep): within REACH_MAX
+    assert 0 < max(lu._etree()[1]) <= F.REACH_MAX
+    monkeypatch.setattr(F, "REACH_MAX", 6)
+    u = np.zeros((3 * n, 3))
+    u[0:3] = np.eye(3)  # an end of the chain: eliminated first, the deepest
+    np.testing.assert_allclose(lu.quad(u), u.T @ inv @ u, rtol=1e-10)
+    assert solves
+    assert np.all(lu.quad(np.zeros((3 * n, 2))) == 0.0)
+
+
 def test_exp_batch_is_scipys_rotation_from_rotvec():
     rng = np.random.default_rng(10)
     for scale in (0.0, 1e-9, 1e-5, 3e-3, 0.2, 2.0, 3.1):
