@@ -45,7 +45,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import obsfile
-from .camera import from_dict as camera_from_dict
 from .readings import line_of_sight, pointing_key, to_face_one
 from .rotations import ARCSEC, align_vectors, rotvec_to_matrix
 from .transition import Transition
@@ -462,6 +461,8 @@ class _Problem:
                 ins = instr[o.instrument]
                 try:
                     if ins.id not in cams:
+                        from .camera import from_dict as camera_from_dict  # pixels only
+
                         cams[ins.id] = camera_from_dict(ins.camera or {},
                                                         where=f"instrument {ins.id!r} camera")
                     self.vectors[k] = cams[ins.id].pixel_to_vector(np.array(o.pixel, float))
@@ -1060,6 +1061,8 @@ class IncrementalSolver:
             u = np.array(o.vector, float)
         else:
             if ins.id not in self._cams:
+                from .camera import from_dict as camera_from_dict  # pixels only
+
                 try:
                     self._cams[ins.id] = camera_from_dict(ins.camera or {},
                                                           where=f"instrument {ins.id!r} camera")

@@ -89,13 +89,14 @@ def test_solve_imports_no_scipy(tmp_path):
 SOLVE_MODULES = sorted(
     ["staralign", "staralign.app", "staralign.app.cli", "staralign.app.commands",
      "staralign.app.commands.solve"]
-    + [f"staralign.core{m}" for m in ("", ".blas", ".camera", ".cubes", ".files", ".obsfile",
+    + [f"staralign.core{m}" for m in ("", ".blas", ".cubes", ".files", ".obsfile",
                                       ".readings", ".reliability", ".rotations", ".solver",
                                       ".stats", ".text", ".transition")])
 #: imported by the command for nothing it does (each costs the start-up; README "Start-up")
-NOT_ON_THE_SOLVE_PATH = ("pathlib", "tempfile", "shutil", "importlib.metadata", "importlib.util",
-                         "threadpoolctl", "scipy", "staralign.core.store", "staralign.plugins",
-                         "staralign.sim", "staralign.core.procedures", "staralign.core.frames")
+NOT_ON_THE_SOLVE_PATH = ("pathlib", "tempfile", "shutil", "importlib.metadata",
+                         "importlib.util", "threadpoolctl", "scipy", "staralign.core.store",
+                         "staralign.plugins", "staralign.sim", "staralign.core.procedures",
+                         "staralign.core.frames", "staralign.core.camera")
 
 
 def _new_modules(argv, *files):
