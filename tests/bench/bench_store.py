@@ -17,7 +17,9 @@
    ``add_observation`` (each its own durable transaction: what a scan does). Reported:
    observations per second over all writers (committed observations / wall time from the
    release to the last commit) and the p50 / p99 latency of one ``add_observation`` call (the
-   operator's acknowledgement waits for it).
+   operator's acknowledgement waits for it). 200 / 50 / 25 observations per writer for 1 / 8 /
+   32 writers by default (1,400 per backend; the commits' flushes make this part as slow as
+   the shared disk: 7.6-40 s at load ~3.5 with twice as many), ``--full`` twice as many.
 2. **Campaign read**: a store holding 300 complete sessions (1,000 with ``--full``: making,
    copying to PostgreSQL and reading them took 40 s of a 55 s run at load ~3.5; the read time
    grows linearly with the sessions), each a real simulated op 2a session cloned through the
@@ -194,11 +196,13 @@ def read_campaign(target: str, sessions: int) -> dict:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--writers", default="1,8,32")
-    ap.add_argument("--per-writer", default="1:400,8:100,32:50",
-                    help="observations per writer for each writer count")
+    ap.add_argument("--per-writer", default=None,
+                    help="observations per writer for each writer count (default "
+                    "1:200,8:50,32:25; --full 1:400,8:100,32:50)")
     ap.add_argument("--sessions", type=int, default=None,
                     help="sessions of the campaign store (default 300, --full 1000)")
-    ap.add_argument("--full", action="store_true", help="a campaign of 1000 sessions")
+    ap.add_argument("--full", action="store_true",
+                    help="twice the observations per writer, a campaign of 1000 sessions")
     ap.add_argument("--pg", default=None, help="an empty PostgreSQL database (default: a "
                     "throwaway cluster)")
     ap.add_argument("--json", action="store_true")
@@ -209,6 +213,8 @@ def main() -> int:
         return main_round_trips(a)
     if a.sessions is None:
         a.sessions = 1000 if a.full else 300
+    if a.per_writer is None:
+        a.per_writer = "1:400,8:100,32:50" if a.full else "1:200,8:50,32:25"
     per = dict(tuple(int(x) for x in kv.split(":")) for kv in a.per_writer.split(","))
     counts = [int(x) for x in a.writers.split(",")]
     from staralign.core import store as st  # imported before the writers are forked
