@@ -1263,6 +1263,9 @@ class MainWindow(QMainWindow):
     def _on_finished(self, status: str, msg: str) -> None:
         if self.session is not None and self.session.last is not None:
             self.last = self.session.last     # after completion: solve() of the stored session
+            self.view3d.set_state(self.last.attitudes, self.last.stars)    # drawn by it too
+        if self.last is not None:
+            self.view3d.set_step(self.last.step)     # framed: the last reading taken
         self.wizard.message.setStyleSheet("")
         self.status_label.setText("")
         verdict = getattr(self.session, "verdict", None) if status == "complete" else None

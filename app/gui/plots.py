@@ -153,6 +153,7 @@ class ScanPlots(QWidget):
         self._n_taken = 0
         self._hist_drawn = None
         self.arrows.setData([], [])
+        self._arrows_drawn = np.zeros((0, 2))
         self.hist: list[tuple[int, float, float, float, int]] = []
         self.prediction = None
         for c in (self.c_dir, self.c_roll, self.c_chi, self.c_dof, self.p_dir, self.p_roll,
@@ -233,8 +234,8 @@ class ScanPlots(QWidget):
 
     def refresh(self, stars) -> None:
         """Only the items whose data changed get ``setData``: the taken points when a point
-        was added, the residual arrows (they move with the estimate), the curves when the
-        history grew."""
+        was added, the residual arrows when they moved (with the estimate), the curves when
+        the history grew; nothing new, no ``setData`` (no repaint)."""
         pts = [fov_coords(s.measured) for s in stars]
         if pts:
             a = np.asarray(pts)
@@ -249,8 +250,10 @@ class ScanPlots(QWidget):
                 dx = (x - px) * 3600.0 * ARROW_DEG_PER_ARCSEC
                 dy = (y - py) * 3600.0 * ARROW_DEG_PER_ARCSEC
                 seg += [(px, py), (px + dx, py + dy)]
-            if seg:
-                b = np.asarray(seg)
+            b = np.asarray(seg, float).reshape(-1, 2)
+            if len(b) and not (b.shape == self._arrows_drawn.shape
+                               and np.array_equal(b, self._arrows_drawn)):
+                self._arrows_drawn = b
                 self.arrows.setData(b[:, 0], b[:, 1])
         if self.hist and self.hist[-1] != self._hist_drawn:
             self._hist_drawn = self.hist[-1]

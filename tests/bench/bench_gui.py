@@ -18,9 +18,16 @@ re-runs itself under ``xvfb-run`` when that is installed). About 30 s on a quiet
 2. Start-up (``--startup N`` fresh ``staralign gui --demo --startup-report`` processes,
    default 0; ``bench_gui_startup.py`` is the start-up bench).
 
+For the latest probes the gap is split into the GUI thread's time on a CPU, waiting for one
+(its run queue, ``/proc/thread-self/schedstat``: the machine's load) and blocked (the GIL held
+elsewhere, or idle), with the handlers that ran in it.
+
 ``--baseline REV`` interleaves each scan with one using the 3D view of git revision REV (A/B
 under the same load); ``--without-3d`` adds a scan with no 3D view at all (what the rest of the
-GUI costs). The machine's load average and the thread settings are printed with the figures.
+GUI costs); ``--plain`` a scan with the probe only (the instrument's own cost: its ``notify``
+is Python and needs the GIL for every event); ``--screenshots PREFIX`` grabs the first scan's
+window at a third, two thirds and the end. The machine's load average and the thread
+settings are printed with the figures.
 """
 from __future__ import annotations
 
@@ -123,8 +130,11 @@ def _handler_name(event_name: str, stacks: list) -> str:
         if own:
             outer[own[-1]] += 1
             inner[own[0]] += 1
-    if not outer:
-        lib = collections.Counter(q for st in stacks for _, q in st[:1])
+    if not outer:         # library code only: its innermost function (not this bench's)
+        here = os.path.abspath(__file__)
+        lib = collections.Counter(next((q for fn, q in st if os.path.abspath(fn) != here),
+                                       None) for st in stacks)
+        lib.pop(None, None)
         return f"{event_name} ({lib.most_common(1)[0][0]})" if lib else event_name
     o, i = outer.most_common(1)[0][0], inner.most_common(1)[0][0]
     return f"{event_name} {o}" + (f" > {i}" if i != o else "")
@@ -233,14 +243,33 @@ def _no_view():
     return NoView
 
 
+def _stamp_results() -> None:
+    """Stamp each StepResult with the time its observation was stored (worker thread)."""
+    from staralign.app.gui import backend as be
+    orig_accept = be.ScanSession.accept
+    if getattr(orig_accept, "stamps", False):
+        return
+
+    def accept(self, i, obs):
+        t = time.perf_counter()
+        r = orig_accept(self, i, obs)
+        r.t_stored = t
+        return r
+    accept.stamps = True
+    be.ScanSession.accept = accept
+
+
 def bench_scan(points: int = 26, delay: float = 0.1, view_cls=None,
-               screenshots: str | None = None) -> dict:
+               screenshots: str | None = None, monitor: bool = True) -> dict:
     """One scan in a fresh window; the figures of the module's docstring. ``screenshots``:
-    a path prefix: the window is grabbed at a third, two thirds and the end of the scan."""
+    a path prefix: the window is grabbed at a third, two thirds and the end of the scan.
+    ``monitor=False``: the probe only (the handlers not timed: every event dispatch then
+    runs without the Python ``notify``, which needs the GIL)."""
     from PySide6.QtCore import QElapsedTimer, QTimer
 
     app = _app()
-    mon: LoopMonitor | None = _MONITOR[0]
+    _stamp_results()
+    mon: LoopMonitor | None = _MONITOR[0] if monitor else None
     from staralign.app.gui import main_window
     from staralign.app.gui.app import build_window
     from staralign.app.gui.view3d import StandView
@@ -375,17 +404,6 @@ def _load() -> str:
 def main() -> int:
     if not os.environ.get("DISPLAY"):
         return _reexec_under_xvfb()
-    # time the observation was stored: stamp StepResults as the worker creates them
-    from staralign.app.gui import backend as be
-    orig_accept = be.ScanSession.accept
-
-    def accept(self, i, obs):
-        t = time.perf_counter()
-        r = orig_accept(self, i, obs)
-        r.t_stored = t
-        return r
-    be.ScanSession.accept = accept
-
     ap = argparse.ArgumentParser()
     ap.add_argument("--startup", type=int, default=0, metavar="N",
                     help="also time N fresh start-ups (bench_gui_startup.py is the start-up "
@@ -397,6 +415,9 @@ def main() -> int:
                     help="grab the window during the first scan (PREFIX-stepNN.png, "
                          "PREFIX-end.png)")
     ap.add_argument("--top", type=int, default=8, help="longest handlers listed per scan")
+    ap.add_argument("--plain", action="store_true",
+                    help="also a scan per repeat with the probe only (no handler timing: "
+                         "what the instrument itself costs)")
     opts = ap.parse_args()
     base = _baseline_view(opts.baseline) if opts.baseline else None
     print(f"load average before: {_load()}")
@@ -411,11 +432,14 @@ def main() -> int:
         if base is not None:
             cases.append((f"3D view of {opts.baseline}", base))
         cases.append(("working tree", None))
+        if opts.plain:
+            cases.append(("working tree, probe only", "plain"))
         if opts.without_3d:
             cases.append(("no 3D view", _no_view()))
         for label, cls in cases:
             print(f"-- scan {i + 1}/{opts.repeats}: {label} (load {_load()})")
-            r = bench_scan(view_cls=cls,
+            plain = isinstance(cls, str)
+            r = bench_scan(view_cls=None if plain else cls, monitor=not plain,
                            screenshots=opts.screenshots if i == 0 and cls is None else None)
             _report_scan(r, opts.top)
             runs[label].append(r)
