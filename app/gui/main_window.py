@@ -149,9 +149,10 @@ class _Prefetch(threading.Thread):
               ("explorer", ("staralign.core.budget", "staralign.core.frames",
                             "staralign.core.solver")))
 
-    def __init__(self, backend: Backend):
+    def __init__(self, backend: Backend, notify=None):
         super().__init__(name="staralign-prefetch", daemon=True)
         self.backend = backend
+        self.notify = notify                # called (on this thread) after each group
         self.done = {g: threading.Event() for g, _ in self.GROUPS}
         self.errors: dict[str, BaseException] = {}
         self.qt_ready = threading.Event()   # the GUI thread created pyqtgraph's Qt types
@@ -177,6 +178,11 @@ class _Prefetch(threading.Thread):
             except BaseException as exc:  # reported by the stage that needs it
                 self.errors[group] = exc
             self.done[group].set()
+            if self.notify is not None and not self.cancelled:
+                try:
+                    self.notify()
+                except RuntimeError:       # the window was deleted meanwhile
+                    return
 
 
 #: initial widths of the operator tab: wizard, 3D view, plots
@@ -188,6 +194,7 @@ class MainWindow(QMainWindow):
     devices_changed = Signal()
     loaded = Signal(float)                 # everything in place (seconds after construction)
     scan_usable = Signal(float)            # engine + plugins in place: the scan can start
+    _group_done = Signal()                 # from the prefetch thread: a stage may be ready
     combined = Signal(object)              # a combination: CombineResult, or CombineError
     stored_refreshed = Signal()            # the stand's stored sessions read again
 
@@ -338,7 +345,10 @@ class MainWindow(QMainWindow):
         """Start the background imports and the staged construction (called on first show;
         safe to call again)."""
         if self._prefetch is None:
-            self._prefetch = _Prefetch(self.backend)
+            # a finished group wakes the loader at once (queued to this thread) instead of
+            # at its next tick
+            self._group_done.connect(self._load_step, Qt.ConnectionType.QueuedConnection)
+            self._prefetch = _Prefetch(self.backend, self._group_done.emit)
             self._prefetch.start()
             self._loader.start()
 
