@@ -12,7 +12,8 @@ Run time (issue 17: 576 s): nearly all of it was part 2's 100 simulated flights 
 durations). 20 seeds by default (the mean NEES of an honest covariance then lies within
 2.0..4.2, printed with the table) and durations up to 3600 s (120 correlation times; the
 7200 s flights were half of the remaining time: 155-220 s per run), ``--full`` for the old 100
-seeds and the 7200 s duration; part 1 (vectorised already) keeps its 3000 runs (~6-9 s).
+seeds and the 7200 s duration; part 1 (vectorised already) keeps its 3000 runs (~3-9 s).
+The default run: 24.9 s (22.1 s of CPU) at load ~1, 62.9 s (31.4 s) at load ~6 (2 cores).
 """
 import argparse
 import math
