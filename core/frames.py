@@ -920,33 +920,45 @@ class _FusedSolution:
 
     @staticmethod
     def _initial(nc, cs_l, cd_l, off, unc) -> np.ndarray:
-        """Spanning-tree composition: ``X_c`` for every cluster (cluster 0 = identity)."""
-        x_att: list[np.ndarray | None] = [None] * nc
-        x_att[0] = _I3
-        cadj: list[list[int]] = [[] for _ in range(nc)]
-        for k in range(len(unc)):
-            cadj[cs_l[k]].append(k)
-            cadj[cd_l[k]].append(k)
-        queue = [0]
-        for c in queue:  # the list grows while iterating: a BFS
-            for k in cadj[c]:
-                cs, cd = cs_l[k], cd_l[k]
-                if x_att[cd] is None:
-                    # A_d = A_s M^T; X_c = A_f O_f^T
-                    e = unc[k]
-                    if off is None:
-                        x_att[cd] = x_att[cs] @ e.matrix.T
-                    else:
-                        x_att[cd] = x_att[cs] @ off[e.src] @ e.matrix.T @ off[e.dst].T
-                    queue.append(cd)
-                elif x_att[cs] is None:
-                    e = unc[k]
-                    if off is None:
-                        x_att[cs] = x_att[cd] @ e.matrix
-                    else:
-                        x_att[cs] = x_att[cd] @ off[e.dst] @ e.matrix @ off[e.src].T
-                    queue.append(cs)
-        return np.array(x_att, dtype=float).reshape(nc, 3, 3)
+        """Spanning-tree composition: ``X_c`` for every cluster (cluster 0 = identity). The
+        tree is a breadth-first one from cluster 0 (``scipy.sparse.csgraph``, the first of
+        parallel edges); the attitudes are composed down it by pointer jumping (each pass
+        doubles the depth composed: log2(depth) batched products, not one per cluster)."""
+        if nc == 1:
+            return _I3[None].copy()
+        from scipy.sparse import csr_matrix
+        from scipy.sparse.csgraph import breadth_first_order
+
+        cs = np.asarray(cs_l, dtype=np.intp)
+        cd = np.asarray(cd_l, dtype=np.intp)
+        key = np.minimum(cs, cd) * nc + np.maximum(cs, cd)
+        key, first = np.unique(key, return_index=True)  # one edge per linked pair
+        lo, hi = np.divmod(key, nc)
+        g = csr_matrix((np.ones(len(key)), (lo, hi)), shape=(nc, nc))
+        _, pred = breadth_first_order(g, 0, directed=False, return_predecessors=True)
+        v = np.flatnonzero(pred >= 0)
+        p = pred[v]
+        k = first[np.searchsorted(key, np.minimum(p, v) * nc + np.maximum(p, v))]
+        m = np.array([unc[i].matrix for i in k.tolist()]).reshape(-1, 3, 3)
+        fwd = cs[k] == p  # walked from its src: X_v = X_p M^T (with the offsets around)
+        rel = np.where(fwd[:, None, None], m.transpose(0, 2, 1), m)
+        if off is not None:
+            o_s = np.array([off[unc[i].src] for i in k.tolist()]).reshape(-1, 3, 3)
+            o_d = np.array([off[unc[i].dst] for i in k.tolist()]).reshape(-1, 3, 3)
+            o_p = np.where(fwd[:, None, None], o_s, o_d)
+            o_v = np.where(fwd[:, None, None], o_d, o_s)
+            rel = o_p @ rel @ o_v.transpose(0, 2, 1)
+        x = np.broadcast_to(_I3, (nc, 3, 3)).copy()
+        x[v] = rel  # X_v = X_anc[v] @ x[v], anc = pred at first
+        anc = np.full(nc, -1)
+        anc[v] = p
+        todo = v[p != 0]
+        while len(todo):
+            a = anc[todo]
+            x[todo] = np.matmul(x[a], x[todo])
+            anc[todo] = anc[a]
+            todo = todo[anc[todo] > 0]
+        return x
 
     # -- covariance access --------------------------------------------------------------
     def _sigma_times(self, u: np.ndarray) -> np.ndarray:
