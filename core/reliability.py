@@ -34,17 +34,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from statistics import NormalDist
 
 import numpy as np
 
 from .rotations import ARCSEC, align_vectors
 from .solver import OUTLIER_W, Solution
+from .stats import normal_cdf, normal_quantile
 
 #: power of the w-test the minimal detectable biases are computed for
 POWER = 0.80
 #: two-sided size of the solver's w-test (|w| > OUTLIER_W = 3.5): 4.65e-4
-ALPHA = 2.0 * NormalDist().cdf(-OUTLIER_W)
+ALPHA = 2.0 * normal_cdf(-OUTLIER_W)
 #: a reading component with a redundancy number below this is uncontrolled
 UNCONTROLLED_R = 0.1
 #: a transition rests on a reading whose influence on it is at least this
@@ -60,7 +60,7 @@ def delta0(alpha: float = ALPHA, power: float = POWER) -> float:
     """Non-centrality of the w-test: ``z(1 - alpha/2) + z(power)``."""
     if not (0.0 < alpha < 1.0 and 0.0 < power < 1.0):
         raise ValueError(f"alpha and power must be in (0, 1), got {alpha!r}, {power!r}")
-    return NormalDist().inv_cdf(1.0 - alpha / 2.0) + NormalDist().inv_cdf(power)
+    return normal_quantile(1.0 - alpha / 2.0) + normal_quantile(power)
 
 
 def transition_name(src: str, dst: str) -> str:

@@ -93,7 +93,8 @@ SOLVE_MODULES = sorted(
                                       ".readings", ".reliability", ".rotations", ".solver",
                                       ".stats", ".text", ".transition")])
 #: imported by the command for nothing it does (each costs the start-up; README "Start-up")
-NOT_ON_THE_SOLVE_PATH = ("pathlib", "tempfile", "shutil", "importlib.metadata",
+NOT_ON_THE_SOLVE_PATH = ("pathlib", "tempfile", "shutil", "statistics", "decimal",
+                         "importlib.metadata",
                          "importlib.util", "threadpoolctl", "scipy", "staralign.core.store",
                          "staralign.plugins", "staralign.sim", "staralign.core.procedures",
                          "staralign.core.frames", "staralign.core.camera")
