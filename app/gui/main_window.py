@@ -336,6 +336,7 @@ class MainWindow(QMainWindow):
         self._prefetch: _Prefetch | None = None
         self._stages = ["engine", "qt", "plots", "view3d", "explorer"]
         self._qt_todo = None                # _load_qt: the Qt types still to create
+        self._plots_building = None         # _load_plots: the plots built part by part
         self._loader = QTimer(self)
         self._loader.setInterval(20)
         self._loader.timeout.connect(self._load_step)
@@ -385,26 +386,26 @@ class MainWindow(QMainWindow):
             fn()
 
     def _load_step(self) -> None:
-        """Put in place the next stage whose imports are done (one stage per timer tick, so
-        the window repaints and answers input between stages)."""
+        """Put in place the next stage whose imports are done, one stage (or one part of a
+        stage whose ``_load_*`` returns False until done) per timer tick, so that the window
+        repaints and answers input in between."""
         pf = self._prefetch
         if not self._stages:
             return
         stage = self._stages[0]
-        if stage == "qt":
-            if self._load_qt():
-                self._stages.pop(0)
+        if stage != "qt" and not pf.done[stage].is_set():
             return
-        if not pf.done[stage].is_set():
-            return
-        self._stages.pop(0)
         err = pf.errors.get(stage)
         try:
-            getattr(self, f"_load_{stage}")(err)
+            if getattr(self, f"_load_{stage}")(err) is False:
+                self._loader.setInterval(0)    # a part done, more to come: at the next turn
+                return
         except Exception as exc:  # a panel that cannot be built: say so, keep the rest
             import traceback
             self.log.log(f"{stage}: {type(exc).__name__}: {exc}\n{traceback.format_exc()}",
                          "error")
+        self._loader.setInterval(20)
+        self._stages.pop(0)
         if stage == "engine":
             self._engine_in_place()
         if not self._stages:
@@ -435,20 +436,18 @@ class MainWindow(QMainWindow):
         self.refresh_resumable()
         self.refresh_stored()
 
-    def _load_qt(self) -> bool:
+    def _load_qt(self, _err=None) -> bool:
         """Create a few milliseconds' worth of the Qt types pyqtgraph's import would create
-        (:class:`_Prefetch`), the loader ticking at once meanwhile; True when all are there and
-        the prefetch thread may import pyqtgraph."""
+        (:class:`_Prefetch`); False while some remain (the loader calls again at its next
+        turn), True when all are there and the prefetch thread may import pyqtgraph."""
         if self._qt_todo is None:
             self._qt_todo = _lazy_qt_types()
-            self._loader.setInterval(0)
         end = time.perf_counter() + QT_SLICE_S
         for mod, name in self._qt_todo:
             if name is not None:
                 getattr(mod, name)
             if time.perf_counter() > end:
                 return False
-        self._loader.setInterval(20)
         self._prefetch.qt_ready.set()
         return True
 
@@ -458,7 +457,11 @@ class MainWindow(QMainWindow):
                                             .replace("%1", str(err)))
             raise err
         from .plots import ScanPlots
-        self.plots = ScanPlots()
+        if self._plots_building is None:
+            self._plots_building = ScanPlots(staged=True)
+        if self._plots_building.build_next():
+            return False                      # one plot per turn of the event loop
+        self.plots = self._plots_building
         self._op.replaceWidget(2, self.plots)
         self._plots_placeholder.deleteLater()
         self._op.setSizes(OPERATOR_SIZES)

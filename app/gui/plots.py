@@ -54,10 +54,26 @@ def _plot(title: str):
 
 
 class ScanPlots(QWidget):
-    def __init__(self, parent=None):
+    """The three plots. ``staged=True``: only the empty widget; :meth:`build_next` then builds
+    one plot per call (pyqtgraph builds each plot's menus and dialogs at once: 0.13-0.17 s of
+    the GUI thread's CPU for the three at load ~5), so that the window's staged loading keeps
+    its event loop turning in between."""
+
+    def __init__(self, parent=None, *, staged: bool = False):
         super().__init__(parent)
         lay = QVBoxLayout(self)
         lay.setContentsMargins(2, 2, 2, 2)
+        self._parts = [self._build_fov, self._build_sigma, self._build_chi, self._build_rest]
+        if not staged:
+            while self.build_next():
+                pass
+
+    def build_next(self) -> bool:
+        """Build the next part; True while parts remain."""
+        self._parts.pop(0)()
+        return bool(self._parts)
+
+    def _build_fov(self) -> None:
         self.fov_widget, self.fov, self.fov_legend = _plot(
             self.tr("Cross in the field of view (arrows: 1\" = %1)")
             .replace("%1", f"{ARROW_DEG_PER_ARCSEC:g}°"))
@@ -74,6 +90,8 @@ class ScanPlots(QWidget):
         for it in (self.planned, self.taken, self.arrows):
             self.fov.addItem(it)
             self.fov_legend.addItem(it, it.name())
+
+    def _build_sigma(self) -> None:
         title = self.tr("sigma of M[cube <- internal] vs points").replace("<", "&lt;")
         self.sigma_widget, self.sigma, self.sigma_legend = _plot(title)
         self.sigma.setLogMode(x=False, y=True)   # the first roll points are decades above
@@ -94,6 +112,8 @@ class ScanPlots(QWidget):
         self.r_roll = self.sigma.plot([], [], pen=pg.mkPen(ROLL_COLOUR, width=1.5, dash=dot))
         for it in (self.c_dir, self.c_roll, self.p_dir, self.r_dir):
             self.sigma_legend.addItem(it, it.name())
+
+    def _build_chi(self) -> None:
         self.chi_widget, self.chi, self.chi_legend = _plot(self.tr("chi-square"))
         self.chi.setLabel("bottom", self.tr("points taken"))
         self.c_chi = self.chi.plot([], [], pen=pg.mkPen("#2ca02c", width=2), symbol="o",
@@ -103,6 +123,8 @@ class ScanPlots(QWidget):
                                    name=self.tr("dof (expected)"))
         for it in (self.c_chi, self.c_dof):
             self.chi_legend.addItem(it, it.name())
+
+    def _build_rest(self) -> None:
         self.status = QLabel("")
         self.status.setWordWrap(True)
         # the cross on top; the sigmas and the chi-square below it, one at a time: each
@@ -111,6 +133,7 @@ class ScanPlots(QWidget):
         self.tabs.setDocumentMode(True)
         self.tabs.addTab(self.sigma_widget, self.tr("sigma"))
         self.tabs.addTab(self.chi_widget, self.tr("chi-square"))
+        lay = self.layout()
         lay.addWidget(self.fov_widget, 1)
         lay.addWidget(self.tabs, 1)
         lay.addWidget(self.status)
