@@ -50,7 +50,7 @@ OUTLIER_BG = "#f8c8c8"
 TAB_TRANSITIONS, TAB_RELIABILITY, TAB_READINGS = 0, 1, 2
 #: columns of the uncontrolled-readings table and of the readings table
 #: rows of the readings table filled by one part of :meth:`ResultsPanel.verdict_parts`
-READING_CHUNK = 24
+READING_CHUNK = 12
 UNCONTROLLED_COLUMNS = 8   # step, who, target, circle, reading, r, MDB, effect
 READING_COLUMNS = 11       # step, who, target, circle, reading, residual, w, r, MDB, effect,
 #                            state

@@ -69,6 +69,9 @@ RASTER_THREADS = 1
 #: the detector, drawn enlarged above the tracker: its side (m) and height over the tracker
 DETECTOR_SIDE_M = 0.26
 DETECTOR_RISE_M = 0.30
+#: the picture's formats, looked up here on the GUI thread: the render thread then touches
+#: no Qt type or enum for the first time (PySide6 creates them lazily, not thread-safely)
+_FORMAT_READ, _FORMAT_SHOWN = QImage.Format.Format_RGB888, QImage.Format.Format_RGB32
 
 
 def exaggerate(m_rel: np.ndarray, k: float) -> np.ndarray:
@@ -245,7 +248,7 @@ class _Renderer(threading.Thread):
             buf = vtk_to_numpy(pixels).reshape(h, w, 4)[::-1, :, :3]
             # converted here to the format the widget paints without converting
             return QImage(np.ascontiguousarray(buf).data, w, h, 3 * w,
-                          QImage.Format_RGB888).convertToFormat(QImage.Format_RGB32)
+                          _FORMAT_READ).convertToFormat(_FORMAT_SHOWN)
 
 
 class _Bridge(QObject):

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import json
 import os
 import shutil
 import subprocess
@@ -56,6 +57,11 @@ PROBE_MS = 10
 LONG_S = 0.008
 #: the stack sampler's period, s
 SAMPLE_S = 0.002
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+#: the tree this round (issue 17's GUI lateness) started from: one refresh of every view per
+#: tick, the results header measured at each cell, render_now at the end of a scan
+TREE_ANCHOR = "9619162"
+PACKAGES = ("app", "core", "plugins", "resources", "sim")
 
 
 def _reexec_under_xvfb() -> int:
@@ -243,6 +249,53 @@ def _no_view():
     return NoView
 
 
+def source_tree(commit: str | None, where: str) -> dict:
+    """The environment running ``commit``'s sources (``git archive``; ``None``: this
+    checkout's files as they are) as ``staralign``: ``python -S`` with a folder of
+    ``staralign/<pkg>`` links and site-packages on the path (as ``bench_gui_startup.py``)."""
+    src = ROOT
+    if commit is not None:
+        src = os.path.join(where, "src")
+        os.makedirs(src)
+        arch = subprocess.run(["git", "-C", ROOT, "archive", commit, *PACKAGES],
+                              capture_output=True, check=True).stdout
+        subprocess.run(["tar", "-x", "-C", src], input=arch, check=True)
+    pkg = os.path.join(where, "path", "staralign")
+    os.makedirs(pkg)
+    for name in PACKAGES:
+        os.symlink(os.path.join(src, name), os.path.join(pkg, name))
+    site = next(p for p in sys.path if p.endswith("site-packages"))
+    return {**os.environ, "PYTHONPATH": os.path.join(where, "path") + ":" + site}
+
+
+def child_scan(env: dict) -> dict:
+    """One scan by this script in a fresh process (``--child``) under ``env``: its figures
+    (lateness, probe times, handlers) as the parent reports them."""
+    p = subprocess.run([sys.executable, "-S", os.path.abspath(__file__), "--child"],
+                       capture_output=True, text=True, env=env, timeout=300)
+    line = next((x for x in p.stdout.splitlines() if x.startswith("BENCH ")), None)
+    if line is None:
+        raise RuntimeError("the child scan reported nothing: " + p.stdout[-2000:]
+                           + p.stderr[-2000:])
+    d = json.loads(line[len("BENCH "):])
+    for k in ("late_ms", "probe_at", "solve_ms", "signal_ms", "slot_ms", "render_ms",
+              "paint_ms", "refresh_ms"):
+        d[k] = np.asarray(d.get(k, []), float)
+    d["sched"] = np.asarray(d["sched"], float).reshape(-1, 2)
+    d["slices"] = [tuple(x) for x in d["slices"]]
+    d["screenshots"] = []
+    return d
+
+
+def _child_main() -> int:
+    r = bench_scan()
+    out = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in r.items()}
+    out["slices"] = [list(x) for x in r["slices"]]
+    print("BENCH " + json.dumps(out))
+    sys.stdout.flush()
+    os._exit(0)             # (no teardown of the Qt objects: the figures are out)
+
+
 def _stamp_results() -> None:
     """Stamp each StepResult with the time its observation was stored (worker thread)."""
     from staralign.app.gui import backend as be
@@ -415,10 +468,19 @@ def main() -> int:
                     help="grab the window during the first scan (PREFIX-stepNN.png, "
                          "PREFIX-end.png)")
     ap.add_argument("--top", type=int, default=8, help="longest handlers listed per scan")
+    ap.add_argument("--anchor", nargs="?", const=TREE_ANCHOR, metavar="REV",
+                    help="each scan in a fresh process, interleaved with the same scan of the "
+                         f"whole source tree of REV (default {TREE_ANCHOR}, the commit this "
+                         "round started from): A/B under the same load")
+    ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--plain", action="store_true",
                     help="also a scan per repeat with the probe only (no handler timing: "
                          "what the instrument itself costs)")
     opts = ap.parse_args()
+    if opts.child:
+        return _child_main()
+    if opts.anchor:
+        return _main_anchor(opts)
     base = _baseline_view(opts.baseline) if opts.baseline else None
     print(f"load average before: {_load()}")
     print(f"threads: {_thread_settings()}")
@@ -448,6 +510,39 @@ def main() -> int:
     print()
     for label, rs in runs.items():
         _summary(label, rs)
+    print(f"load average after: {_load()}; bench {time.perf_counter() - t_bench:.1f} s")
+    return 0
+
+
+def _main_anchor(opts) -> int:
+    """``--anchor``: the working tree and the anchor tree, one fresh process a scan,
+    alternating (the anchor first in odd repeats)."""
+    print(f"load average before: {_load()}")
+    print(f"threads: {_thread_settings()}")
+    t_bench = time.perf_counter()
+    runs: dict[str, list[dict]] = collections.defaultdict(list)
+    with tempfile.TemporaryDirectory(prefix="bench-gui-anchor-") as tmp:
+        trees = {"working tree": source_tree(None, os.path.join(tmp, "now")),
+                 f"anchor {opts.anchor}": source_tree(opts.anchor, os.path.join(tmp, "anchor"))}
+        names = list(trees)
+        for i in range(opts.repeats):
+            for label in (names if i % 2 == 0 else names[::-1]):
+                print(f"-- scan {i + 1}/{opts.repeats}: {label} (load {_load()})")
+                r = child_scan(trees[label])
+                _report_scan(r, opts.top)
+                runs[label].append(r)
+    print()
+    for label, rs in runs.items():
+        _summary(label, rs)
+    a, b = (runs[n] for n in names)
+    pa = [float(np.percentile(r["late_ms"], 95)) for r in a]
+    pb = [float(np.percentile(r["late_ms"], 95)) for r in b]
+    ma, mb = [float(r["late_ms"].max()) for r in a], [float(r["late_ms"].max()) for r in b]
+    print(f"working tree vs anchor (medians of the interleaved scans): lateness p95 "
+          f"{np.median(pa):.1f} vs {np.median(pb):.1f} ms, max {np.median(ma):.1f} vs "
+          f"{np.median(mb):.1f} ms; GUI-thread CPU per scan "
+          f"{np.median([r['gui_cpu_s'] for r in a]):.2f} vs "
+          f"{np.median([r['gui_cpu_s'] for r in b]):.2f} s")
     print(f"load average after: {_load()}; bench {time.perf_counter() - t_bench:.1f} s")
     return 0
 
