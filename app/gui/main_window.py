@@ -1,10 +1,13 @@
 """The main window: operator workflow (devices, wizard, scan, live views, results, log) and the
 engineer's frame explorer. Computes nothing: the backend and the scan worker do.
 
-Startup: the window is built from light widgets and shown at once; the engine (core.runner,
-scipy), the plugins, pyqtgraph, pyvista/VTK and the budget are imported by a background thread
-(:class:`_Prefetch`) and the heavy panels are put in place stage by stage on the GUI thread as
-their imports finish (:meth:`MainWindow._load_step`). The engine and the plugins load first:
+Startup: the window is built from light widgets (nothing of the stand, the plugins or the store
+is read before its first paint) and shown at once; the engine (core.runner, scipy), the
+plugins, pyqtgraph, pyvista/VTK and the budget are imported by a background thread
+(:class:`_Prefetch`; pyqtgraph once the GUI thread has created the Qt types it touches) and the
+heavy panels are put in place stage by stage on the GUI thread as their imports finish
+(:meth:`MainWindow._load_step`), a few milliseconds a turn of the event loop. Nothing heavy is
+imported on the GUI thread after the first paint. The engine and the plugins load first:
 as soon as they are in place the scan can start (:attr:`scan_ready`, the ``scan_usable``
 signal; Start scan, Take reading and the Devices panel are enabled), while pyqtgraph and
 pyvista/VTK go on loading and their views appear when ready (a scan already running is shown in
@@ -138,11 +141,11 @@ class _Prefetch(threading.Thread):
     So pyqtgraph (0.5-1.5 s on the GUI thread after the first paint, issue 17) is imported
     here only once the GUI thread has created those types itself, a few milliseconds per turn
     of its event loop (:meth:`MainWindow._load_qt`, ``qt_ready``): its import then creates
-    none. pyvistaqt (~0.02 s once pyvista.plotting is loaded, through qtpy) is imported on the
-    GUI thread by its stage, after the Qt-using imports here are over."""
+    none. Meanwhile the staged loading imports nothing on the GUI thread (its later stages, the
+    3D view and the explorer, come after this group)."""
 
     #: "plots": the modules using Qt (pyqtgraph's and the explorer's), imported while the
-    #: GUI thread only waits for them (its next Qt-using import, pyvistaqt's, comes after)
+    #: GUI thread only waits for them
     GROUPS = (("engine", None),
               ("plots", ("staralign.app.gui.plots", "staralign.app.gui.explorer")),
               ("view3d", ("pyvista", "pyvista.plotting", "vtkmodules.vtkRenderingOpenGL2")),
