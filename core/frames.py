@@ -380,6 +380,7 @@ class _SymmetricLU:
         self.iperm = np.argsort(perm)
         hp = h_csc if permuted else h_csc[perm][:, perm].tocsc()
         self._tree = None
+        self._quads = 0
         self.lu = splu(hp, permc_spec="NATURAL", diag_pivot_thresh=0.0,
                        options={"SymmetricMode": True})
 
@@ -390,12 +391,16 @@ class _SymmetricLU:
         """``u^T H^-1 u`` for ``u`` (n, k) with few non-zero rows (a look-up's covariance).
         ``H = L D L^T`` (``U = D L^T``: symmetric, no pivoting), so it is ``y^T D^-1 y`` with
         ``y = L^-1 u``: a forward substitution only, and only over the rows ``y`` can reach,
-        the elimination-tree ancestors of ``u``'s rows (a dense unit-triangular solve on
-        them). A full solve when those are more than :data:`REACH_MAX` (a deep tree)."""
-        from scipy.linalg import solve_triangular
+        the elimination-tree ancestors of ``u``'s rows (a sparse unit-triangular solve on
+        them). A full solve when those are more than :data:`REACH_MAX` (a deep tree) or hold
+        more than a quarter of ``L`` (a dense one), and for the first look-up (the tree costs
+        about one solve to set up)."""
+        from scipy.sparse import csc_array
+        from scipy.sparse.linalg import spsolve_triangular
 
-        et = self._etree()
+        self._quads += 1
         rows = np.flatnonzero(np.any(u != 0.0, axis=1))
+        et = self._etree() if self._quads > 1 else None
         if et is None or not len(rows):
             return u.T @ self.solve(u)
         parent, depth, lfac, dg = et
@@ -412,15 +417,16 @@ class _SymmetricLU:
             if left < 0:
                 return u.T @ self.solve(u)
         reach = np.flatnonzero(np.frombuffer(mark, dtype=np.uint8))
+        m = len(reach)
         ptr = lfac.indptr
         cnt = ptr[reach + 1] - ptr[reach]  # the columns of L in the reach: rows in it too
+        if 4 * int(cnt.sum()) > lfac.nnz:
+            return u.T @ self.solve(u)
         owner = np.repeat(np.arange(len(reach)), cnt)
         ent = ptr[reach][owner] + np.arange(len(owner)) - (np.cumsum(cnt) - cnt)[owner]
-        m = len(reach)
-        ld = np.zeros((m, m))
-        ld[np.searchsorted(reach, lfac.indices[ent]), owner] = lfac.data[ent]
-        y = solve_triangular(ld, u[self.perm[reach]], lower=True, unit_diagonal=True,
-                             check_finite=False)
+        ld = csc_array((lfac.data[ent], np.searchsorted(reach, lfac.indices[ent]),
+                        np.concatenate([[0], np.cumsum(cnt)])), shape=(m, m))
+        y = spsolve_triangular(ld, u[self.perm[reach]], lower=True, unit_diagonal=True)
         return y.T @ (y / dg[reach, None])
 
     def _etree(self):

@@ -203,19 +203,27 @@ def test_symmetric_lu_quad_form_over_the_reach_is_the_dense_one(monkeypatch):
     solves = []
     real = lu.solve
     monkeypatch.setattr(lu, "solve", lambda b: solves.append(1) or real(b))
-    for i, j in ((0, 399), (17, 18), (200, 3), (5, 5)):
+
+    def check(i, j):
         u = np.zeros((3 * n, 3))
         u[3 * i:3 * i + 3] += np.eye(3)
         u[3 * j:3 * j + 3] -= Rotation.random(random_state=i).as_matrix()
         ref = u.T @ inv @ u
         np.testing.assert_allclose(lu.quad(u), ref, rtol=1e-10, atol=1e-14 * np.abs(ref).max())
-    assert not solves  # the tree of a 400-block chain (~600 rows deep): within REACH_MAX
+
+    pairs = [(0, 399), (17, 18), (200, 3), (5, 5)] + [tuple(rng.integers(0, n, 2))
+                                                     for _ in range(20)]
+    for i, j in pairs:
+        check(i, j)
+    # the first look-up solves; of the others, those near the root (the chain's middle, in
+    # minimum-degree order) take the reach, those deep at the ends a full solve
+    assert 1 < len(solves) < len(pairs) - 4
     assert 0 < max(lu._etree()[1]) <= F.REACH_MAX
     monkeypatch.setattr(F, "REACH_MAX", 6)
-    u = np.zeros((3 * n, 3))
-    u[0:3] = np.eye(3)  # an end of the chain: eliminated first, the deepest
-    np.testing.assert_allclose(lu.quad(u), u.T @ inv @ u, rtol=1e-10)
-    assert solves
+    del solves[:]
+    for i, j in pairs:
+        check(i, j)
+    assert len(solves) == len(pairs)
     assert np.all(lu.quad(np.zeros((3 * n, 2))) == 0.0)
 
 
