@@ -19,9 +19,9 @@ its arithmetic, so the work is arranged in few calls:
   predicted from the last two, below ``GN_TOL``) and takes the same steps: the estimate and
   the covariance (from the factor of the last iteration) equal the general path's to
   round-off;
-* ``Sigma = H^-1`` is formed at the first look-up up to :data:`SIGMA_MAX` unknowns (beyond,
-  each look-up solves with the Cholesky factor, and the edge residuals form it), the
-  chi-square and the attitude map only when asked.
+* a look-up's covariance ``u^T H^-1 u`` is ``y^T y`` with ``y = L^-1 u`` (one triangular
+  solve with the Cholesky factor, no inverse); ``Sigma = H^-1`` is formed only for the edge
+  residuals, the chi-square and the attitude map only when asked.
 """
 from __future__ import annotations
 
@@ -31,16 +31,15 @@ from functools import lru_cache
 import numpy as np
 from scipy.linalg.lapack import dpotrf as _potrf
 from scipy.linalg.lapack import dpotrs as _potrs
+from scipy.linalg.lapack import dtrtrs as _trtrs
 
 from . import frames as F
 
-__all__ = ["SMALL_MAX_FRAMES", "SIGMA_MAX", "SmallFusion", "fused_solution"]
+__all__ = ["SMALL_MAX_FRAMES", "SmallFusion", "fused_solution"]
 
 #: components of at most this many frames (and of at most ``frames.DENSE_MAX_CLUSTERS``)
 #: take this path when all their edges are uncertain and independent
 SMALL_MAX_FRAMES = 100
-#: ``Sigma = H^-1`` is formed at the first look-up up to this many unknowns
-SIGMA_MAX = 30
 
 _I3 = np.eye(3)
 _HALF_I3 = 0.5 * _I3
@@ -61,6 +60,26 @@ _TR_SMALL = 1.0 + 2.0 * math.cos(_SMALL)
 #: an update below this (rad) is ``I - K`` to round-off (theta^2 / 2 < 1e-16)
 _TINY = 1e-8
 _SQRT3 = math.sqrt(3.0)
+#: the series in ``s2 = |v|^2`` (``|v| = sin(theta)``, below _SMALL): ``(s2 ** _POW2) @ _LOG_JR``
+#: is ``[asin(s) / s, (1/theta^2 - (1 + cos)/(2 theta sin))]``, the factor of ``Log`` and the
+#: coefficient of ``[r]x^2`` in ``Jr^-1`` (which wants theta^2 = s2 (1 + s2/3 + ...): the
+#: difference, s2^2 / 2160, is below round-off next to 1/12 times theta^2 < 1e-4)
+_POW2 = np.array([0.0, 1.0, 2.0])
+_LOG_JR = np.array([[1.0, 1.0 / 12.0], [1.0 / 6.0, 1.0 / 720.0], [0.075, 0.0]])
+#: ``(theta^2 ** _POW2) @ _HALF_ANGLE`` = ``[cos(theta/2), -sin(theta/2)/theta]`` (series)
+_HALF_ANGLE = np.array([[1.0, -0.5], [-1.0 / 8.0, 1.0 / 48.0], [1.0 / 384.0, -1.0 / 3840.0]])
+#: the rotation matrix (flat) of a unit quaternion ``q = (w, x, y, z)`` is
+#: ``outer(q, q).ravel() @ _QUAT_R``
+_QUAT_R = np.zeros((16, 9))
+for _ij, _terms in enumerate((
+        ((0, 0, 1), (1, 1, 1), (2, 2, -1), (3, 3, -1)),
+        ((1, 2, 2), (0, 3, -2)), ((1, 3, 2), (0, 2, 2)),
+        ((1, 2, 2), (0, 3, 2)),
+        ((0, 0, 1), (1, 1, -1), (2, 2, 1), (3, 3, -1)),
+        ((2, 3, 2), (0, 1, -2)), ((1, 3, 2), (0, 2, -2)), ((2, 3, 2), (0, 1, 2)),
+        ((0, 0, 1), (1, 1, -1), (2, 2, -1), (3, 3, 1)))):
+    for _a, _b, _c in _terms:
+        _QUAT_R[4 * _a + _b, _ij] += _c
 #: and ``I - K + K^2 / 2`` to round-off below this (theta^3 / 6 < 2e-16)
 _TINY2 = 1e-5
 
@@ -81,24 +100,30 @@ def fused_solution(graph, k: int):
 
 @lru_cache(maxsize=64)
 def _scatter_coef(nv: int) -> np.ndarray:
-    """(3, 42) integers: ``[3 (c_src - 1), 3 (c_dst - 1), 1] @ coef`` gives the flat positions
-    in ``[H (nv x nv, row-major) | g (nv)]`` of one edge's ``H_ss, H_sd, H_ds, H_dd`` (3x3
-    row-major each; ``H_ds`` filled from ``H_sd`` transposed), ``g_s, g_d`` (cluster 0, the
-    anchor, has no unknowns: its entries are sent elsewhere by the caller)."""
-    i, j = np.divmod(np.arange(9), 3)
-    g9, g9t, g3 = i * nv + j, j * nv + i, np.arange(3)
-    coef = np.zeros((3, 42), dtype=np.int64)
-    blocks = ((nv + 1, 0, g9), (nv, 1, g9), (1, nv, g9t), (0, nv + 1, g9))
-    for b, (cs, cd, const) in enumerate(blocks):
-        coef[:, 9 * b:9 * b + 9] = np.array([[cs] * 9, [cd] * 9, const])
-    coef[:, 36:39] = [[1] * 3, [0] * 3, nv * nv + g3]
-    coef[:, 39:42] = [[0] * 3, [1] * 3, nv * nv + g3]
-    return coef
+    """(6, 33) integers: ``[s, d, 1, l s, l d, l] @ coef`` with ``s = 3 (c_src - 1)``,
+    ``d = 3 (c_dst - 1)``, ``l = (c_src < c_dst)`` gives the flat positions in
+    ``[H (nv x nv, row-major) | g (nv)]`` of one edge's ``(3, 11)`` block of weights
+    ``[H_ss | H_sd | H_dd | g_s | g_d]``. Only the upper triangle of ``H`` is filled right
+    (what the Cholesky factor reads): ``H_sd`` goes to rows ``s``, columns ``d`` when
+    ``c_src < c_dst``, else transposed to rows ``d``, columns ``s``. Cluster 0, the anchor,
+    has no unknowns: the caller sends its entries elsewhere."""
+    i = np.arange(3)[:, None]
+    j = np.arange(3)[None, :]
+    coef = np.zeros((6, 3, 11), dtype=np.int64)
+    coef[0, :, 0:3], coef[2, :, 0:3] = nv + 1, i * nv + j  # H_ss: s (nv + 1) + i nv + j
+    coef[0, :, 3:6], coef[1, :, 3:6], coef[2, :, 3:6] = 1, nv, j * nv + i  # H_sd^T at (d, s)
+    coef[3, :, 3:6], coef[4, :, 3:6], coef[5, :, 3:6] = nv - 1, 1 - nv, (i - j) * (nv - 1)
+    coef[1, :, 6:9], coef[2, :, 6:9] = nv + 1, i * nv + j  # H_dd
+    coef[0, :, 9], coef[2, :, 9] = 1, nv * nv + i[:, 0]  # g_s
+    coef[1, :, 10], coef[2, :, 10] = 1, nv * nv + i[:, 0]  # g_d
+    return coef.reshape(6, 33)
 
 
-#: which of the 42 entries of an edge involve its src / dst cluster (see _scatter_coef)
-_USES_SRC = np.r_[np.ones(27, bool), np.zeros(9, bool), np.ones(3, bool), np.zeros(3, bool)]
-_USES_DST = np.r_[np.zeros(9, bool), np.ones(27, bool), np.zeros(3, bool), np.ones(3, bool)]
+#: the weights of an edge's (3, 11) block that involve its src / dst cluster
+_SRC_COLS = np.flatnonzero(np.broadcast_to(np.isin(np.arange(11), [0, 1, 2, 3, 4, 5, 9]),
+                                           (3, 11)))
+_DST_COLS = np.flatnonzero(np.broadcast_to(np.isin(np.arange(11), [3, 4, 5, 6, 7, 8, 10]),
+                                           (3, 11)))
 
 
 class SmallFusion:
@@ -127,13 +152,20 @@ class SmallFusion:
         self.nv = nv = 3 * nc - 3
         self.dof = 3 * ne - nv
         csd = np.array(cs + cd)
-        # scatter positions of every edge's blocks into [H | g | a bin for the anchor's]
-        idx = np.array([(3 * a - 3, 3 * b - 3, 1) for a, b in zip(cs, cd, strict=True)]
-                       ) @ _scatter_coef(nv)
-        idx[((csd[:ne] == 0)[:, None] & _USES_SRC) | ((csd[ne:] == 0)[:, None] & _USES_DST)] \
-            = nv * nv + nv
-        idx = idx.ravel()
+        # scatter positions of every edge's weights into [H | g | a bin for the anchor's]
+        idx = np.array([(3 * a - 3, 3 * b - 3, 1, 3 * a - 3, 3 * b - 3, 1) if a < b
+                        else (3 * a - 3, 3 * b - 3, 1, 0, 0, 0)
+                        for a, b in zip(cs, cd, strict=True)]) @ _scatter_coef(nv)
         nflat = nv * nv + nv + 1
+        for k in range(ne):
+            if not cs[k]:
+                idx[k, _SRC_COLS] = nflat - 1
+            elif not cd[k]:
+                idx[k, _DST_COLS] = nflat - 1
+        idx = idx.ravel()
+        wts = np.empty((ne, 3, 11))
+        hss, hsd, hdd = wts[:, :, 0:3], wts[:, :, 3:6], wts[:, :, 6:9]
+        gs, gd = wts[:, :, 9:10], wts[:, :, 10:11]
         self.iterations = 0
         self.converged = True
         prev = math.inf
@@ -147,26 +179,22 @@ class SmallFusion:
             npt = -p.transpose(0, 2, 1)
             if tr_min > _TR_SMALL:
                 s2 = (v * v).sum(axis=1)
-                fac = 1.0 + s2 * (1.0 / 6.0 + 0.075 * s2)  # asin(s) / s
-                r = v * fac[:, None]
+                fc = (s2[:, None] ** _POW2) @ _LOG_JR
+                r = v * fc[:, :1]
                 kr = (r @ F._SKEW_GEN).reshape(ne, 3, 3)
-                c = 1.0 / 12.0 + s2 * (1.0 / 720.0)  # th2 = s2 (1 + s2 / 3 + ...)
-                jri = _I3 + kr @ (_HALF_I3 + c[:, None, None] * kr)
+                jri = _I3 + kr @ (_HALF_I3 + fc[:, 1, None, None] * kr)
             else:
                 r = F._log_batch(e)
                 jri = F._jr_inv(r)
             q = jri.transpose(0, 2, 1) @ w
-            hss = q @ jri
-            gs = q @ r[:, :, None]
-            hsd = hss @ npt
-            hdd = npt.transpose(0, 2, 1) @ hsd
-            gd = npt.transpose(0, 2, 1) @ gs
-            wts = np.concatenate((hss.reshape(ne, 9), hsd.reshape(ne, 9), hsd.reshape(ne, 9),
-                                  hdd.reshape(ne, 9), gs.reshape(ne, 3), gd.reshape(ne, 3)),
-                                 axis=1)
+            np.matmul(q, jri, out=hss)
+            np.matmul(q, r[:, :, None], out=gs)
+            np.matmul(hss, npt, out=hsd)
+            np.matmul(npt.transpose(0, 2, 1), hsd, out=hdd)
+            np.matmul(npt.transpose(0, 2, 1), gs, out=gd)
             out = np.bincount(idx, weights=wts.ravel(), minlength=nflat)
-            # H is symmetric: its C-ordered storage is its Fortran-ordered transpose, factored
-            # in place
+            # the upper triangle of H, C-ordered, is the lower one of its Fortran-ordered
+            # transpose: factored in place
             cho, info = _potrf(out[:nv * nv].reshape(nv, nv).T, lower=True, clean=False,
                                overwrite_a=True)
             if info != 0:
@@ -177,16 +205,16 @@ class SmallFusion:
             size = float(np.abs(step).max())
             bound = size * _SQRT3  # of every frame's update angle
             d = step.reshape(nc - 1, 3)
-            k = (d @ F._SKEW_GEN).reshape(nc - 1, 3, 3)
             if bound < _TINY:  # x exp(-[d]x) = x (I - K) to round-off
-                x[1:] -= x[1:] @ k
+                x[1:] -= x[1:] @ (d @ F._SKEW_GEN).reshape(nc - 1, 3, 3)
             elif bound < _TINY2:  # to second order
+                k = (d @ F._SKEW_GEN).reshape(nc - 1, 3, 3)
                 x[1:] = x[1:] @ (_I3 - k @ (_I3 - 0.5 * k))
-            elif bound < _SMALL:  # x (I - a K + b K^2), a and b by their series
-                t = (d * d).sum(axis=1)[:, None, None]
-                a = 1.0 - t * (1.0 / 6.0 - t * (1.0 / 120.0))
-                b = 0.5 - t * (1.0 / 24.0 - t * (1.0 / 720.0))
-                x[1:] = x[1:] @ (_I3 - k @ (a * _I3 - b * k))
+            elif bound < _SMALL:  # from the quaternion (cos(th/2), -sin(th/2) d/th), series
+                cs = ((d * d).sum(axis=1)[:, None] ** _POW2) @ _HALF_ANGLE
+                q = np.concatenate((cs[:, :1], d * cs[:, 1:]), axis=1)
+                x[1:] = x[1:] @ ((q[:, :, None] * q[:, None, :]).reshape(nc - 1, 16)
+                                 @ _QUAT_R).reshape(nc - 1, 3, 3)
             else:
                 x[1:] = x[1:] @ F._exp_batch(-d)
             if (size < F.GN_TOL or (it and size * size / prev < F.GN_TOL)):
@@ -220,28 +248,32 @@ class SmallFusion:
             self._att = dict(zip(self.frames, self.x, strict=True))
         return self._att
 
-    def _padded_sigma(self) -> np.ndarray:
-        """``Sigma = H^-1`` bordered by the anchor's zero rows and columns (``3 nc`` square)."""
+    def _sigma_full(self) -> np.ndarray:
+        """``Sigma = H^-1`` (``nv`` square, the anchor's unknowns left out)."""
         if self._sigma is None:
-            sig = np.zeros((self.nv + 3, self.nv + 3))
-            sig[3:, 3:] = _potrs(self._cho, np.eye(self.nv), lower=True)[0]
-            self._sigma = sig
+            self._sigma = _potrs(self._cho, _eye(self.nv), lower=True)[0]
         return self._sigma
 
     def relative_cov(self, a: str, b: str, p: np.ndarray) -> np.ndarray:
         """Covariance (``a`` axes) of the error of ``M[b <- a] = p``: ``delta_a - p^T delta_b``
         (not symmetrised: :meth:`Transition.computed` and the callers do it)."""
         ca, cb = self.cl_of[a], self.cl_of[b]
-        ia, ib = 3 * ca, 3 * cb
-        if self._sigma is not None or self.nv <= SIGMA_MAX:
-            sig = self._padded_sigma()
+        ia, ib = 3 * ca - 3, 3 * cb - 3  # cluster 0, the anchor, has no unknowns
+        if self._sigma is not None:
+            sig = self._sigma
+            if not ca:
+                return p.T @ sig[ib:ib + 3, ib:ib + 3] @ p
+            if not cb:
+                return sig[ia:ia + 3, ia:ia + 3].copy()
             x = sig[ia:ia + 3, ib:ib + 3] @ p
             return sig[ia:ia + 3, ia:ia + 3] + p.T @ sig[ib:ib + 3, ib:ib + 3] @ p - x - x.T
-        u = np.zeros((self.nv + 3, 3))
-        u[ia:ia + 3] = _I3
-        u[ib:ib + 3] -= p
-        u = u[3:]
-        return u.T @ _potrs(self._cho, u, lower=True)[0]
+        u = np.zeros((self.nv, 3))
+        if ca:
+            u[ia:ia + 3] = _I3
+        if cb:
+            u[ib:ib + 3] -= p
+        y = _trtrs(self._cho, u, lower=True)[0]  # u^T H^-1 u = y^T y, y = L^-1 u
+        return y.T @ y
 
     def transition(self, a: str, b: str):
         x = self.x
@@ -262,7 +294,8 @@ class SmallFusion:
         mt = np.array([e.matrix for e in edges]).transpose(0, 2, 1)
         r = F._log_batch(mt @ p)
         jri = F._jr_inv(r)
-        sig = self._padded_sigma()
+        sig = np.zeros((self.nv + 3, self.nv + 3))  # with the anchor's zero rows and columns
+        sig[3:, 3:] = self._sigma_full()
         ca = (3 * cla[:, None] + np.arange(3))[:, :, None]
         cb = (3 * clb[:, None] + np.arange(3))[:, :, None]
         ta, tb = ca.transpose(0, 2, 1), cb.transpose(0, 2, 1)
@@ -283,9 +316,43 @@ def _inv3(c: np.ndarray) -> np.ndarray:
     return (adj / det[:, None]).reshape(-1, 3, 3)
 
 
+@lru_cache(maxsize=16)
+def _eye(n: int) -> np.ndarray:
+    eye = np.eye(n)
+    eye.setflags(write=False)
+    return eye
+
+
+#: up to this many frames the initial composition is one product per frame (fewer numpy calls
+#: than one batch per level of the tree)
+_SEQ_MAX = 12
+
+
+def _initial_seq(nc: int, cs: list[int], cd: list[int], m: np.ndarray) -> np.ndarray:
+    att: list[np.ndarray | None] = [None] * nc
+    att[0] = _I3
+    adj: list[list[int]] = [[] for _ in range(nc)]
+    for k in range(len(cs)):
+        adj[cs[k]].append(k)
+        adj[cd[k]].append(k)
+    queue = [0]
+    for c in queue:  # the list grows while iterating: a BFS
+        for k in adj[c]:
+            s, d = cs[k], cd[k]
+            if att[d] is None:
+                att[d] = att[s] @ m[k].T  # A_d = A_s M^T
+                queue.append(d)
+            elif att[s] is None:
+                att[s] = att[d] @ m[k]
+                queue.append(s)
+    return np.array(att)
+
+
 def _initial(nc: int, cs: list[int], cd: list[int], m: np.ndarray) -> np.ndarray:
-    """Spanning-tree composition from frame 0: ``A_f = M[0 <- f]`` per frame, one batched
-    product per level of a BFS tree."""
+    """Spanning-tree composition from frame 0 (BFS): ``A_f = M[0 <- f]`` per frame; one
+    batched product per level of the tree beyond :data:`_SEQ_MAX` frames."""
+    if nc <= _SEQ_MAX:
+        return _initial_seq(nc, cs, cd, m)
     adj: list[list[int]] = [[] for _ in range(nc)]
     for k in range(len(cs)):
         adj[cs[k]].append(k)
