@@ -1,0 +1,208 @@
+"""The lean dense fusion of small components (core/fusion_small.py) against the general solver
+(core.frames._FusedSolution, the same Gauss-Newton) and against an independent maximum-
+likelihood computation (scipy's least_squares on whitened scipy Rotation residuals, covariance
+from its finite-difference Jacobian at the optimum)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from scipy.optimize import least_squares
+from scipy.spatial.transform import Rotation
+from staralign.core import frames as F
+from staralign.core import fusion_small as S
+from staralign.core.rotations import ARCSEC
+
+
+def rel(a, b):
+    return np.abs(a - b).max() / np.abs(b).max()
+
+
+def ang(m1, m2):
+    """Angle (rad) between two rotation matrices."""
+    return float(np.linalg.norm(Rotation.from_matrix(m1.T @ m2).as_rotvec()))
+
+
+def random_graph(rng, n, extra, noise_arcsec=30.0, parallel=0, dst_every=3, big=0.0):
+    """A connected graph of ``n`` frames: a spanning chain, ``extra`` random chords and
+    ``parallel`` repeated edges; anisotropic correlated covariances (some given in dst axes);
+    measurements of true attitudes with errors drawn from them (``big`` rad more on a few)."""
+    truth = Rotation.random(n, random_state=int(rng.integers(2**31))).as_matrix()
+    pairs = [(i, i + 1) for i in range(n - 1)]
+    pairs += [tuple(int(v) for v in rng.choice(n, 2, replace=False)) for _ in range(extra)]
+    pairs += [pairs[int(rng.integers(len(pairs)))][::-1] for _ in range(parallel)]
+    g = F.FrameGraph()
+    for k, (a, b) in enumerate(pairs):
+        q = Rotation.random(random_state=int(rng.integers(2**31))).as_matrix()
+        c = q @ np.diag((rng.uniform(0.1, 1.0, 3) * noise_arcsec * ARCSEC) ** 2) @ q.T
+        err = rng.multivariate_normal(np.zeros(3), c)
+        if big and k % 3 == 0:
+            err = err + rng.normal(size=3) * big
+        m = truth[b].T @ truth[a] @ Rotation.from_rotvec(err).as_matrix()
+        if k % dst_every == 0:
+            g.add_transition(f"f{a}", f"f{b}", m, cov=m @ c @ m.T, axes=f"f{b}")
+        else:
+            g.add_transition(f"f{a}", f"f{b}", m, cov=c)
+    return g
+
+
+def fused0(g):
+    """The cached solution of the component of ``f0`` (components listed first, as the graph's
+    public methods do)."""
+    return g._fused(g._components()["f0"])
+
+
+def both(g):
+    """(small, general) solutions of component 0, each computed afresh."""
+    g._changed()
+    small = fused0(g)
+    frames, ids = g._comp_frames[0], g._component_edges(0)
+    assert isinstance(small, S.SmallFusion)
+    return small, F._FusedSolution(g, frames, ids)
+
+
+def assert_same(small, general, pairs, est_tol=1e-12, cov_tol=1e-9):
+    for a, b in pairs:
+        ts, tg = small.transition(a, b), general.transition(a, b)
+        assert ts.src == tg.src and ts.dst == tg.dst and ts.axes == tg.axes == a
+        assert dict(ts.provenance) == dict(tg.provenance)
+        assert ang(ts.matrix, tg.matrix) < est_tol
+        assert rel(ts.cov_in(a), tg.cov_in(a)) < cov_tol
+    assert small.iterations == general.iterations
+    assert small.converged and general.converged
+    assert small.dof == general.dof
+    assert small.chi2 == pytest.approx(general.chi2, rel=1e-9, abs=1e-12)
+    rs, fs, cs = small.edge_fit()
+    rg, fg, cg = general.edge_fit()
+    np.testing.assert_allclose(rs, rg, rtol=0, atol=est_tol)
+    np.testing.assert_allclose(fs, fg, rtol=0, atol=cov_tol * np.abs(fg).max())
+    np.testing.assert_array_equal(cs, cg)
+    for f in small.frames:
+        assert ang(small.att[f], general.att[f]) < est_tol
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 14), extra=st.integers(0, 12),
+       parallel=st.integers(0, 3), noise=st.sampled_from([0.5, 5.0, 30.0, 300.0]))
+def test_small_path_equals_the_general_one_on_random_graphs(seed, n, extra, parallel, noise):
+    rng = np.random.default_rng(seed)
+    g = random_graph(rng, n, extra, noise, parallel)
+    small, general = both(g)
+    pairs = [("f0", f"f{n - 1}"), (f"f{n // 2}", "f0"), (f"f{n - 1}", f"f{n // 2}")]
+    assert_same(small, general, [(a, b) for a, b in pairs if a != b])
+
+
+@pytest.mark.parametrize("big", [0.05, 0.5])
+def test_large_residuals_take_the_general_log_and_exp(big):
+    """Misclosures beyond 0.01 rad: the series are not used (log, Jr^-1, exp of scipy-exact
+    formulas), still the general solver's result, over more iterations."""
+    g = random_graph(np.random.default_rng(3), 8, 6, big=big)
+    small, general = both(g)
+    assert small.iterations >= 3
+    assert_same(small, general, [("f0", "f5"), ("f3", "f7")], est_tol=1e-11, cov_tol=1e-8)
+
+
+def test_medium_component_batches_the_initial_composition():
+    g = random_graph(np.random.default_rng(4), 60, 30)
+    small, general = both(g)
+    assert 60 > S._SEQ_MAX
+    assert_same(small, general, [("f0", "f59"), ("f17", "f42")], est_tol=1e-11)
+
+
+def test_agrees_with_an_independent_least_squares():
+    """ML over the attitudes with scipy's least_squares (whitened residuals Log(M^T A_d^T A_s)
+    in scipy Rotation, attitudes as rotation vectors, frame 0 fixed); covariance of
+    M[b <- a] from the finite-difference Jacobian at the optimum (right perturbations)."""
+    rng = np.random.default_rng(7)
+    n = 6
+    g = random_graph(rng, n, 5)
+    edges = g.edges()
+    idx = {f"f{k}": k for k in range(n)}
+    wl = [np.linalg.cholesky(np.linalg.inv(e.cov_src)).T for e in edges]  # L^T, W = L L^T
+
+    def attitudes(z, base):
+        return [base[0]] + [base[k] @ Rotation.from_rotvec(z[3 * k - 3:3 * k]).as_matrix()
+                            for k in range(1, n)]
+
+    def resid(z, base):
+        a = attitudes(z, base)
+        return np.concatenate([
+            w @ Rotation.from_matrix(e.matrix.T @ a[idx[e.dst]].T @ a[idx[e.src]]).as_rotvec()
+            for e, w in zip(edges, wl, strict=True)])
+
+    base = [np.eye(3)] + [np.array(g.transition("f0", f"f{k}", path=[f"f{j}" for j in
+                                                                     range(k + 1)]).matrix.T)
+                          for k in range(1, n)]
+    sol = least_squares(resid, np.zeros(3 * n - 3), args=(base,), xtol=1e-15, ftol=1e-15,
+                        gtol=1e-15, method="lm")
+    att = attitudes(sol.x, base)
+    jac = least_squares(resid, np.zeros(3 * n - 3), args=(att,), max_nfev=1,
+                        method="lm").jac  # the Jacobian at the optimum, re-linearised there
+    cov = np.linalg.inv(jac.T @ jac)
+    g._changed()
+    assert isinstance(fused0(g), S.SmallFusion)
+    for a, b in (("f0", "f3"), ("f2", "f5"), ("f4", "f1")):
+        t = g.transition(a, b)
+        p = att[idx[b]].T @ att[idx[a]]
+        assert ang(t.matrix, p) < 1e-10
+        u = np.zeros((3, 3 * n - 3))  # d_a = delta_a - p^T delta_b
+        if idx[a]:
+            u[:, 3 * idx[a] - 3:3 * idx[a]] = np.eye(3)
+        if idx[b]:
+            u[:, 3 * idx[b] - 3:3 * idx[b]] = -p.T
+        assert rel(t.cov_in(a), u @ cov @ u.T) < 1e-5  # finite differences
+
+
+def test_fusion_stats_and_edge_residuals_through_the_graph():
+    g = random_graph(np.random.default_rng(11), 7, 5)
+    g._changed()
+    st_small, res_small = g.fusion_stats("f0"), g.edge_residuals()
+    assert isinstance(fused0(g), S.SmallFusion)
+    ref = F._FusedSolution(g, g._comp_frames[0], g._component_edges(0))
+    assert st_small.chi2 == pytest.approx(ref.chi2, rel=1e-10)
+    assert (st_small.dof, st_small.iterations, st_small.n_edges, st_small.n_exact_edges) \
+        == (ref.dof, ref.iterations, ref.n_edges, 0)
+    g._changed()
+    g._fused_cache[0] = ref  # the general path's residuals
+    res_ref = g.edge_residuals()
+    for a, b in zip(res_small, res_ref, strict=True):
+        assert a.edge == b.edge and a.dof == b.dof
+        np.testing.assert_allclose(a.residual_arcsec, b.residual_arcsec, atol=1e-9)
+        assert a.chi2 == pytest.approx(b.chi2, rel=1e-8, abs=1e-12)
+        np.testing.assert_allclose(a.redundancy, b.redundancy, atol=1e-9)
+
+
+def test_exact_edges_correlated_groups_and_large_components_take_the_general_path(
+        monkeypatch):
+    rng = np.random.default_rng(13)
+    g = random_graph(rng, 5, 3)
+    g.add_transition("f4", "x", np.eye(3))  # exact edge
+    g.add_transition("x", "f0", g.transition("f4", "f0").matrix, sigma_arcsec=5.0)
+    assert type(fused0(g)) is F._FusedSolution
+    h = random_graph(rng, 5, 3)
+    m = h.transition("f0", "f2").matrix
+    h.add_group([("f0", "y", np.eye(3)), ("y", "f2", m)],
+                np.eye(6) * (3 * ARCSEC) ** 2 + 0.5 * (3 * ARCSEC) ** 2)
+    assert type(fused0(h)) is F._FusedSolution
+    big = random_graph(rng, S.SMALL_MAX_FRAMES + 1, 5)
+    assert type(fused0(big)) is F._FusedSolution
+    small = random_graph(rng, 6, 3)
+    monkeypatch.setattr(F, "DENSE_MAX_CLUSTERS", 4)  # the sparse path forced
+    assert type(fused0(small)) is F._FusedSolution
+    monkeypatch.undo()
+    small._changed()
+    assert type(fused0(small)) is S.SmallFusion
+
+
+def test_inv3_and_quaternion_exp_are_exact():
+    rng = np.random.default_rng(17)
+    a = rng.normal(size=(40, 3, 3)) + 3 * np.eye(3)
+    np.testing.assert_allclose(S._inv3(a), np.linalg.inv(a), rtol=1e-12, atol=1e-14)
+    for scale in (1e-6, 1e-4, 3e-3):
+        d = rng.normal(size=(20, 3)) * scale
+        d = d[np.linalg.norm(d, axis=1) < S._SMALL]
+        cs = ((d * d).sum(axis=1)[:, None] ** S._POW2) @ S._HALF_ANGLE
+        q = np.concatenate((cs[:, :1], d * cs[:, 1:]), axis=1)
+        r = ((q[:, :, None] * q[:, None, :]).reshape(-1, 16) @ S._QUAT_R).reshape(-1, 3, 3)
+        np.testing.assert_allclose(r, Rotation.from_rotvec(-d).as_matrix(), rtol=0, atol=4e-16)
