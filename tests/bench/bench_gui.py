@@ -500,7 +500,7 @@ def main() -> int:
             cases.append(("no 3D view", _no_view()))
         for label, cls in cases:
             print(f"-- scan {i + 1}/{opts.repeats}: {label} (load {_load()})")
-            plain = isinstance(cls, str)
+            plain = cls == "plain"
             r = bench_scan(view_cls=None if plain else cls, monitor=not plain,
                            screenshots=opts.screenshots if i == 0 and cls is None else None)
             _report_scan(r, opts.top)
