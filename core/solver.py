@@ -302,19 +302,28 @@ def _tangents(V: np.ndarray) -> np.ndarray:
     return np.stack([e1, np.cross(V, e1)], axis=2)
 
 
+def _cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross`` of two 3-vectors: the same products and differences, bit for bit, without
+    numpy's general machinery (axis moves, broadcasting), which costs over ten times as much
+    for one pair: 46 pairs were a tenth of a 26-point solve's own time (issue 17: start-up)."""
+    a0, a1, a2 = a.tolist()
+    b0, b1, b2 = b.tolist()
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def _theo_basis(m: np.ndarray) -> np.ndarray:
     """(direction of increasing Hz, direction of increasing V) at line of sight ``m``."""
     h = np.array([m[1], -m[0], 0.0])  # -ez x m: clockwise seen from above
     nh = np.linalg.norm(h)
     h = h / nh if nh > 1e-9 else np.array([0.0, -1.0, 0.0])
-    return np.column_stack([h, np.cross(h, m)])
+    return np.column_stack([h, _cross3(h, m)])
 
 
 def _tracker_basis(u: np.ndarray) -> np.ndarray:
     a = np.array([1.0, 0, 0]) if abs(u[0]) < 0.9 else np.array([0, 1.0, 0])
     e1 = a - (a @ u) * u
     e1 /= np.linalg.norm(e1)
-    e2 = np.cross(u, e1)
+    e2 = _cross3(u, e1)
     if a[1] == 1.0:
         e1, e2 = -e2, e1  # keep (x-like, y-like) ordering
     return np.column_stack([e1, e2])

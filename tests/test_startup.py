@@ -218,3 +218,14 @@ def test_the_help_formatter_writes_what_argparse_own_writes(monkeypatch):
             if p.formatter_class is cli._HelpFormatter:
                 p.formatter_class = argparse.HelpFormatter
         assert [p.format_help() for p in parsers] == ours, columns
+
+
+def test_the_solvers_cross_product_is_numpys_bit_for_bit():
+    import numpy as np
+    from staralign.core.solver import _cross3
+
+    rng = np.random.default_rng(5)
+    for _ in range(2000):
+        a = rng.normal(size=3) * 10.0 ** rng.uniform(-8, 8)
+        b = rng.normal(size=3) * 10.0 ** rng.uniform(-8, 8)
+        assert np.array_equal(_cross3(a, b), np.cross(a, b)), (a, b)
