@@ -10,10 +10,12 @@ build of a 1,000-frame tree ran 190-230 s) and the 3,000-frame fusion.
    pytransform3d's TransformManager (check=False and check=True; 4x4 homogeneous transforms with
    zero translation). Our lookups also return the propagated covariance; pytransform3d's do not.
 2. Loop fusion (maximum-likelihood estimate + marginal covariance of one relative rotation) on a
-   4-frame loop and 20 / 100 / 1000 (/ 3000 with --fusion-only) frames with 1.5 edges per
-   frame (random extra edges) against GTSAM (Rot3, BetweenFactorRot3,
-   Gauss-Newton, Marginals.jointMarginalCovariance): same estimate to 0.001", same covariance to
-   1e-6 relative, and time.
+   4-frame loop and 20 / 100 / 1000 (/ 3000 with --full or --fusion-only) frames with 1.5 edges
+   per frame (random extra edges) against GTSAM (Rot3, BetweenFactorRot3, Gauss-Newton,
+   Marginals.jointMarginalCovariance): same estimate to 0.001", same covariance to 1e-6
+   relative, and time: wall time and process CPU time of the same interleaved batches (best
+   of 40 up to 100 frames, of 3 from 1,000), machine load before and after each case. The
+   last table is the README's "Sparse fusion vs GTSAM".
 
 Prints a markdown table with the measured ratios and whether each target is met.
 """
@@ -66,13 +68,15 @@ def timed(fn, min_time=0.3, max_rep=200, min_rep=3, keep=False):
     return (med, out) if keep else med
 
 
-def timed_interleaved(fns, rounds=40, batch_time=0.005):
+def timed_interleaved(fns, rounds=40, batch_time=0.005, cpu=False):
     """Best per-call wall time (s) of each of ``fns`` over alternating batches.
 
     Each round runs every function in turn, in a batch of calls sized to take ~``batch_time``,
     so that all of them see the same machine; the fastest batch of each is kept (as
     ``timeit`` advises: slower batches measure the load of other processes on this shared
-    machine, not the code).
+    machine, not the code). With ``cpu`` returns ``(wall, cpu)`` lists, ``cpu`` the best
+    per-call process CPU time of the same batches (which time spent waiting for a core on a
+    loaded machine does not inflate).
     """
     reps = []
     for fn in fns:
@@ -82,13 +86,17 @@ def timed_interleaved(fns, rounds=40, batch_time=0.005):
         one = max(time.perf_counter() - t0, 1e-7)
         reps.append(max(1, int(batch_time / one)))
     times = [[] for _ in fns]
+    cpus = [[] for _ in fns]
     for _ in range(rounds):
         for k, fn in enumerate(fns):
+            c0 = time.process_time()
             t0 = time.perf_counter()
             for _ in range(reps[k]):
                 fn()
             times[k].append((time.perf_counter() - t0) / reps[k])
-    return [min(t) for t in times]
+            cpus[k].append((time.process_time() - c0) / reps[k])
+    wall = [min(t) for t in times]
+    return (wall, [min(c) for c in cpus]) if cpu else wall
 
 
 def fmt_t(s: float) -> str:
@@ -244,13 +252,14 @@ FUSION_CASES = (("4-frame loop", 4, 4), ("20 frames / 30 edges", 20, 30),
                 ("3000 frames / 4500 edges", 3000, 4500))
 
 
-def bench_fusion(rows, checks, rng, max_frames=3000):
+def bench_fusion(rows, checks, rng, max_frames=3000, summary=None):
     for label, nf, ne in FUSION_CASES:
         if nf > max_frames:
             continue
         edges = make_loop_graph(nf, ne, rng)
         a, b = 0, nf // 2
         g, t = ours_fused(edges, a, b)
+        solver = type(g._fused(g._components()["f0"])).__name__
         init = gtsam_initial(nf, edges)
         res, joint, iters = run_gtsam(edges, init, a, b)
         # relative rotation M[b <- a] = X_b^T X_a; error in a axes d_a = delta_a - P^T delta_b
@@ -266,15 +275,44 @@ def bench_fusion(rows, checks, rng, max_frames=3000):
             g._changed()  # drop every cached solution: the fusion runs again in full
             g.transition(f"f{a}", f"f{b}").cov_in(f"f{a}")
 
-        big = nf >= 1000  # seconds per call: 3 interleaved rounds, one call per batch
-        t_ours, t_ours_b, t_gt = timed_interleaved([
+        big = nf >= 1000  # 0.1-10 s per call: 3 interleaved rounds, one call per batch
+        load0 = os.getloadavg()[0]
+        (t_ours, t_ours_b, t_gt), (c_ours, c_ours_b, c_gt) = timed_interleaved([
             fuse_only,
             lambda e=edges, a=a, b=b: ours_fused(e, a, b),
             lambda e=edges, i=init, a=a, b=b: run_gtsam(e, i, a, b)],
-            rounds=3 if big else 40, batch_time=0.0 if big else 0.005)
+            rounds=3 if big else 40, batch_time=0.0 if big else 0.005, cpu=True)
         rows.append((f"fusion {label}", t_ours, t_gt, None, 1.0))
         rows.append((f"fusion {label}, incl. graph build", t_ours_b, t_gt, None,
-                     1.0 if nf == 20 else None))
+                     1.0 if nf <= 20 else None))
+        if summary is not None:
+            summary.append((label, solver, (t_ours, t_ours_b, t_gt), (c_ours, c_ours_b, c_gt),
+                            d_est, d_cov, load0, os.getloadavg()[0], 3 if big else 40))
+        print(f"fusion {label}: staralign {fmt_t(t_ours)} ({fmt_t(t_ours_b)} incl. graph "
+              f"build), GTSAM {fmt_t(t_gt)}: {t_gt / t_ours:.2f}x ({t_gt / t_ours_b:.2f}x) "
+              f"wall, {c_gt / c_ours:.2f}x ({c_gt / c_ours_b:.2f}x) CPU; {solver}; load "
+              f"{load0:.2f} -> {os.getloadavg()[0]:.2f}", flush=True)
+
+
+def print_fusion_summary(summary) -> None:
+    """The README's "Sparse fusion vs GTSAM" table: one line per case, both ratios (wall time
+    and process CPU time of the same interleaved batches), agreement, target."""
+    print("\n| case | staralign: fusion (incl. graph build) | GTSAM | ratio wall (incl. build) "
+          "| ratio CPU (incl. build) | same estimate / covariance | ahead of GTSAM |")
+    print("|---|---|---|---|---|---|---|")
+    for label, _, (tw, twb, tg), (cw, cwb, cg), d_est, d_cov, *_ in summary:
+        same = "" if d_est < 1e-3 and d_cov < 1e-6 else " NOT within 0.001 arcsec / 1e-6"
+        met = tg / tw >= 1.0 and cg / cw >= 1.0
+        met_b = tg / twb >= 1.0 and cg / cwb >= 1.0
+        verdict = ("met" if met else "**NOT met**") + (
+            ", incl. build too" if met and met_b else ", not incl. build" if met else "")
+        print(f"| {label} | {fmt_t(tw)} ({fmt_t(twb)}) | {fmt_t(tg)} | {tg / tw:.2f}x "
+              f"({tg / twb:.2f}x) | {cg / cw:.2f}x ({cg / cwb:.2f}x) | {d_est:.1e}\" / "
+              f"{d_cov:.1e}{same} | {verdict} |")
+    print("(best of", ", ".join(f"{s[0].split(' ')[0]}: {s[8]}" for s in summary),
+          "interleaved batches; load",
+          ", ".join(f"{s[6]:.1f} -> {s[7]:.1f}" for s in summary),
+          "; solver:", ", ".join(f"{s[0].split(' ')[0]} {s[1]}" for s in summary) + ")")
 
 
 def main(argv=None) -> int:
@@ -306,8 +344,10 @@ def main(argv=None) -> int:
                                     else 100 if args.quick else 1000)
     print(f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}; {blas.describe()}",
           flush=True)
-    bench_fusion(rows, checks, np.random.default_rng([args.seed, 1]), mx)
+    summary: list = []
+    bench_fusion(rows, checks, np.random.default_rng([args.seed, 1]), mx, summary)
     print(f"load average at the end {os.getloadavg()[0]:.2f}")
+    print_fusion_summary(summary)
 
     print("\n| case | staralign | pytransform3d check=False / GTSAM | pytransform3d check=True "
           "| speed-up vs first | speed-up vs check=True | target |")
