@@ -212,3 +212,23 @@ def test_nothing_heavy_is_imported_on_the_gui_thread_after_the_first_paint(start
     # whose types it creates for pyqtgraph (MainWindow._load_qt)
     assert all(m.startswith(("staralign.", "PySide6.")) or m in sys.stdlib_module_names
                for m in late), late
+
+
+def test_the_plots_built_part_by_part_are_the_plots_built_at_once(qtbot):
+    """The staged loading builds the plots one plot per turn of the event loop
+    (``ScanPlots(staged=True).build_next``): the result is the widget built at once."""
+    from staralign.app.gui.plots import ScanPlots
+    whole, staged = ScanPlots(), ScanPlots(staged=True)
+    qtbot.addWidget(whole)
+    qtbot.addWidget(staged)
+    assert not hasattr(staged, "fov")              # nothing built yet
+    parts = 1
+    while staged.build_next():
+        parts += 1
+    assert parts == 4                              # the cross, the sigmas, the chi-square, the rest
+    for p in (whole, staged):
+        assert [len(lg.items) for lg in (p.fov_legend, p.sigma_legend, p.chi_legend)] == [3, 4, 2]
+        assert [p.tabs.tabText(i) for i in range(p.tabs.count())] == ["sigma", "chi-square"]
+        assert p.layout().count() == 3 and p.hist == []
+    assert ([lb.text for _, lb in staged.sigma_legend.items]
+            == [lb.text for _, lb in whole.sigma_legend.items])
