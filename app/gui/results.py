@@ -61,15 +61,27 @@ def held_resize(table: QTableWidget):
     """Cell updates of ``table`` with its header's resize-to-contents held, the columns
     measured once afterwards: a shown table re-measures its columns at every ``setText``
     otherwise (0.16 ms a cell, most of a refresh's time)."""
-    h = table.horizontalHeader()
-    modes = [h.sectionResizeMode(c) for c in range(h.count())]
-    if QHeaderView.ResizeToContents not in modes:
-        yield
-        return
-    h.setSectionResizeMode(QHeaderView.Interactive)
+    modes = hold_resize(table)
     try:
         yield
     finally:
+        restore_resize(table, modes)
+
+
+def hold_resize(table: QTableWidget) -> list | None:
+    """Hold ``table``'s resize-to-contents (see :func:`held_resize`); the section modes to
+    give back to :func:`restore_resize`, ``None`` when nothing was held."""
+    h = table.horizontalHeader()
+    modes = [h.sectionResizeMode(c) for c in range(h.count())]
+    if QHeaderView.ResizeToContents not in modes:
+        return None
+    h.setSectionResizeMode(QHeaderView.Interactive)
+    return modes
+
+
+def restore_resize(table: QTableWidget, modes: list | None) -> None:
+    if modes is not None:
+        h = table.horizontalHeader()
         for c, m in enumerate(modes):
             h.setSectionResizeMode(c, m)
 
@@ -92,6 +104,7 @@ class ResultsPanel(QWidget):
         self.mode = "dms"
         self.trans: list = []
         self._shown_rows: list = []   # per row of the table: what its cells show now
+        self._readings_held = None    # the readings header's modes while its parts fill
         self.loops: list[dict] = []
         lay = QVBoxLayout(self)
         lay.setContentsMargins(2, 2, 2, 2)
@@ -338,10 +351,18 @@ class ResultsPanel(QWidget):
         readings = self._sorted_readings(verdict)
 
         def chunk(start):
-            def fill():
+            last = start + READING_CHUNK >= len(readings)
+
+            def fill():               # the columns measured once, after the last part
+                t = self.readings_table
                 if self.verdict is verdict:
-                    self._fill_table(self.readings_table, self._reading_rows(
+                    if start == 0:
+                        self._readings_held = hold_resize(t) or self._readings_held
+                    self._fill_table(t, self._reading_rows(
                         readings[start:start + READING_CHUNK]), start, len(readings))
+                if last or self.verdict is not verdict:
+                    restore_resize(t, self._readings_held)
+                    self._readings_held = None
             return fill
 
         def uncontrolled():

@@ -15,7 +15,7 @@ import threading
 
 import numpy as np
 import pytest
-from PySide6.QtWidgets import QApplication
+from PySide6.QtWidgets import QApplication, QHeaderView
 
 POINTS = 8
 
@@ -168,6 +168,13 @@ def test_refresh_in_slices_touching_only_what_changed(qtbot, tmp_path, counted,
     assert at_finish["pending"] == []
     filled = [s for s in ran if s.get("reading cells created")]
     assert len(filled) == -(-len(verdict.readings) // READING_CHUNK) >= 2
+    # its columns measured after the last part (held meanwhile), each fitting its contents
+    rt = w.results.readings_table
+    h = rt.horizontalHeader()
+    QApplication.processEvents()
+    for c in range(h.count() - 1):
+        assert h.sectionResizeMode(c) == QHeaderView.ResizeToContents
+        assert h.sectionSize(c) >= rt.sizeHintForColumn(c)
     # the GUI thread never waited for a 3D picture; every render ran on the render thread
     assert waits == []
     main = threading.main_thread()
@@ -211,7 +218,6 @@ def _only_changed_cells(qtbot, got: list) -> None:
     text or tooltip differ are set (the set of changed cells computed independently from two
     fresh panels); the same solution twice sets nothing; the columns fit their contents
     afterwards although they are measured once per update."""
-    from PySide6.QtWidgets import QHeaderView
     from staralign.app.gui.results import ResultsPanel
     full = [g for g in got if len(g.transitions) == len(got[-1].transitions)]
     assert len(full) >= 3
