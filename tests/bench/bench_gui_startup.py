@@ -17,7 +17,8 @@ first paint is listed with its import time, and notes the GUI thread's own CPU t
 (``time.thread_time``) at the first paint and at Start scan, which the machine's load
 disturbs far less than the wall times. Prints the median and range of each, one line per
 figure with its target, the load average before and after, and the thread settings.
-Default: 3 runs of each tree in each mode, about 35 s on a quiet machine.
+Default: 3 runs of each tree in each mode (12 fresh processes, each until everything is
+loaded): 2.0-2.4 min at load 5-6 on this 2-core machine, a single round 22 s at load 4.4.
 """
 from __future__ import annotations
 
