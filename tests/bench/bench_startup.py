@@ -26,7 +26,8 @@ simulated Stage I session; median (min - max) wall time and median CPU time of e
   how many of the solve's modules it compiles).
 
 Prints the load average before and after, the thread settings, whether the trees' outputs are
-identical, and one line per README figure with its target. About 20 s on a quiet machine.
+identical, and one line per README figure with its target. About 20 s on a quiet machine
+(30 s at load 6); ``--instructions`` also counts each command's instructions with valgrind.
 """
 from __future__ import annotations
 
@@ -144,11 +145,23 @@ def _compiled_state(script: str, session: str, env: dict) -> str:
            "with an up-to-date pyc"
 
 
+def _instructions(cmd: list[str], env: dict, cwd: str) -> float:
+    """Instructions the command executes (valgrind's cachegrind without cache simulation)."""
+    err = subprocess.run(["valgrind", "--tool=cachegrind", "--cache-sim=no",
+                          "--cachegrind-out-file=/dev/null", *cmd], capture_output=True,
+                         text=True, cwd=cwd, env=env, check=True).stderr
+    line = next(ln for ln in err.splitlines() if "I   refs:" in ln or "I refs:" in ln)
+    return float(line.split(":")[1].replace(",", ""))
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rounds", type=int, default=7)
     ap.add_argument("--now", default="HEAD", help="the commit measured as 'now'")
     ap.add_argument("--anchor", default=ANCHOR)
+    ap.add_argument("--instructions", action="store_true",
+                    help="also count each command's instructions once (valgrind; the load does "
+                         "not change them; ~2 min)")
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="staralign-startup-") as tmp:
         return _run(args, tmp)
@@ -176,6 +189,7 @@ def _run(args, tmp: str) -> int:
     load0 = os.getloadavg()
     results: dict[str, dict[str, tuple[list, list]]] = {}
     outs = {}
+    counts: dict[str, dict[str, float]] = {}
     t_start = time.perf_counter()
     for mode in modes:
         if mode.startswith("byte"):
@@ -201,6 +215,9 @@ def _run(args, tmp: str) -> int:
                 r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
                 times[k][1].append(r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime)
         results[mode] = times
+        if args.instructions:
+            counts[mode] = {k: _instructions(cmd, env, tmp) for k, (cmd, env) in cases.items()
+                            if "this checkout" not in k}
     load1 = os.getloadavg()
     threads = ", ".join(f"{v}={os.environ[v]}" for v in ("OPENBLAS_NUM_THREADS",
                                                          "OMP_NUM_THREADS")
@@ -232,6 +249,9 @@ def _run(args, tmp: str) -> int:
                 f"{a:.3f} s (CPU {ac:.3f} s), {a / n:.2f}x; {n - floor:.3f} s above "
                 f"`python -c pass`; target < {target} s: "
                 f"{'met' if n < target else 'NOT met'}")
+    for mode, got in counts.items():
+        print(f"\ninstructions executed (valgrind), {mode}: "
+              + "; ".join(f"{k} {n / 1e6:.0f} M" for k, n in got.items()))
     print()
     for line in summary:
         print(line)
