@@ -175,10 +175,10 @@ class SmallFusion:
             e = mt @ p
             lv = e.reshape(ne, 9) @ _VEE_TR
             v = lv[:, :3]
-            tr_min = float(lv[:, 3].min())
+            tr_min = float(np.minimum.reduce(lv[:, 3]))
             npt = -p.transpose(0, 2, 1)
             if tr_min > _TR_SMALL:
-                s2 = (v * v).sum(axis=1)
+                s2 = np.add.reduce(v * v, axis=1)
                 fc = (s2[:, None] ** _POW2) @ _LOG_JR
                 r = v * fc[:, :1]
                 kr = (r @ F._SKEW_GEN).reshape(ne, 3, 3)
@@ -202,7 +202,7 @@ class SmallFusion:
                                         f"component of {frames[0]!r}")
             step = _potrs(cho, out[nv * nv:nv * nv + nv], lower=True)[0]
             self.iterations = it + 1
-            size = float(np.abs(step).max())
+            size = float(np.maximum.reduce(np.abs(step)))
             bound = size * _SQRT3  # of every frame's update angle
             d = step.reshape(nc - 1, 3)
             if bound < _TINY:  # x exp(-[d]x) = x (I - K) to round-off
@@ -211,7 +211,7 @@ class SmallFusion:
                 k = (d @ F._SKEW_GEN).reshape(nc - 1, 3, 3)
                 x[1:] = x[1:] @ (_I3 - k @ (_I3 - 0.5 * k))
             elif bound < _SMALL:  # from the quaternion (cos(th/2), -sin(th/2) d/th), series
-                cs = ((d * d).sum(axis=1)[:, None] ** _POW2) @ _HALF_ANGLE
+                cs = (np.add.reduce(d * d, axis=1)[:, None] ** _POW2) @ _HALF_ANGLE
                 q = np.concatenate((cs[:, :1], d * cs[:, 1:]), axis=1)
                 x[1:] = x[1:] @ ((q[:, :, None] * q[:, None, :]).reshape(nc - 1, 16)
                                  @ _QUAT_R).reshape(nc - 1, 3, 3)
@@ -312,7 +312,7 @@ def _inv3(c: np.ndarray) -> np.ndarray:
     cf = c.reshape(-1, 9)
     g = cf[:, _ADJ]
     adj = g[:, 0] * g[:, 1] - g[:, 2] * g[:, 3]  # adj[3 i + j] = cofactor (j, i)
-    det = (cf[:, :3] * adj[:, ::3]).sum(axis=1)
+    det = np.add.reduce(cf[:, :3] * adj[:, ::3], axis=1)
     return (adj / det[:, None]).reshape(-1, 3, 3)
 
 
