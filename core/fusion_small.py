@@ -48,11 +48,6 @@ _VEE_TR = np.zeros((9, 4))
 _VEE_TR[[7, 2, 3], [0, 1, 2]] = 0.5
 _VEE_TR[[5, 6, 1], [0, 1, 2]] = -0.5
 _VEE_TR[[0, 4, 8], 3] = 1.0
-#: ``c.reshape(-1, 9)[:, _ADJ]`` holds the four factors of each adjugate entry
-_ADJ = np.array([[3 * ((j + 1) % 3) + (i + 1) % 3 for i in range(3) for j in range(3)],
-                 [3 * ((j + 2) % 3) + (i + 2) % 3 for i in range(3) for j in range(3)],
-                 [3 * ((j + 1) % 3) + (i + 2) % 3 for i in range(3) for j in range(3)],
-                 [3 * ((j + 2) % 3) + (i + 1) % 3 for i in range(3) for j in range(3)]])
 #: below this angle (rad) the series are exact to double precision; a rotation matrix whose
 #: trace exceeds _TR_SMALL has an angle below it (tr = 1 + 2 cos(theta))
 _SMALL = 1e-2
@@ -148,7 +143,7 @@ class SmallFusion:
         m = np.array([e.matrix for e in edges])
         x = _initial(nc, cs, cd, m)
         mt = m.transpose(0, 2, 1)
-        w = _inv3(np.array(covs))
+        w = np.linalg.inv(np.array(covs))
         self.nv = nv = 3 * nc - 3
         self.dof = 3 * ne - nv
         csd = np.array(cs + cd)
@@ -304,16 +299,6 @@ class SmallFusion:
         c = 0.5 * (c + c.transpose(0, 2, 1))
         cov = np.array([e.cov_src for e in edges]).reshape(ne, 3, 3)
         return r, jri @ c @ jri.transpose(0, 2, 1), cov
-
-
-def _inv3(c: np.ndarray) -> np.ndarray:
-    """Batched inverse of 3x3 matrices by their adjugate, (E, 3, 3) -> (E, 3, 3): a handful of
-    numpy calls whatever E (``np.linalg.inv``'s set-up costs more than its work here)."""
-    cf = c.reshape(-1, 9)
-    g = cf[:, _ADJ]
-    adj = g[:, 0] * g[:, 1] - g[:, 2] * g[:, 3]  # adj[3 i + j] = cofactor (j, i)
-    det = np.add.reduce(cf[:, :3] * adj[:, ::3], axis=1)
-    return (adj / det[:, None]).reshape(-1, 3, 3)
 
 
 @lru_cache(maxsize=16)

@@ -195,10 +195,8 @@ def test_exact_edges_correlated_groups_and_large_components_take_the_general_pat
     assert type(fused0(small)) is S.SmallFusion
 
 
-def test_inv3_and_quaternion_exp_are_exact():
+def test_quaternion_exp_is_scipys():
     rng = np.random.default_rng(17)
-    a = rng.normal(size=(40, 3, 3)) + 3 * np.eye(3)
-    np.testing.assert_allclose(S._inv3(a), np.linalg.inv(a), rtol=1e-12, atol=1e-14)
     for scale in (1e-6, 1e-4, 3e-3):
         d = rng.normal(size=(20, 3)) * scale
         d = d[np.linalg.norm(d, axis=1) < S._SMALL]
