@@ -33,6 +33,22 @@ def block_pattern(h_csc, n: int):
     return rows, hb.indices.astype(np.intp), hb.data
 
 
+def _inv3_sym(m: np.ndarray) -> np.ndarray:
+    """Inverses of symmetric positive-definite 3x3 blocks (k, 3, 3) by their cofactors (the
+    upper triangles; several times faster than ``np.linalg.inv`` on stacks of 3x3)."""
+    a, b, c = m[:, 0, 0], m[:, 0, 1], m[:, 0, 2]
+    d, e, f = m[:, 1, 1], m[:, 1, 2], m[:, 2, 2]
+    c00, c01, c02 = d * f - e * e, c * e - b * f, b * e - c * d
+    c11, c12, c22 = a * f - c * c, b * c - a * e, a * d - b * b
+    r = 1.0 / (a * c00 + b * c01 + c * c02)
+    out = np.empty_like(m)
+    out[:, 0, 0], out[:, 1, 1], out[:, 2, 2] = c00 * r, c11 * r, c22 * r
+    out[:, 0, 1] = out[:, 1, 0] = c01 * r
+    out[:, 0, 2] = out[:, 2, 0] = c02 * r
+    out[:, 1, 2] = out[:, 2, 1] = c12 * r
+    return out
+
+
 def _segments(counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(owner, offset)`` of every element of consecutive segments of ``counts`` elements."""
     tot = int(counts.sum())
@@ -53,7 +69,7 @@ class _Scatter:
         self.uniq = st[first]
 
     def sums(self, vals: np.ndarray) -> np.ndarray:
-        return np.add.reduceat(vals[self.order], self.starts, axis=0)
+        return np.add.reduceat(np.take(vals, self.order, axis=0), self.starts, axis=0)
 
 
 class _Round:
@@ -64,9 +80,11 @@ class _Round:
         self.c0, self.c1, self.p0, self.p1 = c0, c1, p0, p1
         self.pcol = pcol  # column (rank - c0) of each pair of the round
         self.la, self.lb, self.tgt = la, lb, tgt  # pair indices (global), target storage index
+        self.lbn = lb + n  # storage index of lb
         self.upd = _Scatter(tgt)
         off = la != lb
-        self.off = off
+        self.off = np.flatnonzero(off)
+        self.la_off = la[off]
         # Takahashi: Z[la] += Z[tgt] L[lb]; Z[lb] += Z[tgt]^T L[la] (la != lb)
         self.zs = _Scatter(np.concatenate([la, lb[off]]) - p0)
         cnt = np.bincount(pcol, minlength=c1 - c0)
@@ -193,14 +211,15 @@ class BlockFactor:
         dinv = np.empty((n, 3, 3))
         lfac = np.empty((self.npairs, 3, 3))
         for rd in self.rounds:
-            di = np.linalg.inv(v[rd.c0:rd.c1])
+            di = _inv3_sym(v[rd.c0:rd.c1])
             dinv[rd.c0:rd.c1] = di
             if rd.p1 == rd.p0:
                 continue
             a_sk = v[n + rd.p0:n + rd.p1]
-            lk = np.matmul(a_sk, di[rd.pcol])
+            lk = np.matmul(a_sk, np.take(di, rd.pcol, axis=0))
             lfac[rd.p0:rd.p1] = lk
-            prod = np.matmul(lfac[rd.la], v[n + rd.lb].transpose(0, 2, 1))
+            prod = np.matmul(np.take(lfac, rd.la, axis=0),
+                             np.take(v, rd.lbn, axis=0).transpose(0, 2, 1))
             v[rd.upd.uniq] -= rd.upd.sums(prod)
         t0, t = self.t0, n - self.t0
         dense = np.zeros((t, t, 3, 3))
@@ -229,9 +248,10 @@ class BlockFactor:
             if rd.p1 == rd.p0:
                 z[rd.c0:rd.c1] = di
                 continue
-            zt_ = z[rd.tgt]
-            c1 = np.matmul(zt_, lfac[rd.lb])
-            c2 = np.matmul(zt_[rd.off].transpose(0, 2, 1), lfac[rd.la[rd.off]])
+            zt_ = np.take(z, rd.tgt, axis=0)
+            c1 = np.matmul(zt_, np.take(lfac, rd.lb, axis=0))
+            c2 = np.matmul(np.take(zt_, rd.off, axis=0).transpose(0, 2, 1),
+                           np.take(lfac, rd.la_off, axis=0))
             zsk = np.empty((rd.p1 - rd.p0, 3, 3))
             zsk[rd.zs.uniq] = -rd.zs.sums(np.concatenate([c1, c2]))
             z[n + rd.p0:n + rd.p1] = zsk
