@@ -37,8 +37,9 @@ def _finder_template(setuptools_template):
 def build_editable(wheel_directory, config_settings=None, metadata_directory=None):
     from setuptools.command import editable_wheel
 
-    own = editable_wheel._finder_template
-    editable_wheel._finder_template = _finder_template(own)
+    own = getattr(editable_wheel, "_finder_template", None)  # setuptools' private hook
+    if own is not None:
+        editable_wheel._finder_template = _finder_template(own)
     try:
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message="Editable installation",
@@ -46,4 +47,5 @@ def build_editable(wheel_directory, config_settings=None, metadata_directory=Non
             return _setuptools.build_editable(wheel_directory, config_settings,
                                               metadata_directory)
     finally:
-        editable_wheel._finder_template = own
+        if own is not None:
+            editable_wheel._finder_template = own

@@ -199,7 +199,8 @@ def test_this_environment_starts_with_the_light_finder():
                          capture_output=True, text=True, check=True).stdout
     started = ast.literal_eval(out)
     assert "__editable___staralign_0_1_0_finder" in started
-    assert _under(started, ("pathlib", "importlib.util", "contextlib")) == []
+    assert _under(started, ("pathlib", "importlib.util", "contextlib")) == [], (
+        "installed before the light finder: run `pip install -e .` (or .ci/bootstrap) again")
 
 
 def test_the_help_formatter_writes_what_argparse_own_writes(monkeypatch):
