@@ -42,7 +42,10 @@ tree) with its misclosure and chi-square test; ``edge_residuals()`` gives the pe
 normalised residuals after fusion, in which a biased edge stands out. A component without loops
 needs no solve for them (every residual and its covariance is zero); a sparse one takes the
 blocks of ``H^-1`` each edge needs from a block selected inversion (Takahashi recurrences on a
-minimum-degree block ``L D L^T``), linear in the size for chains and local loops.
+block ``L D L^T`` eliminated in rounds of independent columns, one numpy pass per round:
+:mod:`staralign.core.selinv`), linear in the size for chains and local loops. A sparse
+look-up's covariance needs only a forward substitution over the elimination-tree ancestors of
+its two frames (:meth:`_SymmetricLU.quad`).
 """
 from __future__ import annotations
 
