@@ -145,13 +145,25 @@ real_build = gui_app.build_window
 def build_window(*a, **k):
     w = real_build(*a, **k)
     seen["built"] = heavy()
-    def loaded(_t):
-        w.grab().save(out + "/gui_startup_loaded.png")
-        seen["loaded"] = heavy()
+    pictures, ended = [], []
+    w.view3d.rendered.connect(lambda _s: pictures.append(True))
+    def finish():
+        if ended:
+            return
+        ended.append(True)
+        w.grab().save(out + "/gui_startup_loaded.png")   # with the 3D view's first picture
         print("STARTUP " + json.dumps(seen), flush=True)
         w.close()
         from PySide6.QtWidgets import QApplication
         QApplication.instance().quit()
+    def loaded(_t):
+        from PySide6.QtCore import QTimer
+        seen["loaded"] = heavy()
+        if pictures:
+            QTimer.singleShot(0, finish)
+        else:
+            w.view3d.rendered.connect(lambda _s: QTimer.singleShot(0, finish))
+            QTimer.singleShot(20000, finish)
     w.loaded.connect(loaded)
     return w
 gui_app.build_window = build_window
