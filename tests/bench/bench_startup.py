@@ -28,6 +28,8 @@ simulated Stage I session; median (min - max) wall time and median CPU time of e
 Prints the load average before and after, the thread settings, whether the trees' outputs are
 identical, and one line per README figure with its target. About 20 s on a quiet machine
 (30 s at load 6); ``--instructions`` also counts each command's instructions with valgrind.
+On a loaded machine the wall times wait for a core (wall 2-3x the CPU time at load 6): the CPU
+times, the minima and the instruction counts are disturbed far less.
 """
 from __future__ import annotations
 
@@ -244,11 +246,13 @@ def _run(args, tmp: str) -> int:
             a = statistics.median(times[f"{what}, anchor"][0])
             nc = statistics.median(times[f"{what}, now"][1])
             ac = statistics.median(times[f"{what}, anchor"][1])
+            nm = min(times[f"{what}, now"][0])
+            am = min(times[f"{what}, anchor"][0])
             summary.append(
-                f"installed `staralign {what}`, {mode}: {n:.3f} s (CPU {nc:.3f} s) vs anchor "
-                f"{a:.3f} s (CPU {ac:.3f} s), {a / n:.2f}x; {n - floor:.3f} s above "
-                f"`python -c pass`; target < {target} s: "
-                f"{'met' if n < target else 'NOT met'}")
+                f"installed `staralign {what}`, {mode}: {n:.3f} s (min {nm:.3f} s, CPU "
+                f"{nc:.3f} s) vs anchor {a:.3f} s (min {am:.3f} s, CPU {ac:.3f} s), "
+                f"{a / n:.2f}x (CPU {ac / nc:.2f}x); {n - floor:.3f} s above `python -c pass`; "
+                f"target < {target} s: {'met' if n < target else 'NOT met'}")
     for mode, got in counts.items():
         print(f"\ninstructions executed (valgrind), {mode}: "
               + "; ".join(f"{k} {n / 1e6:.0f} M" for k, n in got.items()))
