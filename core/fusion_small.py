@@ -111,7 +111,9 @@ def _scatter_coef(nv: int) -> np.ndarray:
     coef[1, :, 6:9], coef[2, :, 6:9] = nv + 1, i * nv + j  # H_dd
     coef[0, :, 9], coef[2, :, 9] = 1, nv * nv + i[:, 0]  # g_s
     coef[1, :, 10], coef[2, :, 10] = 1, nv * nv + i[:, 0]  # g_d
-    return coef.reshape(6, 33)
+    coef = coef.reshape(6, 33)
+    coef.setflags(write=False)
+    return coef
 
 
 #: the weights of an edge's (3, 11) block that involve its src / dst cluster
