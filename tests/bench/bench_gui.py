@@ -454,6 +454,16 @@ def _load() -> str:
     return " ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
+def _speed() -> str:
+    """CPU time of a fixed pure-Python loop (1M additions): on a shared virtual machine the
+    load slows the CPU time itself too (compare it between runs before comparing CPU times)."""
+    t = time.thread_time()
+    x = 0
+    for i in range(1_000_000):
+        x += i
+    return f"1M-addition loop {1e3 * (time.thread_time() - t):.0f} ms CPU"
+
+
 def main() -> int:
     if not os.environ.get("DISPLAY"):
         return _reexec_under_xvfb()
@@ -482,7 +492,7 @@ def main() -> int:
     if opts.anchor:
         return _main_anchor(opts)
     base = _baseline_view(opts.baseline) if opts.baseline else None
-    print(f"load average before: {_load()}")
+    print(f"load average before: {_load()}; {_speed()}")
     print(f"threads: {_thread_settings()}")
     t_bench = time.perf_counter()
     if opts.startup:
@@ -510,14 +520,15 @@ def main() -> int:
     print()
     for label, rs in runs.items():
         _summary(label, rs)
-    print(f"load average after: {_load()}; bench {time.perf_counter() - t_bench:.1f} s")
+    print(f"load average after: {_load()}; {_speed()}; bench "
+          f"{time.perf_counter() - t_bench:.1f} s")
     return 0
 
 
 def _main_anchor(opts) -> int:
     """``--anchor``: the working tree and the anchor tree, one fresh process a scan,
     alternating (the anchor first in odd repeats)."""
-    print(f"load average before: {_load()}")
+    print(f"load average before: {_load()}; {_speed()}")
     print(f"threads: {_thread_settings()}")
     t_bench = time.perf_counter()
     runs: dict[str, list[dict]] = collections.defaultdict(list)
@@ -543,7 +554,8 @@ def _main_anchor(opts) -> int:
           f"{np.median(mb):.1f} ms; GUI-thread CPU per scan "
           f"{np.median([r['gui_cpu_s'] for r in a]):.2f} vs "
           f"{np.median([r['gui_cpu_s'] for r in b]):.2f} s")
-    print(f"load average after: {_load()}; bench {time.perf_counter() - t_bench:.1f} s")
+    print(f"load average after: {_load()}; {_speed()}; bench "
+          f"{time.perf_counter() - t_bench:.1f} s")
     return 0
 
 
