@@ -98,18 +98,19 @@ def _scatter_coef(nv: int) -> np.ndarray:
     """(6, 33) integers: ``[s, d, 1, l s, l d, l] @ coef`` with ``s = 3 (c_src - 1)``,
     ``d = 3 (c_dst - 1)``, ``l = (c_src < c_dst)`` gives the flat positions in
     ``[H (nv x nv, row-major) | g (nv)]`` of one edge's ``(3, 11)`` block of weights
-    ``[H_ss | H_sd | H_dd | g_s | g_d]``. Only the upper triangle of ``H`` is filled right
-    (what the Cholesky factor reads): ``H_sd`` goes to rows ``s``, columns ``d`` when
-    ``c_src < c_dst``, else transposed to rows ``d``, columns ``s``. Cluster 0, the anchor,
-    has no unknowns: the caller sends its entries elsewhere."""
+    ``[H_ss | H_sd | g_s | H_dd | g_d]`` (``[H_dd | g_d] = -P [H_sd | g_s]``, one product).
+    Only the upper triangle of ``H`` is filled right (what the Cholesky factor reads):
+    ``H_sd`` goes to rows ``s``, columns ``d`` when ``c_src < c_dst``, else transposed to rows
+    ``d``, columns ``s``. Cluster 0, the anchor, has no unknowns: the caller sends its entries
+    elsewhere."""
     i = np.arange(3)[:, None]
     j = np.arange(3)[None, :]
     coef = np.zeros((6, 3, 11), dtype=np.int64)
     coef[0, :, 0:3], coef[2, :, 0:3] = nv + 1, i * nv + j  # H_ss: s (nv + 1) + i nv + j
     coef[0, :, 3:6], coef[1, :, 3:6], coef[2, :, 3:6] = 1, nv, j * nv + i  # H_sd^T at (d, s)
     coef[3, :, 3:6], coef[4, :, 3:6], coef[5, :, 3:6] = nv - 1, 1 - nv, (i - j) * (nv - 1)
-    coef[1, :, 6:9], coef[2, :, 6:9] = nv + 1, i * nv + j  # H_dd
-    coef[0, :, 9], coef[2, :, 9] = 1, nv * nv + i[:, 0]  # g_s
+    coef[0, :, 6], coef[2, :, 6] = 1, nv * nv + i[:, 0]  # g_s
+    coef[1, :, 7:10], coef[2, :, 7:10] = nv + 1, i * nv + j  # H_dd
     coef[1, :, 10], coef[2, :, 10] = 1, nv * nv + i[:, 0]  # g_d
     coef = coef.reshape(6, 33)
     coef.setflags(write=False)
@@ -117,9 +118,9 @@ def _scatter_coef(nv: int) -> np.ndarray:
 
 
 #: the weights of an edge's (3, 11) block that involve its src / dst cluster
-_SRC_COLS = np.flatnonzero(np.broadcast_to(np.isin(np.arange(11), [0, 1, 2, 3, 4, 5, 9]),
+_SRC_COLS = np.flatnonzero(np.broadcast_to(np.isin(np.arange(11), [0, 1, 2, 3, 4, 5, 6]),
                                            (3, 11)))
-_DST_COLS = np.flatnonzero(np.broadcast_to(np.isin(np.arange(11), [3, 4, 5, 6, 7, 8, 10]),
+_DST_COLS = np.flatnonzero(np.broadcast_to(np.isin(np.arange(11), [3, 4, 5, 7, 8, 9, 10]),
                                            (3, 11)))
 
 
@@ -161,8 +162,7 @@ class SmallFusion:
                 idx[k, _DST_COLS] = nflat - 1
         idx = idx.ravel()
         wts = np.empty((ne, 3, 11))
-        hss, hsd, hdd = wts[:, :, 0:3], wts[:, :, 3:6], wts[:, :, 6:9]
-        gs, gd = wts[:, :, 9:10], wts[:, :, 10:11]
+        hss, hsd, gs = wts[:, :, 0:3], wts[:, :, 3:6], wts[:, :, 6:7]
         self.iterations = 0
         self.converged = True
         prev = math.inf
@@ -187,8 +187,7 @@ class SmallFusion:
             np.matmul(q, jri, out=hss)
             np.matmul(q, r[:, :, None], out=gs)
             np.matmul(hss, npt, out=hsd)
-            np.matmul(npt.transpose(0, 2, 1), hsd, out=hdd)
-            np.matmul(npt.transpose(0, 2, 1), gs, out=gd)
+            np.matmul(npt.transpose(0, 2, 1), wts[:, :, 3:7], out=wts[:, :, 7:11])  # H_dd, g_d
             out = np.bincount(idx, weights=wts.ravel(), minlength=nflat)
             # the upper triangle of H, C-ordered, is the lower one of its Fortran-ordered
             # transpose: factored in place
