@@ -732,7 +732,6 @@ class _FusedSolution:
             cd = np.array(cd_l, dtype=np.intp)
             mt = np.array([e.matrix for e in unc]).transpose(0, 2, 1)
             cov_e = np.array([e.cov_src for e in unc])
-            wgt = np.linalg.inv(cov_e)
             self._edge_arrays = (cs, cd, mt, cov_e)
             # correlated groups (FrameGraph.add_group): the weight matrix (3 ne)^2, block
             # diagonal by group; dense normal equations up to DENSE_MAX_CLUSTERS clusters,
@@ -740,6 +739,8 @@ class _FusedSolution:
             gw = graph._weight_matrix(unc, sparse=not self.dense)
             if gw is not None:
                 self.correlated = True
+            else:  # independent edges: their own weights
+                wgt = np.linalg.inv(cov_e)
             if off is not None:
                 os_ = np.array([off[e.src] for e in unc])
                 od = np.array([off[e.dst] for e in unc])
