@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 from staralign.app import cli
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -177,8 +178,8 @@ def test_the_light_editable_finder_maps_as_setuptools_finder_without_its_imports
     lean = _load_lean_finder()
     assert lean.usable(mapping)
     assert not lean.usable({"pkg.core": str(src / "engine")})
-    from setuptools.command.editable_wheel import _finder_template
-
+    # the reference: setuptools' own finder (venv puts setuptools in a 3.11 environment)
+    _finder_template = pytest.importorskip("setuptools.command.editable_wheel")._finder_template
     (tmp_path / "a").mkdir()
     (tmp_path / "b").mkdir()
     heavy_ours, ours = _run_finder(lean.lean_finder("__editable__.pkg.finder", mapping,
