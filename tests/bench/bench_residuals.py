@@ -50,14 +50,34 @@ ROUND_ANCHOR = "0af57f6"  # core/frames.py before the selected inversion in roun
 
 
 def load_anchor(commit: str):
-    src = subprocess.run(["git", "-C", ROOT, "show", f"{commit}:core/frames.py"],
-                         capture_output=True, text=True, check=True).stdout
-    path = os.path.join("/tmp", f"staralign_frames_{commit}.py")
+    """``core/frames.py`` of ``commit`` as a module beside the current one. From the commit
+    that hooked ``core/fusion_small.py`` in (which imports ``frames``), that commit's
+    ``fusion_small`` is loaded too and wired to the anchor's ``frames``, not the current one."""
+    def show(path):
+        return subprocess.run(["git", "-C", ROOT, "show", f"{commit}:{path}"],
+                              capture_output=True, text=True, check=True).stdout
+
+    src = show("core/frames.py")
+    name = f"staralign.core.frames_{commit}"
+    if "from .fusion_small import" in src:
+        small = show("core/fusion_small.py").replace(
+            "from . import frames as F", f"from . import frames_{commit} as F")
+        src = src.replace("from .fusion_small import", f"from .fusion_small_{commit} import")
+        load_module(f"staralign.core.fusion_small_{commit}", small, lazy=True)
+    return load_module(name, src)
+
+
+def load_module(name: str, src: str, lazy: bool = False):
+    """Module ``name`` from the source text ``src`` (kept in /tmp); ``lazy``: registered now,
+    run at its first import (it imports a module not loaded yet)."""
+    path = os.path.join("/tmp", name.replace(".", "_") + ".py")
     with open(path, "w") as f:
         f.write(src)
-    spec = importlib.util.spec_from_file_location(f"staralign.core.frames_{commit}", path)
+    spec = importlib.util.spec_from_file_location(name, path)
+    if lazy:
+        spec.loader = importlib.util.LazyLoader(spec.loader)
     mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod
+    sys.modules[name] = mod
     spec.loader.exec_module(mod)
     return mod
 
