@@ -1,5 +1,7 @@
 """Start-up (issue 17 item 4): each command imports only its own module; the lazily built
-parsers are the same as the whole parser's."""
+parsers are the same as the whole parser's; the exact modules `solve` and `--help` import (none
+they do not use); the light editable finder the build backend installs maps as setuptools'
+does without its imports, and this environment starts with it."""
 import argparse
 import ast
 import importlib.util
