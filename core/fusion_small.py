@@ -29,7 +29,7 @@ import math
 from functools import lru_cache
 
 import numpy as np
-from scipy.linalg.lapack import dpotrf as _potrf
+from scipy.linalg.lapack import dposv as _posv
 from scipy.linalg.lapack import dpotrs as _potrs
 from scipy.linalg.lapack import dtrtrs as _trtrs
 
@@ -190,13 +190,14 @@ class SmallFusion:
             np.matmul(npt.transpose(0, 2, 1), wts[:, :, 3:7], out=wts[:, :, 7:11])  # H_dd, g_d
             out = np.bincount(idx, weights=wts.ravel(), minlength=nflat)
             # the upper triangle of H, C-ordered, is the lower one of its Fortran-ordered
-            # transpose: factored in place
-            cho, info = _potrf(out[:nv * nv].reshape(nv, nv).T, lower=True, clean=False,
-                               overwrite_a=True)
+            # transpose: factored in place, the step solved in the same LAPACK call (posv)
+            cho, step, info = _posv(out[:nv * nv].reshape(nv, nv).T,
+                                    out[nv * nv:nv * nv + nv, None], lower=True,
+                                    overwrite_a=True, overwrite_b=True)
             if info != 0:
                 raise F.FrameGraphError("singular normal equations in the fusion of the "
                                         f"component of {frames[0]!r}")
-            step = _potrs(cho, out[nv * nv:nv * nv + nv], lower=True)[0]
+            step = step[:, 0]
             self.iterations = it + 1
             size = float(np.maximum.reduce(np.abs(step)))
             bound = size * _SQRT3  # of every frame's update angle
