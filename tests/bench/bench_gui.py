@@ -659,8 +659,9 @@ def _summary(label: str, rs: list[dict]) -> None:
           + f" ms (target <= {TARGET_P95_MS:g} ms: {ok95})")
     print(f"[{label}] event-loop lateness max: " + " / ".join(f"{x:.1f}" for x in mx)
           + f" ms (target < {TARGET_MAX_MS:g} ms: {okmx})")
-    print(f"[{label}] longest GUI-thread handler: " + " / ".join(f"{x:.1f}" for x in hw)
-          + " ms wall, " + " / ".join(f"{x:.1f}" for x in hc) + " ms GUI-thread CPU")
+    if any(r["slices"] for r in rs):
+        print(f"[{label}] longest GUI-thread handler: " + " / ".join(f"{x:.1f}" for x in hw)
+              + " ms wall, " + " / ".join(f"{x:.1f}" for x in hc) + " ms GUI-thread CPU")
     print(f"[{label}] probes late by > {TARGET_P95_MS:g} ms: "
           + " / ".join(str(int(np.sum(r["late_ms"] > TARGET_P95_MS))) for r in rs)
           + "; share of their gaps the GUI thread spent waiting for a CPU (machine load): "
