@@ -210,6 +210,23 @@ def _jr_inv(r: np.ndarray) -> np.ndarray:
     return _I3 + 0.5 * k + coef[:, None, None] * (k @ k)  # [r]x^2 = K K
 
 
+def _inv_chol3(c: np.ndarray) -> np.ndarray:
+    """``L^-1`` of the Cholesky factors ``L L^T = c`` of positive-definite 3x3 matrices (k, 3, 3),
+    in closed form (``np.linalg`` costs about a microsecond per 3x3 matrix and call)."""
+    l00 = np.sqrt(c[:, 0, 0])
+    l10, l20 = c[:, 1, 0] / l00, c[:, 2, 0] / l00
+    l11 = np.sqrt(c[:, 1, 1] - l10 * l10)
+    l21 = (c[:, 2, 1] - l20 * l10) / l11
+    l22 = np.sqrt(c[:, 2, 2] - l20 * l20 - l21 * l21)
+    out = np.zeros_like(c)
+    m00, m11, m22 = 1.0 / l00, 1.0 / l11, 1.0 / l22
+    m10 = -l10 * m00 * m11
+    out[:, 0, 0], out[:, 1, 1], out[:, 2, 2], out[:, 1, 0] = m00, m11, m22, m10
+    out[:, 2, 1] = -l21 * m11 * m22
+    out[:, 2, 0] = -(l20 * m00 + l21 * m10) * m22
+    return out
+
+
 def _chi2_sf(x: float, dof: int) -> float:
     if dof <= 0:
         return float("nan")
@@ -2045,7 +2062,7 @@ class FrameGraph:
             r, fitted, cov = sol.edge_fit()
             c_r = cov - fitted
             c_r = 0.5 * (c_r + c_r.transpose(0, 2, 1))
-            li = np.linalg.inv(np.linalg.cholesky(cov))
+            li = _inv_chol3(cov)
             cw = li @ c_r @ li.transpose(0, 2, 1)
             cw = 0.5 * (cw + cw.transpose(0, 2, 1))
             w, q = np.linalg.eigh(cw)

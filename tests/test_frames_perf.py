@@ -277,3 +277,18 @@ def test_sparse_correlated_fusion_matches_the_dense_one(monkeypatch):
     assert gid in g._group_w
     g.remove_edge(0)
     assert gid not in g._group_w
+
+
+def test_closed_form_3x3_inverses_match_lapack():
+    """The batched closed forms used by the residuals (``L^-1`` of a Cholesky factor) and the
+    selected inversion (symmetric inverse by cofactors) equal numpy's LAPACK results."""
+    rng = np.random.default_rng(14)
+    q = Rotation.random(500, random_state=15).as_matrix()
+    sig = (rng.uniform(0.5, 300.0, size=(500, 3)) * ARCSEC) ** 2  # anisotropic, to 6e5:1
+    c = q @ (sig[:, :, None] * np.eye(3)) @ q.transpose(0, 2, 1)
+    c = 0.5 * (c + c.transpose(0, 2, 1))
+    ref = np.linalg.inv(np.linalg.cholesky(c))
+    np.testing.assert_allclose(F._inv_chol3(c), ref, rtol=1e-9, atol=1e-12 * np.abs(ref).max())
+    inv = np.linalg.inv(c)
+    np.testing.assert_allclose(selinv._inv3_sym(c), inv, rtol=1e-8,
+                               atol=1e-11 * np.abs(inv).max())
