@@ -163,7 +163,13 @@ def test_full_scan_pause_resume_fault(qtbot, window, artifacts_dir):
     probe = LatencyProbe()
     w.start_scan(14)
     assert w.wizard.mode == "running"
+
+    def hold(_res) -> None:   # on the worker thread: it stops at its next checkpoint, so a
+        if _points_done(w) >= 3:   # GUI thread starved by the load still clicks Pause mid-scan
+            w.worker.control.pause()
+    w.worker.job.result.connect(hold, Qt.DirectConnection)
     qtbot.waitUntil(lambda: _points_done(w) >= 3, timeout=15000)
+    w.worker.job.result.disconnect(hold)
     assert w.width() == 1600        # "Not determined yet: ..." once widened it to 1812 px
     _assert_stand_in_view(w.view3d)
 
