@@ -2,6 +2,7 @@
 the GUI thread imports after the first paint.
 
     .venv/bin/python tests/bench/bench_gui_startup.py [--runs 3] [--modes source,compiled]
+    .venv/bin/python tests/bench/bench_gui_startup.py --stress 20
 
 Fresh processes of ``staralign gui --demo --startup-report`` (under ``xvfb-run`` when there is
 no DISPLAY) from two whole source trees, ``--now`` (HEAD) and ``--tree-anchor`` (the tree this
@@ -17,6 +18,12 @@ first paint is listed with its import time, and notes the GUI thread's own CPU t
 (``time.thread_time``) at the first paint and at Start scan, which the machine's load
 disturbs far less than the wall times. Prints the median and range of each, one line per
 figure with its target, the load average before and after, and the thread settings.
+``--stress N`` instead checks why pyqtgraph may be imported off the GUI thread only once the
+GUI thread has created its Qt types: N fresh processes import pyqtgraph on a thread while the
+GUI thread keeps creating PySide6 types, painting and importing other PySide6 modules (a 1 ms
+timer, a 10 us switch interval to interleave the threads finely), first without, then with
+the window's own priming (``main_window._lazy_qt_types``) done before; it counts the crashes.
+
 Default: 3 runs of each tree in each mode (12 fresh processes, each until everything is
 loaded): 2.0-2.4 min at load 5-6 on this 2-core machine, a single round 22 s at load 4.4.
 """
@@ -99,6 +106,71 @@ sys.exit(cli.main(sys.argv[1:]))
 """
 
 
+#: --stress: pyqtgraph imported on a thread while the GUI thread uses Qt; argv[1] "primed"
+#: creates the Qt types first as MainWindow._load_qt does
+STRESS_CHILD = r"""
+import importlib, sys, threading
+import numpy
+from PySide6 import QtCore, QtGui, QtWidgets
+app = QtWidgets.QApplication([])
+sys.setswitchinterval(1e-5)
+w = QtWidgets.QLabel("x")
+w.resize(400, 300)
+w.show()
+names = [(m, n) for m in (QtCore, QtGui, QtWidgets) for n in dir(m)]
+others = ["QtPrintSupport", "QtNetwork", "QtSql", "QtXml", "QtPdf", "QtConcurrent"]
+ticks = [0]
+def churn():
+    ticks[0] += 1
+    w.setText(str(ticks[0]))
+    for m, n in names[ticks[0] % 400::400]:
+        getattr(m, n)
+    if others and ticks[0] % 3 == 0:
+        m = importlib.import_module("PySide6." + others.pop())
+        for n in dir(m):
+            getattr(m, n)
+    pix = QtGui.QPixmap(40, 40)
+    p = QtGui.QPainter(pix)
+    p.drawLine(0, 0, 30, 30)
+    p.end()
+timer = QtCore.QTimer()
+timer.timeout.connect(churn)
+timer.start(1)
+done = threading.Event()
+def start():
+    if sys.argv[1] == "primed":
+        from staralign.app.gui.main_window import _lazy_qt_types
+        for m, n in _lazy_qt_types():
+            if n is not None:
+                getattr(m, n)
+    threading.Thread(target=lambda: (importlib.import_module("pyqtgraph"), done.set()),
+                     daemon=True).start()
+QtCore.QTimer.singleShot(50, start)
+def check():
+    if done.is_set():
+        app.quit()
+    else:
+        QtCore.QTimer.singleShot(10, check)
+check()
+QtCore.QTimer.singleShot(60000, lambda: app.exit(3))
+sys.exit(app.exec())
+"""
+
+
+def stress(n: int) -> int:
+    """``--stress``: crashes of N processes each, without and with the priming."""
+    load0 = os.getloadavg()[0]
+    print(f"{os.cpu_count()} cores; load average {load0:.2f} before; {n} fresh processes each")
+    for variant in ("unprimed", "primed"):
+        codes = [subprocess.run([sys.executable, "-c", STRESS_CHILD, variant],
+                                capture_output=True, timeout=120).returncode for _ in range(n)]
+        bad = [c for c in codes if c != 0]
+        print(f"pyqtgraph imported on a thread, the Qt types {variant}: {len(bad)} of {n} "
+              f"processes crashed (exit codes {sorted(set(bad)) or '-'})", flush=True)
+    print(f"load average {os.getloadavg()[0]:.2f} after")
+    return 0
+
+
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 #: the tree this round (issue 17's GUI start-up) started from: first paint stamped at the
 #: paint, pyqtgraph imported on the GUI thread after it
@@ -170,6 +242,9 @@ def main(argv=None) -> int:
     ap.add_argument("--modes", default="source,compiled",
                     help="comma-separated: source (compiled every run, as CI), compiled "
                          "(byte-compiled first, an installed copy)")
+    ap.add_argument("--stress", type=int, default=0, metavar="N",
+                    help="instead: N processes importing pyqtgraph on a thread, without and "
+                         "with the Qt types primed; counts the crashes")
     args = ap.parse_args(argv)
     modes = [m for m in args.modes.split(",") if m]
     if not modes or any(m not in MODES for m in modes):
@@ -181,6 +256,8 @@ def main(argv=None) -> int:
             return 0
         return subprocess.call([xr, "-a", "-s", "-screen 0 1600x1000x24", sys.executable,
                                 os.path.abspath(__file__), *(argv or sys.argv[1:])])
+    if args.stress:
+        return stress(args.stress)
     os.environ["PYTHONDONTWRITEBYTECODE"] = "1"
     tmp = tempfile.mkdtemp(prefix="staralign-gui-startup-")
     try:
