@@ -3,11 +3,11 @@
 The same maximum-likelihood estimate and covariance as the general solver
 (:class:`staralign.core.frames._FusedSolution`: Gauss-Newton on SO(3) with right perturbations,
 exact ``Jr^-1`` Jacobians, the residual ``r = Log(M_meas^T A_dst^T A_src)`` in src axes,
-started from a spanning-tree composition, the first frame's attitude held fixed), for a
-component of at most :data:`SMALL_MAX_FRAMES` frames whose edges are all uncertain and
-independent (no exact edge, no two links of one correlated group: those components, and
-larger ones, take the general path). At these sizes every numpy call costs about as much as
-its arithmetic, so the work is arranged in few calls:
+started from a spanning-tree composition, the first frame's attitude held fixed; exact edges
+as rigid clusters), for a component of at most :data:`SMALL_MAX_FRAMES` frames whose edges are
+independent (no two links of one correlated group) and not all exact: other components take
+the general path. At these sizes every numpy call costs about as much as its arithmetic, so
+the work is arranged in few calls:
 
 * the normal equations need only ``H_ss = Jr^-T W Jr`` per edge: the other blocks are
   ``H_sd = -H_ss P^T`` and ``H_dd = P H_ss P^T`` (``P`` the predicted ``M[dst <- src]``),
@@ -16,9 +16,11 @@ its arithmetic, so the work is arranged in few calls:
 * the log, ``Jr^-1`` and the update ``exp`` use their power series below 0.01 rad (exact to
   double precision there), with the general batched functions of :mod:`core.frames` beyond;
 * Gauss-Newton stops on the same rule as the general path (the last update, or the error
-  predicted from the last two, below ``GN_TOL``) and takes the same steps: the estimate and
-  the covariance (from the factor of the last iteration) equal the general path's to
-  round-off;
+  predicted from the last two, below ``GN_TOL``): from the same spanning tree it takes the
+  same steps (estimate and covariance equal to round-off); from another one (the general path
+  picks its tree its own way) both stop one tiny step from the optimum, the estimates equal
+  to ~1e-12 rad and the covariances, from the factor at that last linearisation point, to
+  ~1e-9 relative;
 * a look-up's covariance ``u^T H^-1 u`` is ``y^T y`` with ``y = L^-1 u`` (one triangular
   solve with the Cholesky factor, no inverse); ``Sigma = H^-1`` is formed only for the edge
   residuals, the chi-square and the attitude map only when asked.
@@ -84,12 +86,15 @@ def fused_solution(graph, k: int):
     applies, else the general :class:`~staralign.core.frames._FusedSolution`."""
     frames = graph._comp_frames[k]
     ids = graph._component_edges(k)
-    if 1 < len(frames) <= min(SMALL_MAX_FRAMES, F.DENSE_MAX_CLUSTERS) and ids:
+    if (1 < len(frames) <= min(SMALL_MAX_FRAMES, F.DENSE_MAX_CLUSTERS) and ids
+            and not graph._correlated_component(k)):
         all_edges = graph._edges
         edges = [all_edges[i] for i in ids]
-        covs = [e.cov_src for e in edges]
-        if not any(c is None for c in covs) and not graph._correlated_component(k):
-            return SmallFusion(frames, edges, covs)
+        n_unc = sum(e.cov_src is not None for e in edges)
+        if n_unc == len(edges):
+            return SmallFusion(frames, edges)
+        if n_unc:
+            return SmallFusion(frames, edges, graph)
     return F._FusedSolution(graph, frames, ids)
 
 
@@ -125,28 +130,49 @@ _DST_COLS = np.flatnonzero(np.broadcast_to(np.isin(np.arange(11), [3, 4, 5, 7, 8
 
 
 class SmallFusion:
-    """Maximum-likelihood attitudes of one small component with independent uncertain edges
-    (the interface of :class:`~staralign.core.frames._FusedSolution` that the graph uses)."""
+    """Maximum-likelihood attitudes of one small component with independent edges (the
+    interface of :class:`~staralign.core.frames._FusedSolution` that the graph uses).
+
+    Without ``graph`` every edge is uncertain and every frame has its own attitude. With it,
+    frames joined by exact edges form rigid clusters (``_FusedSolution._clusters``: offsets
+    ``O_f = M[cluster root <- f]``, the same clusters and notes); an uncertain edge is then the
+    measurement ``O_dst M O_src^T`` of its clusters' roots with covariance ``O_src C O_src^T``
+    (``Log(M^T O_d^T X_d^T X_s O_s) = O_s^T Log((O_d M O_s^T)^T X_d^T X_s)``), and the
+    problem is the uncertain-only one on the clusters."""
 
     dense = True
     correlated = False
-    n_exact = 0
 
-    def __init__(self, frames: list[str], edges: list, covs: list[np.ndarray]):
+    def __init__(self, frames: list[str], edges: list, graph=None):
         self.frames = frames
-        self.unc_edges = edges
-        self.n_edges = ne = len(edges)
+        self.n_edges = len(edges)
         self.exact_misclosures: list[tuple[int, float]] = []
         self.notes: list[str] = [e.note for e in edges if e.note]
-        nc = len(frames)
+        if graph is None:
+            unc = edges
+            nc = len(frames)
+            cl_of = {f: i for i, f in enumerate(frames)}
+            off = None
+        else:
+            cl_of, off, nc = F._FusedSolution._clusters(self, graph, frames, edges)
+            unc = [e for e in edges if e.cov_src is not None]
+        self.unc_edges = unc
+        self.n_exact = len(edges) - len(unc)
         self.n_clusters = nc
-        self.cl_of = cl_of = {f: i for i, f in enumerate(frames)}
-        cs = [cl_of[e.src] for e in edges]
-        cd = [cl_of[e.dst] for e in edges]
-        m = np.array([e.matrix for e in edges])
+        self.cl_of = cl_of
+        self.off = off
+        ne = len(unc)
+        cs = [cl_of[e.src] for e in unc]
+        cd = [cl_of[e.dst] for e in unc]
+        m = np.array([e.matrix for e in unc])
+        c = np.array([e.cov_src for e in unc])
+        if off is not None:
+            os_ = np.array([off[e.src] for e in unc])
+            m = np.array([off[e.dst] for e in unc]) @ m @ os_.transpose(0, 2, 1)
+            c = os_ @ c @ os_.transpose(0, 2, 1)
         x = _initial(nc, cs, cd, m)
         mt = m.transpose(0, 2, 1)
-        w = np.linalg.inv(np.array(covs))
+        w = np.linalg.inv(c)
         self.nv = nv = 3 * nc - 3
         self.dof = 3 * ne - nv
         csd = np.array(cs + cd)
@@ -156,7 +182,9 @@ class SmallFusion:
                         for a, b in zip(cs, cd, strict=True)]) @ _scatter_coef(nv)
         nflat = nv * nv + nv + 1
         for k in range(ne):
-            if not cs[k]:
+            if cs[k] == cd[k]:  # within a rigid cluster: no Jacobian, nothing to add
+                idx[k] = nflat - 1
+            elif not cs[k]:
                 idx[k, _SRC_COLS] = nflat - 1
             elif not cd[k]:
                 idx[k, _DST_COLS] = nflat - 1
@@ -166,61 +194,65 @@ class SmallFusion:
         self.iterations = 0
         self.converged = True
         prev = math.inf
-        for it in range(F.GN_MAX_ITER):
-            xx = x[csd]
-            p = xx[ne:].transpose(0, 2, 1) @ xx[:ne]  # predicted M[dst <- src]
-            e = mt @ p
-            lv = e.reshape(ne, 9) @ _VEE_TR
-            v = lv[:, :3]
-            tr_min = float(np.minimum.reduce(lv[:, 3]))
-            npt = -p.transpose(0, 2, 1)
-            if tr_min > _TR_SMALL:
-                s2 = np.add.reduce(v * v, axis=1)
-                fc = (s2[:, None] ** _POW2) @ _LOG_JR
-                r = v * fc[:, :1]
-                kr = (r @ F._SKEW_GEN).reshape(ne, 3, 3)
-                jri = _I3 + kr @ (_HALF_I3 + fc[:, 1, None, None] * kr)
-            else:
-                r = F._log_batch(e)
-                jri = F._jr_inv(r)
-            q = jri.transpose(0, 2, 1) @ w
-            np.matmul(q, jri, out=hss)
-            np.matmul(q, r[:, :, None], out=gs)
-            np.matmul(hss, npt, out=hsd)
-            np.matmul(npt.transpose(0, 2, 1), wts[:, :, 3:7], out=wts[:, :, 7:11])  # H_dd, g_d
-            out = np.bincount(idx, weights=wts.ravel(), minlength=nflat)
-            # the upper triangle of H, C-ordered, is the lower one of its Fortran-ordered
-            # transpose: factored in place, the step solved in the same LAPACK call (posv)
-            cho, step, info = _posv(out[:nv * nv].reshape(nv, nv).T,
-                                    out[nv * nv:nv * nv + nv, None], lower=True,
-                                    overwrite_a=True, overwrite_b=True)
-            if info != 0:
-                raise F.FrameGraphError("singular normal equations in the fusion of the "
-                                        f"component of {frames[0]!r}")
-            step = step[:, 0]
-            self.iterations = it + 1
-            size = float(np.maximum.reduce(np.abs(step)))
-            bound = size * _SQRT3  # of every frame's update angle
-            d = step.reshape(nc - 1, 3)
-            if bound < _TINY:  # x exp(-[d]x) = x (I - K) to round-off
-                x[1:] -= x[1:] @ (d @ F._SKEW_GEN).reshape(nc - 1, 3, 3)
-            elif bound < _TINY2:  # to second order
-                k = (d @ F._SKEW_GEN).reshape(nc - 1, 3, 3)
-                x[1:] = x[1:] @ (_I3 - k @ (_I3 - 0.5 * k))
-            elif bound < _SMALL:  # from the quaternion (cos(th/2), -sin(th/2) d/th), series
-                cs = (np.add.reduce(d * d, axis=1)[:, None] ** _POW2) @ _HALF_ANGLE
-                q = np.concatenate((cs[:, :1], d * cs[:, 1:]), axis=1)
-                x[1:] = x[1:] @ ((q[:, :, None] * q[:, None, :]).reshape(nc - 1, 16)
-                                 @ _QUAT_R).reshape(nc - 1, 3, 3)
-            else:
-                x[1:] = x[1:] @ F._exp_batch(-d)
-            if (size < F.GN_TOL or (it and size * size / prev < F.GN_TOL)):
-                break
-            prev = size
+        cho = None
+        if not nv:  # one rigid cluster: nothing to solve, the residuals as they are
+            r = F._log_batch(mt)
         else:
-            self.converged = False
-            self.notes.append(f"Gauss-Newton did not converge in {F.GN_MAX_ITER} iterations "
-                              f"(component of {frames[0]!r})")
+            for it in range(F.GN_MAX_ITER):
+                xx = x[csd]
+                p = xx[ne:].transpose(0, 2, 1) @ xx[:ne]  # predicted M[dst <- src]
+                e = mt @ p
+                lv = e.reshape(ne, 9) @ _VEE_TR
+                v = lv[:, :3]
+                tr_min = float(np.minimum.reduce(lv[:, 3]))
+                npt = -p.transpose(0, 2, 1)
+                if tr_min > _TR_SMALL:
+                    s2 = np.add.reduce(v * v, axis=1)
+                    fc = (s2[:, None] ** _POW2) @ _LOG_JR
+                    r = v * fc[:, :1]
+                    kr = (r @ F._SKEW_GEN).reshape(ne, 3, 3)
+                    jri = _I3 + kr @ (_HALF_I3 + fc[:, 1, None, None] * kr)
+                else:
+                    r = F._log_batch(e)
+                    jri = F._jr_inv(r)
+                q = jri.transpose(0, 2, 1) @ w
+                np.matmul(q, jri, out=hss)
+                np.matmul(q, r[:, :, None], out=gs)
+                np.matmul(hss, npt, out=hsd)
+                np.matmul(npt.transpose(0, 2, 1), wts[:, :, 3:7], out=wts[:, :, 7:11])  # H_dd, g_d
+                out = np.bincount(idx, weights=wts.ravel(), minlength=nflat)
+                # the upper triangle of H, C-ordered, is the lower one of its Fortran-ordered
+                # transpose: factored in place, the step solved in the same LAPACK call (posv)
+                cho, step, info = _posv(out[:nv * nv].reshape(nv, nv).T,
+                                        out[nv * nv:nv * nv + nv, None], lower=True,
+                                        overwrite_a=True, overwrite_b=True)
+                if info != 0:
+                    raise F.FrameGraphError("singular normal equations in the fusion of the "
+                                            f"component of {frames[0]!r}")
+                step = step[:, 0]
+                self.iterations = it + 1
+                size = float(np.maximum.reduce(np.abs(step)))
+                bound = size * _SQRT3  # of every frame's update angle
+                d = step.reshape(nc - 1, 3)
+                if bound < _TINY:  # x exp(-[d]x) = x (I - K) to round-off
+                    x[1:] -= x[1:] @ (d @ F._SKEW_GEN).reshape(nc - 1, 3, 3)
+                elif bound < _TINY2:  # to second order
+                    k = (d @ F._SKEW_GEN).reshape(nc - 1, 3, 3)
+                    x[1:] = x[1:] @ (_I3 - k @ (_I3 - 0.5 * k))
+                elif bound < _SMALL:  # from the quaternion (cos(th/2), -sin(th/2) d/th), series
+                    cs = (np.add.reduce(d * d, axis=1)[:, None] ** _POW2) @ _HALF_ANGLE
+                    q = np.concatenate((cs[:, :1], d * cs[:, 1:]), axis=1)
+                    x[1:] = x[1:] @ ((q[:, :, None] * q[:, None, :]).reshape(nc - 1, 16)
+                                     @ _QUAT_R).reshape(nc - 1, 3, 3)
+                else:
+                    x[1:] = x[1:] @ F._exp_batch(-d)
+                if (size < F.GN_TOL or (it and size * size / prev < F.GN_TOL)):
+                    break
+                prev = size
+            else:
+                self.converged = False
+                self.notes.append(f"Gauss-Newton did not converge in {F.GN_MAX_ITER} iterations "
+                                  f"(component of {frames[0]!r})")
         self.x = x
         self._r = r
         self._w = w
@@ -242,7 +274,11 @@ class SmallFusion:
     def att(self) -> dict[str, np.ndarray]:
         """Frame -> attitude ``A_f = M[W <- f]`` (W = the first frame)."""
         if self._att is None:
-            self._att = dict(zip(self.frames, self.x, strict=True))
+            if self.off is None:
+                self._att = dict(zip(self.frames, self.x, strict=True))
+            else:
+                x, cl_of, off = self.x, self.cl_of, self.off
+                self._att = {f: x[cl_of[f]] @ off[f] for f in self.frames}
         return self._att
 
     def _sigma_full(self) -> np.ndarray:
@@ -253,8 +289,18 @@ class SmallFusion:
 
     def relative_cov(self, a: str, b: str, p: np.ndarray) -> np.ndarray:
         """Covariance (``a`` axes) of the error of ``M[b <- a] = p``: ``delta_a - p^T delta_b``
-        (not symmetrised: :meth:`Transition.computed` and the callers do it)."""
+        (not symmetrised: :meth:`Transition.computed` and the callers do it). In a cluster
+        ``delta_f = O_f^T delta_c``: ``O_a^T`` times that of the clusters' roots."""
         ca, cb = self.cl_of[a], self.cl_of[b]
+        if self.off is None:
+            return self._cluster_cov(ca, cb, p)
+        if ca == cb:
+            return np.zeros((3, 3))
+        oa = self.off[a]
+        return oa.T @ self._cluster_cov(ca, cb, self.off[b] @ p @ oa.T) @ oa
+
+    def _cluster_cov(self, ca: int, cb: int, p: np.ndarray) -> np.ndarray:
+        """:meth:`relative_cov` of two clusters' roots, ``p = X_cb^T X_ca``."""
         ia, ib = 3 * ca - 3, 3 * cb - 3  # cluster 0, the anchor, has no unknowns
         if self._sigma is not None:
             sig = self._sigma
@@ -273,9 +319,13 @@ class SmallFusion:
         return y.T @ y
 
     def transition(self, a: str, b: str):
-        x = self.x
-        aa = x[self.cl_of[a]]
-        p = x[self.cl_of[b]].T @ aa
+        if self.off is None:
+            x = self.x
+            aa = x[self.cl_of[a]]
+            p = x[self.cl_of[b]].T @ aa
+        else:
+            att = self.att
+            p = att[b].T @ att[a]
         return F._lookup(a, b, p, self.relative_cov(a, b, p), None, list(self.notes), "fused")
 
     def edge_fit(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -287,18 +337,27 @@ class SmallFusion:
         cl_of = self.cl_of
         cla = np.array([cl_of[e.src] for e in edges])
         clb = np.array([cl_of[e.dst] for e in edges])
-        p = self.x[clb].transpose(0, 2, 1) @ self.x[cla]
+        p = self.x[clb].transpose(0, 2, 1) @ self.x[cla]  # of the clusters' roots
         mt = np.array([e.matrix for e in edges]).transpose(0, 2, 1)
-        r = F._log_batch(mt @ p)
+        if self.off is None:
+            r = F._log_batch(mt @ p)
+        else:
+            os_ = np.array([self.off[e.src] for e in edges])
+            od = np.array([self.off[e.dst] for e in edges])
+            r = F._log_batch(mt @ od.transpose(0, 2, 1) @ p @ os_)
         jri = F._jr_inv(r)
         sig = np.zeros((self.nv + 3, self.nv + 3))  # with the anchor's zero rows and columns
-        sig[3:, 3:] = self._sigma_full()
+        if self.nv:
+            sig[3:, 3:] = self._sigma_full()
         ca = (3 * cla[:, None] + np.arange(3))[:, :, None]
         cb = (3 * clb[:, None] + np.arange(3))[:, :, None]
         ta, tb = ca.transpose(0, 2, 1), cb.transpose(0, 2, 1)
         sab = sig[ca, tb] @ p
         c = sig[ca, ta] + p.transpose(0, 2, 1) @ sig[cb, tb] @ p - sab - sab.transpose(0, 2, 1)
         c = 0.5 * (c + c.transpose(0, 2, 1))
+        if self.off is not None:
+            c = os_.transpose(0, 2, 1) @ c @ os_
+            c[cla == clb] = 0.0
         cov = np.array([e.cov_src for e in edges]).reshape(ne, 3, 3)
         return r, jri @ c @ jri.transpose(0, 2, 1), cov
 

@@ -24,10 +24,12 @@ def ang(m1, m2):
     return float(np.linalg.norm(Rotation.from_matrix(m1.T @ m2).as_rotvec()))
 
 
-def random_graph(rng, n, extra, noise_arcsec=30.0, parallel=0, dst_every=3, big=0.0):
+def random_graph(rng, n, extra, noise_arcsec=30.0, parallel=0, dst_every=3, big=0.0,
+                 exact=0):
     """A connected graph of ``n`` frames: a spanning chain, ``extra`` random chords and
     ``parallel`` repeated edges; anisotropic correlated covariances (some given in dst axes);
-    measurements of true attitudes with errors drawn from them (``big`` rad more on a few)."""
+    measurements of true attitudes with errors drawn from them (``big`` rad more on a few);
+    every ``exact``-th edge (if any) exact, its matrix the truth."""
     truth = Rotation.random(n, random_state=int(rng.integers(2**31))).as_matrix()
     pairs = [(i, i + 1) for i in range(n - 1)]
     pairs += [tuple(int(v) for v in rng.choice(n, 2, replace=False)) for _ in range(extra)]
@@ -40,7 +42,9 @@ def random_graph(rng, n, extra, noise_arcsec=30.0, parallel=0, dst_every=3, big=
         if big and k % 3 == 0:
             err = err + rng.normal(size=3) * big
         m = truth[b].T @ truth[a] @ Rotation.from_rotvec(err).as_matrix()
-        if k % dst_every == 0:
+        if exact and k % exact == 0:
+            g.add_transition(f"f{a}", f"f{b}", truth[b].T @ truth[a])
+        elif k % dst_every == 0:
             g.add_transition(f"f{a}", f"f{b}", m, cov=m @ c @ m.T, axes=f"f{b}")
         else:
             g.add_transition(f"f{a}", f"f{b}", m, cov=c)
@@ -62,17 +66,25 @@ def both(g):
     return small, F._FusedSolution(g, frames, ids)
 
 
-def assert_same(small, general, pairs, est_tol=1e-12, cov_tol=1e-9):
+def assert_same(small, general, pairs, est_tol=1e-10, cov_tol=1e-7):
+    """Same results: both stop one tiny step from the optimum, from spanning trees that may
+    differ (the covariance comes from the factor at that last linearisation point)."""
     for a, b in pairs:
         ts, tg = small.transition(a, b), general.transition(a, b)
         assert ts.src == tg.src and ts.dst == tg.dst and ts.axes == tg.axes == a
         assert dict(ts.provenance) == dict(tg.provenance)
         assert ang(ts.matrix, tg.matrix) < est_tol
-        assert rel(ts.cov_in(a), tg.cov_in(a)) < cov_tol
-    assert small.iterations == general.iterations
+        cg = tg.cov_in(a)
+        if np.any(cg):
+            assert rel(ts.cov_in(a), cg) < cov_tol
+        else:  # both ends in one rigid cluster
+            assert not np.any(ts.cov_in(a))
+    assert abs(small.iterations - general.iterations) <= 1
     assert small.converged and general.converged
-    assert small.dof == general.dof
-    assert small.chi2 == pytest.approx(general.chi2, rel=1e-9, abs=1e-12)
+    assert (small.dof, small.n_exact, small.n_edges, small.notes) \
+        == (general.dof, general.n_exact, general.n_edges, general.notes)
+    assert small.exact_misclosures == general.exact_misclosures
+    assert small.chi2 == pytest.approx(general.chi2, rel=1e-6, abs=1e-9)
     rs, fs, cs = small.edge_fit()
     rg, fg, cg = general.edge_fit()
     np.testing.assert_allclose(rs, rg, rtol=0, atol=est_tol)
@@ -82,12 +94,16 @@ def assert_same(small, general, pairs, est_tol=1e-12, cov_tol=1e-9):
         assert ang(small.att[f], general.att[f]) < est_tol
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 14), extra=st.integers(0, 12),
-       parallel=st.integers(0, 3), noise=st.sampled_from([0.5, 5.0, 30.0, 300.0]))
-def test_small_path_equals_the_general_one_on_random_graphs(seed, n, extra, parallel, noise):
+       parallel=st.integers(0, 3), noise=st.sampled_from([0.5, 5.0, 30.0, 300.0]),
+       exact=st.sampled_from([0, 0, 2, 3, 5]))
+def test_small_path_equals_the_general_one_on_random_graphs(seed, n, extra, parallel, noise,
+                                                            exact):
     rng = np.random.default_rng(seed)
-    g = random_graph(rng, n, extra, noise, parallel)
+    g = random_graph(rng, n, extra, noise, parallel, exact=exact)
+    if all(e.cov_src is None for e in g.edges()):
+        return  # nothing uncertain to fuse: the general path's business
     small, general = both(g)
     pairs = [("f0", f"f{n - 1}"), (f"f{n // 2}", "f0"), (f"f{n - 1}", f"f{n // 2}")]
     assert_same(small, general, [(a, b) for a, b in pairs if a != b])
@@ -173,13 +189,33 @@ def test_fusion_stats_and_edge_residuals_through_the_graph():
         np.testing.assert_allclose(a.redundancy, b.redundancy, atol=1e-9)
 
 
-def test_exact_edges_correlated_groups_and_large_components_take_the_general_path(
+def test_exact_edges_rigid_clusters_and_an_exact_loop_that_does_not_close():
+    """Exact edges make rigid clusters (one attitude each); an uncertain edge inside a cluster
+    adds nothing but its residual; an exact loop that does not close keeps a spanning tree of
+    exact edges and says so: all as the general solver."""
+    rng = np.random.default_rng(19)
+    g = random_graph(rng, 9, 6, exact=4)
+    ex = next(e for e in g.edges() if e.cov_src is None)
+    g.add_transition(ex.src, ex.dst, ex.matrix @ Rotation.from_rotvec([2e-5, -1e-5, 0]
+                                                                      ).as_matrix(),
+                     sigma_arcsec=5.0)  # inside the cluster
+    g.add_transition(ex.dst, ex.src, (ex.matrix @ Rotation.from_rotvec([3e-6, 0, 0]
+                                                                      ).as_matrix()).T)
+    # ^ exact, parallel to ex: a loop of exact edges that does not close
+    small, general = both(g)
+    assert small.n_exact == general.n_exact >= 3 and small.n_clusters == general.n_clusters
+    assert small.exact_misclosures and any("does not close" in n for n in small.notes)
+    inside = (ex.src, ex.dst)
+    assert small.cl_of[inside[0]] == small.cl_of[inside[1]]
+    assert_same(small, general, [("f0", "f8"), ("f3", "f6"), inside, ("f5", "f1")])
+    r, fit, _ = small.edge_fit()
+    k = small.unc_edges.index(g.edges()[-2])  # the edge inside the cluster: nothing fitted
+    assert not np.any(fit[k]) and np.linalg.norm(r[k]) > 1e-5
+
+
+def test_correlated_groups_large_components_and_all_exact_take_the_general_path(
         monkeypatch):
     rng = np.random.default_rng(13)
-    g = random_graph(rng, 5, 3)
-    g.add_transition("f4", "x", np.eye(3))  # exact edge
-    g.add_transition("x", "f0", g.transition("f4", "f0").matrix, sigma_arcsec=5.0)
-    assert type(fused0(g)) is F._FusedSolution
     h = random_graph(rng, 5, 3)
     m = h.transition("f0", "f2").matrix
     h.add_group([("f0", "y", np.eye(3)), ("y", "f2", m)],
@@ -187,7 +223,9 @@ def test_exact_edges_correlated_groups_and_large_components_take_the_general_pat
     assert type(fused0(h)) is F._FusedSolution
     big = random_graph(rng, S.SMALL_MAX_FRAMES + 1, 5)
     assert type(fused0(big)) is F._FusedSolution
-    small = random_graph(rng, 6, 3)
+    rigid = random_graph(rng, 4, 2, exact=1)
+    assert type(fused0(rigid)) is F._FusedSolution
+    small = random_graph(rng, 6, 3, exact=3)
     monkeypatch.setattr(F, "DENSE_MAX_CLUSTERS", 4)  # the sparse path forced
     assert type(fused0(small)) is F._FusedSolution
     monkeypatch.undo()
