@@ -2081,10 +2081,10 @@ class FrameGraph:
 
             with np.errstate(invalid="ignore"):
                 pv = np.where(dofs > 0, chdtrc(np.maximum(dofs, 1), vals), np.nan)
-            vl, dl, pl, sq = vals.tolist(), dofs.tolist(), pv.tolist(), np.sqrt(vals).tolist()
-            for j, e in enumerate(unc):
-                out.append(EdgeResidual(e.id, e.src, e.dst, r_as[j], nrm[j], vl[j], dl[j], pl[j],
-                                        sq[j], red[j]))
+            out.extend(EdgeResidual(e.id, e.src, e.dst, ra, nr, v, d, pvl, sq, rd)
+                       for e, ra, nr, v, d, pvl, sq, rd in zip(
+                           unc, r_as, nrm, vals.tolist(), dofs.tolist(), pv.tolist(),
+                           np.sqrt(vals).tolist(), red, strict=True))
         out.sort(key=lambda x: x.edge)
         return out
 
