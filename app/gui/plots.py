@@ -55,15 +55,17 @@ def _plot(title: str):
 
 class ScanPlots(QWidget):
     """The three plots. ``staged=True``: only the empty widget; :meth:`build_next` then builds
-    one plot per call (pyqtgraph builds each plot's menus and dialogs at once: 0.13-0.17 s of
-    the GUI thread's CPU for the three at load ~5), so that the window's staged loading keeps
-    its event loop turning in between."""
+    a plot's axes, then its curves and legend, per call (pyqtgraph builds each plot's menus and
+    dialogs at once: 0.13-0.17 s of the GUI thread's CPU for the three at load ~5), so that the
+    window's staged loading keeps its event loop turning in between."""
 
     def __init__(self, parent=None, *, staged: bool = False):
         super().__init__(parent)
         lay = QVBoxLayout(self)
         lay.setContentsMargins(2, 2, 2, 2)
-        self._parts = [self._build_fov, self._build_sigma, self._build_chi, self._build_rest]
+        self._parts = [self._build_fov, self._build_fov_items, self._build_sigma,
+                       self._build_sigma_items, self._build_chi, self._build_chi_items,
+                       self._build_rest]
         if not staged:
             while self.build_next():
                 pass
@@ -81,6 +83,8 @@ class ScanPlots(QWidget):
         self.fov.setLabel("bottom", self.tr("x, deg"))
         self.fov.setLabel("left", self.tr("y, deg"))
         self.fov.setMouseEnabled(x=False, y=False)
+
+    def _build_fov_items(self) -> None:
         self.planned = pg.ScatterPlotItem(size=9, pen=pg.mkPen("#999"), brush=None,
                                           symbol="o", name=self.tr("planned node"))
         self.taken = pg.ScatterPlotItem(size=7, pen=None, brush=pg.mkBrush("#1f77b4"),
@@ -97,6 +101,8 @@ class ScanPlots(QWidget):
         self.sigma.setLogMode(x=False, y=True)   # the first roll points are decades above
         self.sigma.setLabel("bottom", self.tr("points taken"))
         self.sigma.setLabel("left", self.tr("sigma, arcsec"))
+
+    def _build_sigma_items(self) -> None:
         self.c_dir = self.sigma.plot([], [], pen=pg.mkPen(DIRECTION_COLOUR, width=2),
                                      symbol="o", symbolSize=5,
                                      symbolBrush=DIRECTION_COLOUR, name=self.tr("direction"))
@@ -116,6 +122,8 @@ class ScanPlots(QWidget):
     def _build_chi(self) -> None:
         self.chi_widget, self.chi, self.chi_legend = _plot(self.tr("chi-square"))
         self.chi.setLabel("bottom", self.tr("points taken"))
+
+    def _build_chi_items(self) -> None:
         self.c_chi = self.chi.plot([], [], pen=pg.mkPen("#2ca02c", width=2), symbol="o",
                                    symbolSize=5, symbolBrush="#2ca02c",
                                    name=self.tr("chi2"))

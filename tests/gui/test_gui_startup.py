@@ -237,7 +237,7 @@ def test_the_plots_built_part_by_part_are_the_plots_built_at_once(qtbot):
     parts = 1
     while staged.build_next():
         parts += 1
-    assert parts == 4                              # the cross, the sigmas, the chi-square, the rest
+    assert parts == 7                 # each plot's axes, then its curves; the tabs and layout
     for p in (whole, staged):
         assert [len(lg.items) for lg in (p.fov_legend, p.sigma_legend, p.chi_legend)] == [3, 4, 2]
         assert [p.tabs.tabText(i) for i in range(p.tabs.count())] == ["sigma", "chi-square"]
