@@ -8,7 +8,8 @@ loaded from git beside the current one, so both run in one process, interleaved 
 (a chain with extra edges from each frame to the 2nd and 3rd next: every edge checked), at 10,
 1,000 and 10,000 frames. Each timing is the fusion plus the residuals of a freshly built
 graph; the fusion alone is printed too. The anchor at 10,000 frames takes minutes per case:
-only with ``--full``. The results are compared (chi-square, redundancy, residuals).
+only with ``--full``, at 1,000 frames once (1-3 s per case). The results are compared
+(chi-square, redundancy, residuals).
 
 First the two figures issue 17 sets targets for (local-loop residuals at 10,000 frames, a
 1,000-session campaign fused and queried 20 times, each under 1 s) against ``core/frames.py``
@@ -170,11 +171,11 @@ def main(argv=None) -> int:
             with_anchor = n < 10000 or args.full
             rounds = args.rounds if n <= 1000 else 1
             t_new, t_old, t_fus = [], [], []
-            for _ in range(rounds):
+            for r in range(rounds):
                 t, res_new = run(NEW, edges)
                 t_new.append(t)
                 t_fus.append(fusion_only(NEW, edges))
-                if with_anchor:
+                if with_anchor and (n < 1000 or r == 0):  # the anchor: 1-3 s at 1,000, once
                     t, res_old = run(old, edges)
                     t_old.append(t)
             tn, tf = statistics.median(t_new), statistics.median(t_fus)
