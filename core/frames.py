@@ -841,7 +841,8 @@ class _FusedSolution:
                         else:  # J^T W J with J (3 ne x 3 nc) and W sparse
                             jf = coo_matrix((jac.ravel()[keep], (rr, cc)),
                                             shape=(3 * ne, nv)).tocsr()
-                            hs = (jf.T @ (gw @ jf)).tocsc()
+                            # (W J)^T J: the product converts the small J to CSC, not W J
+                            hs = ((gw @ jf).T @ jf).tocsc()
                         self._hs = hs  # in the fill-reducing order
                         self._lu = _SymmetricLU(hs, perm, permuted=True)
                     step = -self._lu.solve(grad)
