@@ -25,7 +25,7 @@ timer, a 10 us switch interval to interleave the threads finely), first without,
 the window's own priming (``main_window._lazy_qt_types``) done before; it counts the crashes.
 
 Default: 3 runs of each tree in each mode (12 fresh processes, each until everything is
-loaded): 2.0-2.4 min at load 5-6 on this 2-core machine, a single round 22 s at load 4.4.
+loaded): 49 s at load 2.5 on this 2-core machine, 2.0-2.4 min at load 5-6.
 """
 from __future__ import annotations
 
