@@ -40,11 +40,14 @@ import math
 import pathlib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
 from staralign.core.rotations import ARCSEC, DEG
 from staralign.core.transition import Transition
+
+if TYPE_CHECKING:      # scipy.spatial is imported where it is used: the operation plugins
+    from scipy.spatial.transform import Rotation  # import this module at start-up
 
 MAGIC = "staralign-flight"
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "min": 60.0}
@@ -247,6 +250,7 @@ def parse_flight_csv(text: str, *, quat_order: str | None = None, time_unit: str
         if len(t) < 2:
             raise FlightFormatError(f"{source}: tracker {inst!r} has {len(t)} sample(s); "
                                     "need at least 2")
+        from scipy.spatial.transform import Rotation
         rot = Rotation.from_quat(q)
         series[inst] = AttitudeSeries(inst, t, rot.inv() if invert else rot)
     rates = {inst: RateSeries(inst, t, w) for inst, (t, w) in rates_read.items() if len(t)}
@@ -408,6 +412,7 @@ def align(data: FlightData, reference: str | None = None,
     interpolating the others with SLERP; a base time whose bracketing samples of some tracker
     are more than ``max_gap`` seconds apart (default 2.5 x that tracker's median interval) is
     rejected, never bridged."""
+    from scipy.spatial.transform import Slerp
     names = list(data.trackers)
     ref = reference or names[0]
     if ref not in data.trackers:
@@ -627,6 +632,7 @@ def estimate_relative(aligned: Aligned, src: str, dst: str, iterations: int = 3,
     for k in (src, dst):
         if k not in aligned.rots:
             raise FlightDataError(f"no tracker {k!r} in the aligned data")
+    from scipy.spatial.transform import Rotation
     d = aligned.rots[dst] * aligned.rots[src].inv()
     m = d.mean()
     for _ in range(iterations):
@@ -685,6 +691,7 @@ def link_gyro(data: FlightData, gyro: str, tracker: str, max_gap: float | None =
     if sv[1] < 1e-6 * max(sv[0], 1e-300):
         raise FlightDataError("the angular rate does not change direction: the rotation about "
                               "it is unobservable (manoeuvre about two axes at least)")
+    from scipy.spatial.transform import Rotation
     rot, _ = Rotation.align_vectors(ac, bc)
     mat = rot.as_matrix()
     bias = a.mean(0) - mat @ b.mean(0) if estimate_bias else np.zeros(3)

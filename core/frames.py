@@ -55,9 +55,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.linalg.lapack import dpotrf as _potrf
-from scipy.linalg.lapack import dpotrs as _potrs
-from scipy.spatial.transform import Rotation
 
 from .rotations import ARCSEC, ORTHO_ACCEPT_TOL, RotationMatrixError, orthonormal_check
 from .transition import Transition
@@ -130,12 +127,29 @@ class InvalidMatrixError(InvalidEdgeError, RotationMatrixError):
 
 # --------------------------------------------------------------------------- small helpers
 
+# scipy.linalg and scipy.spatial are imported at their first use: the operation plugins import
+# this module when the GUI starts, and the window needs neither (0.7 s of imports)
+def _potrf(h: np.ndarray, **kw):
+    from scipy.linalg.lapack import dpotrf
+    return dpotrf(h, **kw)
+
+
+def _potrs(cho: np.ndarray, b: np.ndarray, **kw):
+    from scipy.linalg.lapack import dpotrs
+    return dpotrs(cho, b, **kw)
+
+
+def _rotation():
+    from scipy.spatial.transform import Rotation
+    return Rotation
+
+
 def _rot_cov(m: np.ndarray, c: np.ndarray) -> np.ndarray:
     return m @ c @ m.T
 
 
 def _log(m: np.ndarray) -> np.ndarray:
-    return Rotation.from_matrix(m).as_rotvec()
+    return _rotation().from_matrix(m).as_rotvec()
 
 
 _SKEW_DST = np.array([1, 2, 3, 5, 6, 7])  # flat positions of [r]x entries
@@ -170,7 +184,7 @@ def _log_batch(m: np.ndarray) -> np.ndarray:
     out = v * fac[:, None]
     far = c < -0.5  # near pi the antisymmetric part loses the axis: use scipy there
     if far.any():
-        out[far] = Rotation.from_matrix(m[far]).as_rotvec()
+        out[far] = _rotation().from_matrix(m[far]).as_rotvec()
     return out
 
 
@@ -1640,7 +1654,7 @@ class FrameGraph:
                     for sgn in (1.0, -1.0):
                         v = np.zeros(3)
                         v[k] = sgn * step
-                        e.matrix = m0 @ Rotation.from_rotvec(v).as_matrix()
+                        e.matrix = m0 @ _rotation().from_rotvec(v).as_matrix()
                         self._changed()
                         for p in pairs:
                             m = self.transition(p[0], p[1], solver="gauss-newton").matrix
@@ -1848,7 +1862,7 @@ class FrameGraph:
         for _ in range(3):
             rhs = sum(w @ _log(m.T @ mi) for w, (mi, _) in zip(ws, steps, strict=True))
             d = np.linalg.solve(w_sum, rhs)
-            m = m @ Rotation.from_rotvec(d).as_matrix()
+            m = m @ _rotation().from_rotvec(d).as_matrix()
             if np.max(np.abs(d)) < GN_TOL:
                 break
         notes.append(f"path step {u!r} -> {v!r}: fused {len(es)} parallel edges")

@@ -44,10 +44,9 @@ from collections import deque
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from . import obsfile
-from .rotations import ARCSEC, RotationMatrixError
+from .rotations import ARCSEC, RotationMatrixError, matrix_to_rotvec, rotvec_to_matrix
 from .stats import chi2_sf
 from .transition import Transition, TransitionError, rotation_error
 
@@ -70,11 +69,11 @@ def _lst(m) -> list:
 
 
 def _log(m) -> np.ndarray:
-    return Rotation.from_matrix(np.asarray(m, float)).as_rotvec()
+    return matrix_to_rotvec(np.asarray(m, float))
 
 
 def _exp(v) -> np.ndarray:
-    return Rotation.from_rotvec(np.asarray(v, float)).as_matrix()
+    return rotvec_to_matrix(np.asarray(v, float))
 
 
 # --------------------------------------------------------------------------- links

@@ -85,6 +85,30 @@ def test_solve_imports_no_scipy(tmp_path):
     assert out == "0 []", out
 
 
+
+def test_loading_the_operation_plugins_imports_no_scipy():
+    """The GUI loads every operation plugin before "Start scan" is usable: their core modules
+    (frames, stage2, flight) import scipy where it is used, not when they are loaded (0.7 s of
+    imports). A lookup on the graph then loads it."""
+    code = ("import sys\nfrom staralign.core.pluginapi import PluginRegistry\n"
+            "reg = PluginRegistry(); reg.discover()\n"
+            "ops = [reg.load(r.id) for r in reg.of_kind('operation')]\n"
+            "assert not reg.failures(), reg.failures()\n"
+            "print(len(ops), sorted({m.split('.')[0] for m in sys.modules} & {'scipy'}))\n"
+            "from staralign.core.frames import FrameGraph\n"
+            "g = FrameGraph(); g.add_transition('a', 'b', [[0, -1, 0], [1, 0, 0], [0, 0, 1]],"
+            " sigma_arcsec=1)\n"
+            "g.add_transition('b', 'c', [[1, 0, 0], [0, 1, 0], [0, 0, 1]], sigma_arcsec=1)\n"
+            "g.add_transition('a', 'c', [[0, -1, 0], [1, 0, 0], [0, 0, 1]], sigma_arcsec=1)\n"
+            "g.transition('a', 'c')\n"
+            "print('scipy' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip().splitlines()
+    n_ops, scipy_at_load = out[-2].split(" ", 1)
+    assert int(n_ops) >= 5 and scipy_at_load == "[]", out
+    assert out[-1] == "True"        # the loop's fusion did load it
+
+
 # ------------------------------------------------------------------- what each start imports
 
 #: every module of ours `staralign solve FILE` imports for one session (README "Start-up"): one
