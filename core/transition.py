@@ -22,7 +22,13 @@ from types import MappingProxyType
 from typing import Any
 
 import numpy as np
-from staralign.core.rotations import ARCSEC, DirectionRoll, RotationMatrixError, direction_roll
+from staralign.core.rotations import (
+    ARCSEC,
+    DirectionRoll,
+    RotationMatrixError,
+    direction_roll,
+    matrix_to_rotvec,
+)
 
 #: a matrix whose ``M M^T`` differs from the identity by more than this is refused
 ORTHO_TOL = 1e-6
@@ -53,9 +59,7 @@ def rotation_error(estimate, truth, axes: str = "src") -> np.ndarray:
         diff = t @ m.T
     else:
         raise TransitionError(f"axes must be 'src' or 'dst', got {axes!r}")
-    from scipy.spatial.transform import Rotation  # here: scipy.spatial is slow to import
-
-    return Rotation.from_matrix(diff).as_rotvec()
+    return matrix_to_rotvec(diff)
 
 
 def rotation_error_arcsec(estimate, truth, axes: str = "src") -> np.ndarray:
@@ -216,9 +220,7 @@ class Transition:
     @property
     def rotvec(self) -> np.ndarray:
         """Rotation vector (rad) of ``matrix``: for small misalignments, angles about x, y, z."""
-        from scipy.spatial.transform import Rotation
-
-        return Rotation.from_matrix(self.matrix).as_rotvec()
+        return matrix_to_rotvec(self.matrix)
 
     # ------------------------------------------------------------------ algebra
 

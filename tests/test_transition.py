@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -237,3 +239,25 @@ def test_json_round_trip_and_other_record_shapes():
         Transition.from_dict({"from": "a", "matrix": np.eye(3).tolist()})
     with pytest.raises(TransitionError, match=r"M\[b <- a\]"):
         Transition.from_dict({"from": "a", "to": "b", "matrix": [["x"] * 3] * 3})
+
+
+def test_rotvec_and_rotation_error_are_scipys_without_importing_it():
+    """The GUI shows every transition's angles on its own thread: they come from
+    core.rotations (numpy), not scipy.spatial, whose first import held that thread 0.5 s."""
+    rng = np.random.default_rng(5)
+    for rv in [*rng.normal(size=(20, 3)), *(1e-7 * rng.normal(size=(5, 3))), [0.0, 0.0, 3.1]]:
+        m = Rotation.from_rotvec(rv).as_matrix()
+        t = Transition("a", "b", m, np.eye(3) * AS**2)
+        np.testing.assert_allclose(t.rotvec, Rotation.from_matrix(m).as_rotvec(),
+                                   rtol=0, atol=1e-14)
+        e = Rotation.from_rotvec(1e-5 * rng.normal(size=3)).as_matrix()
+        for axes, diff in (("src", m.T @ (m @ e)), ("dst", (m @ e) @ m.T)):
+            np.testing.assert_allclose(rotation_error(m, m @ e, axes),
+                                       Rotation.from_matrix(diff).as_rotvec(), rtol=0,
+                                       atol=1e-15)
+    code = ("import sys; import numpy as np; from staralign.core.transition import Transition, "
+            "rotation_error\nt = Transition('a', 'b', np.eye(3), None)\n"
+            "t.rotvec; rotation_error(np.eye(3), np.eye(3)); print('scipy' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out == ["False"]

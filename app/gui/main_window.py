@@ -149,8 +149,11 @@ class _Prefetch(threading.Thread):
     GROUPS = (("engine", None),
               ("plots", ("staralign.app.gui.plots", "staralign.app.gui.explorer")),
               ("view3d", ("pyvista", "pyvista.plotting", "vtkmodules.vtkRenderingOpenGL2")),
+              # scipy's parts the frame graph's fusion and flight/Stage II use, which import
+              # them at first use (not with the operation plugins: "Start scan" sooner)
               ("explorer", ("staralign.core.budget", "staralign.core.frames",
-                            "staralign.core.solver")))
+                            "staralign.core.solver", "scipy.linalg.lapack",
+                            "scipy.spatial.transform")))
 
     def __init__(self, backend: Backend, notify=None):
         super().__init__(name="staralign-prefetch", daemon=True)
