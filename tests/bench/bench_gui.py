@@ -48,6 +48,7 @@ from staralign.core.blas import limit_threads
 limit_threads()  # before numpy loads, as the Qt shell does (core/blas.py)
 
 import numpy as np  # noqa: E402
+from bench_gui_startup import source_tree  # noqa: E402
 
 #: targets of issue 17 for the probe's lateness during the scan, ms
 TARGET_P95_MS, TARGET_MAX_MS = 16.0, 50.0
@@ -61,7 +62,6 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 #: the tree this round (issue 17's GUI lateness) started from: one refresh of every view per
 #: tick, the results header measured at each cell, render_now at the end of a scan
 TREE_ANCHOR = "9619162"
-PACKAGES = ("app", "core", "plugins", "resources", "sim")
 
 
 def _reexec_under_xvfb() -> int:
@@ -247,25 +247,6 @@ def _no_view():
         def ensure_ready(self) -> bool:
             return False
     return NoView
-
-
-def source_tree(commit: str | None, where: str) -> dict:
-    """The environment running ``commit``'s sources (``git archive``; ``None``: this
-    checkout's files as they are) as ``staralign``: ``python -S`` with a folder of
-    ``staralign/<pkg>`` links and site-packages on the path (as ``bench_gui_startup.py``)."""
-    src = ROOT
-    if commit is not None:
-        src = os.path.join(where, "src")
-        os.makedirs(src)
-        arch = subprocess.run(["git", "-C", ROOT, "archive", commit, *PACKAGES],
-                              capture_output=True, check=True).stdout
-        subprocess.run(["tar", "-x", "-C", src], input=arch, check=True)
-    pkg = os.path.join(where, "path", "staralign")
-    os.makedirs(pkg)
-    for name in PACKAGES:
-        os.symlink(os.path.join(src, name), os.path.join(pkg, name))
-    site = next(p for p in sys.path if p.endswith("site-packages"))
-    return {**os.environ, "PYTHONPATH": os.path.join(where, "path") + ":" + site}
 
 
 def child_scan(env: dict) -> dict:

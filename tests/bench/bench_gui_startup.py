@@ -182,14 +182,17 @@ TARGETS = (("window", "first paint", 0.5), ("scan", '"Start scan" usable', 1.0),
            ("ready", "everything loaded (plots, 3D view, explorer)", None))
 
 
-def source_tree(commit: str, where: str, compiled: bool = False) -> dict:
-    """The environment running ``commit``'s sources (``git archive``) as ``staralign``:
-    ``python -S`` with a folder of ``staralign/<pkg>`` links and site-packages on the path."""
-    src = os.path.join(where, "src")
-    os.makedirs(src)
-    arch = subprocess.run(["git", "-C", ROOT, "archive", commit, *PACKAGES],
-                          capture_output=True, check=True).stdout
-    subprocess.run(["tar", "-x", "-C", src], input=arch, check=True)
+def source_tree(commit: str | None, where: str, compiled: bool = False) -> dict:
+    """The environment running ``commit``'s sources (``git archive``; ``None``: this
+    checkout's files as they are) as ``staralign``: ``python -S`` with a folder of
+    ``staralign/<pkg>`` links and site-packages on the path (also ``bench_gui.py``'s)."""
+    src = ROOT
+    if commit is not None:
+        src = os.path.join(where, "src")
+        os.makedirs(src)
+        arch = subprocess.run(["git", "-C", ROOT, "archive", commit, *PACKAGES],
+                              capture_output=True, check=True).stdout
+        subprocess.run(["tar", "-x", "-C", src], input=arch, check=True)
     pkg = os.path.join(where, "path", "staralign")
     os.makedirs(pkg)
     for name in PACKAGES:
