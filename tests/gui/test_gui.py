@@ -578,5 +578,7 @@ def test_scan_starts_before_the_views_load(qtbot, tmp_path, monkeypatch):
     # the history recorded before the plots existed was replayed into them
     assert [h[0] for h in w.plots.hist] == list(range(1, 9))[-len(w.plots.hist):]
     assert len(w.plots.hist) >= 6 and w.plots.hist[-1][0] == 8
-    assert w.view3d.n_renders >= 1
+    # the 3D view renders on the next refresh tick after it is built (on a busy machine
+    # that can come after the scan's end)
+    qtbot.waitUntil(lambda: w.view3d.n_pictures >= 1, timeout=20000)
     w.close()
