@@ -92,6 +92,10 @@ def fused_solution(graph, k: int):
         edges = [all_edges[i] for i in ids]
         n_unc = sum(e.cov_src is not None for e in edges)
         if n_unc == len(edges):
+            if len(frames) <= TINY_MAX_FRAMES and len(edges) <= TINY_MAX_EDGES:
+                sol = TinyFusion.solve(frames, edges)
+                if sol is not None:
+                    return sol
             return SmallFusion(frames, edges)
         if n_unc:
             return SmallFusion(frames, edges, graph)
@@ -360,6 +364,316 @@ class SmallFusion:
             c[cla == clb] = 0.0
         cov = np.array([e.cov_src for e in edges]).reshape(ne, 3, 3)
         return r, jri @ c @ jri.transpose(0, 2, 1), cov
+
+
+# --------------------------------------------------------------------------- Python floats
+
+#: components of at most this many frames and edges (every edge uncertain, no two in one
+#: correlated group) take :class:`TinyFusion`: there the per-edge arithmetic in Python floats
+#: costs less than the fixed cost of :class:`SmallFusion`'s numpy calls on stacks of 3x3 arrays
+#: (measured: 3.7x faster at 2 frames, 1.8x at a 4-frame loop with 6 edges, 1.1x at 8 frames
+#: and 12 edges, 0.95x at 10 frames and 10 edges)
+TINY_MAX_FRAMES = 8
+TINY_MAX_EDGES = 12
+
+
+def _tiny_mul(a: tuple, b: tuple) -> tuple:
+    """``a @ b`` of two 3x3 matrices, flat row-major 9-tuples."""
+    a0, a1, a2, a3, a4, a5, a6, a7, a8 = a
+    b0, b1, b2, b3, b4, b5, b6, b7, b8 = b
+    return (a0 * b0 + a1 * b3 + a2 * b6, a0 * b1 + a1 * b4 + a2 * b7, a0 * b2 + a1 * b5 + a2 * b8,
+            a3 * b0 + a4 * b3 + a5 * b6, a3 * b1 + a4 * b4 + a5 * b7, a3 * b2 + a4 * b5 + a5 * b8,
+            a6 * b0 + a7 * b3 + a8 * b6, a6 * b1 + a7 * b4 + a8 * b7, a6 * b2 + a7 * b5 + a8 * b8)
+
+
+def _tiny_mul_t(a: tuple, b: tuple) -> tuple:
+    """``a @ b^T`` (flat 9-tuples)."""
+    a0, a1, a2, a3, a4, a5, a6, a7, a8 = a
+    b0, b1, b2, b3, b4, b5, b6, b7, b8 = b
+    return (a0 * b0 + a1 * b1 + a2 * b2, a0 * b3 + a1 * b4 + a2 * b5, a0 * b6 + a1 * b7 + a2 * b8,
+            a3 * b0 + a4 * b1 + a5 * b2, a3 * b3 + a4 * b4 + a5 * b5, a3 * b6 + a4 * b7 + a5 * b8,
+            a6 * b0 + a7 * b1 + a8 * b2, a6 * b3 + a7 * b4 + a8 * b5, a6 * b6 + a7 * b7 + a8 * b8)
+
+
+def _tiny_tmul(a: tuple, b: tuple) -> tuple:
+    """``a^T @ b`` (flat 9-tuples)."""
+    a0, a1, a2, a3, a4, a5, a6, a7, a8 = a
+    b0, b1, b2, b3, b4, b5, b6, b7, b8 = b
+    return (a0 * b0 + a3 * b3 + a6 * b6, a0 * b1 + a3 * b4 + a6 * b7, a0 * b2 + a3 * b5 + a6 * b8,
+            a1 * b0 + a4 * b3 + a7 * b6, a1 * b1 + a4 * b4 + a7 * b7, a1 * b2 + a4 * b5 + a7 * b8,
+            a2 * b0 + a5 * b3 + a8 * b6, a2 * b1 + a5 * b4 + a8 * b7, a2 * b2 + a5 * b5 + a8 * b8)
+
+
+def _tiny_inv_sym(c: list) -> tuple:
+    """Upper triangle ``(w00, w01, w02, w11, w12, w22)`` of the inverse of a symmetric
+    positive-definite 3x3 matrix (nested lists), by its adjugate."""
+    (c00, c01, c02), (_, c11, c12), (_, _, c22) = c
+    a00 = c11 * c22 - c12 * c12
+    a01 = c02 * c12 - c01 * c22
+    a02 = c01 * c12 - c02 * c11
+    f = 1.0 / (c00 * a00 + c01 * a01 + c02 * a02)
+    return (a00 * f, a01 * f, a02 * f, (c00 * c22 - c02 * c02) * f, (c01 * c02 - c00 * c12) * f,
+            (c00 * c11 - c01 * c01) * f)
+
+
+def _tiny_exp_neg(u0: float, u1: float, u2: float) -> tuple:
+    """``exp(-[u]x)`` (Rodrigues; below :data:`_SMALL` rad its series to theta^4, exact to
+    double precision there), a flat 9-tuple."""
+    u0, u1, u2 = -u0, -u1, -u2
+    th2 = u0 * u0 + u1 * u1 + u2 * u2
+    if th2 < _SMALL * _SMALL:
+        a = 1.0 - th2 / 6.0 + th2 * th2 / 120.0
+        b = 0.5 - th2 / 24.0 + th2 * th2 / 720.0
+    else:
+        th = math.sqrt(th2)
+        a = math.sin(th) / th
+        b = (1.0 - math.cos(th)) / th2
+    bt = b * th2
+    y01, y02, y12 = b * u0 * u1, b * u0 * u2, b * u1 * u2
+    z0, z1, z2 = a * u0, a * u1, a * u2
+    return (1.0 + b * u0 * u0 - bt, y01 - z2, y02 + z1,
+            y01 + z2, 1.0 + b * u1 * u1 - bt, y12 - z0,
+            y02 - z1, y12 + z0, 1.0 + b * u2 * u2 - bt)
+
+
+_TINY_I3 = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+
+
+class TinyFusion(SmallFusion):
+    """:class:`SmallFusion` (every edge uncertain and independent) with its Gauss-Newton in
+    Python floats: the same spanning tree, residuals, series, normal equations (the upper
+    triangle, factored and solved by LAPACK's ``posv`` as there), update and stopping rule,
+    so the same estimate and covariance to round-off. Build it with :meth:`solve`, which
+    gives ``None`` when a residual leaves the series' range (misclosures beyond
+    :data:`_SMALL` rad: :class:`SmallFusion` then, with the general log and ``Jr^-1``). The
+    numpy arrays the results need (``x``, the residuals, the weights) are made at first use.
+    """
+
+    @classmethod
+    def solve(cls, frames: list[str], edges: list) -> TinyFusion | None:
+        nc = len(frames)
+        ne = len(edges)
+        cl_of = {f: i for i, f in enumerate(frames)}
+        cs = [cl_of[e.src] for e in edges]
+        cd = [cl_of[e.dst] for e in edges]
+        ms = [tuple(e.matrix.ravel().tolist()) for e in edges]
+        ws = [_tiny_inv_sym(e.cov_src.tolist()) for e in edges]
+        # spanning-tree composition from frame 0, the BFS of _initial_seq
+        att: list = [None] * nc
+        att[0] = _TINY_I3
+        adj: list[list[int]] = [[] for _ in range(nc)]
+        for k in range(ne):
+            adj[cs[k]].append(k)
+            adj[cd[k]].append(k)
+        queue = [0]
+        for c in queue:  # the list grows while iterating: a BFS
+            for k in adj[c]:
+                s, d = cs[k], cd[k]
+                if att[d] is None:
+                    att[d] = _tiny_mul_t(att[s], ms[k])  # A_d = A_s M^T
+                    queue.append(d)
+                elif att[s] is None:
+                    att[s] = _tiny_mul(att[d], ms[k])
+                    queue.append(s)
+        nv = 3 * nc - 3
+        nflat = nv * nv
+        blocks = [(3 * cs[k] - 3, 3 * cd[k] - 3) for k in range(ne)]
+        notes = [e.note for e in edges if e.note]
+        converged = True
+        prev = math.inf
+        for it in range(F.GN_MAX_ITER):
+            # [H | g]: H's lower triangle as the upper one of the C-ordered flat list (its
+            # transpose, Fortran-ordered, is what posv reads)
+            h = [0.0] * nflat
+            g = [0.0] * nv
+            rs = []
+            for k in range(ne):
+                s0, s1, s2, s3, s4, s5, s6, s7, s8 = att[cs[k]]
+                d0, d1, d2, d3, d4, d5, d6, d7, d8 = att[cd[k]]
+                # P = A_d^T A_s, the predicted M[dst <- src]
+                p0 = d0 * s0 + d3 * s3 + d6 * s6
+                p1 = d0 * s1 + d3 * s4 + d6 * s7
+                p2 = d0 * s2 + d3 * s5 + d6 * s8
+                p3 = d1 * s0 + d4 * s3 + d7 * s6
+                p4 = d1 * s1 + d4 * s4 + d7 * s7
+                p5 = d1 * s2 + d4 * s5 + d7 * s8
+                p6 = d2 * s0 + d5 * s3 + d8 * s6
+                p7 = d2 * s1 + d5 * s4 + d8 * s7
+                p8 = d2 * s2 + d5 * s5 + d8 * s8
+                m0, m1, m2, m3, m4, m5, m6, m7, m8 = ms[k]
+                # E = M^T P: its antisymmetric part and trace
+                tr = (m0 * p0 + m3 * p3 + m6 * p6) + (m1 * p1 + m4 * p4 + m7 * p7) \
+                    + (m2 * p2 + m5 * p5 + m8 * p8)
+                if not tr > _TR_SMALL:  # (NaN too)
+                    return None
+                e01 = m0 * p1 + m3 * p4 + m6 * p7
+                e02 = m0 * p2 + m3 * p5 + m6 * p8
+                e10 = m1 * p0 + m4 * p3 + m7 * p6
+                e12 = m1 * p2 + m4 * p5 + m7 * p8
+                e20 = m2 * p0 + m5 * p3 + m8 * p6
+                e21 = m2 * p1 + m5 * p4 + m8 * p7
+                v0, v1, v2 = 0.5 * (e21 - e12), 0.5 * (e02 - e20), 0.5 * (e10 - e01)
+                q2 = v0 * v0 + v1 * v1 + v2 * v2  # sin(theta)^2: the series of _LOG_JR
+                f0 = 1.0 + q2 / 6.0 + 0.075 * q2 * q2
+                f1 = 1.0 / 12.0 + q2 / 720.0
+                r0, r1, r2 = v0 * f0, v1 * f0, v2 * f0
+                rs.append((r0, r1, r2))
+                # Jr^-1 = I + K/2 + f1 K^2, K = [r]x, K^2 = r r^T - |r|^2 I
+                a0, a1, a2 = f1 * r0, f1 * r1, f1 * r2
+                rr = a0 * r0 + a1 * r1 + a2 * r2
+                h0, h1, h2 = 0.5 * r0, 0.5 * r1, 0.5 * r2
+                j00, j11, j22 = 1.0 + a0 * r0 - rr, 1.0 + a1 * r1 - rr, 1.0 + a2 * r2 - rr
+                x01, x02, x12 = a0 * r1, a0 * r2, a1 * r2
+                j01, j10, j02, j20, j12, j21 = x01 - h2, x01 + h2, x02 + h1, x02 - h1, \
+                    x12 - h0, x12 + h0
+                w00, w01, w02, w11, w12, w22 = ws[k]
+                # Q = Jr^-T W; H_ss = Q Jr^-1 (symmetric), g_s = Q r
+                q00 = j00 * w00 + j10 * w01 + j20 * w02
+                q01 = j00 * w01 + j10 * w11 + j20 * w12
+                q02 = j00 * w02 + j10 * w12 + j20 * w22
+                q10 = j01 * w00 + j11 * w01 + j21 * w02
+                q11 = j01 * w01 + j11 * w11 + j21 * w12
+                q12 = j01 * w02 + j11 * w12 + j21 * w22
+                q20 = j02 * w00 + j12 * w01 + j22 * w02
+                q21 = j02 * w01 + j12 * w11 + j22 * w12
+                q22 = j02 * w02 + j12 * w12 + j22 * w22
+                b00 = q00 * j00 + q01 * j10 + q02 * j20
+                b01 = q00 * j01 + q01 * j11 + q02 * j21
+                b02 = q00 * j02 + q01 * j12 + q02 * j22
+                b11 = q10 * j01 + q11 * j11 + q12 * j21
+                b12 = q10 * j02 + q11 * j12 + q12 * j22
+                b22 = q20 * j02 + q21 * j12 + q22 * j22
+                g0 = q00 * r0 + q01 * r1 + q02 * r2
+                g1 = q10 * r0 + q11 * r1 + q12 * r2
+                g2 = q20 * r0 + q21 * r1 + q22 * r2
+                os_, od = blocks[k]
+                if os_ >= 0:  # cluster 0, the anchor, has no unknowns
+                    i = os_ * nv + os_
+                    h[i] += b00
+                    h[i + 1] += b01
+                    h[i + 2] += b02
+                    i += nv + 1
+                    h[i] += b11
+                    h[i + 1] += b12
+                    h[i + nv + 1] += b22
+                    g[os_] += g0
+                    g[os_ + 1] += g1
+                    g[os_ + 2] += g2
+                if od < 0:
+                    continue
+                # C = H_ss P^T (H_sd = -C), H_dd = P C, g_d = -P g_s
+                c00 = b00 * p0 + b01 * p1 + b02 * p2
+                c01 = b00 * p3 + b01 * p4 + b02 * p5
+                c02 = b00 * p6 + b01 * p7 + b02 * p8
+                c10 = b01 * p0 + b11 * p1 + b12 * p2
+                c11 = b01 * p3 + b11 * p4 + b12 * p5
+                c12 = b01 * p6 + b11 * p7 + b12 * p8
+                c20 = b02 * p0 + b12 * p1 + b22 * p2
+                c21 = b02 * p3 + b12 * p4 + b22 * p5
+                c22 = b02 * p6 + b12 * p7 + b22 * p8
+                i = od * nv + od
+                h[i] += p0 * c00 + p1 * c10 + p2 * c20
+                h[i + 1] += p3 * c00 + p4 * c10 + p5 * c20
+                h[i + 2] += p6 * c00 + p7 * c10 + p8 * c20
+                i += nv + 1
+                h[i] += p3 * c01 + p4 * c11 + p5 * c21
+                h[i + 1] += p6 * c01 + p7 * c11 + p8 * c21
+                h[i + nv + 1] += p6 * c02 + p7 * c12 + p8 * c22
+                g[od] -= p0 * g0 + p1 * g1 + p2 * g2
+                g[od + 1] -= p3 * g0 + p4 * g1 + p5 * g2
+                g[od + 2] -= p6 * g0 + p7 * g1 + p8 * g2
+                if os_ < 0 or os_ == od:
+                    continue
+                if os_ < od:  # (s + i, d + j) in the upper triangle of H: -C_ij there
+                    i = os_ * nv + od
+                    h[i] -= c00
+                    h[i + 1] -= c01
+                    h[i + 2] -= c02
+                    i += nv
+                    h[i] -= c10
+                    h[i + 1] -= c11
+                    h[i + 2] -= c12
+                    i += nv
+                    h[i] -= c20
+                    h[i + 1] -= c21
+                    h[i + 2] -= c22
+                else:  # (d + j, s + i): -C_ji there
+                    i = od * nv + os_
+                    h[i] -= c00
+                    h[i + 1] -= c10
+                    h[i + 2] -= c20
+                    i += nv
+                    h[i] -= c01
+                    h[i + 1] -= c11
+                    h[i + 2] -= c21
+                    i += nv
+                    h[i] -= c02
+                    h[i + 1] -= c12
+                    h[i + 2] -= c22
+            cho, step, info = _posv(np.array(h).reshape(nv, nv).T, np.array(g)[:, None],
+                                    lower=True, overwrite_a=True, overwrite_b=True)
+            if info != 0:
+                raise F.FrameGraphError("singular normal equations in the fusion of the "
+                                        f"component of {frames[0]!r}")
+            y = step[:, 0].tolist()
+            size = max(map(abs, y))
+            for c in range(1, nc):
+                o = 3 * c - 3
+                att[c] = _tiny_mul(att[c], _tiny_exp_neg(y[o], y[o + 1], y[o + 2]))
+            if size < F.GN_TOL or (it and size * size / prev < F.GN_TOL):
+                break
+            prev = size
+        else:
+            converged = False
+            notes.append(f"Gauss-Newton did not converge in {F.GN_MAX_ITER} iterations "
+                         f"(component of {frames[0]!r})")
+        self = object.__new__(cls)
+        self.frames = frames
+        self.n_edges = ne
+        self.n_clusters = nc
+        self.exact_misclosures = []
+        self.notes = notes
+        self.unc_edges = edges
+        self.n_exact = 0
+        self.cl_of = cl_of
+        self.off = None
+        self.nv = nv
+        self.dof = 3 * ne - nv
+        self.iterations = it + 1
+        self.converged = converged
+        self._att_l = att
+        self._r_l = rs
+        self._w_l = ws
+        self._cho = cho
+        self._x = self._r_a = self._w_a = None
+        self._sigma = self._att = self._chi2 = None
+        return self
+
+    @property
+    def x(self) -> np.ndarray:
+        """The attitudes ``A_f`` as ``(n, 3, 3)`` (frame order)."""
+        if self._x is None:
+            self._x = np.array(self._att_l).reshape(-1, 3, 3)
+        return self._x
+
+    @property
+    def _r(self) -> np.ndarray:
+        if self._r_a is None:
+            self._r_a = np.array(self._r_l)
+        return self._r_a
+
+    @property
+    def _w(self) -> np.ndarray:
+        if self._w_a is None:
+            self._w_a = np.array([(w00, w01, w02, w01, w11, w12, w02, w12, w22)
+                                  for w00, w01, w02, w11, w12, w22 in self._w_l]
+                                 ).reshape(-1, 3, 3)
+        return self._w_a
+
+    def transition(self, a: str, b: str):
+        ca, cb = self.cl_of[a], self.cl_of[b]
+        p = np.array(_tiny_tmul(self._att_l[cb], self._att_l[ca])).reshape(3, 3)
+        return F._lookup(a, b, p, self._cluster_cov(ca, cb, p), None, list(self.notes), "fused")
 
 
 @lru_cache(maxsize=16)
