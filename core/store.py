@@ -1464,10 +1464,14 @@ class SqliteStore:
                        version, host, pid, runner, note)
 
     def get_session(self, session_id: int | str) -> Session:
+        """The session of id ``session_id``, or, when no session has that id (or it is not a
+        number), the one session whose uuid begins with it (a uuid's prefix may be all
+        digits: 2% of 8-character ones are)."""
         key = str(session_id).strip()
+        r = None
         if key.isdigit():
             r = self._conn.execute(self._SESSION_SQL + "WHERE s.id = ?", (int(key),)).fetchone()
-        else:
+        if r is None and key and "%" not in key and "_" not in key:
             rows = self._conn.execute(self._SESSION_SQL + "WHERE s.uuid LIKE ?",
                                       (key + "%",)).fetchall()
             if len(rows) > 1:

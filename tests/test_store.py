@@ -52,6 +52,30 @@ def _filled(path, n_obs=40, *, keep_open=False):
     return sid
 
 
+def test_a_session_is_found_by_its_id_or_by_a_prefix_of_its_uuid(target, monkeypatch):
+    """A key of digits is a session id when a session has it, else a uuid prefix (one of
+    8 hex characters is all digits 2% of the time: such a prefix failed as an id); a key
+    matching no id is looked up as a prefix; LIKE wildcards are not prefixes."""
+    import uuid as _uuid
+    made = iter([_uuid.UUID("41828615-aaaa-4aaa-8aaa-aaaaaaaaaaaa"),
+                 _uuid.UUID("1bcdef01-bbbb-4bbb-8bbb-bbbbbbbbbbbb")])
+    monkeypatch.setattr(_uuid, "uuid4", lambda: next(made))
+    a, b = _filled(target, n_obs=1), _filled(target, n_obs=1)
+    s = st.open_store(target)
+    try:
+        assert s.get_session("41828615").id == a           # all digits, no such id
+        assert s.get_session(str(a)).id == a and s.get_session(b).id == b
+        assert s.get_session(str(a)).uuid.startswith("4182")
+        assert s.get_session("1b").id == b
+        key = "1" if a == 1 else str(a)      # an id that is also a prefix of b's uuid
+        assert s.get_session(key).id == a
+        for bad in ("%", "_", "", "99999999"):
+            with pytest.raises(st.SessionNotFoundError):
+                s.get_session(bad)
+    finally:
+        s.close()
+
+
 def test_new_store_pragmas_and_header(tmp_path):
     """SQLite only: the file's pragmas and header bytes."""
     p = tmp_path / "s.db"
