@@ -108,9 +108,10 @@ def check_profile(path: str) -> str | None:
 def build_window(args, app=None, settings=None):
     """The main window for ``args`` (also used by the tests and the bench), or, when no stand
     is given nor remembered, the :class:`StandChooser` (its ``window`` attribute is the main
-    window once a stand is chosen)."""
-    from .backend import Backend
-    from .main_window import MainWindow
+    window once a stand is chosen). The window's frame is built here and its panels once it
+    is shown (:class:`.main_window.BackendArgs`): nothing of numpy, the engine or the stand's
+    plugins is imported before its first paint."""
+    from .main_window import BackendArgs, MainWindow
     settings = settings or make_settings(getattr(args, "settings", None))
     if getattr(args, "lang", None):
         settings.setValue("ui/language", args.lang)
@@ -121,8 +122,8 @@ def build_window(args, app=None, settings=None):
         settings.setValue(LAST_STAND_KEY, str(Path(path).resolve()))
         if _is_virtual(path):  # the shipped virtual stand's profile: the demo
             path, demo = None, True
-    backend = Backend(profile_path=path, demo=demo, seed=getattr(args, "seed", 1),
-                      db=getattr(args, "db", None))
+    backend = BackendArgs(profile_path=path, demo=demo, seed=getattr(args, "seed", 1),
+                          db=getattr(args, "db", None))
     return MainWindow(backend, settings, delay_s=_delay(args, demo))
 
 
@@ -244,10 +245,6 @@ def run(args) -> int:
         if why is not None:
             print(f"staralign gui: {why}", file=sys.stderr)
             return 2
-    # numpy (the window's modules need it) before PySide6: once PySide6 is imported, its
-    # import hook reads the whole source of every module imported (shibokensupport's
-    # feature_imported), ~0.05 s for numpy's before the first paint
-    import numpy  # noqa: F401
     from PySide6.QtCore import QCoreApplication, QTimer
     from PySide6.QtWidgets import QApplication
     QCoreApplication.setOrganizationName(ORG)

@@ -26,6 +26,7 @@ from __future__ import annotations
 import importlib
 import threading
 import time
+from typing import TYPE_CHECKING
 
 from PySide6.QtCore import QByteArray, QObject, QSettings, Qt, QTimer, QUrl, Signal
 from PySide6.QtGui import QAction, QDesktopServices, QKeySequence
@@ -40,15 +41,14 @@ from PySide6.QtWidgets import (
     QSizePolicy,
     QSplitter,
     QTabWidget,
+    QWidget,
 )
 
-from .backend import STAGE1_SEQUENCE, Backend, SequenceItem
-from .i18n import ui_text
-from .panels import DevicesPanel, LogPanel, SessionPanel, WizardPanel
-from .results import ResultsPanel, consistency_lines
-from .sequence import SequencePanel, setup_instruction
-from .view3d import StandView
-from .worker import GuiOperator, ScanWorker
+from .log_panel import LogPanel
+
+if TYPE_CHECKING:  # imported by the panels stage, after the first paint
+    from .backend import Backend
+    from .worker import ScanWorker
 
 
 class _Background(QObject):
@@ -114,6 +114,9 @@ LOG_MIN_WIDTH = 260
 PYQTGRAPH_QT = ("QtCore", "QtGui", "QtWidgets", "QtSvg", "QtOpenGLWidgets", "QtTest")
 #: GUI-thread time one turn of the event loop spends creating those types (s)
 QT_SLICE_S = 0.004
+#: the panels' modules (of this package), imported on the GUI thread one a turn of its event
+#: loop after the first paint (each imports Qt); what they import without Qt is in by then
+PANEL_MODULES = ("i18n", "sequence", "view3d", "results", "reading_form", "panels", "worker")
 
 
 def _lazy_qt_types():
@@ -144,8 +147,13 @@ class _Prefetch(threading.Thread):
     none. Meanwhile the staged loading imports nothing on the GUI thread (its later stages, the
     3D view and the explorer, come after this group)."""
 
+    #: "panels" (a window made from :class:`BackendArgs` only): numpy, the core modules the
+    #: panels import and the backend's module, no Qt in any; then the backend is made.
     #: "plots": the modules using Qt (pyqtgraph's and the explorer's), imported while the
     #: GUI thread only waits for them
+    PANELS = ("panels", ("numpy", "staralign.core.defaults", "staralign.core.rotations",
+                         "staralign.core.readings", "staralign.core.scanplan",
+                         "staralign.core.session", "staralign.app.gui.backend"))
     GROUPS = (("engine", None),
               ("plots", ("staralign.app.gui.plots", "staralign.app.gui.explorer")),
               ("view3d", ("pyvista", "pyvista.plotting", "vtkmodules.vtkRenderingOpenGL2")),
@@ -155,11 +163,14 @@ class _Prefetch(threading.Thread):
                             "staralign.core.solver", "scipy.linalg.lapack",
                             "scipy.spatial.transform")))
 
-    def __init__(self, backend: Backend, notify=None):
+    def __init__(self, backend: Backend | BackendArgs, notify=None):
         super().__init__(name="staralign-prefetch", daemon=True)
-        self.backend = backend
+        staged = isinstance(backend, BackendArgs)
+        self.args = backend if staged else None
+        self.backend = None if staged else backend   # made by the "panels" group
+        self.groups = ((self.PANELS,) if staged else ()) + self.GROUPS
         self.notify = notify                # called (on this thread) after each group
-        self.done = {g: threading.Event() for g, _ in self.GROUPS}
+        self.done = {g: threading.Event() for g, _ in self.groups}
         self.errors: dict[str, BaseException] = {}
         self.qt_ready = threading.Event()   # the GUI thread created pyqtgraph's Qt types
         self.cancelled = False
@@ -170,7 +181,7 @@ class _Prefetch(threading.Thread):
         self.qt_ready.set()
 
     def run(self) -> None:
-        for group, mods in self.GROUPS:
+        for group, mods in self.groups:
             if group == "plots":
                 self.qt_ready.wait()
             if self.cancelled:
@@ -181,6 +192,8 @@ class _Prefetch(threading.Thread):
                 else:
                     for m in mods:
                         importlib.import_module(m)
+                if group == "panels" and self.backend is None:
+                    self.backend = self.args.make()
             except BaseException as exc:  # reported by the stage that needs it
                 self.errors[group] = exc
             self.done[group].set()
@@ -191,8 +204,34 @@ class _Prefetch(threading.Thread):
                     return
 
 
+class BackendArgs:
+    """What a :class:`.backend.Backend` is made from, for a window whose backend is made by
+    the prefetch thread after the window's first paint (:func:`.app.build_window`): the
+    backend's module imports numpy, which the first paint does not wait for."""
+
+    def __init__(self, profile_path: str | None = None, demo: bool = False, seed: int = 1,
+                 db: str | None = None):
+        self.profile_path = None if profile_path is None else str(profile_path)
+        self.demo = bool(demo)
+        self.seed = int(seed)
+        self.db = db
+
+    def make(self) -> Backend:
+        from .backend import Backend
+        return Backend(profile_path=self.profile_path, demo=self.demo, seed=self.seed,
+                       db=self.db)
+
+
+def ui_text(text: str) -> str:
+    """:func:`.i18n.ui_text`, imported at first use (after the first paint)."""
+    from .i18n import ui_text as translated
+    return translated(text)
+
+
 #: initial widths of the operator tab: wizard, 3D view, plots
 OPERATOR_SIZES = [440, 560, 400]
+#: the left docks' width while their panels are placeholders (about the panels' own)
+LEFT_DOCK_WIDTH = 440
 
 
 class MainWindow(QMainWindow):
@@ -204,17 +243,26 @@ class MainWindow(QMainWindow):
     combined = Signal(object)              # a combination: CombineResult, or CombineError
     stored_refreshed = Signal()            # the stand's stored sessions read again
 
-    def __init__(self, backend: Backend, settings: QSettings | None = None,
+    def __init__(self, backend: Backend | BackendArgs, settings: QSettings | None = None,
                  delay_s: float = 0.15, parent=None):
+        """``backend``: a :class:`.backend.Backend`, and the panels are built here; or
+        :class:`BackendArgs`, and only the window's frame is (tabs, docks, menus, the log):
+        the prefetch thread makes the backend once the window is shown, and the panels are
+        put in place as the first loading stage (:attr:`panels_ready`; :meth:`panels_now`
+        builds them at once)."""
         super().__init__(parent)
         self.t_created = time.perf_counter()
-        self.backend = backend
+        staged = isinstance(backend, BackendArgs)
+        self.backend: Backend | None = None if staged else backend
+        self._backend_args = backend if staged else None
+        self._demo = backend.demo
         self.settings = settings or QSettings()
         self.delay_s = delay_s
         self.session = None
         self.pending_environment: dict | None = None   # entered before the next scan starts
         self.worker: ScanWorker | None = None
         self.last = None
+        self.panels_ready = False          # the operator's panels and the docks' contents
         self.ready = False                 # everything loaded (plots, 3D view, explorer)
         self.scan_ready = False            # the engine and the plugins: the scan can start
         self._when_scan_ready: list = []
@@ -238,33 +286,20 @@ class MainWindow(QMainWindow):
         self.setWindowTitle(self.tr("StarAlign - simulated stand") if backend.demo
                             else self.tr("StarAlign - %1").replace(
                                 "%1", str(backend.profile_path)))
-        # the operator at the stand: prompts of the scan worker, answered in the wizard
-        self.operator = GuiOperator(self)
-        self.operator.poll_lock = backend.poll_lock
-        self.backend.set_operator(self.operator)
         self._last_reading: dict[str, str] = {}   # device -> its last stored reading
         self._polling = False                     # a live-reading poll under way
         self.live_poll = QTimer(self)             # while a step waits for the operator
         self.live_poll.setInterval(LIVE_POLL_MS)
         self.live_poll.timeout.connect(self._poll_live)
         self.successor = None                     # the window of a stand set up anew
-        # -- central: operator tab and explorer tab (heavy panels: placeholders for now)
+        # -- the frame: central tabs and docks, their panels placeholders until built
         self.tabs = QTabWidget()
         self._op = op = QSplitter(Qt.Horizontal)
-        self.wizard = WizardPanel()
-        self.view3d = StandView(None)
-        self.view3d.use_external_clock()       # repainted from _refresh, with the rest
         self.plots = None
         self._plots_placeholder = QLabel(self.tr("Loading the plots..."))
         self._plots_placeholder.setAlignment(Qt.AlignCenter)
-        wizard_area = QScrollArea()            # a long prompt scrolls instead of being cut
-        wizard_area.setWidget(self.wizard)
-        wizard_area.setWidgetResizable(True)
-        wizard_area.setFrameShape(QFrame.NoFrame)
-        wizard_area.setMinimumWidth(self.wizard.minimumSizeHint().width()
-                                    + wizard_area.verticalScrollBar().sizeHint().width())
-        op.addWidget(wizard_area)
-        op.addWidget(self.view3d)
+        op.addWidget(self._loading_label())       # the wizard
+        op.addWidget(QWidget())                   # the 3D view
         op.addWidget(self._plots_placeholder)
         op.setStretchFactor(1, 3)
         op.setSizes(OPERATOR_SIZES)
@@ -274,23 +309,15 @@ class MainWindow(QMainWindow):
         self._explorer_placeholder.setAlignment(Qt.AlignCenter)
         self.tabs.addTab(self._explorer_placeholder, self.tr("Frame explorer"))
         self.setCentralWidget(self.tabs)
-        # -- docks
-        self.devices = DevicesPanel()
-        self.session_panel = SessionPanel()
-        self.results = ResultsPanel()
         self.log = LogPanel()
-        self.sequence = SequencePanel()        # as the store will have it, until it is read
-        self.sequence.set_items([SequenceItem(op, "not started") for op in STAGE1_SEQUENCE])
-        self.sequence.show_next()
-        self._dock(self.devices, self.tr("Devices"), Qt.LeftDockWidgetArea, "devices")
-        self._dock(self.session_panel, self.tr("Session"), Qt.LeftDockWidgetArea, "session")
-        seq_area = QScrollArea()               # a short dock scrolls, nothing overlaps
-        seq_area.setWidget(self.sequence)
-        seq_area.setWidgetResizable(True)
-        seq_area.setFrameShape(QFrame.NoFrame)
-        self._seq_dock = self._dock(seq_area, self.tr("Stage I sequence"),
+        left = LEFT_DOCK_WIDTH                     # the panels' width, before they are in
+        self._devices_dock = self._dock(self._loading_label(left), self.tr("Devices"),
+                                        Qt.LeftDockWidgetArea, "devices")
+        self._session_dock = self._dock(self._loading_label(left), self.tr("Session"),
+                                        Qt.LeftDockWidgetArea, "session")
+        self._seq_dock = self._dock(self._loading_label(left), self.tr("Stage I sequence"),
                                     Qt.LeftDockWidgetArea, "sequence")
-        self._results_dock = self._dock(self.results, self.tr("Results"),
+        self._results_dock = self._dock(self._loading_label(), self.tr("Results"),
                                         Qt.BottomDockWidgetArea, "results")
         self._log_dock = self._dock(self.log, self.tr("Log"), Qt.BottomDockWidgetArea, "log")
         self.log.setMinimumWidth(LOG_MIN_WIDTH)    # never a one-word-per-line column
@@ -302,7 +329,110 @@ class MainWindow(QMainWindow):
         self.status_label.setSizePolicy(QSizePolicy.Ignored, QSizePolicy.Preferred)
         self.statusBar().addWidget(self.status_label, 1)
         self._menus()
-        # -- wiring
+        self.menuBar().setEnabled(False)           # until the panels it drives are in place
+        self.refresh = QTimer(self)
+        self.refresh.setInterval(REFRESH_MS)
+        self.refresh.timeout.connect(self._refresh)
+        self._slices: list = []                 # the refresh's slices still to run (_later)
+        self._slicer = QTimer(self)
+        self._slicer.setObjectName("refresh-slices")
+        self._slicer.setSingleShot(True)
+        self._slicer.setInterval(0)
+        self._slicer.timeout.connect(self._next_slice)
+        self._restore()
+        self._prefetch: _Prefetch | None = None
+        self._stages = ["engine", "qt", "plots", "view3d", "explorer"]
+        self._panel_parts_todo: list | None = None   # _load_panels: the parts still to do
+        self._qt_todo = None                # _load_qt: the Qt types still to create
+        self._plots_building = None         # _load_plots: the plots built part by part
+        self._loader = QTimer(self)
+        self._loader.setInterval(20)
+        self._loader.timeout.connect(self._load_step)
+        if staged:
+            self._stages.insert(0, "panels")
+        else:
+            self.panels_now()
+
+    def _loading_label(self, width: int = 0) -> QLabel:
+        lab = QLabel(self.tr("Loading the engine and the views..."))
+        lab.setAlignment(Qt.AlignCenter)
+        lab.setWordWrap(True)
+        lab.setMinimumWidth(width)
+        return lab
+
+    # -- the panels (built in parts: one a turn of the event loop when staged)
+    def panels_now(self) -> None:
+        """Build the panels now, if they are not yet (a staged window: the backend is made
+        here, on this thread, unless the prefetch thread made it)."""
+        if self.panels_ready:
+            return
+        if self.backend is None:
+            pf = self._prefetch
+            if pf is not None:                 # it is making the backend: wait for it
+                pf.done["panels"].wait()
+                if "panels" in pf.errors:
+                    raise pf.errors["panels"]
+            self.backend = pf.backend if pf is not None else self._backend_args.make()
+        if self._panel_parts_todo is None:
+            self._panel_parts_todo = self._panel_parts()
+        while self._panel_parts_todo:
+            self._panel_parts_todo.pop(0)()
+        if "panels" in self._stages:
+            self._stages.remove("panels")
+
+    def _panel_parts(self) -> list:
+        """The panels' modules (numpy, the core and the backend are imported by then: the
+        prefetch thread's first group), one a part, then the widgets in three parts."""
+        def importer(name):
+            return lambda: importlib.import_module(f"{__package__}.{name}")
+        return ([importer(m) for m in PANEL_MODULES]
+                + [self._build_operator_tab, self._build_dock_panels, self._panels_in_place])
+
+    def _build_operator_tab(self) -> None:
+        from .panels import WizardPanel
+        from .view3d import StandView
+        from .worker import GuiOperator
+        # the operator at the stand: prompts of the scan worker, answered in the wizard
+        self.operator = GuiOperator(self)
+        self.operator.poll_lock = self.backend.poll_lock
+        self.backend.set_operator(self.operator)
+        self.wizard = WizardPanel()
+        self.view3d = StandView(None)
+        self.view3d.use_external_clock()       # repainted from _refresh, with the rest
+        wizard_area = QScrollArea()            # a long prompt scrolls instead of being cut
+        wizard_area.setWidget(self.wizard)
+        wizard_area.setWidgetResizable(True)
+        wizard_area.setFrameShape(QFrame.NoFrame)
+        wizard_area.setMinimumWidth(self.wizard.minimumSizeHint().width()
+                                    + wizard_area.verticalScrollBar().sizeHint().width())
+        sizes = self._op.sizes()
+        for i, w in enumerate((wizard_area, self.view3d)):
+            self._op.widget(i).setParent(None)   # the placeholder goes (Python owns it now)
+            self._op.insertWidget(i, w)          # insertWidget: the splitter owns it
+        self._op.setSizes(sizes)
+
+    def _build_dock_panels(self) -> None:
+        from .backend import STAGE1_SEQUENCE, SequenceItem
+        from .panels import DevicesPanel, SessionPanel
+        from .results import ResultsPanel
+        from .sequence import SequencePanel
+        self.devices = DevicesPanel()
+        self.session_panel = SessionPanel()
+        self.results = ResultsPanel()
+        self.sequence = SequencePanel()        # as the store will have it, until it is read
+        self.sequence.set_items([SequenceItem(op, "not started") for op in STAGE1_SEQUENCE])
+        self.sequence.show_next()
+        seq_area = QScrollArea()               # a short dock scrolls, nothing overlaps
+        seq_area.setWidget(self.sequence)
+        seq_area.setWidgetResizable(True)
+        seq_area.setFrameShape(QFrame.NoFrame)
+        for dock, w in ((self._devices_dock, self.devices),
+                        (self._session_dock, self.session_panel),
+                        (self._seq_dock, seq_area), (self._results_dock, self.results)):
+            dock.widget().deleteLater()
+            dock.setWidget(w)
+
+    def _panels_in_place(self) -> None:
         w = self.wizard
         w.start_requested.connect(self.start_scan)
         w.pause_requested.connect(self.pause_scan)
@@ -318,7 +448,7 @@ class MainWindow(QMainWindow):
         self.sequence.start_requested.connect(self._sequence_start)
         self.sequence.refresh_requested.connect(self.refresh_stored)
         self.devices.connect_requested.connect(self.set_device)
-        self.devices.set_fault_injection(backend.demo)
+        self.devices.set_fault_injection(self.backend.demo)
         self.operator.asked.connect(self._on_prompt)
         self.operator.answered.connect(self._on_prompt_done)
         self.wizard.prompt.answered.connect(self.operator.answer)
@@ -326,26 +456,15 @@ class MainWindow(QMainWindow):
         self.session_panel.refresh_requested.connect(self.refresh_resumable)
         self.results.export_requested.connect(self.export_dialog)
         self.results.report_requested.connect(self.report_dialog)
-        self.refresh = QTimer(self)
-        self.refresh.setInterval(REFRESH_MS)
-        self.refresh.timeout.connect(self._refresh)
-        self.refresh.start()
-        self._slices: list = []                 # the refresh's slices still to run (_later)
-        self._slicer = QTimer(self)
-        self._slicer.setObjectName("refresh-slices")
-        self._slicer.setSingleShot(True)
-        self._slicer.setInterval(0)
-        self._slicer.timeout.connect(self._next_slice)
-        self._restore()
+        s = self.settings
+        self.wizard.points.setValue(int(s.value("scan/points", 14)))
+        self.view3d.set_exaggeration(float(s.value("view/exaggeration", 300.0)))
         self.wizard.set_mode("loading")
         self.wizard.instruction.setText(self.tr("Loading the engine and the views..."))
-        self._prefetch: _Prefetch | None = None
-        self._stages = ["engine", "qt", "plots", "view3d", "explorer"]
-        self._qt_todo = None                # _load_qt: the Qt types still to create
-        self._plots_building = None         # _load_plots: the plots built part by part
-        self._loader = QTimer(self)
-        self._loader.setInterval(20)
-        self._loader.timeout.connect(self._load_step)
+        self.menuBar().setEnabled(True)
+        self.refresh.start()
+        self.panels_ready = True
+        self._size_docks_once()
 
     # -- staged loading (GUI thread; the imports run in _Prefetch)
     def start_loading(self) -> None:
@@ -355,7 +474,8 @@ class MainWindow(QMainWindow):
             # a finished group wakes the loader at once (queued to this thread) instead of
             # at its next tick
             self._group_done.connect(self._load_step, Qt.ConnectionType.QueuedConnection)
-            self._prefetch = _Prefetch(self.backend, self._group_done.emit)
+            self._prefetch = _Prefetch(self.backend or self._backend_args,
+                                       self._group_done.emit)
             self._prefetch.start()
             self._loader.start()
 
@@ -410,6 +530,9 @@ class MainWindow(QMainWindow):
             import traceback
             self.log.log(f"{stage}: {type(exc).__name__}: {exc}\n{traceback.format_exc()}",
                          "error")
+            if stage == "panels":             # nothing else can load without them
+                self._panels_failed(exc)
+                return
         self._loader.setInterval(20)
         self._stages.pop(0)
         if stage == "engine":
@@ -422,6 +545,26 @@ class MainWindow(QMainWindow):
             for fn in self._when_ready:
                 fn()
             self._when_ready.clear()
+
+    def _load_panels(self, err) -> bool:
+        """One part of the panels a turn (:meth:`_panel_parts`); True once all are in."""
+        if err is not None:
+            raise err
+        if self._panel_parts_todo is None:
+            self.backend = self._prefetch.backend
+            self._panel_parts_todo = self._panel_parts()
+        self._panel_parts_todo.pop(0)()
+        return not self._panel_parts_todo
+
+    def _panels_failed(self, exc: Exception) -> None:
+        self._stages.clear()
+        self._loader.stop()
+        why = self.tr("The panels could not be built: %1").replace(
+            "%1", f"{type(exc).__name__}: {exc}")
+        for lab in self.findChildren(QLabel):
+            if lab.text() == self.tr("Loading the engine and the views..."):
+                lab.setText(why)
+        self.status_label.setText(why)
 
     def _load_engine(self, err) -> None:
         if err is not None:
@@ -550,7 +693,7 @@ class MainWindow(QMainWindow):
         q.triggered.connect(self.close)
         m.addAction(q)
         self.simulation_menu = None
-        if self.backend.demo:      # fault injection: the virtual stand only, not an operator action
+        if self._demo:      # fault injection: the virtual stand only, not an operator action
             self.simulation_menu = self.menuBar().addMenu(self.tr("Si&mulation"))
             self.simulation_menu.setToolTipsVisible(True)
             self.simulation_menu.aboutToShow.connect(self._fill_simulation_menu)
@@ -660,6 +803,7 @@ class MainWindow(QMainWindow):
             self.log.log(self.tr("stand profile saved: %1; it opens after this scan (or "
                                  "next start)").replace("%1", path))
             return
+        from .backend import Backend
         w = MainWindow(Backend(profile_path=path, db=self.backend._db,
                                registry=self.backend._registry), self.settings, self.delay_s)
         self.successor = w
@@ -763,10 +907,16 @@ class MainWindow(QMainWindow):
         # thread's imports overlap the first paint: starting them after it cost "Start scan
         # usable" 1.6 s at load ~6 for 0.75 s earlier paint, tests/bench/bench_gui_startup.py)
         QTimer.singleShot(0, self.start_loading)
-        if not self._docks_sized:
-            self._docks_sized = True
-            if not self._state_restored:
-                QTimer.singleShot(0, self.default_dock_sizes)
+        self._size_docks_once()
+
+    def _size_docks_once(self) -> None:
+        """The default dock sizes, once the window is shown with its panels (unless a saved
+        dock state was restored)."""
+        if self._docks_sized or not self.panels_ready or not self.isVisible():
+            return
+        self._docks_sized = True
+        if not self._state_restored:
+            QTimer.singleShot(0, self.default_dock_sizes)
 
     def default_dock_sizes(self) -> None:
         """Results: tall enough for RESULTS_ROWS rows (the rest stays with the wizard and the
@@ -781,8 +931,7 @@ class MainWindow(QMainWindow):
         self.resizeDocks([rd, ld], [total - log_w, log_w], Qt.Horizontal)
         # left: the whole sequence and its Next in view, the session's fields, the devices
         # get the rest (their table has room to spare for a few devices)
-        sd, dd = self._seq_dock, self.devices.parentWidget()
-        ssd = self.session_panel.parentWidget()
+        sd, dd, ssd = self._seq_dock, self._devices_dock, self._session_dock
         total = sd.height() + dd.height() + ssd.height()
         seq = min(self.sequence.sizeHint().height() + sd.height() - sd.widget().height() + 8,
                   int(0.4 * total))
@@ -800,16 +949,15 @@ class MainWindow(QMainWindow):
         st = s.value("window/state")
         if isinstance(st, QByteArray) and not st.isEmpty():
             self._state_restored = bool(self.restoreState(st))
-        self.wizard.points.setValue(int(s.value("scan/points", 14)))
-        self.view3d.set_exaggeration(float(s.value("view/exaggeration", 300.0)))
 
     def save_settings(self) -> None:
         self._campaign_room(False)       # the docks as the operator left them
         s = self.settings
         s.setValue("window/geometry", self.saveGeometry())
         s.setValue("window/state", self.saveState())
-        s.setValue("scan/points", self.wizard.points.value())
-        s.setValue("view/exaggeration", self.view3d.exaggeration)
+        if self.panels_ready:
+            s.setValue("scan/points", self.wizard.points.value())
+            s.setValue("view/exaggeration", self.view3d.exaggeration)
         s.sync()
 
     def closeEvent(self, ev):  # noqa: N802
@@ -821,7 +969,8 @@ class MainWindow(QMainWindow):
         self._loader.stop()
         if self._prefetch is not None:
             self._prefetch.cancel()
-        self.view3d.close_view()
+        if self.panels_ready:
+            self.view3d.close_view()
         if self.explorer is not None:
             self.explorer.close_view()
         if self._prefetch is not None and self._prefetch.done["engine"].is_set():
@@ -891,6 +1040,7 @@ class MainWindow(QMainWindow):
             session = self.backend.new_session(n_points, delay_s=self.delay_s, resume=resume)
         self.session = session
         session.environment, self.pending_environment = self.pending_environment, None
+        from .worker import ScanWorker
         self.worker = ScanWorker(self.session, self)
         self.operator.control = self.worker.control
         self.worker.result.connect(self._on_result)
@@ -1060,6 +1210,7 @@ class MainWindow(QMainWindow):
             text = (self.tr("Session %1 stored: %2 from sessions %3.")
                     .replace("%1", str(res.session_id)).replace("%2", op_id)
                     .replace("%3", ", ".join(str(i) for i, _ in res.sources)))
+            from .results import consistency_lines
             tests = consistency_lines(res.summary)
             cp.show_done("\n".join([text, *tests]))
             self.session_panel.set(session=res.session_id, operation=op_id,
@@ -1100,6 +1251,7 @@ class MainWindow(QMainWindow):
         its set-up itself); or, at the end, ops 3/4 from the stored sessions."""
         if not self.scan_ready or self._busy_now() or self._resuming:
             return
+        from .sequence import setup_instruction
         it = self.sequence.next_item()
         if it is None:
             return

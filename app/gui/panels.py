@@ -1,10 +1,9 @@
 """Operator panels: devices, the operation wizard with the scan controls and the operator's
-prompt, log, session info with resume, and the stand chooser shown when no stand is known."""
+prompt, session info with resume, and the stand chooser shown when no stand is known (the log
+is :mod:`.log_panel`)."""
 from __future__ import annotations
 
-import time
-
-from PySide6.QtCore import QCoreApplication, Qt, Signal
+from PySide6.QtCore import Qt, Signal
 from PySide6.QtGui import QKeySequence, QPainter, QShortcut
 from PySide6.QtWidgets import (
     QAbstractItemView,
@@ -15,7 +14,6 @@ from PySide6.QtWidgets import (
     QHBoxLayout,
     QHeaderView,
     QLabel,
-    QPlainTextEdit,
     QPushButton,
     QSpinBox,
     QStyle,
@@ -485,41 +483,6 @@ def setting_text(setting, tolerance_deg, circle: str = "I") -> str:
     if tolerance_deg is not None:
         text += f"  \u00b1 {format_dms(tolerance_deg, 1)}"
     return text + QCoreApplication.translate("WizardPanel", " (circle %1)").replace("%1", circle)
-
-
-class LogPanel(QPlainTextEdit):
-    """The log, in the order things happened: a line :meth:`defer`-red (a stored step, logged
-    in batches by the refresh timer so that a fast scan does not redraw the log per step) is
-    written before any later line, whichever way that one comes (:meth:`log` writes what is
-    deferred first), with the time it happened."""
-
-    def __init__(self, parent=None):
-        super().__init__(parent)
-        self.setReadOnly(True)
-        self.setMaximumBlockCount(5000)
-        self._deferred: list[str] = []
-
-    @staticmethod
-    def _line(text: str, level: str) -> str:
-        stamp = time.strftime("%H:%M:%S")
-        prefix = {"warning": QCoreApplication.translate("LogPanel", "WARNING "),
-                  "error": QCoreApplication.translate("LogPanel", "ERROR ")}.get(level, "")
-        text = ui_text(text)
-        return f"{stamp}  {prefix}{text}"
-
-    def defer(self, text: str, level: str = "info") -> None:
-        """Queue a line (stamped now) for the next :meth:`flush` or :meth:`log`."""
-        self._deferred.append(self._line(text, level))
-
-    def flush(self) -> None:
-        """Write the deferred lines, in one block."""
-        if self._deferred:
-            lines, self._deferred = self._deferred, []
-            self.appendPlainText("\n".join(lines))
-
-    def log(self, text: str, level: str = "info") -> None:
-        self.flush()
-        self.appendPlainText(self._line(text, level))
 
 
 class SessionPanel(QWidget):

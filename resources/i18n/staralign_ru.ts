@@ -980,75 +980,75 @@
 <context>
     <name>DevicesPanel</name>
     <message>
-        <location filename="../../app/gui/panels.py" line="93"/>
+        <location filename="../../app/gui/panels.py" line="91"/>
         <source>device</source>
         <extracomment>columns of the devices table starting width (px) of the columns holding long texts (full text in the tooltips)</extracomment>
         <translation>прибор</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="93"/>
+        <location filename="../../app/gui/panels.py" line="91"/>
         <source>state</source>
         <translation>состояние</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="95"/>
+        <location filename="../../app/gui/panels.py" line="93"/>
         <source>last reading</source>
         <translation>последний отсчёт</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="94"/>
+        <location filename="../../app/gui/panels.py" line="92"/>
         <source>warning</source>
         <translation>предупреждение</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="94"/>
+        <location filename="../../app/gui/panels.py" line="92"/>
         <source>identity</source>
         <translation>идентификация</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="95"/>
+        <location filename="../../app/gui/panels.py" line="93"/>
         <source>plugin</source>
         <translation>модуль</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="113"/>
+        <location filename="../../app/gui/panels.py" line="111"/>
         <source>Connect all</source>
         <translation>Подключить все</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="114"/>
+        <location filename="../../app/gui/panels.py" line="112"/>
         <source>Connect</source>
         <translation>Подключить</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="115"/>
+        <location filename="../../app/gui/panels.py" line="113"/>
         <source>Disconnect</source>
         <translation>Отключить</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="169"/>
-        <location filename="../../app/gui/panels.py" line="180"/>
+        <location filename="../../app/gui/panels.py" line="167"/>
+        <location filename="../../app/gui/panels.py" line="178"/>
         <source>connected</source>
         <translation>подключён</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="169"/>
-        <location filename="../../app/gui/panels.py" line="180"/>
+        <location filename="../../app/gui/panels.py" line="167"/>
+        <location filename="../../app/gui/panels.py" line="178"/>
         <source>disconnected</source>
         <translation>отключён</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="181"/>
+        <location filename="../../app/gui/panels.py" line="179"/>
         <source>FAULT (not responding)</source>
         <translation>СБОЙ (не отвечает)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="182"/>
+        <location filename="../../app/gui/panels.py" line="180"/>
         <source>connecting...</source>
         <translation>подключение...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="183"/>
+        <location filename="../../app/gui/panels.py" line="181"/>
         <source>disconnecting...</source>
         <translation>отключение...</translation>
     </message>
@@ -1434,12 +1434,12 @@
 <context>
     <name>LogPanel</name>
     <message>
-        <location filename="../../app/gui/panels.py" line="505"/>
+        <location filename="../../app/gui/log_panel.py" line="25"/>
         <source>WARNING </source>
         <translation>ВНИМАНИЕ </translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="506"/>
+        <location filename="../../app/gui/log_panel.py" line="26"/>
         <source>ERROR </source>
         <translation>ОШИБКА </translation>
     </message>
@@ -1447,497 +1447,504 @@
 <context>
     <name>MainWindow</name>
     <message>
-        <location filename="../../app/gui/main_window.py" line="182"/>
+        <location filename="../../app/gui/main_window.py" line="286"/>
         <source>StarAlign - simulated stand</source>
-        <extracomment>how often the theodolite the operator turns is read back while a step waits (&lt;= 2 Hz) one refresh of labels, log, plots, results and 3D view every REFRESH_MS (5 Hz): all views are repainted together, the 3D view (a native child window, so its GL composition stays inside it) at most once per refresh default dock sizes (a fresh settings file): the Results dock shows this many table rows, the Log dock takes this share of the bottom area&apos;s width (and never less than LOG_MIN_WIDTH px) initial widths of the operator tab: wizard, 3D view, plots</extracomment>
+        <extracomment>how often the theodolite the operator turns is read back while a step waits (&lt;= 2 Hz) one refresh of labels, log, plots, results and 3D view every REFRESH_MS (5 Hz): all views are repainted together, the 3D view (a native child window, so its GL composition stays inside it) at most once per refresh default dock sizes (a fresh settings file): the Results dock shows this many table rows, the Log dock takes this share of the bottom area&apos;s width (and never less than LOG_MIN_WIDTH px) the PySide6 modules pyqtgraph binds when it is imported: ``pyqtgraph.Qt`` copies every attribute of the first three (``_copy_attrs``), and so creates every type PySide6 creates lazily, and imports the other three GUI-thread time one turn of the event loop spends creating those types (s) the panels&apos; modules (of this package), imported on the GUI thread one a turn of its event loop after the first paint (each imports Qt); what they import without Qt is in by then &quot;panels&quot; (a window made from :class:`BackendArgs` only): numpy, the core modules the panels import and the backend&apos;s module, no Qt in any; then the backend is made. &quot;plots&quot;: the modules using Qt (pyqtgraph&apos;s and the explorer&apos;s), imported while the GUI thread only waits for them initial widths of the operator tab: wizard, 3D view, plots the left docks&apos; width while their panels are placeholders (about the panels&apos; own)</extracomment>
         <translation>StarAlign - имитатор стенда</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="183"/>
-        <location filename="../../app/gui/main_window.py" line="366"/>
+        <location filename="../../app/gui/main_window.py" line="287"/>
+        <location filename="../../app/gui/main_window.py" line="580"/>
         <source>StarAlign - %1</source>
         <translation>StarAlign - %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="202"/>
+        <location filename="../../app/gui/main_window.py" line="299"/>
         <source>Loading the plots...</source>
         <translation>Загрузка графиков...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="215"/>
+        <location filename="../../app/gui/main_window.py" line="306"/>
         <source>Operator</source>
         <translation>Оператор</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="217"/>
+        <location filename="../../app/gui/main_window.py" line="308"/>
         <source>Loading the frame explorer...</source>
         <translation>Загрузка обозревателя систем координат...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="219"/>
-        <location filename="../../app/gui/main_window.py" line="401"/>
+        <location filename="../../app/gui/main_window.py" line="310"/>
+        <location filename="../../app/gui/main_window.py" line="636"/>
         <source>Frame explorer</source>
         <translation>Обзор систем координат</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="229"/>
+        <location filename="../../app/gui/main_window.py" line="314"/>
         <source>Devices</source>
         <translation>Приборы</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="230"/>
+        <location filename="../../app/gui/main_window.py" line="316"/>
         <source>Session</source>
         <translation>Сеанс</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="237"/>
+        <location filename="../../app/gui/main_window.py" line="320"/>
         <source>Results</source>
         <translation>Результаты</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="239"/>
+        <location filename="../../app/gui/main_window.py" line="322"/>
         <source>Log</source>
         <translation>Журнал</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="279"/>
+        <location filename="../../app/gui/main_window.py" line="357"/>
+        <location filename="../../app/gui/main_window.py" line="463"/>
+        <location filename="../../app/gui/main_window.py" line="565"/>
         <source>Loading the engine and the views...</source>
         <translation>Загрузка расчётного ядра и видов...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="1250"/>
+        <location filename="../../app/gui/main_window.py" line="1512"/>
         <source>Connect the devices (not connected yet: %1), then start the scan.</source>
         <translation>Подключите приборы (ещё не подключены: %1), затем начните скан.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="1253"/>
+        <location filename="../../app/gui/main_window.py" line="1515"/>
         <source>All devices are connected: start the scan.</source>
         <translation>Все приборы подключены: начните скан.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="316"/>
+        <location filename="../../app/gui/main_window.py" line="503"/>
         <source>StarAlign ready on the simulated stand: connect the devices (Devices panel) and press Start scan.</source>
         <translation>StarAlign готов к работе на имитаторе стенда: подключите приборы (панель «Приборы») и нажмите «Начать скан».</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="319"/>
+        <location filename="../../app/gui/main_window.py" line="506"/>
         <source>StarAlign ready on stand %1: connect the devices (Devices panel) and press Start scan.</source>
         <translation>StarAlign готов к работе на стенде %1: подключите приборы (панель «Приборы») и нажмите «Начать скан».</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="374"/>
+        <location filename="../../app/gui/main_window.py" line="605"/>
         <source>Plots unavailable: %1</source>
         <translation>Графики недоступны: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="393"/>
+        <location filename="../../app/gui/main_window.py" line="628"/>
         <source>Frame explorer unavailable: %1</source>
         <translation>Обозреватель систем координат недоступен: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="419"/>
+        <location filename="../../app/gui/main_window.py" line="654"/>
         <source>plugins: %1</source>
         <translation>модули: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="436"/>
+        <location filename="../../app/gui/main_window.py" line="671"/>
         <source>&amp;Session</source>
         <translation>&amp;Сеанс</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="437"/>
+        <location filename="../../app/gui/main_window.py" line="672"/>
         <source>Start scan</source>
         <translation>Начать скан</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="439"/>
+        <location filename="../../app/gui/main_window.py" line="674"/>
         <source>Pause</source>
         <translation>Пауза</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="440"/>
+        <location filename="../../app/gui/main_window.py" line="675"/>
         <source>Resume</source>
         <translation>Продолжить</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="441"/>
+        <location filename="../../app/gui/main_window.py" line="676"/>
         <source>Abort</source>
         <translation>Прервать</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="442"/>
+        <location filename="../../app/gui/main_window.py" line="677"/>
         <source>Export observation file...</source>
         <translation>Экспорт файла наблюдений...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="456"/>
+        <location filename="../../app/gui/main_window.py" line="691"/>
         <source>Quit</source>
         <translation>Выход</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="466"/>
+        <location filename="../../app/gui/main_window.py" line="700"/>
         <source>&amp;Help</source>
         <translation>&amp;Справка</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="1346"/>
+        <location filename="../../app/gui/main_window.py" line="1650"/>
         <source>environmental conditions kept: stored with the session as it starts</source>
         <translation>условия окружающей среды запомнены: будут сохранены с сеансом при его начале</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="1364"/>
+        <location filename="../../app/gui/main_window.py" line="1668"/>
         <source>report: the session is not stored yet</source>
         <translation>отчёт: сеанс ещё не сохранён</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="756"/>
+        <location filename="../../app/gui/main_window.py" line="1000"/>
         <source>%1 connected</source>
         <translation>%1 подключён</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="756"/>
+        <location filename="../../app/gui/main_window.py" line="1000"/>
         <source>%1 disconnected</source>
         <translation>%1 отключён</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="786"/>
+        <location filename="../../app/gui/main_window.py" line="1030"/>
         <source>simulated fault: no reply from %1 (cable pulled)</source>
         <translation>имитация сбоя: %1 не отвечает (отсоединён кабель)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="788"/>
+        <location filename="../../app/gui/main_window.py" line="1032"/>
         <source>fault armed on %1: its next reading fails</source>
         <translation>сбой задан для %1: его следующий отсчёт не удастся</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="1147"/>
+        <location filename="../../app/gui/main_window.py" line="1406"/>
         <source>scan resumed</source>
         <translation>скан продолжен</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="818"/>
+        <location filename="../../app/gui/main_window.py" line="1063"/>
         <source>starting</source>
         <translation>запуск</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="474"/>
-        <location filename="../../app/gui/main_window.py" line="666"/>
+        <location filename="../../app/gui/main_window.py" line="708"/>
+        <location filename="../../app/gui/main_window.py" line="902"/>
         <source>About this stand</source>
         <translation>Об этом стенде</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="765"/>
+        <location filename="../../app/gui/main_window.py" line="1009"/>
         <source>%1: connection failed: %2</source>
         <translation>%1: не удалось подключиться: %2</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="834"/>
+        <location filename="../../app/gui/main_window.py" line="1079"/>
         <source>cannot start the scan: %1</source>
         <translation>не удаётся начать сканирование: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="839"/>
+        <location filename="../../app/gui/main_window.py" line="1084"/>
         <source>not connected yet: %1; the scan connects them first</source>
         <translation>ещё не подключены: %1; скан сначала подключит их</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="841"/>
+        <location filename="../../app/gui/main_window.py" line="1086"/>
         <source>scan started: %1 points</source>
         <translation>скан начат: %1 точек</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="868"/>
+        <location filename="../../app/gui/main_window.py" line="1113"/>
         <source>cannot resume session %1: %2</source>
         <translation>нельзя продолжить сеанс %1: %2</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="862"/>
+        <location filename="../../app/gui/main_window.py" line="1107"/>
         <source>resuming session %1</source>
         <translation>продолжение сеанса %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="235"/>
+        <location filename="../../app/gui/main_window.py" line="318"/>
         <source>Stage I sequence</source>
         <translation>Последовательность этапа I</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="449"/>
+        <location filename="../../app/gui/main_window.py" line="562"/>
+        <source>The panels could not be built: %1</source>
+        <translation>Не удалось построить панели: %1</translation>
+    </message>
+    <message>
+        <location filename="../../app/gui/main_window.py" line="684"/>
         <source>Stand set-up...</source>
         <translation>Настройка стенда...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="452"/>
+        <location filename="../../app/gui/main_window.py" line="687"/>
         <source>Environmental conditions...</source>
         <translation>Условия окружающей среды...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="462"/>
+        <location filename="../../app/gui/main_window.py" line="697"/>
         <source>Si&amp;mulation</source>
         <translation>&amp;Имитация</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="468"/>
-        <location filename="../../app/gui/main_window.py" line="641"/>
+        <location filename="../../app/gui/main_window.py" line="702"/>
+        <location filename="../../app/gui/main_window.py" line="876"/>
         <source>The method</source>
         <translation>Методика</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="471"/>
-        <location filename="../../app/gui/main_window.py" line="604"/>
+        <location filename="../../app/gui/main_window.py" line="705"/>
+        <location filename="../../app/gui/main_window.py" line="839"/>
         <source>User guide</source>
         <translation>Руководство пользователя</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="477"/>
-        <location filename="../../app/gui/main_window.py" line="657"/>
+        <location filename="../../app/gui/main_window.py" line="711"/>
+        <location filename="../../app/gui/main_window.py" line="893"/>
         <source>About StarAlign</source>
         <translation>О программе StarAlign</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="483"/>
+        <location filename="../../app/gui/main_window.py" line="717"/>
         <source>&amp;File</source>
         <translation>&amp;Файл</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="484"/>
+        <location filename="../../app/gui/main_window.py" line="718"/>
         <source>Open observation files...</source>
         <translation>Открыть файлы наблюдений...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="488"/>
+        <location filename="../../app/gui/main_window.py" line="722"/>
         <source>Open stored sessions...</source>
         <translation>Открыть сохранённые сеансы...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="491"/>
+        <location filename="../../app/gui/main_window.py" line="725"/>
         <source>Check a requirement set...</source>
         <translation>Проверить набор требований...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="527"/>
+        <location filename="../../app/gui/main_window.py" line="761"/>
         <source>Open observation files</source>
         <translation>Открыть файлы наблюдений</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="528"/>
+        <location filename="../../app/gui/main_window.py" line="762"/>
         <source>Observation files, flight CSVs, manifests (*.json *.csv);;All files (*)</source>
         <translation>Файлы наблюдений, полётные CSV, манифесты (*.json *.csv);;Все файлы (*)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="569"/>
+        <location filename="../../app/gui/main_window.py" line="803"/>
         <source>stand profile saved: %1; it opens after this scan (or next start)</source>
         <translation>профиль стенда сохранён: %1; он откроется после этого скана (или при следующем запуске)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="587"/>
+        <location filename="../../app/gui/main_window.py" line="822"/>
         <source>Fail the next reading of %1</source>
         <translation>Сбой следующего отсчёта %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="588"/>
+        <location filename="../../app/gui/main_window.py" line="823"/>
         <source>Simulated stand only: %1 stops answering at its next reading, as if its cable were pulled</source>
         <translation>Только виртуальный стенд: %1 перестаёт отвечать при следующем отсчёте, как будто выдернут кабель</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="605"/>
+        <location filename="../../app/gui/main_window.py" line="840"/>
         <source>The user guide is in %1</source>
         <translation>Руководство пользователя находится в %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="610"/>
+        <location filename="../../app/gui/main_window.py" line="845"/>
         <source>&lt;b&gt;Frames.&lt;/b&gt; Every instrument has an internal measuring frame (for a star tracker, that of its optics and detector), a mounting frame (its seat) and the frame of its mirror cube. M[j &amp;lt;- i] takes a vector from frame i to frame j: v_j = M v_i. Angles are read in degrees, minutes and seconds, their sigmas in seconds of arc; steps and points are counted from 1.</source>
         <translation>&lt;b&gt;Системы координат.&lt;/b&gt; У каждого прибора есть внутренняя измерительная система координат (у звёздного датчика — система его оптики и детектора), посадочная система (его посадочное место) и система его зеркального куба. M[j &amp;lt;- i] переводит вектор из системы i в систему j: v_j = M v_i. Углы выводятся в градусах, минутах и секундах, их СКО — в угловых секундах; шаги и точки нумеруются с 1.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="616"/>
+        <location filename="../../app/gui/main_window.py" line="851"/>
         <source>&lt;b&gt;Theodolites.&lt;/b&gt; A theodolite autocollimates on a face of a mirror cube (its line of sight along the face normal) or sights another theodolite; each reading is taken on both circles, I and II, so that collimation and index errors cancel. One theodolite is the reference of the stand; the projection theodolite projects an artificial star.</source>
         <translation>&lt;b&gt;Теодолиты.&lt;/b&gt; Теодолит автоколлимирует на грань зеркального куба (визирная ось по нормали к грани) или визирует другой теодолит; каждый отсчёт снимается при обоих кругах, I и II, чтобы исключить коллимационную ошибку и место нуля. Один теодолит — опорный для стенда; проецирующий теодолит проецирует искусственную звезду.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="621"/>
+        <location filename="../../app/gui/main_window.py" line="856"/>
         <source>&lt;b&gt;Stage I, at the instrument&apos;s maker.&lt;/b&gt; Op 1: the seats of the bracket to the bracket cube. Op 2a: the instrument cube to the internal frame by the crosshair scan, the projection theodolite putting the star at 14 to 26 points of a cross over the field of view. Op 2b: the bracket cube, the instrument cube and the internal frame together. Ops 3 and 4: the mounting frame to the internal frame by two paths, and their agreement.</source>
         <translation>&lt;b&gt;Этап I, у изготовителя прибора.&lt;/b&gt; Оп. 1: посадочные места кронштейна к кубу кронштейна. Оп. 2а: куб прибора к внутренней системе координат по сканированию крестом: проецирующий теодолит ставит звезду в 14–26 точек креста по полю зрения. Оп. 2б: куб кронштейна, куб прибора и внутренняя система вместе. Оп. 3 и 4: посадочная система к внутренней двумя путями и их согласие.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="628"/>
+        <location filename="../../app/gui/main_window.py" line="863"/>
         <source>&lt;b&gt;Stage II, on the spacecraft.&lt;/b&gt; Joint measurements link every instrument&apos;s cube to the spacecraft cube and so to the body frame.</source>
         <translation>&lt;b&gt;Этап II, на космическом аппарате.&lt;/b&gt; Совместные измерения связывают куб каждого прибора с кубом аппарата, а через него — со связанной системой координат аппарата.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="630"/>
+        <location filename="../../app/gui/main_window.py" line="865"/>
         <source>&lt;b&gt;Stage III, in flight.&lt;/b&gt; Simultaneous attitudes of two star trackers refine the transition between their internal frames.</source>
         <translation>&lt;b&gt;Этап III, в полёте.&lt;/b&gt; Одновременные ориентации двух звёздных датчиков уточняют переход между их внутренними системами координат.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="632"/>
+        <location filename="../../app/gui/main_window.py" line="867"/>
         <source>&lt;b&gt;Adjustment.&lt;/b&gt; The readings of a session are adjusted together by least squares: every transition comes with its covariance and a chi-square test, every reading with its redundancy and the smallest error that would be detected; a session is fine only when every reading is controlled. The error budget says how good each link is.</source>
         <translation>&lt;b&gt;Уравнивание.&lt;/b&gt; Отсчёты сеанса уравниваются совместно по методу наименьших квадратов: каждый переход получает свою ковариацию и проверку по хи-квадрат, каждый отсчёт — свою избыточность и наименьшую обнаружимую ошибку; сеанс годен, только когда каждый отсчёт проконтролирован. Бюджет ошибок показывает точность каждого звена.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="652"/>
+        <location filename="../../app/gui/main_window.py" line="888"/>
         <source>StarAlign %1
 Alignment of a star tracker&apos;s internal frame to its reference cube by theodolite autocollimation and star sightings.</source>
         <translation>StarAlign %1
 Юстировка внутренней системы координат звёздного датчика относительно его контрольного куба автоколлимацией теодолитами и наблюдениями звёзд.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="843"/>
+        <location filename="../../app/gui/main_window.py" line="1088"/>
         <source>no environmental conditions entered: Session &gt; Environmental conditions... stores them with this session</source>
         <translation>условия окружающей среды не введены: «Сеанс &gt; Условия окружающей среды...» сохранит их с этим сеансом</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="879"/>
-        <location filename="../../app/gui/main_window.py" line="909"/>
+        <location filename="../../app/gui/main_window.py" line="1124"/>
+        <location filename="../../app/gui/main_window.py" line="1167"/>
         <source>cannot list the stored sessions: %1</source>
         <translation>не удалось получить список сохранённых сеансов: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="921"/>
+        <location filename="../../app/gui/main_window.py" line="1178"/>
         <source>%1 combines complete sessions of: %2.</source>
         <translation>%1 объединяет завершённые сеансы операций: %2.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="923"/>
+        <location filename="../../app/gui/main_window.py" line="1180"/>
         <source>StarAlign does not know which stored sessions %1 combines.</source>
         <translation>StarAlign не знает, какие сохранённые сеансы объединяет %1.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="942"/>
+        <location filename="../../app/gui/main_window.py" line="1199"/>
         <source>combining sessions %1 with %2</source>
         <translation>объединение сеансов %1 операцией %2</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="953"/>
+        <location filename="../../app/gui/main_window.py" line="1210"/>
         <source>Session %1 stored: %2 from sessions %3.</source>
         <translation>Сеанс %1 сохранён: %2 по сеансам %3.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="959"/>
+        <location filename="../../app/gui/main_window.py" line="1217"/>
         <source>complete</source>
         <translation>завершён</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="1001"/>
+        <location filename="../../app/gui/main_window.py" line="1260"/>
         <source>Resuming session %1 (%2).</source>
         <translation>Продолжение сеанса %1 (%2).</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="1012"/>
+        <location filename="../../app/gui/main_window.py" line="1271"/>
         <source>Stage I sequence: %1</source>
         <translation>Последовательность этапа I: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="1029"/>
+        <location filename="../../app/gui/main_window.py" line="1288"/>
         <source>operator: %1</source>
         <translation>оператор: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="1051"/>
+        <location filename="../../app/gui/main_window.py" line="1310"/>
         <source>no reading: %1</source>
         <translation>нет отсчёта: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="1090"/>
+        <location filename="../../app/gui/main_window.py" line="1349"/>
         <source>Paused. Press Resume to continue.</source>
         <translation>Пауза. Нажмите «Продолжить».</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="1091"/>
+        <location filename="../../app/gui/main_window.py" line="1350"/>
         <source>scan paused</source>
         <translation>скан приостановлен</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="1099"/>
+        <location filename="../../app/gui/main_window.py" line="1358"/>
         <source>Reconnecting and resuming...</source>
         <translation>Переподключение и продолжение...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="1109"/>
+        <location filename="../../app/gui/main_window.py" line="1368"/>
         <source>abort requested</source>
         <translation>запрошено прерывание</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="1113"/>
+        <location filename="../../app/gui/main_window.py" line="1372"/>
         <source>running</source>
         <translation>выполняется</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="1129"/>
+        <location filename="../../app/gui/main_window.py" line="1388"/>
         <source>step %1 stored (%2): %3</source>
         <translation>шаг %1 сохранён (%2): %3</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="1153"/>
+        <location filename="../../app/gui/main_window.py" line="1412"/>
         <source>Reading stored: %1. Press Next (F6).</source>
         <translation>Отсчёт сохранён: %1. Нажмите «Далее» (F6).</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="1161"/>
+        <location filename="../../app/gui/main_window.py" line="1420"/>
         <source>Device fault at step %1: %2. The scan is paused; fix the device (reconnect it if needed) and press Resume: it continues from step %1.</source>
         <translation>Сбой прибора на шаге %1: %2. Скан приостановлен; устраните неисправность (при необходимости переподключите прибор) и нажмите «Продолжить»: скан продолжится с шага %1.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="1185"/>
+        <location filename="../../app/gui/main_window.py" line="1448"/>
         <source>Scan complete. Results are in the Results panel; export or report them.</source>
         <translation>Скан завершён. Результаты на панели «Результаты»; их можно экспортировать или оформить отчёт.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="1187"/>
+        <location filename="../../app/gui/main_window.py" line="1450"/>
         <source>Scan complete: the session is fine. Results are in the Results panel; export or report them.</source>
         <translation>Сканирование завершено: сеанс в порядке. Результаты — на панели «Результаты»; экспортируйте их или составьте отчёт.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="1189"/>
+        <location filename="../../app/gui/main_window.py" line="1452"/>
         <source>Scan complete, but the session is NOT fine: see Reliability in the Results panel for why and what to do.</source>
         <translation>Сканирование завершено, но сеанс НЕ в порядке: причины и что делать — на вкладке «Надёжность» панели «Результаты».</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="1192"/>
+        <location filename="../../app/gui/main_window.py" line="1455"/>
         <source>session NOT fine: %1</source>
         <translation>сеанс НЕ в порядке: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="1195"/>
+        <location filename="../../app/gui/main_window.py" line="1458"/>
         <source>scan complete</source>
         <translation>скан завершён</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="1202"/>
+        <location filename="../../app/gui/main_window.py" line="1465"/>
         <source>Scan interrupted: %1. The session is kept in the store.</source>
         <translation>Скан прерван: %1. Сеанс сохранён в хранилище.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="1204"/>
+        <location filename="../../app/gui/main_window.py" line="1467"/>
         <source>scan interrupted: %1</source>
         <translation>скан прерван: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="1310"/>
+        <location filename="../../app/gui/main_window.py" line="1614"/>
         <source>Export observation file</source>
         <translation>Экспорт файла наблюдений</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="1320"/>
+        <location filename="../../app/gui/main_window.py" line="1624"/>
         <source>exported %1</source>
         <translation>экспортировано: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="1340"/>
+        <location filename="../../app/gui/main_window.py" line="1644"/>
         <source>environmental conditions: start the session first</source>
         <translation>условия окружающей среды: сначала начните сеанс</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="1337"/>
+        <location filename="../../app/gui/main_window.py" line="1641"/>
         <source>environmental conditions stored</source>
         <translation>условия окружающей среды сохранены</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="1354"/>
+        <location filename="../../app/gui/main_window.py" line="1658"/>
         <source>Calibration report</source>
         <translation>Протокол калибровки</translation>
     </message>
     <message>
-        <location filename="../../app/gui/main_window.py" line="1366"/>
+        <location filename="../../app/gui/main_window.py" line="1670"/>
         <source>report written: %1</source>
         <translation>протокол записан: %1</translation>
     </message>
@@ -2921,18 +2928,18 @@ Alignment of a star tracker&apos;s internal frame to its reference cube by theod
 <context>
     <name>OffscreenView</name>
     <message>
-        <location filename="../../app/gui/view3d.py" line="399"/>
+        <location filename="../../app/gui/view3d.py" line="402"/>
         <source>Follow the scan</source>
-        <extracomment>direction from the stand toward the camera (an oblique view from above, T1 nearest) the framed points fill at most 1/FRAME_MARGIN of the view&apos;s width and height room kept in view around a theodolite&apos;s label (m from its head) at most this many renders a second the render thread&apos;s (and its rasteriser threads&apos;) niceness: below the GUI thread threads of Mesa&apos;s software rasteriser (llvmpipe) when the process has not set any the detector, drawn enlarged above the tracker: its side (m) and height over the tracker</extracomment>
+        <extracomment>direction from the stand toward the camera (an oblique view from above, T1 nearest) the framed points fill at most 1/FRAME_MARGIN of the view&apos;s width and height room kept in view around a theodolite&apos;s label (m from its head) at most this many renders a second the render thread&apos;s (and its rasteriser threads&apos;) niceness: below the GUI thread threads of Mesa&apos;s software rasteriser (llvmpipe) when the process has not set any the detector, drawn enlarged above the tracker: its side (m) and height over the tracker the picture&apos;s formats, looked up here on the GUI thread: the render thread then touches no Qt type or enum for the first time (PySide6 creates them lazily, not thread-safely)</extracomment>
         <translation>Следить</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="401"/>
+        <location filename="../../app/gui/view3d.py" line="404"/>
         <source>The camera frames the reading being taken; dragging the view (orbit) or the wheel (zoom) stops this</source>
         <translation>Камера показывает снимаемый отсчёт; перетаскивание вида (вращение) или колесо мыши (масштаб) отключают это</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="505"/>
+        <location filename="../../app/gui/view3d.py" line="508"/>
         <source>3D view unavailable: %1</source>
         <translation>3D-вид недоступен: %1</translation>
     </message>
@@ -2940,47 +2947,47 @@ Alignment of a star tracker&apos;s internal frame to its reference cube by theod
 <context>
     <name>PromptPanel</name>
     <message>
-        <location filename="../../app/gui/panels.py" line="591"/>
+        <location filename="../../app/gui/panels.py" line="554"/>
         <source>Operator action</source>
         <translation>Действие оператора</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="616"/>
+        <location filename="../../app/gui/panels.py" line="579"/>
         <source>Confirm</source>
         <translation>Подтвердить</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="617"/>
+        <location filename="../../app/gui/panels.py" line="580"/>
         <source>Retake</source>
         <translation>Повторить</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="618"/>
+        <location filename="../../app/gui/panels.py" line="581"/>
         <source>Abort</source>
         <translation>Прервать</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="631"/>
+        <location filename="../../app/gui/panels.py" line="594"/>
         <source>Point %1 and read it: type the reading.</source>
         <translation>Наведите %1 и снимите отсчёт: введите его.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="632"/>
+        <location filename="../../app/gui/panels.py" line="595"/>
         <source>Point %1, then press Confirm.</source>
         <translation>Наведите %1, затем нажмите «Подтвердить».</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="634"/>
+        <location filename="../../app/gui/panels.py" line="597"/>
         <source>step %1, circle %2, reading %3 of %4</source>
         <translation>шаг %1, круг %2, отсчёт %3 из %4</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="639"/>
+        <location filename="../../app/gui/panels.py" line="602"/>
         <source>Set Hz %1, V %2 on circle %3</source>
         <translation>Установите Hz %1, V %2 на круге %3</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="642"/>
+        <location filename="../../app/gui/panels.py" line="605"/>
         <source>, within %1</source>
         <translation>, с допуском %1</translation>
     </message>
@@ -3146,7 +3153,7 @@ Alignment of a star tracker&apos;s internal frame to its reference cube by theod
 <context>
     <name>ReasonDialog</name>
     <message>
-        <location filename="../../app/gui/reading_form.py" line="155"/>
+        <location filename="../../app/gui/reading_form.py" line="154"/>
         <source>Reject reading</source>
         <extracomment>the factor of the instrument&apos;s sigma at which a repeat is flagged as outlying an RMS of the repeats above this many sigmas of the instrument is shown in red</extracomment>
         <translation>Отбраковка отсчёта</translation>
@@ -3175,574 +3182,574 @@ Alignment of a star tracker&apos;s internal frame to its reference cube by theod
 <context>
     <name>ResultsPanel</name>
     <message>
-        <location filename="../../app/gui/results.py" line="77"/>
+        <location filename="../../app/gui/results.py" line="112"/>
         <source>No results yet</source>
-        <extracomment>in arcsec mode a transition with a rotation-vector component above this is shown in DMS (a theodolite frame is turned by tens of degrees: 324393.70&quot; says nothing) rows about the stand&apos;s theodolite frames: after the instrument ones, in grey the table shows at least this many rows (the dock&apos;s minimum height follows) verdict colours: fine, NOT fine, not assessed; rows of uncontrolled readings and outliers the tabs of the panel columns of the uncontrolled-readings table and of the readings table the widest line the detail shows unwrapped: a row of a rotation matrix</extracomment>
+        <extracomment>in arcsec mode a transition with a rotation-vector component above this is shown in DMS (a theodolite frame is turned by tens of degrees: 324393.70&quot; says nothing) rows about the stand&apos;s theodolite frames: after the instrument ones, in grey the table shows at least this many rows (the dock&apos;s minimum height follows) verdict colours: fine, NOT fine, not assessed; rows of uncontrolled readings and outliers the tabs of the panel columns of the uncontrolled-readings table and of the readings table rows of the readings table filled by one part of :meth:`ResultsPanel.verdict_parts` the widest line the detail shows unwrapped: a row of a rotation matrix</extracomment>
         <translation>Результатов пока нет</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="81"/>
-        <location filename="../../app/gui/results.py" line="733"/>
+        <location filename="../../app/gui/results.py" line="116"/>
+        <location filename="../../app/gui/results.py" line="831"/>
         <source>Angles in arcsec</source>
         <translation>Углы в угл. с</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="84"/>
+        <location filename="../../app/gui/results.py" line="119"/>
         <source>Export...</source>
         <translation>Экспорт...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="85"/>
+        <location filename="../../app/gui/results.py" line="120"/>
         <source>Report...</source>
         <translation>Протокол...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="100"/>
+        <location filename="../../app/gui/results.py" line="135"/>
         <source>transition</source>
         <translation>переход</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="100"/>
+        <location filename="../../app/gui/results.py" line="135"/>
         <source>angle x</source>
         <translation>угол x</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="100"/>
+        <location filename="../../app/gui/results.py" line="135"/>
         <source>angle y</source>
         <translation>угол y</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="100"/>
+        <location filename="../../app/gui/results.py" line="135"/>
         <source>angle z</source>
         <translation>угол z</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="101"/>
+        <location filename="../../app/gui/results.py" line="136"/>
         <source>sigma dir</source>
         <translation>СКО напр.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="101"/>
+        <location filename="../../app/gui/results.py" line="136"/>
         <source>sigma roll</source>
         <translation>СКО разв.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="101"/>
+        <location filename="../../app/gui/results.py" line="136"/>
         <source>source</source>
         <translation>источник</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="132"/>
+        <location filename="../../app/gui/results.py" line="167"/>
         <source>Transitions</source>
         <translation>Переходы</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="138"/>
-        <location filename="../../app/gui/results.py" line="149"/>
+        <location filename="../../app/gui/results.py" line="173"/>
+        <location filename="../../app/gui/results.py" line="184"/>
         <source>step</source>
         <translation>шаг</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="138"/>
-        <location filename="../../app/gui/results.py" line="149"/>
+        <location filename="../../app/gui/results.py" line="173"/>
+        <location filename="../../app/gui/results.py" line="184"/>
         <source>theodolite</source>
         <translation>теодолит</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="138"/>
-        <location filename="../../app/gui/results.py" line="149"/>
+        <location filename="../../app/gui/results.py" line="173"/>
+        <location filename="../../app/gui/results.py" line="184"/>
         <source>target</source>
         <translation>цель</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="138"/>
-        <location filename="../../app/gui/results.py" line="149"/>
+        <location filename="../../app/gui/results.py" line="173"/>
+        <location filename="../../app/gui/results.py" line="184"/>
         <source>circle</source>
         <translation>круг</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="139"/>
-        <location filename="../../app/gui/results.py" line="150"/>
+        <location filename="../../app/gui/results.py" line="174"/>
+        <location filename="../../app/gui/results.py" line="185"/>
         <source>reading</source>
         <translation>отсчёт</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="139"/>
-        <location filename="../../app/gui/results.py" line="150"/>
+        <location filename="../../app/gui/results.py" line="174"/>
+        <location filename="../../app/gui/results.py" line="185"/>
         <source>r</source>
         <translation>r</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="139"/>
-        <location filename="../../app/gui/results.py" line="151"/>
+        <location filename="../../app/gui/results.py" line="174"/>
+        <location filename="../../app/gui/results.py" line="186"/>
         <source>MDB</source>
         <translation>МОО</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="139"/>
+        <location filename="../../app/gui/results.py" line="174"/>
         <source>if wrong</source>
         <translation>при ошибке</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="146"/>
-        <location filename="../../app/gui/results.py" line="317"/>
-        <location filename="../../app/gui/results.py" line="321"/>
+        <location filename="../../app/gui/results.py" line="181"/>
+        <location filename="../../app/gui/results.py" line="390"/>
+        <location filename="../../app/gui/results.py" line="394"/>
         <source>Reliability</source>
         <translation>Надёжность</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="150"/>
+        <location filename="../../app/gui/results.py" line="185"/>
         <source>residual</source>
         <translation>невязка</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="150"/>
+        <location filename="../../app/gui/results.py" line="185"/>
         <source>w</source>
         <translation>w</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="151"/>
+        <location filename="../../app/gui/results.py" line="186"/>
         <source>MDB moves result</source>
         <translation>МОО сдвигает результат</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="151"/>
+        <location filename="../../app/gui/results.py" line="186"/>
         <source>state</source>
         <translation>состояние</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="152"/>
+        <location filename="../../app/gui/results.py" line="187"/>
         <source>measured minus adjusted, arcsec (in the reading&apos;s own circle)</source>
         <translation>измеренное минус уравненное, угл. с (по кругу самого отсчёта)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="153"/>
+        <location filename="../../app/gui/results.py" line="188"/>
         <source>normalised residual: beyond 3.5 the reading does not fit the others</source>
         <translation>нормированная невязка: больше 3,5 — отсчёт не согласуется с остальными</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="155"/>
+        <location filename="../../app/gui/results.py" line="190"/>
         <source>redundancy number: how far the other readings check this one (1 fully, 0 not at all; below 0.1 uncontrolled)</source>
         <translation>доля избыточности: насколько этот отсчёт проверяется остальными (1 — полностью, 0 — никак; меньше 0,1 — не контролируется)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="157"/>
+        <location filename="../../app/gui/results.py" line="192"/>
         <source>minimal detectable bias: the smallest error in this reading the tests would catch</source>
         <translation>минимальная обнаружимая ошибка: наименьшая ошибка этого отсчёта, которую заметят проверки</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="159"/>
+        <location filename="../../app/gui/results.py" line="194"/>
         <source>how far an error of one MDB that the tests miss moves a result</source>
         <translation>насколько сдвигает результат не замеченная проверками ошибка величиной в МОО</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="162"/>
+        <location filename="../../app/gui/results.py" line="197"/>
         <source>Readings</source>
         <translation>Отсчёты</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="217"/>
+        <location filename="../../app/gui/results.py" line="252"/>
         <source>%1: planned (accuracy planner, %2 points) sigma direction %3&quot; roll %4&quot; (paper rule %5&quot; / %6&quot;); achieved %7&quot; / %8&quot;</source>
         <translation>%1: по плану (планировщик точности, %2 точек) СКО направления %3&quot; разворота %4&quot; (правило статьи %5&quot; / %6&quot;); достигнуто %7&quot; / %8&quot;</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="236"/>
+        <location filename="../../app/gui/results.py" line="273"/>
         <source>%1 transitions; chi2 = %2 with %3 dof</source>
         <translation>переходов: %1; хи-квадрат = %2 при %3 ст. св.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="240"/>
+        <location filename="../../app/gui/results.py" line="277"/>
         <source>Not determined yet: %1</source>
         <translation>Пока не определено: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="259"/>
+        <location filename="../../app/gui/results.py" line="296"/>
         <source>Session %1: %2 from sessions %3: %4 transitions stored</source>
         <translation>Сеанс %1: %2 по сеансам %3: сохранено переходов: %4</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="271"/>
+        <location filename="../../app/gui/results.py" line="308"/>
         <source>Input sessions NOT fine: %1</source>
         <translation>Исходные сеансы НЕ в порядке: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="311"/>
+        <location filename="../../app/gui/results.py" line="384"/>
         <source>The verdict on the session appears here when the scan is complete and solved.</source>
         <translation>Заключение о сеансе появится здесь, когда сканирование будет завершено и уравнено.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="320"/>
+        <location filename="../../app/gui/results.py" line="393"/>
         <source>Session not assessed</source>
         <translation>Сеанс не оценён</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="323"/>
+        <location filename="../../app/gui/results.py" line="396"/>
         <source>Session fine</source>
         <translation>Сеанс в порядке</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="324"/>
+        <location filename="../../app/gui/results.py" line="397"/>
         <source>Reliability: fine</source>
         <translation>Надёжность: в порядке</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="328"/>
+        <location filename="../../app/gui/results.py" line="401"/>
         <source>Session NOT fine: 1 reason (see Reliability)</source>
         <translation>Сеанс НЕ в порядке: 1 причина (см. «Надёжность»)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="329"/>
+        <location filename="../../app/gui/results.py" line="402"/>
         <source>Session NOT fine: %1 reasons (see Reliability)</source>
         <translation>Сеанс НЕ в порядке: причин — %1 (см. «Надёжность»)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="331"/>
+        <location filename="../../app/gui/results.py" line="404"/>
         <source>Reliability: NOT fine</source>
         <translation>Надёжность: НЕ в порядке</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="331"/>
+        <location filename="../../app/gui/results.py" line="404"/>
         <source>Session NOT fine</source>
         <translation>Сеанс НЕ в порядке</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="359"/>
+        <location filename="../../app/gui/results.py" line="434"/>
         <source>%1 depends on 1 reading that nothing else checks: a mistake in it would go into the result unseen</source>
         <translation>%1 зависит от 1 отсчёта, который ничем не проверяется: ошибка в нём незаметно войдёт в результат</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="361"/>
+        <location filename="../../app/gui/results.py" line="436"/>
         <source>%1 depends on %2 readings that nothing else checks: a mistake in one of them would go into the result unseen</source>
         <translation>%1 зависит от отсчётов, которые ничем не проверяются (%2): ошибка в любом из них незаметно войдёт в результат</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="369"/>
+        <location filename="../../app/gui/results.py" line="444"/>
         <source>%1: this reading does not fit the others (w = %2, the limit is 3.5): check the set-up and take it again</source>
         <translation>%1: этот отсчёт не согласуется с остальными (w = %2, допуск 3,5): проверьте установку и повторите его</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="376"/>
+        <location filename="../../app/gui/results.py" line="451"/>
         <source>the readings agree better than the instruments&apos; stated accuracy allows (chi-square %1 for %2 degrees of freedom, p = %3): readings copied, or the stated sigmas too pessimistic</source>
         <translation>отсчёты согласуются лучше, чем допускает заявленная точность приборов (хи-квадрат %1 при %2 степенях свободы, p = %3): отсчёты скопированы или заявленные СКО завышены</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="380"/>
+        <location filename="../../app/gui/results.py" line="455"/>
         <source>the readings scatter more than the instruments&apos; stated accuracy (chi-square %1 for %2 degrees of freedom, p = %3): a blunder, or the stated sigmas too optimistic</source>
         <translation>разброс отсчётов больше заявленной точности приборов (хи-квадрат %1 при %2 степенях свободы, p = %3): грубая ошибка или заявленные СКО занижены</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="387"/>
+        <location filename="../../app/gui/results.py" line="462"/>
         <source>cube face angle check failed: %1</source>
         <translation>контроль угла между гранями куба не пройден: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="390"/>
+        <location filename="../../app/gui/results.py" line="465"/>
         <source>the adjustment did not converge: %1</source>
         <translation>уравнивание не сошлось: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="400"/>
+        <location filename="../../app/gui/results.py" line="475"/>
         <source>step %1, %2</source>
         <translation>шаг %1, %2</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="401"/>
+        <location filename="../../app/gui/results.py" line="476"/>
         <source>step %1</source>
         <translation>шаг %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="406"/>
+        <location filename="../../app/gui/results.py" line="481"/>
         <source>star tracker %1 on scan point %2</source>
         <translation>звёздный датчик %1 в точке сканирования %2</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="409"/>
+        <location filename="../../app/gui/results.py" line="484"/>
         <source>%1 autocollimation on %2 face %3</source>
         <translation>%1: автоколлимация на %2, грань %3</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="413"/>
+        <location filename="../../app/gui/results.py" line="488"/>
         <source>%1 sighting %2</source>
         <translation>%1: визирование на %2</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="415"/>
+        <location filename="../../app/gui/results.py" line="490"/>
         <source>%1 on scan point %2</source>
         <translation>%1 в точке сканирования %2</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="421"/>
+        <location filename="../../app/gui/results.py" line="496"/>
         <source>Hz (horizontal circle)</source>
         <translation>Hz (горизонтальный круг)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="423"/>
+        <location filename="../../app/gui/results.py" line="498"/>
         <source>V (vertical circle)</source>
         <translation>V (вертикальный круг)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="424"/>
+        <location filename="../../app/gui/results.py" line="499"/>
         <source>star %1 (across the star vector)</source>
         <translation>звезда, %1 (поперёк вектора звезды)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="430"/>
+        <location filename="../../app/gui/results.py" line="505"/>
         <source>%1, %2</source>
         <translation>%1, %2</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="432"/>
+        <location filename="../../app/gui/results.py" line="507"/>
         <source>%1, circle %2, %3</source>
         <translation>%1, круг %2, %3</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="453"/>
+        <location filename="../../app/gui/results.py" line="528"/>
         <source>wholly into %1</source>
         <translation>целиком в %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="454"/>
-        <location filename="../../app/gui/results.py" line="462"/>
+        <location filename="../../app/gui/results.py" line="529"/>
+        <location filename="../../app/gui/results.py" line="537"/>
         <source>%1 on %2</source>
         <translation>%1 в %2</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="458"/>
+        <location filename="../../app/gui/results.py" line="533"/>
         <source>none rests on it</source>
         <translation>ни один переход от него не зависит</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="461"/>
+        <location filename="../../app/gui/results.py" line="536"/>
         <source>no result</source>
         <translation>результатов не сдвигает</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="466"/>
+        <location filename="../../app/gui/results.py" line="541"/>
         <source>not detectable</source>
         <translation>не обнаружима</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="469"/>
+        <location filename="../../app/gui/results.py" line="544"/>
         <source>tracker %1</source>
         <translation>датчик %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="479"/>
+        <location filename="../../app/gui/results.py" line="554"/>
         <source>%1 point %2</source>
         <translation>%1, точка %2</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="498"/>
+        <location filename="../../app/gui/results.py" line="573"/>
         <source>redundancy number r = %1, MDB %2</source>
         <translation>доля избыточности r = %1, МОО %2</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="505"/>
+        <location filename="../../app/gui/results.py" line="580"/>
         <source>an undetected error of one MDB moves %1 by %2</source>
         <translation>необнаруженная ошибка величиной в МОО сдвигает %1 на %2</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="507"/>
+        <location filename="../../app/gui/results.py" line="582"/>
         <source>an error goes wholly into %1</source>
         <translation>ошибка целиком входит в %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="508"/>
+        <location filename="../../app/gui/results.py" line="583"/>
         <source>stored as: %1</source>
         <translation>в хранилище: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="520"/>
+        <location filename="../../app/gui/results.py" line="600"/>
         <source>uncontrolled</source>
         <translation>не контролируется</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="522"/>
+        <location filename="../../app/gui/results.py" line="602"/>
         <source>OUTLIER</source>
         <translation>ВЫБРОС</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="553"/>
+        <location filename="../../app/gui/results.py" line="645"/>
         <source>Autocollimated faces: read each face on both circles (face left and face right), or autocollimate a third face of the cube.</source>
         <translation>Автоколлимируемые грани: снимайте каждую грань при обоих кругах (КЛ и КП) или автоколлимируйте третью грань куба.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="557"/>
+        <location filename="../../app/gui/results.py" line="649"/>
         <source>Mutual sightings: read each sighting on both circles, and sight the other pairs of theodolites too.</source>
         <translation>Взаимные визирования: снимайте каждое визирование при обоих кругах и визируйте также остальные пары теодолитов.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="560"/>
+        <location filename="../../app/gui/results.py" line="652"/>
         <source>Scan points: take each point twice (repeats), or on both faces.</source>
         <translation>Точки сканирования: снимайте каждую точку дважды (повторы) или при обоих кругах.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="570"/>
+        <location filename="../../app/gui/results.py" line="662"/>
         <source>This solution was stored without a reliability check (stored before StarAlign checked it, or the operation&apos;s own processing): whether every reading is checked by the others is not known. Solve the session again to check it.</source>
         <translation>Это решение сохранено без проверки надёжности (до того, как StarAlign стал её выполнять, или собственной обработкой операции): проверяется ли каждый отсчёт остальными — неизвестно. Уравняйте сеанс заново, чтобы проверить.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="576"/>
+        <location filename="../../app/gui/results.py" line="668"/>
         <source>Why:</source>
         <translation>Почему:</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="580"/>
+        <location filename="../../app/gui/results.py" line="672"/>
         <source>No outlier, the chi-square test passes, every cube face angle agrees and every reading is checked by the others.</source>
         <translation>Выбросов нет, тест хи-квадрат пройден, углы между гранями кубов согласуются, и каждый отсчёт проверяется остальными.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="586"/>
+        <location filename="../../app/gui/results.py" line="678"/>
         <source>Uncontrolled readings (%1, in the table):</source>
         <translation>Неконтролируемые отсчёты (%1, в таблице):</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="588"/>
+        <location filename="../../app/gui/results.py" line="680"/>
         <source>nothing else in this session checks them (redundancy number r below %1). A mistake in one of them (a wrong face or target, a misread circle, a bumped instrument) passes every test and goes into the result unseen. MDB is the smallest error the tests would catch; &quot;not detectable&quot;: none.</source>
         <translation>в этом сеансе их ничто не проверяет (доля избыточности r меньше %1). Ошибка в любом из них (не та грань или цель, неверно взятый отсчёт, сбитый прибор) проходит все проверки и незаметно входит в результат. МОО — минимальная обнаружимая ошибка, наименьшая ошибка, которую заметят проверки; «не обнаружима»: никакая.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="594"/>
+        <location filename="../../app/gui/results.py" line="686"/>
         <source>Remedy:</source>
         <translation>Что делать:</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="595"/>
+        <location filename="../../app/gui/results.py" line="687"/>
         <source>Then measure the session again.</source>
         <translation>Затем выполните сеанс заново.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="598"/>
+        <location filename="../../app/gui/results.py" line="690"/>
         <source>Every reading is controlled: smallest redundancy number r = %1 (r of 1: fully checked, 0: not at all); largest MDB %2 (%3).</source>
         <translation>Все отсчёты контролируются: наименьшая доля избыточности r = %1 (r = 1: полностью проверен, 0: не проверен); наибольшая МОО %2 (%3).</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="610"/>
+        <location filename="../../app/gui/results.py" line="702"/>
         <source>%1: an error of one MDB in a checked reading that the tests miss moves it by up to %2 (%3).</source>
         <translation>%1: не замеченная проверками ошибка величиной в МОО в контролируемом отсчёте сдвигает его не более чем на %2 (%3).</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="616"/>
+        <location filename="../../app/gui/results.py" line="708"/>
         <source>Note:</source>
         <translation>Примечание:</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="617"/>
+        <location filename="../../app/gui/results.py" line="709"/>
         <source>face labels the readings cannot check: %1. Make sure each theodolite looks at the face the plan names: a swap would not show in any test.</source>
         <translation>обозначения граней, которые отсчёты не проверяют: %1. Убедитесь, что каждый теодолит наведён на грань, указанную в плане: перестановка не проявится ни в одной проверке.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="622"/>
+        <location filename="../../app/gui/results.py" line="714"/>
         <source>Tests: w-test size alpha = %1, power %2 (delta0 = %3).</source>
         <translation>Проверки: уровень значимости w-теста α = %1, мощность %2 (δ0 = %3).</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="644"/>
+        <location filename="../../app/gui/results.py" line="736"/>
         <source>input session %1: not assessed</source>
         <translation>исходный сеанс %1: не оценён</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="646"/>
+        <location filename="../../app/gui/results.py" line="738"/>
         <source>input session %1: fine</source>
         <translation>исходный сеанс %1: в порядке</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="648"/>
+        <location filename="../../app/gui/results.py" line="740"/>
         <source>input session %1: NOT fine (%2 uncontrolled readings, %3 reasons): this result inherits it</source>
         <translation>исходный сеанс %1: НЕ в порядке (неконтролируемых отсчётов: %2, причин: %3): этот результат это наследует</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="661"/>
+        <location filename="../../app/gui/results.py" line="753"/>
         <source>a theodolite frame of the stand (turned by tens of degrees); the goal is the first row</source>
         <translation>система координат теодолита стенда (повёрнута на десятки градусов); искомая матрица — в первой строке</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="664"/>
+        <location filename="../../app/gui/results.py" line="756"/>
         <source>a rotation above 1 deg: shown in DMS</source>
         <translation>поворот больше 1°: показан в градусах, минутах, секундах</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="668"/>
+        <location filename="../../app/gui/results.py" line="760"/>
         <source>rests on %1 readings nothing else checks: see Reliability</source>
         <translation>зависит от отсчётов, которые ничем не проверяются (%1): см. «Надёжность»</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="701"/>
+        <location filename="../../app/gui/results.py" line="799"/>
         <source>Loop checks: no independent loop among the measured transitions (nothing to close).</source>
         <translation>Проверка контуров: среди измеренных переходов нет независимых контуров (замыкать нечего).</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="714"/>
+        <location filename="../../app/gui/results.py" line="812"/>
         <source>Loop checks: </source>
         <translation>Проверка контуров: </translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="733"/>
+        <location filename="../../app/gui/results.py" line="831"/>
         <source>Angles in DMS</source>
         <translation>Углы в ° &apos; &quot;</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="750"/>
+        <location filename="../../app/gui/results.py" line="849"/>
         <source>rotation vector: </source>
         <translation>вектор поворота: </translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="752"/>
+        <location filename="../../app/gui/results.py" line="851"/>
         <source>sigma in %1 axes: </source>
         <translation>СКО в осях %1: </translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="754"/>
+        <location filename="../../app/gui/results.py" line="853"/>
         <source>direction / roll: </source>
         <translation>направление / разворот: </translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="755"/>
+        <location filename="../../app/gui/results.py" line="854"/>
         <source>covariance (rad^2, %1 axes):</source>
         <translation>ковариация (рад^2, в осях %1):</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="756"/>
+        <location filename="../../app/gui/results.py" line="855"/>
         <source>source: </source>
         <translation>источник: </translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="773"/>
+        <location filename="../../app/gui/results.py" line="872"/>
         <source>consistent</source>
         <translation>согласованы</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="774"/>
+        <location filename="../../app/gui/results.py" line="873"/>
         <source>NOT consistent</source>
         <translation>НЕ согласованы</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="779"/>
+        <location filename="../../app/gui/results.py" line="878"/>
         <source>op 3 / op 4: M[mount &lt;- int] differs by %1&quot; between the two paths, chi2 %2 (%3 dof), p = %4: %5</source>
         <translation>оп. 3 / оп. 4: M[посад &lt;- ВСК] по двум путям различается на %1&quot;, хи-квадрат %2 (%3 ст. св.), p = %4: %5</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="793"/>
+        <location filename="../../app/gui/results.py" line="892"/>
         <source>%1: M[body &lt;- int] by the cube and the mount path, chi2 %2 (%3 dof), p = %4: %5</source>
         <translation>%1: M[КА &lt;- ВСК] по пути через куб и через посадочные места, хи-квадрат %2 (%3 ст. св.), p = %4: %5</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="800"/>
+        <location filename="../../app/gui/results.py" line="899"/>
         <source>%1: M[body &lt;- int] by the cube path only (no second path to test it against)</source>
         <translation>%1: M[КА &lt;- ВСК] только по пути через куб (второго пути для проверки нет)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="803"/>
+        <location filename="../../app/gui/results.py" line="902"/>
         <source>%1: M[body &lt;- int] by the mount path only (no second path to test it against)</source>
         <translation>%1: M[КА &lt;- ВСК] только по пути через посадочные места (второго пути для проверки нет)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="806"/>
+        <location filename="../../app/gui/results.py" line="905"/>
         <source>warning: %1</source>
         <translation>предупреждение: %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/results.py" line="807"/>
+        <location filename="../../app/gui/results.py" line="906"/>
         <source>No consistency test in this combination.</source>
         <translation>В этом объединении нет проверки согласованности.</translation>
     </message>
@@ -3750,95 +3757,95 @@ Alignment of a star tracker&apos;s internal frame to its reference cube by theod
 <context>
     <name>ScanPlots</name>
     <message>
-        <location filename="../../app/gui/plots.py" line="62"/>
+        <location filename="../../app/gui/plots.py" line="80"/>
         <source>Cross in the field of view (arrows: 1&quot; = %1)</source>
         <extracomment>residual arrows in the field-of-view plot: 1 arcsec is drawn as this many degrees margin around the cross in the field-of-view plot, deg pens of the two sigma curves; the planner&apos;s prediction and the paper&apos;s rule are drawn in the same colours, dashed and dotted a legend entry&apos;s line sample and spacing, px</extracomment>
         <translation>Крест в поле зрения (стрелки: 1&quot; = %1)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="65"/>
+        <location filename="../../app/gui/plots.py" line="83"/>
         <source>x, deg</source>
         <translation>x, град</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="66"/>
+        <location filename="../../app/gui/plots.py" line="84"/>
         <source>y, deg</source>
         <translation>y, град</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="69"/>
+        <location filename="../../app/gui/plots.py" line="89"/>
         <source>planned node</source>
         <translation>узел плана</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="71"/>
+        <location filename="../../app/gui/plots.py" line="91"/>
         <source>star measured</source>
         <translation>измеренная звезда</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="73"/>
+        <location filename="../../app/gui/plots.py" line="93"/>
         <source>residual</source>
         <translation>невязка</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="77"/>
+        <location filename="../../app/gui/plots.py" line="99"/>
         <source>sigma of M[cube &lt;- internal] vs points</source>
         <translation>СКО M[куб &lt;- ВСК] от числа точек</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="80"/>
-        <location filename="../../app/gui/plots.py" line="98"/>
+        <location filename="../../app/gui/plots.py" line="102"/>
+        <location filename="../../app/gui/plots.py" line="124"/>
         <source>points taken</source>
         <translation>снято точек</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="81"/>
+        <location filename="../../app/gui/plots.py" line="103"/>
         <source>sigma, arcsec</source>
         <translation>СКО, угл. с</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="84"/>
+        <location filename="../../app/gui/plots.py" line="108"/>
         <source>direction</source>
         <translation>направление</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="87"/>
+        <location filename="../../app/gui/plots.py" line="111"/>
         <source>roll</source>
         <translation>разворот</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="90"/>
+        <location filename="../../app/gui/plots.py" line="114"/>
         <source>planner&apos;s prediction</source>
         <translation>прогноз планировщика</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="93"/>
+        <location filename="../../app/gui/plots.py" line="117"/>
         <source>paper&apos;s rule (Table 5)</source>
         <translation>правило статьи (табл. 5)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="97"/>
-        <location filename="../../app/gui/plots.py" line="113"/>
+        <location filename="../../app/gui/plots.py" line="123"/>
+        <location filename="../../app/gui/plots.py" line="143"/>
         <source>chi-square</source>
         <translation>хи-квадрат</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="101"/>
+        <location filename="../../app/gui/plots.py" line="129"/>
         <source>chi2</source>
         <translation>хи2</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="103"/>
+        <location filename="../../app/gui/plots.py" line="131"/>
         <source>dof (expected)</source>
         <translation>ст. св. (ожидаемое)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="112"/>
+        <location filename="../../app/gui/plots.py" line="142"/>
         <source>sigma</source>
         <translation>СКО</translation>
     </message>
     <message>
-        <location filename="../../app/gui/plots.py" line="264"/>
+        <location filename="../../app/gui/plots.py" line="298"/>
         <source>%1 points: sigma %2&quot;/%3&quot;, chi2 %4 / dof %5</source>
         <translation>%1 точек: СКО %2&quot;/%3&quot;, хи-квадрат %4 / ст. св. %5</translation>
     </message>
@@ -4096,57 +4103,57 @@ Alignment of a star tracker&apos;s internal frame to its reference cube by theod
 <context>
     <name>SessionPanel</name>
     <message>
-        <location filename="../../app/gui/panels.py" line="535"/>
+        <location filename="../../app/gui/panels.py" line="498"/>
         <source>Store</source>
         <translation>Хранилище</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="535"/>
+        <location filename="../../app/gui/panels.py" line="498"/>
         <source>Stand</source>
         <translation>Стенд</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="536"/>
+        <location filename="../../app/gui/panels.py" line="499"/>
         <source>Session</source>
         <translation>Сеанс</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="537"/>
+        <location filename="../../app/gui/panels.py" line="500"/>
         <source>Operation</source>
         <translation>Операция</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="537"/>
+        <location filename="../../app/gui/panels.py" line="500"/>
         <source>Status</source>
         <translation>Состояние</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="538"/>
+        <location filename="../../app/gui/panels.py" line="501"/>
         <source>Observations</source>
         <translation>Наблюдения</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="539"/>
+        <location filename="../../app/gui/panels.py" line="502"/>
         <source>Started</source>
         <translation>Начат</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="549"/>
+        <location filename="../../app/gui/panels.py" line="512"/>
         <source>Resume session</source>
         <translation>Продолжить</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="550"/>
+        <location filename="../../app/gui/panels.py" line="513"/>
         <source>Refresh</source>
         <translation>Обновить</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="554"/>
+        <location filename="../../app/gui/panels.py" line="517"/>
         <source>Interrupted:</source>
         <translation>Прерванные:</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="572"/>
+        <location filename="../../app/gui/panels.py" line="535"/>
         <source>none</source>
         <translation>нет</translation>
     </message>
@@ -4202,58 +4209,58 @@ Alignment of a star tracker&apos;s internal frame to its reference cube by theod
 <context>
     <name>StandChooser</name>
     <message>
-        <location filename="../../app/gui/app.py" line="165"/>
+        <location filename="../../app/gui/app.py" line="166"/>
         <source>Open stand profile</source>
         <extracomment>shipped translations (Qt Linguist .ts sources and compiled .qm) the settings key of the last stand profile opened</extracomment>
         <translation>Открыть профиль стенда</translation>
     </message>
     <message>
-        <location filename="../../app/gui/app.py" line="166"/>
+        <location filename="../../app/gui/app.py" line="167"/>
         <source>Stand profiles (*.json);;All files (*)</source>
         <translation>Профили стендов (*.json);;Все файлы (*)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/app.py" line="180"/>
+        <location filename="../../app/gui/app.py" line="181"/>
         <source>New stand profile</source>
         <translation>Новый профиль стенда</translation>
     </message>
     <message>
-        <location filename="../../app/gui/app.py" line="181"/>
+        <location filename="../../app/gui/app.py" line="182"/>
         <source>Stand profiles (*.json)</source>
         <translation>Профили стендов (*.json)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/app.py" line="192"/>
+        <location filename="../../app/gui/app.py" line="193"/>
         <source>Wrote %1. Fill in your devices and ports (the file says how), check it with `staralign stand check`, then open it.</source>
         <translation>Записан %1. Впишите свои приборы и порты (в файле сказано, как), проверьте его командой `staralign stand check`, затем откройте.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="694"/>
+        <location filename="../../app/gui/panels.py" line="657"/>
         <source>StarAlign - choose a stand</source>
         <translation>StarAlign - выбор стенда</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="697"/>
+        <location filename="../../app/gui/panels.py" line="660"/>
         <source>Which stand?</source>
         <translation>Какой стенд?</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="703"/>
+        <location filename="../../app/gui/panels.py" line="666"/>
         <source>StarAlign works on the stand described by a stand profile (its theodolites, instruments, cubes and the plugins that drive them). Open yours, start one from the template, or try the virtual stand.</source>
         <translation>StarAlign работает на стенде, описанном профилем стенда (его теодолиты, приборы, кубы и модули, которые ими управляют). Откройте свой профиль, создайте новый по шаблону или попробуйте виртуальный стенд.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="709"/>
+        <location filename="../../app/gui/panels.py" line="672"/>
         <source>Open stand profile...</source>
         <translation>Открыть профиль стенда...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="710"/>
+        <location filename="../../app/gui/panels.py" line="673"/>
         <source>New from template...</source>
         <translation>Новый по шаблону...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="711"/>
+        <location filename="../../app/gui/panels.py" line="674"/>
         <source>Virtual stand (demo)</source>
         <translation>Виртуальный стенд (демо)</translation>
     </message>
@@ -4354,164 +4361,164 @@ Alignment of a star tracker&apos;s internal frame to its reference cube by theod
 <context>
     <name>StandView</name>
     <message>
-        <location filename="../../app/gui/view3d.py" line="573"/>
+        <location filename="../../app/gui/view3d.py" line="576"/>
         <source>Loading the 3D view...</source>
         <translation>Загрузка 3D-вида...</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="592"/>
+        <location filename="../../app/gui/view3d.py" line="595"/>
         <source>Residual exaggeration</source>
         <translation>Увеличение невязок</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="599"/>
+        <location filename="../../app/gui/view3d.py" line="602"/>
         <source>Arcsecond errors are invisible at true scale: the residuals (measured minus predicted star direction) are drawn this many times larger, the cube&apos;s misalignment to the internal frame %1 times less</source>
         <translation>Ошибки в угловые секунды в истинном масштабе не видны: невязки (измеренное минус предсказанное направление на звезду) показаны во столько раз крупнее, рассогласование куба с внутренней системой координат — в %1 раз меньше</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="831"/>
+        <location filename="../../app/gui/view3d.py" line="834"/>
         <source>The stand (the camera follows the scan&apos;s readings)</source>
         <translation>Стенд (камера следует за отсчётами скана)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="833"/>
+        <location filename="../../app/gui/view3d.py" line="836"/>
         <source>Star point %1: the beam from %2 into the star tracker; the detector above it</source>
         <translation>Точка звезды %1: луч от %2 в звёздный датчик; над ним — детектор</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="837"/>
+        <location filename="../../app/gui/view3d.py" line="840"/>
         <source>Autocollimation: %1 on the %2 face of %3</source>
         <translation>Автоколлимация: %1 на грань %2 куба %3</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="839"/>
+        <location filename="../../app/gui/view3d.py" line="842"/>
         <source>Sighting: %1 on %2</source>
         <translation>Визирование: %1 на %2</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="846"/>
+        <location filename="../../app/gui/view3d.py" line="849"/>
         <source>X axis</source>
         <translation>ось X</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="846"/>
+        <location filename="../../app/gui/view3d.py" line="849"/>
         <source>Y axis</source>
         <translation>ось Y</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="847"/>
+        <location filename="../../app/gui/view3d.py" line="850"/>
         <source>Z axis</source>
         <translation>ось Z</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="848"/>
+        <location filename="../../app/gui/view3d.py" line="851"/>
         <source>measured star</source>
         <translation>измеренная звезда</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="849"/>
+        <location filename="../../app/gui/view3d.py" line="852"/>
         <source>predicted star</source>
         <translation>предсказанная звезда</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="850"/>
+        <location filename="../../app/gui/view3d.py" line="853"/>
         <source>residual x%1</source>
         <translation>невязка x%1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="852"/>
+        <location filename="../../app/gui/view3d.py" line="855"/>
         <source>scale bar: %1 arcsec of residual</source>
         <translation>масштабная линейка: невязка %1 угл. с</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="854"/>
+        <location filename="../../app/gui/view3d.py" line="857"/>
         <source>star beam</source>
         <translation>луч звезды</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="855"/>
+        <location filename="../../app/gui/view3d.py" line="858"/>
         <source>line of sight of the reading being taken</source>
         <translation>линия визирования снимаемого отсчёта</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="858"/>
+        <location filename="../../app/gui/view3d.py" line="861"/>
         <source>its detector, enlarged, above it</source>
         <translation>его детектор, увеличенный, над ним</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="859"/>
+        <location filename="../../app/gui/view3d.py" line="862"/>
         <source>instrument cube (misalignment x%1)</source>
         <translation>куб прибора (рассогласование x%1)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="861"/>
+        <location filename="../../app/gui/view3d.py" line="864"/>
         <source>bracket</source>
         <translation>кронштейн</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="862"/>
-        <location filename="../../app/gui/view3d.py" line="935"/>
+        <location filename="../../app/gui/view3d.py" line="865"/>
+        <location filename="../../app/gui/view3d.py" line="938"/>
         <source>bracket cube</source>
         <translation>куб кронштейна</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="863"/>
+        <location filename="../../app/gui/view3d.py" line="866"/>
         <source>theodolite</source>
         <translation>теодолит</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="864"/>
+        <location filename="../../app/gui/view3d.py" line="867"/>
         <source>projection theodolite</source>
         <translation>проецирующий теодолит</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="865"/>
+        <location filename="../../app/gui/view3d.py" line="868"/>
         <source>table</source>
         <translation>стол</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="873"/>
+        <location filename="../../app/gui/view3d.py" line="876"/>
         <source>Triads X/Y/Z: the tracker&apos;s internal frame (long), its cube, the bracket cube. On the detector each star sits where it falls in the field of view; its arrow runs from the predicted to the measured position, exaggerated as the scale bar says.</source>
         <translation>Тройки осей X/Y/Z: внутренняя система координат датчика (длинные), его куб, куб кронштейна. На детекторе каждая звезда стоит там, где она попадает в поле зрения; её стрелка идёт от предсказанного положения к измеренному, с увеличением, указанным масштабной линейкой.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="899"/>
+        <location filename="../../app/gui/view3d.py" line="902"/>
         <source>projection</source>
         <translation>проецирующий</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="899"/>
+        <location filename="../../app/gui/view3d.py" line="902"/>
         <source>reference</source>
         <translation>опорный</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="900"/>
+        <location filename="../../app/gui/view3d.py" line="903"/>
         <source>autocollimation</source>
         <translation>автоколлимация</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="856"/>
-        <location filename="../../app/gui/view3d.py" line="933"/>
+        <location filename="../../app/gui/view3d.py" line="859"/>
+        <location filename="../../app/gui/view3d.py" line="936"/>
         <source>star tracker</source>
         <translation>звёздный датчик</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="857"/>
+        <location filename="../../app/gui/view3d.py" line="860"/>
         <source>its lens (toward the beam)</source>
         <translation>его объектив (к лучу)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="934"/>
+        <location filename="../../app/gui/view3d.py" line="937"/>
         <source>cube</source>
         <translation>куб</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="936"/>
+        <location filename="../../app/gui/view3d.py" line="939"/>
         <source>detector (field of view)</source>
         <translation>детектор (поле зрения)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/view3d.py" line="629"/>
+        <location filename="../../app/gui/view3d.py" line="632"/>
         <source>3D view unavailable: %1</source>
         <translation>3D-вид недоступен: %1</translation>
     </message>
@@ -4519,147 +4526,147 @@ Alignment of a star tracker&apos;s internal frame to its reference cube by theod
 <context>
     <name>WizardPanel</name>
     <message>
-        <location filename="../../app/gui/panels.py" line="248"/>
+        <location filename="../../app/gui/panels.py" line="246"/>
         <source>Stage I, operation 2a: M[cube &lt;- internal]</source>
         <translation>Этап I, операция 2а: M[куб &lt;- ВСК]</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="250"/>
+        <location filename="../../app/gui/panels.py" line="248"/>
         <source>Operation:</source>
         <translation>Операция:</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="254"/>
+        <location filename="../../app/gui/panels.py" line="252"/>
         <source>The operation the next session runs (every operation plugin of the registry)</source>
         <translation>Операция следующего сеанса (все модули операций из реестра)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="272"/>
+        <location filename="../../app/gui/panels.py" line="270"/>
         <source>Connect the devices, then start the scan.</source>
         <translation>Подключите приборы, затем начните скан.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="292"/>
+        <location filename="../../app/gui/panels.py" line="290"/>
         <source>Device:</source>
         <translation>Прибор:</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="293"/>
+        <location filename="../../app/gui/panels.py" line="291"/>
         <source>Point at:</source>
         <translation>Наведение на:</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="294"/>
+        <location filename="../../app/gui/panels.py" line="292"/>
         <source>Face / circle:</source>
         <translation>Грань / круг:</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="295"/>
+        <location filename="../../app/gui/panels.py" line="293"/>
         <source>Repeats:</source>
         <translation>Повторы:</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="296"/>
+        <location filename="../../app/gui/panels.py" line="294"/>
         <source>Set (DMS):</source>
         <translation>Установить (г°м′с″):</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="297"/>
+        <location filename="../../app/gui/panels.py" line="295"/>
         <source>Live reading:</source>
         <translation>Текущий отсчёт:</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="304"/>
+        <location filename="../../app/gui/panels.py" line="302"/>
         <source>Take reading (F5)</source>
         <translation>Снять отсчёт (F5)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="305"/>
+        <location filename="../../app/gui/panels.py" line="303"/>
         <source>Next (F6)</source>
         <translation>Далее (F6)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="313"/>
+        <location filename="../../app/gui/panels.py" line="311"/>
         <source> points</source>
         <translation> точек</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="314"/>
+        <location filename="../../app/gui/panels.py" line="312"/>
         <source>Start scan</source>
         <translation>Начать скан</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="315"/>
+        <location filename="../../app/gui/panels.py" line="313"/>
         <source>Pause</source>
         <translation>Пауза</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="316"/>
+        <location filename="../../app/gui/panels.py" line="314"/>
         <source>Resume</source>
         <translation>Продолжить</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="317"/>
+        <location filename="../../app/gui/panels.py" line="315"/>
         <source>Abort</source>
         <translation>Прервать</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="363"/>
+        <location filename="../../app/gui/panels.py" line="361"/>
         <source> (failed)</source>
         <translation> (сбой)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="365"/>
+        <location filename="../../app/gui/panels.py" line="363"/>
         <source> (combines stored sessions)</source>
         <translation> (объединяет сохранённые сеансы)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="390"/>
+        <location filename="../../app/gui/panels.py" line="388"/>
         <source>%1 takes no readings: it combines stored sessions of this stand. Check them below and press Combine.</source>
         <translation>%1 не снимает отсчётов: она объединяет сохранённые сеансы этого стенда. Отметьте их ниже и нажмите «Объединить».</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="405"/>
+        <location filename="../../app/gui/panels.py" line="403"/>
         <source>Step %1 of %2</source>
         <translation>Шаг %1 из %2</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="408"/>
+        <location filename="../../app/gui/panels.py" line="406"/>
         <source>Mutual sighting: point theodolite %1 at the telescope of %2 and read both circles.</source>
         <translation>Взаимное визирование: наведите теодолит %1 на трубу теодолита %2 и снимите отсчёты по обоим кругам.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="411"/>
+        <location filename="../../app/gui/panels.py" line="409"/>
         <source>theodolite %1</source>
         <translation>теодолит %1</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="414"/>
+        <location filename="../../app/gui/panels.py" line="412"/>
         <source>Autocollimation: with theodolite %1, bring the reflected reticle of face %2 of %3 onto the crosshair and read both circles.</source>
         <translation>Автоколлимация: теодолитом %1 совместите отражённое изображение сетки от грани %2 куба %3 с перекрестием и снимите отсчёты по обоим кругам.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="421"/>
+        <location filename="../../app/gui/panels.py" line="419"/>
         <source>Scan %1: turn the projection theodolite %2 to the setting below; read its circles and the star tracker.</source>
         <translation>Скан, %1: поверните проецирующий теодолит %2 на установку ниже; снимите отсчёты по его кругам и звёздного датчика.</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="425"/>
+        <location filename="../../app/gui/panels.py" line="423"/>
         <source>star tracker %1, field of view (%2, %3)</source>
         <translation>звёздный датчик %1, поле зрения (%2, %3)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="487"/>
+        <location filename="../../app/gui/panels.py" line="485"/>
         <source> (circle %1)</source>
         <translation> (круг %1)</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="451"/>
+        <location filename="../../app/gui/panels.py" line="449"/>
         <source>%1 of %2 points done</source>
         <translation>снято %1 из %2 точек</translation>
     </message>
     <message>
-        <location filename="../../app/gui/panels.py" line="454"/>
+        <location filename="../../app/gui/panels.py" line="452"/>
         <source>%1 of %2 points done, about %3 s left</source>
         <translation>снято %1 из %2 точек, осталось около %3 с</translation>
     </message>

@@ -531,6 +531,8 @@ def test_russian_main_window(qtbot, qapp, tmp_path):
         docks = {d.windowTitle() for d in w.findChildren(QDockWidget)}
         assert docks == {"Приборы", "Сеанс", "Последовательность этапа I", "Результаты",
                          "Журнал"}
+        assert w._results_dock.widget().text() == "Загрузка расчётного ядра и видов..."
+        w.panels_now()                         # as after the first paint
         assert w.wizard.start_btn.text() == "Начать скан"
         assert w.wizard.instruction.text() == "Загрузка расчётного ядра и видов..."
         assert w.results.export_btn.text() == "Экспорт..."
@@ -552,10 +554,15 @@ def test_scan_starts_before_the_views_load(qtbot, tmp_path, monkeypatch):
     orig_run = mw._Prefetch.run
 
     def held_run(self):
+        if self.backend is None:                   # the panels' group first
+            self.groups, panels = self.groups[1:], self.groups[:1]
+            self.backend = self.args.make()
+            self.done[panels[0][0]].set()
+            self.notify()
         self.backend.prepare()
         self.done["engine"].set()
         gate.wait(30)
-        self.GROUPS = self.GROUPS[1:]
+        self.groups = self.groups[1:]
         orig_run(self)
     monkeypatch.setattr(mw._Prefetch, "run", held_run)
     w = build_window(_args(tmp_path, delay=0.0))

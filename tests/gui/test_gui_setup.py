@@ -249,6 +249,7 @@ def test_new_from_template_saves_and_opens(qtbot, tmp_path, pty_stand):
     out = tmp_path / "mine.json"
     assert dlg.save(str(out)), dlg.problems.text()
     w = ch.window
+    w.panels_now()                          # its backend and panels, made after its paint
     assert isinstance(w, MainWindow) and w.backend.profile_path == str(out)
     qtbot.addWidget(w)
     assert _settings(tmp_path).value(LAST_STAND_KEY) == str(out.resolve())

@@ -315,6 +315,7 @@ def test_gui_alone_opens_the_last_profile(qtbot, tmp_path, pty_stand):
     s.sync()
     w = build_window(_args(tmp_path))
     qtbot.addWidget(w)
+    w.panels_now()                          # its backend and panels, made after its paint
     assert isinstance(w, MainWindow) and w.backend.profile_path == path and not w.backend.demo
     w.close()
     # --stand is remembered for the next `staralign gui`
@@ -351,6 +352,7 @@ def test_gui_alone_without_a_profile_asks(qtbot, tmp_path, artifacts_dir):
     # the virtual stand
     ch.demo_btn.click()
     w = ch.window
+    w.panels_now()
     assert isinstance(w, MainWindow) and w.backend.demo
     qtbot.addWidget(w)
     w.close()
@@ -400,5 +402,6 @@ def test_gui_on_the_shipped_virtual_profile_is_the_demo(qtbot, tmp_path):
 
     w = build_window(_args(tmp_path, stand=str(stand.virtual_stand_path())))
     qtbot.addWidget(w)
+    w.panels_now()
     assert isinstance(w, MainWindow) and w.backend.demo and w.backend.profile_path is None
     w.close()

@@ -104,11 +104,14 @@ import builtins, importlib, json, sys, threading
 from staralign.app import cli
 from staralign.app.gui import app as gui_app
 out = sys.argv[1]
-seen = {"painted": False, "late": [], "pyqtgraph": None}
+seen = {"painted": False, "late": [], "early_gui": [], "pyqtgraph": None}
 local = threading.local()
 real_import = builtins.__import__
-HEAVY = ("scipy", "pyqtgraph", "pyvista", "vtkmodules", "matplotlib", "superqt",
-         "staralign.core.store", "staralign.core.pluginapi", "staralign.core.frames")
+HEAVY = ("numpy", "scipy", "pyqtgraph", "pyvista", "vtkmodules", "matplotlib", "superqt",
+         "staralign.core.rotations", "staralign.core.readings", "staralign.core.session",
+         "staralign.core.stand", "staralign.core.pluginapi", "staralign.core.store",
+         "staralign.core.frames", "staralign.app.gui.backend", "staralign.app.gui.panels",
+         "staralign.app.gui.results", "staralign.app.gui.view3d")
 
 def recorded(name, do):
     if name in sys.modules:
@@ -117,6 +120,8 @@ def recorded(name, do):
         from PySide6 import QtCore, QtGui, QtWidgets
         seen["pyqtgraph"] = {"thread": threading.current_thread().name, "lazy_qt_types": sum(
             n not in m.__dict__ for m in (QtCore, QtGui, QtWidgets) for n in dir(m))}
+    if not seen["painted"] and threading.current_thread() is threading.main_thread():
+        seen["early_gui"].append(name)
     depth = getattr(local, "depth", 0)
     local.depth = depth + 1
     try:
@@ -145,8 +150,7 @@ real_build = gui_app.build_window
 def build_window(*a, **k):
     w = real_build(*a, **k)
     seen["built"] = heavy()
-    pictures, ended = [], []
-    w.view3d.rendered.connect(lambda _s: pictures.append(True))
+    ended = []
     def finish():
         if ended:
             return
@@ -159,7 +163,7 @@ def build_window(*a, **k):
     def loaded(_t):
         from PySide6.QtCore import QTimer
         seen["loaded"] = heavy()
-        if pictures:
+        if w.view3d.n_pictures:
             QTimer.singleShot(0, finish)
         else:
             w.view3d.rendered.connect(lambda _s: QTimer.singleShot(0, finish))
@@ -173,7 +177,9 @@ def after_first_paint(widget, fn):
     def painted():
         seen["painted"] = True
         seen["painted_scan_ready"] = widget.scan_ready
-        seen["painted_heavy"] = heavy()
+        seen["painted_panels_ready"] = widget.panels_ready
+        seen["painted_menus_enabled"] = widget.menuBar().isEnabled()
+        seen["painted_gui_heavy"] = sorted(m for m in seen["early_gui"] if m.startswith(HEAVY))
         widget.grab().save(out + "/gui_startup_first_paint.png")
         fn()
     return real_after(widget, painted)
@@ -198,12 +204,17 @@ def startup(tmp_path_factory):
 
 
 def test_the_window_is_built_and_painted_before_the_engine_loads(startup):
-    """Nothing heavy is imported to build the window (no scipy, pyqtgraph, VTK, store or
-    plugin registry), and its first paint comes before the engine is in place."""
+    """Nothing heavy is imported on the GUI thread to build the window's frame and paint it
+    (no numpy, no core module, no panel needing them, no scipy, pyqtgraph or VTK; the
+    prefetch thread may have begun with numpy): its first paint comes before its panels and
+    the engine are in place, its menus off until the panels are."""
     assert startup["built"] == [], startup["built"]
+    assert startup["painted_gui_heavy"] == [], startup["painted_gui_heavy"]
+    assert "PySide6.QtWidgets" in startup["early_gui"]
+    assert startup["painted_panels_ready"] is False
     assert startup["painted_scan_ready"] is False
-    assert not any(m.startswith(("pyqtgraph", "pyvista", "vtkmodules"))
-                   for m in startup["painted_heavy"]), startup["painted_heavy"]
+    assert startup["painted_menus_enabled"] is False
+    assert "numpy" in startup["loaded"] and "staralign.app.gui.panels" in startup["loaded"]
 
 
 def test_pyqtgraph_is_imported_off_the_gui_thread_once_its_qt_types_exist(startup):
@@ -244,3 +255,53 @@ def test_the_plots_built_part_by_part_are_the_plots_built_at_once(qtbot):
         assert p.layout().count() == 3 and p.hist == []
     assert ([lb.text for _, lb in staged.sigma_legend.items]
             == [lb.text for _, lb in whole.sigma_legend.items])
+
+
+def test_a_window_staged_after_its_first_paint_has_the_panels_of_one_built_at_once(
+        qtbot, tmp_path):
+    """``staralign gui`` builds the window's frame, paints it, then builds its panels off the
+    first paint (:class:`BackendArgs`: the backend made on the prefetch thread); the
+    result is the window built with its backend at once: the same widgets in the same docks
+    and tabs, the menus on, the same stand. A staged window closed before its panels are in
+    keeps its saved panel settings."""
+    from PySide6.QtWidgets import QDockWidget
+    from staralign.app.gui.app import make_settings
+    from staralign.app.gui.backend import Backend
+    from staralign.app.gui.main_window import BackendArgs, MainWindow
+
+    def shape(w):
+        docks = {d.objectName(): type(d.widget()).__name__
+                 for d in w.findChildren(QDockWidget)}
+        seq = w._seq_dock.widget().widget()
+        tabs = [w.tabs.tabText(i) for i in range(w.tabs.count())]
+        op = [type(w._op.widget(i)).__name__ for i in range(w._op.count())]
+        return docks, type(seq).__name__, tabs, op, sorted(w.devices.ids)
+
+    db = str(tmp_path / "d.sqlite")
+    ini = str(tmp_path / "s.ini")
+    at_once = MainWindow(Backend(demo=True, db=db), make_settings(ini), delay_s=0.0)
+    qtbot.addWidget(at_once)
+    assert at_once.panels_ready and at_once.menuBar().isEnabled()
+    staged = MainWindow(BackendArgs(demo=True, db=db), make_settings(ini), delay_s=0.0)
+    qtbot.addWidget(staged)
+    assert not staged.panels_ready and staged.backend is None
+    assert not staged.menuBar().isEnabled()
+    assert not hasattr(staged, "wizard")
+    for w in (at_once, staged):
+        w.show()
+    qtbot.waitUntil(lambda: staged.ready and at_once.ready, timeout=30000)
+    assert staged.panels_ready and staged.menuBar().isEnabled()
+    assert staged.backend is staged._prefetch.backend and staged.backend.demo
+    assert shape(staged) == shape(at_once)
+    assert shape(staged)[0]["dock-devices"] == "DevicesPanel"
+    assert staged.wizard.start_btn.isEnabled()
+    for w in (at_once, staged):
+        w.close()
+
+    settings = make_settings(ini)
+    settings.setValue("scan/points", 21)
+    early = MainWindow(BackendArgs(demo=True, db=db), settings, delay_s=0.0)
+    qtbot.addWidget(early)
+    early.close()                                  # never shown: no panels, no prefetch
+    assert not early.panels_ready and int(make_settings(ini).value("scan/points")) == 21
+
