@@ -24,6 +24,11 @@ the work is arranged in few calls:
 * a look-up's covariance ``u^T H^-1 u`` is ``y^T y`` with ``y = L^-1 u`` (one triangular
   solve with the Cholesky factor, no inverse); ``Sigma = H^-1`` is formed only for the edge
   residuals, the chi-square and the attitude map only when asked.
+
+Up to :data:`TINY_MAX_FRAMES` frames and :data:`TINY_MAX_EDGES` edges (the 4-frame loop, the
+commonest case) even those few numpy calls cost more than the arithmetic in Python floats:
+:class:`TinyFusion` runs the same Gauss-Newton on flat 9-tuples, only the factor and solve of
+the normal equations in LAPACK (``posv``, as above).
 """
 from __future__ import annotations
 
@@ -37,7 +42,8 @@ from scipy.linalg.lapack import dtrtrs as _trtrs
 
 from . import frames as F
 
-__all__ = ["SMALL_MAX_FRAMES", "SmallFusion", "fused_solution"]
+__all__ = ["SMALL_MAX_FRAMES", "TINY_MAX_EDGES", "TINY_MAX_FRAMES", "SmallFusion", "TinyFusion",
+           "fused_solution"]
 
 #: components of at most this many frames (and of at most ``frames.DENSE_MAX_CLUSTERS``)
 #: take this path when all their edges are uncertain and independent
@@ -82,8 +88,9 @@ _TINY2 = 1e-5
 
 
 def fused_solution(graph, k: int):
-    """The fused solution of component ``k`` of ``graph``: :class:`SmallFusion` when it
-    applies, else the general :class:`~staralign.core.frames._FusedSolution`."""
+    """The fused solution of component ``k`` of ``graph``: :class:`TinyFusion` or
+    :class:`SmallFusion` when they apply, else the general
+    :class:`~staralign.core.frames._FusedSolution`."""
     frames = graph._comp_frames[k]
     ids = graph._component_edges(k)
     if (1 < len(frames) <= min(SMALL_MAX_FRAMES, F.DENSE_MAX_CLUSTERS) and ids

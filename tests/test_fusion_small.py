@@ -242,3 +242,142 @@ def test_quaternion_exp_is_scipys():
         q = np.concatenate((cs[:, :1], d * cs[:, 1:]), axis=1)
         r = ((q[:, :, None] * q[:, None, :]).reshape(-1, 16) @ S._QUAT_R).reshape(-1, 3, 3)
         np.testing.assert_allclose(r, Rotation.from_rotvec(-d).as_matrix(), rtol=0, atol=4e-16)
+
+
+def tiny_and_numpy(g):
+    """(TinyFusion, SmallFusion) of component 0 of ``g``, each computed afresh."""
+    g._changed()
+    k = g._components()["f0"]
+    frames = g._comp_frames[k]
+    edges = [g._edges[i] for i in g._component_edges(k)]
+    return S.TinyFusion.solve(frames, edges), S.SmallFusion(frames, edges)
+
+
+def assert_tiny_is_small(tiny, small, pairs):
+    """The same Gauss-Newton (tree, steps, stopping rule): equal to round-off."""
+    assert type(tiny) is S.TinyFusion
+    assert (tiny.iterations, tiny.converged, tiny.dof, tiny.n_edges, tiny.n_exact,
+            tiny.n_clusters, tiny.nv, tiny.notes, tiny.exact_misclosures, tiny.cl_of) \
+        == (small.iterations, small.converged, small.dof, small.n_edges, small.n_exact,
+            small.n_clusters, small.nv, small.notes, small.exact_misclosures, small.cl_of)
+    np.testing.assert_allclose(tiny.x, small.x, rtol=0, atol=1e-14)
+    for a, b in pairs:
+        tt, ts = tiny.transition(a, b), small.transition(a, b)
+        assert (tt.src, tt.dst, tt.axes) == (ts.src, ts.dst, ts.axes) == (a, b, a)
+        assert dict(tt.provenance) == dict(ts.provenance)
+        np.testing.assert_allclose(tt.matrix, ts.matrix, rtol=0, atol=1e-14)
+        assert rel(tt.cov_in(a), ts.cov_in(a)) < 1e-10
+        np.testing.assert_array_equal(tt.cov, tt.cov.T)
+    # residuals to round-off in rad (relative ~1e-9 at 0.01 arcsec of noise)
+    assert tiny.chi2 == pytest.approx(small.chi2, rel=1e-6, abs=1e-12)
+    (rt, ft, ct), (rs, fs, cs) = tiny.edge_fit(), small.edge_fit()
+    np.testing.assert_allclose(rt, rs, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(ft, fs, rtol=0, atol=1e-9 * np.abs(fs).max())
+    np.testing.assert_array_equal(ct, cs)
+    for f in small.frames:
+        assert ang(tiny.att[f], small.att[f]) < 1e-14
+
+
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, S.TINY_MAX_FRAMES),
+       extra=st.integers(0, 4), parallel=st.integers(0, 2),
+       noise=st.sampled_from([0.01, 0.5, 5.0, 30.0, 300.0, 3000.0]),
+       dst_every=st.sampled_from([1, 2, 3, 100]))
+def test_tiny_path_equals_the_numpy_small_path_on_random_graphs(seed, n, extra, parallel,
+                                                                 noise, dst_every):
+    """Python floats against the numpy arrays of SmallFusion, and the graph's choice of path:
+    TinyFusion whenever a component with loops is within its limits and its misclosures within
+    the series' range, else SmallFusion."""
+    g = random_graph(np.random.default_rng(seed), n, extra, noise, parallel, dst_every)
+    tiny, small = tiny_and_numpy(g)
+    ne = len(g.edges())
+    if g._is_tree(0):
+        return  # a tree is composed, not fused
+    fused = fused0(g)
+    if tiny is None:  # a residual beyond the series (0.01 rad) at the spanning-tree start
+        assert noise >= 300.0 and type(fused) is S.SmallFusion
+        cl = small.cl_of
+        x0 = S._initial(len(small.frames), [cl[e.src] for e in small.unc_edges],
+                        [cl[e.dst] for e in small.unc_edges],
+                        np.array([e.matrix for e in small.unc_edges]))
+        assert max(ang(e.matrix, x0[cl[e.dst]].T @ x0[cl[e.src]])
+                   for e in small.unc_edges) > S._SMALL
+        return
+    assert type(fused) is (S.TinyFusion if ne <= S.TINY_MAX_EDGES else S.SmallFusion)
+    pairs = [("f0", f"f{n - 1}"), (f"f{n // 2}", "f0"), (f"f{n - 1}", f"f{n // 2}")]
+    assert_tiny_is_small(tiny, small, [(a, b) for a, b in pairs if a != b])
+
+
+def test_tiny_path_gives_way_to_large_misclosures_and_large_components():
+    """A misclosure beyond 0.01 rad (the log and Jr^-1 series' range): no TinyFusion, the
+    numpy path with the general formulas; past 8 frames or 12 edges: the numpy path."""
+    g = random_graph(np.random.default_rng(3), 5, 3, big=0.05)
+    tiny, small = tiny_and_numpy(g)
+    assert tiny is None and type(fused0(g)) is S.SmallFusion and small.iterations >= 3
+    wide = random_graph(np.random.default_rng(5), S.TINY_MAX_FRAMES + 1, 2)
+    assert type(fused0(wide)) is S.SmallFusion
+    tiny, small = tiny_and_numpy(wide)  # the arithmetic itself still holds there
+    assert_tiny_is_small(tiny, small, [("f0", "f8"), ("f3", "f6")])
+    dense = random_graph(np.random.default_rng(6), 6, S.TINY_MAX_EDGES - 5 + 1)
+    assert len(dense.edges()) == S.TINY_MAX_EDGES + 1
+    assert type(fused0(dense)) is S.SmallFusion
+    fits = random_graph(np.random.default_rng(6), 6, S.TINY_MAX_EDGES - 5)
+    assert type(fused0(fits)) is S.TinyFusion
+
+
+def test_tiny_path_near_the_series_edge_and_non_convergence_as_the_numpy_path(monkeypatch):
+    """A 0.0095 rad misclosure between two parallel edges, the spanning tree through the
+    imprecise one: a first update of ~0.0095 rad (the series' edge); an iteration cap reached:
+    the same flag and note as the numpy path."""
+    a = Rotation.random(random_state=1).as_matrix()
+    g = F.FrameGraph()
+    g.add_transition("f0", "f1", a @ Rotation.from_rotvec([0.0095, 0, 0]).as_matrix(),
+                     sigma_arcsec=(1e3, 2e3, 1e3))
+    g.add_transition("f0", "f1", a, sigma_arcsec=(1.0, 2.0, 3.0))
+    g.add_transition("f1", "f2", Rotation.random(random_state=2).as_matrix(), sigma_arcsec=3.0)
+    tiny, small = tiny_and_numpy(g)
+    assert ang(tiny.x[1], a.T) < 1e-5  # moved by ~0.0095 rad from its start
+    assert_tiny_is_small(tiny, small, [("f0", "f1"), ("f2", "f0")])
+    monkeypatch.setattr(F, "GN_MAX_ITER", 1)
+    h = random_graph(np.random.default_rng(8), 4, 2, noise_arcsec=300.0)
+    tiny, small = tiny_and_numpy(h)
+    assert not small.converged and small.notes
+    assert_tiny_is_small(tiny, small, [("f0", "f3")])
+
+
+def test_tiny_helpers_against_numpy_and_scipy():
+    """The 3x3 arithmetic of TinyFusion on flat tuples: products, the inverse of a covariance,
+    exp of both regimes (series below 0.01 rad, Rodrigues beyond, up to pi)."""
+    rng = np.random.default_rng(23)
+    for _ in range(50):
+        a, b = rng.normal(size=(2, 3, 3))
+        ta, tb = tuple(a.ravel()), tuple(b.ravel())
+        np.testing.assert_allclose(S._tiny_mul(ta, tb), (a @ b).ravel(), atol=1e-14)
+        np.testing.assert_allclose(S._tiny_mul_t(ta, tb), (a @ b.T).ravel(), atol=1e-14)
+        np.testing.assert_allclose(S._tiny_tmul(ta, tb), (a.T @ b).ravel(), atol=1e-14)
+        q = Rotation.random(random_state=int(rng.integers(2**31))).as_matrix()
+        c = q @ np.diag(10.0 ** rng.uniform(-12, -8, 3)) @ q.T  # 0.2-200 arcsec
+        c = 0.5 * (c + c.T)
+        w = np.linalg.inv(c)
+        got = S._tiny_inv_sym(c.tolist())
+        np.testing.assert_allclose(got, w[[0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2]],
+                                   rtol=0, atol=1e-11 * np.abs(w).max())
+    for angle in (0.0, 1e-9, 1e-5, 3e-3, 0.0099, 0.0101, 0.3, 2.0, np.pi - 1e-6):
+        u = rng.normal(size=3)
+        u *= angle / np.linalg.norm(u)
+        np.testing.assert_allclose(S._tiny_exp_neg(*u), Rotation.from_rotvec(-u).as_matrix()
+                                   .ravel(), rtol=0, atol=4e-16)
+
+
+def test_tiny_path_through_the_graph_agrees_with_gtsam_style_least_squares():
+    """The 4-frame loop of the fusion bench through FrameGraph (TinyFusion) against the
+    independent scipy least-squares of test_agrees_with_an_independent_least_squares' kind,
+    done here by the general solver (its own code path: sparse-free dense Gauss-Newton)."""
+    g = random_graph(np.random.default_rng(21), 4, 1)
+    g._changed()
+    assert type(fused0(g)) is S.TinyFusion
+    general = F._FusedSolution(g, g._comp_frames[0], g._component_edges(0))
+    for a, b in (("f0", "f2"), ("f3", "f1"), ("f1", "f0")):
+        t, tg = g.transition(a, b), general.transition(a, b)
+        assert ang(t.matrix, tg.matrix) < 1e-10
+        assert rel(t.cov_in(a), tg.cov_in(a)) < 1e-7
