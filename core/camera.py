@@ -30,8 +30,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
-import numpy as np
+if TYPE_CHECKING:  # numpy is imported where the geometry needs it: loading a stand
+    import numpy as np  # profile (its camera entries checked) does not
 
 _KNOWN = ("focal_length_mm", "principal_point_px", "pixel_pitch_um", "distortion",
           "image_size_px")
@@ -136,11 +138,13 @@ class CameraModel:
 
     def distort_radius(self, rho):
         """Observed radius (mm) for an ideal radius ``rho`` (mm)."""
+        import numpy as np
         r2 = (np.asarray(rho, dtype=float) / self._scale()) ** 2
         return rho * (1.0 + r2 * (self.k1 + r2 * (self.k2 + r2 * self.k3)))
 
     def undistort_radius(self, rho_d, tol: float = 1e-14, max_iter: int = 50):
         """Ideal radius (mm) for an observed radius ``rho_d`` (mm): Newton iteration."""
+        import numpy as np
         rho_d = np.asarray(rho_d, dtype=float)
         s = self._scale()
         rho = rho_d.copy()
@@ -162,6 +166,7 @@ class CameraModel:
 
         ``xy`` has shape (2,) or (N, 2); the result (3,) or (N, 3).
         """
+        import numpy as np
         a = np.asarray(xy, dtype=float)
         one = a.ndim == 1
         a = np.atleast_2d(a)
@@ -180,6 +185,7 @@ class CameraModel:
 
     def vector_to_pixel(self, u) -> np.ndarray:
         """Centroid(s) in px where a star in direction(s) ``u`` (internal frame) is imaged."""
+        import numpy as np
         a = np.asarray(u, dtype=float)
         one = a.ndim == 1
         a = np.atleast_2d(a)

@@ -86,6 +86,25 @@ def test_solve_imports_no_scipy(tmp_path):
 
 
 
+def test_loading_a_stand_profile_imports_no_numpy(tmp_path):
+    """``staralign gui --stand FILE`` checks the profile before its window's first paint:
+    the check, its camera entries' too, needs no numpy (a bad camera entry is still
+    refused)."""
+    prof = tmp_path / "stand.json"
+    assert cli.main(["stand", "new", str(prof)]) == 0
+    bad = tmp_path / "bad.json"
+    bad.write_text(prof.read_text(encoding="utf-8").replace('"focal_length_mm": ',
+                                                            '"focal_length_mm": -'), "utf-8")
+    code = ("import sys; from staralign.core import stand; p = stand.load(sys.argv[1]); "
+            "cams = [i.camera for i in p.instruments if i.camera]\n"
+            "try:\n    stand.load(sys.argv[2])\nexcept stand.StandFormatError as e:\n"
+            "    why = 'focal_length_mm' in str(e)\n"
+            "print(len(cams), why, 'numpy' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code, str(prof), str(bad)],
+                         capture_output=True, text=True, check=True).stdout.strip()
+    assert out.splitlines()[-1] == "1 True False", out
+
+
 def test_loading_the_operation_plugins_imports_no_scipy():
     """The GUI loads every operation plugin before "Start scan" is usable: their core modules
     (frames, stage2, flight) import scipy where it is used, not when they are loaded (0.7 s of
