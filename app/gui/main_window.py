@@ -1,11 +1,13 @@
 """The main window: operator workflow (devices, wizard, scan, live views, results, log) and the
 engineer's frame explorer. Computes nothing: the backend and the scan worker do.
 
-Startup: the window is built from light widgets (nothing of the stand, the plugins or the store
-is read before its first paint) and shown at once; the engine (core.runner, scipy), the
-plugins, pyqtgraph, pyvista/VTK and the budget are imported by a background thread
-(:class:`_Prefetch`; pyqtgraph once the GUI thread has created the Qt types it touches) and the
-heavy panels are put in place stage by stage on the GUI thread as their imports finish
+Startup (``staralign gui``: :class:`BackendArgs`): only the window's frame is built before its
+first paint (tabs, docks with placeholders, menus, status bar and the log: PySide6 alone, no
+numpy, nothing of the stand, the plugins or the store) and shown at once; a background thread
+(:class:`_Prefetch`) imports numpy, the core modules and the backend's module, makes the
+backend, then imports the engine (core.runner, scipy) and the plugins, pyqtgraph (once the GUI
+thread has created the Qt types it touches), pyvista/VTK and the budget, while the GUI thread
+puts the panels and then the heavy views in place stage by stage as those imports finish
 (:meth:`MainWindow._load_step`), a few milliseconds a turn of the event loop. Nothing heavy is
 imported on the GUI thread after the first paint. The engine and the plugins load first:
 as soon as they are in place the scan can start (:attr:`scan_ready`, the ``scan_usable``

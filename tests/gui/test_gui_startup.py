@@ -305,3 +305,27 @@ def test_a_window_staged_after_its_first_paint_has_the_panels_of_one_built_at_on
     early.close()                                  # never shown: no panels, no prefetch
     assert not early.panels_ready and int(make_settings(ini).value("scan/points")) == 21
 
+
+
+def test_panels_that_cannot_be_built_say_why_in_the_window(qtbot, tmp_path, monkeypatch):
+    """The backend of a staged window failing on the prefetch thread: the placeholders and
+    the status bar say why, the log has the traceback, the menus stay off, nothing more is
+    loaded."""
+    from staralign.app.gui.app import make_settings
+    from staralign.app.gui.main_window import BackendArgs, MainWindow
+
+    def broken(self):
+        raise OSError("the store's disk is gone")
+    monkeypatch.setattr(BackendArgs, "make", broken)
+    w = MainWindow(BackendArgs(demo=True, db=str(tmp_path / "d.sqlite")),
+                   make_settings(str(tmp_path / "s.ini")), delay_s=0.0)
+    qtbot.addWidget(w)
+    w.show()
+    why = "The panels could not be built: OSError: the store's disk is gone"
+    qtbot.waitUntil(lambda: w.status_label.text() == why, timeout=20000)
+    assert w._results_dock.widget().text() == why and w._devices_dock.widget().text() == why
+    assert "Traceback" in w.log.toPlainText() and "the store's disk is gone" in \
+        w.log.toPlainText()
+    assert not w.panels_ready and not w.scan_ready and w._stages == []
+    assert not w.menuBar().isEnabled()
+    w.close()
