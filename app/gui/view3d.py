@@ -245,10 +245,12 @@ class _Renderer(threading.Thread):
             rw.Render()
             pixels = vtkUnsignedCharArray()
             rw.GetRGBACharPixelData(0, 0, w - 1, h - 1, 0, pixels)
-            buf = vtk_to_numpy(pixels).reshape(h, w, 4)[::-1, :, :3]
-            # converted here to the format the widget paints without converting
-            return QImage(np.ascontiguousarray(buf).data, w, h, 3 * w,
-                          _FORMAT_READ).convertToFormat(_FORMAT_SHOWN)
+            rgb = np.ascontiguousarray(vtk_to_numpy(pixels).reshape(h, w, 4)[::-1, :, :3])
+            # converted here to the format the widget paints without converting (a copy:
+            # the QImage over ``rgb`` must not outlive it, so ``rgb`` is held until then)
+            img = QImage(rgb.data, w, h, 3 * w, _FORMAT_READ).convertToFormat(_FORMAT_SHOWN)
+            del rgb
+            return img
 
 
 class _Bridge(QObject):
