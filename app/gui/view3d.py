@@ -246,10 +246,9 @@ class _Renderer(threading.Thread):
             pixels = vtkUnsignedCharArray()
             rw.GetRGBACharPixelData(0, 0, w - 1, h - 1, 0, pixels)
             rgb = np.ascontiguousarray(vtk_to_numpy(pixels).reshape(h, w, 4)[::-1, :, :3])
-            # converted here to the format the widget paints without converting (a copy:
-            # the QImage over ``rgb`` must not outlive it, so ``rgb`` is held until then)
+            # converted here to the format the widget paints without converting: a copy,
+            # made while ``rgb``, which the first QImage only points into, is still held
             img = QImage(rgb.data, w, h, 3 * w, _FORMAT_READ).convertToFormat(_FORMAT_SHOWN)
-            del rgb
             return img
 
 
