@@ -278,6 +278,21 @@ def assert_tiny_is_small(tiny, small, pairs):
         assert ang(tiny.att[f], small.att[f]) < 1e-14
 
 
+def linearisation_residuals(small):
+    """Largest residual angle (rad) at each of the numpy path's linearisation points: its
+    residuals after 1, 2, ... iterations (the spanning-tree start, then after each update)."""
+    keep = F.GN_MAX_ITER
+    out = []
+    try:
+        for k in range(1, small.iterations + 1):
+            F.GN_MAX_ITER = k
+            r = S.SmallFusion(small.frames, small.unc_edges)._r
+            out.append(float(np.linalg.norm(r, axis=1).max()))
+    finally:
+        F.GN_MAX_ITER = keep
+    return out
+
+
 @settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, S.TINY_MAX_FRAMES),
        extra=st.integers(0, 4), parallel=st.integers(0, 2),
@@ -291,19 +306,17 @@ def test_tiny_path_equals_the_numpy_small_path_on_random_graphs(seed, n, extra, 
     g = random_graph(np.random.default_rng(seed), n, extra, noise, parallel, dst_every)
     tiny, small = tiny_and_numpy(g)
     ne = len(g.edges())
-    if g._is_tree(0):
-        return  # a tree is composed, not fused
-    fused = fused0(g)
-    if tiny is None:  # a residual beyond the series (0.01 rad) at the spanning-tree start
+    fused = fused0(g)  # a tree (no loop) is composed, not fused, unless solver="gauss-newton"
+    if tiny is None:  # a residual beyond the series (0.01 rad) at a linearisation point
         assert noise >= 300.0 and type(fused) is S.SmallFusion
-        cl = small.cl_of
-        x0 = S._initial(len(small.frames), [cl[e.src] for e in small.unc_edges],
-                        [cl[e.dst] for e in small.unc_edges],
-                        np.array([e.matrix for e in small.unc_edges]))
-        assert max(ang(e.matrix, x0[cl[e.dst]].T @ x0[cl[e.src]])
-                   for e in small.unc_edges) > S._SMALL
+        assert max(linearisation_residuals(small)) > S._SMALL
         return
     assert type(fused) is (S.TinyFusion if ne <= S.TINY_MAX_EDGES else S.SmallFusion)
+    if g._is_tree(0):
+        t = g.transition("f0", f"f{n - 1}")
+        assert t.provenance["method"] == "tree"
+        np.testing.assert_allclose(t.matrix, tiny.transition("f0", f"f{n - 1}").matrix,
+                                   rtol=0, atol=1e-14)
     pairs = [("f0", f"f{n - 1}"), (f"f{n // 2}", "f0"), (f"f{n - 1}", f"f{n // 2}")]
     assert_tiny_is_small(tiny, small, [(a, b) for a, b in pairs if a != b])
 
