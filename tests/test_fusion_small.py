@@ -318,7 +318,9 @@ def test_tiny_path_equals_the_numpy_small_path_on_random_graphs(seed, n, extra, 
         np.testing.assert_allclose(t.matrix, tiny.transition("f0", f"f{n - 1}").matrix,
                                    rtol=0, atol=1e-14)
     pairs = [("f0", f"f{n - 1}"), (f"f{n // 2}", "f0"), (f"f{n - 1}", f"f{n // 2}")]
-    assert_tiny_is_small(tiny, small, [(a, b) for a, b in pairs if a != b])
+    pairs = [(a, b) for a, b in pairs if a != b]
+    assert_tiny_is_small(tiny, small, pairs)
+    assert_same(tiny, F._FusedSolution(g, small.frames, g._component_edges(0)), pairs)
 
 
 def test_tiny_path_gives_way_to_large_misclosures_and_large_components():
