@@ -458,6 +458,8 @@ class TinyFusion(SmallFusion):
 
     @classmethod
     def solve(cls, frames: list[str], edges: list) -> TinyFusion | None:
+        """The fusion of the component of ``frames`` (frame 0 the anchor) whose ``edges`` are
+        all uncertain and independent, or ``None`` (a residual beyond the series' range)."""
         nc = len(frames)
         ne = len(edges)
         cl_of = {f: i for i, f in enumerate(frames)}
@@ -589,7 +591,7 @@ class TinyFusion(SmallFusion):
                 g[od] -= p0 * g0 + p1 * g1 + p2 * g2
                 g[od + 1] -= p3 * g0 + p4 * g1 + p5 * g2
                 g[od + 2] -= p6 * g0 + p7 * g1 + p8 * g2
-                if os_ < 0 or os_ == od:
+                if os_ < 0:
                     continue
                 if os_ < od:  # (s + i, d + j) in the upper triangle of H: -C_ij there
                     i = os_ * nv + od
