@@ -384,10 +384,9 @@ def test_tiny_helpers_against_numpy_and_scipy():
                                    .ravel(), rtol=0, atol=4e-16)
 
 
-def test_tiny_path_through_the_graph_agrees_with_gtsam_style_least_squares():
-    """The 4-frame loop of the fusion bench through FrameGraph (TinyFusion) against the
-    independent scipy least-squares of test_agrees_with_an_independent_least_squares' kind,
-    done here by the general solver (its own code path: sparse-free dense Gauss-Newton)."""
+def test_tiny_path_through_the_graph_equals_the_general_solver():
+    """A 4-frame loop with a chord through FrameGraph.transition (TinyFusion) against the
+    general solver's dense Gauss-Newton (its own spanning tree and code)."""
     g = random_graph(np.random.default_rng(21), 4, 1)
     g._changed()
     assert type(fused0(g)) is S.TinyFusion
