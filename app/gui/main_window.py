@@ -1566,19 +1566,26 @@ class MainWindow(QMainWindow):
                     self.wizard.set_live(self._last_reading.get(st.device, "-"))
         self.session_panel.set(observations=len(self.session.done))
         if force:
-            return [self._refresh_plots, lambda: self._refresh_results(force=True),
-                    self._refresh_explorer]
-        self._later([self._refresh_plots, self._refresh_results])
+            return [self._refresh_plots, self._refresh_history,
+                    lambda: self._refresh_results(force=True), self._refresh_explorer]
+        self._later([self._refresh_plots, self._refresh_history, self._refresh_results])
         return []
 
     def _refresh_plots(self) -> None:
+        """The field-of-view plot (the history's in a slice of its own: each plot updated
+        repaints the window at its scene's queued update, one plot a turn then)."""
         res = self.last
         if self.plots is None or res is None:
             return
         if res.planned_fov:
             self.plots.set_planned(res.planned_fov)
-        self.plots.refresh(res.stars)
+        self.plots.refresh_fov(res.stars)
+
+    def _refresh_history(self) -> None:
+        if self.plots is None or self.last is None:
+            return
         self.plots.set_prediction(getattr(self.session, "prediction", None))
+        self.plots.refresh_history()
 
     def _refresh_results(self, force: bool = False) -> None:
         """The results table (``force``: with the loop checks computed again and the

@@ -13,6 +13,9 @@ from PySide6.QtWidgets import QLabel, QTabWidget, QVBoxLayout, QWidget
 ARROW_DEG_PER_ARCSEC = 0.1
 
 pg.setConfigOptions(antialias=True, background="w", foreground="k")
+#: a planned node or a residual arrow is redrawn when it moved this many pixels or more
+#: (every solution moves them a little; a fraction of a pixel is not seen)
+REDRAW_PX = 0.25
 
 
 def fov_coords(v) -> tuple[float, float]:
@@ -29,10 +32,19 @@ DIRECTION_COLOUR, ROLL_COLOUR = "#1f77b4", "#ff7f0e"
 LEGEND_SAMPLE_PX = 34
 
 
-def _plot(title: str):
+def _symbol(colour: str) -> dict:
+    """A curve's symbol pen (pyqtgraph's default grey) and brush, as objects made once: its
+    scatter's symbol atlas is keyed by the pen and brush objects, and a colour given as text
+    made new ones at every ``setData`` (the atlas grew by two symbols an update and was
+    drawn again each time)."""
+    return {"symbolPen": pg.mkPen((200, 200, 200)), "symbolBrush": pg.mkBrush(colour)}
+
+
+def _plot(title: str, name: str):
     """A plot under its title, its legend below the axes (never over the data):
-    ``(widget, plot, legend)``. The title is a word-wrapped label, not the plot's own (that
-    one never wraps and would hold the plot wider than a narrow panel)."""
+    ``(widget, plot, legend)``; its view is named ``plot-<name>``. The title is a
+    word-wrapped label, not the plot's own (that one never wraps and would hold the plot
+    wider than a narrow panel)."""
     box = QWidget()
     lay = QVBoxLayout(box)
     lay.setContentsMargins(0, 0, 0, 0)
@@ -41,9 +53,16 @@ def _plot(title: str):
     head.setWordWrap(True)
     head.setAlignment(Qt.AlignHCenter)
     w = pg.GraphicsLayoutWidget()
+    w.setObjectName(f"plot-{name}")
     w.ci.setContentsMargins(2, 2, 2, 2)
     plot = w.addPlot(row=0, col=0)
     plot.showGrid(x=True, y=True, alpha=0.3)
+    # the ranges are set by ScanPlots when its data outgrow them (pyqtgraph's auto range
+    # measures every item at each repaint after a setData), and no SI prefix: with one, each
+    # range change sets the axis label's HTML again (a text layout: ~0.7 ms a label)
+    plot.disableAutoRange()
+    for name in ("left", "bottom"):
+        plot.getAxis(name).enableAutoSIPrefix(False)
     # a "fixed" size: the layout sizes the legend (left to itself, it measures its entries
     # as the layout stretched them and grows the plot past a narrow panel)
     legend = pg.LegendItem(size=(1, 1), colCount=2, verSpacing=-6, labelTextSize="8pt")
@@ -78,7 +97,7 @@ class ScanPlots(QWidget):
     def _build_fov(self) -> None:
         self.fov_widget, self.fov, self.fov_legend = _plot(
             self.tr("Cross in the field of view (arrows: 1\" = %1)")
-            .replace("%1", f"{ARROW_DEG_PER_ARCSEC:g}°"))
+            .replace("%1", f"{ARROW_DEG_PER_ARCSEC:g}°"), "fov")
         self.fov.setAspectLocked(True)
         self.fov.setLabel("bottom", self.tr("x, deg"))
         self.fov.setLabel("left", self.tr("y, deg"))
@@ -97,17 +116,17 @@ class ScanPlots(QWidget):
 
     def _build_sigma(self) -> None:
         title = self.tr("sigma of M[cube <- internal] vs points").replace("<", "&lt;")
-        self.sigma_widget, self.sigma, self.sigma_legend = _plot(title)
+        self.sigma_widget, self.sigma, self.sigma_legend = _plot(title, "sigma")
         self.sigma.setLogMode(x=False, y=True)   # the first roll points are decades above
         self.sigma.setLabel("bottom", self.tr("points taken"))
         self.sigma.setLabel("left", self.tr("sigma, arcsec"))
 
     def _build_sigma_items(self) -> None:
         self.c_dir = self.sigma.plot([], [], pen=pg.mkPen(DIRECTION_COLOUR, width=2),
-                                     symbol="o", symbolSize=5,
-                                     symbolBrush=DIRECTION_COLOUR, name=self.tr("direction"))
+                                     symbol="o", symbolSize=5, **_symbol(DIRECTION_COLOUR),
+                                     name=self.tr("direction"))
         self.c_roll = self.sigma.plot([], [], pen=pg.mkPen(ROLL_COLOUR, width=2), symbol="t",
-                                      symbolSize=5, symbolBrush=ROLL_COLOUR,
+                                      symbolSize=5, **_symbol(ROLL_COLOUR),
                                       name=self.tr("roll"))
         dash, dot = [6, 4], [1, 3]
         self.p_dir = self.sigma.plot([], [], pen=pg.mkPen(DIRECTION_COLOUR, width=1.5, dash=dash),
@@ -120,13 +139,12 @@ class ScanPlots(QWidget):
             self.sigma_legend.addItem(it, it.name())
 
     def _build_chi(self) -> None:
-        self.chi_widget, self.chi, self.chi_legend = _plot(self.tr("chi-square"))
+        self.chi_widget, self.chi, self.chi_legend = _plot(self.tr("chi-square"), "chi")
         self.chi.setLabel("bottom", self.tr("points taken"))
 
     def _build_chi_items(self) -> None:
         self.c_chi = self.chi.plot([], [], pen=pg.mkPen("#2ca02c", width=2), symbol="o",
-                                   symbolSize=5, symbolBrush="#2ca02c",
-                                   name=self.tr("chi2"))
+                                   symbolSize=5, **_symbol("#2ca02c"), name=self.tr("chi2"))
         self.c_dof = self.chi.plot([], [], pen=pg.mkPen("#7f7f7f", width=1, dash=[4, 3]),
                                    name=self.tr("dof (expected)"))
         for it in (self.c_chi, self.c_dof):
@@ -141,6 +159,7 @@ class ScanPlots(QWidget):
         self.tabs.setDocumentMode(True)
         self.tabs.addTab(self.sigma_widget, self.tr("sigma"))
         self.tabs.addTab(self.chi_widget, self.tr("chi-square"))
+        self.tabs.currentChanged.connect(self._draw_history)
         lay = self.layout()
         lay.addWidget(self.fov_widget, 1)
         lay.addWidget(self.tabs, 1)
@@ -173,16 +192,14 @@ class ScanPlots(QWidget):
 
     def reset(self, nodes) -> None:
         """New scan: the planned nodes, as field-of-view angles (deg) of the nominal layout."""
-        if nodes:
-            a = np.asarray(nodes, float)
-            self.planned.setData(a[:, 0], a[:, 1])
-        else:
-            self.planned.setData([], [])
-        self._planned_drawn = None
+        a = np.asarray(nodes, float).reshape(-1, 2)
+        self.planned.setData(a[:, 0], a[:, 1])
+        self._planned_drawn = a
         self._fit_fov(nodes)
         self.taken.setData([], [])
         self._n_taken = 0
-        self._hist_drawn = None
+        self._hist_drawn = {self.sigma: None, self.chi: None}
+        self._status_drawn = None
         self.arrows.setData([], [])
         self._arrows_drawn = np.zeros((0, 2))
         self.hist: list[tuple[int, float, float, float, int]] = []
@@ -190,6 +207,9 @@ class ScanPlots(QWidget):
         for c in (self.c_dir, self.c_roll, self.c_chi, self.c_dof, self.p_dir, self.p_roll,
                   self.r_dir, self.r_roll):
             c.setData([], [])
+        self._n_axis = max(len(nodes), 2)          # the points axes span 1 .. the scan's
+        self._ranges = {}
+        self._ticks = None
 
     def _fit_fov(self, nodes) -> None:
         """The view spans the cross (the planned nodes and :data:`FOV_MARGIN_DEG` round
@@ -203,11 +223,19 @@ class ScanPlots(QWidget):
         self.fov.setRange(xRange=(lo[0], hi[0]), yRange=(lo[1], hi[1]), padding=0)
         self._fov_box = (lo, hi)
 
+    def _moved(self, last, a) -> bool:
+        """``a`` (points, deg) differs from the ``last`` drawn by :data:`REDRAW_PX` pixels of
+        the field-of-view plot or more (or in number)."""
+        if last is None or last.shape != a.shape:
+            return True
+        px = np.abs(self.fov.getViewBox().viewPixelSize())
+        return bool(len(a)) and bool(np.any(np.abs(a - last).max(axis=0) >= REDRAW_PX * px))
+
     def set_planned(self, nodes) -> None:
-        """The planned nodes where the current solution puts them (deg); only when moved."""
+        """The planned nodes where the current solution puts them (deg); only when moved
+        (:data:`REDRAW_PX`)."""
         a = np.asarray(nodes, float).reshape(-1, 2)
-        last = getattr(self, "_planned_drawn", None)
-        if last is not None and last.shape == a.shape and np.allclose(last, a, atol=1e-6):
+        if not self._moved(getattr(self, "_planned_drawn", None), a):
             return
         self._planned_drawn = a
         self.planned.setData(a[:, 0], a[:, 1])
@@ -230,7 +258,32 @@ class ScanPlots(QWidget):
         vals = [m * 10.0 ** e for e in range(lo, hi + 1) for m in (1, 2, 5)]
         step = 1 if hi - lo <= 2 else 3                 # decades only when they are many
         major = [(math.log10(v), f"{v:g}") for v in vals[::step]]
-        self.sigma.getAxis("left").setTicks([major, []])
+        if major != self._ticks:          # (setTicks redraws the axis, even the same ticks)
+            self._ticks = major
+            self.sigma.getAxis("left").setTicks([major, []])
+
+    def _fit(self, plot, curves, *, log_y: bool = False, y0: float | None = None) -> None:
+        """Set the range of ``plot`` when its data moved out of it: x over the scan's points
+        (1 .. :attr:`_n_axis`), y over the ``curves``' values (log10 with ``log_y``; from
+        ``y0`` when given, the top then in 1-1.5-2-3-5-7 steps so that a growing curve moves
+        it a few times a scan, not at each point); pyqtgraph's padding."""
+        ys = [np.asarray(c.yData, float) for c in curves
+              if c.yData is not None and len(c.yData)]
+        ys = np.concatenate(ys) if ys else np.array([])
+        ys = ys[np.isfinite(ys) & ((ys > 0) if log_y else True)]
+        if not len(ys):
+            return
+        if log_y:
+            ys = np.log10(ys)
+        lo, hi = float(ys.min()), float(ys.max())
+        if y0 is not None:
+            lo, hi = min(y0, lo), _nice_up(hi)
+        if hi <= lo:
+            lo, hi = lo - 0.5, hi + 0.5
+        want = ((1.0, float(self._n_axis)), (lo, hi))
+        if self._ranges.get(plot) != want:
+            self._ranges[plot] = want
+            plot.setRange(xRange=want[0], yRange=want[1], padding=None)
 
     def set_prediction(self, pred) -> None:
         """The planner's prediction (``sim.planner.Prediction``) of this scan: its
@@ -255,7 +308,13 @@ class ScanPlots(QWidget):
         ends = np.array([1.0, n_max])
         self.p_dir.setData(ends, [pred.direction_arcsec] * 2)
         self.p_roll.setData(ends, [pred.roll_arcsec] * 2)
+        self._n_axis = max(self._n_axis, n_max)
         self._sigma_ticks()
+        self._fit_sigma()
+
+    def _fit_sigma(self) -> None:
+        self._fit(self.sigma, (self.c_dir, self.c_roll, self.p_dir, self.p_roll, self.r_dir,
+                               self.r_roll), log_y=True)
 
     def add_history(self, n: int, sig_dir: float, sig_roll: float, chi2: float, dof: int):
         if self.hist and self.hist[-1][0] == n:
@@ -264,9 +323,21 @@ class ScanPlots(QWidget):
             self.hist.append((n, sig_dir, sig_roll, chi2, dof))
 
     def refresh(self, stars) -> None:
-        """Only the items whose data changed get ``setData``: the taken points when a point
-        was added, the residual arrows when they moved (with the estimate), the curves when
-        the history grew; nothing new, no ``setData`` (no repaint)."""
+        """:meth:`refresh_fov` and :meth:`refresh_history` at once."""
+        self.refresh_fov(stars)
+        self.refresh_history()
+
+    def refresh_history(self) -> None:
+        """The curves of the history, when it grew (the plot on show: see
+        :meth:`_draw_history`), and the status line."""
+        self._draw_history()
+
+    def refresh_fov(self, stars) -> None:
+        """The field-of-view plot. Only the items whose data changed get ``setData``: the
+        taken points when a point was added, the residual arrows when they moved (with the
+        estimate; :data:`REDRAW_PX`); nothing new, no ``setData`` (no repaint). Each plot
+        updated repaints the window at once (its scene's queued update), so the main window
+        updates the plots a turn of its event loop each."""
         pts = [fov_coords(s.measured) for s in stars]
         if pts:
             a = np.asarray(pts)
@@ -282,20 +353,42 @@ class ScanPlots(QWidget):
                 dy = (y - py) * 3600.0 * ARROW_DEG_PER_ARCSEC
                 seg += [(px, py), (px + dx, py + dy)]
             b = np.asarray(seg, float).reshape(-1, 2)
-            if len(b) and not (b.shape == self._arrows_drawn.shape
-                               and np.array_equal(b, self._arrows_drawn)):
+            if len(b) and self._moved(self._arrows_drawn, b):
                 self._arrows_drawn = b
                 self.arrows.setData(b[:, 0], b[:, 1])
-        if self.hist and self.hist[-1] != self._hist_drawn:
-            self._hist_drawn = self.hist[-1]
-            h = np.asarray(self.hist, float)
-            self.c_dir.setData(h[:, 0], h[:, 1])
-            self.c_roll.setData(h[:, 0], h[:, 2])
-            self._sigma_ticks()
-            self.c_chi.setData(h[:, 0], h[:, 3])
-            self.c_dof.setData(h[:, 0], h[:, 4])
-            n, sd, sr, chi2, dof = self.hist[-1]
+
+    def _draw_history(self, *_tab) -> None:
+        """The status line and the history's curves of the plot on show (sigma or chi-square:
+        the other one is drawn when its tab is chosen); only when the history grew."""
+        if not self.hist:
+            return
+        last = self.hist[-1]
+        if last != self._status_drawn:
+            self._status_drawn = last
+            n, sd, sr, chi2, dof = last
             self.status.setText(self.tr("%1 points: sigma %2\"/%3\", chi2 %4 / dof %5")
                                 .replace("%1", str(int(n))).replace("%2", f"{sd:.2f}")
                                 .replace("%3", f"{sr:.2f}").replace("%4", f"{chi2:.1f}")
                                 .replace("%5", str(int(dof))))
+        plot = self.sigma if self.tabs.currentWidget() is self.sigma_widget else self.chi
+        if last == self._hist_drawn[plot]:
+            return
+        self._hist_drawn[plot] = last
+        h = np.asarray(self.hist, float)
+        self._n_axis = max(self._n_axis, int(h[-1, 0]))
+        if plot is self.sigma:
+            self.c_dir.setData(h[:, 0], h[:, 1])
+            self.c_roll.setData(h[:, 0], h[:, 2])
+            self._sigma_ticks()
+            self._fit_sigma()
+        else:
+            self.c_chi.setData(h[:, 0], h[:, 3])
+            self.c_dof.setData(h[:, 0], h[:, 4])
+            self._fit(self.chi, (self.c_chi, self.c_dof), y0=0.0)
+
+def _nice_up(x: float) -> float:
+    """The least of 1, 1.5, 2, 3, 5, 7 times a power of ten that is >= ``x`` (> 0)."""
+    if x <= 0:
+        return 1.0
+    e = 10.0 ** math.floor(math.log10(x))
+    return next(m * e for m in (1, 1.5, 2, 3, 5, 7, 10) if m * e >= x * (1 - 1e-12))

@@ -947,15 +947,13 @@ class StandView(OffscreenView):
                                                    lighting=lighting))
 
     def _lines(self, name, color, width, opacity=1.0):
-        import pyvista as pv
-        mesh = pv.PolyData()
-        self._actors[name] = (mesh, self.scene.add(mesh, color, line_width=width,
+        mesh = _Cells(2)
+        self._actors[name] = (mesh, self.scene.add(mesh.data, color, line_width=width,
                                                    opacity=opacity, lighting=False))
 
     def _points(self, name, color):
-        import pyvista as pv
-        mesh = pv.PolyData()
-        self._actors[name] = (mesh, self.scene.add(mesh, color, point_size=7))
+        mesh = _Cells(1)
+        self._actors[name] = (mesh, self.scene.add(mesh.data, color, point_size=7))
 
     def payload(self) -> StandState:
         return StandState(self.attitudes, self.stars, self.step, self.exaggeration)
@@ -971,28 +969,19 @@ class StandView(OffscreenView):
         self._actors[name][1].SetUserMatrix(vm)
 
     def _set_lines(self, name, segs) -> None:
-        import pyvista as pv
-        mesh, actor = self._actors[name]
-        if not segs:
-            actor.SetVisibility(False)
-            return
-        pts = np.array([q for sg in segs for q in sg], float)
-        last = self._last_pts.get(name)
-        if last is None or last.shape != pts.shape or not np.array_equal(last, pts):
-            mesh.copy_from(pv.line_segments_from_points(pts))   # same actor, new points
-            self._last_pts[name] = pts
-        actor.SetVisibility(True)
+        self._set_points(name, [q for sg in segs for q in sg])
 
     def _set_points(self, name, pts) -> None:
-        import pyvista as pv
+        """The points (or the segments' ends, in pairs) of a mesh :meth:`_points` (or
+        :meth:`_lines`) made; set only when they changed."""
         mesh, actor = self._actors[name]
         if not len(pts):
             actor.SetVisibility(False)
             return
-        pts = np.asarray(pts, float)
+        pts = np.array(pts, float)
         last = self._last_pts.get(name)
         if last is None or last.shape != pts.shape or not np.array_equal(last, pts):
-            mesh.copy_from(pv.PolyData(pts))
+            mesh.set(pts)                    # same actor, new points
             self._last_pts[name] = pts
         actor.SetVisibility(True)
 
@@ -1089,6 +1078,39 @@ class StandView(OffscreenView):
         gain = k * RESIDUAL_GAIN
         arcsec = nice_arcsec(0.25 * DETECTOR_SIDE_M / mpd * 3600.0 / gain)
         return arcsec, arcsec * gain / 3600.0 * mpd
+
+
+class _Cells:
+    """A ``vtkPolyData`` of points (``size`` 1: vertices) or of segments (``size`` 2: each
+    two consecutive points a line), its points replaced in place by :meth:`set`. Plain VTK:
+    this runs on the render thread holding the GIL, and pyvista's wrappers made a mesh's
+    update cost ~1 ms of Python (``copy_from`` of a new mesh), the view's ~15 ms a render."""
+
+    def __init__(self, size: int):
+        from vtkmodules.vtkCommonCore import vtkPoints
+        from vtkmodules.vtkCommonDataModel import vtkCellArray, vtkPolyData
+        self.size = size
+        self.data = vtkPolyData()
+        self.points = vtkPoints()
+        self.points.SetDataTypeToDouble()
+        self.cells = vtkCellArray()
+        self.data.SetPoints(self.points)
+        if size == 1:
+            self.data.SetVerts(self.cells)
+        else:
+            self.data.SetLines(self.cells)
+        self.n = 0
+
+    def set(self, pts: np.ndarray) -> None:
+        from vtkmodules.util.numpy_support import numpy_to_vtkIdTypeArray, vtk_to_numpy
+        n = len(pts)
+        if n != self.n:
+            self.points.SetNumberOfPoints(n)
+            self.cells.SetData(self.size, numpy_to_vtkIdTypeArray(np.arange(n), deep=True))
+            self.n = n
+        vtk_to_numpy(self.points.GetData())[:] = pts
+        self.points.Modified()
+        self.data.Modified()
 
 
 def _face_normal(face: str, m: np.ndarray) -> np.ndarray:

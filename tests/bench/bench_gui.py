@@ -84,8 +84,10 @@ class LoopMonitor:
         self.depth = 0
         self.t_outer = 0.0
         self.current: list | None = None     # stacks sampled in the running dispatch
-        #: (start, wall s, GUI-thread CPU s, waiting for a CPU s, receiver:event, stacks)
-        self.slices: list[tuple[float, float, float, float, str, list]] = []
+        self.paints: dict[str, float] = {}   # widget -> s of its Paint events in it
+        #: (start, wall s, GUI-thread CPU s, waiting for a CPU s, receiver:event, stacks,
+        #: paints)
+        self.slices: list[tuple[float, float, float, float, str, list, dict]] = []
         try:
             self._sched = os.open("/proc/thread-self/schedstat", os.O_RDONLY)
         except OSError:
@@ -98,6 +100,7 @@ class LoopMonitor:
     def enter(self) -> None:
         self.depth = 1
         self.current = []
+        self.paints = {}
         self.t_outer = time.perf_counter()
 
     def runq_wait(self) -> float:
@@ -146,10 +149,23 @@ def _handler_name(event_name: str, stacks: list) -> str:
     return f"{event_name} {o}" + (f" > {i}" if i != o else "")
 
 
+def _painted(widget) -> str:
+    """A painted widget's name: its class and object name; a viewport (a scroll area's or a
+    graphics view's plain QWidget) by its view's."""
+    parent = widget.parent() if type(widget).__name__ == "QWidget" else None
+    if parent is not None and hasattr(parent, "viewport") and parent.viewport() is widget:
+        return _painted(parent) + ".viewport"
+    name = type(widget).__name__
+    return f"{name}[{widget.objectName()}]" if widget.objectName() else name
+
+
 def _timed_application(monitor_box: list):
     """A QApplication whose ``notify`` times the GUI thread's outermost dispatches into
-    ``monitor_box[0]`` (a :class:`LoopMonitor`)."""
+    ``monitor_box[0]`` (a :class:`LoopMonitor`), and the Paint events dispatched inside
+    them, by widget."""
+    from PySide6.QtCore import QEvent
     from PySide6.QtWidgets import QApplication
+    paint = QEvent.Type.Paint
 
     class TimedApplication(QApplication):
         def notify(self, receiver, event):  # (Qt API)
@@ -157,10 +173,14 @@ def _timed_application(monitor_box: list):
             if m is None or not m.on or m.depth or threading.get_ident() != m.gui:
                 if m is not None and m.depth:
                     m.depth += 1
+                    t = time.perf_counter() if event.type() == paint else None
                     try:
                         return super().notify(receiver, event)
                     finally:
                         m.depth -= 1
+                        if t is not None:
+                            k = _painted(receiver)
+                            m.paints[k] = m.paints.get(k, 0.0) + time.perf_counter() - t
                 return super().notify(receiver, event)
             name = f"{type(receiver).__name__}"
             obj = receiver.objectName() if hasattr(receiver, "objectName") else ""
@@ -177,7 +197,8 @@ def _timed_application(monitor_box: list):
                 cpu = time.thread_time() - c0
                 stacks, m.current = m.current, None
                 m.depth = 0
-                m.slices.append((m.t_outer, wall, cpu, m.runq_wait() - q0, name, stacks))
+                m.slices.append((m.t_outer, wall, cpu, m.runq_wait() - q0, name, stacks,
+                                 m.paints))
 
     return TimedApplication
 
@@ -239,11 +260,20 @@ def _baseline_view(rev: str):
     return mod.StandView
 
 
+_VIEW: list = []
+
+
+def _stand_view():
+    """The working tree's ``view3d.StandView`` (as imported first: the bench swaps it)."""
+    if not _VIEW:
+        from staralign.app.gui.view3d import StandView
+        _VIEW.append(StandView)
+    return _VIEW[0]
+
+
 def _no_view():
     """A StandView that never loads its scene (the GUI without a 3D view)."""
-    from staralign.app.gui.view3d import StandView
-
-    class NoView(StandView):
+    class NoView(_stand_view()):
         def ensure_ready(self) -> bool:
             return False
     return NoView
@@ -304,10 +334,10 @@ def bench_scan(points: int = 26, delay: float = 0.1, view_cls=None,
     app = _app()
     _stamp_results()
     mon: LoopMonitor | None = _MONITOR[0] if monitor else None
-    from staralign.app.gui import main_window
+    from staralign.app.gui import view3d
     from staralign.app.gui.app import build_window
-    from staralign.app.gui.view3d import StandView
-    main_window.StandView = view_cls or StandView
+    # the window builds its view from view3d.StandView once its panels load (staged start-up)
+    view3d.StandView = view_cls or _stand_view()
     d = tempfile.mkdtemp(prefix="bench-gui-")
     w = build_window(argparse.Namespace(seed=3, db=f"{d}/d.sqlite", settings=f"{d}/s.ini",
                                         lang=None, delay=delay, demo=True))
@@ -327,7 +357,6 @@ def bench_scan(points: int = 26, delay: float = 0.1, view_cls=None,
         stats["slot_ms"].append((time.perf_counter() - t) * 1e3)
         stats["solve_ms"].append(res.solve_s * 1e3)
 
-    w.view3d.rendered.connect(lambda s: stats["render_ms"].append(s * 1e3))
     el = QElapsedTimer()
     last = [0]
 
@@ -364,6 +393,7 @@ def bench_scan(points: int = 26, delay: float = 0.1, view_cls=None,
         if not w.ready or not all(w.backend.is_connected(x) for x in w.devices.ids):
             QTimer.singleShot(50, start)
             return
+        w.view3d.rendered.connect(lambda s: stats["render_ms"].append(s * 1e3))
         w.view3d.render_now()              # the render thread has its window now
         rw = w.view3d.plotter.render_window if w.view3d.plotter else None
         t_r = [0.0]
@@ -379,6 +409,7 @@ def bench_scan(points: int = 26, delay: float = 0.1, view_cls=None,
             mon.slices.clear()
             mon.on = True
         done["cpu0"] = time.thread_time()
+        done["threads0"] = _threads_cpu()
         el.start()
         pt.start()
         done["t0"] = time.perf_counter()
@@ -390,6 +421,7 @@ def bench_scan(points: int = 26, delay: float = 0.1, view_cls=None,
         done["status"] = status
         done["t"] = time.perf_counter() - done["t0"]
         done["cpu"] = time.thread_time() - done["cpu0"]
+        done["threads"] = _threads_cpu()
         QTimer.singleShot(300, lambda: (grab("end"), app.quit()))
 
     w.scan_finished.connect(finished)
@@ -402,16 +434,45 @@ def bench_scan(points: int = 26, delay: float = 0.1, view_cls=None,
     res["status"] = done.get("status")
     res["scan_s"] = done.get("t")
     res["gui_cpu_s"] = done.get("cpu")
+    t0, t1 = done.get("threads0", {}), done.get("threads", {})
+    res["threads_cpu_s"] = sorted(((n, c - t0.get(n, 0.0)) for n, c in t1.items()),
+                                  key=lambda x: -x[1])
     res["steps"] = len(w.session.steps)
     res["renders"] = int(res["render_ms"].size)
     res["slices"] = [] if mon is None else [
-        (t, wall, cpu, _handler_name(n, st), q) for t, wall, cpu, q, n, st in mon.slices
+        (t, wall, cpu, _handler_name(n, st), q, paints)
+        for t, wall, cpu, q, n, st, paints in mon.slices
         if not n.startswith("QTimer[bench-probe]")]
     res["screenshots"] = shots
     res["probe_at"] = np.asarray(probe_at)
     res["sched"] = np.asarray(sched, float).reshape(-1, 2) / 1e6
     w.deleteLater()
     return res
+
+
+def _threads_cpu() -> dict[str, float]:
+    """CPU seconds of every thread of this process so far, by name (Python threads by their
+    ``threading`` name, the others by their OS name: ``llvmpipe-0``, ``QXcbEventQueue``...;
+    Linux ``/proc``; empty elsewhere)."""
+    names = {t.native_id: t.name for t in threading.enumerate()}
+    names[threading.main_thread().native_id] = "GUI (main)"
+    tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+    out: dict[str, float] = {}
+    try:
+        tids = os.listdir("/proc/self/task")
+    except OSError:
+        return out
+    for tid in tids:
+        try:
+            with open(f"/proc/self/task/{tid}/stat") as f:
+                st = f.read()
+        except OSError:
+            continue
+        comm = st[st.index("(") + 1:st.rindex(")")]
+        fields = st[st.rindex(")") + 2:].split()
+        name = names.get(int(tid), comm)
+        out[name] = out.get(name, 0.0) + (int(fields[11]) + int(fields[12])) / tick
+    return out
 
 
 def _schedstat() -> tuple[int, int]:
@@ -556,7 +617,7 @@ def _handlers(slices) -> list[tuple[str, int, float, float, float, float]]:
     """Per handler name: (name, count, max wall ms, max GUI-thread CPU ms, total wall ms,
     run-queue wait ms of the longest), longest CPU first."""
     agg: dict[str, list] = {}
-    for _, wall, cpu, name, q in slices:
+    for _, wall, cpu, name, q, _paints in slices:
         a = agg.setdefault(name, [0, 0.0, 0.0, 0.0, 0.0])
         a[0] += 1
         if wall * 1e3 > a[1]:
@@ -592,7 +653,15 @@ def _report_scan(r, top: int = 8) -> None:
               f"{'its runq':>8s} {'n':>5s} {'total':>8s} ms; runq: waiting for a CPU):")
         for name, n, mw, mc, tot, q in _handlers(r["slices"])[:top]:
             print(f"    {mc:8.1f} {mw:8.1f} {q:8.1f} {n:5d} {tot:8.1f}  {name}")
+    painted = _paints(r["slices"])
+    if painted:
+        print("  Paint events by widget (ms wall, whole scan): "
+              + ", ".join(f"{k} {v:.0f}" for k, v in painted[:6]))
     _report_late(r)
+    busy = [(n, c) for n, c in r.get("threads_cpu_s", []) if c >= 0.05]
+    if busy:
+        print("  threads' CPU during the scan: "
+              + ", ".join(f"{n} {c:.2f} s" for n, c in busy))
     print(f"  3D renders: {r['renders']} in {r['scan_s']:.2f} s "
           f"({r['renders'] / r['scan_s']:.1f} per second; bound 5)")
     for p in r["screenshots"]:
@@ -620,6 +689,19 @@ def _report_late(r, worst: int = 3) -> None:
               f"for a CPU {wait:.1f} + blocked/idle {gap - run - wait:.1f}; {len(inside)} "
               f"dispatches, {busy:.1f} ms in handlers (longest {top[0] * 1e3:.1f} ms "
               f"{top[1]})")
+        painted = _paints(s for s in r["slices"] if s[0] < t1 and s[0] + s[1] > t0)
+        if painted:
+            print("    painted in it: " + ", ".join(f"{k} {v:.1f}" for k, v in painted[:4])
+                  + " ms")
+
+
+def _paints(slices) -> list[tuple[str, float]]:
+    """Wall ms of the Paint events dispatched in ``slices``, by widget, longest first."""
+    tot: dict[str, float] = {}
+    for s in slices:
+        for k, v in (s[5] if len(s) > 5 else {}).items():
+            tot[k] = tot.get(k, 0.0) + v * 1e3
+    return sorted(tot.items(), key=lambda x: -x[1])
 
 
 def _summary(label: str, rs: list[dict]) -> None:

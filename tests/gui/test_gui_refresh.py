@@ -77,10 +77,12 @@ def _window(qtbot, tmp_path):
 
 
 def _count_views(w, counts: _Counts) -> list:
-    """Count, per slice, the views updated (``set_results``, ``plots.refresh``), the cells
-    set in the results tables (``dataChanged``) and the plot items set (``setData``)."""
+    """Count, per slice, the views updated (``set_results``, ``plots.refresh_fov``,
+    ``plots.refresh_history``), the cells set in the results tables (``dataChanged``) and
+    the plot items set (``setData``)."""
     p, r = w.plots, w.results
-    for name, obj in (("set_results", r), ("plots.refresh", p)):
+    for name, obj in (("set_results", r), ("plots.refresh_fov", p),
+                      ("plots.refresh_history", p)):
         meth = name.split(".")[-1]
         orig = getattr(obj, meth)
 
@@ -152,8 +154,10 @@ def test_refresh_in_slices_touching_only_what_changed(qtbot, tmp_path, counted,
     assert counted.outside == []
     ran = [s for s in counted.slices if s]
     assert sum("set_results" in s for s in ran) >= 2
-    assert sum("plots.refresh" in s for s in ran) >= 2
-    assert all(("set_results" in s) + ("plots.refresh" in s) <= 1 for s in ran)
+    views = ("set_results", "plots.refresh_fov", "plots.refresh_history")
+    for view in views:
+        assert sum(view in s for s in ran) >= 2, view
+    assert all(sum(view in s for view in views) <= 1 for s in ran)
     # bounded work a slice: a results row is COLUMNS cells, the readings READING_CHUNK rows
     n_rows = at_finish["rows"]
     assert n_rows >= 2
@@ -193,7 +197,8 @@ def test_refresh_in_slices_touching_only_what_changed(qtbot, tmp_path, counted,
     qtbot.waitUntil(lambda: not w._slices, timeout=5000)
     after = {k: sum(s.get(k, 0) for s in counted.slices) for k in before}
     assert sum("set_results" in s for s in counted.slices[n:]) == 1
-    assert sum("plots.refresh" in s for s in counted.slices[n:]) == 1
+    assert sum("plots.refresh_fov" in s for s in counted.slices[n:]) == 1
+    assert sum("plots.refresh_history" in s for s in counted.slices[n:]) == 1
     assert after == before, (before, after)
 
     # the 3D view's last picture is of the final state (rendered on its own, not stale):
@@ -256,3 +261,152 @@ def _only_changed_cells(qtbot, got: list) -> None:
     for c in range(h.count() - 1):               # the last one stretches
         assert h.sectionResizeMode(c) == QHeaderView.ResizeToContents
         assert h.sectionSize(c) >= pa.table.sizeHintForColumn(c)
+
+
+# -- the plots: what a refresh repaints (issue 17's lateness maximum: pyqtgraph's repaints)
+
+def _plots(qtbot):
+    """A shown ScanPlots with a 26-point cross planned and the planner's prediction."""
+    from types import SimpleNamespace
+
+    from staralign.app.gui.plots import ScanPlots
+    p = ScanPlots()
+    qtbot.addWidget(p)
+    p.resize(330, 620)
+    p.show()
+    qtbot.waitExposed(p)
+    nodes = [(x, 0.0) for x in np.linspace(-6, 6, 13)] + [(0.0, y)
+                                                           for y in np.linspace(-6, 6, 13)]
+    p.reset(nodes)
+    plan = SimpleNamespace(points=len(nodes), star_sigma=lambda: 3.0,
+                           theodolite_sigma_arcsec=2.0, fov_deg=20.0)
+    p.set_prediction(SimpleNamespace(plan=plan, direction_arcsec=2.6, roll_arcsec=11.0))
+    return p, nodes
+
+
+def _star(x_deg, y_deg, dx_arcsec=0.0):
+    """A StarPoint measured at (x, y) deg, predicted ``dx_arcsec`` beside it in x."""
+    from staralign.app.gui.backend import StarPoint
+
+    def unit(x, y):
+        v = np.array([np.tan(np.radians(x)), np.tan(np.radians(y)), 1.0])
+        return v / np.linalg.norm(v)
+    return StarPoint(0, (x_deg, y_deg), unit(x_deg, y_deg),
+                     unit(x_deg - dx_arcsec / 3600.0, y_deg), None)
+
+
+class _Paints:
+    """Paint events of the plots' views (their viewports), counted by an event filter."""
+
+    def __init__(self, plots):
+        from PySide6.QtCore import QEvent, QObject
+
+        class Filter(QObject):
+            def eventFilter(s, obj, ev):  # noqa: N802, N805 (Qt API)
+                if ev.type() == QEvent.Type.Paint:
+                    self.n[obj.parent().objectName()] += 1
+                return False
+        self.n = {}
+        self.filter = Filter()
+        for w in (plots.fov_widget, plots.sigma_widget, plots.chi_widget):
+            view = w.layout().itemAt(1).widget()
+            self.n[view.objectName()] = 0
+            view.viewport().installEventFilter(self.filter)
+
+    def reset(self):
+        for k in self.n:
+            self.n[k] = 0
+
+
+def _settle(qtbot):
+    qtbot.wait(60)
+    QApplication.processEvents()
+
+
+def test_plots_a_refresh_that_changes_nothing_repaints_nothing(qtbot, artifacts_dir):
+    """An unchanged refresh sets no data and paints no plot; a new point repaints the cross
+    and the sigmas (the tab on show), not the chi-square tab behind them; the symbols of the
+    curves are drawn once (their atlas keeps one symbol, not two more at each setData)."""
+    p, nodes = _plots(qtbot)
+    paints = _Paints(p)
+    stars = []
+    for k in range(6):
+        stars.append(_star(*nodes[k], dx_arcsec=1.0 + 0.1 * k))
+        p.add_history(k + 1, 30.0 / (k + 1), 90.0 / (k + 1), 2.0 * k, 2 * k)
+        p.refresh(stars)
+        _settle(qtbot)
+    paints.reset()
+    calls = []
+    for it in (p.planned, p.taken, p.arrows, p.c_dir, p.c_roll, p.c_chi, p.c_dof):
+        orig = it.setData
+        it.setData = lambda *a, _o=orig, _it=it, **k: calls.append(_it) or _o(*a, **k)
+    p.set_planned(nodes)
+    p.refresh(list(stars))
+    _settle(qtbot)
+    assert calls == [] and paints.n == {"plot-fov": 0, "plot-sigma": 0, "plot-chi": 0}
+    stars.append(_star(*nodes[6], dx_arcsec=2.0))
+    p.add_history(7, 4.0, 12.0, 12.0, 12)
+    p.refresh(stars)
+    _settle(qtbot)
+    assert paints.n["plot-fov"] >= 1 and paints.n["plot-sigma"] >= 1
+    assert paints.n["plot-chi"] == 0
+    assert p.c_chi not in calls and p.c_dof not in calls
+    for c in (p.c_dir, p.c_roll):
+        assert len(c.scatter.fragmentAtlas) == 1
+    p.grab().save(str(artifacts_dir / "gui_refresh_plots_sigma.png"))
+    # the chi-square tab chosen: its curves drawn then, with the whole history
+    p.tabs.setCurrentWidget(p.chi_widget)
+    _settle(qtbot)
+    assert np.array_equal(p.c_chi.yData, [h[3] for h in p.hist])
+    assert np.array_equal(p.c_dof.xData, [h[0] for h in p.hist])
+    assert len(p.c_chi.scatter.fragmentAtlas) == 1
+    p.grab().save(str(artifacts_dir / "gui_refresh_plots_chi.png"))
+
+
+def test_plots_ranges_are_set_not_auto(qtbot):
+    """No auto range (pyqtgraph measures every item at each repaint after a setData): each
+    plot's range is set when its data outgrow it, and then holds all of them; the points
+    axes span the scan's points from the start; no SI prefix (it resets the axis label's
+    HTML at each range change); the chi-square's top moves in a few steps, not at each
+    point."""
+    p, nodes = _plots(qtbot)
+    p.tabs.setCurrentWidget(p.chi_widget)
+    for plot in (p.fov, p.sigma, p.chi):
+        assert plot.getViewBox().state["autoRange"] == [False, False]
+        assert not any(plot.getAxis(a).autoSIPrefix for a in ("left", "bottom"))
+    tops = []
+    stars = []
+    for k in range(len(nodes)):
+        stars.append(_star(*nodes[k], dx_arcsec=1.0))
+        n = k + 1
+        p.add_history(n, 30.0 / n + 2.0, 90.0 / n + 8.0, 2.4 * n, 2 * n)
+        p.refresh(stars)
+        (x0, x1), (y0, y1) = p.chi.getViewBox().viewRange()
+        assert x0 <= 1 and x1 >= len(nodes)
+        h = np.asarray(p.hist)
+        assert y0 <= 0 and y1 >= h[:, 3:5].max()
+        tops.append(y1)
+    assert len(set(tops)) <= 8, tops                   # 0..2.4 to 0..62.4: a few steps
+    p.tabs.setCurrentWidget(p.sigma_widget)
+    (x0, x1), (y0, y1) = p.sigma.getViewBox().viewRange()
+    ys = np.concatenate([np.asarray(c.yData) for c in (p.c_dir, p.c_roll, p.p_dir, p.p_roll,
+                                                        p.r_dir, p.r_roll)])
+    assert x0 <= 1 and x1 >= len(nodes)
+    assert y0 <= np.log10(ys.min()) and y1 >= np.log10(ys.max())      # log axis
+
+
+def test_plots_points_moved_less_than_a_pixel_are_not_redrawn(qtbot):
+    """Every solution moves the planned nodes and the residual arrows a little: a move of a
+    tenth of a pixel sets no data, one of a pixel does."""
+    p, nodes = _plots(qtbot)
+    p.set_planned(nodes)
+    _settle(qtbot)
+    px = np.abs(p.fov.getViewBox().viewPixelSize())
+    calls = []
+    orig = p.planned.setData
+    p.planned.setData = lambda *a, **k: calls.append(1) or orig(*a, **k)
+    p.set_planned([(x + 0.1 * px[0], y) for x, y in nodes])
+    assert calls == []
+    p.set_planned([(x + 1.0 * px[0], y) for x, y in nodes])
+    assert calls == [1]
+    assert np.allclose(p.planned.data["x"], [x + px[0] for x, _ in nodes])
