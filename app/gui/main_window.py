@@ -1567,8 +1567,10 @@ class MainWindow(QMainWindow):
         self.session_panel.set(observations=len(self.session.done))
         if force:
             return [self._refresh_plots, self._refresh_history,
-                    lambda: self._refresh_results(force=True), self._refresh_explorer]
-        self._later([self._refresh_plots, self._refresh_history, self._refresh_results])
+                    lambda: self._refresh_results(force=True), self._refresh_detail,
+                    self._refresh_explorer]
+        self._later([self._refresh_plots, self._refresh_history, self._refresh_results,
+                     self._refresh_detail])
         return []
 
     def _refresh_plots(self) -> None:
@@ -1594,11 +1596,17 @@ class MainWindow(QMainWindow):
         if res is None:
             return
         self.results.set_results(res.transitions, res.chi2, res.dof, missing=res.missing,
-                                 loops=self._loops(res, force))
+                                 loops=self._loops(res, force), detail=False)
         pred = getattr(self.session, "prediction", None)
         main = next((t for t in res.transitions if t.main), None)
         if force and pred is not None and main is not None:
             self.results.set_prediction(pred, main)
+
+    def _refresh_detail(self) -> None:
+        """The selected transition's detail (a slice of its own: laying its text out is
+        the largest part of the results' update)."""
+        if self.last is not None:
+            self.results.show_detail()
 
     def _refresh_explorer(self) -> None:
         if self.explorer is not None and self.last is not None:

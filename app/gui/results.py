@@ -144,7 +144,7 @@ class ResultsPanel(QWidget):
         self.table.verticalHeader().setDefaultSectionSize(self.row_height)
         self.table.setMinimumHeight(self.rows_height(MIN_ROWS))
         self.theodolites: set[str] = set()   # frames drawn as secondary (MainWindow sets)
-        self.table.itemSelectionChanged.connect(self._show_detail)
+        self.table.itemSelectionChanged.connect(self.show_detail)
         self.user_selected = False
         self.table.itemClicked.connect(lambda *_: setattr(self, "user_selected", True))
         self.detail = QPlainTextEdit()
@@ -258,7 +258,12 @@ class ResultsPanel(QWidget):
             .replace("%7", f"{d:.2f}").replace("%8", f"{r:.2f}"))
 
     def set_results(self, trans: list, chi2: float | None = None, dof: int | None = None,
-                    loops: list[dict] | None = None, missing: list[str] | None = None) -> None:
+                    loops: list[dict] | None = None, missing: list[str] | None = None,
+                    detail: bool = True) -> None:
+        """The transitions in the table (only the cells that changed), the title and the loop
+        checks; ``detail=False``: the selected transition's detail is left to
+        :meth:`show_detail` (the main window's next slice: its text's layout is a refresh's
+        largest part)."""
         sel = self.selected_key()
         order = sorted(trans, key=lambda t: (not t.main, self.is_secondary(t), t.key))
         self.trans = order
@@ -280,10 +285,13 @@ class ResultsPanel(QWidget):
         keys = [t.key for t in order]
         want = keys.index(sel) if sel in keys and self.user_selected else (0 if order else -1)
         if want >= 0 and self.selected_row() != want:
+            was = self.table.blockSignals(not detail)    # (detail=False: shown later)
             self.table.selectRow(want)
+            self.table.blockSignals(was)
         self.export_btn.setEnabled(bool(order))
         self.report_btn.setEnabled(bool(order) and self.final)
-        self._show_detail()          # the selection may be unchanged while its data changed
+        if detail:
+            self.show_detail()       # the selection may be unchanged while its data changed
 
     def set_combination(self, res) -> None:
         """A combination of stored sessions (``backend.CombineResult``): its transitions with
@@ -832,9 +840,9 @@ class ResultsPanel(QWidget):
         with held_resize(self.table):
             for r, t in enumerate(self.trans):
                 self._fill_row(r, t)
-        self._show_detail()
+        self.show_detail()
 
-    def _show_detail(self) -> None:
+    def show_detail(self) -> None:
         r = self.selected_row()          # by row: ops 3/4 give one transition twice
         t = self.trans[r] if 0 <= r < len(self.trans) else None
         if t is None:

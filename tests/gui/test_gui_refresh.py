@@ -77,11 +77,11 @@ def _window(qtbot, tmp_path):
 
 
 def _count_views(w, counts: _Counts) -> list:
-    """Count, per slice, the views updated (``set_results``, ``plots.refresh_fov``,
-    ``plots.refresh_history``), the cells set in the results tables (``dataChanged``) and
-    the plot items set (``setData``)."""
+    """Count, per slice, the views updated (``set_results``, the results' ``show_detail``,
+    ``plots.refresh_fov``, ``plots.refresh_history``), the cells set in the results tables
+    (``dataChanged``) and the plot items set (``setData``)."""
     p, r = w.plots, w.results
-    for name, obj in (("set_results", r), ("plots.refresh_fov", p),
+    for name, obj in (("set_results", r), ("show_detail", r), ("plots.refresh_fov", p),
                       ("plots.refresh_history", p)):
         meth = name.split(".")[-1]
         orig = getattr(obj, meth)
@@ -154,7 +154,7 @@ def test_refresh_in_slices_touching_only_what_changed(qtbot, tmp_path, counted,
     assert counted.outside == []
     ran = [s for s in counted.slices if s]
     assert sum("set_results" in s for s in ran) >= 2
-    views = ("set_results", "plots.refresh_fov", "plots.refresh_history")
+    views = ("set_results", "show_detail", "plots.refresh_fov", "plots.refresh_history")
     for view in views:
         assert sum(view in s for s in ran) >= 2, view
     assert all(sum(view in s for view in views) <= 1 for s in ran)
