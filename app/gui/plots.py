@@ -6,7 +6,8 @@ import math
 
 import numpy as np
 import pyqtgraph as pg
-from PySide6.QtCore import Qt
+from PySide6.QtCore import QRectF, Qt
+from PySide6.QtGui import QFontMetricsF
 from PySide6.QtWidgets import QLabel, QTabWidget, QVBoxLayout, QWidget
 
 #: residual arrows in the field-of-view plot: 1 arcsec is drawn as this many degrees
@@ -16,6 +17,8 @@ pg.setConfigOptions(antialias=True, background="w", foreground="k")
 #: a planned node or a residual arrow is redrawn when it moved this many pixels or more
 #: (every solution moves them a little; a fraction of a pixel is not seen)
 REDRAW_PX = 0.25
+#: the range of a curve with symbols reaches this many pixels past its end points
+SYMBOL_PAD_PX = 4.0
 
 
 def fov_coords(v) -> tuple[float, float]:
@@ -38,6 +41,19 @@ def _symbol(colour: str) -> dict:
     made new ones at every ``setData`` (the atlas grew by two symbols an update and was
     drawn again each time)."""
     return {"symbolPen": pg.mkPen((200, 200, 200)), "symbolBrush": pg.mkBrush(colour)}
+
+
+def _tick_room(axis, widest: str) -> None:
+    """A vertical ``axis`` as wide as tick labels like ``widest`` need from the start, and
+    wider only when a wider one shows (pyqtgraph fits the axis to the widest label drawn:
+    the sigma axis widened twice a scan, "1" -> "10" -> "100", each time laying the whole
+    plot out again, 17-21 ms of the GUI thread). ``textWidth`` is the room pyqtgraph keeps
+    for the labels, measured as it measures them."""
+    font = axis.style.get("tickFont") or axis.font()
+    room = QFontMetricsF(font).boundingRect(QRectF(0, 0, 100, 100), Qt.AlignCenter,
+                                            widest).width()
+    axis.textWidth = math.ceil(room)
+    axis.setStyle(autoReduceTextSpace=False)         # (and sets the axis's width)
 
 
 def _plot(title: str, name: str):
@@ -120,6 +136,7 @@ class ScanPlots(QWidget):
         self.sigma.setLogMode(x=False, y=True)   # the first roll points are decades above
         self.sigma.setLabel("bottom", self.tr("points taken"))
         self.sigma.setLabel("left", self.tr("sigma, arcsec"))
+        _tick_room(self.sigma.getAxis("left"), "100")
 
     def _build_sigma_items(self) -> None:
         self.c_dir = self.sigma.plot([], [], pen=pg.mkPen(DIRECTION_COLOUR, width=2),
@@ -141,6 +158,7 @@ class ScanPlots(QWidget):
     def _build_chi(self) -> None:
         self.chi_widget, self.chi, self.chi_legend = _plot(self.tr("chi-square"), "chi")
         self.chi.setLabel("bottom", self.tr("points taken"))
+        _tick_room(self.chi.getAxis("left"), "100")
 
     def _build_chi_items(self) -> None:
         self.c_chi = self.chi.plot([], [], pen=pg.mkPen("#2ca02c", width=2), symbol="o",
@@ -280,7 +298,10 @@ class ScanPlots(QWidget):
             lo, hi = min(y0, lo), _nice_up(hi)
         if hi <= lo:
             lo, hi = lo - 0.5, hi + 0.5
-        want = ((1.0, float(self._n_axis)), (lo, hi))
+        vb = plot.getViewBox()            # room for the symbols at the ends, as auto range
+        ex = (self._n_axis - 1.0) * SYMBOL_PAD_PX / max(vb.width(), 50.0)
+        ey = (hi - lo) * SYMBOL_PAD_PX / max(vb.height(), 50.0)
+        want = ((1.0 - ex, self._n_axis + ex), (lo - ey, hi + ey))
         if self._ranges.get(plot) != want:
             self._ranges[plot] = want
             plot.setRange(xRange=want[0], yRange=want[1], padding=None)

@@ -410,3 +410,27 @@ def test_plots_points_moved_less_than_a_pixel_are_not_redrawn(qtbot):
     p.set_planned([(x + 1.0 * px[0], y) for x, y in nodes])
     assert calls == [1]
     assert np.allclose(p.planned.data["x"], [x + px[0] for x, _ in nodes])
+
+
+def test_plots_sigma_axis_keeps_its_width(qtbot, artifacts_dir):
+    """The sigma axis has room for labels up to "100" from the start: sigmas that grow past
+    10 and 100 arcsec (labels "1" -> "10" -> "100") do not widen it, so the plot is not laid
+    out again (pyqtgraph fits an axis to the widest label it has drawn)."""
+    from PySide6.QtCore import QRectF, Qt
+    from PySide6.QtGui import QFontMetricsF
+    p, nodes = _plots(qtbot)
+    axis = p.sigma.getAxis("left")
+    _settle(qtbot)
+    widths = []
+    for k, roll in enumerate((4.0, 15.0, 60.0, 150.0, 400.0)):
+        p.add_history(k + 2, 2.0, roll, 2.0 * k, 2 * k)
+        p.refresh([])
+        _settle(qtbot)
+        widths.append(axis.width())
+    assert len(set(widths)) == 1, widths
+    assert p.sigma.getViewBox().viewRange()[1][1] > 2.0        # the "100" label in view
+    font = axis.style.get("tickFont") or axis.font()
+    need = QFontMetricsF(font).boundingRect(QRectF(0, 0, 100, 100), Qt.AlignCenter,
+                                            "100").width()
+    assert axis.textWidth >= need
+    p.grab().save(str(artifacts_dir / "gui_refresh_plots_sigma_axis.png"))
