@@ -1107,6 +1107,7 @@ class _Cells:
         if n != self.n:
             self.points.SetNumberOfPoints(n)
             self.cells.SetData(self.size, numpy_to_vtkIdTypeArray(np.arange(n), deep=True))
+            self.data.DeleteCells()          # the cell map GetCell uses is built anew
             self.n = n
         vtk_to_numpy(self.points.GetData())[:] = pts
         self.points.Modified()

@@ -328,3 +328,26 @@ def test_russian_3d_view(qtbot, qapp, tmp_path, artifacts_dir):
         w.close()
     finally:
         qapp.removeTranslator(tr)
+
+
+def test_the_3d_views_meshes_hold_the_points_and_cells_they_are_given():
+    """The stand view's line and point meshes (plain VTK, updated in place on the render
+    thread): after each set, VTK's points are the given ones and the cells pair them up
+    (segments) or take one each (vertices), also when the count changes."""
+    import numpy as np
+    from staralign.app.gui.view3d import _Cells
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+
+    rng = np.random.default_rng(3)
+    lines, verts = _Cells(2), _Cells(1)
+    for n in (4, 10, 2, 10):
+        pts = rng.normal(size=(n, 3))
+        lines.set(pts)
+        verts.set(pts[: n // 2])
+        got = vtk_to_numpy(lines.data.GetPoints().GetData())
+        assert np.array_equal(got, pts)
+        assert lines.data.GetNumberOfLines() == n // 2 and lines.data.GetNumberOfVerts() == 0
+        ends = [[lines.data.GetCell(i).GetPointId(k) for k in (0, 1)] for i in range(n // 2)]
+        assert ends == [[2 * i, 2 * i + 1] for i in range(n // 2)]
+        assert np.array_equal(vtk_to_numpy(verts.data.GetPoints().GetData()), pts[: n // 2])
+        assert verts.data.GetNumberOfVerts() == n // 2 and verts.data.GetNumberOfLines() == 0
