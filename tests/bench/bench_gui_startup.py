@@ -38,6 +38,9 @@ import subprocess
 import sys
 import tempfile
 
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # tests/
+from startup_helpers import IMPORT_HOOK  # noqa: E402
+
 #: run in the child: the import hook, stamps of the GUI thread's CPU time, then the ordinary
 #: `staralign gui` command; once everything is loaded it prints what it saw and quits
 CHILD = r"""
@@ -47,7 +50,6 @@ from staralign.app.gui import app as gui_app
 seen = {"late": []}
 painted = []
 local = threading.local()
-real_import = builtins.__import__
 
 def recorded(name, do):
     if not painted or name in sys.modules or threading.current_thread() is not \
@@ -63,17 +65,7 @@ def recorded(name, do):
         if depth == 0:
             seen["late"].append([name, time.perf_counter() - t0])
 
-def hook(name, globals=None, locals=None, fromlist=(), level=0):
-    if level:
-        return real_import(name, globals, locals, fromlist, level)
-    return recorded(name, lambda: real_import(name, globals, locals, fromlist, level))
-builtins.__import__ = hook
-real_import_module = importlib.import_module
-def import_module(name, package=None):
-    if name.startswith("."):
-        return real_import_module(name, package)
-    return recorded(name, lambda: real_import_module(name, package))
-importlib.import_module = import_module
+""" + IMPORT_HOOK + r"""
 
 real_after = gui_app.after_first_paint
 def after_first_paint(widget, fn):

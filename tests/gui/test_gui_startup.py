@@ -13,6 +13,7 @@ import sys
 import threading
 
 import pytest
+from startup_helpers import IMPORT_HOOK
 
 
 def test_run_in_background_runs_off_the_gui_thread_and_answers_on_it(qtbot):
@@ -106,7 +107,6 @@ from staralign.app.gui import app as gui_app
 out = sys.argv[1]
 seen = {"painted": False, "late": [], "early_gui": [], "pyqtgraph": None}
 local = threading.local()
-real_import = builtins.__import__
 HEAVY = ("numpy", "scipy", "pyqtgraph", "pyvista", "vtkmodules", "matplotlib", "superqt",
          "staralign.core.rotations", "staralign.core.readings", "staralign.core.session",
          "staralign.core.stand", "staralign.core.pluginapi", "staralign.core.store",
@@ -131,17 +131,7 @@ def recorded(name, do):
         if depth == 0 and seen["painted"]:
             seen["late"].append([threading.current_thread().name, name])
 
-def hook(name, globals=None, locals=None, fromlist=(), level=0):
-    if level:
-        return real_import(name, globals, locals, fromlist, level)
-    return recorded(name, lambda: real_import(name, globals, locals, fromlist, level))
-builtins.__import__ = hook
-real_import_module = importlib.import_module
-def import_module(name, package=None):
-    if name.startswith("."):
-        return real_import_module(name, package)
-    return recorded(name, lambda: real_import_module(name, package))
-importlib.import_module = import_module
+""" + IMPORT_HOOK + r"""
 
 def heavy():
     return sorted(m for m in sys.modules if m.startswith(HEAVY))
