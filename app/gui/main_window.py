@@ -295,6 +295,7 @@ class MainWindow(QMainWindow):
         self.live_poll.timeout.connect(self._poll_live)
         self.successor = None                     # the window of a stand set up anew
         # -- the frame: central tabs and docks, their panels placeholders until built
+        self._placeholders: list[QLabel] = []
         self.tabs = QTabWidget()
         self._op = op = QSplitter(Qt.Horizontal)
         self.plots = None
@@ -356,10 +357,12 @@ class MainWindow(QMainWindow):
             self.panels_now()
 
     def _loading_label(self, width: int = 0) -> QLabel:
+        """A placeholder of a panel not yet built (kept in ``_placeholders``)."""
         lab = QLabel(self.tr("Loading the engine and the views..."))
         lab.setAlignment(Qt.AlignCenter)
         lab.setWordWrap(True)
         lab.setMinimumWidth(width)
+        self._placeholders.append(lab)
         return lab
 
     # -- the panels (built in parts: one a turn of the event loop when staged)
@@ -431,7 +434,7 @@ class MainWindow(QMainWindow):
         for dock, w in ((self._devices_dock, self.devices),
                         (self._session_dock, self.session_panel),
                         (self._seq_dock, seq_area), (self._results_dock, self.results)):
-            dock.widget().deleteLater()
+            dock.widget().setParent(None)      # the placeholder goes (Python owns it now)
             dock.setWidget(w)
 
     def _panels_in_place(self) -> None:
@@ -465,6 +468,7 @@ class MainWindow(QMainWindow):
         self.wizard.instruction.setText(self.tr("Loading the engine and the views..."))
         self.menuBar().setEnabled(True)
         self.refresh.start()
+        self._placeholders.clear()
         self.panels_ready = True
         self._size_docks_once()
 
@@ -563,9 +567,8 @@ class MainWindow(QMainWindow):
         self._loader.stop()
         why = self.tr("The panels could not be built: %1").replace(
             "%1", f"{type(exc).__name__}: {exc}")
-        for lab in self.findChildren(QLabel):
-            if lab.text() == self.tr("Loading the engine and the views..."):
-                lab.setText(why)
+        for lab in self._placeholders:
+            lab.setText(why)
         self.status_label.setText(why)
 
     def _load_engine(self, err) -> None:
